@@ -1,0 +1,52 @@
+# Compiler flags shared by every flyvo target, through the interface target flyvo::options.
+add_library(flyvo_options INTERFACE)
+add_library(flyvo::options ALIAS flyvo_options)
+
+target_compile_options(flyvo_options INTERFACE -Wall -Wextra -Wshadow -Wdouble-promotion)
+if(FLYVO_WERROR)
+  target_compile_options(flyvo_options INTERFACE -Werror)
+endif()
+
+if(FLYVO_SANITIZE)
+  target_compile_options(flyvo_options INTERFACE -fsanitize=${FLYVO_SANITIZE} -fno-omit-frame-pointer
+                                                 -fno-sanitize-recover=all)
+  target_link_options(flyvo_options INTERFACE -fsanitize=${FLYVO_SANITIZE})
+endif()
+
+if(FLYVO_CPU)
+  set(_cpu_file ${CMAKE_CURRENT_LIST_DIR}/../toolchains/cpu/${FLYVO_CPU}.cmake)
+  if(NOT EXISTS ${_cpu_file})
+    message(FATAL_ERROR "FLYVO_CPU=${FLYVO_CPU}: no flag file ${_cpu_file}")
+  endif()
+  include(${_cpu_file})
+  target_compile_options(flyvo_options INTERFACE ${FLYVO_CPU_FLAGS})
+endif()
+
+# Debug builds fill Eigen matrices with NaN so a matrix read before it is written shows up.
+target_compile_definitions(flyvo_options INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
+
+# flyvo_add_test(name SOURCES a.cpp ... LIBS x y [LABELS l])
+# One gtest executable, registered with ctest test by test. FLYVO_DATA_DIR reaches it as an
+# environment variable so a test can be pointed at another copy of the data without a rebuild.
+function(flyvo_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main flyvo::options)
+  target_compile_definitions(${name} PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
+  gtest_discover_tests(${name}
+    PROPERTIES ENVIRONMENT "FLYVO_DATA_DIR=${FLYVO_DATA_DIR}" LABELS "${ARG_LABELS}"
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# Every stage is a folder with its own CMakeLists.txt; a parent adds whichever exist, in name
+# order. Targets may link to targets of a later folder: CMake resolves names at generate time.
+macro(flyvo_add_subfolders)
+  file(GLOB _flyvo_children LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR}
+       ${CMAKE_CURRENT_SOURCE_DIR}/*)
+  list(SORT _flyvo_children)
+  foreach(_child ${_flyvo_children})
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_child}/CMakeLists.txt)
+      add_subdirectory(${_child})
+    endif()
+  endforeach()
+endmacro()
