@@ -1,0 +1,1 @@
+flyvo_add_subfolders()
