@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Prepares what the aarch64 cross build needs: the cross compiler and qemu-user on the host
+# (through scripts/setup.sh's package logic), and a Debian 12 arm64 sysroot holding flyvo's
+# target -dev packages, made with mmdebstrap from the host's own apt sources.
+#   scripts/setup-aarch64.sh [SYSROOT_DIR]     default: .cache/sysroot-aarch64
+# Idempotent: a sysroot whose stamp matches the package list is reused as it is.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+sysroot=${1:-.cache/sysroot-aarch64}
+target_packages=(
+  libc6-dev libstdc++-12-dev
+  libeigen3-dev
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
+  libopencv-calib3d-dev libopencv-features2d-dev libopencv-video-dev libopencv-flann-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+)
+
+host_packages=(mmdebstrap qemu-user g++-aarch64-linux-gnu binutils-aarch64-linux-gnu file)
+missing=()
+for p in "${host_packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup-aarch64: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+stamp="$sysroot/.flyvo-sysroot"
+want="bookworm arm64 ${target_packages[*]}"
+if [[ -f $stamp && $(cat "$stamp") == "$want" ]]; then
+  echo "setup-aarch64: sysroot $sysroot is up to date"
+  exit 0
+fi
+
+# The sysroot is built from the same archive the host uses.
+sources=()
+[[ -s /etc/apt/sources.list ]] && grep -q '^deb ' /etc/apt/sources.list && sources+=(/etc/apt/sources.list)
+for f in /etc/apt/sources.list.d/*.sources /etc/apt/sources.list.d/*.list; do
+  [[ -f $f ]] && sources+=("$f")
+done
+((${#sources[@]})) || { echo "setup-aarch64: no apt sources on this host" >&2; exit 1; }
+
+rm -rf "$sysroot.tmp"
+mkdir -p "$(dirname "$sysroot")"
+include=$(IFS=,; echo "${target_packages[*]}")
+echo "setup-aarch64: building arm64 sysroot in $sysroot (about a minute)"
+mmdebstrap --quiet --variant=extract --arch=arm64 --include="$include" bookworm "$sysroot.tmp" "${sources[@]}"
+
+# Fix-ups so a cross compiler can use the tree as --sysroot:
+# 1. Absolute symlinks point into the host; make them relative to the sysroot.
+while IFS= read -r -d '' link; do
+  dest=$(readlink "$link")
+  [[ $dest == /* ]] || continue
+  rel=$(realpath -m --relative-to="$(dirname "$link")" "$sysroot.tmp$dest")
+  ln -sfn "$rel" "$link"
+done < <(find "$sysroot.tmp" -type l -print0)
+# 2. The BLAS/LAPACK alternatives are made by maintainer scripts, which extract never runs.
+multiarch="$sysroot.tmp/usr/lib/aarch64-linux-gnu"
+for lib in blas lapack; do
+  if [[ ! -e $multiarch/lib$lib.so.3 ]]; then
+    impl=$(find "$multiarch" -path "*/lib$lib.so.3" -not -type l 2>/dev/null | head -1)
+    [[ -n $impl ]] && ln -sfn "$(realpath --relative-to="$multiarch" "$impl")" "$multiarch/lib$lib.so.3"
+  fi
+done
+# 3. Merged /usr: the loader and libc look in /lib, the compiler in /usr/lib.
+for d in lib bin sbin; do
+  if [[ -d $sysroot.tmp/$d && ! -L $sysroot.tmp/$d ]]; then
+    cp -a "$sysroot.tmp/$d/." "$sysroot.tmp/usr/$d/"
+    rm -rf "${sysroot:?}.tmp/$d"
+    ln -s "usr/$d" "$sysroot.tmp/$d"
+  fi
+done
+
+echo "$want" > "$sysroot.tmp/.flyvo-sysroot"
+rm -rf "$sysroot"
+mv "$sysroot.tmp" "$sysroot"
+du -sh "$sysroot"
