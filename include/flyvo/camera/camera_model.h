@@ -36,7 +36,9 @@ struct CameraModel {
                Eigen::Matrix<double, 2, 3>* J_uv_p = nullptr) const;
 
   // Unit-norm bearing of a pixel, undoing distortion iteratively. Returns false if the
-  // iteration does not converge.
+  // iteration does not converge, or the pixel has no preimage in front of the camera (a
+  // fisheye's corners beyond 90 degrees, or the folded rim of a strong radtan). Converged
+  // means below 1e-12 on the normalised plane: project(bearing) is back within ~1e-9 px.
   bool unproject(const Eigen::Vector2d& uv, Eigen::Vector3d* bearing) const;
 
   bool isInFrame(const Eigen::Vector2d& uv, double border = 0.0) const {
@@ -45,6 +47,9 @@ struct CameraModel {
   }
 
   // The same model for an image scaled by `factor` (0.5 for one pyramid level down).
+  // Pixel centres are at integer coordinates, so a pixel u maps to (u + 0.5) * factor - 0.5
+  // (what a 2x2 box down-sampling does); width and height are truncated (752 -> 376,
+  // 481 -> 240). Distortion coefficients live on the normalised plane and do not change.
   CameraModel scaled(double factor) const;
 };
 
