@@ -1,0 +1,7 @@
+# flyvo::replay: dataset readers (EuRoC/ASL, TUM, KITTI, image list, UZH VAMR) and the replay
+# camera backend behind flyvo::hal::Camera.
+add_library(flyvo_replay STATIC dataset.cpp replay_camera.cpp)
+add_library(flyvo::replay ALIAS flyvo_replay)
+target_link_libraries(flyvo_replay
+  PUBLIC flyvo::core flyvo::camera flyvo::io
+  PRIVATE flyvo::opencv_imgcodecs flyvo::opencv_core flyvo::options)
