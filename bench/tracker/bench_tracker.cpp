@@ -1,0 +1,209 @@
+// Replays a rendered synthetic sequence (752x480, 70 Hz, downward camera over textured
+// ground, ground-truth depth for new points) through the tracker and reports the per-frame
+// tracking time: pyramid + sparse alignment + reprojection/feature alignment + pose and
+// structure refinement. Keyframe work (corner detection, seeding points) is mapping work and
+// is reported apart. The frames are rendered once and cached under $TMPDIR (or /tmp), so
+// the benchmark (and a callgrind run of it) spends its time in the tracker.
+//
+//   bench_tracker --benchmark_counters_tabular=true
+//   FLYVO_BENCH_STAGE_CSV=stages.csv bench_tracker   # per-frame stage times as CSV
+//   valgrind --tool=callgrind --toggle-collect='flyvo::frontend::Tracker::processFrame*'
+//       bench_tracker --benchmark_filter=TrackerReplay/iterations:1   (one command line)
+
+#include <benchmark/benchmark.h>
+#include <sched.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "flyvo/frontend/tracker.h"
+#include "plane_scene.h"
+
+namespace flyvo::frontend {
+namespace {
+
+constexpr int kFrames = 300;
+constexpr std::int64_t kDtNs = 14'285'714;  // 70 Hz
+
+SE3 truePose(int k) {
+  const double s = static_cast<double>(k);
+  const Eigen::Vector3d p(0.012 * s, 0.25 * std::sin(0.02 * s), 2.5 + 0.15 * std::sin(0.013 * s));
+  return testing::downwardPose(p, 0.05 * std::sin(0.05 * s), 0.04 * std::cos(0.037 * s), 0.2 * std::sin(0.01 * s));
+}
+
+class GroundTruthDepth : public DepthSource {
+ public:
+  explicit GroundTruthDepth(const CameraModel& cam) : cam_(cam) {}
+  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
+    *depth_m = testing::rayToGround(cam_, truePose(static_cast<int>(t_ns / kDtNs)), px.x(), px.y(), nullptr);
+    return *depth_m > 0.0;
+  }
+
+ private:
+  CameraModel cam_;
+};
+
+struct Sequence {
+  CameraModel cam = testing::testCamera(752, 480);
+  std::vector<Image8> frames;
+};
+
+const Sequence& sequence() {
+  static Sequence* seq = [] {
+    auto* s = new Sequence;
+    const char* tmp = std::getenv("TMPDIR");
+    const std::string path = std::string(tmp ? tmp : "/tmp") + "/flyvo_bench_tracker_v1_752x480x300.raw";
+    const std::size_t frame_bytes = static_cast<std::size_t>(s->cam.width) * static_cast<std::size_t>(s->cam.height);
+    s->frames.resize(kFrames);
+    bool loaded = false;
+    if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+      loaded = true;
+      for (Image8& img : s->frames) {
+        img.resize(s->cam.width, s->cam.height);
+        loaded = loaded && std::fread(img.data(), 1, frame_bytes, f) == frame_bytes;
+      }
+      std::fclose(f);
+    }
+    if (!loaded) {
+      std::fprintf(stderr, "bench_tracker: rendering %d frames (cached in %s)\n", kFrames, path.c_str());
+      for (int k = 0; k < kFrames; ++k) testing::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
+      if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
+        for (const Image8& img : s->frames) std::fwrite(img.data(), 1, frame_bytes, f);
+        std::fclose(f);
+      }
+    }
+    return s;
+  }();
+  return *seq;
+}
+
+TrackerConfig benchConfig() {
+  TrackerConfig c;  // the defaults: 5 levels, alignment levels 4..1, 150 features, 30 px cells
+  return c;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<std::size_t>(std::min<double>(static_cast<double>(v.size() - 1), std::floor(q * static_cast<double>(v.size()))));
+  return v[i];
+}
+
+void pinToLastCpu() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof(set), &set) != 0) return;
+  int last = -1;
+  for (int i = 0; i < CPU_SETSIZE; ++i) if (CPU_ISSET(i, &set)) last = i;
+  if (last < 0) return;
+  CPU_ZERO(&set);
+  CPU_SET(last, &set);
+  sched_setaffinity(0, sizeof(set), &set);
+}
+
+void TrackerReplay(benchmark::State& state) {
+  pinToLastCpu();
+  const Sequence& seq = sequence();
+  const GroundTruthDepth depth(seq.cam);
+  std::vector<double> track_ms, pyr_ms, align_ms, reproj_ms, pose_ms, struct_ms, kf_ms;
+  double features = 0.0, attempts = 0.0, candidates = 0.0, align_iters = 0.0;
+  double fail_warp = 0.0, fail_conv = 0.0, fail_photo = 0.0, fa_iters = 0.0;
+  int tracked = 0, frames = 0, keyframes = 0;
+  double sq_err = 0.0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    Tracker tracker;
+    if (Status s = tracker.configure(benchConfig(), seq.cam); !s) {
+      state.SkipWithError(s.toString().c_str());
+      return;
+    }
+    tracker.setDepthSource(&depth);
+    track_ms.clear(); pyr_ms.clear(); align_ms.clear(); reproj_ms.clear(); pose_ms.clear(); struct_ms.clear(); kf_ms.clear();
+    features = attempts = candidates = align_iters = 0.0;
+    fail_warp = fail_conv = fail_photo = fa_iters = 0.0;
+    tracked = frames = keyframes = 0;
+    sq_err = 0.0;
+    state.ResumeTiming();
+    const SE3 T_w0_inv = truePose(0).inverse();
+    for (int k = 0; k < kFrames; ++k) {
+      const FrameResult r = tracker.processFrame(std::as_const(seq.frames[static_cast<std::size_t>(k)]).view(), k * kDtNs);
+      ++frames;
+      if (k == 0) continue;  // the bootstrap frame is not a tracking frame
+      if (r.pose_valid) ++tracked;
+      keyframes += r.is_keyframe ? 1 : 0;
+      const StageTimesNs& t = r.times;
+      const double track = static_cast<double>(t.pyramid + t.sparse_align + t.reproject + t.pose + t.structure);
+      track_ms.push_back(track * 1e-6);
+      pyr_ms.push_back(static_cast<double>(t.pyramid) * 1e-6);
+      align_ms.push_back(static_cast<double>(t.sparse_align) * 1e-6);
+      reproj_ms.push_back(static_cast<double>(t.reproject) * 1e-6);
+      pose_ms.push_back(static_cast<double>(t.pose) * 1e-6);
+      struct_ms.push_back(static_cast<double>(t.structure) * 1e-6);
+      if (r.is_keyframe) kf_ms.push_back(static_cast<double>(t.keyframe) * 1e-6);
+      features += r.n_inliers;
+      attempts += r.reproject.attempts;
+      candidates += r.reproject.candidates;
+      align_iters += r.align.iterations;
+      fail_warp += r.reproject.fail_warp;
+      fail_conv += r.reproject.fail_converge;
+      fail_photo += r.reproject.fail_photo;
+      fa_iters += r.reproject.align_iterations;
+      const Eigen::Vector3d truth = (T_w0_inv * truePose(k)).translation();
+      sq_err += (r.T_w_c.translation() - truth).squaredNorm();
+    }
+  }
+  auto mean = [](const std::vector<double>& v) {
+    double s = 0.0;
+    for (double x : v) s += x;
+    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+  };
+  const double n = static_cast<double>(track_ms.size());
+  state.counters["track_mean_ms"] = mean(track_ms);
+  state.counters["track_p50_ms"] = percentile(track_ms, 0.5);
+  state.counters["track_p99_ms"] = percentile(track_ms, 0.99);
+  state.counters["track_max_ms"] = percentile(track_ms, 1.0);
+  state.counters["pyramid_ms"] = mean(pyr_ms);
+  state.counters["sparse_align_ms"] = mean(align_ms);
+  state.counters["reproject_ms"] = mean(reproj_ms);
+  state.counters["pose_ms"] = mean(pose_ms);
+  state.counters["structure_ms"] = mean(struct_ms);
+  state.counters["keyframe_ms"] = mean(kf_ms);
+  state.counters["keyframes"] = keyframes;
+  state.counters["features"] = n > 0 ? features / n : 0.0;
+  state.counters["attempts"] = n > 0 ? attempts / n : 0.0;
+  state.counters["candidates"] = n > 0 ? candidates / n : 0.0;
+  state.counters["sa_iters"] = n > 0 ? align_iters / n : 0.0;
+  state.counters["fail_warp"] = n > 0 ? fail_warp / n : 0.0;
+  state.counters["fail_conv"] = n > 0 ? fail_conv / n : 0.0;
+  state.counters["fail_photo"] = n > 0 ? fail_photo / n : 0.0;
+  state.counters["fa_iters"] = n > 0 ? fa_iters / n : 0.0;
+  state.counters["tracked_pct"] = n > 0 ? 100.0 * tracked / n : 0.0;
+  state.counters["rmse_m"] = n > 0 ? std::sqrt(sq_err / n) : 0.0;
+  // First and last 100 tracking frames: the time per frame must not creep.
+  if (track_ms.size() >= 200) {
+    state.counters["first100_ms"] = mean(std::vector<double>(track_ms.begin(), track_ms.begin() + 100));
+    state.counters["last100_ms"] = mean(std::vector<double>(track_ms.end() - 100, track_ms.end()));
+  }
+  if (const char* csv = std::getenv("FLYVO_BENCH_STAGE_CSV")) {
+    if (std::FILE* f = std::fopen(csv, "w")) {
+      std::fprintf(f, "frame,pyramid_ms,sparse_align_ms,reproject_ms,pose_ms,structure_ms,track_ms\n");
+      for (std::size_t i = 0; i < track_ms.size(); ++i) {
+        std::fprintf(f, "%zu,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n", i + 1, pyr_ms[i], align_ms[i], reproj_ms[i], pose_ms[i],
+                     struct_ms[i], track_ms[i]);
+      }
+      std::fclose(f);
+    }
+  }
+}
+BENCHMARK(TrackerReplay)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(TrackerReplay)->Unit(benchmark::kMillisecond)->Iterations(1)->Name("TrackerReplay/iterations:1");
+
+}  // namespace
+}  // namespace flyvo::frontend
+
+BENCHMARK_MAIN();

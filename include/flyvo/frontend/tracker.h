@@ -1,0 +1,158 @@
+#pragma once
+// The tracker: SVO's per-frame pipeline and its state machine.
+//
+//   kInitialising --(map bootstrapped)--> kTracking --(too few inliers)--> kLost
+//   kLost --(re-initialised)--> kTracking
+//
+// A tracking frame runs: pyramid -> sparse image alignment against the previous frame ->
+// reprojection + feature alignment against the keyframes -> motion-only pose refinement
+// (outliers dropped) -> refinement of a bounded number of points -> keyframe decision
+// (distance to the nearest keyframe > keyframe_distance_ratio x mean scene depth).
+//
+// Map bootstrapping and new points come, for now, from a DepthSource (ground-truth depth
+// on synthetic sequences), or from initialiseFromPoints() (the two-view initialiser's output).
+// The depth filter will replace the DepthSource for new keyframes.
+//
+// Single thread and deterministic: the same frames give the same output bit for bit (no
+// clocks or randomness influence results; stage times are measured but only reported).
+// configure() sizes everything; processFrame() allocates nothing.
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/StdVector>
+
+#include "flyvo/camera/camera_model.h"
+#include "flyvo/core/image.h"
+#include "flyvo/core/status.h"
+#include "flyvo/frontend/pose_optimizer.h"
+#include "flyvo/frontend/reprojector.h"
+#include "flyvo/frontend/sparse_image_align.h"
+#include "flyvo/geometry/se3.h"
+#include "flyvo/map/map.h"
+#include "flyvo/vision/fast.h"
+#include "flyvo/vision/pyramid.h"
+
+namespace flyvo::frontend {
+
+enum class TrackingState { kInitialising, kTracking, kLost };
+const char* trackingStateName(TrackingState state);
+
+// Depth (metres along the camera z axis) of the scene at a pixel of the frame taken at t_ns.
+class DepthSource {
+ public:
+  virtual ~DepthSource() = default;
+  virtual bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const = 0;
+};
+
+struct TrackerConfig {
+  int pyramid_levels = 5;
+  SparseAlignConfig align;
+  ReprojectorConfig reproject;
+  PoseRefineConfig pose;
+  vision::FastGridConfig detector;  // width/height are taken from the camera
+  map::MapConfig map;               // width/height/levels are taken from the camera and pyramid
+  int max_refined_points = 20;      // points refined per frame (structure-only BA)
+  int refine_iterations = 5;
+  int min_inliers = 30;             // fewer after pose refinement: the frame is lost
+  int min_init_points = 50;         // a bootstrap with fewer points is refused
+  double keyframe_distance_ratio = 0.12;
+  // Start sparse alignment from the last frame-to-frame motion instead of zero motion.
+  bool constant_velocity_prior = true;
+
+  Status validate() const;
+};
+
+struct StageTimesNs {
+  std::int64_t pyramid = 0;
+  std::int64_t sparse_align = 0;
+  std::int64_t reproject = 0;  // includes feature alignment
+  std::int64_t pose = 0;
+  std::int64_t structure = 0;
+  std::int64_t keyframe = 0;   // new keyframe: corners, points
+  std::int64_t total = 0;
+};
+
+struct FrameResult {
+  std::uint64_t frame_id = 0;
+  std::int64_t t_ns = 0;
+  TrackingState state = TrackingState::kInitialising;
+  bool pose_valid = false;
+  SE3 T_w_c;
+  bool is_keyframe = false;
+  int n_matches = 0;
+  int n_inliers = 0;
+  int n_outliers = 0;
+  float quality = 0.0f;  // inliers / max_features, in [0, 1]
+  SparseAlignStats align;
+  ReprojectStats reproject;
+  StageTimesNs times;
+};
+
+class Tracker {
+ public:
+  Status configure(const TrackerConfig& config, const CameraModel& cam);
+  const TrackerConfig& config() const { return config_; }
+
+  // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
+  void setDepthSource(const DepthSource* source) { depth_source_ = source; }
+
+  // Bootstraps the map from one frame whose pose is known: corners of `img`, depths from
+  // `depth`. Moves to kTracking.
+  Status initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c, const DepthSource& depth);
+  // Bootstraps from given pixels of `img` and their world points (e.g. the two-view
+  // initialiser's triangulation). Moves to kTracking.
+  Status initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
+                              std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w);
+
+  // One camera frame (camera-sized, grey). Initialising or lost: bootstraps from the depth
+  // source when there is one, else reports pose_valid = false.
+  FrameResult processFrame(const ImageView8& img, std::int64_t t_ns);
+
+  TrackingState state() const { return state_; }
+  const map::Map& map() const { return map_; }
+  void reset();
+
+ private:
+  Status bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
+                   std::span<const Eigen::Vector3d> p_w, std::span<const int> level);
+  void track(FrameResult* result);
+  void addKeyframe(FrameResult* result);
+  int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
+
+  TrackerConfig config_;
+  CameraModel cam_;
+  const DepthSource* depth_source_ = nullptr;
+  TrackingState state_ = TrackingState::kInitialising;
+  std::uint64_t frame_counter_ = 0;
+  std::int64_t t_ns_ = 0;
+
+  vision::ImagePyramid pyramids_[2];
+  int cur_ = 0;  // index of the current frame's pyramid; 1 - cur_ is the previous frame
+  SE3 T_c_w_;       // current
+  SE3 T_last_w_;    // previous frame
+  SE3 T_cur_last_;  // last frame-to-frame motion (velocity prior)
+  bool have_last_ = false;
+
+  map::Map map_;
+  SparseImageAlign aligner_;
+  Reprojector reprojector_;
+  vision::FastGridDetector detector_;
+
+  std::vector<FeatureMatch> last_matches_;  // inliers of the previous frame
+  int n_last_ = 0;
+  std::vector<FeatureMatch> matches_;
+  std::vector<Eigen::Vector3f> p_ref_;
+  std::vector<PoseObservation> pose_obs_;
+  std::vector<std::uint8_t> inlier_;
+  std::vector<vision::Corner> corners_;
+  std::vector<PointObservation> point_obs_;
+  // Bootstrap scratch.
+  std::vector<Eigen::Vector2f> boot_px_;
+  std::vector<Eigen::Vector3d> boot_pw_;
+  std::vector<int> boot_level_;
+};
+
+}  // namespace flyvo::frontend

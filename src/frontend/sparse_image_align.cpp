@@ -1,0 +1,257 @@
+#include "flyvo/frontend/sparse_image_align.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <Eigen/Cholesky>
+
+#include "flyvo/vision/interpolate.h"
+
+namespace flyvo::frontend {
+
+Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy) {
+  const float iz = 1.0f / p.z();
+  Eigen::Matrix<float, 2, 3> J_pi;
+  J_pi << fx * iz, 0.0f, -fx * p.x() * iz * iz, 0.0f, fy * iz, -fy * p.y() * iz * iz;
+  Eigen::Matrix<float, 3, 6> J_p;  // d(exp(xi) p)/d(xi) at 0 = [I, -hat(p)]
+  J_p << 1, 0, 0, 0, p.z(), -p.y(),  //
+      0, 1, 0, -p.z(), 0, p.x(),       //
+      0, 0, 1, p.y(), -p.x(), 0;
+  return J_pi * J_p;
+}
+
+Status SparseImageAlign::configure(const SparseAlignConfig& config, const CameraModel& cam) {
+  if (config.min_level < 0 || config.max_level < config.min_level ||
+      config.max_level >= vision::ImagePyramid::kMaxLevels) {
+    return {Errc::kInvalid, "SparseAlignConfig: need 0 <= min_level (" + std::to_string(config.min_level) +
+                                ") <= max_level (" + std::to_string(config.max_level) + ") < " +
+                                std::to_string(vision::ImagePyramid::kMaxLevels)};
+  }
+  if (config.max_points < 1 || config.max_iterations < 1) {
+    return {Errc::kInvalid, "SparseAlignConfig: max_points and max_iterations must be >= 1"};
+  }
+  if (!(cam.fx > 0.0) || !(cam.fy > 0.0)) {
+    return {Errc::kInvalid, "SparseImageAlign: camera focal lengths must be positive"};
+  }
+  config_ = config;
+  cam_ = vision::PinholeF::fromModel(cam);
+  const auto n = static_cast<std::size_t>(config.max_points);
+  jac_.resize(n);
+  hessian_.resize(n);
+  ref_patch_.resize(n * kPatchArea);
+  visible_.resize(n);
+  scratch_.resize(n);
+  return Status::ok();
+}
+
+void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::Vector3f> p_ref, int level) {
+  const vision::PinholeF cam = cam_.atLevel(level);
+  const std::size_t n = std::min(p_ref.size(), visible_.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    visible_[i] = 0;
+    const Eigen::Vector3f& p = p_ref[i];
+    if (p.z() <= 1e-6f) continue;
+    const Eigen::Vector2f px = cam.project(p);
+    // Patch samples at px + (-1.5 .. 1.5), plus one pixel each side for the gradient.
+    const float u0 = px.x() - 2.5f;
+    const float v0 = px.y() - 2.5f;
+    if (!vision::isInsideForInterpolation(ref, u0, v0) ||
+        !vision::isInsideForInterpolation(ref, u0 + 5.0f, v0 + 5.0f)) {
+      continue;
+    }
+    const int x0 = static_cast<int>(u0);
+    const int y0 = static_cast<int>(v0);
+    const float fx = u0 - static_cast<float>(x0);
+    const float fy = v0 - static_cast<float>(y0);
+    const float w00 = (1.0f - fx) * (1.0f - fy), w01 = fx * (1.0f - fy), w10 = (1.0f - fx) * fy, w11 = fx * fy;
+    float vals[6][6];
+    for (int r = 0; r < 6; ++r) {
+      const std::uint8_t* a = ref.data + (y0 + r) * ref.stride + x0;
+      const std::uint8_t* b = a + ref.stride;
+      for (int c = 0; c < 6; ++c) {
+        vals[r][c] = w00 * static_cast<float>(a[c]) + w01 * static_cast<float>(a[c + 1]) +
+                     w10 * static_cast<float>(b[c]) + w11 * static_cast<float>(b[c + 1]);
+      }
+    }
+    const Eigen::Matrix<float, 2, 6> J_proj = projectionJacobian(p, cam.fx, cam.fy);
+    PatchJacobian& J = jac_[i];
+    float* patch = &ref_patch_[i * kPatchArea];
+    for (int r = 0; r < kPatchSize; ++r) {
+      for (int c = 0; c < kPatchSize; ++c) {
+        const int k = r * kPatchSize + c;
+        patch[k] = vals[r + 1][c + 1];
+        const float gx = 0.5f * (vals[r + 1][c + 2] - vals[r + 1][c]);
+        const float gy = 0.5f * (vals[r + 2][c + 1] - vals[r][c + 1]);
+        for (int j = 0; j < 6; ++j) J(k, j) = gx * J_proj(0, j) + gy * J_proj(1, j);
+      }
+    }
+    // J J^T by hand: Eigen sends a 6x16 by 16x6 product to its blocked GEMM, whose packing
+    // costs more than the arithmetic at this size.
+    Matrix6f& H = hessian_[i];
+    for (int a = 0; a < 6; ++a) {
+      for (int c = a; c < 6; ++c) {
+        const float sum = J.col(a).dot(J.col(c));
+        H(a, c) = sum;
+        H(c, a) = sum;
+      }
+    }
+    visible_[i] = 1;
+  }
+}
+
+namespace {
+
+// Samples the 4x4 patch centred at px into out; false if it leaves the image.
+inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float* out) {
+  const float u0 = px.x() - 1.5f;
+  const float v0 = px.y() - 1.5f;
+  if (!vision::isInsideForInterpolation(img, u0, v0) ||
+      !vision::isInsideForInterpolation(img, u0 + 3.0f, v0 + 3.0f)) {
+    return false;
+  }
+  const int x0 = static_cast<int>(u0);
+  const int y0 = static_cast<int>(v0);
+  const float fx = u0 - static_cast<float>(x0);
+  const float fy = v0 - static_cast<float>(y0);
+  const float w00 = (1.0f - fx) * (1.0f - fy), w01 = fx * (1.0f - fy), w10 = (1.0f - fx) * fy, w11 = fx * fy;
+  for (int r = 0; r < 4; ++r) {
+    const std::uint8_t* a = img.data + (y0 + r) * img.stride + x0;
+    const std::uint8_t* b = a + img.stride;
+    for (int c = 0; c < 4; ++c) {
+      out[r * 4 + c] = w00 * static_cast<float>(a[c]) + w01 * static_cast<float>(a[c + 1]) +
+                       w10 * static_cast<float>(b[c]) + w11 * static_cast<float>(b[c + 1]);
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
+                                  const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float robust_c,
+                                  Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms_out) {
+  const vision::PinholeF cam = cam_.atLevel(level);
+  H->setZero();
+  b->setZero();
+  float cost = 0.0f;
+  float sq_sum = 0.0f;
+  int valid = 0;
+  const std::size_t n = std::min(p_ref.size(), visible_.size());
+  Eigen::Matrix<float, kPatchArea, 1> res;
+  const float inv_c2 = 1.0f / (robust_c * robust_c);
+  const float c2_6 = robust_c * robust_c / 6.0f;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!visible_[i]) continue;
+    const Eigen::Vector3f pc = R * p_ref[i] + t;
+    if (pc.z() <= 1e-6f) continue;
+    float sample[kPatchArea];
+    if (!samplePatch4(cur, cam.project(pc), sample)) continue;
+    const float* ref = &ref_patch_[i * kPatchArea];
+    float e2 = 0.0f;
+    for (int k = 0; k < kPatchArea; ++k) {
+      res[k] = sample[k] - ref[k];
+      e2 += res[k] * res[k];
+    }
+    const float rms = std::sqrt(e2 * (1.0f / kPatchArea));
+    // Tukey: w = (1 - (e/c)^2)^2 inside c, 0 outside; rho = c^2/6 (1 - (1 - (e/c)^2)^3).
+    const float q = rms < robust_c ? 1.0f - (rms * rms) * inv_c2 : 0.0f;
+    const float w = q * q;
+    cost += c2_6 * (1.0f - q * q * q);
+    sq_sum += rms * rms;
+    if (w == 0.0f) {
+      ++valid;
+      continue;
+    }
+    H->noalias() += w * hessian_[i];
+    b->noalias() += w * (jac_[i].transpose() * res);
+    ++valid;
+  }
+  *n_valid = valid;
+  *rms_out = valid > 0 ? std::sqrt(sq_sum / static_cast<float>(valid)) : 0.0f;
+  return valid > 0 ? cost / static_cast<float>(valid) : std::numeric_limits<float>::infinity();
+}
+
+float SparseImageAlign::medianPatchRms(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
+                                       const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
+  const vision::PinholeF cam = cam_.atLevel(level);
+  const std::size_t n = std::min(p_ref.size(), visible_.size());
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!visible_[i]) continue;
+    const Eigen::Vector3f pc = R * p_ref[i] + t;
+    if (pc.z() <= 1e-6f) continue;
+    float sample[kPatchArea];
+    if (!samplePatch4(cur, cam.project(pc), sample)) continue;
+    const float* ref = &ref_patch_[i * kPatchArea];
+    float e2 = 0.0f;
+    for (int k = 0; k < kPatchArea; ++k) e2 += (sample[k] - ref[k]) * (sample[k] - ref[k]);
+    scratch_[m++] = std::sqrt(e2 * (1.0f / kPatchArea));
+  }
+  if (m == 0) return 0.0f;
+  auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(m / 2);
+  std::nth_element(scratch_.begin(), mid, scratch_.begin() + static_cast<std::ptrdiff_t>(m));
+  return *mid;
+}
+
+SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const vision::ImagePyramid& cur,
+                                         std::span<const Eigen::Vector3f> p_ref, SE3* T_cur_ref) {
+  SparseAlignStats stats;
+  const int top = std::min({config_.max_level, ref.levels() - 1, cur.levels() - 1});
+  const int bottom = std::min(config_.min_level, top);
+  SE3 T = *T_cur_ref;
+  bool finest_converged = false;
+  for (int level = top; level >= bottom; --level) {
+    precompute(ref.level(level), p_ref, level);
+    const ImageView8 cur_img = cur.level(level);
+    Eigen::Matrix3f R = T.rotationMatrix().cast<float>();
+    Eigen::Vector3f t = T.translation().cast<float>();
+    const float robust_c =
+        std::max(config_.min_robust_c, config_.robust_scale * medianPatchRms(cur_img, p_ref, level, R, t));
+    float prev_cost = std::numeric_limits<float>::infinity();
+    SE3 T_prev = T;
+    bool converged = false;
+    for (int it = 0; it < config_.max_iterations; ++it) {
+      Matrix6f H;
+      Eigen::Matrix<float, 6, 1> b;
+      int n_valid = 0;
+      float rms = 0.0f;
+      const float cost = linearise(cur_img, p_ref, level, R, t, robust_c, &H, &b, &n_valid, &rms);
+      ++stats.iterations;
+      if (n_valid < 6) break;
+      if (cost > prev_cost) {  // the last step made things worse: undo it and stop this level
+        T = T_prev;
+        converged = true;
+        break;
+      }
+      prev_cost = cost;
+      T_prev = T;
+      stats.valid_patches = n_valid;
+      stats.rms_residual = rms;
+      const Eigen::Matrix<double, 6, 1> xi = H.cast<double>().ldlt().solve(b.cast<double>());
+      if (!xi.allFinite()) break;
+      T = T * SE3::exp(-xi);
+      R = T.rotationMatrix().cast<float>();
+      t = T.translation().cast<float>();
+      if (xi.norm() < static_cast<double>(config_.min_update)) {
+        converged = true;
+        break;
+      }
+    }
+    if (level == bottom) finest_converged = converged;
+  }
+  stats.converged = finest_converged;
+  *T_cur_ref = T;
+  return stats;
+}
+
+bool SparseImageAlign::referenceJacobian(const vision::ImagePyramid& ref, std::span<const Eigen::Vector3f> p_ref,
+                                         int level, int i, int k, Eigen::Matrix<float, 1, 6>* J) {
+  precompute(ref.level(level), p_ref, level);
+  if (!visible_[static_cast<std::size_t>(i)]) return false;
+  *J = jac_[static_cast<std::size_t>(i)].row(k);
+  return true;
+}
+
+}  // namespace flyvo::frontend

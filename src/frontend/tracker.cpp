@@ -1,0 +1,330 @@
+#include "flyvo/frontend/tracker.h"
+
+#include <algorithm>
+#include <chrono>
+#include <string>
+
+namespace flyvo::frontend {
+namespace {
+
+std::int64_t nowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+const char* trackingStateName(TrackingState state) {
+  switch (state) {
+    case TrackingState::kInitialising: return "initialising";
+    case TrackingState::kTracking: return "tracking";
+    case TrackingState::kLost: return "lost";
+  }
+  return "?";
+}
+
+Status TrackerConfig::validate() const {
+  if (pyramid_levels < 2 || pyramid_levels > vision::ImagePyramid::kMaxLevels) {
+    return {Errc::kInvalid, "TrackerConfig.pyramid_levels = " + std::to_string(pyramid_levels) + ", must be in [2, " +
+                                std::to_string(vision::ImagePyramid::kMaxLevels) + "]"};
+  }
+  if (align.max_level >= pyramid_levels) {
+    return {Errc::kInvalid, "TrackerConfig.align.max_level = " + std::to_string(align.max_level) +
+                                " must be below pyramid_levels = " + std::to_string(pyramid_levels)};
+  }
+  if (min_inliers < 6) {
+    return {Errc::kInvalid, "TrackerConfig.min_inliers = " + std::to_string(min_inliers) + ", must be >= 6"};
+  }
+  if (!(keyframe_distance_ratio > 0.0)) {
+    return {Errc::kInvalid, "TrackerConfig.keyframe_distance_ratio must be > 0"};
+  }
+  if (max_refined_points < 0 || refine_iterations < 0) {
+    return {Errc::kInvalid, "TrackerConfig.max_refined_points and refine_iterations must be >= 0"};
+  }
+  return Status::ok();
+}
+
+Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
+  if (Status s = config.validate(); !s) return s;
+  if (cam.width <= 0 || cam.height <= 0 || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
+    return {Errc::kInvalid, "Tracker: camera size and focal lengths must be positive"};
+  }
+  if (cam.distortion != DistortionModel::kNone) {
+    return {Errc::kUnsupported,
+            "Tracker: the front end projects with a pinhole model; undistort the images first "
+            "(camera has a distortion model)"};
+  }
+  config_ = config;
+  cam_ = cam;
+  for (auto& p : pyramids_) {
+    if (Status s = p.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
+  }
+  map::MapConfig mc = config.map;
+  mc.width = cam.width;
+  mc.height = cam.height;
+  mc.pyramid_levels = config.pyramid_levels;
+  if (Status s = map_.configure(mc); !s) return s;
+  const int n_track = std::max(config.reproject.max_features, config.detector.max_corners);
+  SparseAlignConfig ac = config.align;
+  ac.max_points = std::max(ac.max_points, n_track);
+  if (Status s = aligner_.configure(ac, cam); !s) return s;
+  if (Status s = reprojector_.configure(config.reproject, cam, mc.max_points); !s) return s;
+  vision::FastGridConfig dc = config.detector;
+  dc.width = cam.width;
+  dc.height = cam.height;
+  if (Status s = detector_.configure(dc); !s) return s;
+
+  const auto nt = static_cast<std::size_t>(n_track);
+  const auto nf = static_cast<std::size_t>(config.reproject.max_features);
+  last_matches_.resize(nt);
+  matches_.resize(nf);
+  p_ref_.resize(nt);
+  pose_obs_.resize(nf);
+  inlier_.resize(nf);
+  corners_.resize(static_cast<std::size_t>(dc.max_corners));
+  point_obs_.resize(map::kMaxObservations + 1);
+  boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
+  boot_pw_.resize(static_cast<std::size_t>(dc.max_corners));
+  boot_level_.resize(static_cast<std::size_t>(dc.max_corners));
+  reset();
+  return Status::ok();
+}
+
+void Tracker::reset() {
+  map_.clear();
+  state_ = TrackingState::kInitialising;
+  n_last_ = 0;
+  have_last_ = false;
+  T_c_w_ = SE3();
+  T_last_w_ = SE3();
+  T_cur_last_ = SE3();
+}
+
+Status Tracker::bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
+                          std::span<const Eigen::Vector3d> p_w, std::span<const int> level) {
+  if (px.size() != p_w.size() || px.size() != level.size()) {
+    return {Errc::kInvalid, "Tracker bootstrap: pixel and point counts differ"};
+  }
+  if (static_cast<int>(px.size()) < config_.min_init_points) {
+    return {Errc::kInvalid, "Tracker bootstrap: " + std::to_string(px.size()) + " points, need at least " +
+                                std::to_string(config_.min_init_points)};
+  }
+  map_.clear();
+  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns, T_w_c, pyramids_[cur_]);
+  if (kf == map::kInvalidId) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
+  n_last_ = 0;
+  for (std::size_t i = 0; i < px.size(); ++i) {
+    const map::PointId id = map_.addPoint(p_w[i], kf, px[i], level[i]);
+    if (id == map::kInvalidId) break;
+    if (n_last_ < static_cast<int>(last_matches_.size())) {
+      last_matches_[static_cast<std::size_t>(n_last_++)] = FeatureMatch{id, px[i], level[i]};
+    }
+  }
+  T_c_w_ = T_w_c.inverse();
+  T_last_w_ = T_c_w_;
+  T_cur_last_ = SE3();
+  have_last_ = true;
+  state_ = TrackingState::kTracking;
+  return Status::ok();
+}
+
+Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
+                                     std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) {
+  if (px.size() > boot_level_.size()) {
+    return {Errc::kInvalid, "Tracker::initialiseFromPoints: " + std::to_string(px.size()) +
+                                " points exceed detector.max_corners = " + std::to_string(boot_level_.size())};
+  }
+  ++frame_counter_;
+  if (Status s = pyramids_[cur_].build(img); !s) return s;
+  std::fill(boot_level_.begin(), boot_level_.end(), 0);
+  Status s = bootstrap(t_ns, T_w_c, px, p_w, std::span<const int>(boot_level_.data(), px.size()));
+  if (s) cur_ = 1 - cur_;
+  return s;
+}
+
+Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
+                                    const DepthSource& depth) {
+  ++frame_counter_;
+  if (Status s = pyramids_[cur_].build(img); !s) return s;
+  detector_.resetOccupancy();
+  const int n = detector_.detect(pyramids_[cur_], corners_);
+  std::size_t m = 0;
+  for (int i = 0; i < n; ++i) {
+    const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
+    double d = 0.0;
+    const Eigen::Vector2f px(c.u, c.v);
+    if (!depth.depthAt(t_ns, px, &d) || !(d > 0.0)) continue;
+    const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
+    boot_px_[m] = px;
+    boot_pw_[m] = T_w_c * p_c;
+    boot_level_[m] = c.level;
+    ++m;
+  }
+  Status s = bootstrap(t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
+                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m));
+  if (s) cur_ = 1 - cur_;
+  return s;
+}
+
+int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c) {
+  if (!depth_source_) return 0;
+  const int n = detector_.detect(pyramids_[cur_], corners_);
+  int added = 0;
+  for (int i = 0; i < n; ++i) {
+    const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
+    double d = 0.0;
+    const Eigen::Vector2f px(c.u, c.v);
+    if (!depth_source_->depthAt(t_ns, px, &d) || !(d > 0.0)) continue;
+    const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
+    const map::PointId id = map_.addPoint(T_w_c * p_c, kf, px, c.level);
+    if (id == map::kInvalidId) break;
+    ++added;
+    if (n_last_ < static_cast<int>(last_matches_.size())) {
+      last_matches_[static_cast<std::size_t>(n_last_++)] = FeatureMatch{id, px, c.level};
+    }
+  }
+  return added;
+}
+
+void Tracker::addKeyframe(FrameResult* result) {
+  const SE3 T_w_c = T_c_w_.inverse();
+  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
+  if (kf == map::kInvalidId) return;
+  detector_.resetOccupancy();
+  int k = 0;
+  for (int i = 0; i < n_last_; ++i) {
+    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+    if (!map_.isPoint(m.point)) continue;  // freed with the keyframe that was dropped
+    map_.addObservation(m.point, kf, m.px, m.level);
+    detector_.setOccupied(m.px.x(), m.px.y());
+    last_matches_[static_cast<std::size_t>(k++)] = m;
+  }
+  n_last_ = k;
+  seedNewPoints(kf, t_ns_, T_w_c);
+  result->is_keyframe = true;
+}
+
+void Tracker::track(FrameResult* result) {
+  const vision::ImagePyramid& cur = pyramids_[cur_];
+  const vision::ImagePyramid& last = pyramids_[1 - cur_];
+
+  std::int64_t t0 = nowNs();
+  std::size_t n_ref = 0;
+  for (int i = 0; i < n_last_; ++i) {
+    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+    if (!map_.isPoint(m.point)) continue;
+    p_ref_[n_ref++] = (T_last_w_ * map_.point(m.point).p_w).cast<float>();
+  }
+  SE3 T_cur_last = config_.constant_velocity_prior ? T_cur_last_ : SE3();
+  result->align = aligner_.align(last, cur, std::span<const Eigen::Vector3f>(p_ref_.data(), n_ref), &T_cur_last);
+  T_c_w_ = T_cur_last * T_last_w_;
+  std::int64_t t1 = nowNs();
+  result->times.sparse_align = t1 - t0;
+
+  const ReprojectStats rs = reprojector_.reproject(map_, cur, T_c_w_, frame_counter_, matches_);
+  const auto nm = static_cast<std::size_t>(rs.matches);
+  result->n_matches = rs.matches;
+  result->reproject = rs;
+  t0 = nowNs();
+  result->times.reproject = t0 - t1;
+
+  for (std::size_t i = 0; i < nm; ++i) {
+    const FeatureMatch& m = matches_[i];
+    pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
+  }
+  SE3 T_c_w = T_c_w_;
+  const PoseRefineStats ps = optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
+                                          std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, &T_c_w);
+  result->n_inliers = ps.inliers;
+  result->n_outliers = ps.outliers;
+  result->quality = std::min(1.0f, static_cast<float>(ps.inliers) / static_cast<float>(config_.reproject.max_features));
+  t1 = nowNs();
+  result->times.pose = t1 - t0;
+  if (ps.inliers < config_.min_inliers) {
+    state_ = TrackingState::kLost;
+    result->pose_valid = false;
+    return;
+  }
+  T_c_w_ = T_c_w;
+  std::size_t n_in = 0;
+  for (std::size_t i = 0; i < nm; ++i) {
+    if (inlier_[i]) matches_[n_in++] = matches_[i];
+  }
+
+  // Structure: a rotating window over the inliers, so every point is refined now and then.
+  const std::size_t n_refine = std::min(n_in, static_cast<std::size_t>(config_.max_refined_points));
+  const std::size_t offset = n_in > 0 ? static_cast<std::size_t>(frame_counter_ * n_refine % n_in) : 0;
+  for (std::size_t j = 0; j < n_refine; ++j) {
+    const FeatureMatch& m = matches_[(offset + j) % n_in];
+    map::MapPoint& p = map_.point(m.point);
+    std::size_t k = 0;
+    for (int o = 0; o < p.n_obs; ++o) {
+      const map::Observation& ob = p.obs[static_cast<std::size_t>(o)];
+      if (!map_.isKeyframe(ob.keyframe)) continue;
+      point_obs_[k++] = PointObservation{map_.keyframe(ob.keyframe).T_w_c.inverse(), ob.px.cast<double>()};
+    }
+    point_obs_[k++] = PointObservation{T_c_w_, m.px.cast<double>()};
+    if (k >= 2) {
+      Eigen::Vector3d p_w = p.p_w;
+      if (refinePoint(cam_, std::span<const PointObservation>(point_obs_.data(), k), config_.refine_iterations, &p_w)) {
+        p.p_w = p_w;
+      }
+    }
+    p.last_refined_frame = frame_counter_;
+  }
+  t0 = nowNs();
+  result->times.structure = t0 - t1;
+
+  T_cur_last_ = T_c_w_ * T_last_w_.inverse();
+  n_last_ = 0;
+  double depth_sum = 0.0;
+  for (std::size_t i = 0; i < n_in; ++i) {
+    last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
+    depth_sum += (T_c_w_ * map_.point(matches_[i].point).p_w).z();
+  }
+  const double mean_depth = n_in > 0 ? depth_sum / static_cast<double>(n_in) : 0.0;
+  const Eigen::Vector3d center = T_c_w_.inverse().translation();
+  const map::KeyframeId nearest = map_.nearestKeyframe(center);
+  if (nearest == map::kInvalidId ||
+      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * mean_depth) {
+    addKeyframe(result);
+  }
+  result->times.keyframe = nowNs() - t0;
+  result->pose_valid = true;
+}
+
+FrameResult Tracker::processFrame(const ImageView8& img, std::int64_t t_ns) {
+  FrameResult result;
+  const std::int64_t t_start = nowNs();
+  result.frame_id = ++frame_counter_;
+  result.t_ns = t_ns;
+  t_ns_ = t_ns;
+  if (!pyramids_[cur_].build(img)) {
+    result.state = state_;
+    return result;
+  }
+  result.times.pyramid = nowNs() - t_start;
+  if (state_ == TrackingState::kTracking) {
+    track(&result);
+  } else if (depth_source_ != nullptr) {
+    // (Re-)initialise where the camera was last believed to be, so the trajectory continues.
+    const SE3 T_w_c = have_last_ ? T_c_w_.inverse() : SE3();
+    --frame_counter_;  // initialiseFromDepth counts the frame itself
+    if (initialiseFromDepth(img, t_ns, T_w_c, *depth_source_)) {
+      result.pose_valid = true;
+      result.is_keyframe = true;
+      result.state = state_;
+      result.T_w_c = T_w_c;
+      result.times.total = nowNs() - t_start;
+      return result;  // initialiseFromDepth already advanced to the next buffer
+    }
+  }
+  result.state = state_;
+  result.T_w_c = T_c_w_.inverse();
+  if (result.pose_valid) T_last_w_ = T_c_w_;
+  cur_ = 1 - cur_;
+  result.times.total = nowNs() - t_start;
+  return result;
+}
+
+}  // namespace flyvo::frontend

@@ -1,0 +1,141 @@
+#include "flyvo/vision/fast.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "flyvo/vision/interpolate.h"
+
+namespace flyvo::vision {
+namespace {
+
+// Bresenham circle of radius 3, clockwise from the top.
+constexpr int kCircleX[16] = {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1};
+constexpr int kCircleY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3};
+
+// Margin (level pixels) kept free of corners: the score window needs 5, and the patches the
+// tracker later cuts around a feature need a little more.
+constexpr int kBorder = 8;
+
+bool hasNineContiguous(std::uint32_t mask16) {
+  std::uint32_t m = mask16 | (mask16 << 16);  // unroll the circle so arcs may wrap
+  std::uint32_t run = m;
+  for (int k = 1; k < 9; ++k) run &= m >> k;
+  return run != 0;
+}
+
+}  // namespace
+
+bool isFast9Corner(const ImageView8& img, int x, int y, int threshold) {
+  const std::uint8_t* c = img.data + y * img.stride + x;
+  const int hi = c[0] + threshold;
+  const int lo = c[0] - threshold;
+  const std::ptrdiff_t s = img.stride;
+  // Any arc of 9 covers at least two of the four compass pixels.
+  const int p0 = c[-3 * s], p4 = c[3], p8 = c[3 * s], p12 = c[-3];
+  const int n_bright = (p0 > hi) + (p4 > hi) + (p8 > hi) + (p12 > hi);
+  const int n_dark = (p0 < lo) + (p4 < lo) + (p8 < lo) + (p12 < lo);
+  if (n_bright < 2 && n_dark < 2) return false;
+  std::uint32_t bright = 0;
+  std::uint32_t dark = 0;
+  for (int i = 0; i < 16; ++i) {
+    const int p = c[kCircleY[i] * s + kCircleX[i]];
+    bright |= static_cast<std::uint32_t>(p > hi) << i;
+    dark |= static_cast<std::uint32_t>(p < lo) << i;
+  }
+  return (n_bright >= 2 && hasNineContiguous(bright)) || (n_dark >= 2 && hasNineContiguous(dark));
+}
+
+float shiTomasiScore(const ImageView8& img, int x, int y) {
+  float a = 0.0f, b = 0.0f, c = 0.0f;
+  const std::ptrdiff_t s = img.stride;
+  for (int dy = -4; dy < 4; ++dy) {
+    const std::uint8_t* p = img.data + (y + dy) * s + x - 4;
+    for (int dx = 0; dx < 8; ++dx) {
+      const float gx = 0.5f * static_cast<float>(p[dx + 1] - p[dx - 1]);
+      const float gy = 0.5f * static_cast<float>(p[dx + s] - p[dx - s]);
+      a += gx * gx;
+      b += gx * gy;
+      c += gy * gy;
+    }
+  }
+  const float inv_n = 1.0f / 64.0f;
+  a *= inv_n;
+  b *= inv_n;
+  c *= inv_n;
+  return 0.5f * (a + c - std::sqrt((a - c) * (a - c) + 4.0f * b * b));
+}
+
+Status FastGridDetector::configure(const FastGridConfig& config) {
+  if (config.width < 2 * kBorder + 1 || config.height < 2 * kBorder + 1) {
+    return {Errc::kInvalid, "FastGridConfig: image " + std::to_string(config.width) + "x" +
+                                std::to_string(config.height) + " is too small"};
+  }
+  if (config.cell_px < 4) {
+    return {Errc::kInvalid, "FastGridConfig.cell_px = " + std::to_string(config.cell_px) + ", must be >= 4"};
+  }
+  if (config.max_corners < 1) {
+    return {Errc::kInvalid, "FastGridConfig.max_corners = " + std::to_string(config.max_corners) +
+                                ", must be >= 1"};
+  }
+  if (config.threshold < 1 || config.threshold > 254) {
+    return {Errc::kInvalid, "FastGridConfig.threshold = " + std::to_string(config.threshold) +
+                                ", must be in [1, 254]"};
+  }
+  if (config.levels < 1 || config.levels > ImagePyramid::kMaxLevels) {
+    return {Errc::kInvalid, "FastGridConfig.levels = " + std::to_string(config.levels) + " out of range"};
+  }
+  config_ = config;
+  cols_ = (config.width + config.cell_px - 1) / config.cell_px;
+  rows_ = (config.height + config.cell_px - 1) / config.cell_px;
+  const auto n = static_cast<std::size_t>(cols_) * static_cast<std::size_t>(rows_);
+  best_.assign(n, Corner{});
+  occupied_.assign(n, 0);
+  return Status::ok();
+}
+
+int FastGridDetector::cellOf(float u, float v) const {
+  const int cx = std::clamp(static_cast<int>(u) / config_.cell_px, 0, cols_ - 1);
+  const int cy = std::clamp(static_cast<int>(v) / config_.cell_px, 0, rows_ - 1);
+  return cy * cols_ + cx;
+}
+
+void FastGridDetector::resetOccupancy() { std::fill(occupied_.begin(), occupied_.end(), 0); }
+
+void FastGridDetector::setOccupied(float u, float v) {
+  if (u < 0.0f || v < 0.0f) return;
+  occupied_[static_cast<std::size_t>(cellOf(u, v))] = 1;
+}
+
+int FastGridDetector::detect(const ImagePyramid& pyramid, std::span<Corner> out) {
+  std::fill(best_.begin(), best_.end(), Corner{});
+  const int n_levels = std::min(config_.levels, pyramid.levels());
+  for (int level = 0; level < n_levels; ++level) {
+    const ImageView8 img = pyramid.level(level);
+    for (int y = kBorder; y < img.height - kBorder; ++y) {
+      for (int x = kBorder; x < img.width - kBorder; ++x) {
+        if (!isFast9Corner(img, x, y, config_.threshold)) continue;
+        const float u0 = baseFromLevel(static_cast<float>(x), level);
+        const float v0 = baseFromLevel(static_cast<float>(y), level);
+        const auto cell = static_cast<std::size_t>(cellOf(u0, v0));
+        if (occupied_[cell]) continue;
+        const float score = shiTomasiScore(img, x, y);
+        if (score > best_[cell].score) best_[cell] = Corner{u0, v0, score, level};
+      }
+    }
+  }
+  // Compact the filled cells in place (cell order keeps the result deterministic), then
+  // move the strongest to the front.
+  std::size_t n = 0;
+  for (const Corner& c : best_) {
+    if (c.score >= config_.min_score && c.score > 0.0f) best_[n++] = c;
+  }
+  const std::size_t keep = std::min({n, out.size(), static_cast<std::size_t>(config_.max_corners)});
+  std::partial_sort(best_.begin(), best_.begin() + static_cast<std::ptrdiff_t>(keep),
+                    best_.begin() + static_cast<std::ptrdiff_t>(n),
+                    [](const Corner& a, const Corner& b) { return a.score > b.score; });
+  std::copy(best_.begin(), best_.begin() + static_cast<std::ptrdiff_t>(keep), out.begin());
+  return static_cast<int>(keep);
+}
+
+}  // namespace flyvo::vision

@@ -1,0 +1,73 @@
+#include "flyvo/vision/pyramid.h"
+
+#include <cstring>
+#include <string>
+#include <utility>
+
+namespace flyvo::vision {
+
+Status ImagePyramid::configure(int width, int height, int levels) {
+  if (levels < 1 || levels > kMaxLevels) {
+    return {Errc::kInvalid, "ImagePyramid: levels = " + std::to_string(levels) + ", must be in [1, " +
+                                std::to_string(kMaxLevels) + "]"};
+  }
+  if ((width >> (levels - 1)) < 8 || (height >> (levels - 1)) < 8) {
+    return {Errc::kInvalid, "ImagePyramid: " + std::to_string(width) + "x" + std::to_string(height) +
+                                " is too small for " + std::to_string(levels) +
+                                " levels (coarsest must be >= 8x8)"};
+  }
+  int w = width;
+  int h = height;
+  for (int i = 0; i < levels; ++i) {
+    images_[static_cast<std::size_t>(i)].resize(w, h);
+    w /= 2;
+    h /= 2;
+  }
+  levels_ = levels;
+  return Status::ok();
+}
+
+void ImagePyramid::halfSample(const ImageView8& src, const MutableImageView8& dst) {
+  for (int y = 0; y < dst.height; ++y) {
+    const std::uint8_t* r0 = src.row(2 * y);
+    const std::uint8_t* r1 = r0 + src.stride;
+    std::uint8_t* d = dst.row(y);
+    for (int x = 0; x < dst.width; ++x) {
+      const int sum = r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1];
+      d[x] = static_cast<std::uint8_t>((sum + 2) >> 2);
+    }
+  }
+}
+
+Status ImagePyramid::build(const ImageView8& img) {
+  if (levels_ == 0) return {Errc::kInvalid, "ImagePyramid::build: not configured"};
+  Image8& base = images_[0];
+  if (img.empty() || img.width != base.width() || img.height != base.height()) {
+    return {Errc::kInvalid, "ImagePyramid::build: image is " + std::to_string(img.width) + "x" +
+                                std::to_string(img.height) + ", configured for " +
+                                std::to_string(base.width()) + "x" + std::to_string(base.height())};
+  }
+  for (int y = 0; y < img.height; ++y) {
+    std::memcpy(base.data() + static_cast<std::ptrdiff_t>(y) * base.width(), img.row(y),
+                static_cast<std::size_t>(img.width));
+  }
+  for (int i = 1; i < levels_; ++i) {
+    halfSample(std::as_const(images_[static_cast<std::size_t>(i - 1)]).view(),
+               images_[static_cast<std::size_t>(i)].view());
+  }
+  return Status::ok();
+}
+
+Status ImagePyramid::copyFrom(const ImagePyramid& other) {
+  if (other.levels_ != levels_ || other.width() != width() || other.height() != height()) {
+    return {Errc::kInvalid, "ImagePyramid::copyFrom: configurations differ"};
+  }
+  for (int i = 0; i < levels_; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    std::memcpy(images_[k].data(), other.images_[k].data(),
+                static_cast<std::size_t>(images_[k].width()) * static_cast<std::size_t>(images_[k].height()));
+  }
+  return Status::ok();
+}
+
+}  // namespace flyvo::vision

@@ -1,0 +1,200 @@
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "flyvo/frontend/tracker.h"
+#include "plane_scene.h"
+
+// Counts every global operator new in this executable, to prove the per-frame path does not
+// allocate once the tracker is configured and warmed up.
+namespace {
+std::atomic<long> g_news{0};
+}
+// The replacements below pair malloc with free by construction; GCC cannot see that.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t n) {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void* operator new(std::size_t n, std::align_val_t a) {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  const std::size_t al = static_cast<std::size_t>(a);
+  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n, std::align_val_t a) { return operator new(n, a); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+namespace flyvo::frontend {
+namespace {
+
+constexpr int kFrames = 90;
+constexpr std::int64_t kDtNs = 14'285'714;  // 70 Hz
+
+// A gentle survey leg over the ground at about 2.5 m: 1.2 cm per frame forward, with
+// sway, height change and small attitude oscillations.
+SE3 truePose(int k) {
+  const double s = static_cast<double>(k);
+  const Eigen::Vector3d p(0.012 * s, 0.15 * std::sin(0.05 * s), 2.5 + 0.1 * std::sin(0.03 * s));
+  return testing::downwardPose(p, 0.04 * std::sin(0.07 * s), 0.03 * std::cos(0.05 * s), 0.1 * std::sin(0.02 * s));
+}
+
+class GroundTruthDepth : public DepthSource {
+ public:
+  explicit GroundTruthDepth(const CameraModel& cam) : cam_(cam) {}
+  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
+    const int k = static_cast<int>(t_ns / kDtNs);
+    *depth_m = testing::rayToGround(cam_, truePose(k), px.x(), px.y(), nullptr);
+    return *depth_m > 0.0;
+  }
+
+ private:
+  CameraModel cam_;
+};
+
+class TrackerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    cam_ = new CameraModel(testing::testCamera(376, 240));
+    images_ = new std::vector<Image8>(kFrames);
+    for (int k = 0; k < kFrames; ++k) testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
+  }
+  static void TearDownTestSuite() {
+    delete images_;
+    delete cam_;
+  }
+  static TrackerConfig config() {
+    TrackerConfig c;
+    c.pyramid_levels = 4;
+    c.align.max_level = 3;
+    c.align.min_level = 1;
+    c.reproject.cell_px = 24;
+    c.reproject.max_features = 120;
+    c.detector.cell_px = 20;
+    c.detector.max_corners = 200;
+    c.detector.levels = 2;
+    c.min_init_points = 40;
+    c.min_inliers = 25;
+    return c;
+  }
+  static ImageView8 frame(int k) { return std::as_const((*images_)[static_cast<std::size_t>(k)]).view(); }
+  static std::int64_t stamp(int k) { return static_cast<std::int64_t>(k) * kDtNs; }
+
+  static CameraModel* cam_;
+  static std::vector<Image8>* images_;
+};
+CameraModel* TrackerTest::cam_ = nullptr;
+std::vector<Image8>* TrackerTest::images_ = nullptr;
+
+TEST_F(TrackerTest, TracksRenderedSurveyWithGroundTruthDepth) {
+  Tracker tracker;
+  ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+  const GroundTruthDepth depth(*cam_);
+  tracker.setDepthSource(&depth);
+  const SE3 T_w0 = truePose(0);
+  int tracked = 0, keyframes = 0;
+  double max_err = 0.0, max_rot_deg = 0.0, sq_err = 0.0;
+  long news_after_warmup = 0;
+  for (int k = 0; k < kFrames; ++k) {
+    const long before = g_news.load();
+    const FrameResult r = tracker.processFrame(frame(k), stamp(k));
+    if (k >= 5) news_after_warmup += g_news.load() - before;
+    ASSERT_TRUE(r.pose_valid) << "frame " << k << " state " << trackingStateName(r.state) << " inliers "
+                              << r.n_inliers << " matches " << r.n_matches;
+    EXPECT_EQ(r.state, TrackingState::kTracking);
+    ++tracked;
+    keyframes += r.is_keyframe ? 1 : 0;
+    const SE3 truth = T_w0.inverse() * truePose(k);  // the tracker's world is the first camera
+    const SE3 err = truth.inverse() * r.T_w_c;
+    const double e = (r.T_w_c.translation() - truth.translation()).norm();
+    max_err = std::max(max_err, e);
+    sq_err += e * e;
+    max_rot_deg = std::max(max_rot_deg, logSO3(err.unitQuaternion()).norm() * 57.29577951308232);
+    if (k > 0) {
+      EXPECT_GE(r.n_inliers, 60) << "frame " << k;
+    }
+  }
+  const double path = 0.012 * (kFrames - 1);
+  const double rmse = std::sqrt(sq_err / kFrames);
+  std::printf("tracked %d/%d, keyframes %d, position RMSE %.4f m (%.2f%% of %.2f m, no alignment), max %.4f m, "
+              "max rotation error %.3f deg\n",
+              tracked, kFrames, keyframes, rmse, 100.0 * rmse / path, path, max_err, max_rot_deg);
+  // The bar is ATE RMSE after Sim(3) alignment <= 0.5% of the path; the error before
+  // any alignment (the first pose is anchored to the truth) can only be larger.
+  EXPECT_LT(rmse, 0.005 * path);
+  EXPECT_LT(max_err, 0.01 * path);
+  EXPECT_LT(max_rot_deg, 0.3);
+  EXPECT_GE(keyframes, 3);
+  EXPECT_EQ(news_after_warmup, 0) << "the per-frame path allocated";
+}
+
+TEST_F(TrackerTest, SameInputSameOutputBitForBit) {
+  std::vector<SE3> a, b;
+  for (std::vector<SE3>* out : {&a, &b}) {
+    Tracker tracker;
+    ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+    const GroundTruthDepth depth(*cam_);
+    tracker.setDepthSource(&depth);
+    for (int k = 0; k < 40; ++k) out->push_back(tracker.processFrame(frame(k), stamp(k)).T_w_c);
+  }
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].translation(), b[k].translation()) << k;
+    ASSERT_EQ(a[k].unitQuaternion().coeffs(), b[k].unitQuaternion().coeffs()) << k;
+  }
+}
+
+TEST_F(TrackerTest, BlankFrameIsLostThenReinitialises) {
+  Tracker tracker;
+  ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+  const GroundTruthDepth depth(*cam_);
+  tracker.setDepthSource(&depth);
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(tracker.processFrame(frame(k), stamp(k)).pose_valid);
+  Image8 blank(cam_->width, cam_->height);
+  std::fill(blank.data(), blank.data() + cam_->width * cam_->height, std::uint8_t{90});
+  const FrameResult lost = tracker.processFrame(std::as_const(blank).view(), stamp(10));
+  EXPECT_EQ(lost.state, TrackingState::kLost);
+  EXPECT_FALSE(lost.pose_valid);
+  const FrameResult again = tracker.processFrame(frame(11), stamp(11));
+  EXPECT_EQ(again.state, TrackingState::kTracking);
+  EXPECT_TRUE(again.pose_valid);
+  EXPECT_TRUE(again.is_keyframe);
+}
+
+TEST_F(TrackerTest, WithoutDepthSourceStaysInitialising) {
+  Tracker tracker;
+  ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+  for (int k = 0; k < 3; ++k) {
+    const FrameResult r = tracker.processFrame(frame(k), stamp(k));
+    EXPECT_EQ(r.state, TrackingState::kInitialising);
+    EXPECT_FALSE(r.pose_valid);
+  }
+}
+
+TEST(TrackerConfigTest, RejectsDistortionAndBadLevels) {
+  Tracker tracker;
+  CameraModel cam = testing::testCamera();
+  cam.distortion = DistortionModel::kRadTan;
+  EXPECT_EQ(tracker.configure(TrackerConfig{}, cam).code(), Errc::kUnsupported);
+  TrackerConfig c;
+  c.align.max_level = 5;
+  const Status s = tracker.configure(c, testing::testCamera());
+  EXPECT_EQ(s.code(), Errc::kInvalid);
+  EXPECT_NE(s.message().find("align.max_level"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace flyvo::frontend

@@ -1,0 +1,194 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "flyvo/vision/fast.h"
+#include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/patch.h"
+#include "flyvo/vision/pyramid.h"
+#include "plane_scene.h"
+
+namespace flyvo::vision {
+namespace {
+
+ImageView8 V(const Image8& img) { return img.view(); }
+
+// I(u, v) = a u + b v + c, exact under bilinear interpolation.
+Image8 ramp(int w, int h, double a, double b, double c) {
+  Image8 img(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) img.data()[y * w + x] = static_cast<std::uint8_t>(a * x + b * y + c);
+  return img;
+}
+
+TEST(Pyramid, LevelSizesIncludingOddWidth) {
+  ImagePyramid pyr;
+  ASSERT_TRUE(pyr.configure(1226, 370, 4).isOk());
+  Image8 img = ramp(1226, 370, 0.1, 0.3, 5.0);
+  ASSERT_TRUE(pyr.build(V(img)).isOk());
+  EXPECT_EQ(pyr.level(1).width, 613);
+  EXPECT_EQ(pyr.level(1).height, 185);
+  EXPECT_EQ(pyr.level(3).width, 153);
+  EXPECT_EQ(pyr.level(3).height, 46);
+}
+
+TEST(Pyramid, HalfSampleAveragesBlocksAndMatchesCoordinateConvention) {
+  ImagePyramid pyr;
+  ASSERT_TRUE(pyr.configure(64, 48, 3).isOk());
+  Image8 img = ramp(64, 48, 2.0, 1.0, 3.0);  // max 2*63 + 47 + 3 = 176, no clamping
+  ASSERT_TRUE(pyr.build(V(img)).isOk());
+  const ImageView8 l1 = pyr.level(1);
+  for (int y = 0; y < l1.height; ++y) {
+    for (int x = 0; x < l1.width; ++x) {
+      const ImageView8 l0 = pyr.level(0);
+      const int sum = l0.at(2 * x, 2 * y) + l0.at(2 * x + 1, 2 * y) + l0.at(2 * x, 2 * y + 1) +
+                      l0.at(2 * x + 1, 2 * y + 1);
+      ASSERT_EQ(l1.at(x, y), (sum + 2) / 4);
+      // The level-1 pixel (x, y) sits at level-0 position baseFromLevel(x, 1).
+      const double expected = 2.0 * double{baseFromLevel(static_cast<float>(x), 1)} +
+                              1.0 * double{baseFromLevel(static_cast<float>(y), 1)} + 3.0;
+      EXPECT_NEAR(l1.at(x, y), expected, 0.51);
+    }
+  }
+  EXPECT_NEAR(levelFromBase(baseFromLevel(7.25f, 2), 2), 7.25f, 1e-5f);
+}
+
+TEST(Pyramid, RejectsBadSizes) {
+  ImagePyramid pyr;
+  EXPECT_EQ(pyr.configure(64, 48, 0).code(), Errc::kInvalid);
+  EXPECT_EQ(pyr.configure(64, 48, 7).code(), Errc::kInvalid);
+  EXPECT_EQ(pyr.configure(40, 40, 4).code(), Errc::kInvalid);  // coarsest 5x5
+  ASSERT_TRUE(pyr.configure(64, 48, 2).isOk());
+  Image8 wrong(63, 48);
+  const Status s = pyr.build(V(wrong));
+  EXPECT_EQ(s.code(), Errc::kInvalid);
+  EXPECT_NE(s.message().find("63x48"), std::string::npos) << s.message();
+}
+
+TEST(Interpolate, ExactOnRamp) {
+  Image8 img = ramp(40, 30, 2.0, 3.0, 10.0);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> uu(0.0f, 38.99f), vv(0.0f, 28.99f);
+  for (int i = 0; i < 200; ++i) {
+    const float u = uu(rng), v = vv(rng);
+    ASSERT_TRUE(isInsideForInterpolation(V(img), u, v));
+    EXPECT_NEAR(interpolateBilinear(V(img), u, v), 2.0f * u + 3.0f * v + 10.0f, 1e-3f);
+  }
+  EXPECT_FALSE(isInsideForInterpolation(V(img), 39.0f, 5.0f));
+  EXPECT_FALSE(isInsideForInterpolation(V(img), -0.1f, 5.0f));
+}
+
+TEST(Patch, ExtractAndAffineWarpOnRamp) {
+  Image8 img = ramp(60, 60, 1.0, 2.0, 4.0);  // integer slopes: exact after uint8 rounding
+  float patch[64];
+  ASSERT_TRUE(extractPatch(V(img), 20.3f, 30.7f, 8, patch));
+  for (int r = 0; r < 8; ++r)
+    for (int c = 0; c < 8; ++c)
+      EXPECT_NEAR(patch[r * 8 + c], 1.0f * (20.3f + c - 3.5f) + 2.0f * (30.7f + r - 3.5f) + 4.0f, 1e-3f);
+
+  Eigen::Matrix2f A;
+  A << 1.2f, 0.3f, -0.2f, 0.9f;
+  const Eigen::Vector2f px(25.6f, 28.1f);
+  ASSERT_TRUE(warpAffinePatch(V(img), A, px, 8, patch));
+  for (int r = 0; r < 8; ++r) {
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector2f p = px + A * Eigen::Vector2f(c - 3.5f, r - 3.5f);
+      EXPECT_NEAR(patch[r * 8 + c], 1.0f * p.x() + 2.0f * p.y() + 4.0f, 1e-3f);
+    }
+  }
+  EXPECT_FALSE(extractPatch(V(img), 2.0f, 30.0f, 8, patch));
+  EXPECT_FALSE(warpAffinePatch(V(img), 3.0f * A, Eigen::Vector2f(50.0f, 30.0f), 8, patch));
+}
+
+TEST(Patch, AffineWarpOfGroundPlane) {
+  const CameraModel cam = testing::testCamera();
+  const Eigen::Vector2d px(400.0, 260.0);
+  Eigen::Matrix2d A;
+  // Moving along the optical axis to half the depth doubles the patch.
+  const SE3 T_cur_ref(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.0, 0.0, -1.0));
+  ASSERT_TRUE(affineWarpPinhole(cam, px, 2.0, T_cur_ref, 4.0, &A));
+  EXPECT_NEAR((A - 2.0 * Eigen::Matrix2d::Identity()).norm(), 0.0, 1e-9);
+  EXPECT_EQ(bestSearchLevel(A, 3), 1);
+  // A rotation about the optical axis rotates the patch.
+  const SE3 T_rot(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), Eigen::Vector3d::Zero());
+  ASSERT_TRUE(affineWarpPinhole(cam, Eigen::Vector2d(cam.cx, cam.cy), 2.0, T_rot, 4.0, &A));
+  EXPECT_NEAR(A(0, 0), std::cos(0.3), 1e-6);
+  EXPECT_NEAR(A(1, 0), std::sin(0.3), 1e-6);
+  EXPECT_EQ(bestSearchLevel(A, 3), 0);
+}
+
+TEST(Fast, SquareCornersYesEdgesAndFlatNo) {
+  Image8 img(40, 40);
+  std::fill(img.data(), img.data() + 1600, std::uint8_t{50});
+  for (int y = 10; y < 30; ++y)
+    for (int x = 10; x < 30; ++x) img.data()[y * 40 + x] = 200;
+  EXPECT_TRUE(isFast9Corner(V(img), 10, 10, 20));   // inside the corner
+  EXPECT_TRUE(isFast9Corner(V(img), 29, 29, 20));
+  EXPECT_FALSE(isFast9Corner(V(img), 10, 20, 20));  // straight edge
+  EXPECT_FALSE(isFast9Corner(V(img), 20, 20, 20));  // flat inside
+  EXPECT_FALSE(isFast9Corner(V(img), 5, 5, 20));    // flat outside
+  EXPECT_FALSE(isFast9Corner(V(img), 10, 10, 160)); // contrast 150 < threshold
+  EXPECT_GT(shiTomasiScore(V(img), 10, 10), 10.0f * shiTomasiScore(V(img), 10, 20) + 1.0f);
+}
+
+class DetectorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const CameraModel cam = testing::testCamera();
+    testing::renderGround(cam, testing::downwardPose({0.3, -0.2, 2.5}, 0.05, -0.03, 0.2), &img_);
+    ASSERT_TRUE(pyr_.configure(cam.width, cam.height, 4).isOk());
+    ASSERT_TRUE(pyr_.build(V(img_)).isOk());
+  }
+  Image8 img_;
+  ImagePyramid pyr_;
+};
+
+TEST_F(DetectorTest, OnePerCellCappedSortedDeterministic) {
+  FastGridDetector det;
+  FastGridConfig cfg;
+  cfg.max_corners = 150;
+  ASSERT_TRUE(det.configure(cfg).isOk());
+  std::vector<Corner> out(300);
+  const int n = det.detect(pyr_, out);
+  EXPECT_GE(n, 100) << "the rendered ground should fill most of the 570 cells";
+  EXPECT_LE(n, 150);
+  std::set<int> cells;
+  for (int i = 0; i < n; ++i) {
+    EXPECT_TRUE(cells.insert(det.cellOf(out[i].u, out[i].v)).second) << "two corners in one cell";
+    EXPECT_GE(out[i].u, 8.0f);
+    EXPECT_LT(out[i].u, 752.0f - 8.0f);
+    if (i > 0) {
+      EXPECT_GE(out[i - 1].score, out[i].score);
+    }
+    ASSERT_TRUE(out[i].level == 0 || out[i].level == 1 || out[i].level == 2);
+  }
+  std::vector<Corner> again(300);
+  ASSERT_EQ(det.detect(pyr_, again), n);
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(out[i].u, again[i].u);
+    EXPECT_EQ(out[i].score, again[i].score);
+  }
+  // Occupied cells receive nothing.
+  for (int i = 0; i < 20; ++i) det.setOccupied(out[i].u, out[i].v);
+  const int m = det.detect(pyr_, again);
+  std::set<int> blocked;
+  for (int i = 0; i < 20; ++i) blocked.insert(det.cellOf(out[i].u, out[i].v));
+  for (int i = 0; i < m; ++i) EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
+}
+
+TEST(FastConfig, RejectsBadValues) {
+  FastGridDetector det;
+  FastGridConfig cfg;
+  cfg.cell_px = 2;
+  EXPECT_EQ(det.configure(cfg).code(), Errc::kInvalid);
+  cfg = FastGridConfig{};
+  cfg.threshold = 0;
+  const Status s = det.configure(cfg);
+  EXPECT_NE(s.message().find("threshold"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace flyvo::vision
