@@ -1,0 +1,6 @@
+# Aravis (GigE Vision / USB3 Vision) backend; only built when pkg-config finds aravis-0.8.
+if(TARGET PkgConfig::ARAVIS)
+  add_library(flyvo_hal_aravis STATIC aravis_camera.cpp)
+  add_library(flyvo::hal_aravis ALIAS flyvo_hal_aravis)
+  target_link_libraries(flyvo_hal_aravis PUBLIC flyvo::core PRIVATE flyvo::hal_common PkgConfig::ARAVIS flyvo::options)
+endif()

@@ -1,0 +1,16 @@
+if(TARGET flyvo::hal_aravis)
+  # In-process fake camera: no network.
+  flyvo_add_test(test_hal_aravis SOURCES test_aravis_fake.cpp tsan_aravis.cpp
+                 LIBS flyvo::hal_aravis flyvo::alloc_counter LABELS hal)
+  # GigE Vision simulator over UDP; each test process runs in a network namespace of its own.
+  # The 70 Hz no-drop run measures delivery, so it runs alone (SERIAL), off the other tests' cores.
+  flyvo_add_test(test_hal_aravis_gv SERIAL SOURCES test_aravis_gv.cpp tsan_aravis.cpp
+                 LIBS flyvo::hal_aravis flyvo::hal_common LABELS hal)
+
+  # flyvo-capture end to end, recording from the in-process fake.
+  if(TARGET flyvo-capture)
+    flyvo_add_test(test_hal_capture_tool SOURCES test_capture_tool.cpp LIBS flyvo::camera flyvo::io LABELS hal)
+    target_compile_definitions(test_hal_capture_tool PRIVATE FLYVO_CAPTURE_BIN="$<TARGET_FILE:flyvo-capture>")
+    add_dependencies(test_hal_capture_tool flyvo-capture)
+  endif()
+endif()

@@ -1,0 +1,112 @@
+// flyvo-capture end to end: records from Aravis's in-process fake camera into an EuRoC folder
+// and reads it back; bad devices and mismatched calibrations fail with a clear message.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "flyvo/camera/calibration.h"
+#include "flyvo/io/text_parse.h"
+
+namespace {
+
+struct CaptureRun {
+  int rc = -1;
+  std::string output;
+};
+
+// Under ThreadSanitizer the tool gets the same suppressions as the Aravis tests
+// (tsan_aravis.cpp): Aravis and GLib are not instrumented.
+std::string sanitizerEnv() {
+#if defined(__SANITIZE_THREAD__)
+  const std::string supp = ::testing::TempDir() + "/flyvo_capture_tsan.supp";
+  if (FILE* f = std::fopen(supp.c_str(), "w")) {
+    // OpenCV's PNG path loads GDAL, whose own mutex order TSan flags.
+    std::fputs("race:libaravis-0.8.so.0\nrace:libglib-2.0.so.0\nrace:libgio-2.0.so.0\nrace:libgobject-2.0.so.0\n"
+               "deadlock:libgdal\n", f);
+    std::fclose(f);
+  }
+  return "TSAN_OPTIONS=suppressions='" + supp + "' ";
+#else
+  return "";
+#endif
+}
+
+CaptureRun runCapture(const std::string& args) {
+  CaptureRun r;
+  const std::string cmd = sanitizerEnv() + "'" + FLYVO_CAPTURE_BIN + "' " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return r;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) r.output += buf;
+  const int status = pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string freshDir(const char* name) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
+  std::filesystem::remove_all(dir);
+  return dir.string();
+}
+
+TEST(HalCaptureTool, RecordsAnEurocFolderFromTheAravisFake) {
+  const std::string out = freshDir("flyvo_capture_fake");
+  const CaptureRun r = runCapture("record --backend aravis-fake --out '" + out +
+                           "' --uncalibrated --frames 25 --width 320 --height 240 --fps 100 --exposure-us 3000");
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("recorded 25 frames"), std::string::npos) << r.output;
+
+  auto csv = flyvo::io::readTextFile(out + "/mav0/cam0/data.csv");
+  ASSERT_TRUE(csv.isOk()) << csv.status().toString();
+  ASSERT_EQ(csv->data.size(), 25u);
+  std::int64_t last = 0;
+  for (const auto& line : csv->data) {
+    const auto comma = line.text.find(',');
+    ASSERT_NE(comma, std::string::npos) << line.text;
+    std::int64_t t = 0;
+    ASSERT_TRUE(flyvo::io::parseInt64(line.text.substr(0, comma), &t)) << line.text;
+    EXPECT_GT(t, last) << "timestamps must increase";
+    last = t;
+    EXPECT_TRUE(std::filesystem::exists(out + "/mav0/cam0/data/" + line.text.substr(comma + 1))) << line.text;
+  }
+  auto calib = flyvo::loadEurocSensorYaml(out + "/mav0/cam0/sensor.yaml");
+  ASSERT_TRUE(calib.isOk()) << calib.status().toString();
+  EXPECT_EQ(calib->camera.width, 320);
+  EXPECT_EQ(calib->camera.height, 240);
+  EXPECT_NEAR(calib->rate_hz, 100.0, 0.5);
+}
+
+TEST(HalCaptureTool, CalibrationOfAnotherSizeIsRefused) {
+  const std::string dir = freshDir("flyvo_capture_calib");
+  std::filesystem::create_directories(dir);
+  flyvo::CameraCalibration c;
+  c.camera.width = 752;
+  c.camera.height = 480;
+  c.camera.fx = c.camera.fy = 450.0;
+  c.camera.cx = 376.0;
+  c.camera.cy = 240.0;
+  ASSERT_TRUE(flyvo::saveCameraYaml(dir + "/cam.yaml", c).isOk());
+  const CaptureRun r = runCapture("record --backend aravis-fake --out '" + dir + "/out' --calib '" + dir +
+                           "/cam.yaml' --frames 5 --width 320 --height 240");
+  EXPECT_EQ(r.rc, 1) << r.output;
+  EXPECT_NE(r.output.find("cam.yaml"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("752"), std::string::npos) << r.output;
+}
+
+TEST(HalCaptureTool, MissingV4l2NodeIsNamed) {
+  const CaptureRun r = runCapture("record --backend v4l2 --device /dev/video-flyvo-none --out '" +
+                           freshDir("flyvo_capture_none") + "' --uncalibrated --frames 5");
+  EXPECT_EQ(r.rc, 1) << r.output;
+  EXPECT_NE(r.output.find("/dev/video-flyvo-none"), std::string::npos) << r.output;
+}
+
+TEST(HalCaptureTool, BadCommandLineIsExitTwo) {
+  EXPECT_EQ(runCapture("record --backend aravis-fake --out x").rc, 2);  // no calibration choice
+  EXPECT_EQ(runCapture("record --backend aravis-fake --out x --uncalibrated --frames 0").rc, 2);
+  EXPECT_EQ(runCapture("frobnicate").rc, 2);
+}
+
+}  // namespace
