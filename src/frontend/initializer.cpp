@@ -1,0 +1,582 @@
+#include "flyvo/frontend/initializer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/video/tracking.hpp>
+
+namespace flyvo::frontend {
+
+namespace {
+
+cv::Mat wrap(const ImageView8& v) {
+  // cv::Mat wants a mutable pointer; the wrapped image is only read.
+  return cv::Mat(v.height, v.width, CV_8UC1, const_cast<std::uint8_t*>(v.data),
+                 static_cast<std::size_t>(v.stride));
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+struct Candidate {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector3d n = Eigen::Vector3d::UnitZ();  // plane normal (homography only)
+};
+
+struct Evaluation {
+  int n_good = 0;
+  std::vector<int> good;                 // indices into the matches
+  std::vector<Eigen::Vector3d> p_ref;    // triangulated, parallel to `good`
+  double median_parallax_deg = 0.0;
+};
+
+// Triangulates the RANSAC inliers under one motion hypothesis and keeps the points in front
+// of both cameras whose reprojection error stays below the threshold in both views.
+Evaluation evaluate(const Candidate& c, const std::vector<cv::Point2d>& x_ref, const std::vector<cv::Point2d>& x_cur,
+                    const std::vector<int>& inliers, double max_err2) {
+  Evaluation ev;
+  if (inliers.empty()) return ev;
+  cv::Mat P1 = cv::Mat::eye(3, 4, CV_64F);
+  cv::Mat P2(3, 4, CV_64F);
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) P2.at<double>(r, k) = c.R(r, k);
+    P2.at<double>(r, 3) = c.t[r];
+  }
+  cv::Mat a(2, static_cast<int>(inliers.size()), CV_64F);
+  cv::Mat b(2, static_cast<int>(inliers.size()), CV_64F);
+  for (std::size_t k = 0; k < inliers.size(); ++k) {
+    const auto i = static_cast<std::size_t>(inliers[k]);
+    a.at<double>(0, static_cast<int>(k)) = x_ref[i].x;
+    a.at<double>(1, static_cast<int>(k)) = x_ref[i].y;
+    b.at<double>(0, static_cast<int>(k)) = x_cur[i].x;
+    b.at<double>(1, static_cast<int>(k)) = x_cur[i].y;
+  }
+  cv::Mat X4;
+  cv::triangulatePoints(P1, P2, a, b, X4);
+  X4.convertTo(X4, CV_64F);
+  const Eigen::Vector3d C2 = -c.R.transpose() * c.t;  // current camera centre, ref frame
+  std::vector<double> parallax;
+  for (std::size_t k = 0; k < inliers.size(); ++k) {
+    const int col = static_cast<int>(k);
+    const double w = X4.at<double>(3, col);
+    if (std::abs(w) < 1e-12) continue;
+    const Eigen::Vector3d X(X4.at<double>(0, col) / w, X4.at<double>(1, col) / w, X4.at<double>(2, col) / w);
+    if (!X.allFinite() || X.z() <= 0.0) continue;
+    const Eigen::Vector3d X2 = c.R * X + c.t;
+    if (X2.z() <= 0.0) continue;
+    const auto i = static_cast<std::size_t>(inliers[k]);
+    const double e1x = X.x() / X.z() - x_ref[i].x, e1y = X.y() / X.z() - x_ref[i].y;
+    const double e2x = X2.x() / X2.z() - x_cur[i].x, e2y = X2.y() / X2.z() - x_cur[i].y;
+    if (e1x * e1x + e1y * e1y > max_err2 || e2x * e2x + e2y * e2y > max_err2) continue;
+    const Eigen::Vector3d ray2 = X - C2;
+    const double cos_par = X.dot(ray2) / (X.norm() * ray2.norm());
+    parallax.push_back(std::acos(std::clamp(cos_par, -1.0, 1.0)) * 180.0 / std::numbers::pi);
+    ev.good.push_back(inliers[k]);
+    ev.p_ref.push_back(X);
+  }
+  ev.n_good = static_cast<int>(ev.good.size());
+  ev.median_parallax_deg = median(parallax);
+  return ev;
+}
+
+// ORB-SLAM's model scores with one pixel of noise: each direction of each match adds
+// (th_score - chi2) when chi2 is below the rejection threshold.
+double scoreHomography(const Eigen::Matrix3d& H, const std::vector<cv::Point2d>& x_ref,
+                       const std::vector<cv::Point2d>& x_cur, double f2) {
+  constexpr double kTh = 5.991;  // chi2, 2 dof, 95%
+  const Eigen::Matrix3d Hinv = H.inverse();
+  double score = 0.0;
+  for (std::size_t i = 0; i < x_ref.size(); ++i) {
+    const Eigen::Vector3d a(x_ref[i].x, x_ref[i].y, 1.0);
+    const Eigen::Vector3d b(x_cur[i].x, x_cur[i].y, 1.0);
+    const Eigen::Vector3d ha = H * a;
+    const Eigen::Vector3d hb = Hinv * b;
+    if (std::abs(ha.z()) > 1e-12) {
+      const double chi2 = (ha.head<2>() / ha.z() - b.head<2>()).squaredNorm() * f2;
+      if (chi2 < kTh) score += kTh - chi2;
+    }
+    if (std::abs(hb.z()) > 1e-12) {
+      const double chi2 = (hb.head<2>() / hb.z() - a.head<2>()).squaredNorm() * f2;
+      if (chi2 < kTh) score += kTh - chi2;
+    }
+  }
+  return score;
+}
+
+double scoreEssential(const Eigen::Matrix3d& E, const std::vector<cv::Point2d>& x_ref,
+                      const std::vector<cv::Point2d>& x_cur, double f2) {
+  constexpr double kTh = 3.841;       // chi2, 1 dof, 95%: distance to the epipolar line
+  constexpr double kThScore = 5.991;  // same scale as the homography score
+  double score = 0.0;
+  for (std::size_t i = 0; i < x_ref.size(); ++i) {
+    const Eigen::Vector3d a(x_ref[i].x, x_ref[i].y, 1.0);
+    const Eigen::Vector3d b(x_cur[i].x, x_cur[i].y, 1.0);
+    const Eigen::Vector3d l2 = E * a;              // line in the current image
+    const Eigen::Vector3d l1 = E.transpose() * b;  // line in the reference image
+    const double n2 = l2.head<2>().squaredNorm();
+    const double n1 = l1.head<2>().squaredNorm();
+    if (n2 > 1e-18) {
+      const double d = b.dot(l2);
+      const double chi2 = d * d / n2 * f2;
+      if (chi2 < kTh) score += kThScore - chi2;
+    }
+    if (n1 > 1e-18) {
+      const double d = a.dot(l1);
+      const double chi2 = d * d / n1 * f2;
+      if (chi2 < kTh) score += kThScore - chi2;
+    }
+  }
+  return score;
+}
+
+// Both epipolar distances (pixels) below the 1-dof 95% bound, at one pixel of noise.
+bool epipolarInlier(const Eigen::Matrix3d& E, const cv::Point2d& xr, const cv::Point2d& xc, double f2) {
+  constexpr double kTh = 3.841;
+  const Eigen::Vector3d a(xr.x, xr.y, 1.0), b(xc.x, xc.y, 1.0);
+  const Eigen::Vector3d l2 = E * a, l1 = E.transpose() * b;
+  const double d = b.dot(l2);
+  const double n2 = l2.head<2>().squaredNorm(), n1 = l1.head<2>().squaredNorm();
+  if (n1 < 1e-18 || n2 < 1e-18) return false;
+  return d * d / n2 * f2 < kTh && d * d / n1 * f2 < kTh;
+}
+
+std::vector<int> maskToIndices(const std::vector<uchar>& mask) {
+  std::vector<int> idx;
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (mask[i]) idx.push_back(static_cast<int>(i));
+  }
+  return idx;
+}
+
+Eigen::Matrix3d toEigen3(const cv::Mat& m) {
+  Eigen::Matrix3d e;
+  cv::Mat d;
+  m.convertTo(d, CV_64F);
+  cv::cv2eigen(d, e);
+  return e;
+}
+
+}  // namespace
+
+const char* twoViewModelName(TwoViewModel model) {
+  switch (model) {
+    case TwoViewModel::kNone: return "none";
+    case TwoViewModel::kHomography: return "homography";
+    case TwoViewModel::kEssential: return "essential";
+  }
+  return "unknown";
+}
+
+const char* initStateName(InitState state) {
+  switch (state) {
+    case InitState::kNoReference: return "no reference";
+    case InitState::kTracking: return "tracking";
+    case InitState::kInitialised: return "initialised";
+  }
+  return "unknown";
+}
+
+const char* initReasonName(InitReason reason) {
+  switch (reason) {
+    case InitReason::kNone: return "none";
+    case InitReason::kTooFewCorners: return "too few corners";
+    case InitReason::kTooFewTracks: return "too few tracks";
+    case InitReason::kSmallDisparity: return "small disparity";
+    case InitReason::kModelFitFailed: return "model fit failed";
+    case InitReason::kTooFewInliers: return "too few inliers";
+    case InitReason::kLowParallax: return "low parallax";
+    case InitReason::kAmbiguous: return "ambiguous motion";
+    case InitReason::kBadImage: return "bad image";
+  }
+  return "unknown";
+}
+
+Status InitializerConfig::validate() const {
+  auto bad = [](const std::string& key, const std::string& why) {
+    return Status(Errc::kInvalid, "initializer config: " + key + " " + why);
+  };
+  if (fast_threshold < 1 || fast_threshold > 254) return bad("fast_threshold", "must be in [1, 254]");
+  if (cell_px < 4 || cell_px > 500) return bad("cell_px", "must be in [4, 500] px");
+  if (max_corners < 8 || max_corners > 10000) return bad("max_corners", "must be in [8, 10000]");
+  if (border_px < 0) return bad("border_px", "must be >= 0");
+  if (klt_window_px < 5 || klt_window_px % 2 == 0) return bad("klt_window_px", "must be odd and >= 5");
+  if (klt_levels < 0 || klt_levels > 8) return bad("klt_levels", "must be in [0, 8]");
+  if (klt_iterations < 1) return bad("klt_iterations", "must be >= 1");
+  if (!(klt_forward_backward_px >= 0.0)) return bad("klt_forward_backward_px", "must be >= 0 (0 disables)");
+  if (min_tracks < 8) return bad("min_tracks", "must be >= 8 (the eight-point minimum)");
+  if (!(min_median_disparity_px > 0.0)) return bad("min_median_disparity_px", "must be > 0 px");
+  if (!(ransac_threshold_px > 0.0)) return bad("ransac_threshold_px", "must be > 0 px");
+  if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0)) return bad("ransac_confidence", "must be in (0, 1)");
+  if (ransac_iterations < 1) return bad("ransac_iterations", "must be >= 1");
+  if (!(homography_ratio > 0.0 && homography_ratio < 1.0)) return bad("homography_ratio", "must be in (0, 1)");
+  if (min_inliers < 8) return bad("min_inliers", "must be >= 8");
+  if (!(min_good_ratio > 0.0 && min_good_ratio <= 1.0)) return bad("min_good_ratio", "must be in (0, 1]");
+  if (!(min_median_parallax_deg > 0.0)) return bad("min_median_parallax_deg", "must be > 0 deg");
+  if (!(restart_disparity_factor > 1.0)) return bad("restart_disparity_factor", "must be > 1");
+  if (!(height_above_ground_m >= 0.0)) return bad("height_above_ground_m", "must be >= 0 m (0: no prior)");
+  if (!(map_mean_depth > 0.0)) return bad("map_mean_depth", "must be > 0");
+  return Status::ok();
+}
+
+Result<Initializer> Initializer::create(const InitializerConfig& config, const CameraModel& camera) {
+  if (Status s = config.validate(); !s) return s;
+  if (Status s = camera.validate(); !s) return Status(s.code(), "initializer camera: " + s.message());
+  return Initializer(config, camera);
+}
+
+Initializer::Initializer(const InitializerConfig& config, const CameraModel& camera)
+    : config_(config), camera_(camera) {}
+
+void Initializer::reset() {
+  state_ = InitState::kNoReference;
+  result_ = TwoViewResult{};
+  ref_px_.clear();
+  ref_f_.clear();
+  cur_px_.clear();
+}
+
+InitStep Initializer::setReference(const cv::Mat& image, std::int64_t t_ns) {
+  InitStep step;
+  std::vector<cv::KeyPoint> kps;
+  cv::FAST(image, kps, config_.fast_threshold, true);
+  const int cols = (image.cols + config_.cell_px - 1) / config_.cell_px;
+  const int rows = (image.rows + config_.cell_px - 1) / config_.cell_px;
+  std::vector<int> best(static_cast<std::size_t>(cols * rows), -1);
+  const float lo = static_cast<float>(config_.border_px);
+  const float hi_x = static_cast<float>(image.cols - 1 - config_.border_px);
+  const float hi_y = static_cast<float>(image.rows - 1 - config_.border_px);
+  for (std::size_t i = 0; i < kps.size(); ++i) {
+    const cv::Point2f& p = kps[i].pt;
+    if (p.x < lo || p.y < lo || p.x > hi_x || p.y > hi_y) continue;
+    const int cell = static_cast<int>(p.y) / config_.cell_px * cols + static_cast<int>(p.x) / config_.cell_px;
+    int& b = best[static_cast<std::size_t>(cell)];
+    if (b < 0 || kps[i].response > kps[static_cast<std::size_t>(b)].response) b = static_cast<int>(i);
+  }
+  std::vector<int> chosen;
+  for (int b : best) {
+    if (b >= 0) chosen.push_back(b);
+  }
+  // Strongest first; ties by index keep the order deterministic.
+  std::sort(chosen.begin(), chosen.end(), [&](int x, int y) {
+    const float rx = kps[static_cast<std::size_t>(x)].response;
+    const float ry = kps[static_cast<std::size_t>(y)].response;
+    return rx != ry ? rx > ry : x < y;
+  });
+  if (static_cast<int>(chosen.size()) > config_.max_corners) chosen.resize(static_cast<std::size_t>(config_.max_corners));
+
+  ref_px_.clear();
+  ref_f_.clear();
+  for (int i : chosen) {
+    const cv::Point2f& p = kps[static_cast<std::size_t>(i)].pt;
+    Eigen::Vector3d f;
+    if (!camera_.unproject(Eigen::Vector2d(p.x, p.y), &f) || f.z() <= 0.0) continue;
+    ref_px_.push_back(p);
+    ref_f_.push_back(f.normalized());
+  }
+  step.n_tracks = static_cast<int>(ref_px_.size());
+  if (step.n_tracks < config_.min_tracks) {
+    state_ = InitState::kNoReference;
+    step.state = state_;
+    step.reason = InitReason::kTooFewCorners;
+    return step;
+  }
+  image.copyTo(ref_image_);  // the camera buffer is requeued after this call
+  ref_t_ns_ = t_ns;
+  cur_px_ = ref_px_;
+  state_ = InitState::kTracking;
+  step.state = state_;
+  return step;
+}
+
+InitStep Initializer::addFrame(const ImageView8& image, std::int64_t t_ns) {
+  InitStep step;
+  step.state = state_;
+  if (image.empty() || image.width != camera_.width || image.height != camera_.height) {
+    step.reason = InitReason::kBadImage;
+    return step;
+  }
+  if (state_ == InitState::kInitialised) return step;
+  const cv::Mat cur = wrap(image);
+  if (state_ == InitState::kNoReference) return setReference(cur, t_ns);
+
+  const cv::Size win(config_.klt_window_px, config_.klt_window_px);
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, config_.klt_iterations, 0.01);
+  std::vector<uchar> status;
+  std::vector<float> err;
+  cv::calcOpticalFlowPyrLK(ref_image_, cur, ref_px_, cur_px_, status, err, win, config_.klt_levels, crit,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<uchar> status_back(status.size(), 1);
+  std::vector<cv::Point2f> back;
+  if (config_.klt_forward_backward_px > 0.0) {
+    back = ref_px_;
+    cv::calcOpticalFlowPyrLK(cur, ref_image_, cur_px_, back, status_back, err, win, config_.klt_levels, crit,
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+  }
+  std::vector<Correspondence> matches;
+  std::vector<double> disparity;
+  std::size_t w = 0;
+  const double fb2 = config_.klt_forward_backward_px * config_.klt_forward_backward_px;
+  for (std::size_t i = 0; i < ref_px_.size(); ++i) {
+    if (!status[i] || !status_back[i]) continue;
+    const cv::Point2f& p = cur_px_[i];
+    if (!back.empty()) {
+      const double dx = back[i].x - ref_px_[i].x, dy = back[i].y - ref_px_[i].y;
+      if (dx * dx + dy * dy > fb2) continue;
+    }
+    if (p.x < 0.0f || p.y < 0.0f || p.x > static_cast<float>(image.width - 1) ||
+        p.y > static_cast<float>(image.height - 1)) {
+      continue;
+    }
+    Eigen::Vector3d f;
+    if (!camera_.unproject(Eigen::Vector2d(p.x, p.y), &f) || f.z() <= 0.0) continue;
+    Correspondence m;
+    m.px_ref = Eigen::Vector2d(ref_px_[i].x, ref_px_[i].y);
+    m.px_cur = Eigen::Vector2d(p.x, p.y);
+    m.f_ref = ref_f_[i];
+    m.f_cur = f.normalized();
+    matches.push_back(m);
+    disparity.push_back((m.px_cur - m.px_ref).norm());
+    ref_px_[w] = ref_px_[i];
+    ref_f_[w] = ref_f_[i];
+    cur_px_[w] = cur_px_[i];
+    ++w;
+  }
+  ref_px_.resize(w);
+  ref_f_.resize(w);
+  cur_px_.resize(w);
+  step.n_tracks = static_cast<int>(w);
+  if (step.n_tracks < config_.min_tracks) {
+    step = setReference(cur, t_ns);
+    step.reason = step.reason == InitReason::kNone ? InitReason::kTooFewTracks : step.reason;
+    return step;
+  }
+  step.median_disparity_px = median(disparity);
+  if (step.median_disparity_px < config_.min_median_disparity_px) {
+    step.reason = InitReason::kSmallDisparity;
+    return step;
+  }
+  Result<TwoViewResult> r = solveTwoView(matches, config_, 0.5 * (camera_.fx + camera_.fy), &step.two_view);
+  if (r.isOk()) {
+    result_ = std::move(r).value();
+    state_ = InitState::kInitialised;
+    cur_t_ns_ = t_ns;
+    step.state = state_;
+    return step;
+  }
+  step.reason = step.two_view.reason;
+  if (step.median_disparity_px > config_.restart_disparity_factor * config_.min_median_disparity_px) {
+    const InitStep restarted = setReference(cur, t_ns);
+    step.state = restarted.state;
+  }
+  return step;
+}
+
+Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> matches,
+                                                const InitializerConfig& config, double focal_px,
+                                                TwoViewDiagnostics* diag_out) {
+  TwoViewDiagnostics local;
+  TwoViewDiagnostics& diag = diag_out != nullptr ? *diag_out : local;
+  diag = TwoViewDiagnostics{};
+  auto refuse = [&](InitReason why, const std::string& detail) -> Status {
+    diag.reason = why;
+    return Status(Errc::kInvalid, std::string("two-view initialisation refused (") + initReasonName(why) +
+                                      "): " + detail);
+  };
+  if (!(focal_px > 0.0)) return refuse(InitReason::kModelFitFailed, "focal_px must be > 0");
+  std::vector<cv::Point2d> x_ref, x_cur;
+  std::vector<int> src;  // index into matches
+  for (std::size_t i = 0; i < matches.size(); ++i) {
+    const Correspondence& m = matches[i];
+    if (m.f_ref.z() <= 1e-9 || m.f_cur.z() <= 1e-9) continue;
+    x_ref.emplace_back(m.f_ref.x() / m.f_ref.z(), m.f_ref.y() / m.f_ref.z());
+    x_cur.emplace_back(m.f_cur.x() / m.f_cur.z(), m.f_cur.y() / m.f_cur.z());
+    src.push_back(static_cast<int>(i));
+  }
+  if (static_cast<int>(x_ref.size()) < config.min_inliers) {
+    return refuse(InitReason::kTooFewInliers,
+                  std::to_string(x_ref.size()) + " matches, need " + std::to_string(config.min_inliers));
+  }
+  const double thr = config.ransac_threshold_px / focal_px;
+  const double f2 = focal_px * focal_px;
+
+  std::vector<uchar> mask_h, mask_e;
+  const cv::Mat H = cv::findHomography(x_ref, x_cur, cv::RANSAC, thr, mask_h, config.ransac_iterations,
+                                       config.ransac_confidence);
+  // USAC_ACCURATE adds local optimisation and a final fit on all inliers; plain RANSAC returns
+  // the minimal 5-point sample's E, about a degree off at half a pixel of noise.
+  const cv::Mat E_all = cv::findEssentialMat(x_ref, x_cur, cv::Mat::eye(3, 3, CV_64F), cv::USAC_ACCURATE,
+                                             config.ransac_confidence, thr, mask_e);
+  const bool have_h = !H.empty();
+  // findEssentialMat may stack several solutions (3k x 3); keep the best scoring one.
+  Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
+  double s_e = 0.0;
+  bool have_e = false;
+  for (int k = 0; !E_all.empty() && k + 3 <= E_all.rows; k += 3) {
+    const Eigen::Matrix3d Ek = toEigen3(E_all.rowRange(k, k + 3));
+    const double s = scoreEssential(Ek, x_ref, x_cur, f2);
+    if (!have_e || s > s_e) {
+      E = Ek;
+      s_e = s;
+      have_e = true;
+    }
+  }
+  if (!have_h && !have_e) return refuse(InitReason::kModelFitFailed, "RANSAC found neither H nor E");
+  const Eigen::Matrix3d He = have_h ? toEigen3(H) : Eigen::Matrix3d::Identity();
+  const double s_h = have_h ? scoreHomography(He, x_ref, x_cur, f2) : 0.0;
+  const double ratio = (s_h + s_e) > 0.0 ? s_h / (s_h + s_e) : 0.0;
+  const bool use_h = have_h && (ratio > config.homography_ratio || !have_e);
+
+  TwoViewResult out;
+  out.model = use_h ? TwoViewModel::kHomography : TwoViewModel::kEssential;
+  out.score_ratio_h = ratio;
+  diag.model = out.model;
+  diag.score_ratio_h = ratio;
+
+  // Motion hypotheses of the chosen model.
+  std::vector<Candidate> cands;
+  std::vector<int> inliers;
+  if (use_h) {
+    inliers = maskToIndices(mask_h);
+    std::vector<cv::Mat> Rs, ts, ns;
+    cv::decomposeHomographyMat(H, cv::Mat::eye(3, 3, CV_64F), Rs, ts, ns);
+    for (std::size_t k = 0; k < Rs.size(); ++k) {
+      Candidate c;
+      c.R = toEigen3(Rs[k]);
+      cv::Mat t, n;
+      ts[k].convertTo(t, CV_64F);
+      ns[k].convertTo(n, CV_64F);
+      c.t = Eigen::Vector3d(t.at<double>(0), t.at<double>(1), t.at<double>(2));
+      c.n = Eigen::Vector3d(n.at<double>(0), n.at<double>(1), n.at<double>(2));
+      cands.push_back(c);
+    }
+  } else {
+    inliers = maskToIndices(mask_e);
+    cv::Mat E_cv, R1, R2, t;
+    cv::eigen2cv(E, E_cv);
+    cv::decomposeEssentialMat(E_cv, R1, R2, t);
+    const Eigen::Vector3d te(t.at<double>(0), t.at<double>(1), t.at<double>(2));
+    for (const cv::Mat& R : {R1, R2}) {
+      for (double sign : {1.0, -1.0}) {
+        Candidate c;
+        c.R = toEigen3(R);
+        c.t = sign * te;
+        cands.push_back(c);
+      }
+    }
+  }
+  out.model_inliers = static_cast<int>(inliers.size());
+  diag.model_inliers = out.model_inliers;
+  if (out.model_inliers < config.min_inliers) {
+    return refuse(InitReason::kTooFewInliers, std::string(twoViewModelName(out.model)) + " has " +
+                                                  std::to_string(inliers.size()) + " RANSAC inliers, need " +
+                                                  std::to_string(config.min_inliers));
+  }
+
+  // Cheirality: the hypothesis with the most points in front of both cameras wins.
+  const double max_err2 = 4.0 * thr * thr;
+  std::vector<Evaluation> evals;
+  for (const Candidate& c : cands) evals.push_back(evaluate(c, x_ref, x_cur, inliers, max_err2));
+  std::vector<std::size_t> order(cands.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return evals[a].n_good > evals[b].n_good;
+  });
+  if (order.empty() || evals[order[0]].n_good == 0) {
+    return refuse(InitReason::kTooFewInliers, "no point lies in front of both cameras");
+  }
+  diag.good_points = evals[order[0]].n_good;
+  diag.second_good_points = order.size() > 1 ? evals[order[1]].n_good : 0;
+  std::size_t pick = order[0];
+  if (order.size() > 1 && evals[order[1]].n_good > 0.75 * evals[order[0]].n_good) {
+    // Two motions explain the data. For a homography this is the classic two-fold ambiguity
+    // (n, t) / (n' ~ t, t' ~ n): both reproduce the plane's matches exactly, but only the true
+    // one has the epipolar geometry of the matches off the plane (rocks, the objects around a
+    // board), so count the homography's outliers that each motion's E = [t]x R explains. Only
+    // when they do not decide is the plane-normal prior used (see prefer_facing_plane).
+    const std::size_t a = order[0], b = order[1];
+    int na = 0, nb = 0;
+    if (use_h) {
+      const Eigen::Matrix3d Ea = hat(cands[a].t) * cands[a].R, Eb = hat(cands[b].t) * cands[b].R;
+      for (std::size_t i = 0; i < x_ref.size(); ++i) {
+        if (mask_h[i]) continue;
+        na += epipolarInlier(Ea, x_ref[i], x_cur[i], f2) ? 1 : 0;
+        nb += epipolarInlier(Eb, x_ref[i], x_cur[i], f2) ? 1 : 0;
+      }
+    }
+    diag.off_plane_support = std::max(na, nb);
+    diag.off_plane_support_second = std::min(na, nb);
+    constexpr int kMinOffPlane = 8;
+    const double za = std::abs(cands[a].n.z()), zb = std::abs(cands[b].n.z());
+    if (use_h && std::max(na, nb) >= kMinOffPlane && std::max(na, nb) >= 2 * std::min(na, nb)) {
+      pick = na > nb ? a : b;
+    } else if (use_h && config.prefer_facing_plane && std::abs(za - zb) > 0.1) {
+      // A truly planar view (a board on a table, flat ground): fall back on the prior.
+      pick = za > zb ? a : b;
+    } else {
+      return refuse(InitReason::kAmbiguous, std::to_string(evals[a].n_good) + " vs " +
+                                                std::to_string(evals[b].n_good) + " points in front, " +
+                                                std::to_string(na) + " vs " + std::to_string(nb) +
+                                                " off-plane matches explained");
+    }
+  }
+  const Evaluation& ev = evals[pick];
+  const Candidate& c = cands[pick];
+  out.median_parallax_deg = ev.median_parallax_deg;
+  diag.median_parallax_deg = ev.median_parallax_deg;
+  diag.good_points = ev.n_good;
+  if (ev.median_parallax_deg < config.min_median_parallax_deg) {
+    return refuse(InitReason::kLowParallax, "median parallax " + std::to_string(ev.median_parallax_deg) +
+                                                " deg, need " + std::to_string(config.min_median_parallax_deg));
+  }
+  if (ev.n_good < config.min_inliers || ev.n_good < config.min_good_ratio * out.model_inliers) {
+    return refuse(InitReason::kTooFewInliers, std::to_string(ev.n_good) + " good points of " +
+                                                  std::to_string(out.model_inliers) + " inliers");
+  }
+
+  // Scale: metric from the height prior (distance to the best-fit plane), else mean depth.
+  if (config.height_above_ground_m > 0.0) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& p : ev.p_ref) centroid += p;
+    centroid /= static_cast<double>(ev.p_ref.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const Eigen::Vector3d& p : ev.p_ref) cov += (p - centroid) * (p - centroid).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    const Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue
+    const double dist = std::abs(normal.dot(centroid));
+    if (!(dist > 1e-9)) return refuse(InitReason::kLowParallax, "the fitted ground plane passes through the camera");
+    out.scale = config.height_above_ground_m / dist;
+  } else {
+    double mean_z = 0.0;
+    for (const Eigen::Vector3d& p : ev.p_ref) mean_z += p.z();
+    mean_z /= static_cast<double>(ev.p_ref.size());
+    out.scale = config.map_mean_depth / mean_z;
+  }
+  out.T_cur_ref = SE3(c.R, c.t * out.scale);
+  out.plane_normal_ref = c.n;
+  out.points.reserve(ev.good.size());
+  for (std::size_t k = 0; k < ev.good.size(); ++k) {
+    const Correspondence& m = matches[static_cast<std::size_t>(src[static_cast<std::size_t>(ev.good[k])])];
+    InitPoint p;
+    p.px_ref = m.px_ref;
+    p.px_cur = m.px_cur;
+    p.f_ref = m.f_ref;
+    p.f_cur = m.f_cur;
+    p.p_ref = ev.p_ref[k] * out.scale;
+    out.points.push_back(p);
+  }
+  diag.reason = InitReason::kNone;
+  return out;
+}
+
+}  // namespace flyvo::frontend

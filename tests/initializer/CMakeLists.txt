@@ -1,0 +1,4 @@
+flyvo_add_test(test_initializer
+  SOURCES test_initializer.cpp
+  LIBS flyvo::initializer flyvo::opencv_imgcodecs
+  LABELS unit)
