@@ -1,0 +1,19 @@
+# Unit tests of the relocalisation blocks (synthetic data; the allocation counter proves the
+# transform and the database allocate nothing).
+flyvo_add_test(test_reloc
+  SOURCES test_vocabulary.cpp test_keyframe_database.cpp test_orb.cpp test_pnp_verify.cpp
+  LIBS flyvo::reloc flyvo::alloc_counter flyvo::opencv_core flyvo::opencv_imgproc
+  LABELS unit)
+
+# Place recognition on real (EuRoC) and rendered imagery with the shipped vocabulary.
+flyvo_add_test(test_reloc_data
+  SOURCES test_reloc_data.cpp
+  LIBS flyvo::reloc flyvo::synth flyvo::opencv_core flyvo::opencv_imgcodecs
+  LABELS data)
+target_compile_definitions(test_reloc_data PRIVATE
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
+
+# The trainer CLI runs as a real binary.
+flyvo_add_test(test_vocab_cli SOURCES test_vocab_cli.cpp LIBS flyvo::reloc flyvo::opencv_core LABELS data)
+add_dependencies(test_vocab_cli flyvo-vocab)
+target_compile_definitions(test_vocab_cli PRIVATE FLYVO_VOCAB_EXE="$<TARGET_FILE:flyvo-vocab>")

@@ -1,0 +1,135 @@
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "flyvo/reloc/orb.h"
+#include "reloc_test_util.h"
+
+namespace flyvo::reloc {
+namespace {
+
+// A cluttered synthetic scene: random filled rectangles and circles, blurred a little.
+cv::Mat makeScene(int w, int h, std::uint64_t seed) {
+  testing::Rng rng{seed};
+  cv::Mat img(h, w, CV_8UC1, cv::Scalar(128));
+  for (int i = 0; i < 400; ++i) {
+    const int x = rng.below(w), y = rng.below(h), s = 4 + rng.below(30);
+    const cv::Scalar c(rng.below(256));
+    if (i % 2 == 0) {
+      cv::rectangle(img, cv::Rect(x, y, s, s / 2 + 2), c, cv::FILLED);
+    } else {
+      cv::circle(img, cv::Point(x, y), s / 2, c, cv::FILLED);
+    }
+  }
+  cv::GaussianBlur(img, img, cv::Size(3, 3), 0.8);
+  return img;
+}
+
+ImageView8 view(const cv::Mat& m) {
+  return {m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step[0])};
+}
+
+std::unique_ptr<OrbExtractor> makeExtractor(int max_features, int w = 640, int h = 480) {
+  OrbExtractorConfig c;
+  c.max_features = max_features;
+  c.width = w;
+  c.height = h;
+  auto e = OrbExtractor::create(c);
+  EXPECT_TRUE(e) << e.status().toString();
+  return std::move(*e);
+}
+
+TEST(OrbExtractor, FillsToFixedCountKeepingGivenCorners) {
+  const cv::Mat img = makeScene(640, 480, 1);
+  auto ex = makeExtractor(300);
+  const std::vector<Corner> given{{100.0f, 100.0f}, {5.0f, 5.0f}, {320.5f, 240.0f}, {630.0f, 200.0f}, {400.0f, 300.0f}};
+  OrbFeatures out(300);
+  ASSERT_TRUE(ex->extract(view(img), given, &out));
+  EXPECT_EQ(out.size(), 300);
+  ASSERT_EQ(out.descriptors.size(), out.features.size());
+  int n_given = 0;
+  std::vector<bool> seen(given.size(), false);
+  for (const OrbFeature& f : out.features) {
+    if (f.given_index < 0) continue;
+    ++n_given;
+    ASSERT_LT(f.given_index, static_cast<int>(given.size()));
+    seen[static_cast<std::size_t>(f.given_index)] = true;
+    EXPECT_FLOAT_EQ(f.x, given[static_cast<std::size_t>(f.given_index)].x);
+    EXPECT_FLOAT_EQ(f.y, given[static_cast<std::size_t>(f.given_index)].y);
+    EXPECT_EQ(f.level, 0);
+  }
+  // The two corners inside the 31-px ORB border are skipped, the other three described.
+  EXPECT_EQ(n_given, 3);
+  EXPECT_TRUE(seen[0]);
+  EXPECT_FALSE(seen[1]);
+  EXPECT_TRUE(seen[2]);
+  EXPECT_FALSE(seen[3]);
+  EXPECT_TRUE(seen[4]);
+  // Extra corners do not duplicate given ones.
+  for (const OrbFeature& f : out.features) {
+    if (f.given_index >= 0) continue;
+    for (const Corner& g : given) EXPECT_GE(std::hypot(f.x - g.x, f.y - g.y), 3.0f);
+  }
+}
+
+TEST(OrbExtractor, DeterministicAndShiftInvariant) {
+  const cv::Mat img = makeScene(640, 480, 2);
+  auto ex = makeExtractor(200);
+  const std::vector<Corner> given{{200.0f, 150.0f}, {300.0f, 260.0f}};
+  OrbFeatures a(200), b(200);
+  ASSERT_TRUE(ex->extract(view(img), given, &a));
+  ASSERT_TRUE(ex->extract(view(img), given, &b));
+  ASSERT_EQ(a.size(), b.size());
+  for (int i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a.descriptors[static_cast<std::size_t>(i)], b.descriptors[static_cast<std::size_t>(i)]);
+    EXPECT_EQ(a.features[static_cast<std::size_t>(i)].x, b.features[static_cast<std::size_t>(i)].x);
+  }
+  // The same scene shifted by (13, 7) px: the descriptor at the shifted corner is the same.
+  cv::Mat shifted(480, 640, CV_8UC1, cv::Scalar(128));
+  img(cv::Rect(0, 0, 640 - 13, 480 - 7)).copyTo(shifted(cv::Rect(13, 7, 640 - 13, 480 - 7)));
+  const std::vector<Corner> moved{{213.0f, 157.0f}, {313.0f, 267.0f}};
+  OrbFeatures c(200);
+  ASSERT_TRUE(ex->extract(view(shifted), moved, &c));
+  for (int g = 0; g < 2; ++g) {
+    const OrbDescriptor* da = nullptr;
+    const OrbDescriptor* dc = nullptr;
+    for (int i = 0; i < a.size(); ++i)
+      if (a.features[static_cast<std::size_t>(i)].given_index == g) da = &a.descriptors[static_cast<std::size_t>(i)];
+    for (int i = 0; i < c.size(); ++i)
+      if (c.features[static_cast<std::size_t>(i)].given_index == g) dc = &c.descriptors[static_cast<std::size_t>(i)];
+    ASSERT_NE(da, nullptr);
+    ASSERT_NE(dc, nullptr);
+    EXPECT_EQ(hammingDistance(*da, *dc), 0) << "corner " << g;
+  }
+  // Different corners have clearly different descriptors.
+  EXPECT_GT(hammingDistance(a.descriptors[0], a.descriptors[1]), 30);
+}
+
+TEST(OrbExtractor, RejectsBadConfigAndInput) {
+  OrbExtractorConfig c;
+  c.width = 640;
+  c.height = 480;
+  c.max_features = 0;
+  auto e = OrbExtractor::create(c);
+  ASSERT_FALSE(e);
+  EXPECT_NE(e.status().message().find("max_features"), std::string::npos);
+  c.max_features = 100;
+  c.width = 20;
+  e = OrbExtractor::create(c);
+  ASSERT_FALSE(e);
+  EXPECT_NE(e.status().message().find("image size"), std::string::npos);
+
+  auto ex = makeExtractor(100);
+  const cv::Mat small = makeScene(320, 240, 3);
+  OrbFeatures out(100);
+  Status s = ex->extract(view(small), {}, &out);
+  EXPECT_EQ(s.code(), Errc::kInvalid);
+  EXPECT_NE(s.message().find("configured for 640x480"), std::string::npos) << s.message();
+  OrbFeatures tiny(10);
+  s = ex->extract(view(makeScene(640, 480, 3)), {}, &tiny);
+  EXPECT_EQ(s.code(), Errc::kFull);
+}
+
+}  // namespace
+}  // namespace flyvo::reloc
