@@ -167,6 +167,7 @@ struct Slot {
   ImageT<float> depth;
   std::int64_t frame = -1;  // which rendered frame the slot holds, -1 when free
   Status status;
+  std::vector<std::uint8_t> png;  // the image, encoded by the worker that rendered it
 };
 
 Status writeDepthYaml(const fs::path& dir, double rate_hz) {
@@ -270,6 +271,9 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
         ImageViewT<float> depth = config.write_depth ? slot.depth.view() : ImageViewT<float>{};
         Status s = n == 1 ? renderer.render(poses[0], params, slot.image.view(), depth)
                           : renderer.renderBlurred(poses, n, params, slot.image.view(), depth);
+        // PNG compression costs about as much as rendering: do it here, in parallel, rather
+        // than in the single writer loop below.
+        if (s) s = io::encodePng(slot.image.view().asConst(), config.png_compression, &slot.png);
         {
           std::lock_guard<std::mutex> lock(mutex);
           slot.status = std::move(s);
@@ -292,7 +296,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
     const FramePlan& f = *kept[static_cast<std::size_t>(j)];
     if (!slot.status) {
       failure = slot.status;
-    } else if (Status s = writer.addFrame(f.t_ns, slot.image.view().asConst()); !s) {
+    } else if (Status s = writer.addEncodedFrame(f.t_ns, slot.png); !s) {
       failure = s;
     } else if (config.write_depth) {
       const float* d = slot.depth.data();

@@ -149,14 +149,23 @@ Status EurocWriter::open(const EurocWriterOptions& options) {
   return Status::ok();
 }
 
+Status encodePng(ImageView8 image, int compression, std::vector<std::uint8_t>* png) {
+  if (image.empty() || image.stride < image.width) return Status(Errc::kInvalid, "encodePng: empty image");
+  try {
+    // The view is only read; OpenCV's header wants a non-const pointer.
+    const cv::Mat mat(image.height, image.width, CV_8UC1, const_cast<std::uint8_t*>(image.data),
+                      static_cast<std::size_t>(image.stride));
+    const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, compression,
+                                     cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_DEFAULT};
+    if (!cv::imencode(".png", mat, *png, params)) return Status(Errc::kIo, "PNG encoding failed");
+  } catch (const cv::Exception& e) {
+    return Status(Errc::kIo, std::string("PNG encoding failed: ") + e.what());
+  }
+  return Status::ok();
+}
+
 Status EurocWriter::addFrame(std::int64_t t_ns, ImageView8 image) {
   if (!open_) return Status(Errc::kInvalid, "EurocWriter::addFrame: writer is not open");
-  if (frame_count_ > 0 && t_ns <= last_frame_t_ns_) {
-    return Status(Errc::kInvalid, cam_dir_ + ": frame timestamp " + std::to_string(t_ns) +
-                                      " ns is not after the previous one (" + std::to_string(last_frame_t_ns_) +
-                                      " ns)");
-  }
-  if (t_ns < 0) return Status(Errc::kInvalid, cam_dir_ + ": frame timestamp " + std::to_string(t_ns) + " ns < 0");
   if (image.empty() || image.width != options_.camera.width || image.height != options_.camera.height ||
       image.stride < image.width) {
     return Status(Errc::kInvalid, cam_dir_ + ": frame at " + std::to_string(t_ns) + " ns is " +
@@ -164,21 +173,22 @@ Status EurocWriter::addFrame(std::int64_t t_ns, ImageView8 image) {
                                       ", the camera is " + std::to_string(options_.camera.width) + "x" +
                                       std::to_string(options_.camera.height));
   }
+  if (Status s = encodePng(image, options_.png_compression, &png_); !s) {
+    return Status(s.code(), cam_dir_ + ": frame at " + std::to_string(t_ns) + " ns: " + s.message());
+  }
+  return addEncodedFrame(t_ns, png_);
+}
+
+Status EurocWriter::addEncodedFrame(std::int64_t t_ns, std::span<const std::uint8_t> png) {
+  if (!open_) return Status(Errc::kInvalid, "EurocWriter::addFrame: writer is not open");
+  if (frame_count_ > 0 && t_ns <= last_frame_t_ns_) {
+    return Status(Errc::kInvalid, cam_dir_ + ": frame timestamp " + std::to_string(t_ns) +
+                                      " ns is not after the previous one (" + std::to_string(last_frame_t_ns_) +
+                                      " ns)");
+  }
+  if (t_ns < 0) return Status(Errc::kInvalid, cam_dir_ + ": frame timestamp " + std::to_string(t_ns) + " ns < 0");
   const std::string name = std::to_string(t_ns) + ".png";
   const fs::path png_path = fs::path(cam_dir_) / "data" / name;
-  std::vector<unsigned char> png;
-  try {
-    // The view is only read; OpenCV's header wants a non-const pointer.
-    const cv::Mat mat(image.height, image.width, CV_8UC1, const_cast<std::uint8_t*>(image.data),
-                      static_cast<std::size_t>(image.stride));
-    const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, options_.png_compression,
-                                     cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_DEFAULT};
-    if (!cv::imencode(".png", mat, png, params)) {
-      return Status(Errc::kIo, png_path.string() + ": PNG encoding failed");
-    }
-  } catch (const cv::Exception& e) {
-    return Status(Errc::kIo, png_path.string() + ": PNG encoding failed: " + e.what());
-  }
   std::ofstream out(png_path, std::ios::binary | std::ios::trunc);
   if (!out) return Status(Errc::kIo, png_path.string() + ": cannot open for writing");
   out.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));

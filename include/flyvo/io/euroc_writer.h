@@ -13,7 +13,9 @@
 
 #include <cstdint>
 #include <fstream>
+#include <span>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -33,6 +35,10 @@ struct EurocWriterOptions {
   std::string comment = "flyvo";  // sensor.yaml comment line (no newlines)
 };
 
+// Encodes an 8-bit grey image as PNG at a fixed compression level (0..9) into *png, reusing its
+// capacity. Thread-safe; the bytes depend only on the pixels and the level.
+Status encodePng(ImageView8 image, int compression, std::vector<std::uint8_t>* png);
+
 // One writer per folder, used from one thread at a time.
 class EurocWriter {
  public:
@@ -48,6 +54,9 @@ class EurocWriter {
 
   // One frame; t_ns must increase and the image must be the camera's size.
   Status addFrame(std::int64_t t_ns, ImageView8 image);
+  // The same for a frame already encoded with encodePng() (e.g. on a worker thread, so a
+  // multi-threaded producer does not serialise on PNG compression).
+  Status addEncodedFrame(std::int64_t t_ns, std::span<const std::uint8_t> png);
 
   // Ground truth of the body frame (EuRoC convention) with velocity in the world frame; IMU
   // biases are written as zero. t_ns must increase.
@@ -75,6 +84,7 @@ class EurocWriter {
   std::size_t frame_count_ = 0;
   std::size_t gt_count_ = 0;
   bool open_ = false;
+  std::vector<std::uint8_t> png_;  // encoding buffer, reused across frames
 };
 
 }  // namespace flyvo::io
