@@ -2,4 +2,4 @@
 add_library(flyvo_frontend STATIC sparse_image_align.cpp feature_align.cpp pose_optimizer.cpp reprojector.cpp
                                   tracker.cpp)
 add_library(flyvo::frontend ALIAS flyvo_frontend)
-target_link_libraries(flyvo_frontend PUBLIC flyvo::core flyvo::vision flyvo::map PRIVATE flyvo::options)
+target_link_libraries(flyvo_frontend PUBLIC flyvo::core flyvo::vision flyvo::map flyvo::mapping PRIVATE flyvo::options)

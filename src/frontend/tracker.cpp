@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <string>
+#include <utility>
 
 namespace flyvo::frontend {
 namespace {
@@ -49,13 +50,10 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   if (cam.width <= 0 || cam.height <= 0 || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
     return {Errc::kInvalid, "Tracker: camera size and focal lengths must be positive"};
   }
-  if (cam.distortion != DistortionModel::kNone) {
-    return {Errc::kUnsupported,
-            "Tracker: the front end projects with a pinhole model; undistort the images first "
-            "(camera has a distortion model)"};
-  }
+  if (Status s = undistort_.configure(cam); !s) return s;
   config_ = config;
-  cam_ = cam;
+  cam_ = undistort_.pinhole();
+  if (undistort_.active()) undistorted_ = Image8(cam.width, cam.height);
   for (auto& p : pyramids_) {
     if (Status s = p.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
   }
@@ -86,18 +84,44 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_pw_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_level_.resize(static_cast<std::size_t>(dc.max_corners));
+  depth_filter_.reset();
+  if (config.use_depth_filter) {
+    auto df = mapping::DepthFilter::create(config.depth_filter, cam_);
+    if (!df) return {df.status().code(), "Tracker depth filter: " + df.status().message()};
+    depth_filter_.emplace(std::move(*df));
+    seed_px_.resize(static_cast<std::size_t>(dc.max_corners));
+    converged_.resize(static_cast<std::size_t>(std::max(1, config.max_converged_per_frame)));
+  }
+  converged_points_ = 0;
   reset();
   return Status::ok();
 }
 
 void Tracker::reset() {
   map_.clear();
+  // Seeds of the old map would converge into the new one at the wrong scale.
+  while (depth_filter_ && depth_filter_->size() > 0) {
+    (void)depth_filter_->removeKeyframe(depth_filter_->seed(0).ref_keyframe_id);
+  }
   state_ = TrackingState::kInitialising;
   n_last_ = 0;
   have_last_ = false;
   T_c_w_ = SE3();
   T_last_w_ = SE3();
   T_cur_last_ = SE3();
+}
+
+ImageView8 Tracker::toPinhole(const ImageView8& img) {
+  if (!undistort_.active() || img.width != cam_.width || img.height != cam_.height || img.data == nullptr) return img;
+  undistort_.apply(img, undistorted_.view());
+  return std::as_const(undistorted_).view();
+}
+
+bool Tracker::depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px,
+                             double* d) const {
+  Eigen::Vector2f src;
+  if (!undistort_.distortedPixel(px, &src)) return false;
+  return depth.depthAt(t_ns, src, d) && *d > 0.0;
 }
 
 Status Tracker::bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
@@ -134,10 +158,20 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
     return {Errc::kInvalid, "Tracker::initialiseFromPoints: " + std::to_string(px.size()) +
                                 " points exceed detector.max_corners = " + std::to_string(boot_level_.size())};
   }
+  if (p_w.size() != px.size()) return {Errc::kInvalid, "Tracker::initialiseFromPoints: pixel and point counts differ"};
   ++frame_counter_;
-  if (Status s = pyramids_[cur_].build(img); !s) return s;
+  if (Status s = pyramids_[cur_].build(toPinhole(img)); !s) return s;
   std::fill(boot_level_.begin(), boot_level_.end(), 0);
-  Status s = bootstrap(t_ns, T_w_c, px, p_w, std::span<const int>(boot_level_.data(), px.size()));
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < px.size(); ++i) {
+    Eigen::Vector2f q;
+    if (!undistort_.pinholePixel(px[i], &q) || !cam_.isInFrame(q.cast<double>())) continue;
+    boot_px_[m] = q;
+    boot_pw_[m] = p_w[i];
+    ++m;
+  }
+  Status s = bootstrap(t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
+                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m));
   if (s) cur_ = 1 - cur_;
   return s;
 }
@@ -145,7 +179,7 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
 Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
                                     const DepthSource& depth) {
   ++frame_counter_;
-  if (Status s = pyramids_[cur_].build(img); !s) return s;
+  if (Status s = pyramids_[cur_].build(toPinhole(img)); !s) return s;
   detector_.resetOccupancy();
   const int n = detector_.detect(pyramids_[cur_], corners_);
   std::size_t m = 0;
@@ -153,7 +187,7 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
     const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
     double d = 0.0;
     const Eigen::Vector2f px(c.u, c.v);
-    if (!depth.depthAt(t_ns, px, &d) || !(d > 0.0)) continue;
+    if (!depthAtPinhole(depth, t_ns, px, &d)) continue;
     const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
     boot_px_[m] = px;
     boot_pw_[m] = T_w_c * p_c;
@@ -174,7 +208,7 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
     const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
     double d = 0.0;
     const Eigen::Vector2f px(c.u, c.v);
-    if (!depth_source_->depthAt(t_ns, px, &d) || !(d > 0.0)) continue;
+    if (!depthAtPinhole(*depth_source_, t_ns, px, &d)) continue;
     const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
     const map::PointId id = map_.addPoint(T_w_c * p_c, kf, px, c.level);
     if (id == map::kInvalidId) break;
@@ -183,6 +217,42 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
       last_matches_[static_cast<std::size_t>(n_last_++)] = FeatureMatch{id, px, c.level};
     }
   }
+  return added;
+}
+
+void Tracker::startSeeds(map::KeyframeId kf, const SE3& T_w_c) {
+  if (!depth_filter_ || !(last_mean_depth_ > 0.0)) return;
+  // Corners in cells not taken by tracked points (the occupancy was set by the caller).
+  const int n = detector_.detect(pyramids_[cur_], corners_);
+  const std::size_t m = std::min(static_cast<std::size_t>(n), seed_px_.size());
+  for (std::size_t i = 0; i < m; ++i) {
+    seed_px_[i] = mapping::SeedPixel{Eigen::Vector2d(corners_[i].u, corners_[i].v), corners_[i].level};
+  }
+  const int levels = pyramids_[cur_].levels();
+  for (int l = 0; l < levels; ++l) level_views_[static_cast<std::size_t>(l)] = pyramids_[cur_].level(l);
+  // Seeds are keyed by the keyframe's frame id: map slots are recycled.
+  (void)depth_filter_->addKeyframe(static_cast<std::int64_t>(map_.keyframe(kf).frame_id), T_w_c,
+                                   std::span<const ImageView8>(level_views_.data(), static_cast<std::size_t>(levels)),
+                                   std::span<const mapping::SeedPixel>(seed_px_.data(), m), last_mean_depth_,
+                                   std::max(0.1 * last_mean_depth_, last_min_depth_));
+}
+
+int Tracker::insertConverged(int n) {
+  int added = 0;
+  for (int i = 0; i < n; ++i) {
+    const mapping::ConvergedPoint& c = converged_[static_cast<std::size_t>(i)];
+    map::KeyframeId kf = map::kInvalidId;
+    for (int k = 0; k < config_.map.max_keyframes; ++k) {
+      if (map_.isKeyframe(k) && static_cast<std::int64_t>(map_.keyframe(k).frame_id) == c.ref_keyframe_id) {
+        kf = k;
+        break;
+      }
+    }
+    if (kf == map::kInvalidId) continue;  // its keyframe left the window
+    if (map_.addPoint(c.p_w, kf, c.px_ref.cast<float>(), c.level) == map::kInvalidId) break;
+    ++added;
+  }
+  converged_points_ += added;
   return added;
 }
 
@@ -200,7 +270,11 @@ void Tracker::addKeyframe(FrameResult* result) {
     last_matches_[static_cast<std::size_t>(k++)] = m;
   }
   n_last_ = k;
-  seedNewPoints(kf, t_ns_, T_w_c);
+  if (depth_source_ != nullptr) {
+    seedNewPoints(kf, t_ns_, T_w_c);
+  } else {
+    startSeeds(kf, T_w_c);
+  }
   result->is_keyframe = true;
 }
 
@@ -263,7 +337,10 @@ void Tracker::track(FrameResult* result) {
       if (!map_.isKeyframe(ob.keyframe)) continue;
       point_obs_[k++] = PointObservation{map_.keyframe(ob.keyframe).T_w_c.inverse(), ob.px.cast<double>()};
     }
-    point_obs_[k++] = PointObservation{T_c_w_, m.px.cast<double>()};
+    // Keyframe observations only, as SVO does. Adding the current frame's would pull the point
+    // onto a pose that was itself just fitted to it: over the short baselines between
+    // keyframes, points and poses then drift together (on a 7 m survey the translation came
+    // out 4x too short, with the motion absorbed into rotation).
     if (k >= 2) {
       Eigen::Vector3d p_w = p.p_w;
       if (refinePoint(cam_, std::span<const PointObservation>(point_obs_.data(), k), config_.refine_iterations, &p_w)) {
@@ -283,6 +360,19 @@ void Tracker::track(FrameResult* result) {
     depth_sum += (T_c_w_ * map_.point(matches_[i].point).p_w).z();
   }
   const double mean_depth = n_in > 0 ? depth_sum / static_cast<double>(n_in) : 0.0;
+  double min_depth = mean_depth;
+  for (std::size_t i = 0; i < n_in; ++i) {
+    min_depth = std::min(min_depth, (T_c_w_ * map_.point(matches_[i].point).p_w).z());
+  }
+  last_mean_depth_ = mean_depth;
+  last_min_depth_ = min_depth;
+  if (depth_filter_ && depth_source_ == nullptr && depth_filter_->size() > 0) {
+    const int levels = cur.levels();
+    for (int l = 0; l < levels; ++l) level_views_[static_cast<std::size_t>(l)] = cur.level(l);
+    auto up = depth_filter_->update(std::span<const ImageView8>(level_views_.data(), static_cast<std::size_t>(levels)),
+                                    T_c_w_.inverse(), std::span<mapping::ConvergedPoint>(converged_));
+    if (up) insertConverged(up->converged_written);
+  }
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
   const map::KeyframeId nearest = map_.nearestKeyframe(center);
   if (nearest == map::kInvalidId ||
@@ -299,7 +389,7 @@ FrameResult Tracker::processFrame(const ImageView8& img, std::int64_t t_ns) {
   result.frame_id = ++frame_counter_;
   result.t_ns = t_ns;
   t_ns_ = t_ns;
-  if (!pyramids_[cur_].build(img)) {
+  if (!pyramids_[cur_].build(toPinhole(img))) {
     result.state = state_;
     return result;
   }

@@ -5,5 +5,5 @@ flyvo_add_test(test_frontend_feature SOURCES test_feature_align.cpp LIBS flyvo::
 target_include_directories(test_frontend_feature PRIVATE ${_scene_dir})
 flyvo_add_test(test_frontend_pose_map SOURCES test_pose_map.cpp LIBS flyvo::frontend LABELS unit)
 target_include_directories(test_frontend_pose_map PRIVATE ${_scene_dir})
-flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend LABELS pipeline)
+flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend flyvo::alloc_counter LABELS pipeline)
 target_include_directories(test_frontend_tracker PRIVATE ${_scene_dir})

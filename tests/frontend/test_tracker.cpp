@@ -7,37 +7,9 @@
 #include <new>
 #include <vector>
 
+#include "alloc_counter.h"
 #include "flyvo/frontend/tracker.h"
 #include "plane_scene.h"
-
-// Counts every global operator new in this executable, to prove the per-frame path does not
-// allocate once the tracker is configured and warmed up.
-namespace {
-std::atomic<long> g_news{0};
-}
-// The replacements below pair malloc with free by construction; GCC cannot see that.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t n) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, std::align_val_t a) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t al = static_cast<std::size_t>(a);
-  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n, std::align_val_t a) { return operator new(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 
 namespace flyvo::frontend {
 namespace {
@@ -110,9 +82,9 @@ TEST_F(TrackerTest, TracksRenderedSurveyWithGroundTruthDepth) {
   double max_err = 0.0, max_rot_deg = 0.0, sq_err = 0.0;
   long news_after_warmup = 0;
   for (int k = 0; k < kFrames; ++k) {
-    const long before = g_news.load();
+    const auto before = testsupport::processAllocs().allocations;
     const FrameResult r = tracker.processFrame(frame(k), stamp(k));
-    if (k >= 5) news_after_warmup += g_news.load() - before;
+    if (k >= 5) news_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
     ASSERT_TRUE(r.pose_valid) << "frame " << k << " state " << trackingStateName(r.state) << " inliers "
                               << r.n_inliers << " matches " << r.n_matches;
     EXPECT_EQ(r.state, TrackingState::kTracking);
@@ -184,16 +156,99 @@ TEST_F(TrackerTest, WithoutDepthSourceStaysInitialising) {
   }
 }
 
-TEST(TrackerConfigTest, RejectsDistortionAndBadLevels) {
+// The monocular path: a map from given points (as the two-view initialiser would give), no
+// depth source, so every later point must come from the depth filter.
+TEST_F(TrackerTest, DepthFilterAddsPointsWithoutDepthSource) {
+  Tracker tracker;
+  ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+  const SE3 T_w0 = truePose(0);
+  std::vector<Eigen::Vector2f> px;
+  std::vector<Eigen::Vector3d> p_w;
+  for (int v = 20; v < cam_->height - 20; v += 24) {
+    for (int u = 20; u < cam_->width - 20; u += 24) {
+      Eigen::Vector3d p;
+      if (testing::rayToGround(*cam_, T_w0, u, v, &p) <= 0.0) continue;
+      px.emplace_back(static_cast<float>(u), static_cast<float>(v));
+      p_w.push_back(T_w0.inverse() * p);  // the tracker's world is the first camera
+    }
+  }
+  const Status init = tracker.initialiseFromPoints(frame(0), stamp(0), SE3(), px, p_w);
+  ASSERT_TRUE(init.isOk()) << init.toString();
+  double sq_err = 0.0;
+  for (int k = 1; k < kFrames; ++k) {
+    const FrameResult r = tracker.processFrame(frame(k), stamp(k));
+    ASSERT_TRUE(r.pose_valid) << "frame " << k << " inliers " << r.n_inliers << " seeds " << tracker.activeSeeds();
+    const SE3 truth = T_w0.inverse() * truePose(k);
+    sq_err += (r.T_w_c.translation() - truth.translation()).squaredNorm();
+  }
+  const double path = 0.012 * (kFrames - 1);
+  const double rmse = std::sqrt(sq_err / (kFrames - 1));
+  std::printf("depth filter: %d points converged, %d seeds active, position RMSE %.4f m (%.2f%% of %.2f m)\n",
+              tracker.convergedPoints(), tracker.activeSeeds(), rmse, 100.0 * rmse / path, path);
+  EXPECT_GT(tracker.convergedPoints(), 20);
+  EXPECT_LT(rmse, 0.005 * path);
+}
+
+TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   Tracker tracker;
   CameraModel cam = testing::testCamera();
   cam.distortion = DistortionModel::kRadTan;
-  EXPECT_EQ(tracker.configure(TrackerConfig{}, cam).code(), Errc::kUnsupported);
+  cam.d = {-0.28, 0.07, 2e-4, 2e-5};
+  ASSERT_TRUE(tracker.configure(TrackerConfig{}, cam).isOk());
+  EXPECT_EQ(tracker.trackingCamera().distortion, DistortionModel::kNone);
+  EXPECT_EQ(tracker.trackingCamera().fx, cam.fx);
   TrackerConfig c;
   c.align.max_level = 5;
   const Status s = tracker.configure(c, testing::testCamera());
   EXPECT_EQ(s.code(), Errc::kInvalid);
   EXPECT_NE(s.message().find("align.max_level"), std::string::npos);
+}
+
+// The same flight seen through an EuRoC-like radtan lens: the tracker resamples to pinhole
+// and must keep the pinhole run's accuracy.
+class GroundTruthDepthDistorted : public DepthSource {
+ public:
+  explicit GroundTruthDepthDistorted(const CameraModel& cam) : cam_(cam) {}
+  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
+    const int k = static_cast<int>(t_ns / kDtNs);
+    *depth_m = testing::rayToGroundDistorted(cam_, truePose(k), px.x(), px.y(), nullptr);
+    return *depth_m > 0.0;
+  }
+
+ private:
+  CameraModel cam_;
+};
+
+TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
+  CameraModel cam = *cam_;
+  cam.distortion = DistortionModel::kRadTan;
+  cam.d = {-0.28, 0.07, 2e-4, 2e-5};
+  constexpr int kN = 60;
+  std::vector<Image8> images(kN);
+  for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
+  Tracker tracker;
+  ASSERT_TRUE(tracker.configure(config(), cam).isOk());
+  const GroundTruthDepthDistorted depth(cam);
+  tracker.setDepthSource(&depth);
+  const SE3 T_w0 = truePose(0);
+  double sq_err = 0.0, max_rot_deg = 0.0;
+  long news_after_warmup = 0;
+  for (int k = 0; k < kN; ++k) {
+    const auto before = testsupport::processAllocs().allocations;
+    const FrameResult r = tracker.processFrame(std::as_const(images[static_cast<std::size_t>(k)]).view(), stamp(k));
+    if (k >= 5) news_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
+    ASSERT_TRUE(r.pose_valid) << "frame " << k << " inliers " << r.n_inliers;
+    const SE3 truth = T_w0.inverse() * truePose(k);
+    sq_err += (r.T_w_c.translation() - truth.translation()).squaredNorm();
+    max_rot_deg = std::max(max_rot_deg, logSO3((truth.inverse() * r.T_w_c).unitQuaternion()).norm() * 57.29577951308232);
+  }
+  const double path = 0.012 * (kN - 1);
+  const double rmse = std::sqrt(sq_err / kN);
+  std::printf("radtan: position RMSE %.4f m (%.2f%% of %.2f m), max rotation error %.3f deg\n", rmse,
+              100.0 * rmse / path, path, max_rot_deg);
+  EXPECT_LT(rmse, 0.005 * path);
+  EXPECT_LT(max_rot_deg, 0.3);
+  EXPECT_EQ(news_after_warmup, 0) << "the resampling must not allocate per frame";
 }
 
 }  // namespace

@@ -90,6 +90,36 @@ inline void renderGround(const CameraModel& cam, const SE3& T_w_c, Image8* img) 
   }
 }
 
+// Ground point and z-depth through pixel (u, v) of a camera with distortion (the pixel's
+// bearing from cam.unproject); negative when the pixel has no bearing or misses the ground.
+inline double rayToGroundDistorted(const CameraModel& cam, const SE3& T_w_c, double u, double v, Eigen::Vector3d* p_w) {
+  Eigen::Vector3d b;
+  if (!cam.unproject(Eigen::Vector2d(u, v), &b) || !(b.z() > 1e-9)) return -1.0;
+  const Eigen::Vector3d d_w = T_w_c.unitQuaternion() * (b / b.z());
+  const Eigen::Vector3d& o = T_w_c.translation();
+  if (std::abs(d_w.z()) < 1e-12) return -1.0;
+  const double lambda = -o.z() / d_w.z();
+  if (p_w) *p_w = o + lambda * d_w;
+  return lambda;
+}
+
+// renderGround for a camera with distortion.
+inline void renderGroundDistorted(const CameraModel& cam, const SE3& T_w_c, Image8* img) {
+  img->resize(cam.width, cam.height);
+  for (int v = 0; v < cam.height; ++v) {
+    std::uint8_t* row = img->data() + static_cast<std::ptrdiff_t>(v) * cam.width;
+    for (int u = 0; u < cam.width; ++u) {
+      double sum = 0.0;
+      for (int s = 0; s < 4; ++s) {
+        Eigen::Vector3d p_w;
+        const double su = u - 0.25 + 0.5 * (s & 1), sv = v - 0.25 + 0.5 * (s >> 1);
+        sum += rayToGroundDistorted(cam, T_w_c, su, sv, &p_w) > 0.0 ? groundTexture(p_w.x(), p_w.y()) : 0.0;
+      }
+      row[u] = static_cast<std::uint8_t>(std::clamp(std::lround(0.25 * sum), 0L, 255L));
+    }
+  }
+}
+
 inline CameraModel testCamera(int width = 752, int height = 480) {
   CameraModel cam;
   cam.width = width;

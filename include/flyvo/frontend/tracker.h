@@ -9,15 +9,26 @@
 // (outliers dropped) -> refinement of a bounded number of points -> keyframe decision
 // (distance to the nearest keyframe > keyframe_distance_ratio x mean scene depth).
 //
-// Map bootstrapping and new points come, for now, from a DepthSource (ground-truth depth
-// on synthetic sequences), or from initialiseFromPoints() (the two-view initialiser's output).
-// The depth filter will replace the DepthSource for new keyframes.
+// Map bootstrapping comes from a DepthSource (ground-truth depth on synthetic sequences) or
+// from initialiseFromPoints() (the two-view initialiser's output). New points come from the
+// DepthSource when there is one, else from the depth filter (mapping::DepthFilter): every
+// new keyframe starts seeds at its free corners, every tracked frame updates them, and
+// converged seeds become map points of their reference keyframe. The filter runs in this
+// thread for now (SVO runs it in the mapper thread).
+//
+// Cameras with distortion (radtan, equidistant) are handled by resampling each frame once to a
+// pinhole image of the same intrinsics (vision::Undistorter, maps precomputed in configure),
+// so alignment, reprojection and refinement all keep the closed-form pinhole fast path; a
+// pinhole camera skips the resampling. Poses are unaffected; pixels in FrameResult-related
+// state (map observations) are pinhole pixels of trackingCamera().
 //
 // Single thread and deterministic: the same frames give the same output bit for bit (no
 // clocks or randomness influence results; stage times are measured but only reported).
 // configure() sizes everything; processFrame() allocates nothing.
 
+#include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -32,8 +43,10 @@
 #include "flyvo/frontend/sparse_image_align.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/map/map.h"
+#include "flyvo/mapping/depth_filter.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/pyramid.h"
+#include "flyvo/vision/undistort.h"
 
 namespace flyvo::frontend {
 
@@ -41,6 +54,7 @@ enum class TrackingState { kInitialising, kTracking, kLost };
 const char* trackingStateName(TrackingState state);
 
 // Depth (metres along the camera z axis) of the scene at a pixel of the frame taken at t_ns.
+// The pixel is in the camera's own image (distorted, as given to processFrame).
 class DepthSource {
  public:
   virtual ~DepthSource() = default;
@@ -61,6 +75,10 @@ struct TrackerConfig {
   double keyframe_distance_ratio = 0.12;
   // Start sparse alignment from the last frame-to-frame motion instead of zero motion.
   bool constant_velocity_prior = true;
+  // Without a DepthSource: seed new keyframes into the depth filter.
+  bool use_depth_filter = true;
+  mapping::DepthFilterConfig depth_filter;
+  int max_converged_per_frame = 100;  // converged seeds turned into points per frame, at most
 
   Status validate() const;
 };
@@ -95,6 +113,8 @@ class Tracker {
  public:
   Status configure(const TrackerConfig& config, const CameraModel& cam);
   const TrackerConfig& config() const { return config_; }
+  // The pinhole camera the front end works in (the configured one without its distortion).
+  const CameraModel& trackingCamera() const { return cam_; }
 
   // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
   void setDepthSource(const DepthSource* source) { depth_source_ = source; }
@@ -102,7 +122,7 @@ class Tracker {
   // Bootstraps the map from one frame whose pose is known: corners of `img`, depths from
   // `depth`. Moves to kTracking.
   Status initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c, const DepthSource& depth);
-  // Bootstraps from given pixels of `img` and their world points (e.g. the two-view
+  // Bootstraps from given pixels of `img` (in the configured camera's image) and their world points (e.g. the two-view
   // initialiser's triangulation). Moves to kTracking.
   Status initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
                               std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w);
@@ -121,9 +141,16 @@ class Tracker {
   void track(FrameResult* result);
   void addKeyframe(FrameResult* result);
   int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
+  void startSeeds(map::KeyframeId kf, const SE3& T_w_c);
+  int insertConverged(int n);
+  // The frame as the front end sees it: img itself, or its pinhole resampling.
+  ImageView8 toPinhole(const ImageView8& img);
+  bool depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px, double* d) const;
 
   TrackerConfig config_;
-  CameraModel cam_;
+  CameraModel cam_;  // pinhole
+  vision::Undistorter undistort_;
+  Image8 undistorted_;  // camera-sized when undistort_ is active
   const DepthSource* depth_source_ = nullptr;
   TrackingState state_ = TrackingState::kInitialising;
   std::uint64_t frame_counter_ = 0;
@@ -149,6 +176,21 @@ class Tracker {
   std::vector<std::uint8_t> inlier_;
   std::vector<vision::Corner> corners_;
   std::vector<PointObservation> point_obs_;
+  // Depth filter (monocular path).
+  std::optional<mapping::DepthFilter> depth_filter_;
+  std::vector<mapping::SeedPixel> seed_px_;
+  std::vector<mapping::ConvergedPoint> converged_;
+  std::array<ImageView8, vision::ImagePyramid::kMaxLevels> level_views_{};
+  double last_mean_depth_ = 0.0;
+  double last_min_depth_ = 0.0;
+  int converged_points_ = 0;  // since configure, for tests and logs
+
+ public:
+  // Map points that came from the depth filter since configure().
+  int convergedPoints() const { return converged_points_; }
+  int activeSeeds() const { return depth_filter_ ? depth_filter_->size() : 0; }
+
+ private:
   // Bootstrap scratch.
   std::vector<Eigen::Vector2f> boot_px_;
   std::vector<Eigen::Vector3d> boot_pw_;
