@@ -29,7 +29,7 @@ if ((${#missing[@]})); then
 fi
 
 stamp="$sysroot/.flyvo-sysroot"
-want="bookworm arm64 ${target_packages[*]}"
+want="bookworm arm64 fixups-2 ${target_packages[*]}"
 if [[ -f $stamp && $(cat "$stamp") == "$want" ]]; then
   echo "setup-aarch64: sysroot $sysroot is up to date"
   exit 0
@@ -61,7 +61,8 @@ done < <(find "$sysroot.tmp" -type l -print0)
 multiarch="$sysroot.tmp/usr/lib/aarch64-linux-gnu"
 for lib in blas lapack; do
   if [[ ! -e $multiarch/lib$lib.so.3 ]]; then
-    impl=$(find "$multiarch" -path "*/lib$lib.so.3" -not -type l 2>/dev/null | head -1)
+    # Debian keeps the implementation in a subfolder (blas/, lapack/, openblas-pthread/).
+    impl=$(find "$multiarch" -mindepth 2 -name "lib$lib.so.3" 2>/dev/null | sort | head -1)
     [[ -n $impl ]] && ln -sfn "$(realpath --relative-to="$multiarch" "$impl")" "$multiarch/lib$lib.so.3"
   fi
 done
