@@ -24,6 +24,12 @@ else()
   message(STATUS "OpenCV: parts found in ${FLYVO_OPENCV_INCLUDE_DIR}")
 endif()
 
+# yaml-cpp 0.7 exports a bare `yaml-cpp` target; give it the project's namespace.
+find_package(yaml-cpp REQUIRED)
+add_library(flyvo_yaml INTERFACE)
+target_link_libraries(flyvo_yaml INTERFACE yaml-cpp)
+add_library(flyvo::yaml ALIAS flyvo_yaml)
+
 if(FLYVO_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)

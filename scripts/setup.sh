@@ -6,6 +6,8 @@ set -euo pipefail
 packages=(
   cmake ninja-build pkg-config g++ make git file
   libeigen3-dev
+  # The onboard binary's configuration file (line/column marks in its errors).
+  libyaml-cpp-dev
   # Only the OpenCV -dev parts flyvo links; the full libopencv-dev drags in VTK and Qt.
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libopencv-calib3d-dev libopencv-features2d-dev libopencv-video-dev libopencv-flann-dev
