@@ -1,0 +1,69 @@
+#pragma once
+// Monocular visual odometry as one object: the two-view initialiser, the tracker and what to do
+// after a loss. flyvo-replay runs it on the calling thread; the pipeline runs it on its tracker
+// thread, with the depth filter behind a mapping::MapperLink on the mapper thread.
+//
+//   initialising --(two-view map, or a depth source)--> tracking --(too few inliers)--> lost
+//   lost --(relocalised in the same map)--> tracking            (world frame kept)
+//   lost --(lost_reinit_frames without relocalising)--> initialising   (new world frame:
+//        reset_counter is raised, the old map is dropped)
+//
+// The initialiser's KLT and RANSAC allocate (OpenCV); so does nothing else once configured.
+// Tracking frames allocate nothing.
+
+#include <cstdint>
+#include <optional>
+
+#include "flyvo/camera/camera_model.h"
+#include "flyvo/core/image.h"
+#include "flyvo/core/status.h"
+#include "flyvo/frontend/initializer.h"
+#include "flyvo/frontend/tracker.h"
+#include "flyvo/geometry/se3.h"
+#include "flyvo/geometry/trajectory.h"
+
+namespace flyvo::frontend {
+
+struct OdometryConfig {
+  TrackerConfig tracker;
+  InitializerConfig initializer;
+  // Lost for this many frames without recovering: re-initialise with a new map.
+  // 0 = never (stay lost; the trajectory stops).
+  int lost_reinit_frames = 35;
+
+  Status validate() const;
+};
+
+struct OdometryResult {
+  FrameResult frame;                 // the tracker's view of this frame
+  // Set on the frame that completed a two-view initialisation: the reference frame's pose
+  // (the world origin), whose timestamp is earlier than this frame's.
+  std::optional<StampedPose> init_reference;
+  std::uint8_t reset_counter = 0;    // raised every time the world frame changes
+  bool initialised_now = false;
+};
+
+class Odometry {
+ public:
+  Status configure(const OdometryConfig& config, const CameraModel& cam);
+  const OdometryConfig& config() const { return config_; }
+
+  OdometryResult processFrame(const ImageView8& img, std::int64_t t_ns);
+
+  Tracker& tracker() { return tracker_; }
+  const Tracker& tracker() const { return tracker_; }
+  TrackingState state() const { return tracker_.state(); }
+  std::uint8_t resetCounter() const { return reset_counter_; }
+
+ private:
+  OdometryConfig config_;
+  CameraModel cam_;
+  Tracker tracker_;
+  std::optional<Initializer> initializer_;
+  std::uint8_t reset_counter_ = 0;
+  int lost_frames_ = 0;
+  std::vector<Eigen::Vector2f> init_px_;
+  std::vector<Eigen::Vector3d> init_pw_;
+};
+
+}  // namespace flyvo::frontend

@@ -1,0 +1,133 @@
+#pragma once
+// The real-time pipeline: four threads joined only by single-producer/single-consumer rings of
+// small POD messages (see ../shared/DESIGN.md).
+//
+//   camera  --FrameMsg-->  tracker  --PoseMsg-->  output (PoseSinks: TUM log, MAVLink)
+//     ^  frame slots back    |   ^
+//     +----------------------+   | converged points, relocalisation results
+//                        mapper jobs  (keyframes, frames for the depth filter)
+//                                v   |
+//                               mapper
+//
+// Every buffer (frame slots, pyramids, seeds, keyframes, points, messages) is sized from the
+// configuration by create(); after start() no stage allocates. When the tracker falls behind
+// the newest frame wins and the older ones are dropped and counted. A full pool or ring is
+// never silent: each refusal has a counter in PipelineCounters.
+//
+// Threaded mode runs the stages on their own threads. Sequential mode (for tests) runs camera,
+// tracker, mapper and output in turn on the caller's thread, deterministically: the same
+// frames give the same poses bit for bit.
+
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "flyvo/camera/camera_model.h"
+#include "flyvo/core/perf.h"
+#include "flyvo/core/status.h"
+#include "flyvo/frontend/odometry.h"
+#include "flyvo/hal/camera.h"
+
+namespace flyvo::pipeline {
+
+// Tracker -> output: one per processed frame. Trivially copyable (ring message).
+struct PoseMsg {
+  std::uint64_t frame_id = 0;       // tracker's frame counter (1-based)
+  std::uint64_t sequence = 0;       // camera's device sequence
+  std::int64_t t_ns = 0;            // image timestamp (sensor clock)
+  std::int64_t t_received_ns = 0;   // monotonic: the HAL handed the frame out
+  std::int64_t t_pose_ns = 0;       // monotonic: the tracker finished it
+  double q_w_c[4] = {1.0, 0.0, 0.0, 0.0};  // w, x, y, z
+  double p_w_c[3] = {0.0, 0.0, 0.0};       // camera centre in the world frame, m
+  float quality = 0.0f;             // tracking quality in [0, 1]
+  std::int32_t n_inliers = 0;
+  std::uint8_t state = 0;           // frontend::TrackingState
+  std::uint8_t reset_counter = 0;   // raised when the world frame changes (re-initialisation)
+  bool pose_valid = false;
+  bool is_keyframe = false;
+
+  SE3 T_w_c() const;
+  void setPose(const SE3& T_w_c);
+};
+
+// Receives poses on the output thread, in frame order. onPose() must not block for long and, in
+// steady state, must not allocate. flush() is called about once a second and at shutdown.
+class PoseSink {
+ public:
+  virtual ~PoseSink() = default;
+  virtual void onPose(const PoseMsg& pose) = 0;
+  virtual void flush() {}
+};
+
+// Real-time settings of one thread. Refused settings are reported once and ignored.
+struct ThreadSettings {
+  int fifo_priority = 0;  // SCHED_FIFO priority 1..99; 0 = leave the default scheduler
+  int cpu = -1;           // pin to this CPU; -1 = no affinity
+};
+
+struct PipelineConfig {
+  frontend::OdometryConfig odometry;
+  int frame_slots = 4;            // camera -> tracker frames in flight (>= 2)
+  int pose_ring = 256;            // tracker -> output messages
+  int mapper_slots = 3;           // frames the mapper may hold (pyramid copies)
+  bool threaded = true;
+  double flush_period_s = 1.0;    // sinks' flush() period
+  ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
+
+  Status validate() const;
+};
+
+// Monotonic counts since start(); readable from any thread.
+struct PipelineCounters {
+  std::atomic<std::uint64_t> frames_captured{0};
+  std::atomic<std::uint64_t> frames_tracked{0};       // processed by the tracker
+  std::atomic<std::uint64_t> frames_dropped_stale{0}; // newer frame waiting: skipped
+  std::atomic<std::uint64_t> frames_dropped_no_slot{0};  // camera found no free slot
+  std::atomic<std::uint64_t> camera_gaps{0};          // frames the device itself dropped
+  std::atomic<std::uint64_t> poses_dropped{0};        // pose ring full
+  std::atomic<std::uint64_t> mapper_jobs_dropped{0};  // mapper behind: frame not given to it
+  std::atomic<std::uint64_t> keyframes_refused{0};    // mapper behind at a keyframe
+  std::atomic<std::uint64_t> camera_errors{0};
+};
+
+class Pipeline {
+ public:
+  // Borrows `camera` (configured, not started) for the pipeline's lifetime. `cam` is the
+  // calibration of the frames the camera delivers.
+  static Result<std::unique_ptr<Pipeline>> create(const PipelineConfig& config, hal::Camera& camera,
+                                                  const CameraModel& cam);
+  ~Pipeline();
+
+  // Before start(). Borrowed; called on the output thread.
+  void addSink(PoseSink* sink);
+
+  // Threaded: starts the four threads and returns. Sequential: runs the whole stream on the
+  // calling thread and returns at its end (or after requestStop() from a sink or signal).
+  Status start();
+  // Async-signal-safe: sets a flag the stages poll.
+  void requestStop() noexcept;
+  // Threaded: waits until the camera reports end of stream or a stop was requested, then stops
+  // the camera, drains the rings (every captured frame is either tracked or counted as
+  // dropped; every pose reaches the sinks), flushes the sinks and joins. Returns the camera's
+  // error if it failed (a vanished device), else ok.
+  Status wait();
+  bool running() const noexcept;
+
+  const PipelineCounters& counters() const { return counters_; }
+  // Stage counters: capture, pyramid/alignment/reprojection/pose/structure (tracker),
+  // mapper_update, output, latency (capture to pose).
+  const PerfRegistry& perf() const;
+  // Messages about refused real-time settings, one line each (empty when all were applied).
+  std::string threadReport() const;
+  void printSummary(std::FILE* out) const;
+
+ private:
+  Pipeline();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  PipelineCounters counters_;
+};
+
+}  // namespace flyvo::pipeline
