@@ -42,7 +42,21 @@ Status TrackerConfig::validate() const {
   if (max_refined_points < 0 || refine_iterations < 0) {
     return {Errc::kInvalid, "TrackerConfig.max_refined_points and refine_iterations must be >= 0"};
   }
+  if (max_converged_per_frame < 1) {
+    return {Errc::kInvalid, "TrackerConfig.max_converged_per_frame must be >= 1"};
+  }
   return Status::ok();
+}
+
+mapping::MapperConfig TrackerConfig::mapperConfig(const CameraModel& cam) const {
+  mapping::MapperConfig mc;
+  mc.depth_filter = depth_filter;
+  mc.max_seeds_per_keyframe = std::max(1, detector.max_corners);
+  mc.max_converged_per_job = std::max(1, max_converged_per_frame);
+  mc.width = cam.width;
+  mc.height = cam.height;
+  mc.pyramid_levels = pyramid_levels;
+  return mc;
 }
 
 Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
@@ -84,14 +98,17 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_pw_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_level_.resize(static_cast<std::size_t>(dc.max_corners));
-  depth_filter_.reset();
+  own_mapper_.reset();
+  mapper_ = nullptr;
   if (config.use_depth_filter) {
-    auto df = mapping::DepthFilter::create(config.depth_filter, cam_);
-    if (!df) return {df.status().code(), "Tracker depth filter: " + df.status().message()};
-    depth_filter_.emplace(std::move(*df));
-    seed_px_.resize(static_cast<std::size_t>(dc.max_corners));
+    auto link = mapping::SyncMapperLink::create(config.mapperConfig(cam_), cam_);
+    if (!link) return {link.status().code(), "Tracker mapper: " + link.status().message()};
+    own_mapper_ = std::move(*link);
+    mapper_ = own_mapper_.get();
     converged_.resize(static_cast<std::size_t>(std::max(1, config.max_converged_per_frame)));
   }
+  mapper_jobs_dropped_ = 0;
+  keyframes_unseeded_ = 0;
   converged_points_ = 0;
   reset();
   return Status::ok();
@@ -99,10 +116,9 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
 
 void Tracker::reset() {
   map_.clear();
-  // Seeds of the old map would converge into the new one at the wrong scale.
-  while (depth_filter_ && depth_filter_->size() > 0) {
-    (void)depth_filter_->removeKeyframe(depth_filter_->seed(0).ref_keyframe_id);
-  }
+  // Seeds of the old map would converge into the new one at the wrong scale: every later
+  // mapper job says the world starts after this frame.
+  map_first_frame_id_ = static_cast<std::int64_t>(frame_counter_) + 1;
   state_ = TrackingState::kInitialising;
   n_last_ = 0;
   have_last_ = false;
@@ -220,27 +236,46 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
   return added;
 }
 
-void Tracker::startSeeds(map::KeyframeId kf, const SE3& T_w_c) {
-  if (!depth_filter_ || !(last_mean_depth_ > 0.0)) return;
+void Tracker::startSeeds(mapping::MapperJob* job) {
+  job->n_seeds = 0;
+  if (!(last_mean_depth_ > 0.0)) return;
   // Corners in cells not taken by tracked points (the occupancy was set by the caller).
   const int n = detector_.detect(pyramids_[cur_], corners_);
-  const std::size_t m = std::min(static_cast<std::size_t>(n), seed_px_.size());
+  const std::size_t m = std::min(static_cast<std::size_t>(n), job->seed_px.size());
   for (std::size_t i = 0; i < m; ++i) {
-    seed_px_[i] = mapping::SeedPixel{Eigen::Vector2d(corners_[i].u, corners_[i].v), corners_[i].level};
+    job->seed_px[i] = mapping::SeedPixel{Eigen::Vector2d(corners_[i].u, corners_[i].v), corners_[i].level};
   }
-  const int levels = pyramids_[cur_].levels();
-  for (int l = 0; l < levels; ++l) level_views_[static_cast<std::size_t>(l)] = pyramids_[cur_].level(l);
-  // Seeds are keyed by the keyframe's frame id: map slots are recycled.
-  (void)depth_filter_->addKeyframe(static_cast<std::int64_t>(map_.keyframe(kf).frame_id), T_w_c,
-                                   std::span<const ImageView8>(level_views_.data(), static_cast<std::size_t>(levels)),
-                                   std::span<const mapping::SeedPixel>(seed_px_.data(), m), last_mean_depth_,
-                                   std::max(0.1 * last_mean_depth_, last_min_depth_));
+  job->n_seeds = static_cast<int>(m);
+  job->depth_mean = last_mean_depth_;
+  job->depth_min = std::max(0.1 * last_mean_depth_, last_min_depth_);
 }
 
-int Tracker::insertConverged(int n) {
+// Seeds are keyed by the keyframe's frame id: map slots are recycled, frame ids are not.
+void Tracker::submitToMapper(bool is_keyframe) {
+  if (mapper_ == nullptr || depth_source_ != nullptr) return;
+  if (!is_keyframe && mapper_->activeSeeds() == 0) return;  // nothing to update
+  mapping::MapperJob* job = mapper_->acquire();
+  if (job == nullptr) {
+    ++mapper_jobs_dropped_;
+    if (is_keyframe) ++keyframes_unseeded_;
+    return;
+  }
+  job->frame_id = static_cast<std::int64_t>(frame_counter_);
+  job->min_keyframe_id = map_first_frame_id_;
+  job->T_w_c = T_c_w_.inverse();
+  (void)job->pyramid.copyFrom(pyramids_[cur_]);
+  job->is_keyframe = is_keyframe;
+  job->n_seeds = 0;
+  if (is_keyframe) startSeeds(job);
+  mapper_->submit(job);
+}
+
+int Tracker::insertConverged() {
+  if (mapper_ == nullptr) return 0;
+  const int n = mapper_->poll(std::span<mapping::ConvergedMsg>(converged_));
   int added = 0;
   for (int i = 0; i < n; ++i) {
-    const mapping::ConvergedPoint& c = converged_[static_cast<std::size_t>(i)];
+    const mapping::ConvergedMsg& c = converged_[static_cast<std::size_t>(i)];
     map::KeyframeId kf = map::kInvalidId;
     for (int k = 0; k < config_.map.max_keyframes; ++k) {
       if (map_.isKeyframe(k) && static_cast<std::int64_t>(map_.keyframe(k).frame_id) == c.ref_keyframe_id) {
@@ -248,8 +283,11 @@ int Tracker::insertConverged(int n) {
         break;
       }
     }
-    if (kf == map::kInvalidId) continue;  // its keyframe left the window
-    if (map_.addPoint(c.p_w, kf, c.px_ref.cast<float>(), c.level) == map::kInvalidId) break;
+    if (kf == map::kInvalidId) continue;  // its keyframe left the window, or an old world's
+    if (map_.addPoint(Eigen::Vector3d(c.p_w[0], c.p_w[1], c.p_w[2]), kf, Eigen::Vector2f(c.px_ref[0], c.px_ref[1]),
+                      c.level) == map::kInvalidId) {
+      break;
+    }
     ++added;
   }
   converged_points_ += added;
@@ -270,11 +308,7 @@ void Tracker::addKeyframe(FrameResult* result) {
     last_matches_[static_cast<std::size_t>(k++)] = m;
   }
   n_last_ = k;
-  if (depth_source_ != nullptr) {
-    seedNewPoints(kf, t_ns_, T_w_c);
-  } else {
-    startSeeds(kf, T_w_c);
-  }
+  if (depth_source_ != nullptr) seedNewPoints(kf, t_ns_, T_w_c);
   result->is_keyframe = true;
 }
 
@@ -283,6 +317,7 @@ void Tracker::track(FrameResult* result) {
   const vision::ImagePyramid& last = pyramids_[1 - cur_];
 
   std::int64_t t0 = nowNs();
+  insertConverged();
   std::size_t n_ref = 0;
   for (int i = 0; i < n_last_; ++i) {
     const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
@@ -366,19 +401,13 @@ void Tracker::track(FrameResult* result) {
   }
   last_mean_depth_ = mean_depth;
   last_min_depth_ = min_depth;
-  if (depth_filter_ && depth_source_ == nullptr && depth_filter_->size() > 0) {
-    const int levels = cur.levels();
-    for (int l = 0; l < levels; ++l) level_views_[static_cast<std::size_t>(l)] = cur.level(l);
-    auto up = depth_filter_->update(std::span<const ImageView8>(level_views_.data(), static_cast<std::size_t>(levels)),
-                                    T_c_w_.inverse(), std::span<mapping::ConvergedPoint>(converged_));
-    if (up) insertConverged(up->converged_written);
-  }
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
   const map::KeyframeId nearest = map_.nearestKeyframe(center);
   if (nearest == map::kInvalidId ||
       (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * mean_depth) {
     addKeyframe(result);
   }
+  submitToMapper(result->is_keyframe);
   result->times.keyframe = nowNs() - t0;
   result->pose_valid = true;
 }

@@ -9,10 +9,13 @@
 //        reset_counter is raised, the old map is dropped)
 //
 // The initialiser's KLT and RANSAC allocate (OpenCV); so does nothing else once configured.
-// Tracking frames allocate nothing.
+// Tracking frames allocate nothing. A depth source set on the tracker replaces the initialiser
+// (the tracker bootstraps from it).
 
 #include <cstdint>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
@@ -41,6 +44,8 @@ struct OdometryResult {
   std::optional<StampedPose> init_reference;
   std::uint8_t reset_counter = 0;    // raised every time the world frame changes
   bool initialised_now = false;
+  TwoViewModel init_model = TwoViewModel::kNone;  // initialised_now: the model chosen
+  int init_points = 0;
 };
 
 class Odometry {
@@ -54,6 +59,10 @@ class Odometry {
   const Tracker& tracker() const { return tracker_; }
   TrackingState state() const { return tracker_.state(); }
   std::uint8_t resetCounter() const { return reset_counter_; }
+  // Why the initialiser has not finished yet (its last step), and the tracker's last refusal
+  // of a two-view map (empty if none).
+  InitReason lastInitReason() const { return last_init_reason_; }
+  const std::string& lastRefusal() const { return last_refusal_; }
 
  private:
   OdometryConfig config_;
@@ -62,6 +71,8 @@ class Odometry {
   std::optional<Initializer> initializer_;
   std::uint8_t reset_counter_ = 0;
   int lost_frames_ = 0;
+  InitReason last_init_reason_ = InitReason::kNone;
+  std::string last_refusal_;
   std::vector<Eigen::Vector2f> init_px_;
   std::vector<Eigen::Vector3d> init_pw_;
 };

@@ -11,10 +11,12 @@
 //
 // Map bootstrapping comes from a DepthSource (ground-truth depth on synthetic sequences) or
 // from initialiseFromPoints() (the two-view initialiser's output). New points come from the
-// DepthSource when there is one, else from the depth filter (mapping::DepthFilter): every
-// new keyframe starts seeds at its free corners, every tracked frame updates them, and
-// converged seeds become map points of their reference keyframe. The filter runs in this
-// thread for now (SVO runs it in the mapper thread).
+// DepthSource when there is one, else from the depth filter behind a mapping::MapperLink:
+// every tracked frame goes to the mapper as a job (pyramid copy and pose), a new keyframe's
+// job carries the corners of its free cells to seed, and converged seeds come back as points
+// of their reference keyframe, inserted by the tracker (the map's only writer) at the start
+// of the next tracked frame. By default the link runs the mapper inline (SyncMapperLink,
+// deterministic); the pipeline passes a ThreadedMapperLink.
 //
 // Cameras with distortion (radtan, equidistant) are handled by resampling each frame once to a
 // pinhole image of the same intrinsics (vision::Undistorter, maps precomputed in configure),
@@ -28,6 +30,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <span>
 #include <vector>
@@ -44,6 +47,7 @@
 #include "flyvo/geometry/se3.h"
 #include "flyvo/map/map.h"
 #include "flyvo/mapping/depth_filter.h"
+#include "flyvo/mapping/mapper.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/pyramid.h"
 #include "flyvo/vision/undistort.h"
@@ -79,6 +83,9 @@ struct TrackerConfig {
   bool use_depth_filter = true;
   mapping::DepthFilterConfig depth_filter;
   int max_converged_per_frame = 100;  // converged seeds turned into points per frame, at most
+
+  // The mapper this tracker feeds (frame size, levels, seed capacity filled in).
+  mapping::MapperConfig mapperConfig(const CameraModel& cam) const;
 
   Status validate() const;
 };
@@ -118,6 +125,11 @@ class Tracker {
 
   // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
   void setDepthSource(const DepthSource* source) { depth_source_ = source; }
+  const DepthSource* depthSource() const { return depth_source_; }
+  // The mapper to feed instead of the inline one configure() made (use_depth_filter), e.g. a
+  // ThreadedMapperLink built from config().mapperConfig(). Borrowed; set it before the first
+  // frame. nullptr: back to the inline mapper.
+  void setMapperLink(mapping::MapperLink* link) { mapper_ = link != nullptr ? link : own_mapper_.get(); }
 
   // Bootstraps the map from one frame whose pose is known: corners of `img`, depths from
   // `depth`. Moves to kTracking.
@@ -141,8 +153,9 @@ class Tracker {
   void track(FrameResult* result);
   void addKeyframe(FrameResult* result);
   int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
-  void startSeeds(map::KeyframeId kf, const SE3& T_w_c);
-  int insertConverged(int n);
+  void startSeeds(mapping::MapperJob* job);
+  void submitToMapper(bool is_keyframe);
+  int insertConverged();
   // The frame as the front end sees it: img itself, or its pinhole resampling.
   ImageView8 toPinhole(const ImageView8& img);
   bool depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px, double* d) const;
@@ -176,19 +189,26 @@ class Tracker {
   std::vector<std::uint8_t> inlier_;
   std::vector<vision::Corner> corners_;
   std::vector<PointObservation> point_obs_;
-  // Depth filter (monocular path).
-  std::optional<mapping::DepthFilter> depth_filter_;
-  std::vector<mapping::SeedPixel> seed_px_;
-  std::vector<mapping::ConvergedPoint> converged_;
-  std::array<ImageView8, vision::ImagePyramid::kMaxLevels> level_views_{};
+  // Depth filter (monocular path), behind the mapper link.
+  std::unique_ptr<mapping::SyncMapperLink> own_mapper_;
+  mapping::MapperLink* mapper_ = nullptr;
+  std::vector<mapping::ConvergedMsg> converged_;
+  std::int64_t map_first_frame_id_ = 0;  // the current map's first keyframe (a new world after reset)
   double last_mean_depth_ = 0.0;
   double last_min_depth_ = 0.0;
   int converged_points_ = 0;  // since configure, for tests and logs
+  std::uint64_t mapper_jobs_dropped_ = 0;
+  std::uint64_t keyframes_unseeded_ = 0;
 
  public:
   // Map points that came from the depth filter since configure().
   int convergedPoints() const { return converged_points_; }
-  int activeSeeds() const { return depth_filter_ ? depth_filter_->size() : 0; }
+  int activeSeeds() const { return mapper_ != nullptr ? mapper_->activeSeeds() : 0; }
+  // Frames the mapper had no free slot for, and keyframes among them (seeds not started).
+  std::uint64_t mapperJobsDropped() const { return mapper_jobs_dropped_; }
+  std::uint64_t keyframesUnseeded() const { return keyframes_unseeded_; }
+  // The inline mapper (nullptr when use_depth_filter is off).
+  const mapping::SyncMapperLink* inlineMapper() const { return own_mapper_.get(); }
 
  private:
   // Bootstrap scratch.

@@ -75,6 +75,10 @@ struct PipelineConfig {
   bool threaded = true;
   double flush_period_s = 1.0;    // sinks' flush() period
   ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
+  // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",
+  // "output"); for instrumentation and tests. May be null.
+  void (*on_thread_start)(const char* name, void* user) = nullptr;
+  void* on_thread_start_user = nullptr;
 
   Status validate() const;
 };
@@ -122,6 +126,8 @@ class Pipeline {
   // Messages about refused real-time settings, one line each (empty when all were applied).
   std::string threadReport() const;
   void printSummary(std::FILE* out) const;
+  // The odometry the tracker thread runs; read it only after wait() (or in sequential mode).
+  const frontend::Odometry& odometry() const;
 
  private:
   Pipeline();

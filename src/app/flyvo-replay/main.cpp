@@ -23,8 +23,7 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
 #include "flyvo/eval/eval.h"
-#include "flyvo/frontend/initializer.h"
-#include "flyvo/frontend/tracker.h"
+#include "flyvo/frontend/odometry.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
@@ -42,6 +41,7 @@ constexpr const char* kUsage =
     "  --config F             tracker settings, one 'key value' per line ('#' comments):\n"
     "                         pyramid_levels, min_inliers, min_init_points, max_refined_points,\n"
     "                         refine_iterations, keyframe_distance_ratio, constant_velocity_prior,\n"
+    "                         lost_reinit_frames,\n"
     "                         max_features, max_corners, use_depth_filter\n"
     "  --max-frames N         stop after N frames (default: all)\n"
     "  --depth-source S       none (default: monocular; the two-view initialiser builds the\n"
@@ -59,7 +59,8 @@ std::int64_t nowNs() {
       .count();
 }
 
-flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::TrackerConfig* config) {
+flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::OdometryConfig* odometry) {
+  flyvo::frontend::TrackerConfig* config = &odometry->tracker;
   std::ifstream in(path);
   if (!in) return {flyvo::Errc::kNotFound, path + ": cannot open config file"};
   std::string line;
@@ -92,6 +93,7 @@ flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::TrackerC
     else if (key == "refine_iterations") s = setInt(&config->refine_iterations);
     else if (key == "max_features") s = setInt(&config->reproject.max_features);
     else if (key == "max_corners") s = setInt(&config->detector.max_corners);
+    else if (key == "lost_reinit_frames") s = setInt(&odometry->lost_reinit_frames);
     else if (key == "keyframe_distance_ratio") config->keyframe_distance_ratio = v;
     else if (key == "use_depth_filter") {
       if (v != 0.0 && v != 1.0) return {flyvo::Errc::kInvalid, where + ": expected 0 or 1"};
@@ -105,7 +107,7 @@ flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::TrackerC
     }
     if (!s) return s;
   }
-  if (flyvo::Status s = config->validate(); !s) return {s.code(), path + ": " + s.message()};
+  if (flyvo::Status s = odometry->validate(); !s) return {s.code(), path + ": " + s.message()};
   return flyvo::Status::ok();
 }
 
@@ -291,10 +293,11 @@ int main(int argc, char** argv) {
   }
   const bool gt_depth = depth_source == "groundtruth";
 
-  flyvo::frontend::TrackerConfig tconfig;
+  flyvo::frontend::OdometryConfig oconfig;
   if (!config_path.empty()) {
-    if (flyvo::Status s = parseConfigFile(config_path, &tconfig); !s) return fail(s.toString());
+    if (flyvo::Status s = parseConfigFile(config_path, &oconfig); !s) return fail(s.toString());
   }
+  const flyvo::frontend::TrackerConfig& tconfig = oconfig.tracker;
 
   flyvo::hal::DatasetOptions dopt;
   dopt.groundtruth_path = groundtruth;
@@ -312,18 +315,17 @@ int main(int argc, char** argv) {
     if (flyvo::Status s = depth.open(root, cam_in); !s) return fail(s.toString());
   }
 
-  flyvo::frontend::Tracker tracker;
-  if (flyvo::Status s = tracker.configure(tconfig, cam_in); !s) {
-    return fail("tracker (camera from " + dataset.calibration_path + "): " + s.toString());
+  // Monocular: the two-view initialiser bootstraps the map and the depth filter adds the
+  // points of new keyframes. After a long loss the odometry re-initialises in a new world
+  // frame at a new scale; only the first world's poses are evaluated (see metrics.json:
+  // reinitialisations, poses_in_later_worlds).
+  flyvo::frontend::Odometry odometry;
+  if (flyvo::Status s = odometry.configure(oconfig, cam_in); !s) {
+    return fail("odometry (camera from " + dataset.calibration_path + "): " + s.toString());
   }
+  const flyvo::frontend::Tracker& tracker = odometry.tracker();
   const bool resampled = cam_in.distortion != flyvo::DistortionModel::kNone;
-  if (gt_depth) tracker.setDepthSource(&depth);
-  // Monocular: the two-view initialiser bootstraps the map once; the tracker's depth filter
-  // then adds the points of new keyframes. After a loss the run stays lost: re-initialising
-  // would restart the map at an unrelated scale (relocalisation is the fix, not wired yet).
-  flyvo::frontend::InitializerConfig iconfig;
-  auto init_r = flyvo::frontend::Initializer::create(iconfig, cam_in);
-  if (!gt_depth && !init_r) return fail("initialiser: " + init_r.status().toString());
+  if (gt_depth) odometry.tracker().setDepthSource(&depth);
   bool init_done = false;
   long init_attempts = 0;
   std::string init_last_reason;
@@ -345,12 +347,11 @@ int main(int argc, char** argv) {
   const std::size_t expected = camera.dataset().frames.size();
   flyvo::Trajectory estimate;
   estimate.reserve(expected + 1);
-  std::vector<Eigen::Vector2f> init_px;
-  std::vector<Eigen::Vector3d> init_pw;
   std::vector<double> track_ms;
   track_ms.reserve(expected);
   double init_ms_total = 0.0;
-  long frames = 0, tracked = 0, keyframes = 0, lost_events = 0;
+  long frames = 0, tracked = 0, keyframes = 0, lost_events = 0, later_world_poses = 0;
+  int reinits = 0;
   flyvo::frontend::TrackingState last_state = flyvo::frontend::TrackingState::kInitialising;
   const std::int64_t wall0 = nowNs();
   int exit_code = 0;
@@ -366,48 +367,25 @@ int main(int argc, char** argv) {
     }
     const flyvo::ImageView8 img = fv.gray8;
     const std::int64_t t0 = nowNs();
-    flyvo::frontend::FrameResult r;
-    bool ran_tracker = false;
-    if (!gt_depth && !init_done) {
-      r.t_ns = fv.meta.t_ns;
-      const flyvo::frontend::InitStep step = init_r->addFrame(img, fv.meta.t_ns);
-      init_last_reason = flyvo::frontend::initReasonName(step.reason);
-      if (step.state == flyvo::frontend::InitState::kInitialised) {
-        ++init_attempts;
-        const flyvo::frontend::TwoViewResult& tv = init_r->result();
-        // The reference camera is the world frame.
-        const flyvo::SE3 T_w_cur = tv.T_cur_ref.inverse();
-        init_px.clear();
-        init_pw.clear();
-        for (const flyvo::frontend::InitPoint& p : tv.points) {
-          init_px.push_back(p.px_cur.cast<float>());
-          init_pw.push_back(p.p_ref);
-        }
-        const flyvo::Status s = tracker.initialiseFromPoints(img, fv.meta.t_ns, T_w_cur, init_px, init_pw);
-        if (s) {
-          init_done = true;
-          // The reference frame's pose (the world origin) is known from now on: count it.
-          estimate.push_back(flyvo::StampedPose{init_r->referenceTimeNs(), flyvo::SE3()});
-          ++tracked;
-          r.pose_valid = true;
-          r.is_keyframe = true;
-          r.T_w_c = T_w_cur;
-          r.state = tracker.state();
-          std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %zu points, reference t %lld ns)\n",
-                       frames + 1, flyvo::frontend::twoViewModelName(tv.model), tv.points.size(),
-                       static_cast<long long>(init_r->referenceTimeNs()));
-        } else {
-          init_last_reason = "tracker refused the two-view map: " + s.message();
-          init_r->reset();
-        }
+    // Tracking time covers the tracker's frames only (not KLT/RANSAC initialisation).
+    const bool ran_tracker = gt_depth || tracker.state() == flyvo::frontend::TrackingState::kTracking;
+    const flyvo::frontend::OdometryResult o = odometry.processFrame(img, fv.meta.t_ns);
+    const flyvo::frontend::FrameResult& r = o.frame;
+    const bool first_world = o.reset_counter == 0;
+    if (!gt_depth) init_last_reason = flyvo::frontend::initReasonName(odometry.lastInitReason());
+    if (o.initialised_now) {
+      ++init_attempts;
+      init_done = true;
+      // The reference frame's pose (the world origin) is known from now on: count it.
+      if (first_world && o.init_reference) {
+        estimate.push_back(*o.init_reference);
+        ++tracked;
       }
-    } else if (!gt_depth && tracker.state() != flyvo::frontend::TrackingState::kTracking) {
-      r.t_ns = fv.meta.t_ns;
-      r.state = tracker.state();  // lost for good: see above
-    } else {
-      r = tracker.processFrame(img, fv.meta.t_ns);
-      ran_tracker = true;
+      std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %d points, reference t %lld ns, world %d)\n",
+                   frames + 1, flyvo::frontend::twoViewModelName(o.init_model), o.init_points,
+                   static_cast<long long>(o.init_reference ? o.init_reference->t_ns : 0), int{o.reset_counter});
     }
+    reinits = o.reset_counter;
     const std::int64_t t1 = nowNs();
     const std::int64_t load_ns = gt_depth ? depth.takeLoadNs() : 0;
     camera.requeue(fv);
@@ -419,9 +397,11 @@ int main(int argc, char** argv) {
       init_ms_total += 1e-6 * static_cast<double>(t1 - t0);
     }
     ++frames;
-    if (r.pose_valid) {
+    if (r.pose_valid && first_world) {
       ++tracked;
       estimate.push_back(flyvo::StampedPose{r.t_ns, r.T_w_c});
+    } else if (r.pose_valid) {
+      ++later_world_poses;
     }
     if (r.is_keyframe) ++keyframes;
     if (verbose) {
@@ -502,6 +482,8 @@ int main(int argc, char** argv) {
     keys.emplace_back("depth_filter", tconfig.use_depth_filter ? "true" : "false");
     keys.emplace_back("depth_filter_points", std::to_string(tracker.convergedPoints()));
     keys.emplace_back("init_attempts", std::to_string(init_attempts));
+    keys.emplace_back("reinitialisations", std::to_string(reinits));
+    keys.emplace_back("poses_in_later_worlds", std::to_string(later_world_poses));
     keys.emplace_back("init_ms_total", jsonNumber(init_ms_total));
   }
   if (!eval_note.empty()) keys.emplace_back("eval_note", jsonString(eval_note));

@@ -1,0 +1,91 @@
+#include "flyvo/frontend/odometry.h"
+
+#include <string>
+
+namespace flyvo::frontend {
+
+Status OdometryConfig::validate() const {
+  if (Status s = tracker.validate(); !s) return s;
+  if (Status s = initializer.validate(); !s) return s;
+  if (lost_reinit_frames < 0) {
+    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames = " + std::to_string(lost_reinit_frames) +
+                                ", must be >= 0 (0: never re-initialise)"};
+  }
+  return Status::ok();
+}
+
+Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam) {
+  if (Status s = config.validate(); !s) return s;
+  if (Status s = tracker_.configure(config.tracker, cam); !s) return s;
+  auto init = Initializer::create(config.initializer, cam);
+  if (!init) return {init.status().code(), "initialiser: " + init.status().message()};
+  initializer_.emplace(std::move(*init));
+  config_ = config;
+  cam_ = cam;
+  reset_counter_ = 0;
+  lost_frames_ = 0;
+  const auto n = static_cast<std::size_t>(config.initializer.max_corners);
+  init_px_.reserve(n);
+  init_pw_.reserve(n);
+  return Status::ok();
+}
+
+OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) {
+  OdometryResult out;
+  if (!initializer_) {
+    out.frame.t_ns = t_ns;
+    return out;
+  }
+  if (tracker_.depthSource() != nullptr || tracker_.state() == TrackingState::kTracking) {
+    out.frame = tracker_.processFrame(img, t_ns);
+    lost_frames_ = out.frame.state == TrackingState::kLost ? 1 : 0;
+    out.reset_counter = reset_counter_;
+    return out;
+  }
+  if (tracker_.state() == TrackingState::kLost) {
+    ++lost_frames_;
+    if (config_.lost_reinit_frames == 0 || lost_frames_ < config_.lost_reinit_frames) {
+      out.frame.t_ns = t_ns;
+      out.frame.state = TrackingState::kLost;
+      out.reset_counter = reset_counter_;
+      return out;
+    }
+    // Give up on this map: a new world frame, at a new scale.
+    tracker_.reset();
+    initializer_->reset();
+    ++reset_counter_;
+    lost_frames_ = 0;
+  }
+  out.frame.t_ns = t_ns;
+  out.frame.state = tracker_.state();
+  out.reset_counter = reset_counter_;
+  const InitStep step = initializer_->addFrame(img, t_ns);
+  last_init_reason_ = step.reason;
+  if (step.state != InitState::kInitialised) return out;
+  const TwoViewResult& tv = initializer_->result();
+  // The reference camera is the world frame.
+  const SE3 T_w_cur = tv.T_cur_ref.inverse();
+  init_px_.clear();
+  init_pw_.clear();
+  for (const InitPoint& p : tv.points) {
+    init_px_.push_back(p.px_cur.cast<float>());
+    init_pw_.push_back(p.p_ref);
+  }
+  const Status s = tracker_.initialiseFromPoints(img, t_ns, T_w_cur, init_px_, init_pw_);
+  if (!s) {
+    last_refusal_ = s.message();
+    initializer_->reset();
+    return out;
+  }
+  out.frame.pose_valid = true;
+  out.frame.is_keyframe = true;
+  out.frame.T_w_c = T_w_cur;
+  out.frame.state = tracker_.state();
+  out.initialised_now = true;
+  out.init_model = tv.model;
+  out.init_points = static_cast<int>(tv.points.size());
+  out.init_reference = StampedPose{initializer_->referenceTimeNs(), SE3()};
+  return out;
+}
+
+}  // namespace flyvo::frontend
