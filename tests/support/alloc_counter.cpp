@@ -1,6 +1,10 @@
 #include "alloc_counter.h"
 
+#include <execinfo.h>
+#include <unistd.h>
+
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -50,7 +54,21 @@ std::mutex& registryMutex() noexcept {
   return m;
 }
 
+constinit std::atomic<int> g_trap_reports{0};  // > 0: backtraces left to print
+
+void trapReport(std::size_t size) noexcept {
+  if (g_trap_reports.fetch_sub(1, std::memory_order_relaxed) <= 0) return;
+  char msg[96];
+  const int n = std::snprintf(msg, sizeof(msg), "alloc_counter: thread '%s' allocated %zu bytes at:\n",
+                              t_slot->name, size);
+  if (n > 0) (void)!::write(2, msg, static_cast<std::size_t>(n));
+  void* frames[32];
+  const int depth = ::backtrace(frames, 32);
+  ::backtrace_symbols_fd(frames, depth, 2);
+}
+
 void countAlloc(std::size_t size) noexcept {
+  if (t_slot != nullptr && g_trap_reports.load(std::memory_order_relaxed) > 0) trapReport(size);
   ++t_local.allocations;
   t_local.bytes += size;
   g_process.allocations.fetch_add(1, std::memory_order_relaxed);
@@ -113,6 +131,12 @@ bool registerThisThread(const char* name) noexcept {
   slot->counts.clear();
   t_slot = slot;
   return true;
+}
+
+void reportRegisteredAllocations(int max_reports) noexcept {
+  void* frames[2];
+  (void)::backtrace(frames, 2);  // loads the unwinder now, not inside operator new
+  g_trap_reports.store(max_reports, std::memory_order_relaxed);
 }
 
 std::optional<AllocCounts> registeredThreadAllocs(const char* name) noexcept {

@@ -37,6 +37,10 @@ bool registerThisThread(const char* name) noexcept;
 // Counts of the thread registered under `name` since it registered; nullopt if none is.
 std::optional<AllocCounts> registeredThreadAllocs(const char* name) noexcept;
 
+// Debugging aid: from now on, the next `max_reports` allocations by registered threads print
+// the thread's name and a backtrace to stderr (counting is unchanged).
+void reportRegisteredAllocations(int max_reports) noexcept;
+
 // Counts the calling thread's allocations between construction and each query.
 class AllocWatch {
  public:

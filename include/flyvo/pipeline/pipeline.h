@@ -73,6 +73,9 @@ struct PipelineConfig {
   int pose_ring = 256;            // tracker -> output messages
   int mapper_slots = 3;           // frames the mapper may hold (pyramid copies)
   bool threaded = true;
+  // Offline replay at full speed: the camera waits for a free slot instead of dropping, and
+  // the tracker takes every frame in order (no latest-wins). Off for live cameras.
+  bool lossless = false;
   double flush_period_s = 1.0;    // sinks' flush() period
   ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
   // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",

@@ -1,0 +1,343 @@
+// The real-time pipeline on rendered survey frames: threaded vs sequential, drain on stop, a
+// camera that vanishes, fixed memory (per-thread allocation counts) and flat resident memory
+// over a long flight.
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "flyvo/eval/eval.h"
+#include "flyvo/pipeline/pipeline.h"
+#include "flyvo/synth/synth.h"
+#include "memory_camera.h"
+#include "alloc_counter.h"
+
+namespace flyvo::pipeline {
+namespace {
+
+using testsupport::MemoryCamera;
+
+constexpr double kRateHz = 70.0;
+constexpr std::int64_t kT0Ns = 1'000'000'000;
+constexpr int kRendered = 420;  // 6 s of the survey: initialisation (~frame 80) and 5 s of tracking
+
+// The survey's first seconds, rendered once for every test of this binary.
+struct Flight {
+  CameraModel cam;
+  synth::Scenario scenario{synth::ScenarioKind::kSurvey};
+  std::vector<Image8> frames;
+};
+
+const Flight& flight() {
+  static const Flight* f = [] {
+    auto* fl = new Flight();
+    fl->cam = synth::defaultCamera();
+    synth::TerrainConfig tc;
+    tc.seed = 1;
+    auto terrain = synth::Terrain::generate(tc);
+    EXPECT_TRUE(terrain) << terrain.status().toString();
+    auto renderer = synth::Renderer::create(**terrain, fl->cam);
+    EXPECT_TRUE(renderer) << renderer.status().toString();
+    fl->frames.assign(kRendered, Image8(fl->cam.width, fl->cam.height));
+    auto render = [&](int begin, int end) {
+      for (int k = begin; k < end; ++k) {
+        const double t_s = static_cast<double>(k) / kRateHz;
+        (void)(*renderer)->render(fl->scenario.T_w_c(t_s), synth::FrameParams{},
+                                  fl->frames[static_cast<std::size_t>(k)].view());
+      }
+    };
+    std::thread half([&] { render(kRendered / 2, kRendered); });
+    render(0, kRendered / 2);
+    half.join();
+    return fl;
+  }();
+  return *f;
+}
+
+// Ground truth of the k-th delivered frame of a ping-pong replay.
+SE3 truth(std::int64_t k) {
+  const std::size_t i = MemoryCamera::pingPong(k, flight().frames.size());
+  return flight().scenario.T_w_c(static_cast<double>(i) / kRateHz);
+}
+
+struct Recorded {
+  std::vector<PoseMsg> poses;
+};
+
+class RecordingSink final : public PoseSink {
+ public:
+  explicit RecordingSink(std::size_t capacity) { poses_.reserve(capacity); }
+  void onPose(const PoseMsg& pose) override {
+    if (poses_.size() < poses_.capacity()) poses_.push_back(pose);
+    ++count_;
+  }
+  void flush() override { ++flushes_; }
+  const std::vector<PoseMsg>& poses() const { return poses_; }
+  std::uint64_t count() const { return count_; }
+  int flushes() const { return flushes_; }
+
+ private:
+  std::vector<PoseMsg> poses_;
+  std::uint64_t count_ = 0;
+  int flushes_ = 0;
+};
+
+PipelineConfig baseConfig(bool threaded) {
+  PipelineConfig c;
+  c.threaded = threaded;
+  c.lossless = true;
+  c.odometry.lost_reinit_frames = 0;  // a loss must show, not be papered over
+  return c;
+}
+
+std::vector<PoseMsg> run(const PipelineConfig& config, std::int64_t frames, PipelineCounters* counters_out = nullptr) {
+  MemoryCamera camera(&flight().frames, frames, kRateHz, kT0Ns);
+  auto p = Pipeline::create(config, camera, flight().cam);
+  EXPECT_TRUE(p) << p.status().toString();
+  if (!p) return {};
+  RecordingSink sink(static_cast<std::size_t>(frames) + 8);
+  (*p)->addSink(&sink);
+  EXPECT_TRUE((*p)->start());
+  EXPECT_TRUE((*p)->wait());
+  if (counters_out != nullptr) {
+    counters_out->frames_captured = (*p)->counters().frames_captured.load();
+    counters_out->frames_tracked = (*p)->counters().frames_tracked.load();
+  }
+  return sink.poses();
+}
+
+// Sim(3) ATE of the valid poses against the rendered flight's truth; also the path length.
+eval::Metrics score(const std::vector<PoseMsg>& poses) {
+  Trajectory est, gt;
+  for (const PoseMsg& m : poses) {
+    if (!m.pose_valid) continue;
+    est.push_back(StampedPose{m.t_ns, m.T_w_c()});
+  }
+  for (std::int64_t k = 0; k < kRendered; ++k) {
+    gt.push_back(StampedPose{kT0Ns + k * static_cast<std::int64_t>(1e9 / kRateHz), truth(k)});
+  }
+  eval::EvalOptions opt;
+  opt.alignment.mode = eval::AlignMode::kSim3;
+  auto m = eval::evaluate(est, gt, opt);
+  EXPECT_TRUE(m) << m.status().toString();
+  return m ? *m : eval::Metrics{};
+}
+
+TEST(Pipeline, SequentialIsDeterministic) {
+  const std::vector<PoseMsg> a = run(baseConfig(false), kRendered);
+  const std::vector<PoseMsg> b = run(baseConfig(false), kRendered);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GT(a.size(), 300u);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].pose_valid, b[i].pose_valid) << i;
+    for (int j = 0; j < 3; ++j) ASSERT_EQ(a[i].p_w_c[j], b[i].p_w_c[j]) << "pose " << i;
+    for (int j = 0; j < 4; ++j) ASSERT_EQ(a[i].q_w_c[j], b[i].q_w_c[j]) << "pose " << i;
+  }
+}
+
+TEST(Pipeline, ThreadedTracksLikeSequential) {
+  PipelineCounters seq_counts, thr_counts;
+  const std::vector<PoseMsg> seq = run(baseConfig(false), kRendered, &seq_counts);
+  const std::vector<PoseMsg> thr = run(baseConfig(true), kRendered, &thr_counts);
+  // Lossless: every frame reaches the tracker in both modes (+1 pose: the init reference).
+  EXPECT_EQ(thr_counts.frames_tracked.load(), static_cast<std::uint64_t>(kRendered));
+  EXPECT_EQ(thr.size(), seq.size());
+  auto valid = [](const std::vector<PoseMsg>& v) {
+    return std::count_if(v.begin(), v.end(), [](const PoseMsg& m) { return m.pose_valid; });
+  };
+  const long n_seq = valid(seq), n_thr = valid(thr);
+  std::printf("valid poses: sequential %ld, threaded %ld of %d frames\n", n_seq, n_thr, kRendered);
+  EXPECT_GE(n_thr, n_seq - 5);
+  // The initialisation does not involve the mapper: both share the first map exactly, and
+  // differ only by when converged points arrive. Both must be as accurate as the tracker is.
+  const eval::Metrics ms = score(seq), mt = score(thr);
+  std::printf("ATE sequential %.4f m, threaded %.4f m, path %.2f m\n", ms.ate_position_m.rmse, mt.ate_position_m.rmse,
+              mt.path_length_m);
+  EXPECT_LT(ms.ate_percent_of_path, 0.5);
+  EXPECT_LT(mt.ate_percent_of_path, 0.5);
+  double max_diff = 0.0;
+  for (std::size_t i = 0; i < std::min(seq.size(), thr.size()); ++i) {
+    if (!seq[i].pose_valid || !thr[i].pose_valid || seq[i].t_ns != thr[i].t_ns) continue;
+    max_diff = std::max(max_diff, (seq[i].T_w_c().translation() - thr[i].T_w_c().translation()).norm());
+  }
+  // In map units (mean initial depth 1): a fraction of the scene depth, not a different flight.
+  std::printf("max position difference threaded vs sequential: %.4f (map units)\n", max_diff);
+  EXPECT_LT(max_diff, 0.05);
+}
+
+TEST(Pipeline, StopMidFlightDrainsEveryFrame) {
+  PipelineConfig c = baseConfig(true);
+  c.lossless = false;  // live behaviour: the newest frame wins
+  MemoryCamera camera(&flight().frames, 100000, kRateHz, kT0Ns);
+  camera.paceAt(2.0 * kRateHz);
+  auto p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_TRUE(p) << p.status().toString();
+  struct StoppingSink final : PoseSink {
+    Pipeline* pipeline = nullptr;
+    std::uint64_t count = 0;
+    int flushes = 0;
+    void onPose(const PoseMsg&) override {
+      if (++count == 150) pipeline->requestStop();
+    }
+    void flush() override { ++flushes; }
+  } sink;
+  sink.pipeline = p->get();
+  (*p)->addSink(&sink);
+  ASSERT_TRUE((*p)->start());
+  ASSERT_TRUE((*p)->wait());
+  const PipelineCounters& k = (*p)->counters();
+  EXPECT_GE(sink.count, 150u);
+  EXPECT_LT(k.frames_captured.load(), 100000u);
+  // Nothing is lost silently: every captured frame was tracked or counted as dropped.
+  EXPECT_EQ(k.frames_captured.load(),
+            k.frames_tracked.load() + k.frames_dropped_stale.load() + k.frames_dropped_no_slot.load());
+  // Every tracked frame's pose reached the sink (plus the initialiser's reference, if any).
+  EXPECT_GE(sink.count, k.frames_tracked.load());
+  EXPECT_LE(sink.count, k.frames_tracked.load() + 1);
+  EXPECT_EQ(k.poses_dropped.load(), 0u);
+  EXPECT_GE(sink.flushes, 1);  // at least the final flush
+}
+
+TEST(Pipeline, VanishedCameraIsReportedAndPosesKept) {
+  for (const bool threaded : {false, true}) {
+    PipelineConfig c = baseConfig(threaded);
+    MemoryCamera camera(&flight().frames, 100000, kRateHz, kT0Ns);
+    camera.failAfter(120);
+    auto p = Pipeline::create(c, camera, flight().cam);
+    ASSERT_TRUE(p) << p.status().toString();
+    RecordingSink sink(256);
+    (*p)->addSink(&sink);
+    const Status started = (*p)->start();
+    const Status s = threaded ? (*p)->wait() : started;
+    EXPECT_FALSE(s) << "threaded " << threaded;
+    EXPECT_EQ(s.code(), Errc::kDisconnected);
+    EXPECT_NE(s.message().find("unplugged after 120 frames"), std::string::npos) << s.toString();
+    EXPECT_EQ((*p)->counters().frames_tracked.load(), 120u);
+    EXPECT_GE(sink.count(), 120u);
+    EXPECT_EQ((*p)->counters().camera_errors.load(), 1u);
+  }
+}
+
+TEST(Pipeline, BadConfigurationIsRefusedWithTheKey) {
+  MemoryCamera camera(&flight().frames, 10, kRateHz, kT0Ns);
+  PipelineConfig c = baseConfig(true);
+  c.frame_slots = 1;
+  auto p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_FALSE(p);
+  EXPECT_NE(p.status().message().find("frame_slots"), std::string::npos) << p.status().toString();
+  c = baseConfig(true);
+  c.odometry.tracker.min_inliers = 2;
+  p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_FALSE(p);
+  EXPECT_NE(p.status().message().find("min_inliers"), std::string::npos) << p.status().toString();
+  c = baseConfig(true);
+  c.tracker_thread.fifo_priority = 120;
+  p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_FALSE(p);
+  EXPECT_NE(p.status().message().find("fifo_priority"), std::string::npos) << p.status().toString();
+}
+
+// Resident set size from /proc/self/statm, read without operator new.
+std::int64_t residentBytes() {
+  const int fd = ::open("/proc/self/statm", O_RDONLY);
+  if (fd < 0) return -1;
+  char buf[128] = {};
+  const ssize_t n = ::read(fd, buf, sizeof(buf) - 1);
+  ::close(fd);
+  if (n <= 0) return -1;
+  char* end = nullptr;
+  (void)std::strtoll(buf, &end, 10);                  // size
+  const long long pages = std::strtoll(end, nullptr, 10);  // resident
+  return pages * ::sysconf(_SC_PAGESIZE);
+}
+
+std::int64_t peakResidentBytes() {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (f == nullptr) return -1;
+  char line[256];
+  long long kb = -1;
+  while (std::fgets(line, sizeof(line), f) != nullptr) {
+    if (std::sscanf(line, "VmHWM: %lld kB", &kb) == 1) break;
+  }
+  std::fclose(f);
+  return kb * 1024;
+}
+
+// Tracker, mapper and output threads allocate nothing after a warm-up of 100 frames, over
+// 4,900 more; resident memory from frame 500 to the end grows by under 1 MiB.
+TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
+  constexpr std::int64_t kFrames = 5000;
+  constexpr std::uint64_t kWarmUp = 100;
+  constexpr std::uint64_t kRssFrom = 500;
+  const char* kThreads[] = {"tracker", "mapper", "output"};
+  PipelineConfig c = baseConfig(true);
+  c.on_thread_start = [](const char* name, void*) { (void)testsupport::registerThisThread(name); };
+
+  struct WatchSink final : PoseSink {
+    std::uint64_t count = 0, valid = 0, resets = 0;
+    testsupport::AllocCounts at_warm_up[3]{};
+    testsupport::AllocCounts at_last[3]{};  // taken at the last pose: before the threads exit
+    std::uint64_t last = 0;                 // the pose count of the last frame
+    bool warm = false;
+    std::int64_t rss_from = -1, rss_end = -1;
+    const char* const* names = nullptr;
+    void onPose(const PoseMsg& m) override {
+      ++count;
+      if (m.pose_valid) ++valid;
+      resets = m.reset_counter;
+      if (count == kWarmUp) {
+        for (int i = 0; i < 3; ++i) at_warm_up[i] = testsupport::registeredThreadAllocs(names[i]).value_or(testsupport::AllocCounts{});
+        warm = true;
+        // FLYVO_ALLOC_TRAP=N: print where the next N allocations come from.
+        if (const char* trap = std::getenv("FLYVO_ALLOC_TRAP")) testsupport::reportRegisteredAllocations(std::atoi(trap));
+      }
+      if (count == kRssFrom) rss_from = residentBytes();
+      if (count == last) {
+        for (int i = 0; i < 3; ++i) at_last[i] = testsupport::registeredThreadAllocs(names[i]).value_or(testsupport::AllocCounts{});
+      }
+      rss_end = residentBytes();
+    }
+  } sink;
+  sink.names = kThreads;
+  sink.last = kFrames + 1;  // every frame and the initialiser's reference pose
+
+  MemoryCamera camera(&flight().frames, kFrames, kRateHz, kT0Ns);
+  auto p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_TRUE(p) << p.status().toString();
+  (*p)->addSink(&sink);
+  ASSERT_TRUE((*p)->start());
+  ASSERT_TRUE((*p)->wait());
+  ASSERT_TRUE(sink.warm);
+  EXPECT_EQ((*p)->counters().frames_tracked.load(), static_cast<std::uint64_t>(kFrames));
+  // Still the first map at the end: allocation-free tracking, not a re-initialising loop.
+  EXPECT_EQ(sink.resets, 0u);
+  EXPECT_GE(sink.valid, static_cast<std::uint64_t>(kFrames) - 120) << "valid poses " << sink.valid;
+  // (Thread exit itself allocates: OpenCV's thread-local storage is torn down then. That is
+  // after the flight, so the window ends at the last pose.)
+  ASSERT_EQ(sink.count, sink.last);
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(testsupport::registeredThreadAllocs(kThreads[i])) << kThreads[i] << " never registered";
+    EXPECT_EQ(sink.at_last[i].allocations - sink.at_warm_up[i].allocations, 0u)
+        << kThreads[i] << " allocated " << (sink.at_last[i].bytes - sink.at_warm_up[i].bytes) << " bytes after warm-up";
+  }
+  const double grew_mib = static_cast<double>(sink.rss_end - sink.rss_from) / (1024.0 * 1024.0);
+  std::printf("resident: %.1f MiB at frame %llu, %.1f MiB at frame %llu (+%.3f MiB); peak %.1f MiB\n",
+              static_cast<double>(sink.rss_from) / 1048576.0, static_cast<unsigned long long>(kRssFrom),
+              static_cast<double>(sink.rss_end) / 1048576.0, static_cast<unsigned long long>(sink.count), grew_mib,
+              static_cast<double>(peakResidentBytes()) / 1048576.0);
+  (*p)->printSummary(stdout);
+  EXPECT_GT(sink.rss_from, 0);
+  EXPECT_LT(grew_mib, 1.0);
+}
+
+}  // namespace
+}  // namespace flyvo::pipeline
