@@ -30,6 +30,11 @@ Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam)
   return Status::ok();
 }
 
+bool Odometry::setRelocaliser(mapping::RelocaliserPort* reloc) {
+  relocaliser_ = tracker_.setRelocaliser(reloc) && reloc != nullptr;
+  return relocaliser_ || reloc == nullptr;
+}
+
 OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) {
   OdometryResult out;
   if (!initializer_) {
@@ -44,6 +49,31 @@ OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) 
   }
   if (tracker_.state() == TrackingState::kLost) {
     ++lost_frames_;
+    if (relocaliser_) {
+      // An answer to an earlier request (threaded mapper): rebuilt around that frame, so this
+      // one is tracked against it at once.
+      if (tracker_.pollRelocalisation() == Tracker::RelocOutcome::kResumed) {
+        out.frame = tracker_.processFrame(img, t_ns);
+        out.relocalised_now = true;
+        lost_frames_ = out.frame.state == TrackingState::kLost ? 1 : 0;
+        out.reset_counter = reset_counter_;
+        return out;
+      }
+      if (tracker_.requestRelocalisation(img, t_ns) &&
+          tracker_.pollRelocalisation() == Tracker::RelocOutcome::kResumed) {
+        // Answered at once (inline mapper): this frame's pose is the relocalised one.
+        out.frame.frame_id = 0;
+        out.frame.t_ns = t_ns;
+        out.frame.pose_valid = true;
+        out.frame.is_keyframe = true;
+        out.frame.T_w_c = tracker_.relocalisedPose().T_w_c;
+        out.frame.state = tracker_.state();
+        out.relocalised_now = true;
+        lost_frames_ = 0;
+        out.reset_counter = reset_counter_;
+        return out;
+      }
+    }
     if (config_.lost_reinit_frames == 0 || lost_frames_ < config_.lost_reinit_frames) {
       out.frame.t_ns = t_ns;
       out.frame.state = TrackingState::kLost;
@@ -54,6 +84,7 @@ OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) 
     tracker_.reset();
     initializer_->reset();
     ++reset_counter_;
+    tracker_.setWorld(reset_counter_);
     lost_frames_ = 0;
   }
   out.frame.t_ns = t_ns;

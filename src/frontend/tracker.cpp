@@ -109,6 +109,10 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   }
   mapper_jobs_dropped_ = 0;
   keyframes_unseeded_ = 0;
+  if (Status s = reloc_pyr_.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
+  reloc_msg_ = std::make_unique<mapping::RelocMsg>();
+  reloc_pending_ = false;
+  have_relocaliser_ = false;
   converged_points_ = 0;
   reset();
   return Status::ok();
@@ -119,6 +123,7 @@ void Tracker::reset() {
   // Seeds of the old map would converge into the new one at the wrong scale: every later
   // mapper job says the world starts after this frame.
   map_first_frame_id_ = static_cast<std::int64_t>(frame_counter_) + 1;
+  reloc_frame_id_ = 0;  // an answer still in flight belongs to the old map: it will not match
   state_ = TrackingState::kInitialising;
   n_last_ = 0;
   have_last_ = false;
@@ -140,17 +145,19 @@ bool Tracker::depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const 
   return depth.depthAt(t_ns, src, d) && *d > 0.0;
 }
 
-Status Tracker::bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
-                          std::span<const Eigen::Vector3d> p_w, std::span<const int> level) {
+Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
+                          std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w,
+                          std::span<const int> level, int min_points) {
   if (px.size() != p_w.size() || px.size() != level.size()) {
     return {Errc::kInvalid, "Tracker bootstrap: pixel and point counts differ"};
   }
-  if (static_cast<int>(px.size()) < config_.min_init_points) {
+  if (static_cast<int>(px.size()) < min_points) {
     return {Errc::kInvalid, "Tracker bootstrap: " + std::to_string(px.size()) + " points, need at least " +
-                                std::to_string(config_.min_init_points)};
+                                std::to_string(min_points)};
   }
   map_.clear();
-  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns, T_w_c, pyramids_[cur_]);
+  map_first_frame_id_ = static_cast<std::int64_t>(frame_id);
+  const map::KeyframeId kf = map_.addKeyframe(frame_id, t_ns, T_w_c, pyramids_[cur_]);
   if (kf == map::kInvalidId) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
   n_last_ = 0;
   for (std::size_t i = 0; i < px.size(); ++i) {
@@ -186,8 +193,9 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
     boot_pw_[m] = p_w[i];
     ++m;
   }
-  Status s = bootstrap(t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
-                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m));
+  Status s = bootstrap(frame_counter_, t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
+                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m),
+                       config_.min_init_points);
   if (s) cur_ = 1 - cur_;
   return s;
 }
@@ -210,8 +218,9 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
     boot_level_[m] = c.level;
     ++m;
   }
-  Status s = bootstrap(t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
-                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m));
+  Status s = bootstrap(frame_counter_, t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
+                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m),
+                       config_.min_init_points);
   if (s) cur_ = 1 - cur_;
   return s;
 }
@@ -264,10 +273,82 @@ void Tracker::submitToMapper(bool is_keyframe) {
   job->min_keyframe_id = map_first_frame_id_;
   job->T_w_c = T_c_w_.inverse();
   (void)job->pyramid.copyFrom(pyramids_[cur_]);
+  job->world = world_;
+  job->relocalise = false;
   job->is_keyframe = is_keyframe;
   job->n_seeds = 0;
-  if (is_keyframe) startSeeds(job);
+  job->n_kf_points = 0;
+  if (is_keyframe) {
+    startSeeds(job);
+    // The keyframe's tracked points (observed in it by addKeyframe): the relocaliser's 3-D.
+    const auto cap = static_cast<int>(job->kf_px.size());
+    for (int i = 0; i < n_last_ && job->n_kf_points < cap; ++i) {
+      const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+      if (!map_.isPoint(m.point)) continue;
+      job->kf_px[static_cast<std::size_t>(job->n_kf_points)] = m.px;
+      job->kf_pw[static_cast<std::size_t>(job->n_kf_points)] = map_.point(m.point).p_w;
+      ++job->n_kf_points;
+    }
+  }
   mapper_->submit(job);
+}
+
+bool Tracker::setRelocaliser(mapping::RelocaliserPort* reloc) {
+  if (mapper_ == nullptr) return false;
+  mapper_->setRelocaliser(reloc);
+  have_relocaliser_ = reloc != nullptr;
+  return true;
+}
+
+bool Tracker::requestRelocalisation(const ImageView8& img, std::int64_t t_ns) {
+  if (!have_relocaliser_ || mapper_ == nullptr || reloc_pending_) return false;
+  ++frame_counter_;
+  if (!reloc_pyr_.build(toPinhole(img))) return false;
+  mapping::MapperJob* job = mapper_->acquire();
+  if (job == nullptr) {
+    ++mapper_jobs_dropped_;
+    return false;
+  }
+  reloc_frame_id_ = frame_counter_;
+  reloc_t_ns_ = t_ns;
+  job->frame_id = static_cast<std::int64_t>(frame_counter_);
+  job->world = world_;
+  job->min_keyframe_id = map_first_frame_id_;
+  job->relocalise = true;
+  job->is_keyframe = false;
+  job->n_seeds = 0;
+  job->n_kf_points = 0;
+  (void)job->pyramid.copyFrom(reloc_pyr_);
+  reloc_pending_ = true;
+  mapper_->submit(job);
+  return true;
+}
+
+Tracker::RelocOutcome Tracker::pollRelocalisation() {
+  if (!reloc_pending_) return RelocOutcome::kNone;
+  mapping::RelocMsg& m = *reloc_msg_;
+  if (!mapper_->pollReloc(&m)) return RelocOutcome::kPending;
+  reloc_pending_ = false;
+  if (!m.success || m.frame_id != static_cast<std::int64_t>(reloc_frame_id_)) return RelocOutcome::kFailed;
+  const SE3 T_w_c(Eigen::Quaterniond(m.q_w_c[0], m.q_w_c[1], m.q_w_c[2], m.q_w_c[3]).normalized(),
+                  Eigen::Vector3d(m.p_w_c[0], m.p_w_c[1], m.p_w_c[2]));
+  const auto n = static_cast<std::size_t>(std::clamp(m.n_points, 0, mapping::kMaxRelocPoints));
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < n && k < boot_px_.size(); ++i) {
+    boot_px_[k] = Eigen::Vector2f(m.px[i][0], m.px[i][1]);
+    boot_pw_[k] = Eigen::Vector3d(m.p_w[i][0], m.p_w[i][1], m.p_w[i][2]);
+    boot_level_[k] = 0;
+    ++k;
+  }
+  // The map is rebuilt around the request frame, in the same world and at the same scale.
+  (void)pyramids_[cur_].copyFrom(reloc_pyr_);
+  const Status s = bootstrap(reloc_frame_id_, reloc_t_ns_, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), k),
+                             std::span<const Eigen::Vector3d>(boot_pw_.data(), k),
+                             std::span<const int>(boot_level_.data(), k), config_.min_inliers);
+  if (!s) return RelocOutcome::kFailed;
+  cur_ = 1 - cur_;
+  reloc_pose_ = StampedPose{reloc_t_ns_, T_w_c};
+  return RelocOutcome::kResumed;
 }
 
 int Tracker::insertConverged() {

@@ -25,6 +25,8 @@ namespace {
 
 Status configureJob(MapperJob* job, const MapperConfig& config) {
   job->seed_px.resize(static_cast<std::size_t>(config.max_seeds_per_keyframe));
+  job->kf_px.resize(static_cast<std::size_t>(config.max_points_per_keyframe));
+  job->kf_pw.resize(static_cast<std::size_t>(config.max_points_per_keyframe));
   return job->pyramid.configure(config.width, config.height, config.pyramid_levels);
 }
 
@@ -43,7 +45,22 @@ Result<Mapper> Mapper::create(const MapperConfig& config, const CameraModel& pin
   return Mapper(std::move(*df), config);
 }
 
-int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out) {
+int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg* reloc) {
+  if (job.world != world_) {
+    world_ = job.world;
+    if (reloc_ != nullptr) reloc_->clear();
+  }
+  if (job.relocalise) {
+    if (reloc == nullptr) return 0;
+    reloc->success = false;
+    reloc->n_points = 0;
+    reloc->inliers = 0;
+    reloc->frame_id = job.frame_id;
+    reloc->keyframe_id = -1;
+    if (reloc_ != nullptr) reloc_->relocalise(job.pyramid.level(0), reloc);
+    reloc->frame_id = job.frame_id;
+    return 0;
+  }
   if (job.min_keyframe_id > min_keyframe_id_) {
     // A new map: seeds are ordered oldest first, so the old world's come first.
     min_keyframe_id_ = job.min_keyframe_id;
@@ -74,13 +91,28 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out) {
     (void)filter_.addKeyframe(job.frame_id, job.T_w_c, pyramid, std::span<const SeedPixel>(job.seed_px.data(), n),
                               job.depth_mean, job.depth_min);
   }
+  if (job.is_keyframe && reloc_ != nullptr && job.n_kf_points > 0) {
+    const auto n = std::min(static_cast<std::size_t>(job.n_kf_points), job.kf_px.size());
+    reloc_->addKeyframe(job.frame_id, job.pyramid.level(0), job.T_w_c,
+                        std::span<const Eigen::Vector2f>(job.kf_px.data(), n),
+                        std::span<const Eigen::Vector3d>(job.kf_pw.data(), n));
+  }
   return written;
 }
 
 // ---------------------------------------------------------------------------------------------
 
 SyncMapperLink::SyncMapperLink(Mapper mapper, const MapperConfig& config)
-    : mapper_(std::move(mapper)), pending_(static_cast<std::size_t>(config.max_converged_per_job)) {}
+    : mapper_(std::move(mapper)),
+      pending_(static_cast<std::size_t>(config.max_converged_per_job)),
+      reloc_(std::make_unique<RelocMsg>()) {}
+
+bool SyncMapperLink::pollReloc(RelocMsg* out) {
+  if (!reloc_ready_) return false;
+  *out = *reloc_;
+  reloc_ready_ = false;
+  return true;
+}
 
 Result<std::unique_ptr<SyncMapperLink>> SyncMapperLink::create(const MapperConfig& config,
                                                                const CameraModel& pinhole) {
@@ -102,7 +134,8 @@ void SyncMapperLink::submit(MapperJob* job) {
   ++stats_.jobs_submitted;
   // Points not yet polled are kept ahead of the new ones.
   const std::size_t room = pending_.size() - static_cast<std::size_t>(n_pending_);
-  n_pending_ += mapper_.process(job_, std::span<ConvergedMsg>(pending_.data() + n_pending_, room));
+  n_pending_ += mapper_.process(job_, std::span<ConvergedMsg>(pending_.data() + n_pending_, room), reloc_.get());
+  if (job_.relocalise) reloc_ready_ = true;
   job_out_ = false;
 }
 
@@ -122,7 +155,8 @@ ThreadedMapperLink::ThreadedMapperLink(Mapper mapper, const MapperConfig& config
       jobs_(static_cast<std::size_t>(config.job_slots)),
       free_(static_cast<std::size_t>(config.job_slots)),
       converged_(static_cast<std::size_t>(config.converged_ring)),
-      out_(static_cast<std::size_t>(config.max_converged_per_job)) {}
+      out_(static_cast<std::size_t>(config.max_converged_per_job)),
+      reloc_out_(std::make_unique<RelocMsg>()) {}
 
 Result<std::unique_ptr<ThreadedMapperLink>> ThreadedMapperLink::create(const MapperConfig& config,
                                                                        const CameraModel& pinhole) {
@@ -197,11 +231,12 @@ void ThreadedMapperLink::run() {
     const MapperJob& job = slots_[static_cast<std::size_t>(i)];
     // Behind: a plain frame with a newer job waiting only costs time; keyframes always run,
     // they start seeds. The newest frame's update covers the skipped ones' information.
-    if (!job.is_keyframe && !jobs_.empty()) {
+    if (!job.is_keyframe && !job.relocalise && !jobs_.empty()) {
       skipped_.store(skipped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
     } else {
       const std::int64_t t0 = nowNs();
-      const int n = mapper_.process(job, std::span<ConvergedMsg>(out_));
+      const int n = mapper_.process(job, std::span<ConvergedMsg>(out_), reloc_out_.get());
+      if (job.relocalise) (void)reloc_ring_.try_push(*reloc_out_);  // one request in flight at a time
       for (int k = 0; k < n; ++k) {
         if (!converged_.try_push(out_[static_cast<std::size_t>(k)])) {
           dropped_.store(dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);

@@ -4,7 +4,8 @@
 // thread, with the depth filter behind a mapping::MapperLink on the mapper thread.
 //
 //   initialising --(two-view map, or a depth source)--> tracking --(too few inliers)--> lost
-//   lost --(relocalised in the same map)--> tracking            (world frame kept)
+//   lost --(relocalised: BoW query + PnP on the mapper, map rebuilt around the recovered
+//          pose from the inliers)--> tracking                 (world frame and scale kept)
 //   lost --(lost_reinit_frames without relocalising)--> initialising   (new world frame:
 //        reset_counter is raised, the old map is dropped)
 //
@@ -44,6 +45,7 @@ struct OdometryResult {
   std::optional<StampedPose> init_reference;
   std::uint8_t reset_counter = 0;    // raised every time the world frame changes
   bool initialised_now = false;
+  bool relocalised_now = false;      // recovered in the same world (reset_counter unchanged)
   TwoViewModel init_model = TwoViewModel::kNone;  // initialised_now: the model chosen
   int init_points = 0;
 };
@@ -54,6 +56,10 @@ class Odometry {
   const OdometryConfig& config() const { return config_; }
 
   OdometryResult processFrame(const ImageView8& img, std::int64_t t_ns);
+
+  // Lost frames are first looked up by this relocaliser (borrowed; after the tracker's mapper
+  // link is set). False without a mapper (use_depth_filter off).
+  bool setRelocaliser(mapping::RelocaliserPort* reloc);
 
   Tracker& tracker() { return tracker_; }
   const Tracker& tracker() const { return tracker_; }
@@ -70,6 +76,7 @@ class Odometry {
   Tracker tracker_;
   std::optional<Initializer> initializer_;
   std::uint8_t reset_counter_ = 0;
+  bool relocaliser_ = false;
   int lost_frames_ = 0;
   InitReason last_init_reason_ = InitReason::kNone;
   std::string last_refusal_;

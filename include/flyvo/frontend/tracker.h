@@ -45,6 +45,7 @@
 #include "flyvo/frontend/reprojector.h"
 #include "flyvo/frontend/sparse_image_align.h"
 #include "flyvo/geometry/se3.h"
+#include "flyvo/geometry/trajectory.h"
 #include "flyvo/map/map.h"
 #include "flyvo/mapping/depth_filter.h"
 #include "flyvo/mapping/mapper.h"
@@ -130,6 +131,23 @@ class Tracker {
   // ThreadedMapperLink built from config().mapperConfig(). Borrowed; set it before the first
   // frame. nullptr: back to the inline mapper.
   void setMapperLink(mapping::MapperLink* link) { mapper_ = link != nullptr ? link : own_mapper_.get(); }
+  // The relocaliser the current mapper consults (borrowed; after setMapperLink). False
+  // without a mapper (use_depth_filter off).
+  bool setRelocaliser(mapping::RelocaliserPort* reloc);
+  // The world frame's number (raised by the owner on re-initialisation): the mapper drops
+  // the relocaliser's keyframes of older worlds.
+  void setWorld(std::uint32_t world) { world_ = world; }
+
+  // Lost: hands this frame to the relocaliser on the mapper (one request at a time). False
+  // when there is no relocaliser, no free mapper slot or a request is already pending.
+  bool requestRelocalisation(const ImageView8& img, std::int64_t t_ns);
+  bool relocalisationPending() const { return reloc_pending_; }
+  enum class RelocOutcome { kNone, kPending, kFailed, kResumed };
+  // Collects the answer. kResumed: the map was rebuilt in the same world around the
+  // recovered pose of the request frame (its inlier points), and the tracker is tracking;
+  // relocalisedPose() is that frame's pose.
+  RelocOutcome pollRelocalisation();
+  const StampedPose& relocalisedPose() const { return reloc_pose_; }
 
   // Bootstraps the map from one frame whose pose is known: corners of `img`, depths from
   // `depth`. Moves to kTracking.
@@ -148,8 +166,8 @@ class Tracker {
   void reset();
 
  private:
-  Status bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
-                   std::span<const Eigen::Vector3d> p_w, std::span<const int> level);
+  Status bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
+                   std::span<const Eigen::Vector3d> p_w, std::span<const int> level, int min_points);
   void track(FrameResult* result);
   void addKeyframe(FrameResult* result);
   int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
@@ -197,6 +215,14 @@ class Tracker {
   double last_mean_depth_ = 0.0;
   double last_min_depth_ = 0.0;
   int converged_points_ = 0;  // since configure, for tests and logs
+  std::uint32_t world_ = 0;
+  bool reloc_pending_ = false;
+  bool have_relocaliser_ = false;
+  vision::ImagePyramid reloc_pyr_;   // the frame of the pending request
+  std::uint64_t reloc_frame_id_ = 0;
+  std::int64_t reloc_t_ns_ = 0;
+  StampedPose reloc_pose_;
+  std::unique_ptr<mapping::RelocMsg> reloc_msg_;
   std::uint64_t mapper_jobs_dropped_ = 0;
   std::uint64_t keyframes_unseeded_ = 0;
 

@@ -37,8 +37,40 @@
 
 namespace flyvo::mapping {
 
+// Relocalisation answers carry their 2-D/3-D inliers so the tracker can rebuild a map in the
+// same world frame and at the same scale around the recovered pose.
+inline constexpr int kMaxRelocPoints = 160;
+
+struct RelocMsg {
+  std::int64_t frame_id;      // the frame the request was made with
+  std::int64_t keyframe_id;   // the keyframe it matched
+  double q_w_c[4];            // w, x, y, z
+  double p_w_c[3];
+  std::int32_t n_points;
+  std::int32_t inliers;
+  bool success;
+  float px[kMaxRelocPoints][2];     // level-0 pinhole pixels in the request frame
+  double p_w[kMaxRelocPoints][3];   // their world points
+};
+
+// What the mapper needs from a relocaliser (implemented by reloc::Relocaliser's adapter), so
+// the mapping library does not depend on the BoW code. Called on the mapper's thread only.
+class RelocaliserPort {
+ public:
+  virtual ~RelocaliserPort() = default;
+  // A keyframe of the map: its level-0 pinhole image, pose and the map points it observes.
+  virtual void addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+                           std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) = 0;
+  // The world changed (re-initialisation): every keyframe so far is of no use.
+  virtual void clear() = 0;
+  // Fills `out` (success, pose, inlier points) for a frame of the current world.
+  virtual void relocalise(const ImageView8& img, RelocMsg* out) = 0;
+};
+
 struct MapperJob {
   std::int64_t frame_id = 0;
+  std::uint32_t world = 0;           // the tracker's world frame (raised by re-initialisation)
+  bool relocalise = false;           // lost: look this frame up in the keyframe database
   std::int64_t min_keyframe_id = 0;  // seeds of keyframes before this one belong to an old map
   SE3 T_w_c;
   vision::ImagePyramid pyramid;      // the frame, pinhole; copied in by the tracker
@@ -48,6 +80,10 @@ struct MapperJob {
   int n_seeds = 0;
   double depth_mean = 0.0;
   double depth_min = 0.0;
+  // Keyframe only: the map points it observes (for the relocaliser's database).
+  std::vector<Eigen::Vector2f> kf_px;   // capacity fixed at configure
+  std::vector<Eigen::Vector3d> kf_pw;
+  int n_kf_points = 0;
 };
 
 // Mapper -> tracker: a converged seed as a map point of its reference keyframe.
@@ -65,6 +101,7 @@ struct MapperConfig {
   int job_slots = 3;                 // threaded link only (>= 1)
   int converged_ring = 1024;         // threaded link only
   int width = 0, height = 0, pyramid_levels = 0;  // of the frames (set by the tracker)
+  int max_points_per_keyframe = 400;
 
   Status validate() const;
 };
@@ -78,8 +115,11 @@ class Mapper {
 
   // Updates the seeds with the frame, then seeds the keyframe. Writes converged points into
   // `out` (as many as fit; the rest stay in the filter for the next job). Returns how many.
-  int process(const MapperJob& job, std::span<ConvergedMsg> out);
+  // A relocalisation request fills *reloc (when non-null) and does nothing else.
+  int process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg* reloc = nullptr);
   const DepthFilter& filter() const { return filter_; }
+  // Borrowed; set before the first job. nullptr: keyframes are not indexed, requests fail.
+  void setRelocaliser(RelocaliserPort* reloc) { reloc_ = reloc; }
 
  private:
   explicit Mapper(DepthFilter filter, const MapperConfig& config);
@@ -87,6 +127,8 @@ class Mapper {
   DepthFilter filter_;
   MapperConfig config_;
   std::int64_t min_keyframe_id_ = 0;
+  std::uint32_t world_ = 0;
+  RelocaliserPort* reloc_ = nullptr;
   std::vector<ConvergedPoint> converged_;
   std::vector<ImageView8> levels_;
 };
@@ -110,6 +152,10 @@ class MapperLink {
   // Seeds alive in the filter (read by the tracker to skip work when there are none).
   virtual int activeSeeds() const = 0;
   virtual MapperLinkStats stats() const = 0;
+  // The answer to a relocalisation job, once (false while none is waiting).
+  virtual bool pollReloc(RelocMsg* out) = 0;
+  // The relocaliser the mapper consults (before the first job).
+  virtual void setRelocaliser(RelocaliserPort* reloc) = 0;
 };
 
 // Runs the mapper inside submit(): single thread, deterministic.
@@ -121,6 +167,8 @@ class SyncMapperLink final : public MapperLink {
   int poll(std::span<ConvergedMsg> out) override;
   int activeSeeds() const override { return mapper_.filter().size(); }
   MapperLinkStats stats() const override { return stats_; }
+  bool pollReloc(RelocMsg* out) override;
+  void setRelocaliser(RelocaliserPort* reloc) override { mapper_.setRelocaliser(reloc); }
   const Mapper& mapper() const { return mapper_; }
 
  private:
@@ -131,6 +179,8 @@ class SyncMapperLink final : public MapperLink {
   std::vector<ConvergedMsg> pending_;
   int n_pending_ = 0;
   MapperLinkStats stats_;
+  std::unique_ptr<RelocMsg> reloc_;
+  bool reloc_ready_ = false;
 };
 
 // Runs the mapper on its own thread; lock-free rings between it and the tracker.
@@ -150,6 +200,8 @@ class ThreadedMapperLink final : public MapperLink {
   int poll(std::span<ConvergedMsg> out) override;
   int activeSeeds() const override { return active_seeds_.load(std::memory_order_relaxed); }
   MapperLinkStats stats() const override;
+  bool pollReloc(RelocMsg* out) override { return reloc_ring_.try_pop(*out); }
+  void setRelocaliser(RelocaliserPort* reloc) override { mapper_.setRelocaliser(reloc); }
 
  private:
   ThreadedMapperLink(Mapper mapper, const MapperConfig& config);
@@ -160,7 +212,9 @@ class ThreadedMapperLink final : public MapperLink {
   DynamicSpscRing<std::int32_t> jobs_;       // tracker -> mapper
   DynamicSpscRing<std::int32_t> free_;       // mapper -> tracker
   DynamicSpscRing<ConvergedMsg> converged_;  // mapper -> tracker
+  DynamicSpscRing<RelocMsg> reloc_ring_{2};  // mapper -> tracker
   std::vector<ConvergedMsg> out_;
+  std::unique_ptr<RelocMsg> reloc_out_;
   std::atomic<std::uint32_t> doorbell_{0};
   std::atomic<bool> stop_{false};
   std::atomic<int> active_seeds_{0};
