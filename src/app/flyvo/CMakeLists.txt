@@ -7,3 +7,14 @@ target_link_libraries(flyvo_app_config
   PRIVATE flyvo::output flyvo::yaml flyvo::options)
 # ${FLYVO_DATA_DIR} in a config falls back to the build's data folder.
 target_compile_definitions(flyvo_app_config PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
+
+# The binary needs the pipeline implementation (src/pipeline), which lands separately.
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/pipeline/CMakeLists.txt)
+  add_executable(flyvo main.cpp paced_camera.cpp)
+  target_link_libraries(flyvo PRIVATE flyvo::app_config flyvo::pipeline flyvo::sinks flyvo::synth flyvo::replay
+                                      flyvo::hal_v4l2 flyvo::camera flyvo::output flyvo::options)
+  if(TARGET PkgConfig::ARAVIS)
+    target_link_libraries(flyvo PRIVATE flyvo::hal_aravis)
+    target_compile_definitions(flyvo PRIVATE FLYVO_HAVE_ARAVIS=1)
+  endif()
+endif()

@@ -1,0 +1,311 @@
+// flyvo: the onboard binary. One YAML file configures the camera backend, the pipeline and the
+// outputs; the effective configuration is printed once, the pipeline runs until the camera's
+// end of stream or SIGINT/SIGTERM, then the rings are drained, the logs flushed and the perf
+// summary printed.
+//
+// Exit status: 0 after a clean run (end of stream or a signal), 1 when the camera or an output
+// failed at run time, 2 for a bad command line or configuration (one message naming the key).
+
+#include <signal.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "config.h"
+#include "flyvo/camera/calibration.h"
+#include "flyvo/core/perf.h"
+#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay_camera.h"
+#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/output/mavlink.h"
+#include "flyvo/pipeline/pipeline.h"
+#include "flyvo/sinks/pose_sinks.h"
+#include "flyvo/synth/synth_camera.h"
+#include "paced_camera.h"
+#ifdef FLYVO_HAVE_ARAVIS
+#include "flyvo/hal/aravis_camera.h"
+#endif
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: flyvo --config FILE.yaml [--print-config]\n"
+    "  --config FILE     the configuration (see src/app/flyvo/configs/ for examples)\n"
+    "  --print-config    print the effective configuration (every key, defaults included) and exit\n";
+
+// Set once before the signal handlers are installed, cleared before the pipeline dies. An
+// atomic pointer load is lock-free, so the handler stays async-signal-safe.
+std::atomic<flyvo::pipeline::Pipeline*> g_pipeline{nullptr};
+volatile std::sig_atomic_t g_signal = 0;
+
+extern "C" void onSignal(int sig) {
+  g_signal = sig;
+  if (flyvo::pipeline::Pipeline* p = g_pipeline.load(std::memory_order_acquire)) p->requestStop();
+}
+
+void installSignalHandlers() {
+  struct sigaction sa {};
+  sa.sa_handler = onSignal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+}
+
+int fail(const std::string& message, int code = 2) {
+  std::fprintf(stderr, "flyvo: %s\n", message.c_str());
+  return code;
+}
+
+// The camera, whatever its backend, with the calibration of the frames it delivers.
+struct CameraSetup {
+  std::unique_ptr<flyvo::hal::Camera> device;
+  std::unique_ptr<flyvo::app::PacedCamera> paced;  // wraps `device` (synth, paced)
+  flyvo::CameraModel model;
+  flyvo::hal::Camera& camera() { return paced ? *paced : *device; }
+};
+
+flyvo::Result<flyvo::CameraCalibration> loadCalibration(const std::string& path) {
+  auto calib = flyvo::loadCameraYaml(path);
+  if (calib) return calib;
+  // A Kalibr / EuRoC sensor.yaml is what most cameras come with; the error is the flyvo
+  // format's, since that is the documented one.
+  auto euroc = flyvo::loadEurocSensorYaml(path);
+  if (euroc) return euroc;
+  return calib.status();
+}
+
+flyvo::hal::PixelFormat pixelFormat(const std::string& name) {
+  if (name == "gray16") return flyvo::hal::PixelFormat::kGray16;
+  if (name == "yuyv") return flyvo::hal::PixelFormat::kYuyv;
+  if (name == "uyvy") return flyvo::hal::PixelFormat::kUyvy;
+  return flyvo::hal::PixelFormat::kGray8;
+}
+
+flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
+  using flyvo::app::Backend;
+  CameraSetup setup;
+  std::optional<flyvo::CameraCalibration> calib;
+  if (!c.calibration.empty()) {
+    auto r = loadCalibration(c.calibration);
+    if (!r) return flyvo::Status(r.status().code(), "camera.calibration: " + r.status().message());
+    calib = std::move(*r);
+  }
+  switch (c.backend) {
+    case Backend::kSynth: {
+      flyvo::synth::SequenceConfig sc;
+      auto kind = flyvo::synth::parseScenario(c.scenario);
+      if (!kind) return flyvo::Status(kind.status().code(), "camera.scenario: " + kind.status().message());
+      sc.scenario = *kind;
+      sc.seed = static_cast<std::uint64_t>(c.seed);
+      sc.duration_s = c.duration_s;
+      sc.rate_hz = c.fps;
+      sc.read_noise_dn = c.noise_dn;
+      sc.motion_blur = c.motion_blur;
+      sc.drop_every = c.drop_every;
+      if (calib) sc.camera = calib->camera;
+      if (flyvo::Status s = sc.validate(); !s) return flyvo::Status(s.code(), "camera (synth): " + s.message());
+      setup.model = sc.camera;
+      setup.device = std::make_unique<flyvo::hal::SynthCamera>(sc);
+      if (c.paced) setup.paced = std::make_unique<flyvo::app::PacedCamera>(*setup.device, c.speed);
+      break;
+    }
+    case Backend::kReplay: {
+      flyvo::hal::DatasetOptions dopt;
+      dopt.camera_yaml_path = c.calibration;
+      auto ds = flyvo::hal::openDataset(c.dataset, dopt);
+      if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
+      for (const std::string& w : ds->warnings) std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
+      setup.model = ds->camera;
+      flyvo::hal::ReplayOptions ropt;
+      ropt.paced = c.paced;
+      ropt.speed = c.speed;
+      ropt.first_frame = static_cast<std::size_t>(c.first_frame);
+      ropt.max_frames = static_cast<std::size_t>(c.max_frames);
+      setup.device = std::make_unique<flyvo::hal::ReplayCamera>(std::move(*ds), ropt);
+      break;
+    }
+    case Backend::kV4l2: {
+      flyvo::hal::V4l2Options vopt;
+      vopt.device_path = c.device;
+      setup.model = calib->camera;
+      setup.device = std::make_unique<flyvo::hal::V4l2Camera>(vopt);
+      break;
+    }
+    case Backend::kAravis: {
+#ifdef FLYVO_HAVE_ARAVIS
+      flyvo::hal::AravisOptions aopt;
+      aopt.device = c.device;
+      setup.model = calib->camera;
+      setup.device = std::make_unique<flyvo::hal::AravisCamera>(aopt);
+      break;
+#else
+      return flyvo::Status(flyvo::Errc::kUnsupported,
+                           "camera.backend: aravis: this build has no Aravis support (aravis-0.8 was not found)");
+#endif
+    }
+  }
+  flyvo::hal::StreamConfig stream;
+  stream.width = setup.model.width;
+  stream.height = setup.model.height;
+  stream.format = pixelFormat(c.pixel_format);
+  stream.fps = c.fps;
+  stream.buffer_count = c.buffer_count;
+  stream.exposure_us = c.exposure_us;
+  stream.gain_db = c.gain_db;
+  const flyvo::hal::ConfigResult cr = setup.camera().configure(stream);
+  const std::string name = std::string("camera (") + setup.camera().backendName() + ")";
+  if (cr.status == flyvo::hal::ConfigStatus::kInvalid) {
+    return flyvo::Status(flyvo::Errc::kInvalid, name + ": " + cr.message);
+  }
+  if (cr.status == flyvo::hal::ConfigStatus::kAdjusted) {
+    std::fprintf(stderr, "flyvo: %s adjusted the stream: %s\n", name.c_str(), cr.message.c_str());
+  }
+  if (stream.width != setup.model.width || stream.height != setup.model.height) {
+    return flyvo::Status(flyvo::Errc::kInvalid, name + ": delivers " + std::to_string(stream.width) + "x" +
+                                                    std::to_string(stream.height) + ", the calibration is " +
+                                                    std::to_string(setup.model.width) + "x" +
+                                                    std::to_string(setup.model.height));
+  }
+  return setup;
+}
+
+flyvo::sinks::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings& m) {
+  flyvo::sinks::MavlinkSinkConfig c;
+  c.udp.dest_ip = m.address;
+  c.udp.dest_port = static_cast<std::uint16_t>(m.port);
+  c.udp.bind_ip = m.bind_address;
+  c.udp.bind_port = static_cast<std::uint16_t>(m.bind_port);
+  c.system_id = static_cast<std::uint8_t>(m.system_id);
+  c.component_id = static_cast<std::uint8_t>(m.component_id);
+  c.odometry = m.odometry;
+  c.vision_position_estimate = m.vision_position_estimate;
+  c.convention.T_b_c = m.T_body_cam;
+  switch (m.world_frame) {
+    case flyvo::app::WorldFrame::kFirstCamera:
+      // World = the first camera; at that moment the body is taken as level and heading north.
+      c.convention.R_ned_w = m.T_body_cam.rotationMatrix();
+      break;
+    case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::mavlink::rotationNedFromEnu(); break;
+    case flyvo::app::WorldFrame::kNed: c.convention.R_ned_w = Eigen::Matrix3d::Identity(); break;
+  }
+  return c;
+}
+
+void printCounters(const flyvo::pipeline::Pipeline& p) {
+  const flyvo::pipeline::PipelineCounters& c = p.counters();
+  std::printf("frames: captured %llu, tracked %llu, dropped stale %llu, dropped no slot %llu, camera gaps %llu, "
+              "camera errors %llu; poses dropped %llu; mapper jobs dropped %llu, keyframes refused %llu\n",
+              static_cast<unsigned long long>(c.frames_captured.load()),
+              static_cast<unsigned long long>(c.frames_tracked.load()),
+              static_cast<unsigned long long>(c.frames_dropped_stale.load()),
+              static_cast<unsigned long long>(c.frames_dropped_no_slot.load()),
+              static_cast<unsigned long long>(c.camera_gaps.load()),
+              static_cast<unsigned long long>(c.camera_errors.load()),
+              static_cast<unsigned long long>(c.poses_dropped.load()),
+              static_cast<unsigned long long>(c.mapper_jobs_dropped.load()),
+              static_cast<unsigned long long>(c.keyframes_refused.load()));
+  const flyvo::PerfRegistry& perf = p.perf();
+  for (std::size_t i = 0; i < perf.size(); ++i) {
+    if (perf.at(i).name() != "latency") continue;
+    const flyvo::PerfStats s = perf.at(i).stats();
+    std::printf("latency capture->pose: n %llu, p50 %.2f ms, p99 %.2f ms, max %.2f ms\n",
+                static_cast<unsigned long long>(s.count), 1e-6 * static_cast<double>(s.p50_ns),
+                1e-6 * static_cast<double>(s.p99_ns), 1e-6 * static_cast<double>(s.max_ns));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config_path;
+  bool print_only = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "-h" || arg == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (arg == "--print-config") {
+      print_only = true;
+    } else if (arg == "--config" && i + 1 < argc) {
+      config_path = argv[++i];
+    } else {
+      return fail("unknown or incomplete option '" + arg + "'\n" + kUsage);
+    }
+  }
+  if (config_path.empty()) return fail(std::string("--config is required\n") + kUsage);
+
+  auto loaded = flyvo::app::loadConfig(config_path);
+  if (!loaded) return fail(loaded.status().message());
+  const flyvo::app::AppConfig& config = *loaded;
+  std::fputs(flyvo::app::formatConfig(config).c_str(), stdout);
+  std::fflush(stdout);
+  if (print_only) return 0;
+
+  auto camera = makeCamera(config.camera);
+  if (!camera) return fail(camera.status().message());
+
+  std::unique_ptr<flyvo::sinks::TumLogSink> tum;
+  if (!config.outputs.trajectory.empty()) {
+    auto r = flyvo::sinks::TumLogSink::open(config.outputs.trajectory);
+    if (!r) return fail("outputs.trajectory: " + r.status().message());
+    tum = std::move(*r);
+  }
+  std::unique_ptr<flyvo::sinks::MavlinkSink> mavlink;
+  if (config.outputs.mavlink.enabled) {
+    auto r = flyvo::sinks::MavlinkSink::create(mavlinkConfig(config.outputs.mavlink));
+    if (!r) return fail("outputs.mavlink: " + r.status().message());
+    mavlink = std::move(*r);
+  }
+
+  auto created = flyvo::pipeline::Pipeline::create(config.pipeline, camera->camera(), camera->model);
+  if (!created) return fail("pipeline: " + created.status().message());
+  flyvo::pipeline::Pipeline& pipe = **created;
+  if (tum) pipe.addSink(tum.get());
+  if (mavlink) pipe.addSink(mavlink.get());
+
+  g_pipeline.store(&pipe, std::memory_order_release);
+  installSignalHandlers();
+  flyvo::Status run = pipe.start();
+  if (run && config.pipeline.threaded) run = pipe.wait();
+  g_pipeline.store(nullptr, std::memory_order_release);
+
+  int code = 0;
+  if (g_signal != 0) std::printf("flyvo: stopped by %s\n", g_signal == SIGINT ? "SIGINT" : "SIGTERM");
+  if (!run) code = fail("run: " + run.toString(), 1);
+  // The pipeline flushed the sinks when it drained; the TUM log reports write errors here.
+  if (tum) {
+    tum->flush();
+    if (flyvo::Status s = tum->status(); !s) code = fail("outputs.trajectory: " + s.message(), 1);
+    std::printf("trajectory: %llu poses in %s\n", static_cast<unsigned long long>(tum->stats().lines),
+                tum->path().c_str());
+  }
+  if (mavlink) {
+    const flyvo::sinks::MavlinkSinkStats& s = mavlink->stats();
+    std::printf("mavlink: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu send failures\n",
+                static_cast<unsigned long long>(s.odometry), static_cast<unsigned long long>(s.vision_position),
+                static_cast<unsigned long long>(s.heartbeats), static_cast<unsigned long long>(s.send_failures));
+  }
+  if (camera->paced && camera->paced->lateFrames() > 0) {
+    std::printf("camera: %llu frames rendered later than their schedule\n",
+                static_cast<unsigned long long>(camera->paced->lateFrames()));
+  }
+  const std::string report = pipe.threadReport();
+  if (!report.empty()) std::printf("%s\n", report.c_str());
+  pipe.printSummary(stdout);
+  printCounters(pipe);
+  if (!config.outputs.perf_csv.empty()) {
+    if (flyvo::Status s = pipe.perf().writeCsv(config.outputs.perf_csv); !s) {
+      code = fail("outputs.perf_csv: " + s.message(), 1);
+    }
+  }
+  std::fflush(stdout);
+  return code;
+}

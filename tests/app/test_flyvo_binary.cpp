@@ -1,0 +1,326 @@
+// The real `flyvo` binary end to end on live synthetic flights:
+//  - SIGINT mid-flight: clean exit (status 0), the summary printed, and a trajectory log whose
+//    every line parses, with increasing timestamps, holding every pose the run reported;
+//  - MAVLink to a loopback port the independent decoder (node-mavlink) listens on: every
+//    datagram passes its CRC, and each ODOMETRY matches the run's own trajectory log.
+//  - A bad configuration exits with status 2 and one message naming the key.
+// The binary's path comes from CMake; under a cross build it runs through the emulator.
+
+#include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "config.h"
+#include "flyvo/io/trajectory_io.h"
+#include "flyvo/output/mavlink.h"
+#include "mavlink_decoder_client.h"
+
+extern char** environ;
+
+namespace flyvo::app {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+#ifndef FLYVO_BINARY
+#error "FLYVO_BINARY must name the flyvo executable"
+#endif
+#ifndef FLYVO_EMULATOR
+#define FLYVO_EMULATOR ""
+#endif
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// flyvo as a child process, stdout and stderr in files; killed by its pid if the test ends early.
+class FlyvoProcess {
+ public:
+  ~FlyvoProcess() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      int status = 0;
+      ::waitpid(pid_, &status, 0);
+    }
+  }
+  bool start(const std::vector<std::string>& args, const fs::path& out, const fs::path& err) {
+    std::vector<std::string> cmd;
+    // CMAKE_CROSSCOMPILING_EMULATOR is a CMake list: ';'-separated words.
+    std::stringstream emu(FLYVO_EMULATOR);
+    for (std::string w; std::getline(emu, w, ';');) {
+      if (!w.empty()) cmd.push_back(w);
+    }
+    cmd.push_back(FLYVO_BINARY);
+    cmd.insert(cmd.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& s : cmd) argv.push_back(s.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int rc = ::posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (rc != 0) pid_ = -1;
+    return rc == 0;
+  }
+  bool running() {
+    if (pid_ <= 0) return false;
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      status_ = status;
+      return false;
+    }
+    return true;
+  }
+  void signal(int sig) {
+    if (pid_ > 0) ::kill(pid_, sig);
+  }
+  // Raw wait status, or -1 when still running at the deadline.
+  int wait(Clock::time_point deadline) {
+    while (running()) {
+      if (Clock::now() > deadline) return -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return status_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int status_ = -1;
+};
+
+class FlyvoBinary : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("flyvo_binary_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  std::string writeConfig(const std::string& text) {
+    const fs::path p = dir_ / "flyvo.yaml";
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  std::string out() const { return readAll(dir_ / "stdout.txt"); }
+  std::string err() const { return readAll(dir_ / "stderr.txt"); }
+  bool start(FlyvoProcess& p, const std::string& config) {
+    return p.start({"--config", config}, dir_ / "stdout.txt", dir_ / "stderr.txt");
+  }
+  // Pose lines (not comments) in the trajectory log so far.
+  static int poseLines(const fs::path& p) {
+    std::ifstream in(p);
+    int n = 0;
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty() && line[0] != '#') ++n;
+    }
+    return n;
+  }
+  // The number after `label` in the run's stdout, or -1.
+  long long reported(const std::string& label) const {
+    const std::string o = out();
+    const auto pos = o.find(label);
+    if (pos == std::string::npos) return -1;
+    return std::atoll(o.c_str() + pos + label.size());
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) {
+  const fs::path traj = dir_ / "trajectory.tum";
+  const std::string config = writeConfig(
+      "camera: {backend: synth, scenario: survey, duration_s: 60, paced: true}\n"
+      "pipeline: {threaded: true, flush_period_s: 0.5}\n"
+      "outputs: {trajectory: trajectory.tum}\n");
+  FlyvoProcess flyvo;
+  ASSERT_TRUE(start(flyvo, config));
+  // Mid-flight: once the log has poses on disk (flushed), and a little later still.
+  const auto deadline = Clock::now() + std::chrono::seconds(120);
+  while (poseLines(traj) < 20) {
+    ASSERT_TRUE(flyvo.running()) << "flyvo ended before flying:\n" << out() << err();
+    ASSERT_LT(Clock::now(), deadline) << "no poses in the log after 120 s:\n" << out() << err();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  ASSERT_TRUE(flyvo.running()) << "the 60 s flight ended before SIGINT";
+  flyvo.signal(SIGINT);
+  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
+  ASSERT_NE(status, -1) << "flyvo did not stop within 60 s of SIGINT";
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  EXPECT_EQ(WEXITSTATUS(status), 0) << err();
+  EXPECT_NE(out().find("flyvo: stopped by SIGINT"), std::string::npos) << out();
+  EXPECT_NE(out().find("latency capture->pose: n "), std::string::npos) << out();
+  EXPECT_NE(out().find("frames: captured "), std::string::npos) << out();
+
+  // Complete and parseable: whole lines only, each one read by the TUM reader (which refuses
+  // a malformed line and time going backwards), and every pose the run logged is there.
+  const std::string text = readAll(traj);
+  ASSERT_FALSE(text.empty());
+  EXPECT_EQ(text.back(), '\n');
+  auto poses = io::readTum(traj.string());
+  ASSERT_TRUE(poses) << poses.status().toString();
+  ASSERT_GT(poses->size(), 20u);
+  for (std::size_t i = 1; i < poses->size(); ++i) EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
+  EXPECT_EQ(static_cast<long long>(poses->size()), reported("trajectory: ")) << out();
+  // Stopped mid-flight: far fewer poses than the 60 s flight has frames.
+  EXPECT_LT(poses->size(), 60u * 70u / 2);
+}
+
+TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
+  std::string why_not;
+  const auto node = testsupport::findDecoder(&why_not);
+  if (!node) GTEST_SKIP() << why_not;
+  testsupport::DecoderProcess decoder;
+  // Exits by itself only after a huge count or 10 minutes; the test stops it when done.
+  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30, 600000));
+  const auto deadline = Clock::now() + std::chrono::seconds(240);
+  const int port = testsupport::waitForDecoderPort(decoder, deadline);
+  ASSERT_GT(port, 0) << "decoder did not report its port";
+
+  const std::string config = writeConfig(
+      "camera: {backend: synth, scenario: survey, duration_s: 6, paced: true}\n"
+      "outputs:\n"
+      "  trajectory: trajectory.tum\n"
+      "  mavlink: {enabled: true, address: 127.0.0.1, port: " +
+      std::to_string(port) + ", system_id: 9, vision_position_estimate: true}\n");
+  auto parsed = loadConfig(config);  // the convention the binary uses, from the same file
+  ASSERT_TRUE(parsed) << parsed.status().toString();
+  mavlink::FrameConvention conv;
+  conv.T_b_c = parsed->outputs.mavlink.T_body_cam;
+  conv.R_ned_w = conv.T_b_c.rotationMatrix();  // world_frame first_camera
+
+  FlyvoProcess flyvo;
+  ASSERT_TRUE(start(flyvo, config));
+  const int status = flyvo.wait(deadline);
+  ASSERT_NE(status, -1) << "flyvo did not finish a 6 s flight in time";
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << out() << err();
+  const std::string o = out();
+  unsigned long long odo = 0, vpe = 0, hb = 0, failures = 0;
+  const auto at = o.find("mavlink: ");
+  ASSERT_NE(at, std::string::npos) << o;
+  ASSERT_EQ(std::sscanf(o.c_str() + at, "mavlink: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu",
+                        &odo, &vpe, &hb, &failures),
+            4)
+      << o;
+  EXPECT_EQ(failures, 0u);
+  ASSERT_GT(odo, 50u) << "the flight produced few poses:\n" << o << err();
+  EXPECT_EQ(vpe, odo);
+  EXPECT_GE(hb, 6u);  // 1 Hz over a 6 s flight (plus start-up)
+
+  std::map<int, testsupport::JsonObject> decoded;
+  const std::size_t total = odo + vpe + hb;
+  while (decoded.size() < total) {
+    auto line = decoder.readLine(Clock::now() + std::chrono::seconds(20));
+    ASSERT_TRUE(line) << "decoder saw " << decoded.size() << " of " << total << " datagrams";
+    testsupport::JsonReader r(*line);
+    auto obj = r.object();
+    if (obj && obj->count("i")) decoded[static_cast<int>(testsupport::num(*obj, "i"))] = std::move(*obj);
+  }
+
+  auto traj = io::readTum((dir_ / "trajectory.tum").string());
+  ASSERT_TRUE(traj) << traj.status().toString();
+  ASSERT_EQ(traj->size(), odo);
+  std::map<std::uint64_t, std::size_t> by_usec;
+  for (std::size_t i = 0; i < traj->size(); ++i) by_usec[static_cast<std::uint64_t>((*traj)[i].t_ns / 1000)] = i;
+
+  unsigned long long seen_odo = 0, with_velocity = 0;
+  int expected_seq = -1;
+  for (const auto& [i, d] : decoded) {
+    ASSERT_EQ(d.count("rejected"), 0u) << "datagram " << i << " rejected: " << testsupport::str(d, "rejected");
+    EXPECT_EQ(static_cast<int>(testsupport::num(d, "sysid")), 9);
+    const int seq = static_cast<int>(testsupport::num(d, "seq"));
+    if (expected_seq >= 0) {
+      EXPECT_EQ(seq, expected_seq) << "datagram " << i;
+    }
+    expected_seq = (seq + 1) % 256;
+    const int msgid = static_cast<int>(testsupport::num(d, "msgid"));
+    ASSERT_TRUE(msgid == 0 || msgid == 102 || msgid == 331) << msgid;
+    if (msgid != 331) continue;
+    ++seen_odo;
+    const std::uint64_t usec = std::stoull(testsupport::str(d, "time_usec"));
+    const auto it = by_usec.find(usec);
+    ASSERT_NE(it, by_usec.end()) << "ODOMETRY at " << usec << " us is not in the trajectory log";
+    const std::size_t k = it->second;
+    const SE3 T_ned_b = mavlink::bodyPoseNed((*traj)[k].T_w_c, conv);
+    const Eigen::Vector3d p(testsupport::num(d, "x"), testsupport::num(d, "y"), testsupport::num(d, "z"));
+    EXPECT_LT((p - T_ned_b.translation()).norm(), 1e-5 * std::max(1.0, p.norm())) << "datagram " << i;
+    const auto& q = d.at("q").items;
+    ASSERT_EQ(q.size(), 4u);
+    const Eigen::Quaterniond qd(q[0].number, q[1].number, q[2].number, q[3].number);
+    EXPECT_GT(std::abs(qd.dot(T_ned_b.unitQuaternion())), 1.0 - 1e-6) << "datagram " << i;
+    EXPECT_EQ(static_cast<int>(testsupport::num(d, "frame_id")), mavlink::kMavFrameLocalNed);
+    EXPECT_EQ(static_cast<int>(testsupport::num(d, "child_frame_id")), mavlink::kMavFrameBodyFrd);
+    if (d.at("vx").kind == testsupport::JsonValue::Kind::kNull) continue;
+    // A velocity was sent: it is the body-frame difference with the previous logged pose.
+    ASSERT_GT(k, 0u) << "velocity on the first pose";
+    const SE3 T_prev = mavlink::bodyPoseNed((*traj)[k - 1].T_w_c, conv);
+    const double dt = static_cast<double>((*traj)[k].t_ns - (*traj)[k - 1].t_ns) * 1e-9;
+    const Eigen::Vector3d v_b =
+        T_ned_b.rotationMatrix().transpose() * (T_ned_b.translation() - T_prev.translation()) / dt;
+    const Eigen::Vector3d v(testsupport::num(d, "vx"), testsupport::num(d, "vy"), testsupport::num(d, "vz"));
+    EXPECT_LT((v - v_b).norm(), 1e-3 * std::max(1.0, v_b.norm())) << "datagram " << i;
+    ++with_velocity;
+  }
+  EXPECT_EQ(seen_odo, odo);
+  EXPECT_GT(with_velocity, odo / 2);
+}
+
+TEST_F(FlyvoBinary, BadConfigExitsWithStatusTwoAndNamesTheKey) {
+  const std::string config = writeConfig("camera:\n  backend: synth\ntracker:\n  min_inliers: 2\n");
+  FlyvoProcess flyvo;
+  ASSERT_TRUE(start(flyvo, config));
+  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
+  ASSERT_NE(status, -1);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  const std::string e = err();
+  EXPECT_NE(e.find("flyvo.yaml:4:16: tracker.min_inliers: 2 is out of range"), std::string::npos) << e;
+  EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << "one message:\n" << e;
+}
+
+TEST_F(FlyvoBinary, PrintConfigShowsEveryKeyAndExits) {
+  const std::string config = writeConfig("camera: {backend: synth, seed: 5}\n");
+  FlyvoProcess flyvo;
+  ASSERT_TRUE(flyvo.start({"--config", config, "--print-config"}, dir_ / "stdout.txt", dir_ / "stderr.txt"));
+  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << err();
+  // What it prints is a configuration that loads back to the same values.
+  const fs::path printed = dir_ / "printed.yaml";
+  std::ofstream(printed) << out();
+  auto back = loadConfig(printed.string());
+  ASSERT_TRUE(back) << back.status().toString() << "\n" << out();
+  EXPECT_EQ(back->camera.seed, 5);
+  EXPECT_NE(out().find("tracker:\n  pyramid_levels: 5"), std::string::npos) << out();
+}
+
+}  // namespace
+}  // namespace flyvo::app
