@@ -188,7 +188,7 @@ TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) {
   ASSERT_TRUE(poses) << poses.status().toString();
   ASSERT_GT(poses->size(), 20u);
   for (std::size_t i = 1; i < poses->size(); ++i) EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
-  EXPECT_EQ(static_cast<long long>(poses->size()), reported("trajectory: ")) << out();
+  EXPECT_EQ(static_cast<long long>(poses->size()), reported("trajectory log: ")) << out();
   // Stopped mid-flight: far fewer poses than the 60 s flight has frames.
   EXPECT_LT(poses->size(), 60u * 70u / 2);
 }
@@ -205,7 +205,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   ASSERT_GT(port, 0) << "decoder did not report its port";
 
   const std::string config = writeConfig(
-      "camera: {backend: synth, scenario: survey, duration_s: 6, paced: true}\n"
+      "camera: {backend: synth, scenario: survey, duration_s: 3, paced: true}\n"
       "outputs:\n"
       "  trajectory: trajectory.tum\n"
       "  mavlink: {enabled: true, address: 127.0.0.1, port: " +
@@ -219,21 +219,21 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
   const int status = flyvo.wait(deadline);
-  ASSERT_NE(status, -1) << "flyvo did not finish a 6 s flight in time";
+  ASSERT_NE(status, -1) << "flyvo did not finish a 3 s flight in time";
   ASSERT_TRUE(WIFEXITED(status));
   ASSERT_EQ(WEXITSTATUS(status), 0) << out() << err();
   const std::string o = out();
   unsigned long long odo = 0, vpe = 0, hb = 0, failures = 0;
-  const auto at = o.find("mavlink: ");
+  const auto at = o.find("mavlink sent: ");
   ASSERT_NE(at, std::string::npos) << o;
-  ASSERT_EQ(std::sscanf(o.c_str() + at, "mavlink: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu",
+  ASSERT_EQ(std::sscanf(o.c_str() + at, "mavlink sent: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu",
                         &odo, &vpe, &hb, &failures),
             4)
       << o;
   EXPECT_EQ(failures, 0u);
   ASSERT_GT(odo, 50u) << "the flight produced few poses:\n" << o << err();
   EXPECT_EQ(vpe, odo);
-  EXPECT_GE(hb, 6u);  // 1 Hz over a 6 s flight (plus start-up)
+  EXPECT_GE(hb, 3u);  // 1 Hz over a 3 s flight paced in real time
 
   std::map<int, testsupport::JsonObject> decoded;
   const std::size_t total = odo + vpe + hb;

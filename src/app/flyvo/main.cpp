@@ -284,12 +284,12 @@ int main(int argc, char** argv) {
   if (tum) {
     tum->flush();
     if (flyvo::Status s = tum->status(); !s) code = fail("outputs.trajectory: " + s.message(), 1);
-    std::printf("trajectory: %llu poses in %s\n", static_cast<unsigned long long>(tum->stats().lines),
+    std::printf("trajectory log: %llu poses in %s\n", static_cast<unsigned long long>(tum->stats().lines),
                 tum->path().c_str());
   }
   if (mavlink) {
     const flyvo::sinks::MavlinkSinkStats& s = mavlink->stats();
-    std::printf("mavlink: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu send failures\n",
+    std::printf("mavlink sent: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu send failures\n",
                 static_cast<unsigned long long>(s.odometry), static_cast<unsigned long long>(s.vision_position),
                 static_cast<unsigned long long>(s.heartbeats), static_cast<unsigned long long>(s.send_failures));
   }
