@@ -160,7 +160,11 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
   stream.exposure_us = c.exposure_us;
   stream.gain_db = c.gain_db;
   const flyvo::hal::ConfigResult cr = setup.camera().configure(stream);
-  const std::string name = std::string("camera (") + setup.camera().backendName() + ")";
+  std::string name = std::string("camera (") + setup.camera().backendName();
+  if (c.backend == Backend::kV4l2 || c.backend == Backend::kAravis) {
+    name += ", camera.device '" + c.device + "'";
+  }
+  name += ")";
   if (cr.status == flyvo::hal::ConfigStatus::kInvalid) {
     return flyvo::Status(flyvo::Errc::kInvalid, name + ": " + cr.message);
   }
