@@ -142,6 +142,7 @@ class FlyvoBinary : public ::testing::Test {
     }
     return n;
   }
+  void interruptMidFlight(int sig, bool threaded);
   // The number after `label` in the run's stdout, or -1.
   long long reported(const std::string& label) const {
     const std::string o = out();
@@ -153,11 +154,12 @@ class FlyvoBinary : public ::testing::Test {
   fs::path dir_;
 };
 
-TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) {
+// Runs a long synthetic flight, sends `sig` once poses are on disk, and checks the shutdown.
+void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   const fs::path traj = dir_ / "trajectory.tum";
   const std::string config = writeConfig(
       "camera: {backend: synth, scenario: survey, duration_s: 60, paced: true}\n"
-      "pipeline: {threaded: true, flush_period_s: 0.5}\n"
+      "pipeline: {threaded: " + std::string(threaded ? "true" : "false") + ", flush_period_s: 0.5}\n"
       "outputs: {trajectory: trajectory.tum}\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
@@ -169,13 +171,14 @@ TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(700));
-  ASSERT_TRUE(flyvo.running()) << "the 60 s flight ended before SIGINT";
-  flyvo.signal(SIGINT);
+  ASSERT_TRUE(flyvo.running()) << "the 60 s flight ended before the signal";
+  flyvo.signal(sig);
   const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
-  ASSERT_NE(status, -1) << "flyvo did not stop within 60 s of SIGINT";
+  ASSERT_NE(status, -1) << "flyvo did not stop within 60 s of the signal";
   ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
   EXPECT_EQ(WEXITSTATUS(status), 0) << err();
-  EXPECT_NE(out().find("flyvo: stopped by SIGINT"), std::string::npos) << out();
+  EXPECT_NE(out().find(sig == SIGINT ? "flyvo: stopped by SIGINT" : "flyvo: stopped by SIGTERM"), std::string::npos)
+      << out();
   EXPECT_NE(out().find("latency capture->pose: n "), std::string::npos) << out();
   EXPECT_NE(out().find("frames: captured "), std::string::npos) << out();
 
@@ -192,6 +195,11 @@ TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) {
   // Stopped mid-flight: far fewer poses than the 60 s flight has frames.
   EXPECT_LT(poses->size(), 60u * 70u / 2);
 }
+
+TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) { interruptMidFlight(SIGINT, true); }
+
+// The deterministic single-thread mode runs the flight inside start(): the signal must stop it too.
+TEST_F(FlyvoBinary, SigtermStopsTheSingleThreadMode) { interruptMidFlight(SIGTERM, false); }
 
 TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   std::string why_not;
