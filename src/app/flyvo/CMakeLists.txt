@@ -3,7 +3,7 @@ add_library(flyvo_app_config STATIC config.cpp)
 add_library(flyvo::app_config ALIAS flyvo_app_config)
 target_include_directories(flyvo_app_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flyvo_app_config
-  PUBLIC flyvo::core flyvo::frontend flyvo::initializer flyvo::mapping flyvo::opencv_core
+  PUBLIC flyvo::core flyvo::frontend flyvo::odometry flyvo::initializer flyvo::mapping flyvo::opencv_core
   PRIVATE flyvo::output flyvo::yaml flyvo::options)
 # ${FLYVO_DATA_DIR} in a config falls back to the build's data folder.
 target_compile_definitions(flyvo_app_config PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")

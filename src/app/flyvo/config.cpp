@@ -653,6 +653,7 @@ Status finish(AppConfig& c, Table& t, const Scratch& s, const std::string& path)
       !st) {
     return st;
   }
+  if (Status st = keyed(c.pipeline.odometry.validate(), t, path, "OdometryConfig.", "odometry."); !st) return st;
   if (tc.align.min_level > tc.align.max_level) {
     const Param* p = t.find("tracker.align.min_level");
     return error(path, p->mark, p->key, "must not be above tracker.align.max_level = " +
