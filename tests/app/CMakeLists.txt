@@ -1,14 +1,12 @@
 # The onboard binary: its configuration (every kind of bad input has a test that checks the
-# message) and, once the pipeline exists, the binary itself end to end.
+# message) and the binary itself end to end.
 flyvo_add_test(test_app_config SOURCES test_app_config.cpp LIBS flyvo::app_config LABELS unit)
 target_compile_definitions(test_app_config PRIVATE
   FLYVO_APP_CONFIG_DIR="${PROJECT_SOURCE_DIR}/src/app/flyvo/configs")
 
 # End to end: the real binary on live synthetic flights (SIGINT, MAVLink through node-mavlink).
-if(TARGET flyvo)
-  flyvo_add_test(test_app_binary SERIAL SOURCES test_flyvo_binary.cpp
-    LIBS flyvo::app_config flyvo::io flyvo::output flyvo::mavlink_decoder_client LABELS integration)
-  add_dependencies(test_app_binary flyvo)
-  target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
-    FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
-endif()
+flyvo_add_test(test_app_binary SERIAL SOURCES test_flyvo_binary.cpp
+  LIBS flyvo::app_config flyvo::io flyvo::output flyvo::mavlink_decoder_client LABELS integration)
+add_dependencies(test_app_binary flyvo)
+target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
+  FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")

@@ -179,8 +179,8 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   EXPECT_EQ(WEXITSTATUS(status), 0) << err();
   EXPECT_NE(out().find(sig == SIGINT ? "flyvo: stopped by SIGINT" : "flyvo: stopped by SIGTERM"), std::string::npos)
       << out();
-  EXPECT_NE(out().find("latency capture->pose: n "), std::string::npos) << out();
-  EXPECT_NE(out().find("frames: captured "), std::string::npos) << out();
+  EXPECT_NE(out().find("pipeline: capture-to-pose latency p50 "), std::string::npos) << out();
+  EXPECT_NE(out().find(" frames captured, "), std::string::npos) << out();
 
   // Complete and parseable: whole lines only, each one read by the TUM reader (which refuses
   // a malformed line and time going backwards), and every pose the run logged is there.

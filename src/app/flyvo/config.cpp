@@ -170,8 +170,9 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   pipeline::PipelineConfig& pc = c.pipeline;
   t.i("pipeline.frame_slots", &pc.frame_slots, 2, 64);
   t.i("pipeline.pose_ring", &pc.pose_ring, 2, 65536);
-  t.i("pipeline.mapper_slots", &pc.mapper_slots, 1, 64);
+  t.i("pipeline.mapper_slots", &pc.mapper_slots, 1, 16);
   t.b("pipeline.threaded", &pc.threaded);
+  t.b("pipeline.lossless", &pc.lossless);
   t.d("pipeline.flush_period_s", &pc.flush_period_s, 0.01, 60.0, "s");
 
   t.i("odometry.lost_reinit_frames", &pc.odometry.lost_reinit_frames, 0, 1e6, "frames, 0 = never");
@@ -654,6 +655,7 @@ Status finish(AppConfig& c, Table& t, const Scratch& s, const std::string& path)
     return st;
   }
   if (Status st = keyed(c.pipeline.odometry.validate(), t, path, "OdometryConfig.", "odometry."); !st) return st;
+  if (Status st = keyed(c.pipeline.validate(), t, path, "pipeline.", "pipeline."); !st) return st;
   if (tc.align.min_level > tc.align.max_level) {
     const Param* p = t.find("tracker.align.min_level");
     return error(path, p->mark, p->key, "must not be above tracker.align.max_level = " +

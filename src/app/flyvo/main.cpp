@@ -19,7 +19,6 @@
 
 #include "config.h"
 #include "flyvo/camera/calibration.h"
-#include "flyvo/core/perf.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/hal/v4l2_camera.h"
@@ -202,29 +201,6 @@ flyvo::sinks::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings&
   return c;
 }
 
-void printCounters(const flyvo::pipeline::Pipeline& p) {
-  const flyvo::pipeline::PipelineCounters& c = p.counters();
-  std::printf("frames: captured %llu, tracked %llu, dropped stale %llu, dropped no slot %llu, camera gaps %llu, "
-              "camera errors %llu; poses dropped %llu; mapper jobs dropped %llu, keyframes refused %llu\n",
-              static_cast<unsigned long long>(c.frames_captured.load()),
-              static_cast<unsigned long long>(c.frames_tracked.load()),
-              static_cast<unsigned long long>(c.frames_dropped_stale.load()),
-              static_cast<unsigned long long>(c.frames_dropped_no_slot.load()),
-              static_cast<unsigned long long>(c.camera_gaps.load()),
-              static_cast<unsigned long long>(c.camera_errors.load()),
-              static_cast<unsigned long long>(c.poses_dropped.load()),
-              static_cast<unsigned long long>(c.mapper_jobs_dropped.load()),
-              static_cast<unsigned long long>(c.keyframes_refused.load()));
-  const flyvo::PerfRegistry& perf = p.perf();
-  for (std::size_t i = 0; i < perf.size(); ++i) {
-    if (perf.at(i).name() != "latency") continue;
-    const flyvo::PerfStats s = perf.at(i).stats();
-    std::printf("latency capture->pose: n %llu, p50 %.2f ms, p99 %.2f ms, max %.2f ms\n",
-                static_cast<unsigned long long>(s.count), 1e-6 * static_cast<double>(s.p50_ns),
-                1e-6 * static_cast<double>(s.p99_ns), 1e-6 * static_cast<double>(s.max_ns));
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -278,6 +254,10 @@ int main(int argc, char** argv) {
   g_pipeline.store(&pipe, std::memory_order_release);
   installSignalHandlers();
   flyvo::Status run = pipe.start();
+  // Refused real-time settings (SCHED_FIFO needs CAP_SYS_NICE), one line each; the run goes on.
+  if (const std::string report = pipe.threadReport(); !report.empty()) {
+    std::fprintf(stderr, "flyvo: %s", report.c_str());
+  }
   if (run && config.pipeline.threaded) run = pipe.wait();
   g_pipeline.store(nullptr, std::memory_order_release);
 
@@ -301,10 +281,7 @@ int main(int argc, char** argv) {
     std::printf("camera: %llu frames rendered later than their schedule\n",
                 static_cast<unsigned long long>(camera->paced->lateFrames()));
   }
-  const std::string report = pipe.threadReport();
-  if (!report.empty()) std::printf("%s\n", report.c_str());
   pipe.printSummary(stdout);
-  printCounters(pipe);
   if (!config.outputs.perf_csv.empty()) {
     if (flyvo::Status s = pipe.perf().writeCsv(config.outputs.perf_csv); !s) {
       code = fail("outputs.perf_csv: " + s.message(), 1);
