@@ -1,6 +1,8 @@
 # flyvo::reloc: ORB descriptors, the binary vocabulary tree (training, transform, file), the
-# keyframe database (inverted index, islands) and PnP-RANSAC verification of candidates.
-add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe_database.cpp pnp_verify.cpp)
+# keyframe database (inverted index, islands), PnP-RANSAC verification of candidates and the
+# relocaliser that ties them together.
+add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe_database.cpp pnp_verify.cpp
+                        relocaliser.cpp)
 add_library(flyvo::reloc ALIAS flyvo_reloc)
 target_link_libraries(flyvo_reloc
   PUBLIC flyvo::core flyvo::camera

@@ -17,3 +17,11 @@ target_compile_definitions(test_reloc_data PRIVATE
 flyvo_add_test(test_vocab_cli SOURCES test_vocab_cli.cpp LIBS flyvo::reloc flyvo::opencv_core LABELS data)
 add_dependencies(test_vocab_cli flyvo-vocab)
 target_compile_definitions(test_vocab_cli PRIVATE FLYVO_VOCAB_EXE="$<TARGET_FILE:flyvo-vocab>")
+
+# The relocaliser end to end on rendered terrain (kidnaps, unmapped terrain, bad input).
+flyvo_add_test(test_relocaliser
+  SOURCES test_relocaliser.cpp
+  LIBS flyvo::reloc flyvo::synth flyvo::alloc_counter flyvo::opencv_core flyvo::opencv_features2d
+  LABELS pipeline)
+target_compile_definitions(test_relocaliser PRIVATE
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <string>
 
+#include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -16,6 +17,17 @@ namespace flyvo::reloc::testing {
 inline std::string dataDir() {
   const char* env = std::getenv("FLYVO_DATA_DIR");
   return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
+}
+
+// The vocabulary shipped in data/vocab (FLYVO_VOCAB_FILE), loaded once; empty if it fails
+// to load (the failure is reported to the running test).
+inline const Vocabulary& shippedVocabulary() {
+  static const Vocabulary* voc = [] {
+    auto v = Vocabulary::load(FLYVO_VOCAB_FILE);
+    EXPECT_TRUE(v) << v.status().toString();
+    return v ? new Vocabulary(std::move(*v)) : new Vocabulary();
+  }();
+  return *voc;
 }
 
 inline ImageView8 viewOf(const cv::Mat& m) {

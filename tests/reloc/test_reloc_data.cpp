@@ -25,14 +25,7 @@ constexpr int kFeatures = 500;
 // is the margin between revisits and unmapped terrain, checked separately below.
 constexpr float kUnmappedScoreLimit = 0.1f;
 
-const Vocabulary& shippedVocabulary() {
-  static const Vocabulary* voc = [] {
-    auto v = Vocabulary::load(FLYVO_VOCAB_FILE);
-    EXPECT_TRUE(v) << v.status().toString();
-    return v ? new Vocabulary(std::move(*v)) : new Vocabulary();
-  }();
-  return *voc;
-}
+using testing::shippedVocabulary;
 
 class Describer {
  public:

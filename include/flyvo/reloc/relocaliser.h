@@ -1,0 +1,180 @@
+#pragma once
+// The relocaliser: recovers a lost camera's pose in the existing map, in the map's own world
+// frame and scale (keyframes in, queries in, results out).
+//
+//   addKeyframe   ORB at the keyframe's map-point pixels (the 3-D-known ones) plus extra ORB
+//                 corners up to descriptors_per_keyframe; the BoW vector of all of them goes
+//                 into the keyframe database, the map points' descriptors and world points
+//                 into a fixed slot of this object.
+//   relocalise    ORB corners of the lost frame -> BoW -> top_k keyframes -> for each,
+//                 Hamming matching with the ratio test against its map points -> PnP-RANSAC
+//                 (AP3P or P3P) -> Levenberg-Marquardt refinement of the pose on the inliers
+//                 -> acceptance tests (inliers, inlier ratio, reprojection RMS). The candidate
+//                 with the most accepted inliers wins. False relocalisation is worse than
+//                 none, so the defaults are strict.
+//
+// Fixed memory: create() sizes every flyvo buffer (keyframe slots, descriptors, points, BoW
+// vectors, the database, match and PnP scratch). OpenCV allocates inside cv::ORB and
+// cv::solvePnPRansac on every call, so addKeyframe() and relocalise() are not allocation
+// free; they belong on the mapper thread, never on the tracker's.
+//
+// Capacity: when all max_keyframes slots are taken, addKeyframe() evicts the oldest keyframe
+// (first added among those present), like the map normally would itself through
+// removeKeyframe(); lastEvicted() names it.
+//
+// One owner: not thread-safe. The thread that adds keyframes also queries (or the caller
+// serialises the calls).
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "flyvo/camera/camera_model.h"
+#include "flyvo/core/image.h"
+#include "flyvo/core/status.h"
+#include "flyvo/geometry/se3.h"
+#include "flyvo/reloc/keyframe_database.h"
+#include "flyvo/reloc/orb.h"
+#include "flyvo/reloc/pnp_verify.h"
+#include "flyvo/reloc/vocabulary.h"
+
+namespace flyvo::reloc {
+
+struct RelocaliserConfig {
+  int max_keyframes = 200;            // keyframe slots (oldest evicted when full)
+  int max_points_per_keyframe = 300;  // map points described per keyframe (the first ones given)
+  int descriptors_per_keyframe = 500; // map points + extra ORB corners, for the BoW vector
+  int query_features = 500;           // ORB corners of the lost frame
+  int min_keyframe_points = 20;       // a keyframe with fewer described map points is refused
+  // A map point whose world position, seen from the keyframe's pose, lands farther than this
+  // from its pixel (or behind the camera) is inconsistent input and is left out.
+  double max_keyframe_reprojection_px = 4.0;
+
+  int top_k = 5;                      // database candidates verified per query
+  float min_bow_score = 0.0f;         // candidates below this L1 score are not verified
+  float ratio_test = 0.8f;            // Lowe: best < ratio * second best
+  int max_hamming = 64;               // bits of 256
+  // > 0: match only features under the same vocabulary node at this level (DBoW2's direct
+  // index); 0: every query feature against every map point of the candidate.
+  int direct_index_level = 0;
+  int min_matches = 30;               // putative matches needed before RANSAC
+  int min_inliers = 30;               // after refinement
+  float min_inlier_ratio = 0.3f;      // inliers / putative matches
+  double ransac_px = 2.0;             // RANSAC and final inlier threshold, level-0 pixels
+  double max_rms_px = 1.2;            // reprojection RMS over the final inliers
+  int ransac_iterations = 500;
+  double ransac_confidence = 0.999;
+  PnpSolver solver = PnpSolver::kAp3p;
+
+  // ORB settings shared by keyframes and queries.
+  int orb_levels = 8;
+  float orb_scale_factor = 1.2f;
+  int orb_fast_threshold = 20;
+
+  // Names the first field out of range.
+  Status validate() const;
+};
+
+struct RelocResult {
+  bool success = false;
+  SE3 T_w_c;                    // camera to world, valid when success
+  std::int64_t keyframe_id = -1;  // the keyframe that verified (or got closest), -1 if none
+  int inliers = 0;
+  int matches = 0;              // putative matches with that keyframe
+  double bow_score = 0.0;       // its L1 score against the query
+  double rms_px = 0.0;          // reprojection RMS over the inliers
+  int candidates = 0;           // keyframes the database returned and that were verified
+  // Static string: "ok", or why the query failed (the furthest stage any candidate reached).
+  const char* reason = "not run";
+};
+
+class Relocaliser {
+ public:
+  // Borrows `vocabulary` for the relocaliser's lifetime (it must outlive this object).
+  // `camera` is the model of the images given to addKeyframe and relocalise (level 0);
+  // any distortion model works, as PnP runs on unprojected bearings.
+  static Result<std::unique_ptr<Relocaliser>> create(const RelocaliserConfig& config,
+                                                     const Vocabulary& vocabulary, const CameraModel& camera);
+  Relocaliser(const Relocaliser&) = delete;
+  Relocaliser& operator=(const Relocaliser&) = delete;
+  ~Relocaliser();
+
+  const RelocaliserConfig& config() const { return config_; }
+  int size() const { return live_; }
+  bool contains(std::int64_t keyframe_id) const { return findSlot(keyframe_id) >= 0; }
+  // Map points of the keyframe that got descriptors (0 if absent).
+  int describedPoints(std::int64_t keyframe_id) const;
+  // Id evicted by the last addKeyframe(), or -1.
+  std::int64_t lastEvicted() const { return last_evicted_; }
+
+  // A keyframe of the map: its image, pose T_w_c and its map points (pixel px[i] observes
+  // world point p_w[i]). Fails with a message on bad input: id < 0 or already present, image
+  // size, px/p_w size mismatch, no points, fewer than min_keyframe_points describable.
+  Status addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+                     std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w);
+  void removeKeyframe(std::int64_t keyframe_id);  // the map dropped it; unknown ids are ignored
+  void clear();                                   // the map was reset
+
+  RelocResult relocalise(const ImageView8& img);
+
+ private:
+  struct Slot {
+    std::int64_t id = -1;
+    std::uint64_t sequence = 0;
+    SE3 T_w_c;
+    int points = 0;
+  };
+  struct Candidate;
+
+  Relocaliser(const RelocaliserConfig& config, const Vocabulary& vocabulary, const CameraModel& camera);
+  int findSlot(std::int64_t id) const;
+  void releaseSlot(int slot);
+  // Verifies one candidate; fills `out` (success or the reason it failed) and returns the
+  // failure stage (higher = got further) for picking the most informative reason.
+  int verify(int slot, double bow_score, RelocResult* out);
+
+  RelocaliserConfig config_;
+  const Vocabulary& voc_;
+  CameraModel camera_;
+  std::unique_ptr<OrbExtractor> kf_orb_;
+  std::unique_ptr<OrbExtractor> query_orb_;
+  std::unique_ptr<KeyframeDatabase> db_;
+
+  std::vector<Slot> slots_;
+  int live_ = 0;
+  std::uint64_t next_sequence_ = 0;
+  std::int64_t last_evicted_ = -1;
+  // Per slot, max_points_per_keyframe entries each.
+  std::vector<OrbDescriptor> kf_desc_;
+  std::vector<Eigen::Vector3d> kf_p_w_;
+  std::vector<FeatureVector> kf_direct_;  // per slot (used when direct_index_level > 0)
+
+  // addKeyframe scratch.
+  OrbFeatures kf_feats_;
+  std::vector<Corner> kf_corners_;
+  std::vector<std::int32_t> kf_corner_point_;  // corner -> index into the caller's points
+  BowVector kf_bow_;
+  BowVector kf_points_bow_;
+  std::vector<KeyframeId> evicted_;
+
+  // relocalise scratch.
+  OrbFeatures q_feats_;
+  BowVector q_bow_;
+  FeatureVector q_direct_;
+  std::vector<Eigen::Vector2d> q_uv_;      // query pixels
+  std::vector<Eigen::Vector2d> q_norm_;    // unprojected to the z = 1 plane
+  std::vector<std::uint8_t> q_norm_ok_;
+  std::vector<QueryResult> candidates_;
+  std::vector<std::pair<int, int>> matches_;
+  std::vector<Eigen::Vector3d> pnp_object_;  // cv::Point3d-compatible layout
+  std::vector<Eigen::Vector2d> pnp_image_;
+  std::vector<Eigen::Vector2d> pnp_uv_;      // the same matches' pixels
+  std::vector<int> pnp_inliers_;
+  std::vector<Eigen::Vector3d> refine_object_;
+  std::vector<Eigen::Vector2d> refine_image_;
+};
+
+}  // namespace flyvo::reloc

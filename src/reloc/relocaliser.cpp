@@ -1,0 +1,428 @@
+#include "flyvo/reloc/relocaliser.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+namespace flyvo::reloc {
+namespace {
+
+// How far a candidate's verification got; the highest stage over all candidates gives the
+// failure reason, since it says most about what went wrong.
+enum Stage : int {
+  kStageMatches = 1,
+  kStageRansac,
+  kStageRatio,
+  kStageRefine,
+  kStageRefinedInliers,
+  kStageRms,
+  kStageOk,
+};
+
+const char* stageReason(int stage) {
+  switch (stage) {
+    case kStageMatches: return "too few descriptor matches with any candidate keyframe";
+    case kStageRansac: return "PnP-RANSAC found too few inliers";
+    case kStageRatio: return "inlier ratio too low";
+    case kStageRefine: return "pose refinement failed";
+    case kStageRefinedInliers: return "too few inliers after refinement";
+    case kStageRms: return "reprojection RMS too high";
+    case kStageOk: return "ok";
+    default: return "no candidate verified";
+  }
+}
+
+Status rangeError(const char* key, const std::string& value, const char* rule) {
+  return {Errc::kInvalid, std::string("relocaliser.") + key + " = " + value + ": " + rule};
+}
+
+std::string num(int v) { return std::to_string(v); }
+std::string num(double v) { return std::to_string(v); }
+
+}  // namespace
+
+Status RelocaliserConfig::validate() const {
+  const auto in = [](int v, int lo, int hi) { return v >= lo && v <= hi; };
+  if (!in(max_keyframes, 1, 100'000)) return rangeError("max_keyframes", num(max_keyframes), "must be 1..100000");
+  if (!in(max_points_per_keyframe, 4, 10'000))
+    return rangeError("max_points_per_keyframe", num(max_points_per_keyframe), "must be 4..10000");
+  if (!in(descriptors_per_keyframe, max_points_per_keyframe, 20'000))
+    return rangeError("descriptors_per_keyframe", num(descriptors_per_keyframe),
+                      "must be max_points_per_keyframe..20000");
+  if (!in(query_features, 4, 20'000)) return rangeError("query_features", num(query_features), "must be 4..20000");
+  if (!in(min_keyframe_points, 4, max_points_per_keyframe))
+    return rangeError("min_keyframe_points", num(min_keyframe_points), "must be 4..max_points_per_keyframe");
+  if (!(max_keyframe_reprojection_px > 0.0))
+    return rangeError("max_keyframe_reprojection_px", num(max_keyframe_reprojection_px), "must be > 0");
+  if (!in(top_k, 1, 100)) return rangeError("top_k", num(top_k), "must be 1..100");
+  if (!(min_bow_score >= 0.0f && min_bow_score <= 1.0f))
+    return rangeError("min_bow_score", num(static_cast<double>(min_bow_score)), "must be in [0, 1]");
+  if (!(ratio_test > 0.0f && ratio_test <= 1.0f))
+    return rangeError("ratio_test", num(static_cast<double>(ratio_test)), "must be in (0, 1]");
+  if (!in(max_hamming, 0, 256)) return rangeError("max_hamming", num(max_hamming), "must be 0..256");
+  if (!in(direct_index_level, 0, 8)) return rangeError("direct_index_level", num(direct_index_level), "must be 0..8");
+  if (!in(min_matches, 4, query_features))
+    return rangeError("min_matches", num(min_matches), "must be 4..query_features (P3P needs 3 + 1)");
+  if (!in(min_inliers, 4, min_matches)) return rangeError("min_inliers", num(min_inliers), "must be 4..min_matches");
+  if (!(min_inlier_ratio >= 0.0f && min_inlier_ratio <= 1.0f))
+    return rangeError("min_inlier_ratio", num(static_cast<double>(min_inlier_ratio)), "must be in [0, 1]");
+  if (!(ransac_px > 0.0)) return rangeError("ransac_px", num(ransac_px), "must be > 0 (pixels)");
+  if (!(max_rms_px > 0.0)) return rangeError("max_rms_px", num(max_rms_px), "must be > 0 (pixels)");
+  if (!in(ransac_iterations, 1, 100'000))
+    return rangeError("ransac_iterations", num(ransac_iterations), "must be 1..100000");
+  if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0))
+    return rangeError("ransac_confidence", num(ransac_confidence), "must be in (0, 1)");
+  // The ORB fields are checked by OrbExtractorConfig::validate() in create().
+  return Status::ok();
+}
+
+Relocaliser::Relocaliser(const RelocaliserConfig& config, const Vocabulary& vocabulary, const CameraModel& camera)
+    : config_(config), voc_(vocabulary), camera_(camera) {}
+Relocaliser::~Relocaliser() = default;
+
+Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig& config,
+                                                         const Vocabulary& vocabulary, const CameraModel& camera) {
+  if (Status s = config.validate(); !s) return s;
+  if (vocabulary.empty()) return Status(Errc::kInvalid, "Relocaliser::create: the vocabulary is empty");
+  if (config.direct_index_level > vocabulary.levels())
+    return rangeError("direct_index_level", num(config.direct_index_level),
+                      "must not exceed the vocabulary's levels");
+  if (Status s = camera.validate(); !s) return Status(s.code(), "Relocaliser::create: camera: " + s.message());
+
+  std::unique_ptr<Relocaliser> r(new Relocaliser(config, vocabulary, camera));
+  OrbExtractorConfig oc;
+  oc.levels = config.orb_levels;
+  oc.scale_factor = config.orb_scale_factor;
+  oc.fast_threshold = config.orb_fast_threshold;
+  oc.width = camera.width;
+  oc.height = camera.height;
+  oc.max_features = config.descriptors_per_keyframe;
+  auto kf_orb = OrbExtractor::create(oc);
+  if (!kf_orb) return Status(kf_orb.status().code(), "Relocaliser::create: " + kf_orb.status().message());
+  oc.max_features = config.query_features;
+  auto q_orb = OrbExtractor::create(oc);
+  if (!q_orb) return Status(q_orb.status().code(), "Relocaliser::create: " + q_orb.status().message());
+  r->kf_orb_ = std::move(*kf_orb);
+  r->query_orb_ = std::move(*q_orb);
+
+  // Every BoW vector has at most descriptors_per_keyframe words, so these postings can never
+  // run out before the slots do; kReject makes any disagreement with our own slots an error
+  // instead of a silent eviction.
+  KeyframeDatabaseConfig dc;
+  dc.word_count = vocabulary.words();
+  dc.max_keyframes = config.max_keyframes;
+  dc.max_postings = config.max_keyframes * config.descriptors_per_keyframe;
+  dc.eviction = EvictionPolicy::kReject;
+  auto db = KeyframeDatabase::create(dc);
+  if (!db) return Status(db.status().code(), "Relocaliser::create: " + db.status().message());
+  r->db_ = std::move(*db);
+
+  const auto kfs = static_cast<std::size_t>(config.max_keyframes);
+  const auto pts = static_cast<std::size_t>(config.max_points_per_keyframe);
+  const auto qn = static_cast<std::size_t>(config.query_features);
+  r->slots_.resize(kfs);
+  r->kf_desc_.resize(kfs * pts);
+  r->kf_p_w_.resize(kfs * pts);
+  if (config.direct_index_level > 0) {
+    r->kf_direct_.reserve(kfs);
+    for (std::size_t i = 0; i < kfs; ++i) r->kf_direct_.emplace_back(config.max_points_per_keyframe);
+    r->q_direct_.reserve(config.query_features);
+  }
+  r->kf_feats_.reserve(config.descriptors_per_keyframe);
+  r->kf_corners_.reserve(pts);
+  r->kf_corner_point_.reserve(pts);
+  r->kf_bow_.reserve(config.descriptors_per_keyframe);
+  r->kf_points_bow_.reserve(config.max_points_per_keyframe);
+  r->evicted_.resize(1);
+  r->q_feats_.reserve(config.query_features);
+  r->q_bow_.reserve(config.query_features);
+  r->q_uv_.resize(qn);
+  r->q_norm_.resize(qn);
+  r->q_norm_ok_.resize(qn);
+  r->candidates_.resize(static_cast<std::size_t>(config.top_k));
+  r->matches_.resize(qn);
+  r->pnp_object_.resize(qn);
+  r->pnp_image_.resize(qn);
+  r->pnp_uv_.resize(qn);
+  r->pnp_inliers_.reserve(qn);
+  r->refine_object_.resize(qn);
+  r->refine_image_.resize(qn);
+  return r;
+}
+
+int Relocaliser::findSlot(std::int64_t id) const {
+  if (id < 0) return -1;
+  for (std::size_t i = 0; i < slots_.size(); ++i)
+    if (slots_[i].id == id) return static_cast<int>(i);
+  return -1;
+}
+
+int Relocaliser::describedPoints(std::int64_t keyframe_id) const {
+  const int s = findSlot(keyframe_id);
+  return s < 0 ? 0 : slots_[static_cast<std::size_t>(s)].points;
+}
+
+void Relocaliser::releaseSlot(int slot) {
+  Slot& s = slots_[static_cast<std::size_t>(slot)];
+  (void)db_->remove(static_cast<KeyframeId>(s.id));
+  s = Slot{};
+  --live_;
+}
+
+void Relocaliser::removeKeyframe(std::int64_t keyframe_id) {
+  const int s = findSlot(keyframe_id);
+  if (s >= 0) releaseSlot(s);
+}
+
+void Relocaliser::clear() {
+  for (Slot& s : slots_) s = Slot{};
+  db_->clear();
+  live_ = 0;
+  last_evicted_ = -1;
+}
+
+Status Relocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+                                std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) {
+  last_evicted_ = -1;
+  // Built only on failure: the steady state must not allocate for messages.
+  const auto who = [keyframe_id] { return "Relocaliser::addKeyframe: keyframe " + std::to_string(keyframe_id); };
+  if (keyframe_id < 0) return {Errc::kInvalid, who() + ": ids must be >= 0"};
+  if (findSlot(keyframe_id) >= 0) return {Errc::kInvalid, who() + " is already present"};
+  if (img.empty()) return {Errc::kInvalid, who() + ": empty image"};
+  if (img.width != camera_.width || img.height != camera_.height)
+    return {Errc::kInvalid, who() + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                                ", the camera model is " + std::to_string(camera_.width) + "x" +
+                                std::to_string(camera_.height)};
+  if (px.size() != p_w.size())
+    return {Errc::kInvalid, who() + ": " + std::to_string(px.size()) + " pixels but " + std::to_string(p_w.size()) +
+                                " world points"};
+  if (px.empty()) return {Errc::kInvalid, who() + " has no map points"};
+
+  // Only consistent points are described: a point behind the keyframe or far from its pixel
+  // would feed PnP a wrong 2-D/3-D pair on every query that matches it.
+  const SE3 T_c_w = T_w_c.inverse();
+  const std::size_t n_in = std::min(px.size(), static_cast<std::size_t>(config_.max_points_per_keyframe));
+  const double tol2 = config_.max_keyframe_reprojection_px * config_.max_keyframe_reprojection_px;
+  kf_corners_.clear();
+  kf_corner_point_.clear();
+  for (std::size_t i = 0; i < n_in; ++i) {
+    Eigen::Vector2d uv;
+    if (!camera_.project(T_c_w * p_w[i], &uv)) continue;
+    if ((uv - px[i].cast<double>()).squaredNorm() > tol2) continue;
+    kf_corners_.push_back(Corner{px[i].x(), px[i].y()});
+    kf_corner_point_.push_back(static_cast<std::int32_t>(i));
+  }
+  if (Status s = kf_orb_->extract(img, kf_corners_, &kf_feats_); !s) return {s.code(), who() + ": " + s.message()};
+  // The extractor puts the given corners first, in order.
+  int described = 0;
+  while (described < kf_feats_.size() && kf_feats_.features[static_cast<std::size_t>(described)].given_index >= 0)
+    ++described;
+  if (described < config_.min_keyframe_points)
+    return {Errc::kInvalid, who() + ": only " + std::to_string(described) + " of its " + std::to_string(px.size()) +
+                                " map points could be described (" + std::to_string(kf_corners_.size()) +
+                                " reproject within " + num(config_.max_keyframe_reprojection_px) +
+                                " px; ORB needs 32 px from the border); min_keyframe_points = " +
+                                std::to_string(config_.min_keyframe_points)};
+  if (Status s = voc_.transform(kf_feats_.descriptors, &kf_bow_); !s) return {s.code(), who() + ": " + s.message()};
+
+  int slot = -1;
+  for (std::size_t i = 0; i < slots_.size() && slot < 0; ++i)
+    if (slots_[i].id < 0) slot = static_cast<int>(i);
+  if (slot < 0) {
+    int oldest = 0;
+    for (std::size_t i = 1; i < slots_.size(); ++i)
+      if (slots_[i].sequence < slots_[static_cast<std::size_t>(oldest)].sequence) oldest = static_cast<int>(i);
+    last_evicted_ = slots_[static_cast<std::size_t>(oldest)].id;
+    releaseSlot(oldest);
+    slot = oldest;
+  }
+  const std::size_t base = static_cast<std::size_t>(slot) * static_cast<std::size_t>(config_.max_points_per_keyframe);
+  for (int i = 0; i < described; ++i) {
+    const auto fi = static_cast<std::size_t>(i);
+    const auto corner = static_cast<std::size_t>(kf_feats_.features[fi].given_index);
+    kf_desc_[base + fi] = kf_feats_.descriptors[fi];
+    kf_p_w_[base + fi] = p_w[static_cast<std::size_t>(kf_corner_point_[corner])];
+  }
+  if (config_.direct_index_level > 0) {
+    const std::span<const OrbDescriptor> point_desc(kf_desc_.data() + base, static_cast<std::size_t>(described));
+    if (Status s = voc_.transform(point_desc, &kf_points_bow_, &kf_direct_[static_cast<std::size_t>(slot)],
+                                  config_.direct_index_level);
+        !s)
+      return {s.code(), who() + ": " + s.message()};
+  }
+  if (Status s = db_->add(static_cast<KeyframeId>(keyframe_id), static_cast<std::int64_t>(next_sequence_), kf_bow_);
+      !s)
+    return {s.code(), who() + ": " + s.message()};
+  Slot& sl = slots_[static_cast<std::size_t>(slot)];
+  sl.id = keyframe_id;
+  sl.sequence = next_sequence_++;
+  sl.T_w_c = T_w_c;
+  sl.points = described;
+  ++live_;
+  return Status::ok();
+}
+
+RelocResult Relocaliser::relocalise(const ImageView8& img) {
+  RelocResult result;
+  if (live_ == 0) {
+    result.reason = "empty database: no keyframes";
+    return result;
+  }
+  if (img.empty()) {
+    result.reason = "empty image";
+    return result;
+  }
+  if (img.width != camera_.width || img.height != camera_.height) {
+    result.reason = "image size differs from the camera model";
+    return result;
+  }
+  if (!query_orb_->extract(img, {}, &q_feats_)) {
+    result.reason = "ORB extraction failed";
+    return result;
+  }
+  const int nq = q_feats_.size();
+  if (nq < config_.min_matches) {
+    result.reason = "too few ORB corners in the query image";
+    return result;
+  }
+  for (int i = 0; i < nq; ++i) {
+    const auto fi = static_cast<std::size_t>(i);
+    q_uv_[fi] = Eigen::Vector2d(q_feats_.features[fi].x, q_feats_.features[fi].y);
+    Eigen::Vector3d f;
+    const bool ok = camera_.unproject(q_uv_[fi], &f) && f.z() > 1e-9;
+    q_norm_ok_[fi] = ok ? 1 : 0;
+    q_norm_[fi] = ok ? Eigen::Vector2d(f.x() / f.z(), f.y() / f.z()) : Eigen::Vector2d::Zero();
+  }
+  const bool direct = config_.direct_index_level > 0;
+  if (!voc_.transform(q_feats_.descriptors, &q_bow_, direct ? &q_direct_ : nullptr,
+                      direct ? config_.direct_index_level : 2)) {
+    result.reason = "BoW transform failed";
+    return result;
+  }
+  QueryParams qp;
+  qp.min_score = config_.min_bow_score;
+  const int nc = db_->query(q_bow_, qp, candidates_);
+  if (nc == 0) {
+    result.reason = "no keyframe is similar enough to the query";
+    return result;
+  }
+
+  int best_stage = 0;
+  RelocResult attempt;
+  for (int c = 0; c < nc; ++c) {
+    const QueryResult& cand = candidates_[static_cast<std::size_t>(c)];
+    const int slot = findSlot(static_cast<std::int64_t>(cand.id));
+    if (slot < 0) continue;  // cannot happen: the database mirrors the slots
+    ++result.candidates;
+    const int stage = verify(slot, static_cast<double>(cand.score), &attempt);
+    // Successes compete on inliers; failures only provide the reason.
+    const bool better = stage == kStageOk ? (best_stage < kStageOk || attempt.inliers > result.inliers)
+                                          : stage > best_stage;
+    if (better) {
+      const int tried = result.candidates;
+      result = attempt;
+      result.candidates = tried;
+      best_stage = stage;
+    }
+  }
+  result.reason = stageReason(best_stage);
+  result.success = best_stage == kStageOk;
+  return result;
+}
+
+int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
+  const Slot& kf = slots_[static_cast<std::size_t>(slot)];
+  *out = RelocResult{};
+  out->keyframe_id = kf.id;
+  out->bow_score = bow_score;
+  const std::size_t base = static_cast<std::size_t>(slot) * static_cast<std::size_t>(config_.max_points_per_keyframe);
+  const auto np = static_cast<std::size_t>(kf.points);
+  const auto nq = static_cast<std::size_t>(q_feats_.size());
+  const bool direct = config_.direct_index_level > 0;
+  const PnpQuery query{std::span<const OrbDescriptor>(q_feats_.descriptors.data(), nq),
+                       std::span<const Eigen::Vector2d>(q_uv_.data(), nq), direct ? &q_direct_ : nullptr};
+  const PnpCandidate candidate{std::span<const OrbDescriptor>(kf_desc_.data() + base, np),
+                               std::span<const Eigen::Vector3d>(kf_p_w_.data() + base, np),
+                               direct ? &kf_direct_[static_cast<std::size_t>(slot)] : nullptr};
+  const int n_matches = matchDescriptors(query, candidate, config_.max_hamming, config_.ratio_test,
+                                         std::span<std::pair<int, int>>(matches_.data(), nq));
+  int m = 0;
+  for (int i = 0; i < n_matches; ++i) {
+    const auto [qi, ci] = matches_[static_cast<std::size_t>(i)];
+    if (q_norm_ok_[static_cast<std::size_t>(qi)] == 0) continue;
+    pnp_object_[static_cast<std::size_t>(m)] = kf_p_w_[base + static_cast<std::size_t>(ci)];
+    pnp_image_[static_cast<std::size_t>(m)] = q_norm_[static_cast<std::size_t>(qi)];
+    pnp_uv_[static_cast<std::size_t>(m)] = q_uv_[static_cast<std::size_t>(qi)];
+    ++m;
+  }
+  out->matches = m;
+  if (m < config_.min_matches) return kStageMatches;
+
+  // PnP on the z = 1 plane with an identity K, so any distortion model works; thresholds
+  // scale by the focal length. Eigen's Vector3d/Vector2d are packed doubles, the layout of
+  // CV_64FC3/CV_64FC2, so OpenCV reads our buffers in place.
+  const double focal = 0.5 * (camera_.fx + camera_.fy);
+  const cv::Matx33d K = cv::Matx33d::eye();
+  const cv::Mat object(m, 1, CV_64FC3, pnp_object_.data());
+  const cv::Mat image(m, 1, CV_64FC2, pnp_image_.data());
+  cv::Vec3d rvec, tvec;
+  pnp_inliers_.clear();
+  const int flags = config_.solver == PnpSolver::kAp3p ? cv::SOLVEPNP_AP3P : cv::SOLVEPNP_P3P;
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, config_.ransac_iterations,
+                            static_cast<float>(config_.ransac_px / focal), config_.ransac_confidence, pnp_inliers_,
+                            flags);
+  } catch (const cv::Exception&) {
+    ok = false;  // degenerate sample sets make OpenCV throw: a failed verification, not an error
+  }
+  const int n_ransac = ok ? static_cast<int>(pnp_inliers_.size()) : 0;
+  out->inliers = n_ransac;
+  if (n_ransac < config_.min_inliers) return kStageRansac;
+  if (static_cast<float>(n_ransac) < config_.min_inlier_ratio * static_cast<float>(m)) return kStageRatio;
+
+  for (int i = 0; i < n_ransac; ++i) {
+    const auto k = static_cast<std::size_t>(pnp_inliers_[static_cast<std::size_t>(i)]);
+    refine_object_[static_cast<std::size_t>(i)] = pnp_object_[k];
+    refine_image_[static_cast<std::size_t>(i)] = pnp_image_[k];
+  }
+  try {
+    cv::solvePnPRefineLM(cv::Mat(n_ransac, 1, CV_64FC3, refine_object_.data()),
+                         cv::Mat(n_ransac, 1, CV_64FC2, refine_image_.data()), K, cv::noArray(), rvec, tvec);
+  } catch (const cv::Exception&) {
+    return kStageRefine;
+  }
+  cv::Matx33d R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Matrix3d R_c_w;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R_c_w(r, c) = R(r, c);
+  const SE3 T_c_w(R_c_w, Eigen::Vector3d(tvec[0], tvec[1], tvec[2]));
+  if (!R_c_w.allFinite() || !T_c_w.translation().allFinite()) return kStageRefine;
+
+  // Final inliers and RMS in pixels over all putative matches, against the refined pose.
+  const double thr2 = config_.ransac_px * config_.ransac_px;
+  int inliers = 0;
+  double sum2 = 0.0;
+  for (int i = 0; i < m; ++i) {
+    Eigen::Vector2d uv;
+    if (!camera_.project(T_c_w * pnp_object_[static_cast<std::size_t>(i)], &uv)) continue;
+    const double e2 = (uv - pnp_uv_[static_cast<std::size_t>(i)]).squaredNorm();
+    if (e2 > thr2) continue;
+    ++inliers;
+    sum2 += e2;
+  }
+  out->inliers = inliers;
+  out->rms_px = inliers > 0 ? std::sqrt(sum2 / inliers) : 0.0;
+  out->T_w_c = T_c_w.inverse();
+  if (inliers < config_.min_inliers) return kStageRefinedInliers;
+  if (out->rms_px > config_.max_rms_px) return kStageRms;
+  out->success = true;
+  out->reason = "ok";
+  return kStageOk;
+}
+
+}  // namespace flyvo::reloc

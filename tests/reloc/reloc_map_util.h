@@ -1,0 +1,117 @@
+#pragma once
+// A relocalisation map built from rendered terrain, shared by the relocaliser test and its
+// benchmark: keyframes along a scenario, each with map points at FAST corners whose world
+// positions come from the renderer's exact depth.
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+
+#include "flyvo/core/image.h"
+#include "flyvo/reloc/relocaliser.h"
+#include "flyvo/synth/synth.h"
+
+namespace flyvo::reloc::testing {
+
+// The default synthetic camera without its distortion: the relocaliser gets level-0 pinhole
+// images, as the tracker's undistorted pyramid provides.
+inline CameraModel pinholeCamera() {
+  CameraModel c = synth::defaultCamera();
+  c.distortion = DistortionModel::kNone;
+  c.d = {};
+  return c;
+}
+
+struct RenderedKeyframe {
+  double t_s = 0.0;
+  SE3 T_w_c;
+  Image8 image;
+  std::vector<Eigen::Vector2f> px;
+  std::vector<Eigen::Vector3d> p_w;
+};
+
+// A rendered world: terrain, renderer and scratch for one frame at a time.
+class World {
+ public:
+  static std::unique_ptr<World> make(std::uint64_t seed, const CameraModel& camera) {
+    synth::TerrainConfig tc;
+    tc.seed = seed;
+    auto terrain = synth::Terrain::generate(tc);
+    if (!terrain) return nullptr;
+    auto renderer = synth::Renderer::create(**terrain, camera);
+    if (!renderer) return nullptr;
+    std::unique_ptr<World> w(new World());
+    w->terrain_ = std::move(*terrain);
+    w->renderer_ = std::move(*renderer);
+    w->camera_ = camera;
+    w->image_.resize(camera.width, camera.height);
+    w->depth_.resize(camera.width, camera.height);
+    return w;
+  }
+
+  // Renders the view from T_w_c; the returned view stays valid until the next render.
+  bool render(const SE3& T_w_c, ImageView8* out, bool with_depth = false) {
+    const Status s = renderer_->render(T_w_c, synth::FrameParams{}, image_.view(),
+                                       with_depth ? depth_.view() : ImageViewT<float>{});
+    *out = image_.view().asConst();
+    return s.isOk();
+  }
+
+  // A keyframe at T_w_c with up to `max_points` map points: FAST corners, the strongest per
+  // 24 px cell (spread over the image like the tracker's grid detector), lifted to 3-D
+  // through the rendered z-depth at their pixel centres, so the map is exact.
+  bool keyframe(double t_s, const SE3& T_w_c, int max_points, RenderedKeyframe* kf) {
+    ImageView8 v;
+    if (!render(T_w_c, &v, true)) return false;
+    kf->t_s = t_s;
+    kf->T_w_c = T_w_c;
+    kf->image = image_;
+    kf->px.clear();
+    kf->p_w.clear();
+    const cv::Mat mat(camera_.height, camera_.width, CV_8UC1, image_.data());
+    std::vector<cv::KeyPoint> corners;
+    cv::FAST(mat, corners, 20, true);
+    constexpr int kCell = 24;
+    const int gw = (camera_.width + kCell - 1) / kCell;
+    const int gh = (camera_.height + kCell - 1) / kCell;
+    std::vector<int> best(static_cast<std::size_t>(gw * gh), -1);
+    for (std::size_t i = 0; i < corners.size(); ++i) {
+      const int cell = static_cast<int>(corners[i].pt.y) / kCell * gw + static_cast<int>(corners[i].pt.x) / kCell;
+      int& b = best[static_cast<std::size_t>(cell)];
+      if (b < 0 || corners[i].response > corners[static_cast<std::size_t>(b)].response) b = static_cast<int>(i);
+    }
+    std::vector<int> chosen;
+    for (int b : best)
+      if (b >= 0) chosen.push_back(b);
+    std::sort(chosen.begin(), chosen.end(), [&](int a, int b) {
+      return corners[static_cast<std::size_t>(a)].response > corners[static_cast<std::size_t>(b)].response;
+    });
+    for (int c : chosen) {
+      if (static_cast<int>(kf->px.size()) >= max_points) break;
+      const int x = static_cast<int>(corners[static_cast<std::size_t>(c)].pt.x);
+      const int y = static_cast<int>(corners[static_cast<std::size_t>(c)].pt.y);
+      const double z = static_cast<double>(depth_.view().at(x, y));
+      if (!(z > 0.0)) continue;
+      const Eigen::Vector3d p_c((x - camera_.cx) / camera_.fx * z, (y - camera_.cy) / camera_.fy * z, z);
+      kf->px.emplace_back(static_cast<float>(x), static_cast<float>(y));
+      kf->p_w.push_back(T_w_c * p_c);
+    }
+    return true;
+  }
+
+  const synth::Terrain& terrain() const { return *terrain_; }
+
+ private:
+  World() = default;
+  std::unique_ptr<synth::Terrain> terrain_;
+  std::unique_ptr<synth::Renderer> renderer_;
+  CameraModel camera_;
+  Image8 image_;
+  ImageT<float> depth_;
+};
+
+}  // namespace flyvo::reloc::testing
