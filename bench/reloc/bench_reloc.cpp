@@ -1,5 +1,6 @@
 // Relocalisation costs: BoW transform of 300 descriptors, a query against 1000 keyframes
-// (targets: <= 1 ms each on this machine), and vocabulary training time.
+// (targets: <= 1 ms each on this machine), vocabulary training time, and the relocaliser end
+// to end (relocalise() against a 50-keyframe rendered map, and addKeyframe()).
 //
 // Descriptors are real ORB features from the recorded sequences in FLYVO_DATA_DIR (EuRoC and
 // KITTI frames), so word frequencies are as skewed as in flight; the vocabulary is the
@@ -9,6 +10,7 @@
 
 #include <algorithm>
 #include <array>
+#include <ctime>
 #include <memory>
 #include <cstdlib>
 #include <filesystem>
@@ -20,7 +22,9 @@
 
 #include "flyvo/reloc/keyframe_database.h"
 #include "flyvo/reloc/orb.h"
+#include "flyvo/reloc/relocaliser.h"
 #include "flyvo/reloc/vocabulary.h"
+#include "reloc_map_util.h"
 
 namespace {
 
@@ -156,6 +160,119 @@ void BM_TrainVocabulary(benchmark::State& state) {
   state.counters["words"] = words;
 }
 BENCHMARK(BM_TrainVocabulary)->Arg(4)->Arg(5)->Iterations(1)->Unit(benchmark::kSecond);
+
+// The relocaliser's workload: 50 keyframes every 0.6 s over the first lap of the rendered
+// `revisit` flight (300 map points each, exact depth), and 10 kidnapped queries from the
+// second lap. Rendered once, on first use.
+struct RelocScene {
+  flyvo::CameraModel camera = testing::pinholeCamera();
+  std::vector<testing::RenderedKeyframe> keyframes;
+  std::vector<flyvo::Image8> queries;
+};
+
+const RelocScene* relocScene() {
+  static const RelocScene* scene = []() -> const RelocScene* {
+    auto* s = new RelocScene();
+    auto world = testing::World::make(21, s->camera);
+    if (!world) return nullptr;
+    const flyvo::synth::Scenario revisit(flyvo::synth::ScenarioKind::kRevisit);
+    for (int i = 0; i < 50; ++i) {
+      testing::RenderedKeyframe kf;
+      if (!world->keyframe(0.6 * i, revisit.T_w_c(0.6 * i), 300, &kf)) return nullptr;
+      s->keyframes.push_back(std::move(kf));
+    }
+    for (int i = 0; i < 10; ++i) {
+      flyvo::ImageView8 v;
+      if (!world->render(revisit.T_w_c(30.37 + 2.9 * i), &v)) return nullptr;
+      flyvo::Image8 copy(v.width, v.height);
+      std::copy(v.data, v.data + static_cast<std::ptrdiff_t>(v.width) * v.height, copy.data());
+      s->queries.push_back(std::move(copy));
+    }
+    return s;
+  }();
+  return scene;
+}
+
+std::unique_ptr<Relocaliser> makeRelocaliser(const RelocScene& scene, int max_keyframes) {
+  RelocaliserConfig c;
+  c.max_keyframes = max_keyframes;
+  auto r = Relocaliser::create(c, *shipped(), scene.camera);
+  return r ? std::move(*r) : nullptr;
+}
+
+// This thread's CPU time (ms): on a shared machine wall time mostly measures the neighbours.
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+// CPU-time percentiles over the timed iterations, as counters (ms).
+void reportPercentiles(benchmark::State& state, std::vector<double>& ms) {
+  if (ms.empty()) return;
+  std::sort(ms.begin(), ms.end());
+  auto at = [&](double q) { return ms[static_cast<std::size_t>(q * static_cast<double>(ms.size() - 1))]; };
+  state.counters["p50_ms"] = at(0.5);
+  state.counters["p99_ms"] = at(0.99);
+  state.counters["max_ms"] = ms.back();
+}
+
+// The scene and a 50-slot relocaliser, or nullptr after marking the benchmark skipped.
+std::unique_ptr<Relocaliser> setUp(benchmark::State& state, const RelocScene** scene) {
+  *scene = shipped() != nullptr ? relocScene() : nullptr;
+  auto reloc = *scene != nullptr ? makeRelocaliser(**scene, 50) : nullptr;
+  if (!reloc) state.SkipWithError("no vocabulary, or the scene did not render");
+  return reloc;
+}
+
+void BM_Relocalise50(benchmark::State& state) {
+  const RelocScene* scene = nullptr;
+  auto reloc = setUp(state, &scene);
+  if (!reloc) return;
+  for (std::size_t i = 0; i < scene->keyframes.size(); ++i) {
+    const auto& kf = scene->keyframes[i];
+    if (const flyvo::Status s = reloc->addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
+        !s) {
+      state.SkipWithError(s.message().c_str());
+      return;
+    }
+  }
+  std::vector<double> ms;
+  int successes = 0, calls = 0;
+  std::size_t q = 0;
+  for (auto _ : state) {
+    const double t0 = threadCpuMs();
+    const RelocResult r = reloc->relocalise(scene->queries[q++ % scene->queries.size()].view());
+    ms.push_back(threadCpuMs() - t0);
+    successes += r.success;
+    ++calls;
+  }
+  reportPercentiles(state, ms);
+  state.counters["keyframes"] = reloc->size();
+  state.counters["success_rate"] = calls > 0 ? static_cast<double>(successes) / calls : 0.0;
+}
+BENCHMARK(BM_Relocalise50)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_AddKeyframe(benchmark::State& state) {
+  // 50 slots, so from the 51st add on every add also evicts the oldest keyframe.
+  const RelocScene* scene = nullptr;
+  auto reloc = setUp(state, &scene);
+  if (!reloc) return;
+  std::vector<double> ms;
+  std::int64_t id = 0;
+  for (auto _ : state) {
+    const auto& kf = scene->keyframes[static_cast<std::size_t>(id) % scene->keyframes.size()];
+    const double t0 = threadCpuMs();
+    const flyvo::Status s = reloc->addKeyframe(id++, kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
+    ms.push_back(threadCpuMs() - t0);
+    if (!s) {
+      state.SkipWithError(s.message().c_str());
+      return;
+    }
+  }
+  reportPercentiles(state, ms);
+}
+BENCHMARK(BM_AddKeyframe)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 }  // namespace
 
