@@ -337,24 +337,27 @@ TEST_F(RelocaliserInput, AddRemoveClearRoundTrip) {
   EXPECT_NE(std::string(reloc_->relocalise(a.view()).reason).find("empty database"), std::string::npos);
 }
 
-// The direct-index matching path (features compared only under the same vocabulary node).
-TEST(RelocaliserDirectIndex, KeyframeImageRelocalisesOntoItsPose) {
+// The other matching paths: brute force (level 0) and a deeper direct index (level 2) than
+// the default's.
+TEST(RelocaliserMatching, KeyframeImageRelocalisesOntoItsPoseAtEveryLevel) {
   const CameraModel cam = testing::pinholeCamera();
-  RelocaliserConfig c;
-  c.direct_index_level = 2;
-  auto r = Relocaliser::create(c, shippedVocabulary(), cam);
-  ASSERT_TRUE(r) << r.status().toString();
   const Image8 img = noiseImage(cam, 6);
   std::vector<Eigen::Vector2f> px;
   std::vector<Eigen::Vector3d> p_w;
   cornerPoints(cam, img, &px, &p_w);
   const SE3 T_w_c(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(1, 2, 3));
   for (auto& p : p_w) p = T_w_c * p;
-  ASSERT_TRUE((*r)->addKeyframe(3, img.view(), T_w_c, px, p_w));
-  const RelocResult res = (*r)->relocalise(img.view());
-  ASSERT_TRUE(res.success) << res.reason;
-  EXPECT_EQ(res.keyframe_id, 3);
-  EXPECT_LT((res.T_w_c.translation() - T_w_c.translation()).norm(), 0.01);
+  for (int level : {0, 2}) {
+    RelocaliserConfig c;
+    c.direct_index_level = level;
+    auto r = Relocaliser::create(c, shippedVocabulary(), cam);
+    ASSERT_TRUE(r) << r.status().toString();
+    ASSERT_TRUE((*r)->addKeyframe(3, img.view(), T_w_c, px, p_w));
+    const RelocResult res = (*r)->relocalise(img.view());
+    ASSERT_TRUE(res.success) << "level " << level << ": " << res.reason;
+    EXPECT_EQ(res.keyframe_id, 3);
+    EXPECT_LT((res.T_w_c.translation() - T_w_c.translation()).norm(), 0.01) << "level " << level;
+  }
 }
 
 TEST(RelocaliserCreate, BadConfigCameraOrVocabularyIsNamed) {

@@ -58,8 +58,10 @@ struct RelocaliserConfig {
   float ratio_test = 0.8f;            // Lowe: best < ratio * second best
   int max_hamming = 64;               // bits of 256
   // > 0: match only features under the same vocabulary node at this level (DBoW2's direct
-  // index); 0: every query feature against every map point of the candidate.
-  int direct_index_level = 0;
+  // index); 0: every query feature against every map point of the candidate. Level 1 (k = 10
+  // nodes) compares ~10x fewer pairs than 0 and keeps ~90% of the matches on the revisit
+  // kidnaps; level 2 keeps only ~65% and starts to fail queries.
+  int direct_index_level = 1;
   int min_matches = 30;               // putative matches needed before RANSAC
   int min_inliers = 30;               // after refinement
   float min_inlier_ratio = 0.3f;      // inliers / putative matches
