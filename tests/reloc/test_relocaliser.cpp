@@ -147,24 +147,58 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
   EXPECT_EQ(successes, 0);
 }
 
-// After warm-up, what allocates per call (OpenCV's ORB and RANSAC do; counted through
-// operator new only, so cv::Mat's malloc is not seen). Reported, and bounded: flyvo's own
-// buffers are fixed, so the count must not grow with the map or the number of calls.
-TEST_F(RelocaliserMap, AllocationsPerCallDoNotGrow) {
+// After create(), what allocates per call. Counted through operator new only (cv::Mat's
+// buffers come from malloc and are not seen). addKeyframe's allocations must be exactly those
+// of the ORB extraction it runs (the same cv::ORB work on the same image and corners): flyvo's
+// own part allocates nothing, evictions included. relocalise() is reported: cv::ORB and
+// cv::solvePnPRansac allocate inside, per candidate.
+TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
+  // OpenCV's worker threads would take part of the work, and of the allocations, in varying
+  // shares; on the calling thread alone the counts are repeatable.
+  const int cv_threads = cv::getNumThreads();
+  cv::setNumThreads(0);
   RelocaliserConfig c;
   c.max_keyframes = 8;
   auto r = Relocaliser::create(c, shippedVocabulary(), camera_);
   ASSERT_TRUE(r) << r.status().toString();
   Relocaliser& reloc = **r;
+  OrbExtractorConfig oc;
+  oc.max_features = c.descriptors_per_keyframe;
+  oc.levels = c.orb_levels;
+  oc.scale_factor = c.orb_scale_factor;
+  oc.fast_threshold = c.orb_fast_threshold;
+  oc.width = camera_.width;
+  oc.height = camera_.height;
+  auto orb = OrbExtractor::create(oc);
+  ASSERT_TRUE(orb) << orb.status().toString();
+  OrbFeatures feats(oc.max_features);
+  std::vector<Corner> corners;
+  corners.reserve(kPointsPerKeyframe);
+
   std::vector<std::uint64_t> add_allocs, query_allocs;
   for (std::size_t i = 0; i < 20; ++i) {  // 20 adds into 8 slots: evictions included
     const testing::RenderedKeyframe& kf = (*keyframes_)[i];
     testsupport::AllocWatch w;
     ASSERT_TRUE(reloc.addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w));
     add_allocs.push_back(w.allocations());
+    corners.clear();
+    for (const auto& p : kf.px) corners.push_back(Corner{p.x(), p.y()});
+    testsupport::AllocWatch w_orb;
+    ASSERT_TRUE((*orb)->extract(kf.image.view(), corners, &feats));
+    // (The very first call also pays OpenCV's one-time set-up.)
+    if (i > 0) {
+      EXPECT_EQ(add_allocs.back(), w_orb.allocations()) << "keyframe " << i;
+    }
+    // The same corners got described (those clear of ORB's border).
+    const auto given = std::count_if(feats.features.begin(), feats.features.end(),
+                                     [](const OrbFeature& f) { return f.given_index >= 0; });
+    EXPECT_EQ(reloc.describedPoints(static_cast<std::int64_t>(i)), static_cast<int>(given));
+    EXPECT_GT(given, 200);
   }
   EXPECT_EQ(reloc.size(), 8);
   EXPECT_EQ(reloc.lastEvicted(), 11);
+  EXPECT_FALSE(reloc.contains(11));
+  EXPECT_TRUE(reloc.contains(12));
   for (int i = 0; i < 6; ++i) {
     const testing::RenderedKeyframe& kf = (*keyframes_)[static_cast<std::size_t>(14 + i)];
     testsupport::AllocWatch w;
@@ -177,10 +211,7 @@ TEST_F(RelocaliserMap, AllocationsPerCallDoNotGrow) {
   std::printf("\noperator new calls per relocalise:");
   for (auto a : query_allocs) std::printf(" %llu", static_cast<unsigned long long>(a));
   std::printf("\n");
-  const auto max_add = *std::max_element(add_allocs.begin() + 1, add_allocs.end());
-  const auto min_add = *std::min_element(add_allocs.begin() + 1, add_allocs.end());
-  // OpenCV's own per-call work (pyramid, keypoint vectors) is nearly constant per image.
-  EXPECT_LE(max_add, min_add + 16);
+  cv::setNumThreads(cv_threads);
 }
 
 // ---------------------------------------------------------------------------------------------
