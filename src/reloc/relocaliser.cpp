@@ -79,6 +79,17 @@ Status RelocaliserConfig::validate() const {
   return Status::ok();
 }
 
+OrbExtractorConfig RelocaliserConfig::orbConfig(const CameraModel& camera, int max_features) const {
+  OrbExtractorConfig oc;
+  oc.max_features = max_features;
+  oc.levels = orb_levels;
+  oc.scale_factor = orb_scale_factor;
+  oc.fast_threshold = orb_fast_threshold;
+  oc.width = camera.width;
+  oc.height = camera.height;
+  return oc;
+}
+
 Relocaliser::Relocaliser(const RelocaliserConfig& config, const Vocabulary& vocabulary, const CameraModel& camera)
     : config_(config), voc_(vocabulary), camera_(camera) {}
 Relocaliser::~Relocaliser() = default;
@@ -93,17 +104,9 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   if (Status s = camera.validate(); !s) return Status(s.code(), "Relocaliser::create: camera: " + s.message());
 
   std::unique_ptr<Relocaliser> r(new Relocaliser(config, vocabulary, camera));
-  OrbExtractorConfig oc;
-  oc.levels = config.orb_levels;
-  oc.scale_factor = config.orb_scale_factor;
-  oc.fast_threshold = config.orb_fast_threshold;
-  oc.width = camera.width;
-  oc.height = camera.height;
-  oc.max_features = config.descriptors_per_keyframe;
-  auto kf_orb = OrbExtractor::create(oc);
+  auto kf_orb = OrbExtractor::create(config.orbConfig(camera, config.descriptors_per_keyframe));
   if (!kf_orb) return Status(kf_orb.status().code(), "Relocaliser::create: " + kf_orb.status().message());
-  oc.max_features = config.query_features;
-  auto q_orb = OrbExtractor::create(oc);
+  auto q_orb = OrbExtractor::create(config.orbConfig(camera, config.query_features));
   if (!q_orb) return Status(q_orb.status().code(), "Relocaliser::create: " + q_orb.status().message());
   r->kf_orb_ = std::move(*kf_orb);
   r->query_orb_ = std::move(*q_orb);

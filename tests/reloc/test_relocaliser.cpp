@@ -162,13 +162,7 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
   auto r = Relocaliser::create(c, shippedVocabulary(), camera_);
   ASSERT_TRUE(r) << r.status().toString();
   Relocaliser& reloc = **r;
-  OrbExtractorConfig oc;
-  oc.max_features = c.descriptors_per_keyframe;
-  oc.levels = c.orb_levels;
-  oc.scale_factor = c.orb_scale_factor;
-  oc.fast_threshold = c.orb_fast_threshold;
-  oc.width = camera_.width;
-  oc.height = camera_.height;
+  const OrbExtractorConfig oc = c.orbConfig(camera_, c.descriptors_per_keyframe);
   auto orb = OrbExtractor::create(oc);
   ASSERT_TRUE(orb) << orb.status().toString();
   OrbFeatures feats(oc.max_features);

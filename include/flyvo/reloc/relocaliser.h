@@ -78,6 +78,8 @@ struct RelocaliserConfig {
 
   // Names the first field out of range.
   Status validate() const;
+  // The ORB extractor settings for `max_features` corners on images of `camera`'s size.
+  OrbExtractorConfig orbConfig(const CameraModel& camera, int max_features) const;
 };
 
 struct RelocResult {
