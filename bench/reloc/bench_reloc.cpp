@@ -218,7 +218,10 @@ void reportPercentiles(benchmark::State& state, std::vector<double>& ms) {
 }
 
 // The scene and a 50-slot relocaliser, or nullptr after marking the benchmark skipped.
+// OpenCV runs on the calling thread only (cv::setNumThreads(0)): otherwise part of cv::ORB's
+// work would run on its pool, out of this thread's CPU time.
 std::unique_ptr<Relocaliser> setUp(benchmark::State& state, const RelocScene** scene) {
+  cv::setNumThreads(0);
   *scene = shipped() != nullptr ? relocScene() : nullptr;
   auto reloc = *scene != nullptr ? makeRelocaliser(**scene, 50) : nullptr;
   if (!reloc) state.SkipWithError("no vocabulary, or the scene did not render");
