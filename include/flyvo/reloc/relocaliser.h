@@ -7,7 +7,8 @@
 //                 into the keyframe database, the map points' descriptors and world points
 //                 into a fixed slot of this object.
 //   relocalise    ORB corners of the lost frame -> BoW -> top_k keyframes -> for each,
-//                 Hamming matching with the ratio test against its map points -> PnP-RANSAC
+//                 Hamming matching with the ratio test against its map points (within
+//                 level-1 vocabulary nodes by default) -> PnP-RANSAC
 //                 (AP3P or P3P) -> Levenberg-Marquardt refinement of the pose on the inliers
 //                 -> acceptance tests (inliers, inlier ratio, reprojection RMS). The candidate
 //                 with the most accepted inliers wins. False relocalisation is worse than
@@ -17,6 +18,12 @@
 // vectors, the database, match and PnP scratch). OpenCV allocates inside cv::ORB and
 // cv::solvePnPRansac on every call, so addKeyframe() and relocalise() are not allocation
 // free; they belong on the mapper thread, never on the tracker's.
+//
+// Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
+// against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB; addKeyframe() ~79 M,
+// 76 M in cv::ORB. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
+// Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
+// plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
 //
 // Capacity: when all max_keyframes slots are taken, addKeyframe() evicts the oldest keyframe
 // (first added among those present), like the map normally would itself through
