@@ -7,6 +7,10 @@ namespace flyvo::frontend {
 Status OdometryConfig::validate() const {
   if (Status s = tracker.validate(); !s) return s;
   if (Status s = initializer.validate(); !s) return s;
+  if (lost_reinit_frames_with_reloc < 0) {
+    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames_with_reloc = " +
+                                std::to_string(lost_reinit_frames_with_reloc) + ", must be >= 0 (0: never)"};
+  }
   if (lost_reinit_frames < 0) {
     return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames = " + std::to_string(lost_reinit_frames) +
                                 ", must be >= 0 (0: never re-initialise)"};
@@ -74,7 +78,8 @@ OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) 
         return out;
       }
     }
-    if (config_.lost_reinit_frames == 0 || lost_frames_ < config_.lost_reinit_frames) {
+    const int give_up = relocaliser_ ? config_.lost_reinit_frames_with_reloc : config_.lost_reinit_frames;
+    if (give_up == 0 || lost_frames_ < give_up) {
       out.frame.t_ns = t_ns;
       out.frame.state = TrackingState::kLost;
       out.reset_counter = reset_counter_;

@@ -13,6 +13,7 @@
 
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/mapping/mapper.h"
+#include "flyvo/reloc/map_relocaliser.h"
 
 namespace flyvo::pipeline {
 
@@ -45,6 +46,9 @@ Status PipelineConfig::validate() const {
     return {Errc::kInvalid, "pipeline.mapper_slots = " + std::to_string(mapper_slots) + ", must be in [1, 16]"};
   }
   if (!(flush_period_s > 0.0)) return {Errc::kInvalid, "pipeline.flush_period_s must be > 0"};
+  if (!vocabulary_path.empty()) {
+    if (Status s = relocaliser.validate(); !s) return {s.code(), "relocalisation: " + s.message()};
+  }
   for (const ThreadSettings* t : {&camera_thread, &tracker_thread, &mapper_thread, &output_thread}) {
     if (t->fifo_priority < 0 || t->fifo_priority > 99) {
       return {Errc::kInvalid, "threads.*.fifo_priority = " + std::to_string(t->fifo_priority) + ", must be in [0, 99]"};
@@ -133,6 +137,7 @@ struct Pipeline::Impl {
   PipelineCounters& counters;
   frontend::Odometry odometry;
   std::unique_ptr<mapping::ThreadedMapperLink> mapper;
+  std::unique_ptr<reloc::MapRelocaliser> relocaliser;
 
   std::vector<FrameSlot> slots;
   DynamicSpscRing<std::int32_t> frames;      // camera -> tracker
@@ -193,6 +198,16 @@ Status Pipeline::Impl::setUp() {
     if (!link) return {link.status().code(), "mapper: " + link.status().message()};
     mapper = std::move(*link);
     odometry.tracker().setMapperLink(mapper.get());
+  }
+  if (!config.vocabulary_path.empty()) {
+    if (!config.odometry.tracker.use_depth_filter) {
+      return {Errc::kInvalid, "relocalisation needs the mapper: tracker.use_depth_filter must be on"};
+    }
+    auto r = reloc::MapRelocaliser::create(config.relocaliser, config.vocabulary_path,
+                                           odometry.tracker().trackingCamera());
+    if (!r) return r.status();
+    relocaliser = std::move(*r);
+    (void)odometry.setRelocaliser(relocaliser.get());
   }
   return Status::ok();
 }

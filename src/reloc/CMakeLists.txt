@@ -7,3 +7,8 @@ add_library(flyvo::reloc ALIAS flyvo_reloc)
 target_link_libraries(flyvo_reloc
   PUBLIC flyvo::core flyvo::camera
   PRIVATE flyvo::opencv_core flyvo::opencv_features2d flyvo::opencv_calib3d flyvo::options)
+
+# The relocaliser behind the mapper's RelocaliserPort (links the mapping stage's interface).
+add_library(flyvo_map_relocaliser STATIC map_relocaliser.cpp)
+add_library(flyvo::map_relocaliser ALIAS flyvo_map_relocaliser)
+target_link_libraries(flyvo_map_relocaliser PUBLIC flyvo::reloc flyvo::mapping PRIVATE flyvo::options)

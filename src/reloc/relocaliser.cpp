@@ -153,6 +153,10 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->pnp_inliers_.reserve(qn);
   r->refine_object_.resize(qn);
   r->refine_image_.resize(qn);
+  r->attempt_uv_.resize(qn);
+  r->attempt_pw_.resize(qn);
+  r->best_uv_.resize(qn);
+  r->best_pw_.resize(qn);
   return r;
 }
 
@@ -270,6 +274,7 @@ Status Relocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img,
 
 RelocResult Relocaliser::relocalise(const ImageView8& img) {
   RelocResult result;
+  best_n_ = 0;
   if (live_ == 0) {
     result.reason = "empty database: no keyframes";
     return result;
@@ -329,6 +334,11 @@ RelocResult Relocaliser::relocalise(const ImageView8& img) {
       result = attempt;
       result.candidates = tried;
       best_stage = stage;
+      if (stage == kStageOk) {
+        best_n_ = attempt_n_;
+        std::copy_n(attempt_uv_.begin(), attempt_n_, best_uv_.begin());
+        std::copy_n(attempt_pw_.begin(), attempt_n_, best_pw_.begin());
+      }
     }
   }
   result.reason = stageReason(best_stage);
@@ -415,9 +425,12 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
     if (!camera_.project(T_c_w * pnp_object_[static_cast<std::size_t>(i)], &uv)) continue;
     const double e2 = (uv - pnp_uv_[static_cast<std::size_t>(i)]).squaredNorm();
     if (e2 > thr2) continue;
+    attempt_uv_[static_cast<std::size_t>(inliers)] = pnp_uv_[static_cast<std::size_t>(i)];
+    attempt_pw_[static_cast<std::size_t>(inliers)] = pnp_object_[static_cast<std::size_t>(i)];
     ++inliers;
     sum2 += e2;
   }
+  attempt_n_ = inliers;
   out->inliers = inliers;
   out->rms_px = inliers > 0 ? std::sqrt(sum2 / inliers) : 0.0;
   out->T_w_c = T_c_w.inverse();

@@ -34,6 +34,9 @@ struct OdometryConfig {
   // Lost for this many frames without recovering: re-initialise with a new map.
   // 0 = never (stay lost; the trajectory stops).
   int lost_reinit_frames = 35;
+  // The same with a relocaliser attached: it keeps trying for this long first (a camera
+  // blacked out for seconds still comes back into the same map). 0 = never.
+  int lost_reinit_frames_with_reloc = 700;
 
   Status validate() const;
 };

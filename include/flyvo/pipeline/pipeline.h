@@ -29,6 +29,7 @@
 #include "flyvo/core/status.h"
 #include "flyvo/frontend/odometry.h"
 #include "flyvo/hal/camera.h"
+#include "flyvo/reloc/relocaliser.h"
 
 namespace flyvo::pipeline {
 
@@ -69,6 +70,9 @@ struct ThreadSettings {
 
 struct PipelineConfig {
   frontend::OdometryConfig odometry;
+  // Relocalisation on the mapper thread: the BoW vocabulary file ("" = off) and its settings.
+  std::string vocabulary_path;
+  reloc::RelocaliserConfig relocaliser;
   int frame_slots = 4;            // camera -> tracker frames in flight (>= 2)
   int pose_ring = 256;            // tracker -> output messages
   int mapper_slots = 3;           // frames the mapper may hold (pyramid copies)

@@ -130,6 +130,10 @@ class Relocaliser {
   void clear();                                   // the map was reset
 
   RelocResult relocalise(const ImageView8& img);
+  // After a successful relocalise(): its final inliers, query pixel and world point, so the
+  // caller can rebuild a local map in the same world frame and scale.
+  std::span<const Eigen::Vector2d> inlierPixels() const { return {best_uv_.data(), static_cast<std::size_t>(best_n_)}; }
+  std::span<const Eigen::Vector3d> inlierPoints() const { return {best_pw_.data(), static_cast<std::size_t>(best_n_)}; }
 
  private:
   struct Slot {
@@ -186,6 +190,11 @@ class Relocaliser {
   std::vector<int> pnp_inliers_;
   std::vector<Eigen::Vector3d> refine_object_;
   std::vector<Eigen::Vector2d> refine_image_;
+  // Final inliers of the candidate being verified, and of the best accepted one.
+  std::vector<Eigen::Vector2d> attempt_uv_, best_uv_;
+  std::vector<Eigen::Vector3d> attempt_pw_, best_pw_;
+  int attempt_n_ = 0;
+  int best_n_ = 0;
 };
 
 }  // namespace flyvo::reloc

@@ -1,4 +1,6 @@
 add_executable(flyvo-replay main.cpp)
-target_link_libraries(flyvo-replay PRIVATE flyvo::odometry flyvo::replay flyvo::eval flyvo::io flyvo::camera
+target_link_libraries(flyvo-replay PRIVATE flyvo::odometry flyvo::map_relocaliser flyvo::replay flyvo::eval flyvo::io flyvo::camera
                                            flyvo::opencv_core flyvo::opencv_imgcodecs
                                            flyvo::options)
+# The shipped vocabulary, for relocalisation by default in a build tree (--vocabulary overrides).
+target_compile_definitions(flyvo-replay PRIVATE FLYVO_DEFAULT_VOCAB="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")

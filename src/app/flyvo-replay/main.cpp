@@ -27,6 +27,7 @@
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
+#include "flyvo/reloc/map_relocaliser.h"
 
 namespace fs = std::filesystem;
 
@@ -44,6 +45,10 @@ constexpr const char* kUsage =
     "                         lost_reinit_frames,\n"
     "                         max_features, max_corners, use_depth_filter\n"
     "  --max-frames N         stop after N frames (default: all)\n"
+    "  --vocabulary FILE      BoW vocabulary for relocalisation after a loss (default: the shipped\n"
+    "                         data/vocab/flyvo_terrain_k10l5.bin); 'none' turns relocalisation off\n"
+    "  --blackout T:D[,T:D]   kidnap trials: frames from T to T+D seconds after the first frame are\n"
+    "                         replaced by black ones; each recovery is written to relocalisations.csv\n"
     "  --depth-source S       none (default: monocular; the two-view initialiser builds the\n"
     "                         first map) or groundtruth (map points from mav0/depth0, which\n"
     "                         is NOT monocular VO)\n"
@@ -201,6 +206,28 @@ double percentile(std::vector<double> v, double q) {
   return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
+struct Blackout {
+  double t0_s = 0.0;
+  double duration_s = 0.0;
+};
+
+flyvo::Status parseBlackouts(const std::string& text, std::vector<Blackout>* out) {
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    Blackout b;
+    char colon = 0;
+    std::istringstream is(item);
+    if (!(is >> b.t0_s >> colon >> b.duration_s) || colon != ':' || !(is >> std::ws).eof() || b.t0_s < 0.0 ||
+        !(b.duration_s > 0.0)) {
+      return {flyvo::Errc::kInvalid, "'" + item + "': expected START:DURATION in seconds (START >= 0, DURATION > 0)"};
+    }
+    out->push_back(b);
+  }
+  if (out->empty()) return {flyvo::Errc::kInvalid, "no intervals in '" + text + "'"};
+  return flyvo::Status::ok();
+}
+
 std::string jsonNumber(double v) {
   if (!std::isfinite(v)) return "null";
   char buf[64];
@@ -257,6 +284,8 @@ flyvo::Status writeMergedJson(const std::string& path, const std::vector<std::pa
 
 int main(int argc, char** argv) {
   std::string dataset_path, out_dir, groundtruth, config_path, depth_source = "none";
+  std::string vocabulary = FLYVO_DEFAULT_VOCAB;
+  std::vector<Blackout> blackouts;
   long long max_frames = 0;
   bool verbose = false;
   for (int i = 1; i < argc; ++i) {
@@ -276,6 +305,10 @@ int main(int argc, char** argv) {
     else if (arg == "--groundtruth") groundtruth = value;
     else if (arg == "--config") config_path = value;
     else if (arg == "--depth-source") depth_source = value;
+    else if (arg == "--vocabulary") vocabulary = value;
+    else if (arg == "--blackout") {
+      if (flyvo::Status s = parseBlackouts(value, &blackouts); !s) return fail("--blackout: " + s.message());
+    }
     else if (arg == "--max-frames") {
       char* end = nullptr;
       max_frames = std::strtoll(value.c_str(), &end, 10);
@@ -326,6 +359,13 @@ int main(int argc, char** argv) {
   const flyvo::frontend::Tracker& tracker = odometry.tracker();
   const bool resampled = cam_in.distortion != flyvo::DistortionModel::kNone;
   if (gt_depth) odometry.tracker().setDepthSource(&depth);
+  std::unique_ptr<flyvo::reloc::MapRelocaliser> relocaliser;
+  if (!gt_depth && vocabulary != "none" && tconfig.use_depth_filter) {
+    auto r = flyvo::reloc::MapRelocaliser::create(flyvo::reloc::RelocaliserConfig{}, vocabulary, tracker.trackingCamera());
+    if (!r) return fail(r.status().toString() + " (--vocabulary none runs without relocalisation)");
+    relocaliser = std::move(*r);
+    (void)odometry.setRelocaliser(relocaliser.get());
+  }
   bool init_done = false;
   long init_attempts = 0;
   std::string init_last_reason;
@@ -350,7 +390,17 @@ int main(int argc, char** argv) {
   std::vector<double> track_ms;
   track_ms.reserve(expected);
   double init_ms_total = 0.0;
-  long frames = 0, tracked = 0, keyframes = 0, lost_events = 0, later_world_poses = 0;
+  long frames = 0, tracked = 0, keyframes = 0, lost_events = 0, later_world_poses = 0, relocalisations = 0;
+  std::int64_t t_first_ns = -1;
+  flyvo::Image8 black;
+  int last_blackout = -1;
+  long frames_since_blackout = 0;  // frames of real images since the last blackout ended
+  struct RelocEvent {
+    std::int64_t t_ns;
+    int blackout;
+    long frames_after;
+  };
+  std::vector<RelocEvent> reloc_events;
   int reinits = 0;
   flyvo::frontend::TrackingState last_state = flyvo::frontend::TrackingState::kInitialising;
   const std::int64_t wall0 = nowNs();
@@ -365,7 +415,21 @@ int main(int argc, char** argv) {
       exit_code = 1;
       break;
     }
-    const flyvo::ImageView8 img = fv.gray8;
+    if (t_first_ns < 0) t_first_ns = fv.meta.t_ns;
+    const double t_rel_s = 1e-9 * static_cast<double>(fv.meta.t_ns - t_first_ns);
+    int in_blackout = -1;
+    for (std::size_t b = 0; b < blackouts.size(); ++b) {
+      if (t_rel_s >= blackouts[b].t0_s && t_rel_s < blackouts[b].t0_s + blackouts[b].duration_s) {
+        in_blackout = static_cast<int>(b);
+      }
+    }
+    if (in_blackout >= 0 && black.width() != fv.gray8.width) black = flyvo::Image8(fv.gray8.width, fv.gray8.height);
+    const flyvo::ImageView8 img = in_blackout >= 0 ? std::as_const(black).view() : fv.gray8;
+    if (in_blackout < 0 && last_blackout >= 0) ++frames_since_blackout;
+    if (in_blackout >= 0) {
+      last_blackout = in_blackout;
+      frames_since_blackout = 0;
+    }
     const std::int64_t t0 = nowNs();
     // Tracking time covers the tracker's frames only (not KLT/RANSAC initialisation).
     const bool ran_tracker = gt_depth || tracker.state() == flyvo::frontend::TrackingState::kTracking;
@@ -386,6 +450,10 @@ int main(int argc, char** argv) {
                    static_cast<long long>(o.init_reference ? o.init_reference->t_ns : 0), int{o.reset_counter});
     }
     reinits = o.reset_counter;
+    if (o.relocalised_now) {
+      ++relocalisations;
+      reloc_events.push_back(RelocEvent{r.t_ns, last_blackout, frames_since_blackout});
+    }
     const std::int64_t t1 = nowNs();
     const std::int64_t load_ns = gt_depth ? depth.takeLoadNs() : 0;
     camera.requeue(fv);
@@ -486,6 +554,62 @@ int main(int argc, char** argv) {
     keys.emplace_back("poses_in_later_worlds", std::to_string(later_world_poses));
     keys.emplace_back("init_ms_total", jsonNumber(init_ms_total));
   }
+  if (relocaliser) keys.emplace_back("relocalisations", std::to_string(relocalisations));
+  std::string kidnap_line;
+  if (!blackouts.empty()) {
+    // One trial per blackout: the first relocalisation after it, how many real frames it took
+    // and the position error there (Sim(3)-aligned, as the ATE).
+    const std::string csv_path = (fs::path(out_dir) / "relocalisations.csv").string();
+    std::ofstream csv(csv_path, std::ios::trunc);
+    csv << "blackout,start_s,duration_s,recovered,frames_after_blackout,position_error_m\n";
+    int recovered = 0, within5 = 0;
+    double err_max = 0.0, err_sum = 0.0;
+    int err_n = 0;
+    for (std::size_t b = 0; b < blackouts.size(); ++b) {
+      const RelocEvent* ev = nullptr;
+      for (const RelocEvent& e : reloc_events) {
+        if (e.blackout == static_cast<int>(b)) {
+          ev = &e;
+          break;
+        }
+      }
+      double err = std::nan("");
+      if (ev != nullptr && have_eval) {
+        std::int64_t best_dt = INT64_MAX;
+        for (const flyvo::eval::PoseError& pe : metrics.errors) {
+          const std::int64_t dt = std::llabs(pe.t_ns - ev->t_ns);
+          if (dt < best_dt) {
+            best_dt = dt;
+            err = pe.position_error_m;
+          }
+        }
+      }
+      if (ev != nullptr) {
+        ++recovered;
+        if (ev->frames_after <= 5) ++within5;
+        if (std::isfinite(err)) {
+          err_max = std::max(err_max, err);
+          err_sum += err;
+          ++err_n;
+        }
+      }
+      csv << b << ',' << blackouts[b].t0_s << ',' << blackouts[b].duration_s << ',' << (ev ? 1 : 0) << ','
+          << (ev ? ev->frames_after : -1) << ',' << jsonNumber(err) << '\n';
+    }
+    if (!csv) return fail(csv_path + ": write failed");
+    keys.emplace_back("kidnaps", std::to_string(blackouts.size()));
+    keys.emplace_back("kidnaps_recovered", std::to_string(recovered));
+    keys.emplace_back("kidnaps_recovered_within_5_frames", std::to_string(within5));
+    keys.emplace_back("reloc_position_error_max_m", jsonNumber(err_n > 0 ? err_max : std::nan("")));
+    keys.emplace_back("reloc_position_error_mean_m", jsonNumber(err_n > 0 ? err_sum / err_n : std::nan("")));
+    char buf[200];
+    std::snprintf(buf, sizeof(buf),
+                  "flyvo-replay: kidnaps: %d of %zu recovered, %d within 5 frames; position error after "
+                  "relocalisation mean %.4f m, max %.4f m\n",
+                  recovered, blackouts.size(), within5, err_n > 0 ? err_sum / err_n : std::nan(""),
+                  err_n > 0 ? err_max : std::nan(""));
+    kidnap_line = buf;
+  }
   if (!eval_note.empty()) keys.emplace_back("eval_note", jsonString(eval_note));
   if (flyvo::Status s = writeMergedJson(json_path, keys, have_eval); !s) return fail(s.toString());
 
@@ -508,6 +632,7 @@ int main(int argc, char** argv) {
                   metrics.ate_percent_of_path, metrics.path_length_m);
     ate = buf;
   }
+  std::fputs(kidnap_line.c_str(), stdout);
   std::printf("flyvo-replay: %ld frames, %ld tracked (%.1f %%), %s, tracking %.2f ms p50 / %.2f ms p99, %.1f frames/s\n",
               frames, tracked, tracked_pct, ate.c_str(), p50, p99, fps);
   return exit_code;

@@ -176,6 +176,12 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.d("pipeline.flush_period_s", &pc.flush_period_s, 0.01, 60.0, "s");
 
   t.i("odometry.lost_reinit_frames", &pc.odometry.lost_reinit_frames, 0, 1e6, "frames, 0 = never");
+  t.i("odometry.lost_reinit_frames_with_reloc", &pc.odometry.lost_reinit_frames_with_reloc, 0, 1e7,
+      "frames, 0 = never");
+  t.add("relocalisation.vocabulary", Kind::kInputFile, &pc.vocabulary_path);
+  t.i("relocalisation.top_k", &pc.relocaliser.top_k, 1, 100);
+  t.i("relocalisation.max_keyframes", &pc.relocaliser.max_keyframes, 1, 100000);
+  t.i("relocalisation.min_inliers", &pc.relocaliser.min_inliers, 6, 10000);
 
   frontend::TrackerConfig& tc = pc.odometry.tracker;
   t.i("tracker.pyramid_levels", &tc.pyramid_levels, 2, vision::ImagePyramid::kMaxLevels);

@@ -17,6 +17,9 @@ pipeline:
 tracker:
   min_inliers: 30
   max_features: 150
+relocalisation:
+  # The shipped terrain vocabulary (data/vocab/README.md says how to train on your own flights).
+  vocabulary: ../../../../data/vocab/flyvo_terrain_k10l5.bin
 initializer:
   # The synthetic camera flies about 7.5 m above the ground: a metric map from the start.
   height_above_ground_m: 7.5
