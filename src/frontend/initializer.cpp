@@ -225,7 +225,7 @@ Status InitializerConfig::validate() const {
   if (!(min_median_parallax_deg > 0.0)) return bad("min_median_parallax_deg", "must be > 0 deg");
   if (!(restart_disparity_factor > 1.0)) return bad("restart_disparity_factor", "must be > 1");
   if (!(height_above_ground_m >= 0.0)) return bad("height_above_ground_m", "must be >= 0 m (0: no prior)");
-  if (!(map_mean_depth > 0.0)) return bad("map_mean_depth", "must be > 0");
+  if (!(map_median_depth > 0.0)) return bad("map_median_depth", "must be > 0");
   return Status::ok();
 }
 
@@ -544,7 +544,7 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
                                                   std::to_string(out.model_inliers) + " inliers");
   }
 
-  // Scale: metric from the height prior (distance to the best-fit plane), else mean depth.
+  // Scale: metric from the height prior (distance to the best-fit plane), else median depth.
   if (config.height_above_ground_m > 0.0) {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     for (const Eigen::Vector3d& p : ev.p_ref) centroid += p;
@@ -557,10 +557,13 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
     if (!(dist > 1e-9)) return refuse(InitReason::kLowParallax, "the fitted ground plane passes through the camera");
     out.scale = config.height_above_ground_m / dist;
   } else {
-    double mean_z = 0.0;
-    for (const Eigen::Vector3d& p : ev.p_ref) mean_z += p.z();
-    mean_z /= static_cast<double>(ev.p_ref.size());
-    out.scale = config.map_mean_depth / mean_z;
+    // The median, not the mean: a forward-moving camera triangulates the points near the
+    // focus of expansion at almost no parallax, so a few of them land hundreds of times
+    // farther than the rest and would set the scale (on KITTI 07 the map came out ~50x small).
+    std::vector<double> z;
+    z.reserve(ev.p_ref.size());
+    for (const Eigen::Vector3d& p : ev.p_ref) z.push_back(p.z());
+    out.scale = config.map_median_depth / median(std::move(z));
   }
   out.T_cur_ref = SE3(c.R, c.t * out.scale);
   out.plane_normal_ref = c.n;

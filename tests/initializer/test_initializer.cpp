@@ -131,10 +131,11 @@ TEST(InitializerTwoView, PicksHomographyOnPlanarGround) {
   EXPECT_GT(r->score_ratio_h, cfg.homography_ratio);
   const SE3 T_cur_ref = T_w_cur.inverse() * T_w_ref;
   expectMatchesTruth(*r, s, T_cur_ref, 3.0, 0.02);
-  // Scale: mean depth of the points is the configured 1.
-  double mean_z = 0;
-  for (const InitPoint& p : r->points) mean_z += p.p_ref.z();
-  EXPECT_NEAR(mean_z / static_cast<double>(r->points.size()), 1.0, 1e-9);
+  // Scale: the median depth of the points is the configured 1.
+  std::vector<double> z;
+  for (const InitPoint& p : r->points) z.push_back(p.p_ref.z());
+  std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
+  EXPECT_NEAR(z[z.size() / 2], 1.0, 1e-9);
   // The chosen plane normal is the ground's, seen from the reference camera (along its z).
   EXPECT_GT(std::abs(r->plane_normal_ref.normalized().z()), 0.99);
 }

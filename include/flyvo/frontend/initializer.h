@@ -65,10 +65,10 @@ struct InitializerConfig {
   // current frame, so a bad reference (or a pure rotation) cannot block forever.
   double restart_disparity_factor = 2.5;
   // Scale: > 0 makes the map metric, taking the distance of the reference camera to the
-  // plane fitted to the points as this height (m). Otherwise the mean depth of the points in
-  // the reference frame is map_mean_depth.
+  // plane fitted to the points as this height (m). Otherwise the median depth of the points in
+  // the reference frame is map_median_depth (the median: see solveTwoView).
   double height_above_ground_m = 0.0;
-  double map_mean_depth = 1.0;
+  double map_median_depth = 1.0;
 
   Status validate() const;
 };
