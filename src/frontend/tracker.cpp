@@ -13,6 +13,18 @@ std::int64_t nowNs() {
       .count();
 }
 
+// Median and minimum of depths[0, n), reordering them; both 0 when n == 0.
+void medianAndMinDepth(std::vector<double>& depths, std::size_t n, double* median, double* min) {
+  *median = 0.0;
+  *min = 0.0;
+  if (n == 0) return;
+  const auto first = depths.begin();
+  const auto mid = first + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(first, mid, first + static_cast<std::ptrdiff_t>(n));
+  *median = *mid;
+  *min = *std::min_element(first, mid + 1);
+}
+
 }  // namespace
 
 const char* trackingStateName(TrackingState state) {
@@ -35,6 +47,10 @@ Status TrackerConfig::validate() const {
   }
   if (min_inliers < 6) {
     return {Errc::kInvalid, "TrackerConfig.min_inliers = " + std::to_string(min_inliers) + ", must be >= 6"};
+  }
+  if (!(seed_min_depth_ratio > 0.0) || !(seed_min_depth_ratio <= 1.0)) {
+    return {Errc::kInvalid, "TrackerConfig.seed_min_depth_ratio = " + std::to_string(seed_min_depth_ratio) +
+                                ", must be in (0, 1]"};
   }
   if (!(keyframe_distance_ratio > 0.0)) {
     return {Errc::kInvalid, "TrackerConfig.keyframe_distance_ratio must be > 0"};
@@ -79,6 +95,7 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   p_ref_.resize(nt);
   pose_obs_.resize(nf);
   inlier_.resize(nf);
+  depth_scratch_.resize(nt);
   corners_.resize(static_cast<std::size_t>(dc.max_corners));
   point_obs_.resize(map::kMaxObservations + 1);
   boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
@@ -149,6 +166,20 @@ Status Tracker::bootstrap(std::int64_t t_ns, const SE3& T_w_c, std::span<const E
   T_cur_last_ = SE3();
   have_last_ = true;
   state_ = TrackingState::kTracking;
+  if (depth_source_ == nullptr) {
+    // The bootstrap keyframe seeds the depth filter too (SVO adds the initialiser's second
+    // frame to it): without this the first new points wait for the second keyframe, and a
+    // forward-moving camera loses the initial map before they converge.
+    detector_.resetOccupancy();
+    std::size_t n = 0;
+    for (int i = 0; i < n_last_; ++i) {
+      const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+      detector_.setOccupied(m.px.x(), m.px.y());
+      if (n < depth_scratch_.size()) depth_scratch_[n++] = (T_c_w_ * map_.point(m.point).p_w).z();
+    }
+    medianAndMinDepth(depth_scratch_, n, &last_median_depth_, &last_min_depth_);
+    startSeeds(kf, T_w_c);
+  }
   return Status::ok();
 }
 
@@ -221,7 +252,7 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
 }
 
 void Tracker::startSeeds(map::KeyframeId kf, const SE3& T_w_c) {
-  if (!depth_filter_ || !(last_mean_depth_ > 0.0)) return;
+  if (!depth_filter_ || !(last_median_depth_ > 0.0)) return;
   // Corners in cells not taken by tracked points (the occupancy was set by the caller).
   const int n = detector_.detect(pyramids_[cur_], corners_);
   const std::size_t m = std::min(static_cast<std::size_t>(n), seed_px_.size());
@@ -233,8 +264,8 @@ void Tracker::startSeeds(map::KeyframeId kf, const SE3& T_w_c) {
   // Seeds are keyed by the keyframe's frame id: map slots are recycled.
   (void)depth_filter_->addKeyframe(static_cast<std::int64_t>(map_.keyframe(kf).frame_id), T_w_c,
                                    std::span<const ImageView8>(level_views_.data(), static_cast<std::size_t>(levels)),
-                                   std::span<const mapping::SeedPixel>(seed_px_.data(), m), last_mean_depth_,
-                                   std::max(0.1 * last_mean_depth_, last_min_depth_));
+                                   std::span<const mapping::SeedPixel>(seed_px_.data(), m), last_median_depth_,
+                                   std::max(0.1 * last_median_depth_, config_.seed_min_depth_ratio * last_min_depth_));
 }
 
 int Tracker::insertConverged(int n) {
@@ -354,17 +385,17 @@ void Tracker::track(FrameResult* result) {
 
   T_cur_last_ = T_c_w_ * T_last_w_.inverse();
   n_last_ = 0;
-  double depth_sum = 0.0;
   for (std::size_t i = 0; i < n_in; ++i) {
     last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
-    depth_sum += (T_c_w_ * map_.point(matches_[i].point).p_w).z();
+    depth_scratch_[i] = (T_c_w_ * map_.point(matches_[i].point).p_w).z();
   }
-  const double mean_depth = n_in > 0 ? depth_sum / static_cast<double>(n_in) : 0.0;
-  double min_depth = mean_depth;
-  for (std::size_t i = 0; i < n_in; ++i) {
-    min_depth = std::min(min_depth, (T_c_w_ * map_.point(matches_[i].point).p_w).z());
-  }
-  last_mean_depth_ = mean_depth;
+  // The scene depth is the median (as in SVO), not the mean: a forward-moving camera keeps
+  // points near the focus of expansion at many times the typical depth, and their mean
+  // spaced the keyframes so far apart that the map ran out before the next one.
+  double median_depth = 0.0;
+  double min_depth = 0.0;
+  medianAndMinDepth(depth_scratch_, n_in, &median_depth, &min_depth);
+  last_median_depth_ = median_depth;
   last_min_depth_ = min_depth;
   if (depth_filter_ && depth_source_ == nullptr && depth_filter_->size() > 0) {
     const int levels = cur.levels();
@@ -376,7 +407,7 @@ void Tracker::track(FrameResult* result) {
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
   const map::KeyframeId nearest = map_.nearestKeyframe(center);
   if (nearest == map::kInvalidId ||
-      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * mean_depth) {
+      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * median_depth) {
     addKeyframe(result);
   }
   result->times.keyframe = nowNs() - t0;

@@ -7,7 +7,7 @@
 // A tracking frame runs: pyramid -> sparse image alignment against the previous frame ->
 // reprojection + feature alignment against the keyframes -> motion-only pose refinement
 // (outliers dropped) -> refinement of a bounded number of points -> keyframe decision
-// (distance to the nearest keyframe > keyframe_distance_ratio x mean scene depth).
+// (distance to the nearest keyframe > keyframe_distance_ratio x median scene depth).
 //
 // Map bootstrapping comes from a DepthSource (ground-truth depth on synthetic sequences) or
 // from initialiseFromPoints() (the two-view initialiser's output). New points come from the
@@ -72,12 +72,19 @@ struct TrackerConfig {
   int refine_iterations = 5;
   int min_inliers = 30;             // fewer after pose refinement: the frame is lost
   int min_init_points = 50;         // a bootstrap with fewer points is refused
-  double keyframe_distance_ratio = 0.12;
+  // 5 %, not SVO's 12 %: a camera moving forward at ~1 m per frame past structure at 5-20 m
+  // (KITTI) sees the view turn over before 12 % keyframes give seeds the time to converge.
+  double keyframe_distance_ratio = 0.05;
   // Start sparse alignment from the last frame-to-frame motion instead of zero motion.
   bool constant_velocity_prior = true;
   // Without a DepthSource: seed new keyframes into the depth filter.
   bool use_depth_filter = true;
   mapping::DepthFilterConfig depth_filter;
+  // A new keyframe's seeds search inverse depths out to 1 / (this x the nearest tracked point's
+  // depth), at least 1 / (0.1 x median). SVO takes the nearest point itself: then a camera
+  // driving or turning towards structure nearer than any it tracks (a hedge at a street
+  // corner) never finds those depths, and the map dies with the view.
+  double seed_min_depth_ratio = 0.25;
   int max_converged_per_frame = 100;  // converged seeds turned into points per frame, at most
 
   Status validate() const;
@@ -174,6 +181,7 @@ class Tracker {
   std::vector<Eigen::Vector3f> p_ref_;
   std::vector<PoseObservation> pose_obs_;
   std::vector<std::uint8_t> inlier_;
+  std::vector<double> depth_scratch_;  // inlier depths, for the median scene depth
   std::vector<vision::Corner> corners_;
   std::vector<PointObservation> point_obs_;
   // Depth filter (monocular path).
@@ -181,7 +189,7 @@ class Tracker {
   std::vector<mapping::SeedPixel> seed_px_;
   std::vector<mapping::ConvergedPoint> converged_;
   std::array<ImageView8, vision::ImagePyramid::kMaxLevels> level_views_{};
-  double last_mean_depth_ = 0.0;
+  double last_median_depth_ = 0.0;
   double last_min_depth_ = 0.0;
   int converged_points_ = 0;  // since configure, for tests and logs
 
