@@ -154,6 +154,31 @@ TEST(InitializerTwoView, PicksEssentialOnGeneralScene) {
   expectMatchesTruth(*r, s, T_w_cur.inverse() * T_w_ref, 3.0, 0.03);
 }
 
+// A few points near infinity (sky, the far end of a street) triangulate at huge, noisy
+// depths. They must not set the map scale: adding 6 % of them to a general scene keeps the
+// scale (baseline in map units) within 15 %. A mean-depth scale shrank it 16x here.
+TEST(InitializerTwoView, FarPointsDoNotSetTheScale) {
+  const CameraModel cam = pinholeCamera();
+  const SE3 T_w_ref = downwardPose(0, 0, 3.0);
+  const SE3 T_w_cur = downwardPose(0.4, -0.2, 2.9) * SE3(expSO3(Eigen::Vector3d(-0.02, 0.04, 0.03)), Eigen::Vector3d::Zero());
+  const std::vector<Eigen::Vector3d> near = volumePoints(600, 3);
+  std::vector<Eigen::Vector3d> with_far = near;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  // 300 m below the camera, inside its view cone.
+  for (int i = 0; i < 36; ++i) with_far.emplace_back(u(rng) * 300.0, u(rng) * 300.0, 3.0 - 300.0);
+  InitializerConfig cfg;
+  const PointSet s_near = makeMatches(cam, T_w_ref, T_w_cur, near, 0.5, 4);
+  const PointSet s_far = makeMatches(cam, T_w_ref, T_w_cur, with_far, 0.5, 4);
+  ASSERT_GT(s_far.matches.size(), s_near.matches.size() + 20);
+  auto r_near = Initializer::solveTwoView(s_near.matches, cfg, cam.fx);
+  auto r_far = Initializer::solveTwoView(s_far.matches, cfg, cam.fx);
+  ASSERT_TRUE(r_near.isOk()) << r_near.status().toString();
+  ASSERT_TRUE(r_far.isOk()) << r_far.status().toString();
+  const double ratio = r_far->T_cur_ref.translation().norm() / r_near->T_cur_ref.translation().norm();
+  EXPECT_NEAR(ratio, 1.0, 0.15);
+}
+
 // A tilted ground seen by a forward-tilted camera: still a homography, still the true motion.
 TEST(InitializerTwoView, HomographyOnObliqueGroundWithDistortion) {
   CameraModel cam = pinholeCamera(752, 480, 458.0);
