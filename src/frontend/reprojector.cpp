@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <string>
 
 #include "flyvo/vision/interpolate.h"
@@ -83,37 +81,17 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
   // least at its own level.
   const int search_level =
       std::min(std::max(vision::bestSearchLevel(A_cur_ref, cur.levels() - 1), ref_level), cur.levels() - 1);
-  // Warps the reference patch into the current view at pyramid level `lvl` (sampled from the
-  // keyframe's level `src_level`) and aligns it there, starting from *px_l (level pixels).
+  const float scale = static_cast<float>(1 << search_level) / static_cast<float>(1 << ref_level);
+  const Eigen::Matrix2f A_src_dst = A_cur_ref.inverse().cast<float>() * scale;
+  const Eigen::Vector2f px_ref_l(vision::levelFromBase(obs.px.x(), ref_level),
+                                 vision::levelFromBase(obs.px.y(), ref_level));
   float patch[(kPatch + 2) * (kPatch + 2)];
-  auto alignAt = [&](int lvl, int src_level, Eigen::Vector2f* px_l, Align2DResult* r) {
-    const float scale = static_cast<float>(1 << lvl) / static_cast<float>(1 << src_level);
-    const Eigen::Matrix2f A_src_dst = A_cur_ref.inverse().cast<float>() * scale;
-    const Eigen::Vector2f px_ref_l(vision::levelFromBase(obs.px.x(), src_level),
-                                   vision::levelFromBase(obs.px.y(), src_level));
-    if (!vision::warpAffinePatch(kf.pyramid.level(src_level), A_src_dst, px_ref_l, kPatch + 2, patch)) return false;
-    *r = align2D(cur.level(lvl), patch, kPatch, config_.align, px_l);
-    st.align_iterations += r->iterations;
-    return true;
-  };
+  if (!vision::warpAffinePatch(kf.pyramid.level(ref_level), A_src_dst, px_ref_l, kPatch + 2, patch)) return false;
+  --st.fail_warp;
   Eigen::Vector2f px_l(vision::levelFromBase(px_cur->x(), search_level),
                        vision::levelFromBase(px_cur->y(), search_level));
-  Align2DResult r;
-  if (!alignAt(search_level, ref_level, &px_l, &r)) return false;
-  --st.fail_warp;
-  // An 8x8 patch converges from about two pixels of prediction error. A forward-moving camera
-  // predicts points a few pixels off (their depth is least certain along the motion), so a
-  // failed alignment is retried coarse to fine: one level up, then back at the search level.
-  const int coarse = search_level + 1;
-  if (!r.converged && config_.coarse_retry && coarse < cur.levels() && ref_level + 1 < kf.pyramid.levels()) {
-    Eigen::Vector2f px_c(vision::levelFromBase(px_cur->x(), coarse), vision::levelFromBase(px_cur->y(), coarse));
-    Align2DResult rc;
-    if (alignAt(coarse, ref_level + 1, &px_c, &rc) && rc.converged) {
-      px_l = Eigen::Vector2f(vision::levelFromBase(vision::baseFromLevel(px_c.x(), coarse), search_level),
-                             vision::levelFromBase(vision::baseFromLevel(px_c.y(), coarse), search_level));
-      (void)alignAt(search_level, ref_level, &px_l, &r);
-    }
-  }
+  const Align2DResult r = align2D(cur.level(search_level), patch, kPatch, config_.align, &px_l);
+  st.align_iterations += r.iterations;
   if (!r.converged) {
     ++st.fail_converge;
     return false;

@@ -30,8 +30,6 @@ struct ReprojectorConfig {
   float max_align_rms = 40.0f;     // residual (grey levels) above which a match is refused
   float min_gain = 0.5f;           // photometric gain (current / reference) outside these
   float max_gain = 2.0f;           // bounds refuses the match
-  // A feature alignment that does not converge is retried from one pyramid level coarser.
-  bool coarse_retry = true;
   int max_failures = 15;      // a point failing this often, and more than 3x its successes, is removed
 };
 
