@@ -13,6 +13,18 @@ std::int64_t nowNs() {
       .count();
 }
 
+// Median and minimum of depths[0, n), reordering them; both 0 when n == 0.
+void medianAndMinDepth(std::vector<double>& depths, std::size_t n, double* median, double* min) {
+  *median = 0.0;
+  *min = 0.0;
+  if (n == 0) return;
+  const auto first = depths.begin();
+  const auto mid = first + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(first, mid, first + static_cast<std::ptrdiff_t>(n));
+  *median = *mid;
+  *min = *std::min_element(first, mid + 1);
+}
+
 }  // namespace
 
 const char* trackingStateName(TrackingState state) {
@@ -35,6 +47,10 @@ Status TrackerConfig::validate() const {
   }
   if (min_inliers < 6) {
     return {Errc::kInvalid, "TrackerConfig.min_inliers = " + std::to_string(min_inliers) + ", must be >= 6"};
+  }
+  if (!(seed_min_depth_ratio > 0.0) || !(seed_min_depth_ratio <= 1.0)) {
+    return {Errc::kInvalid, "TrackerConfig.seed_min_depth_ratio = " + std::to_string(seed_min_depth_ratio) +
+                                ", must be in (0, 1]"};
   }
   if (!(keyframe_distance_ratio > 0.0)) {
     return {Errc::kInvalid, "TrackerConfig.keyframe_distance_ratio must be > 0"};
@@ -93,6 +109,7 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   p_ref_.resize(nt);
   pose_obs_.resize(nf);
   inlier_.resize(nf);
+  depth_scratch_.resize(nt);
   corners_.resize(static_cast<std::size_t>(dc.max_corners));
   point_obs_.resize(map::kMaxObservations + 1);
   boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
@@ -172,6 +189,20 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
   T_cur_last_ = SE3();
   have_last_ = true;
   state_ = TrackingState::kTracking;
+  if (depth_source_ == nullptr) {
+    // The bootstrap keyframe seeds the depth filter too (SVO adds the initialiser's second
+    // frame to it): without this the first new points wait for the second keyframe, and a
+    // forward-moving camera loses the initial map before they converge.
+    detector_.resetOccupancy();
+    std::size_t n = 0;
+    for (int i = 0; i < n_last_; ++i) {
+      const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+      detector_.setOccupied(m.px.x(), m.px.y());
+      if (n < depth_scratch_.size()) depth_scratch_[n++] = (T_c_w_ * map_.point(m.point).p_w).z();
+    }
+    medianAndMinDepth(depth_scratch_, n, &last_median_depth_, &last_min_depth_);
+    submitToMapper(true, frame_id);
+  }
   return Status::ok();
 }
 
@@ -247,7 +278,7 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
 
 void Tracker::startSeeds(mapping::MapperJob* job) {
   job->n_seeds = 0;
-  if (!(last_mean_depth_ > 0.0)) return;
+  if (!(last_median_depth_ > 0.0)) return;
   // Corners in cells not taken by tracked points (the occupancy was set by the caller).
   const int n = detector_.detect(pyramids_[cur_], corners_);
   const std::size_t m = std::min(static_cast<std::size_t>(n), job->seed_px.size());
@@ -255,12 +286,12 @@ void Tracker::startSeeds(mapping::MapperJob* job) {
     job->seed_px[i] = mapping::SeedPixel{Eigen::Vector2d(corners_[i].u, corners_[i].v), corners_[i].level};
   }
   job->n_seeds = static_cast<int>(m);
-  job->depth_mean = last_mean_depth_;
-  job->depth_min = std::max(0.1 * last_mean_depth_, last_min_depth_);
+  job->depth_mean = last_median_depth_;
+  job->depth_min = std::max(0.1 * last_median_depth_, config_.seed_min_depth_ratio * last_min_depth_);
 }
 
 // Seeds are keyed by the keyframe's frame id: map slots are recycled, frame ids are not.
-void Tracker::submitToMapper(bool is_keyframe) {
+void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
   if (mapper_ == nullptr || depth_source_ != nullptr) return;
   if (!is_keyframe && mapper_->activeSeeds() == 0) return;  // nothing to update
   mapping::MapperJob* job = mapper_->acquire();
@@ -269,7 +300,7 @@ void Tracker::submitToMapper(bool is_keyframe) {
     if (is_keyframe) ++keyframes_unseeded_;
     return;
   }
-  job->frame_id = static_cast<std::int64_t>(frame_counter_);
+  job->frame_id = static_cast<std::int64_t>(frame_id);
   job->min_keyframe_id = map_first_frame_id_;
   job->T_w_c = T_c_w_.inverse();
   (void)job->pyramid.copyFrom(pyramids_[cur_]);
@@ -470,25 +501,25 @@ void Tracker::track(FrameResult* result) {
 
   T_cur_last_ = T_c_w_ * T_last_w_.inverse();
   n_last_ = 0;
-  double depth_sum = 0.0;
   for (std::size_t i = 0; i < n_in; ++i) {
     last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
-    depth_sum += (T_c_w_ * map_.point(matches_[i].point).p_w).z();
+    depth_scratch_[i] = (T_c_w_ * map_.point(matches_[i].point).p_w).z();
   }
-  const double mean_depth = n_in > 0 ? depth_sum / static_cast<double>(n_in) : 0.0;
-  double min_depth = mean_depth;
-  for (std::size_t i = 0; i < n_in; ++i) {
-    min_depth = std::min(min_depth, (T_c_w_ * map_.point(matches_[i].point).p_w).z());
-  }
-  last_mean_depth_ = mean_depth;
+  // The scene depth is the median (as in SVO), not the mean: a forward-moving camera keeps
+  // points near the focus of expansion at many times the typical depth, and their mean
+  // spaced the keyframes so far apart that the map ran out before the next one.
+  double median_depth = 0.0;
+  double min_depth = 0.0;
+  medianAndMinDepth(depth_scratch_, n_in, &median_depth, &min_depth);
+  last_median_depth_ = median_depth;
   last_min_depth_ = min_depth;
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
   const map::KeyframeId nearest = map_.nearestKeyframe(center);
   if (nearest == map::kInvalidId ||
-      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * mean_depth) {
+      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * median_depth) {
     addKeyframe(result);
   }
-  submitToMapper(result->is_keyframe);
+  submitToMapper(result->is_keyframe, frame_counter_);
   result->times.keyframe = nowNs() - t0;
   result->pose_valid = true;
 }
