@@ -2,13 +2,53 @@
 
 #include <cmath>
 
-#include <Eigen/Cholesky>
+#include <Eigen/Core>
 
 #include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/kernels.h"
 
 namespace flyvo::frontend {
 
 namespace {
+
+// Inverse of a symmetric positive-definite 4x4 matrix through an unpivoted LDL^T in double
+// (stable without pivoting for SPD input); false when a pivot is not positive or the result
+// is not finite. Eigen's pivoted LDLT costs several times more at this size.
+bool invertSpd4(const Eigen::Matrix4f& H_f, Eigen::Matrix4f* H_inv) {
+  const Eigen::Matrix4d H = H_f.cast<double>();
+  double L[4][4] = {};
+  double d[4];
+  for (int j = 0; j < 4; ++j) {
+    double dj = H(j, j);
+    for (int k = 0; k < j; ++k) dj -= L[j][k] * L[j][k] * d[k];
+    if (!(dj > 0.0)) return false;
+    d[j] = dj;
+    for (int i = j + 1; i < 4; ++i) {
+      double lij = H(i, j);
+      for (int k = 0; k < j; ++k) lij -= L[i][k] * L[j][k] * d[k];
+      L[i][j] = lij / dj;
+    }
+  }
+  // M = L^-1 (unit lower triangular), then H^-1 = M^T D^-1 M.
+  double M[4][4] = {};
+  for (int j = 0; j < 4; ++j) {
+    M[j][j] = 1.0;
+    for (int i = j + 1; i < 4; ++i) {
+      double m = 0.0;
+      for (int k = j; k < i; ++k) m -= L[i][k] * M[k][j];
+      M[i][j] = m;
+    }
+  }
+  for (int i = 0; i < 4; ++i) {
+    for (int j = i; j < 4; ++j) {
+      double v = 0.0;
+      for (int k = j; k < 4; ++k) v += M[k][i] * M[k][j] / d[k];
+      (*H_inv)(i, j) = static_cast<float>(v);
+      (*H_inv)(j, i) = static_cast<float>(v);
+    }
+  }
+  return H_inv->allFinite();
+}
 
 // The patch size is a template parameter so the tracker's 8x8 case gets fixed-trip loops the
 // compiler can unroll and vectorise; other sizes go through the same code.
@@ -46,13 +86,11 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
   }
   Eigen::Matrix4f H;
   H << hxx, hxy, hxt, hx1, hxy, hyy, hyt, hy1, hxt, hyt, htt, ht1, hx1, hy1, ht1, static_cast<float>(kMax);
-  // H is 4x4 and fixed for the whole alignment: factor and invert it once, so an
-  // iteration's solve is a matrix-vector product. (LDLT, not the closed-form inverse: H mixes
-  // grey-level^2 and gradient^2 scales and is too ill-conditioned for cofactors in float.)
-  const Eigen::LDLT<Eigen::Matrix4f> ldlt(H);
-  if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return result;
-  const Eigen::Matrix4f H_inv = ldlt.solve(Eigen::Matrix4f::Identity());
-  if (!H_inv.allFinite()) return result;
+  // H is 4x4 and fixed for the whole alignment: invert it once, so an iteration's solve is a
+  // matrix-vector product. (A factorisation, not the closed-form inverse: H mixes grey-level^2
+  // and gradient^2 scales and is too ill-conditioned for cofactors in float.)
+  Eigen::Matrix4f H_inv;
+  if (!invertSpd4(H, &H_inv)) return result;
 
   Eigen::Vector2f pos = *px;
   float gain = 1.0f;
@@ -69,24 +107,11 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
     const int y0 = static_cast<int>(v0);
     const float fx = u0 - static_cast<float>(x0);
     const float fy = v0 - static_cast<float>(y0);
-    const float w00 = (1.0f - fx) * (1.0f - fy), w01 = fx * (1.0f - fy), w10 = (1.0f - fx) * fy, w11 = fx * fy;
-    float b0 = 0.0f, b1 = 0.0f, b2 = 0.0f, b3 = 0.0f;
-    float e2 = 0.0f;
-    for (int r = 0; r < n; ++r) {
-      const std::uint8_t* a = cur.data + (y0 + r) * cur.stride + x0;
-      const std::uint8_t* d = a + cur.stride;
-      for (int c = 0; c < n; ++c) {
-        const int k = r * n + c;
-        const float sample = w00 * static_cast<float>(a[c]) + w01 * static_cast<float>(a[c + 1]) +
-                             w10 * static_cast<float>(d[c]) + w11 * static_cast<float>(d[c + 1]);
-        const float res = sample - gain * tmpl[k] - bias;
-        e2 += res * res;
-        b0 += res * gx[k];
-        b1 += res * gy[k];
-        b2 += res * tmpl[k];
-        b3 += res;
-      }
-    }
+    const vision::AlignMoments m =
+        vision::alignMoments(cur.data + y0 * cur.stride + x0, cur.stride, vision::BilinearWeights::of(fx, fy), n,
+                             tmpl, gx, gy, gain, bias);
+    const float e2 = m.e2;
+    const float b0 = m.gx, b1 = m.gy, b2 = m.t, b3 = m.one;
     const Eigen::Vector4f delta = H_inv * Eigen::Vector4f(b0, b1, b2, b3);
     ++result.iterations;
     result.rms = std::sqrt(e2 / static_cast<float>(n * n));

@@ -8,6 +8,7 @@
 #include <Eigen/Cholesky>
 
 #include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/kernels.h"
 
 namespace flyvo::frontend {
 
@@ -65,28 +66,23 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     const int y0 = static_cast<int>(v0);
     const float fx = u0 - static_cast<float>(x0);
     const float fy = v0 - static_cast<float>(y0);
-    const float w00 = (1.0f - fx) * (1.0f - fy), w01 = fx * (1.0f - fy), w10 = (1.0f - fx) * fy, w11 = fx * fy;
     float vals[6][6];
-    for (int r = 0; r < 6; ++r) {
-      const std::uint8_t* a = ref.data + (y0 + r) * ref.stride + x0;
-      const std::uint8_t* b = a + ref.stride;
-      for (int c = 0; c < 6; ++c) {
-        vals[r][c] = w00 * static_cast<float>(a[c]) + w01 * static_cast<float>(a[c + 1]) +
-                     w10 * static_cast<float>(b[c]) + w11 * static_cast<float>(b[c + 1]);
-      }
-    }
+    vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, vision::BilinearWeights::of(fx, fy), 6, 6,
+                           &vals[0][0]);
     const Eigen::Matrix<float, 2, 6> J_proj = projectionJacobian(p, cam.fx, cam.fy);
     PatchJacobian& J = jac_[i];
     float* patch = &ref_patch_[i * kPatchArea];
+    Eigen::Matrix<float, kPatchArea, 1> gx, gy;
     for (int r = 0; r < kPatchSize; ++r) {
       for (int c = 0; c < kPatchSize; ++c) {
         const int k = r * kPatchSize + c;
         patch[k] = vals[r + 1][c + 1];
-        const float gx = 0.5f * (vals[r + 1][c + 2] - vals[r + 1][c]);
-        const float gy = 0.5f * (vals[r + 2][c + 1] - vals[r][c + 1]);
-        for (int j = 0; j < 6; ++j) J(k, j) = gx * J_proj(0, j) + gy * J_proj(1, j);
+        gx[k] = 0.5f * (vals[r + 1][c + 2] - vals[r + 1][c]);
+        gy[k] = 0.5f * (vals[r + 2][c + 1] - vals[r][c + 1]);
       }
     }
+    // Column by column, so each is a few packet operations over the 16 pixels.
+    for (int j = 0; j < 6; ++j) J.col(j) = gx * J_proj(0, j) + gy * J_proj(1, j);
     // J J^T by hand: Eigen sends a 6x16 by 16x6 product to its blocked GEMM, whose packing
     // costs more than the arithmetic at this size.
     Matrix6f& H = hessian_[i];
@@ -115,15 +111,7 @@ inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float
   const int y0 = static_cast<int>(v0);
   const float fx = u0 - static_cast<float>(x0);
   const float fy = v0 - static_cast<float>(y0);
-  const float w00 = (1.0f - fx) * (1.0f - fy), w01 = fx * (1.0f - fy), w10 = (1.0f - fx) * fy, w11 = fx * fy;
-  for (int r = 0; r < 4; ++r) {
-    const std::uint8_t* a = img.data + (y0 + r) * img.stride + x0;
-    const std::uint8_t* b = a + img.stride;
-    for (int c = 0; c < 4; ++c) {
-      out[r * 4 + c] = w00 * static_cast<float>(a[c]) + w01 * static_cast<float>(a[c + 1]) +
-                       w10 * static_cast<float>(b[c]) + w11 * static_cast<float>(b[c + 1]);
-    }
-  }
+  vision::sampleBilinear(img.data + y0 * img.stride + x0, img.stride, vision::BilinearWeights::of(fx, fy), 4, 4, out);
   return true;
 }
 

@@ -4,6 +4,7 @@
 
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/kernels.h"
 
 namespace flyvo::vision {
 
@@ -20,18 +21,7 @@ bool extractPatch(const ImageView8& img, float u, float v, int size, float* out)
   const int y0 = static_cast<int>(std::floor(v0));
   const float fx = u0 - static_cast<float>(x0);
   const float fy = v0 - static_cast<float>(y0);
-  const float w00 = (1.0f - fx) * (1.0f - fy);
-  const float w01 = fx * (1.0f - fy);
-  const float w10 = (1.0f - fx) * fy;
-  const float w11 = fx * fy;
-  for (int r = 0; r < size; ++r) {
-    const std::uint8_t* p = img.data + (y0 + r) * img.stride + x0;
-    const std::uint8_t* q = p + img.stride;
-    for (int c = 0; c < size; ++c) {
-      *out++ = w00 * static_cast<float>(p[c]) + w01 * static_cast<float>(p[c + 1]) +
-               w10 * static_cast<float>(q[c]) + w11 * static_cast<float>(q[c + 1]);
-    }
-  }
+  sampleBilinear(img.data + y0 * img.stride + x0, img.stride, BilinearWeights::of(fx, fy), size, size, out);
   return true;
 }
 
@@ -46,15 +36,8 @@ bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst,
   }
   const Eigen::Vector2f du = A_src_dst.col(0);
   const Eigen::Vector2f dv = A_src_dst.col(1);
-  Eigen::Vector2f row_start = px - half * du - half * dv;
-  for (int r = 0; r < size; ++r) {
-    Eigen::Vector2f p = row_start;
-    for (int c = 0; c < size; ++c) {
-      *out++ = interpolateBilinear(img, p.x(), p.y());
-      p += du;
-    }
-    row_start += dv;
-  }
+  const Eigen::Vector2f start = px - half * du - half * dv;
+  warpBilinear(img.data, img.stride, AffineGrid{start.x(), start.y(), du.x(), du.y(), dv.x(), dv.y()}, size, out);
   return true;
 }
 

@@ -1,5 +1,7 @@
 #include "flyvo/vision/pyramid.h"
 
+#include "flyvo/vision/kernels.h"
+
 #include <cstring>
 #include <string>
 #include <utility>
@@ -28,15 +30,7 @@ Status ImagePyramid::configure(int width, int height, int levels) {
 }
 
 void ImagePyramid::halfSample(const ImageView8& src, const MutableImageView8& dst) {
-  for (int y = 0; y < dst.height; ++y) {
-    const std::uint8_t* r0 = src.row(2 * y);
-    const std::uint8_t* r1 = r0 + src.stride;
-    std::uint8_t* d = dst.row(y);
-    for (int x = 0; x < dst.width; ++x) {
-      const int sum = r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1];
-      d[x] = static_cast<std::uint8_t>((sum + 2) >> 2);
-    }
-  }
+  vision::halfSample(src.data, src.stride, dst.data, dst.stride, dst.width, dst.height);
 }
 
 Status ImagePyramid::build(const ImageView8& img) {

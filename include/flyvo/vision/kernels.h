@@ -1,0 +1,84 @@
+#pragma once
+// The hot per-pixel kernels of the direct stages, each as a portable scalar reference
+// (namespace scalar) and a SIMD version (SSE2 on x86-64, NEON on aarch64, the scalar one
+// elsewhere) chosen at compile time. The agreement tests in tests/vision compare the two:
+// integer kernels must agree exactly, float kernels within a stated tolerance (the SIMD
+// versions sum in four lanes, so their rounding differs from a sequential sum).
+// No kernel allocates; every buffer belongs to the caller.
+
+#include <cstddef>
+#include <cstdint>
+
+namespace flyvo::vision {
+
+// Name of the compiled-in SIMD path: "sse2", "neon" or "scalar".
+const char* simdPathName();
+
+// Integer sums of an 8x8 window against an 8x8 template (row-major, 8 bytes a row):
+// the terms of the zero-mean SSD, exact.
+struct PatchSums8 {
+  std::int32_t sum = 0;    // sum of window pixels
+  std::int32_t sumsq = 0;  // sum of squared window pixels
+  std::int32_t cross = 0;  // sum of window * template
+};
+
+// Residual moments of an n x n bilinear match against a template with gain and bias:
+// r_k = sample_k - gain * tmpl_k - bias, and the sums the Gauss-Newton step needs.
+struct AlignMoments {
+  float e2 = 0.0f;  // sum r^2
+  float gx = 0.0f;  // sum r * gx
+  float gy = 0.0f;  // sum r * gy
+  float t = 0.0f;   // sum r * tmpl
+  float one = 0.0f; // sum r
+};
+
+// Bilinear weights of a sub-pixel offset (fx, fy) in [0, 1): the four taps of every sample
+// of an axis-aligned patch.
+struct BilinearWeights {
+  float w00 = 1.0f, w01 = 0.0f, w10 = 0.0f, w11 = 0.0f;
+  static BilinearWeights of(float fx, float fy) {
+    return {(1.0f - fx) * (1.0f - fy), fx * (1.0f - fy), (1.0f - fx) * fy, fx * fy};
+  }
+};
+
+// An affinely warped sampling grid: sample (r, c) of a patch sits at
+// (u0 + c * du_x + r * dv_x, v0 + c * du_y + r * dv_y), pixel-centre convention.
+struct AffineGrid {
+  float u0 = 0.0f, v0 = 0.0f;
+  float du_x = 1.0f, du_y = 0.0f;  // one step along a patch row
+  float dv_x = 0.0f, dv_y = 1.0f;  // one step down a patch column
+};
+
+namespace scalar {
+
+// dst (w x h, dst_stride) = rounded mean of each 2x2 block of src: (a + b + c + d + 2) >> 2.
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
+
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl);
+
+// out[r * width + c] = w00 p[c] + w01 p[c + 1] + w10 q[c] + w11 q[c + 1], p = row r of the
+// image from top_left, q the row below. Reads (width + 1) x (height + 1) pixels.
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
+                    float* out);
+
+// Bilinear n x n sample (as sampleBilinear) fused with the moments against tmpl/gx/gy.
+AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
+                          const float* tmpl, const float* gx, const float* gy, float gain, float bias);
+
+// out[r * size + c] = bilinear value at grid sample (r, c), as interpolateBilinear computes
+// it. Precondition: every sample is inside the image for interpolation.
+void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out);
+
+}  // namespace scalar
+
+// SIMD versions: same contracts. halfSample ends each row with an overlapping vector block;
+// the float kernels finish widths that are not a multiple of 4 with the scalar code.
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl);
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
+                    float* out);
+AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
+                          const float* tmpl, const float* gx, const float* gy, float gain, float bias);
+void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out);
+
+}  // namespace flyvo::vision

@@ -1,0 +1,377 @@
+#include "flyvo/vision/kernels.h"
+
+#include <cstring>
+
+#if defined(__ARM_NEON)
+#include <arm_neon.h>
+#define FLYVO_SIMD_NEON 1
+#elif defined(__SSE2__)
+#include <emmintrin.h>
+#define FLYVO_SIMD_SSE2 1
+#endif
+
+namespace flyvo::vision {
+
+const char* simdPathName() {
+#if defined(FLYVO_SIMD_NEON)
+  return "neon";
+#elif defined(FLYVO_SIMD_SSE2)
+  return "sse2";
+#else
+  return "scalar";
+#endif
+}
+
+namespace scalar {
+
+namespace {
+void halfSampleRow(const std::uint8_t* r0, const std::uint8_t* r1, std::uint8_t* d, int x_begin, int x_end) {
+  for (int x = x_begin; x < x_end; ++x) {
+    const int sum = r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1];
+    d[x] = static_cast<std::uint8_t>((sum + 2) >> 2);
+  }
+}
+
+inline float bilinearTap(const std::uint8_t* p, const std::uint8_t* q, int c, const BilinearWeights& w) {
+  return w.w00 * static_cast<float>(p[c]) + w.w01 * static_cast<float>(p[c + 1]) +
+         w.w10 * static_cast<float>(q[c]) + w.w11 * static_cast<float>(q[c + 1]);
+}
+// Samples c_begin..c_end-1 of a warped row starting at (ur, vr).
+void warpRow(const std::uint8_t* data, std::ptrdiff_t stride, float ur, float vr, float du_x, float du_y, int c_begin,
+             int c_end, float* out) {
+  for (int c = c_begin; c < c_end; ++c) {
+    const float u = ur + static_cast<float>(c) * du_x;
+    const float v = vr + static_cast<float>(c) * du_y;
+    const int x = static_cast<int>(u);
+    const int y = static_cast<int>(v);
+    const float fx = u - static_cast<float>(x);
+    const float fy = v - static_cast<float>(y);
+    const std::uint8_t* p = data + y * stride + x;
+    const float top = static_cast<float>(p[0]) + fx * static_cast<float>(p[1] - p[0]);
+    const float bot = static_cast<float>(p[stride]) + fx * static_cast<float>(p[stride + 1] - p[stride]);
+    out[c] = top + fy * (bot - top);
+  }
+}
+}  // namespace
+
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* r0 = src + 2 * y * src_stride;
+    halfSampleRow(r0, r0 + src_stride, dst + y * dst_stride, 0, w);
+  }
+}
+
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
+  PatchSums8 s;
+  for (int r = 0; r < 8; ++r) {
+    const std::uint8_t* row = img + r * stride;
+    const std::uint8_t* t = tmpl + r * 8;
+    for (int c = 0; c < 8; ++c) {
+      const std::int32_t v = row[c];
+      s.sum += v;
+      s.sumsq += v * v;
+      s.cross += v * static_cast<std::int32_t>(t[c]);
+    }
+  }
+  return s;
+}
+
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
+                    float* out) {
+  for (int r = 0; r < height; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    const std::uint8_t* q = p + stride;
+    for (int c = 0; c < width; ++c) *out++ = bilinearTap(p, q, c, w);
+  }
+}
+
+AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
+                          const float* tmpl, const float* gx, const float* gy, float gain, float bias) {
+  AlignMoments m;
+  for (int r = 0; r < n; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    const std::uint8_t* q = p + stride;
+    for (int c = 0; c < n; ++c) {
+      const int k = r * n + c;
+      const float res = bilinearTap(p, q, c, w) - gain * tmpl[k] - bias;
+      m.e2 += res * res;
+      m.gx += res * gx[k];
+      m.gy += res * gy[k];
+      m.t += res * tmpl[k];
+      m.one += res;
+    }
+  }
+  return m;
+}
+
+void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
+  for (int r = 0; r < size; ++r) {
+    const float ur = g.u0 + static_cast<float>(r) * g.dv_x;
+    const float vr = g.v0 + static_cast<float>(r) * g.dv_y;
+    warpRow(data, stride, ur, vr, g.du_x, g.du_y, 0, size, out + r * size);
+  }
+}
+
+}  // namespace scalar
+
+#if defined(FLYVO_SIMD_SSE2)
+
+namespace {
+// Thin wrappers so the float kernels below are written once for SSE2 and NEON.
+using F4 = __m128;
+using I4 = __m128i;
+inline F4 splat(float v) { return _mm_set1_ps(v); }
+inline F4 add(F4 a, F4 b) { return _mm_add_ps(a, b); }
+inline F4 sub(F4 a, F4 b) { return _mm_sub_ps(a, b); }
+inline F4 mul(F4 a, F4 b) { return _mm_mul_ps(a, b); }
+inline F4 loadF(const float* p) { return _mm_loadu_ps(p); }
+inline void storeF(float* p, F4 v) { _mm_storeu_ps(p, v); }
+inline I4 truncToInt(F4 v) { return _mm_cvttps_epi32(v); }  // toward zero, as static_cast<int>
+inline F4 toFloat(I4 v) { return _mm_cvtepi32_ps(v); }
+inline I4 loadI(const std::int32_t* p) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p)); }
+inline void storeI(std::int32_t* p, I4 v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v); }
+inline I4 subI(I4 a, I4 b) { return _mm_sub_epi32(a, b); }
+inline F4 load4AsFloat(const std::uint8_t* p) {
+  std::int32_t bits;
+  std::memcpy(&bits, p, 4);
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i v16 = _mm_unpacklo_epi8(_mm_cvtsi32_si128(bits), zero);
+  return _mm_cvtepi32_ps(_mm_unpacklo_epi16(v16, zero));
+}
+inline float horizontalSum(F4 v) {
+  alignas(16) float l[4];
+  _mm_store_ps(l, v);
+  return (l[0] + l[1]) + (l[2] + l[3]);
+}
+inline std::int32_t horizontalSum(__m128i v) {
+  alignas(16) std::int32_t l[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(l), v);
+  return (l[0] + l[1]) + (l[2] + l[3]);
+}
+}  // namespace
+
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+  const __m128i low_bytes = _mm_set1_epi16(0x00ff);
+  const __m128i two = _mm_set1_epi16(2);
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* r0 = src + 2 * y * src_stride;
+    const std::uint8_t* r1 = r0 + src_stride;
+    std::uint8_t* d = dst + y * dst_stride;
+    if (w < 16) {
+      scalar::halfSampleRow(r0, r1, d, 0, w);
+      continue;
+    }
+    // The last block is moved back to end at w and overlaps the previous one: rewriting a
+    // few outputs with the same values is cheaper than a scalar tail.
+    for (int x0 = 0; x0 < w; x0 += 16) {
+      const int x = x0 + 16 <= w ? x0 : w - 16;
+      __m128i half[2];
+      for (int k = 0; k < 2; ++k) {
+        const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r0 + 2 * x + 16 * k));
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r1 + 2 * x + 16 * k));
+        // Each 16-bit lane holds a horizontal pixel pair: add its two bytes.
+        const __m128i sa = _mm_add_epi16(_mm_and_si128(a, low_bytes), _mm_srli_epi16(a, 8));
+        const __m128i sb = _mm_add_epi16(_mm_and_si128(b, low_bytes), _mm_srli_epi16(b, 8));
+        half[k] = _mm_srli_epi16(_mm_add_epi16(_mm_add_epi16(sa, sb), two), 2);
+      }
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(d + x), _mm_packus_epi16(half[0], half[1]));
+    }
+  }
+}
+
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
+  const __m128i zero = _mm_setzero_si128();
+  __m128i sum = zero, sumsq = zero, cross = zero;
+  for (int r = 0; r < 8; ++r) {
+    const __m128i v8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(img + r * stride));
+    const __m128i t8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(tmpl + r * 8));
+    const __m128i v16 = _mm_unpacklo_epi8(v8, zero);
+    const __m128i t16 = _mm_unpacklo_epi8(t8, zero);
+    sum = _mm_add_epi32(sum, _mm_sad_epu8(v8, zero));
+    sumsq = _mm_add_epi32(sumsq, _mm_madd_epi16(v16, v16));
+    cross = _mm_add_epi32(cross, _mm_madd_epi16(v16, t16));
+  }
+  PatchSums8 s;
+  s.sum = _mm_cvtsi128_si32(sum);  // the SAD of 8 bytes lands in the low 32-bit lane
+  s.sumsq = horizontalSum(sumsq);
+  s.cross = horizontalSum(cross);
+  return s;
+}
+
+#elif defined(FLYVO_SIMD_NEON)
+
+namespace {
+using F4 = float32x4_t;
+using I4 = int32x4_t;
+inline F4 splat(float v) { return vdupq_n_f32(v); }
+inline F4 add(F4 a, F4 b) { return vaddq_f32(a, b); }
+inline F4 sub(F4 a, F4 b) { return vsubq_f32(a, b); }
+inline F4 mul(F4 a, F4 b) { return vmulq_f32(a, b); }
+inline F4 loadF(const float* p) { return vld1q_f32(p); }
+inline void storeF(float* p, F4 v) { vst1q_f32(p, v); }
+inline I4 truncToInt(F4 v) { return vcvtq_s32_f32(v); }  // toward zero, as static_cast<int>
+inline F4 toFloat(I4 v) { return vcvtq_f32_s32(v); }
+inline I4 loadI(const std::int32_t* p) { return vld1q_s32(p); }
+inline void storeI(std::int32_t* p, I4 v) { vst1q_s32(p, v); }
+inline I4 subI(I4 a, I4 b) { return vsubq_s32(a, b); }
+inline F4 load4AsFloat(const std::uint8_t* p) {
+  std::uint32_t bits;
+  std::memcpy(&bits, p, 4);
+  const uint16x8_t v16 = vmovl_u8(vreinterpret_u8_u32(vdup_n_u32(bits)));
+  return vcvtq_f32_u32(vmovl_u16(vget_low_u16(v16)));
+}
+inline float horizontalSum(F4 v) {
+  return (vgetq_lane_f32(v, 0) + vgetq_lane_f32(v, 1)) + (vgetq_lane_f32(v, 2) + vgetq_lane_f32(v, 3));
+}
+}  // namespace
+
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* r0 = src + 2 * y * src_stride;
+    const std::uint8_t* r1 = r0 + src_stride;
+    std::uint8_t* d = dst + y * dst_stride;
+    if (w < 8) {
+      scalar::halfSampleRow(r0, r1, d, 0, w);
+      continue;
+    }
+    // As on SSE2: the last block overlaps the previous one instead of a scalar tail.
+    for (int x0 = 0; x0 < w; x0 += 8) {
+      const int x = x0 + 8 <= w ? x0 : w - 8;
+      // Pairwise widening adds of both rows, then a rounding narrowing shift: (s + 2) >> 2.
+      const uint16x8_t s = vpadalq_u8(vpaddlq_u8(vld1q_u8(r0 + 2 * x)), vld1q_u8(r1 + 2 * x));
+      vst1_u8(d + x, vrshrn_n_u16(s, 2));
+    }
+  }
+}
+
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
+  uint16x8_t sum = vdupq_n_u16(0);
+  uint32x4_t sumsq = vdupq_n_u32(0), cross = vdupq_n_u32(0);
+  for (int r = 0; r < 8; ++r) {
+    const uint8x8_t v8 = vld1_u8(img + r * stride);
+    const uint16x8_t v16 = vmovl_u8(v8);
+    const uint16x8_t t16 = vmovl_u8(vld1_u8(tmpl + r * 8));
+    sum = vaddw_u8(sum, v8);  // at most 8 * 255 per lane
+    sumsq = vmlal_u16(sumsq, vget_low_u16(v16), vget_low_u16(v16));
+    sumsq = vmlal_u16(sumsq, vget_high_u16(v16), vget_high_u16(v16));
+    cross = vmlal_u16(cross, vget_low_u16(v16), vget_low_u16(t16));
+    cross = vmlal_u16(cross, vget_high_u16(v16), vget_high_u16(t16));
+  }
+  PatchSums8 s;
+  s.sum = static_cast<std::int32_t>(vaddlvq_u16(sum));
+  s.sumsq = static_cast<std::int32_t>(vaddvq_u32(sumsq));
+  s.cross = static_cast<std::int32_t>(vaddvq_u32(cross));
+  return s;
+}
+
+#endif
+
+#if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
+
+namespace {
+// Four samples in the scalar order of operations (multiply, then left-to-right adds): where
+// the compiler does not fuse multiply-adds this is bit-identical to scalar::sampleBilinear.
+inline F4 bilinear4(const std::uint8_t* p, const std::uint8_t* q, F4 w00, F4 w01, F4 w10, F4 w11) {
+  const F4 a = add(mul(w00, load4AsFloat(p)), mul(w01, load4AsFloat(p + 1)));
+  return add(add(a, mul(w10, load4AsFloat(q))), mul(w11, load4AsFloat(q + 1)));
+}
+}  // namespace
+
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
+                    float* out) {
+  const F4 w00 = splat(w.w00), w01 = splat(w.w01), w10 = splat(w.w10), w11 = splat(w.w11);
+  const int w4 = width & ~3;
+  for (int r = 0; r < height; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    const std::uint8_t* q = p + stride;
+    int c = 0;
+    for (; c < w4; c += 4) storeF(out + c, bilinear4(p + c, q + c, w00, w01, w10, w11));
+    if (c < width) scalar::sampleBilinear(p + c, stride, w, width - c, 1, out + c);
+    out += width;
+  }
+}
+
+AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
+                          const float* tmpl, const float* gx, const float* gy, float gain, float bias) {
+  if ((n & 3) != 0) return scalar::alignMoments(top_left, stride, w, n, tmpl, gx, gy, gain, bias);
+  const F4 w00 = splat(w.w00), w01 = splat(w.w01), w10 = splat(w.w10), w11 = splat(w.w11);
+  const F4 vgain = splat(gain), vbias = splat(bias);
+  F4 e2 = splat(0.0f), sgx = e2, sgy = e2, st = e2, s1 = e2;
+  for (int r = 0; r < n; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    const std::uint8_t* q = p + stride;
+    for (int c = 0; c < n; c += 4) {
+      const int k = r * n + c;
+      const F4 t = loadF(tmpl + k);
+      const F4 res = sub(sub(bilinear4(p + c, q + c, w00, w01, w10, w11), mul(vgain, t)), vbias);
+      e2 = add(e2, mul(res, res));
+      sgx = add(sgx, mul(res, loadF(gx + k)));
+      sgy = add(sgy, mul(res, loadF(gy + k)));
+      st = add(st, mul(res, t));
+      s1 = add(s1, res);
+    }
+  }
+  return {horizontalSum(e2), horizontalSum(sgx), horizontalSum(sgy), horizontalSum(st), horizontalSum(s1)};
+}
+
+void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
+  const F4 du_x = splat(g.du_x), du_y = splat(g.du_y);
+  alignas(16) static constexpr float kLane[4] = {0.0f, 1.0f, 2.0f, 3.0f};
+  const F4 lane = loadF(kLane);
+  const int s4 = size & ~3;
+  for (int r = 0; r < size; ++r) {
+    const float ur = g.u0 + static_cast<float>(r) * g.dv_x;
+    const float vr = g.v0 + static_cast<float>(r) * g.dv_y;
+    float* row_out = out + r * size;
+    for (int c = 0; c < s4; c += 4) {
+      const F4 cf = add(splat(static_cast<float>(c)), lane);  // exact: small integers
+      const F4 u = add(splat(ur), mul(cf, du_x));
+      const F4 v = add(splat(vr), mul(cf, du_y));
+      const I4 xi = truncToInt(u);
+      const I4 yi = truncToInt(v);
+      const F4 fx = sub(u, toFloat(xi));
+      const F4 fy = sub(v, toFloat(yi));
+      std::int32_t xs[4], ys[4], t0[4], t1[4], b0[4], b1[4];
+      storeI(xs, xi);
+      storeI(ys, yi);
+      // Neither SSE2 nor NEON gathers bytes: fetch each lane's four taps with scalar loads.
+      for (int i = 0; i < 4; ++i) {
+        const std::uint8_t* p = data + ys[i] * stride + xs[i];
+        t0[i] = p[0];
+        t1[i] = p[1];
+        b0[i] = p[stride];
+        b1[i] = p[stride + 1];
+      }
+      const I4 vt0 = loadI(t0), vb0 = loadI(b0);
+      const F4 top = add(toFloat(vt0), mul(fx, toFloat(subI(loadI(t1), vt0))));
+      const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(loadI(b1), vb0))));
+      storeF(row_out + c, add(top, mul(fy, sub(bot, top))));
+    }
+    scalar::warpRow(data, stride, ur, vr, g.du_x, g.du_y, s4, size, row_out);
+  }
+}
+
+#else
+
+void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
+  scalar::warpBilinear(data, stride, g, size, out);
+}
+
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+  scalar::halfSample(src, src_stride, dst, dst_stride, w, h);
+}
+PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
+  return scalar::patchSums8x8(img, stride, tmpl);
+}
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
+                    float* out) {
+  scalar::sampleBilinear(top_left, stride, w, width, height, out);
+}
+AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
+                          const float* tmpl, const float* gx, const float* gy, float gain, float bias) {
+  return scalar::alignMoments(top_left, stride, w, n, tmpl, gx, gy, gain, bias);
+}
+
+#endif
+
+}  // namespace flyvo::vision

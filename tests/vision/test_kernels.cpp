@@ -1,0 +1,290 @@
+// SIMD kernels (SSE2 on x86-64, NEON on aarch64) against their scalar references, on random
+// images and on a real camera frame: integer kernels exactly, float kernels within a
+// tolerance stated per test. Runs on the host and under qemu-aarch64.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "flyvo/vision/kernels.h"
+
+namespace flyvo::vision {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TestImage {
+  int width = 0;
+  int height = 0;
+  std::ptrdiff_t stride = 0;
+  std::vector<std::uint8_t> pixels;
+  const std::uint8_t* at(int x, int y) const { return pixels.data() + y * stride + x; }
+};
+
+// The stride is wider than the image so a kernel that ignores it reads the wrong pixels.
+TestImage randomImage(int width, int height, std::uint32_t seed) {
+  TestImage img{width, height, width + 13, {}};
+  img.pixels.resize(static_cast<std::size_t>(img.stride) * static_cast<std::size_t>(height));
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> d(0, 255);
+  for (std::uint8_t& p : img.pixels) p = static_cast<std::uint8_t>(d(rng));
+  return img;
+}
+
+fs::path dataDir() {
+  const char* env = std::getenv("FLYVO_DATA_DIR");
+  return env != nullptr && env[0] != '\0' ? fs::path(env) : fs::path(FLYVO_DEFAULT_DATA_DIR);
+}
+
+// Frame 000000 of the shared KITTI excerpt: 1226 x 370, an odd-ish width that exercises the
+// scalar tails of every row.
+TestImage realImage() {
+  const fs::path png = dataDir() / "kitti_odometry_07_first160" / "image_0" / "000000.png";
+  const cv::Mat m = cv::imread(png.string(), cv::IMREAD_GRAYSCALE);
+  TestImage img;
+  if (m.empty()) return img;
+  img.width = m.cols;
+  img.height = m.rows;
+  img.stride = m.cols;
+  img.pixels.assign(m.data, m.data + m.total());
+  return img;
+}
+
+void expectHalfSampleAgrees(const TestImage& src, const std::string& what) {
+  const int w = src.width / 2;
+  const int h = src.height / 2;
+  const std::ptrdiff_t dst_stride = w + 5;
+  std::vector<std::uint8_t> ref(static_cast<std::size_t>(dst_stride * h), 0);
+  std::vector<std::uint8_t> simd(ref.size(), 0);
+  scalar::halfSample(src.pixels.data(), src.stride, ref.data(), dst_stride, w, h);
+  halfSample(src.pixels.data(), src.stride, simd.data(), dst_stride, w, h);
+  int mismatches = 0;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const auto i = static_cast<std::size_t>(y * dst_stride + x);
+      mismatches += ref[i] != simd[i] ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(mismatches, 0) << what << " (" << simdPathName() << ")";
+  // The reference itself: a 2x2 block mean with rounding half up.
+  const std::uint8_t* s = src.at(2 * (w - 1), 2 * (h - 1));
+  const int sum = s[0] + s[1] + s[src.stride] + s[src.stride + 1];
+  EXPECT_EQ(ref[static_cast<std::size_t>((h - 1) * dst_stride + w - 1)], (sum + 2) / 4) << what;
+}
+
+TEST(SimdKernels, HalfSampleMatchesScalarExactlyOnRandomImages) {
+  const int sizes[][2] = {{752, 480}, {376, 240}, {47, 30}, {33, 17}, {16, 2}, {2, 2}, {1226, 370}};
+  std::uint32_t seed = 1;
+  for (const auto& s : sizes) {
+    expectHalfSampleAgrees(randomImage(s[0], s[1], seed++), std::to_string(s[0]) + "x" + std::to_string(s[1]));
+  }
+}
+
+TEST(SimdKernels, HalfSampleMatchesScalarExactlyOnRealImage) {
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectHalfSampleAgrees(img, "kitti 000000");
+}
+
+TEST(SimdKernels, HalfSampleSaturatedImageStaysSaturated) {
+  TestImage img = randomImage(64, 8, 3);
+  std::fill(img.pixels.begin(), img.pixels.end(), std::uint8_t{255});
+  std::vector<std::uint8_t> out(32 * 4, 0);
+  halfSample(img.pixels.data(), img.stride, out.data(), 32, 32, 4);
+  EXPECT_TRUE(std::all_of(out.begin(), out.end(), [](std::uint8_t v) { return v == 255; }));
+}
+
+void expectPatchSumsAgree(const TestImage& img, std::uint32_t seed, int n_positions, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> px(0, img.width - 8), py(0, img.height - 8), grey(0, 255);
+  for (int k = 0; k < n_positions; ++k) {
+    std::uint8_t tmpl[64];
+    for (std::uint8_t& t : tmpl) t = static_cast<std::uint8_t>(grey(rng));
+    const std::uint8_t* p = img.at(px(rng), py(rng));
+    const PatchSums8 a = scalar::patchSums8x8(p, img.stride, tmpl);
+    const PatchSums8 b = patchSums8x8(p, img.stride, tmpl);
+    ASSERT_EQ(a.sum, b.sum) << what << " position " << k;
+    ASSERT_EQ(a.sumsq, b.sumsq) << what << " position " << k;
+    ASSERT_EQ(a.cross, b.cross) << what << " position " << k;
+  }
+}
+
+TEST(SimdKernels, PatchSumsMatchScalarExactly) {
+  expectPatchSumsAgree(randomImage(100, 60, 7), 11, 500, "random");
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectPatchSumsAgree(real, 12, 500, "kitti 000000");
+}
+
+TEST(SimdKernels, PatchSumsOfWhitePatchAreTheLargestValues) {
+  std::vector<std::uint8_t> white(8 * 8, 255);
+  const PatchSums8 s = patchSums8x8(white.data(), 8, white.data());
+  EXPECT_EQ(s.sum, 64 * 255);
+  EXPECT_EQ(s.sumsq, 64 * 255 * 255);
+  EXPECT_EQ(s.cross, 64 * 255 * 255);
+}
+
+// Relative tolerance for float kernels: the SIMD sample is the same expression per pixel (so
+// exact on x86 without FMA; within a few ulp where the compiler fuses multiply-adds), and the
+// moments are sums of 64 terms in a different order, each term below 255^2.
+constexpr float kSampleTol = 1e-4f;    // grey levels, absolute
+constexpr float kMomentRelTol = 1e-5f;  // relative to the sum of |terms|
+
+void expectSamplingAgrees(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> frac(0.0f, 1.0f);
+  const int shapes[][2] = {{4, 4}, {6, 6}, {8, 8}, {10, 10}, {5, 3}};
+  for (const auto& s : shapes) {
+    std::uniform_int_distribution<int> px(0, img.width - s[0] - 1), py(0, img.height - s[1] - 1);
+    for (int k = 0; k < 200; ++k) {
+      const BilinearWeights w = BilinearWeights::of(frac(rng), frac(rng));
+      const std::uint8_t* p = img.at(px(rng), py(rng));
+      float a[100], b[100];
+      scalar::sampleBilinear(p, img.stride, w, s[0], s[1], a);
+      sampleBilinear(p, img.stride, w, s[0], s[1], b);
+      for (int i = 0; i < s[0] * s[1]; ++i) {
+        ASSERT_NEAR(a[i], b[i], kSampleTol) << what << " " << s[0] << "x" << s[1] << " sample " << i;
+      }
+    }
+  }
+}
+
+TEST(SimdKernels, BilinearSamplingMatchesScalar) {
+  expectSamplingAgrees(randomImage(90, 70, 21), 22, "random");
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectSamplingAgrees(real, 23, "kitti 000000");
+}
+
+TEST(SimdKernels, BilinearSamplingAtIntegerOffsetIsThePixel) {
+  const TestImage img = randomImage(20, 20, 5);
+  float out[16];
+  sampleBilinear(img.at(3, 4), img.stride, BilinearWeights::of(0.0f, 0.0f), 4, 4, out);
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) EXPECT_EQ(out[r * 4 + c], static_cast<float>(img.at(3 + c, 4 + r)[0]));
+  }
+}
+
+void expectMomentsAgree(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> frac(0.0f, 1.0f), grad(-60.0f, 60.0f), grey(0.0f, 255.0f);
+  for (const int n : {4, 8, 6}) {  // 6 takes the scalar path inside the SIMD entry point
+    std::uniform_int_distribution<int> px(0, img.width - n - 1), py(0, img.height - n - 1);
+    for (int k = 0; k < 200; ++k) {
+      float tmpl[64], gx[64], gy[64];
+      for (int i = 0; i < n * n; ++i) {
+        tmpl[i] = grey(rng);
+        gx[i] = grad(rng);
+        gy[i] = grad(rng);
+      }
+      const float gain = 0.8f + 0.4f * frac(rng);
+      const float bias = -20.0f + 40.0f * frac(rng);
+      const BilinearWeights w = BilinearWeights::of(frac(rng), frac(rng));
+      const std::uint8_t* p = img.at(px(rng), py(rng));
+      const AlignMoments a = scalar::alignMoments(p, img.stride, w, n, tmpl, gx, gy, gain, bias);
+      const AlignMoments b = alignMoments(p, img.stride, w, n, tmpl, gx, gy, gain, bias);
+      // Scale of each sum: n^2 terms of at most |r| * |other| with |r| < 2 * 255.
+      const float area = static_cast<float>(n * n);
+      const float scale_e2 = area * 510.0f * 510.0f, scale_g = area * 510.0f * 60.0f,
+                  scale_t = area * 510.0f * 255.0f, scale_1 = area * 510.0f;
+      const std::string at = what + " n=" + std::to_string(n) + " patch " + std::to_string(k);
+      ASSERT_NEAR(a.e2, b.e2, kMomentRelTol * scale_e2) << at;
+      ASSERT_NEAR(a.gx, b.gx, kMomentRelTol * scale_g) << at;
+      ASSERT_NEAR(a.gy, b.gy, kMomentRelTol * scale_g) << at;
+      ASSERT_NEAR(a.t, b.t, kMomentRelTol * scale_t) << at;
+      ASSERT_NEAR(a.one, b.one, kMomentRelTol * scale_1) << at;
+    }
+  }
+}
+
+TEST(SimdKernels, AlignMomentsMatchScalar) {
+  expectMomentsAgree(randomImage(80, 64, 31), 32, "random");
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectMomentsAgree(real, 33, "kitti 000000");
+}
+
+TEST(SimdKernels, AlignMomentsOfAPerfectMatchAreZero) {
+  const TestImage img = randomImage(20, 20, 9);
+  float tmpl[64], gx[64], gy[64];
+  for (int r = 0; r < 8; ++r) {
+    for (int c = 0; c < 8; ++c) {
+      tmpl[r * 8 + c] = static_cast<float>(img.at(2 + c, 2 + r)[0]);
+      gx[r * 8 + c] = 1.0f;
+      gy[r * 8 + c] = -1.0f;
+    }
+  }
+  const AlignMoments m = alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy,
+                                      1.0f, 0.0f);
+  EXPECT_EQ(m.e2, 0.0f);
+  EXPECT_EQ(m.one, 0.0f);
+  // A uniform bias of 3 gives r = -3 everywhere.
+  const AlignMoments b = alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy,
+                                      1.0f, 3.0f);
+  EXPECT_FLOAT_EQ(b.e2, 64.0f * 9.0f);
+  EXPECT_FLOAT_EQ(b.one, -64.0f * 3.0f);
+  EXPECT_FLOAT_EQ(b.gx, -64.0f * 3.0f);
+}
+
+void expectWarpAgrees(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+  for (const int size : {10, 8, 4, 7}) {
+    for (int k = 0; k < 300; ++k) {
+      // A rotation and scale up to 1.6x, so the grid spans at most ~1.6 * sqrt(2) * size.
+      const float a = 0.8f + 0.8f * (0.5f + 0.5f * unit(rng));
+      const float th = 3.14159f * unit(rng);
+      AffineGrid g;
+      g.du_x = a * std::cos(th);
+      g.du_y = a * std::sin(th);
+      g.dv_x = -a * std::sin(th) + 0.1f * unit(rng);
+      g.dv_y = a * std::cos(th);
+      const float margin = 2.5f * static_cast<float>(size) + 2.0f;
+      std::uniform_real_distribution<float> ux(margin, static_cast<float>(img.width) - margin),
+          vy(margin, static_cast<float>(img.height) - margin);
+      g.u0 = ux(rng);
+      g.v0 = vy(rng);
+      float a_out[100], b_out[100];
+      scalar::warpBilinear(img.pixels.data(), img.stride, g, size, a_out);
+      warpBilinear(img.pixels.data(), img.stride, g, size, b_out);
+      for (int i = 0; i < size * size; ++i) {
+        ASSERT_NEAR(a_out[i], b_out[i], kSampleTol) << what << " size " << size << " grid " << k << " sample " << i;
+      }
+    }
+  }
+}
+
+TEST(SimdKernels, AffineWarpMatchesScalar) {
+  expectWarpAgrees(randomImage(120, 90, 41), 42, "random");
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectWarpAgrees(real, 43, "kitti 000000");
+}
+
+TEST(SimdKernels, AffineWarpWithIdentityGridCopiesPixels) {
+  const TestImage img = randomImage(30, 30, 44);
+  AffineGrid g;
+  g.u0 = 5.0f;
+  g.v0 = 7.0f;
+  float out[64];
+  warpBilinear(img.pixels.data(), img.stride, g, 8, out);
+  for (int r = 0; r < 8; ++r) {
+    for (int c = 0; c < 8; ++c) EXPECT_EQ(out[r * 8 + c], static_cast<float>(img.at(5 + c, 7 + r)[0]));
+  }
+  // Half a pixel right: the mean of horizontal neighbours.
+  g.u0 = 5.5f;
+  warpBilinear(img.pixels.data(), img.stride, g, 8, out);
+  EXPECT_FLOAT_EQ(out[0], 0.5f * (static_cast<float>(img.at(5, 7)[0]) + static_cast<float>(img.at(6, 7)[0])));
+}
+
+}  // namespace
+}  // namespace flyvo::vision
