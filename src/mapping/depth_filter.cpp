@@ -7,6 +7,7 @@
 #include <string>
 
 #include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/kernels.h"
 #include "flyvo/vision/patch.h"
 
 namespace flyvo::mapping {
@@ -16,6 +17,7 @@ namespace {
 constexpr int kPatch = 8;                // ZMSSD / refinement patch edge
 constexpr int kPatchArea = kPatch * kPatch;
 constexpr int kBorderPatch = kPatch + 2;  // one extra ring for the template gradients
+static_assert(kPatch == 8, "the integer search uses the 8x8 kernel vision::patchSums8x8");
 constexpr float kPatchHalf = 0.5f * static_cast<float>(kPatch - 1);  // offsets -3.5..3.5
 constexpr double kHalfPatchPx = 4.0;     // finite-difference step of the affine warp, ref level
 
@@ -312,17 +314,8 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
     last_y0 = y0;
     // One pixel of margin for the sub-pixel refinement.
     if (x0 < 1 || y0 < 1 || x0 + kPatch + 1 >= img.width || y0 + kPatch + 1 >= img.height) continue;
-    std::int32_t sum_cur = 0, sumsq_cur = 0, sum_cross = 0;
-    for (int r = 0; r < kPatch; ++r) {
-      const std::uint8_t* row = img.row(y0 + r) + x0;
-      const std::uint8_t* t = tmpl8.data() + r * kPatch;
-      for (int c = 0; c < kPatch; ++c) {
-        const std::int32_t v = row[c];
-        sum_cur += v;
-        sumsq_cur += v * v;
-        sum_cross += v * static_cast<std::int32_t>(t[c]);
-      }
-    }
+    const vision::PatchSums8 sums = vision::patchSums8x8(img.row(y0) + x0, img.stride, tmpl8.data());
+    const std::int32_t sum_cur = sums.sum, sumsq_cur = sums.sumsq, sum_cross = sums.cross;
     // ZMSSD * N = N sum((r - c)^2) - (sum r - sum c)^2, exact in integers.
     const std::int64_t diff = sum_ref - sum_cur;
     const std::int64_t zmssd_n =
