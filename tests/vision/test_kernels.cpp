@@ -81,6 +81,18 @@ void expectHalfSampleAgrees(const TestImage& src, const std::string& what) {
   EXPECT_EQ(ref[static_cast<std::size_t>((h - 1) * dst_stride + w - 1)], (sum + 2) / 4) << what;
 }
 
+// The agreement tests below prove nothing if the SIMD entry points quietly fell back to the
+// scalar code: check that the expected path was compiled in.
+TEST(SimdKernels, CompiledPathMatchesTheTarget) {
+#if defined(__aarch64__)
+  EXPECT_STREQ(simdPathName(), "neon");
+#elif defined(__x86_64__)
+  EXPECT_STREQ(simdPathName(), "sse2");
+#else
+  GTEST_SKIP() << "no SIMD path for this target; kernels run the scalar code (" << simdPathName() << ")";
+#endif
+}
+
 TEST(SimdKernels, HalfSampleMatchesScalarExactlyOnRandomImages) {
   const int sizes[][2] = {{752, 480}, {376, 240}, {47, 30}, {33, 17}, {16, 2}, {2, 2}, {1226, 370}};
   std::uint32_t seed = 1;
