@@ -1,17 +1,25 @@
-// Replays a rendered synthetic sequence (752x480, 70 Hz, downward camera over textured
-// ground, ground-truth depth for new points) through the tracker and reports the per-frame
-// tracking time: pyramid + sparse alignment + reprojection/feature alignment + pose and
-// structure refinement. Keyframe work (corner detection, seeding points) is mapping work and
-// is reported apart. The frames are rendered once and cached under $TMPDIR (or /tmp), so
-// the benchmark (and a callgrind run of it) spends its time in the tracker.
+// Replays recorded synthetic sequences through the tracker and reports the per-frame cost.
+//
+// TrackerReplay: a rendered 752x480, 70 Hz sequence of a downward camera over textured ground,
+// with ground-truth depth for new points (so no depth filter runs): tracking time per frame =
+// pyramid + sparse alignment + reprojection/feature alignment + pose and structure refinement.
+// Keyframe work (corner detection, seeding points) is mapping work and is reported apart. The
+// frames are rendered once and cached under $TMPDIR (or /tmp), so the benchmark (and a
+// callgrind run of it) spends its time in the tracker.
+//
+// SurveyReplay: flyvo-synth's survey flight (FLYVO_SURVEY_DIR, an EuRoC folder written by
+// `flyvo-synth --scenario survey --seed 1 --out DIR`), monocular as flyvo-replay runs it: the
+// two-view initialiser, then tracking with the depth filter on the tracker's thread. Frames are
+// decoded outside the timed region. Reports tracking-only and with-depth-filter statistics,
+// and the creep check: mean of the first and of the last 500 tracking frames.
 //
 //   bench_tracker --benchmark_counters_tabular=true
 //   FLYVO_BENCH_STAGE_CSV=stages.csv bench_tracker   # per-frame stage times as CSV
-//   valgrind --tool=callgrind --toggle-collect='flyvo::frontend::Tracker::processFrame*'
-//       bench_tracker --benchmark_filter=TrackerReplay/iterations:1   (one command line)
+//   scripts/callgrind-stages.sh bench                # instructions per stage and frame
 
 #include <benchmark/benchmark.h>
 #include <sched.h>
+#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -21,7 +29,9 @@
 #include <utility>
 #include <vector>
 
+#include "flyvo/frontend/initializer.h"
 #include "flyvo/frontend/tracker.h"
+#include "flyvo/hal/dataset.h"
 #include "plane_scene.h"
 
 namespace flyvo::frontend {
@@ -106,11 +116,35 @@ void pinToLastCpu() {
   sched_setaffinity(0, sizeof(set), &set);
 }
 
+// CPU time of this thread: unlike the tracker's wall-clock stage stamps it does not count the
+// time the thread waits for a core, which on a shared machine dominates the tail.
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+
+// Mean, p50, p99 and max of per-frame times, as benchmark counters named prefix_*.
+void reportTimes(benchmark::State& state, const std::string& prefix, const std::vector<double>& ms) {
+  double sum = 0.0;
+  for (double x : ms) sum += x;
+  state.counters[prefix + "_mean_ms"] = ms.empty() ? 0.0 : sum / static_cast<double>(ms.size());
+  state.counters[prefix + "_p50_ms"] = percentile(ms, 0.5);
+  state.counters[prefix + "_p99_ms"] = percentile(ms, 0.99);
+  state.counters[prefix + "_max_ms"] = percentile(ms, 1.0);
+}
+
+double meanOf(std::vector<double>::const_iterator begin, std::vector<double>::const_iterator end) {
+  double s = 0.0;
+  for (auto it = begin; it != end; ++it) s += *it;
+  return begin == end ? 0.0 : s / static_cast<double>(end - begin);
+}
+
 void TrackerReplay(benchmark::State& state) {
   pinToLastCpu();
   const Sequence& seq = sequence();
   const GroundTruthDepth depth(seq.cam);
-  std::vector<double> track_ms, pyr_ms, align_ms, reproj_ms, pose_ms, struct_ms, kf_ms;
+  std::vector<double> track_ms, pyr_ms, align_ms, reproj_ms, pose_ms, struct_ms, kf_ms, cpu_ms_nokf;
   double features = 0.0, attempts = 0.0, candidates = 0.0, align_iters = 0.0;
   double fail_warp = 0.0, fail_conv = 0.0, fail_photo = 0.0, fa_iters = 0.0;
   int tracked = 0, frames = 0, keyframes = 0;
@@ -123,6 +157,7 @@ void TrackerReplay(benchmark::State& state) {
       return;
     }
     tracker.setDepthSource(&depth);
+    cpu_ms_nokf.clear();
     track_ms.clear(); pyr_ms.clear(); align_ms.clear(); reproj_ms.clear(); pose_ms.clear(); struct_ms.clear(); kf_ms.clear();
     features = attempts = candidates = align_iters = 0.0;
     fail_warp = fail_conv = fail_photo = fa_iters = 0.0;
@@ -131,9 +166,12 @@ void TrackerReplay(benchmark::State& state) {
     state.ResumeTiming();
     const SE3 T_w0_inv = truePose(0).inverse();
     for (int k = 0; k < kFrames; ++k) {
+      const double cpu0 = threadCpuMs();
       const FrameResult r = tracker.processFrame(std::as_const(seq.frames[static_cast<std::size_t>(k)]).view(), k * kDtNs);
+      const double cpu_ms = threadCpuMs() - cpu0;
       ++frames;
       if (k == 0) continue;  // the bootstrap frame is not a tracking frame
+      if (!r.is_keyframe) cpu_ms_nokf.push_back(cpu_ms);
       if (r.pose_valid) ++tracked;
       keyframes += r.is_keyframe ? 1 : 0;
       const StageTimesNs& t = r.times;
@@ -163,10 +201,8 @@ void TrackerReplay(benchmark::State& state) {
     return v.empty() ? 0.0 : s / static_cast<double>(v.size());
   };
   const double n = static_cast<double>(track_ms.size());
-  state.counters["track_mean_ms"] = mean(track_ms);
-  state.counters["track_p50_ms"] = percentile(track_ms, 0.5);
-  state.counters["track_p99_ms"] = percentile(track_ms, 0.99);
-  state.counters["track_max_ms"] = percentile(track_ms, 1.0);
+  reportTimes(state, "track", track_ms);
+  reportTimes(state, "cpu_track", cpu_ms_nokf);  // processFrame CPU time on frames that are not keyframes
   state.counters["pyramid_ms"] = mean(pyr_ms);
   state.counters["sparse_align_ms"] = mean(align_ms);
   state.counters["reproject_ms"] = mean(reproj_ms);
@@ -200,6 +236,112 @@ void TrackerReplay(benchmark::State& state) {
     }
   }
 }
+void SurveyReplay(benchmark::State& state) {
+  pinToLastCpu();
+  const char* dir = std::getenv("FLYVO_SURVEY_DIR");
+  if (dir == nullptr || dir[0] == '\0') {
+    state.SkipWithError("set FLYVO_SURVEY_DIR to a folder from flyvo-synth --scenario survey --seed 1 --out DIR");
+    return;
+  }
+  Result<hal::Dataset> dataset = hal::openDataset(dir);
+  if (!dataset) {
+    state.SkipWithError((std::string(dir) + ": " + dataset.status().toString()).c_str());
+    return;
+  }
+  const CameraModel cam = dataset->camera;
+  constexpr std::size_t kCreepWindow = 500;
+  std::vector<double> track_ms, with_df_ms, total_ms, cpu_df_ms;
+  int tracked = 0, keyframes = 0, lost = 0;
+  double features = 0.0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    Tracker tracker;
+    if (Status s = tracker.configure(TrackerConfig{}, cam); !s) {
+      state.SkipWithError(s.toString().c_str());
+      return;
+    }
+    Result<Initializer> init = Initializer::create(InitializerConfig{}, cam);
+    if (!init) {
+      state.SkipWithError(init.status().toString().c_str());
+      return;
+    }
+    Image8 img(cam.width, cam.height);
+    std::vector<Eigen::Vector2f> init_px;
+    std::vector<Eigen::Vector3d> init_pw;
+    track_ms.clear();
+    with_df_ms.clear();
+    total_ms.clear();
+    cpu_df_ms.clear();
+    tracked = keyframes = lost = 0;
+    features = 0.0;
+    bool init_done = false;
+    for (std::size_t i = 0; i < dataset->frames.size(); ++i) {
+      const std::int64_t t_ns = dataset->frames[i].t_ns;
+      if (Status s = hal::loadFrame(*dataset, i, &img); !s) {
+        state.SkipWithError(s.toString().c_str());
+        return;
+      }
+      state.ResumeTiming();
+      const ImageView8 view = std::as_const(img).view();
+      if (!init_done) {
+        const InitStep step = init->addFrame(view, t_ns);
+        if (step.state == InitState::kInitialised) {
+          init_px.clear();
+          init_pw.clear();
+          for (const InitPoint& p : init->result().points) {
+            init_px.push_back(p.px_cur.cast<float>());
+            init_pw.push_back(p.p_ref);
+          }
+          if (tracker.initialiseFromPoints(view, t_ns, init->result().T_cur_ref.inverse(), init_px, init_pw)) {
+            init_done = true;
+          } else {
+            init->reset();
+          }
+        }
+      } else if (tracker.state() == TrackingState::kTracking) {
+        const double cpu0 = threadCpuMs();
+        const FrameResult r = tracker.processFrame(view, t_ns);
+        const double cpu_ms = threadCpuMs() - cpu0;
+        const StageTimesNs& t = r.times;
+        const double track = 1e-6 * static_cast<double>(t.pyramid + t.sparse_align + t.reproject + t.pose + t.structure);
+        tracked += r.pose_valid ? 1 : 0;
+        lost += r.state == TrackingState::kLost ? 1 : 0;
+        features += r.n_inliers;
+        track_ms.push_back(track);
+        total_ms.push_back(1e-6 * static_cast<double>(t.total));
+        if (r.is_keyframe) {
+          ++keyframes;
+        } else {
+          // On a frame that is not a keyframe, the stage after structure is the depth-filter
+          // update plus the keyframe decision.
+          with_df_ms.push_back(track + 1e-6 * static_cast<double>(t.keyframe));
+          cpu_df_ms.push_back(cpu_ms);
+        }
+      }
+      state.PauseTiming();
+    }
+    state.ResumeTiming();
+  }
+  reportTimes(state, "track", track_ms);
+  reportTimes(state, "track_df", with_df_ms);
+  reportTimes(state, "frame", total_ms);
+  reportTimes(state, "cpu_track_df", cpu_df_ms);  // processFrame CPU time, frames that are not keyframes
+  state.counters["tracking_frames"] = static_cast<double>(track_ms.size());
+  state.counters["tracked"] = tracked;
+  state.counters["lost"] = lost;
+  state.counters["keyframes"] = keyframes;
+  state.counters["features"] = track_ms.empty() ? 0.0 : features / static_cast<double>(track_ms.size());
+  if (track_ms.size() >= 2 * kCreepWindow) {
+    const auto first = static_cast<std::ptrdiff_t>(kCreepWindow);
+    state.counters["first500_track_ms"] = meanOf(track_ms.begin(), track_ms.begin() + first);
+    state.counters["last500_track_ms"] = meanOf(track_ms.end() - first, track_ms.end());
+    state.counters["first500_frame_ms"] = meanOf(total_ms.begin(), total_ms.begin() + first);
+    state.counters["last500_frame_ms"] = meanOf(total_ms.end() - first, total_ms.end());
+    state.counters["first500_cpu_track_df_ms"] = meanOf(cpu_df_ms.begin(), cpu_df_ms.begin() + first);
+    state.counters["last500_cpu_track_df_ms"] = meanOf(cpu_df_ms.end() - first, cpu_df_ms.end());
+  }
+}
+BENCHMARK(SurveyReplay)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(TrackerReplay)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(TrackerReplay)->Unit(benchmark::kMillisecond)->Iterations(1)->Name("TrackerReplay/iterations:1");
 
