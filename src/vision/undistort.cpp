@@ -4,6 +4,10 @@
 
 namespace flyvo::vision {
 
+namespace {
+constexpr int kTapOne = 1024;  // fixed-point 1.0 of the undistortion weights (10 bits)
+}  // namespace
+
 Status Undistorter::configure(const CameraModel& cam) {
   if (Status s = cam.validate(); !s) return s;
   distorted_ = cam;
@@ -14,6 +18,7 @@ Status Undistorter::configure(const CameraModel& cam) {
   if (!active_) {
     map_u_.clear();
     map_v_.clear();
+    taps_.clear();
     return Status::ok();
   }
   const auto n = static_cast<std::size_t>(cam.width) * static_cast<std::size_t>(cam.height);
@@ -35,6 +40,26 @@ Status Undistorter::configure(const CameraModel& cam) {
       ++valid;
     }
   }
+  // Fixed-point taps for apply(). A source exactly on the last column/row has fraction 0
+  // there; it is moved one tap inwards with fraction 1 so the 2x2 read stays inside.
+  taps_.assign(n, Tap{});
+  for (std::size_t i = 0; i < n; ++i) {
+    if (map_u_[i] < 0.0f) continue;
+    int x0 = static_cast<int>(map_u_[i]);
+    int y0 = static_cast<int>(map_v_[i]);
+    int fx = static_cast<int>(std::lround((map_u_[i] - static_cast<float>(x0)) * static_cast<float>(kTapOne)));
+    int fy = static_cast<int>(std::lround((map_v_[i] - static_cast<float>(y0)) * static_cast<float>(kTapOne)));
+    if (x0 >= cam.width - 1) {
+      x0 = cam.width - 2;
+      fx = kTapOne;
+    }
+    if (y0 >= cam.height - 1) {
+      y0 = cam.height - 2;
+      fy = kTapOne;
+    }
+    taps_[i] = Tap{static_cast<std::int16_t>(x0), static_cast<std::int16_t>(y0), static_cast<std::uint16_t>(fx),
+                   static_cast<std::uint16_t>(fy)};
+  }
   if (valid < n / 2) {
     return {Errc::kUnsupported, std::string("Undistorter: the ") + distortionModelName(cam.distortion) +
                                     " camera covers less than half of the pinhole image of the same intrinsics"};
@@ -45,28 +70,23 @@ Status Undistorter::configure(const CameraModel& cam) {
 void Undistorter::apply(const ImageView8& in, const MutableImageView8& out) const {
   const int w = distorted_.width;
   const int h = distorted_.height;
+  const std::ptrdiff_t s = in.stride;
   for (int v = 0; v < h; ++v) {
     std::uint8_t* dst = out.row(v);
-    const float* mu = map_u_.data() + static_cast<std::ptrdiff_t>(v) * w;
-    const float* mv = map_v_.data() + static_cast<std::ptrdiff_t>(v) * w;
+    const Tap* tap = taps_.data() + static_cast<std::ptrdiff_t>(v) * w;
     for (int u = 0; u < w; ++u) {
-      const float su = mu[u];
-      const float sv = mv[u];
-      if (su < 0.0f) {
+      const Tap t = tap[u];
+      if (t.x0 < 0) {
         dst[u] = 0;
         continue;
       }
-      // The last row/column sit exactly on the border: clamp the second tap.
-      const int x0 = static_cast<int>(su);
-      const int y0 = static_cast<int>(sv);
-      const int x1 = x0 + 1 < w ? x0 + 1 : x0;
-      const std::ptrdiff_t dy = y0 + 1 < h ? in.stride : 0;
-      const float ax = su - static_cast<float>(x0);
-      const float ay = sv - static_cast<float>(y0);
-      const std::uint8_t* r0 = in.row(y0);
-      const float top = static_cast<float>(r0[x0]) + ax * static_cast<float>(r0[x1] - r0[x0]);
-      const float bot = static_cast<float>(r0[x0 + dy]) + ax * static_cast<float>(r0[x1 + dy] - r0[x0 + dy]);
-      dst[u] = static_cast<std::uint8_t>(top + ay * (bot - top) + 0.5f);
+      // Integer bilinear with 10-bit weights (as OpenCV's remap does with 5): within 0.25
+      // grey levels of the float interpolation before rounding, and no float conversions.
+      const std::uint8_t* p = in.data + t.y0 * s + t.x0;
+      const int fx = t.fx, fy = t.fy;
+      const int top = p[0] * (kTapOne - fx) + p[1] * fx;
+      const int bot = p[s] * (kTapOne - fx) + p[s + 1] * fx;
+      dst[u] = static_cast<std::uint8_t>((top * (kTapOne - fy) + bot * fy + (1 << 19)) >> 20);
     }
   }
 }

@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "flyvo/vision/kernels.h"
+#include "flyvo/vision/undistort.h"
 
 namespace flyvo::vision {
 namespace {
@@ -296,6 +297,53 @@ TEST(SimdKernels, AffineWarpWithIdentityGridCopiesPixels) {
   g.u0 = 5.5f;
   warpBilinear(img.pixels.data(), img.stride, g, 8, out);
   EXPECT_FLOAT_EQ(out[0], 0.5f * (static_cast<float>(img.at(5, 7)[0]) + static_cast<float>(img.at(6, 7)[0])));
+}
+
+// The undistortion resampler runs integer bilinear with 10-bit weights: against the float
+// interpolation of the same map, rounded, no pixel may differ by more than one grey level.
+TEST(Undistorter, FixedPointResamplingMatchesFloatBilinearWithinOneGreyLevel) {
+  CameraModel cam;
+  cam.width = 160;
+  cam.height = 120;
+  cam.fx = 120.0;
+  cam.fy = 121.0;
+  cam.cx = 79.5;
+  cam.cy = 60.2;
+  cam.distortion = DistortionModel::kRadTan;
+  cam.d = {-0.28, 0.07, 2e-4, -1e-4};
+  Undistorter und;
+  ASSERT_TRUE(und.configure(cam));
+  ASSERT_TRUE(und.active());
+  const TestImage img = randomImage(cam.width, cam.height, 51);
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(cam.width * cam.height), 0);
+  und.apply(ImageView8{img.pixels.data(), img.width, img.height, img.stride},
+            MutableImageView8{out.data(), cam.width, cam.height, cam.width});
+  int compared = 0, differing = 0, worst = 0;
+  for (int v = 0; v < cam.height; ++v) {
+    for (int u = 0; u < cam.width; ++u) {
+      Eigen::Vector2d src;
+      if (!cam.project(Eigen::Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0), &src) ||
+          src.x() < 0.0 || src.y() < 0.0 || src.x() > cam.width - 1.0 || src.y() > cam.height - 1.0) {
+        continue;
+      }
+      const auto su = static_cast<float>(src.x()), sv = static_cast<float>(src.y());
+      const int x0 = std::min(static_cast<int>(su), cam.width - 2);
+      const int y0 = std::min(static_cast<int>(sv), cam.height - 2);
+      const float ax = su - static_cast<float>(x0), ay = sv - static_cast<float>(y0);
+      const std::uint8_t* p = img.at(x0, y0);
+      const float top = static_cast<float>(p[0]) + ax * static_cast<float>(p[1] - p[0]);
+      const float bot = static_cast<float>(p[img.stride]) + ax * static_cast<float>(p[img.stride + 1] - p[img.stride]);
+      const int expect = static_cast<int>(top + ay * (bot - top) + 0.5f);
+      const int got = out[static_cast<std::size_t>(v * cam.width + u)];
+      ++compared;
+      differing += got != expect ? 1 : 0;
+      worst = std::max(worst, std::abs(got - expect));
+    }
+  }
+  EXPECT_GT(compared, cam.width * cam.height / 2);
+  EXPECT_LE(worst, 1);
+  // The weights' rounding (<= 0.25 grey) moves a result only when it lies near a half level.
+  EXPECT_LT(differing, compared / 20) << differing << " of " << compared << " pixels differ";
 }
 
 }  // namespace
