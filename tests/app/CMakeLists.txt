@@ -10,3 +10,13 @@ flyvo_add_test(test_app_binary SERIAL SOURCES test_flyvo_binary.cpp
 add_dependencies(test_app_binary flyvo)
 target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
   FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+
+# The binary on the Aravis backend against the GigE Vision simulator, in a network namespace of
+# the test's own (the helpers live with the Aravis backend's tests).
+if(TARGET flyvo::hal_aravis)
+  flyvo_add_test(test_app_aravis SERIAL SOURCES test_flyvo_aravis.cpp LIBS flyvo::io LABELS integration)
+  target_include_directories(test_app_aravis PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_aravis)
+  add_dependencies(test_app_aravis flyvo)
+  target_compile_definitions(test_app_aravis PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
+    FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+endif()

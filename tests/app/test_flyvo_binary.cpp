@@ -27,131 +27,22 @@
 #include <vector>
 
 #include "config.h"
+#include "flyvo_process.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/mavlink.h"
 #include "mavlink_decoder_client.h"
 
-extern char** environ;
-
 namespace flyvo::app {
 namespace {
 
+using testsupport::Clock;
+using testsupport::FlyvoProcess;
+using testsupport::readAll;
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
 
-#ifndef FLYVO_BINARY
-#error "FLYVO_BINARY must name the flyvo executable"
-#endif
-#ifndef FLYVO_EMULATOR
-#define FLYVO_EMULATOR ""
-#endif
-
-std::string readAll(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// flyvo as a child process, stdout and stderr in files; killed by its pid if the test ends early.
-class FlyvoProcess {
- public:
-  ~FlyvoProcess() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
-  }
-  bool start(const std::vector<std::string>& args, const fs::path& out, const fs::path& err) {
-    std::vector<std::string> cmd;
-    // CMAKE_CROSSCOMPILING_EMULATOR is a CMake list: ';'-separated words.
-    std::stringstream emu(FLYVO_EMULATOR);
-    for (std::string w; std::getline(emu, w, ';');) {
-      if (!w.empty()) cmd.push_back(w);
-    }
-    cmd.push_back(FLYVO_BINARY);
-    cmd.insert(cmd.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& s : cmd) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int rc = ::posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    if (rc != 0) pid_ = -1;
-    return rc == 0;
-  }
-  bool running() {
-    if (pid_ <= 0) return false;
-    int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-      pid_ = -1;
-      status_ = status;
-      return false;
-    }
-    return true;
-  }
-  void signal(int sig) {
-    if (pid_ > 0) ::kill(pid_, sig);
-  }
-  // Raw wait status, or -1 when still running at the deadline.
-  int wait(Clock::time_point deadline) {
-    while (running()) {
-      if (Clock::now() > deadline) return -1;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return status_;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int status_ = -1;
-};
-
-class FlyvoBinary : public ::testing::Test {
+class FlyvoBinary : public testsupport::FlyvoTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_binary_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    if (!HasFailure()) fs::remove_all(dir_);
-  }
-  std::string writeConfig(const std::string& text) {
-    const fs::path p = dir_ / "flyvo.yaml";
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  std::string out() const { return readAll(dir_ / "stdout.txt"); }
-  std::string err() const { return readAll(dir_ / "stderr.txt"); }
-  bool start(FlyvoProcess& p, const std::string& config) {
-    return p.start({"--config", config}, dir_ / "stdout.txt", dir_ / "stderr.txt");
-  }
-  // Pose lines (not comments) in the trajectory log so far.
-  static int poseLines(const fs::path& p) {
-    std::ifstream in(p);
-    int n = 0;
-    for (std::string line; std::getline(in, line);) {
-      if (!line.empty() && line[0] != '#') ++n;
-    }
-    return n;
-  }
   void interruptMidFlight(int sig, bool threaded);
-  // The number after `label` in the run's stdout, or -1.
-  long long reported(const std::string& label) const {
-    const std::string o = out();
-    const auto pos = o.find(label);
-    if (pos == std::string::npos) return -1;
-    return std::atoll(o.c_str() + pos + label.size());
-  }
-
-  fs::path dir_;
 };
 
 // Runs a long synthetic flight, sends `sig` once poses are on disk, and checks the shutdown.
