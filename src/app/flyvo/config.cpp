@@ -251,7 +251,7 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.dv("initializer.min_median_parallax_deg", &ic.min_median_parallax_deg, "deg");
   t.dv("initializer.restart_disparity_factor", &ic.restart_disparity_factor);
   t.dv("initializer.height_above_ground_m", &ic.height_above_ground_m, "m, 0 = unknown");
-  t.dv("initializer.map_mean_depth", &ic.map_mean_depth);
+  t.dv("initializer.map_median_depth", &ic.map_median_depth);
 
   const std::pair<const char*, pipeline::ThreadSettings*> threads[] = {
       {"camera", &pc.camera_thread}, {"tracker", &pc.tracker_thread},
