@@ -221,6 +221,46 @@ void splatRocks(Tile& tile, std::vector<float>& rock, const TerrainConfig& c, in
   }
 }
 
+// Blocks of 2^k geometry cells per side for the fine ceilings (8 cm at the default 2 cm).
+constexpr int kFineBlockLog2 = 2;
+
+// Highest sample of each block of 2^block_log2 cells, including the far edge samples its
+// border cells use (the bilinear surface never exceeds its corner samples).
+std::vector<float> blockMaxima(const std::vector<float>& height, int hs, int block_log2) {
+  const int cells = 1 << block_log2, blocks = hs >> block_log2, mask = hs - 1;
+  std::vector<float> out(static_cast<std::size_t>(blocks) * blocks, 0.0f);
+  for (int by = 0; by < blocks; ++by) {
+    for (int bx = 0; bx < blocks; ++bx) {
+      float m = -1e30f;
+      for (int y = by * cells; y <= (by + 1) * cells; ++y) {
+        const float* row = height.data() + static_cast<std::size_t>(y & mask) * hs;
+        for (int x = bx * cells; x <= (bx + 1) * cells; ++x) m = std::max(m, row[x & mask]);
+      }
+      out[static_cast<std::size_t>(by) * blocks + bx] = m;
+    }
+  }
+  return out;
+}
+
+// Max over each block's 3x3 neighbourhood (periodic), so a value holds within one block
+// sideways of any point of its block.
+std::vector<float> dilatedMax3x3(const std::vector<float>& v, int n) {
+  std::vector<float> out(v.size(), 0.0f);
+  const int mask = n - 1;
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      float m = -1e30f;
+      for (int oy = -1; oy <= 1; ++oy) {
+        for (int ox = -1; ox <= 1; ++ox) {
+          m = std::max(m, v[static_cast<std::size_t>((y + oy) & mask) * n + ((x + ox) & mask)]);
+        }
+      }
+      out[static_cast<std::size_t>(y) * n + x] = m;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 Status TerrainConfig::validate() const {
@@ -374,6 +414,7 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
   const int tile_cells_log2 = std::min(5, c.size_log2 - c.height_step_log2 - 2);
   const int tile_cells = 1 << tile_cells_log2;
   t->tiles_ = hs / tile_cells;
+  t->tile_cells_log2_ = tile_cells_log2;
   t->tile_mask_ = t->tiles_ - 1;
   t->tile_m_ = t->hcell_m_ * tile_cells;
   t->inv_tile_m_ = 1.0 / t->tile_m_;
@@ -402,21 +443,9 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
     slope[i] = std::sqrt(tdx[i] * tdx[i] + tdy[i] * tdy[i]) * static_cast<float>(t->inv_hcell_);
     global = std::max(global, slope[i]);
   }
-  // Highest sample of each tile including the far edge samples its border cells use (the
-  // bilinear surface never exceeds its corner samples).
-  std::vector<float> top(slope.size(), 0.0f);
   const int nt = t->tiles_;
-  for (int ty = 0; ty < nt; ++ty) {
-    for (int tx = 0; tx < nt; ++tx) {
-      float m = -1e30f;
-      for (int y = ty * tile_cells; y <= (ty + 1) * tile_cells; ++y) {
-        const float* row = t->height_.data() + static_cast<std::size_t>(y & t->hmask_) * hs;
-        for (int x = tx * tile_cells; x <= (tx + 1) * tile_cells; ++x) m = std::max(m, row[x & t->hmask_]);
-      }
-      top[static_cast<std::size_t>(ty) * nt + tx] = m;
-    }
-  }
-  t->tile_bound_.assign(slope.size(), TileBound{0.0f, 0.0f});
+  const std::vector<float> top = blockMaxima(t->height_, hs, tile_cells_log2);
+  t->tile_bound_.assign(slope.size(), detail::TileBound{0.0f, 0.0f});
   for (int ty = 0; ty < nt; ++ty) {
     for (int tx = 0; tx < nt; ++tx) {
       float m = 0.0f, c_max = -1e30f;
@@ -428,9 +457,15 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
         }
       }
       // A hair of margin for the float rounding of the bounds themselves.
-      t->tile_bound_[static_cast<std::size_t>(ty) * nt + tx] = TileBound{m * 1.0001f + 1e-6f, c_max + 1e-4f};
+      t->tile_bound_[static_cast<std::size_t>(ty) * nt + tx] = detail::TileBound{m * 1.0001f + 1e-6f, c_max + 1e-4f};
     }
   }
+  // Finer ceilings for the last fall before the height lookups start.
+  const int fine_log2 = std::min(kFineBlockLog2, tile_cells_log2);
+  t->fine_per_side_ = hs >> fine_log2;
+  t->fine_log2_ = fine_log2;
+  t->fine_ceiling_ = dilatedMax3x3(blockMaxima(t->height_, hs, fine_log2), t->fine_per_side_);
+  for (float& v : t->fine_ceiling_) v += 1e-4f;
   t->max_slope_ = static_cast<double>(global) * 1.0001 + 1e-6;
   t->min_h_ = hmin;
   t->max_h_ = hmax;

@@ -36,6 +36,43 @@ namespace flyvo::synth {
 // ---------------------------------------------------------------------------------------------
 // Terrain
 
+namespace detail {
+// Per slope tile, dilated over its 3x3 neighbours: slope bound and highest surface point.
+struct TileBound {
+  float slope;
+  float ceiling;
+};
+
+// Flat single-precision view of a terrain for the renderer's inner loops; positions are in
+// geometry-cell units with the origin wrapped into the first tile, so float keeps ~5 um.
+struct MarchGrid {
+  static constexpr int kMaxMips = 16;
+  const float* height = nullptr;  // hsize x hsize, row-major
+  int hsize = 0;
+  int hmask = 0;
+  float hcell_m = 0.0f;
+  const TileBound* tiles = nullptr;  // tiles x tiles
+  int tiles_per_side = 0;
+  int tile_mask = 0;
+  int tile_cells_log2 = 0;  // a slope tile is 2^this geometry cells
+  float tile_m = 0.0f;
+  const float* fine_ceiling = nullptr;  // fine x fine
+  int fine_per_side = 0;
+  int fine_mask = 0;
+  int fine_log2 = 0;
+  float fine_m = 0.0f;
+  float top_m = 0.0f;       // above every surface point
+  float max_slope = 0.0f;
+  double period_m = 0.0;
+  double inv_hcell = 0.0;
+  float texels_per_cell = 0.0f;  // radiance texels per geometry cell (a power of two)
+  float texels_per_m = 0.0f;
+  int mip_count = 0;
+  const std::uint8_t* mip[kMaxMips] = {};
+  int mip_size[kMaxMips] = {};
+};
+}  // namespace detail
+
 struct TerrainConfig {
   std::uint64_t seed = 1;
   // The terrain is a square tile of 2^size_log2 texels that repeats with that period; the
@@ -104,12 +141,12 @@ class Terrain {
   int tile_mask_ = 0;
   double tile_m_ = 0.0;
   double inv_tile_m_ = 0.0;
-  // Per slope tile, dilated over its 3x3 neighbours: slope bound and highest surface point.
-  struct TileBound {
-    float slope;
-    float ceiling;
-  };
-  std::vector<TileBound> tile_bound_;  // tiles_ x tiles_
+  int tile_cells_log2_ = 0;
+  std::vector<detail::TileBound> tile_bound_;  // tiles_ x tiles_
+  // Highest surface point over each fine block's 3x3 neighbourhood (fine_per_side_^2).
+  int fine_log2_ = 0;  // a fine block is 2^this geometry cells
+  int fine_per_side_ = 0;
+  std::vector<float> fine_ceiling_;
   double min_h_ = 0.0;
   double max_h_ = 0.0;
 };
@@ -159,14 +196,10 @@ class Renderer {
   template <bool kAccumulate>
   void renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image,
                   ImageViewT<float> depth, int row_begin, int row_end);
-  // Distance along bearing (world frame direction d_w) from origin o_w, or < 0 on a miss.
-  double march(const Eigen::Vector3d& o_w, const Eigen::Vector3d& d_w) const;
-  // The same for n <= kLanes rays from one origin, stepped in lockstep (d: 3 doubles each).
-  static constexpr int kLanes = 8;
-  void marchLanes(const Eigen::Vector3d& o_w, const double* d_w, int n, double* t_out) const;
   Status checkViews(MutableImageView8 image, ImageViewT<float> depth) const;
 
   const Terrain& terrain_;
+  detail::MarchGrid grid_;
   CameraModel camera_;
   std::vector<float> bearings_;   // 3 floats per pixel, unit norm, camera frame
   std::vector<float> footprint_;  // pixel angular size (rad) per pixel
@@ -304,7 +337,7 @@ inline double Terrain::localSlopeBound(double x_m, double y_m) const {
 inline void Terrain::localBounds(double x_m, double y_m, double* slope, double* ceiling) const {
   const auto tx = detail::floorToInt(x_m * inv_tile_m_) & tile_mask_;
   const auto ty = detail::floorToInt(y_m * inv_tile_m_) & tile_mask_;
-  const TileBound& b = tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) +
+  const detail::TileBound& b = tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) +
                                    static_cast<std::size_t>(tx)];
   *slope = static_cast<double>(b.slope);
   *ceiling = static_cast<double>(b.ceiling);
