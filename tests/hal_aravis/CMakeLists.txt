@@ -13,4 +13,15 @@ if(TARGET flyvo::hal_aravis)
     target_compile_definitions(test_hal_capture_tool PRIVATE FLYVO_CAPTURE_BIN="$<TARGET_FILE:flyvo-capture>")
     add_dependencies(test_hal_capture_tool flyvo-capture)
   endif()
+
+  # flyvo-capture records the GigE simulator (in the test's own network namespace), then
+  # flyvo-replay reads the folder back: the real binaries, end to end.
+  if(TARGET flyvo-capture AND TARGET flyvo-replay)
+    flyvo_add_test(test_hal_capture_roundtrip SERIAL SOURCES test_capture_roundtrip.cpp
+                   LIBS flyvo::camera flyvo::io flyvo::hal_common flyvo::opencv_core flyvo::opencv_imgcodecs
+                   LABELS hal)
+    target_compile_definitions(test_hal_capture_roundtrip PRIVATE FLYVO_CAPTURE_BIN="$<TARGET_FILE:flyvo-capture>"
+                               FLYVO_REPLAY_BIN="$<TARGET_FILE:flyvo-replay>")
+    add_dependencies(test_hal_capture_roundtrip flyvo-capture flyvo-replay)
+  endif()
 endif()

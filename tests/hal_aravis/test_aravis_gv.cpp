@@ -3,93 +3,32 @@
 // main() (and before Aravis starts any thread), so the simulator and every packet — discovery
 // broadcasts included — stay inside it. The simulator is started and stopped by PID.
 #include <gtest/gtest.h>
-#include <net/if.h>
 #include <pthread.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/ioctl.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cstdio>
-#include <cstring>
 #include <string>
 #include <vector>
 
 #include "flyvo/hal/aravis_camera.h"
 #include "flyvo/hal/common/clock.h"
-
-extern char** environ;
+#include "gv_simulator.h"
 
 namespace flyvo::hal {
 namespace {
 
-// Set before main(): empty when the process is in its own namespace with loopback up.
-std::string g_namespace_error;
+using testsupport::kSimulator;
+using testsupport::Simulator;
+constexpr const char* kAddress = testsupport::kSimulatorAddress;
 
-bool enterPrivateNetwork() {
-  if (unshare(CLONE_NEWNET) != 0) {
-    g_namespace_error = std::string("unshare(CLONE_NEWNET) failed: ") + std::strerror(errno) +
-                        " (needs root or CAP_SYS_ADMIN)";
-    return false;
-  }
-  const int s = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  ifreq ifr{};
-  std::strncpy(ifr.ifr_name, "lo", IFNAMSIZ - 1);
-  bool ok = s >= 0 && ioctl(s, SIOCGIFFLAGS, &ifr) == 0;
-  ifr.ifr_flags = static_cast<short>(ifr.ifr_flags | IFF_UP);
-  ok = ok && ioctl(s, SIOCSIFFLAGS, &ifr) == 0;
-  if (!ok) g_namespace_error = std::string("cannot bring up lo in the new namespace: ") + std::strerror(errno);
-  if (s >= 0) close(s);
-  return ok;
-}
-const bool g_in_namespace = enterPrivateNetwork();
-
-constexpr const char* kSimulator = "arv-fake-gv-camera-0.8";
-constexpr const char* kAddress = "127.0.0.1";
-
-class Simulator {
- public:
-  ~Simulator() { stop(); }
-  // The simulator streams from a real-time thread when the test may use SCHED_FIFO, so a
-  // loaded machine does not starve the "camera".
-  bool start() {
-    char* argv[] = {const_cast<char*>(kSimulator), const_cast<char*>("-i"), const_cast<char*>(kAddress), nullptr};
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    sched_param param{};
-    param.sched_priority = kSimulatorPriority;
-    posix_spawnattr_setschedpolicy(&attr, SCHED_FIFO);
-    posix_spawnattr_setschedparam(&attr, &param);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSCHEDULER);
-    realtime_ = posix_spawnp(&pid_, kSimulator, nullptr, &attr, argv, environ) == 0;
-    posix_spawnattr_destroy(&attr);
-    if (!realtime_ && posix_spawnp(&pid_, kSimulator, nullptr, nullptr, argv, environ) != 0) {
-      pid_ = -1;
-      return false;
-    }
-    sleepForNs(300'000'000);  // let it bind its GVCP port
-    return true;
-  }
-  void stop(int sig = SIGTERM) {
-    if (pid_ <= 0) return;
-    kill(pid_, sig);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    pid_ = -1;
-  }
-  pid_t pid() const { return pid_; }
-  bool realtime() const { return realtime_; }
-
- private:
-  static constexpr int kSimulatorPriority = 20;
-  pid_t pid_ = -1;
-  bool realtime_ = false;
-};
+// Set before main() (and before Aravis starts any thread): empty when the process is in its
+// own namespace with loopback up.
+const std::string g_namespace_error = testsupport::enterPrivateNetwork();
+const bool g_in_namespace = g_namespace_error.empty();
 
 class HalAravisGv : public ::testing::Test {
  protected:

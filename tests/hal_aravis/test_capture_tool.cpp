@@ -1,7 +1,6 @@
 // flyvo-capture end to end: records from Aravis's in-process fake camera into an EuRoC folder
 // and reads it back; bad devices and mismatched calibrations fail with a clear message.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -9,13 +8,11 @@
 
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
+#include "tool_run.h"
 
 namespace {
 
-struct CaptureRun {
-  int rc = -1;
-  std::string output;
-};
+using CaptureRun = flyvo::hal::testsupport::ToolRun;
 
 // Under ThreadSanitizer the tool gets the same suppressions as the Aravis tests
 // (tsan_aravis.cpp): Aravis and GLib are not instrumented.
@@ -35,15 +32,7 @@ std::string sanitizerEnv() {
 }
 
 CaptureRun runCapture(const std::string& args) {
-  CaptureRun r;
-  const std::string cmd = sanitizerEnv() + "'" + FLYVO_CAPTURE_BIN + "' " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, p) != nullptr) r.output += buf;
-  const int status = pclose(p);
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+  return flyvo::hal::testsupport::runCommand(sanitizerEnv() + "'" + FLYVO_CAPTURE_BIN + "' " + args);
 }
 
 std::string freshDir(const char* name) {
