@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "alloc_counter.h"
 #include "flyvo/synth/synth_camera.h"
 
 namespace flyvo::hal {
@@ -75,6 +76,36 @@ TEST(SynthCamera, AdjustsToTheModelAndStreamsTheSequence) {
   }
   EXPECT_EQ(sequences, (std::vector<std::uint64_t>{0, 1, 3, 4, 6}));
   EXPECT_EQ(dropped, (std::vector<std::uint32_t>{0, 0, 1, 0, 1}));
+}
+
+// The capture loop's half of the zero-allocation rule: after configure() and start(), rendering
+// into a free buffer, handing it out and taking it back allocate nothing, dropped ticks
+// included.
+TEST(SynthCamera, DequeueRequeueLoopAllocatesNothing) {
+  synth::SequenceConfig c = config();
+  c.duration_s = 0.2;  // 14 ticks; with drop_every 3, 10 frames
+  SynthCamera cam(c);
+  StreamConfig sc;
+  sc.buffer_count = 3;
+  ASSERT_NE(cam.configure(sc).status, ConfigStatus::kInvalid);
+  ASSERT_TRUE(cam.start());
+  FrameView f;
+  ASSERT_EQ(cam.dequeue(0, &f), DequeueResult::kFrame);  // warm-up
+  cam.requeue(f);
+  int frames = 0;
+  std::uint32_t gaps = 0;
+  const testsupport::AllocWatch watch;
+  for (int i = 0; i < 8; ++i) {
+    FrameView g;
+    if (cam.dequeue(0, &g) != DequeueResult::kFrame) break;
+    ++frames;
+    gaps += g.meta.dropped_before;
+    cam.requeue(g);
+  }
+  const std::uint64_t allocations = watch.allocations();
+  EXPECT_EQ(frames, 8);
+  EXPECT_GE(gaps, 2u) << "the loop should have crossed dropped ticks";
+  EXPECT_EQ(allocations, 0u);
 }
 
 TEST(SynthCamera, RejectsBadRateAndStartBeforeConfigure) {
