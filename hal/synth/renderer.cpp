@@ -27,7 +27,7 @@ namespace flyvo::synth {
 
 namespace {
 
-constexpr int kLanes = 8;  // rays marched in lockstep
+constexpr int kLanes = 4;  // rays marched in lockstep, one per SIMD lane
 constexpr int kMaxSteps = 160;
 constexpr float kMaxRangeM = 500.0f;
 
@@ -188,8 +188,7 @@ inline void rotate(const FrameRays& f, const float* b, float* d) {
   for (int i = 0; i < 3; ++i) d[i] = f.R[3 * i] * b[0] + f.R[3 * i + 1] * b[1] + f.R[3 * i + 2] * b[2];
 }
 
-// One ray's marching state; several are stepped in lockstep so that their (latency-bound)
-// dependency chains overlap in the CPU.
+// One ray's set-up, before it goes into a SIMD lane.
 struct Ray {
   float du, dv, dz;        // per metre along the ray: cells, cells, metres
   float inv_du, inv_dv;    // 0 where du (dv) is 0
@@ -197,8 +196,6 @@ struct Ray {
   float max_step;          // keeps a step within one slope tile sideways
   float max_fine_step;     // keeps a fall within one fine block sideways
   float t;
-  float result;
-  int step;
   bool done;
 };
 
@@ -211,8 +208,6 @@ inline void startRay(const detail::MarchGrid& g, const FrameRays& f, const float
   r->inv_dv = r->dv != 0.0f ? 1.0f / r->dv : 0.0f;
   r->dxy = std::sqrt(d[0] * d[0] + d[1] * d[1]);
   r->t = 0.0f;
-  r->result = -1.0f;
-  r->step = 0;
   r->done = false;
   if (!(-r->dz + g.max_slope * r->dxy > 1e-9f)) {  // rises faster than any slope: never lands
     r->done = true;
@@ -227,102 +222,147 @@ inline void startRay(const detail::MarchGrid& g, const FrameRays& f, const float
   }
   r->max_step = r->dxy > 1e-12f ? g.tile_m / r->dxy : kMaxRangeM;
   r->max_fine_step = r->dxy > 1e-12f ? g.fine_m / r->dxy : kMaxRangeM;
-  if (!(r->dz < 0.0f)) return;
-  // Fall through the free air above the local ceilings, coarse then fine; a ceiling holds
-  // within one tile (block) sideways, which the step caps guarantee.
-  for (int i = 0; i < 8; ++i) {
-    const detail::TileBound& b =
-        tileAt(g, floorToIntF(f.u + r->t * r->du), floorToIntF(f.v + r->t * r->dv));
-    const float z = f.z + r->t * r->dz;
-    if (!(z > b.ceiling)) break;
-    const float drop = std::min((z - b.ceiling) / -r->dz, r->max_step);
-    r->t += drop;
-    if (drop < 1e-3f) break;
-  }
-  for (int i = 0; i < 8; ++i) {
-    const float c = fineCeilingAt(g, floorToIntF(f.u + r->t * r->du), floorToIntF(f.v + r->t * r->dv));
-    const float z = f.z + r->t * r->dz;
-    if (!(z > c)) break;
-    const float drop = std::min((z - c) / -r->dz, r->max_fine_step);
-    r->t += drop;
-    if (drop < 1e-4f) break;
-  }
 }
 
-inline void stepRay(const detail::MarchGrid& g, const FrameRays& f, Ray* r) {
-  const float t = r->t;
-  const float u = f.u + t * r->du, v = f.v + t * r->dv;
-  const int iu = floorToIntF(u), iv = floorToIntF(v);
-  const float a = u - static_cast<float>(iu), b = v - static_cast<float>(iv);
-  const float* row0 = g.height + static_cast<std::size_t>(iv & g.hmask) * static_cast<std::size_t>(g.hsize);
-  const float* row1 = g.height + static_cast<std::size_t>((iv + 1) & g.hmask) * static_cast<std::size_t>(g.hsize);
-  const int x0 = iu & g.hmask, x1 = (iu + 1) & g.hmask;
-  const float h00 = row0[x0], h10 = row0[x1], h01 = row1[x0], h11 = row1[x1];
-  const float ga = h10 - h00, gb = h01 - h00, gab = (h11 - h01) - ga;
-  const float z = f.z + t * r->dz;
-  const float fz = z - (h00 + ga * a + gb * b + gab * (a * b));
-  if ((r->step == 0 && fz < 0.0f) || r->step >= kMaxSteps) {  // under the ground, or lost
-    r->done = true;
-    return;
-  }
-  ++r->step;
-  if (!(fz > 0.0f)) {  // on the surface to rounding (the steps below never pass it)
-    r->done = true;
-    r->result = t;
-    return;
-  }
-  // Inside this cell f(t + s) = fz + p s + q s^2 exactly; its first positive root is the hit
-  // if it comes before the ray leaves the cell (s_exit).
-  const float p = r->dz - (ga * r->du + gb * r->dv + gab * (a * r->dv + b * r->du));
-  const float q = -gab * (r->du * r->dv);
-  float s_exit = kMaxRangeM;
-  if (r->du > 0.0f) s_exit = (1.0f - a) * r->inv_du;
-  if (r->du < 0.0f) s_exit = -a * r->inv_du;
-  if (r->dv > 0.0f) s_exit = std::min(s_exit, (1.0f - b) * r->inv_dv);
-  if (r->dv < 0.0f) s_exit = std::min(s_exit, -b * r->inv_dv);
-  const float disc = p * p - 4.0f * q * fz;
-  if (disc >= 0.0f) {
-    // 2 fz / (-p + sqrt(disc)) is the smallest positive root whenever the denominator is
-    // positive (q of either sign, or 0), and there is none otherwise.
-    const float den = std::sqrt(disc) - p;
-    if (den > 0.0f) {
-      const float s = 2.0f * fz / den;
-      if (s <= s_exit) {
-        r->done = true;
-        r->result = t + s;
-        return;
-      }
-    }
-  }
-  const detail::TileBound& tb = tileAt(g, iu, iv);
-  const float rate = -r->dz + tb.slope * r->dxy;
-  float step = rate > 1e-9f ? fz / rate : r->max_step;
-  // Above every surface point nearby, the ray may instead fall straight to that ceiling.
-  if (z > tb.ceiling && r->dz < 0.0f) step = std::max(step, (z - tb.ceiling) / -r->dz);
-  step = std::min(step, r->max_step);
-  const float fine = fineCeilingAt(g, iu, iv);
-  if (z > fine && r->dz < 0.0f) step = std::max(step, std::min((z - fine) / -r->dz, r->max_fine_step));
-  // The rest of this cell is free; the nudge (a few ulps of t) carries the ray into the next.
-  step = std::max(step, s_exit + 1e-5f + 2.5e-7f * t);
-  r->t = t + step;
-  if (r->t > kMaxRangeM) r->done = true;
+// Four rays per SIMD vector (GCC/Clang vector extensions: SSE2 on x86-64, NEON on ARM). Every
+// lane does exactly the IEEE operations, in the same order, that one scalar ray would, so the
+// bits do not depend on the vector width. Masks are 0 / -1 per lane.
+using v4f = float __attribute__((vector_size(16)));
+using v4i = std::int32_t __attribute__((vector_size(16)));
+static_assert(kLanes == 4, "one ray per lane of v4f");
+
+inline v4f splat(float x) { return v4f{x, x, x, x}; }
+inline v4i splatI(std::int32_t x) { return v4i{x, x, x, x}; }
+inline v4i floorV(v4f x) {
+  const v4i i = __builtin_convertvector(x, v4i);
+  return i + (__builtin_convertvector(i, v4f) > x);  // true is -1
+}
+inline v4f minV(v4f a, v4f b) { return b < a ? b : a; }  // std::min's choice
+inline v4f maxV(v4f a, v4f b) { return a < b ? b : a; }  // std::max's choice
+inline bool anyV(v4i m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
+inline v4f gatherF(const float* base, v4i index) {
+  return v4f{base[index[0]], base[index[1]], base[index[2]], base[index[3]]};
+}
+inline v4i tileIndex(const detail::MarchGrid& g, v4i iu, v4i iv) {
+  return ((iv >> g.tile_cells_log2) & g.tile_mask) * g.tiles_per_side + ((iu >> g.tile_cells_log2) & g.tile_mask);
+}
+inline v4i fineIndex(const detail::MarchGrid& g, v4i iu, v4i iv) {
+  return ((iv >> g.fine_log2) & g.fine_mask) * g.fine_per_side + ((iu >> g.fine_log2) & g.fine_mask);
 }
 
 // Up to kLanes rays (d: 3 floats each, world frame) from the frame's origin; t_out < 0 = miss.
 void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, int n, float* t_out) {
-  Ray r[kLanes];
-  for (int l = 0; l < n; ++l) startRay(g, f, d + 3 * l, &r[l]);
-  bool active = true;
-  while (active) {
-    active = false;
-    for (int l = 0; l < n; ++l) {
-      if (!r[l].done) {
-        stepRay(g, f, &r[l]);
-        active = true;
-      }
+  Ray r[kLanes] = {};
+  for (int l = 0; l < kLanes; ++l) {
+    if (l < n) {
+      startRay(g, f, d + 3 * l, &r[l]);
+    } else {
+      r[l].done = true;  // padding: all zeros, never active
     }
   }
-  for (int l = 0; l < n; ++l) t_out[l] = r[l].result;
+  v4f t, du, dv, dz, inv_du, inv_dv, dxy, max_step, max_fine;
+  v4i done;
+  for (int l = 0; l < kLanes; ++l) {
+    t[l] = r[l].t;
+    du[l] = r[l].du;
+    dv[l] = r[l].dv;
+    dz[l] = r[l].dz;
+    inv_du[l] = r[l].inv_du;
+    inv_dv[l] = r[l].inv_dv;
+    dxy[l] = r[l].dxy;
+    max_step[l] = r[l].max_step;
+    max_fine[l] = r[l].max_fine_step;
+    done[l] = r[l].done ? -1 : 0;
+  }
+  const v4f zero = splat(0.0f);
+  const v4f fu = splat(f.u), fv = splat(f.v), fz0 = splat(f.z);
+  const v4f neg_dz = -dz;
+  const v4i falls = ~done & (dz < zero);
+  // Fall through the free air above the local ceilings, coarse then fine, reading only the
+  // small tables; a ceiling holds within one tile (block) sideways, which the caps guarantee.
+  v4i falling = falls;
+  for (int i = 0; i < 8 && anyV(falling); ++i) {
+    const v4i ti = tileIndex(g, floorV(fu + t * du), floorV(fv + t * dv));
+    v4f ceiling;
+    for (int l = 0; l < kLanes; ++l) ceiling[l] = g.tiles[ti[l]].ceiling;
+    const v4f z = fz0 + t * dz;
+    const v4i fall = falling & (z > ceiling);
+    const v4f drop = minV((z - ceiling) / neg_dz, max_step);
+    t = fall ? t + drop : t;
+    falling = fall & ~(drop < splat(1e-3f));
+  }
+  falling = falls;
+  for (int i = 0; i < 8 && anyV(falling); ++i) {
+    const v4f ceiling = gatherF(g.fine_ceiling, fineIndex(g, floorV(fu + t * du), floorV(fv + t * dv)));
+    const v4f z = fz0 + t * dz;
+    const v4i fall = falling & (z > ceiling);
+    const v4f drop = minV((z - ceiling) / neg_dz, max_fine);
+    t = fall ? t + drop : t;
+    falling = fall & ~(drop < splat(1e-4f));
+  }
+
+  v4f result = splat(-1.0f);
+  v4i steps = splatI(0);
+  v4i active = ~done;
+  const v4i hmask = splatI(g.hmask);
+  while (anyV(active)) {
+    const v4f u = fu + t * du, v = fv + t * dv;
+    const v4i iu = floorV(u), iv = floorV(v);
+    const v4f a = u - __builtin_convertvector(iu, v4f), b = v - __builtin_convertvector(iv, v4f);
+    const v4i row0 = (iv & hmask) * g.hsize, row1 = ((iv + 1) & hmask) * g.hsize;
+    const v4i x0 = iu & hmask, x1 = (iu + 1) & hmask;
+    const v4f h00 = gatherF(g.height, row0 + x0), h10 = gatherF(g.height, row0 + x1);
+    const v4f h01 = gatherF(g.height, row1 + x0), h11 = gatherF(g.height, row1 + x1);
+    const v4f ga = h10 - h00, gb = h01 - h00, gab = (h11 - h01) - ga;
+    const v4f z = fz0 + t * dz;
+    const v4f fz = z - (h00 + ga * a + gb * b + gab * (a * b));
+    // Under the ground at the first lookup, or lost.
+    const v4i miss = active & (((steps == splatI(0)) & (fz < zero)) | (steps >= splatI(kMaxSteps)));
+    active &= ~miss;
+    steps = active ? steps + 1 : steps;
+    // On the surface to rounding (the steps below never pass it).
+    const v4i touch = active & ~(fz > zero);
+    result = touch ? t : result;
+    active &= ~touch;
+    // Inside this cell f(t + s) = fz + p s + q s^2 exactly; its first positive root is the hit
+    // if it comes before the ray leaves the cell (s_exit).
+    const v4f p = dz - (ga * du + gb * dv + gab * (a * dv + b * du));
+    const v4f q = -gab * (du * dv);
+    v4f s_exit = splat(kMaxRangeM);
+    s_exit = du > zero ? (1.0f - a) * inv_du : s_exit;
+    s_exit = du < zero ? -a * inv_du : s_exit;
+    s_exit = dv > zero ? minV(s_exit, (1.0f - b) * inv_dv) : s_exit;
+    s_exit = dv < zero ? minV(s_exit, -b * inv_dv) : s_exit;
+    const v4f disc = p * p - 4.0f * q * fz;
+    // 2 fz / (-p + sqrt(disc)) is the smallest positive root whenever the denominator is
+    // positive (q of either sign, or 0), and there is none otherwise.
+    v4f root = zero;
+    for (int l = 0; l < kLanes; ++l) root[l] = disc[l] >= 0.0f ? std::sqrt(disc[l]) : 0.0f;
+    const v4f den = root - p;
+    const v4f s = 2.0f * fz / den;
+    const v4i solved = active & (disc >= zero) & (den > zero) & (s <= s_exit);
+    result = solved ? t + s : result;
+    active &= ~solved;
+    // No root in the cell: the longest safe step.
+    const v4i ti = tileIndex(g, iu, iv);
+    v4f slope, ceiling;
+    for (int l = 0; l < kLanes; ++l) {
+      slope[l] = g.tiles[ti[l]].slope;
+      ceiling[l] = g.tiles[ti[l]].ceiling;
+    }
+    const v4f rate = neg_dz + slope * dxy;
+    v4f step = rate > splat(1e-9f) ? fz / rate : max_step;
+    // Above every surface point nearby, the ray may instead fall straight to that ceiling.
+    step = (z > ceiling) & (dz < zero) ? maxV(step, (z - ceiling) / neg_dz) : step;
+    step = minV(step, max_step);
+    const v4f fine = gatherF(g.fine_ceiling, fineIndex(g, iu, iv));
+    step = (z > fine) & (dz < zero) ? maxV(step, minV((z - fine) / neg_dz, max_fine)) : step;
+    // The rest of this cell is free; the nudge (a few ulps of t) carries the ray into the next.
+    step = maxV(step, s_exit + 1e-5f + 2.5e-7f * t);
+    t = active ? t + step : t;
+    active &= ~(t > splat(kMaxRangeM));
+  }
+  for (int l = 0; l < n; ++l) t_out[l] = result[l];
 }
 
 inline float bilinearTexel(const detail::MarchGrid& g, int level, float xt, float yt) {
