@@ -158,8 +158,11 @@ Status encodePng(ImageView8 image, int compression, std::vector<std::uint8_t>* p
     // Huffman-only deflate: on camera and rendered terrain images it is both faster (8 vs
     // 11 ms per 752x480 frame at level 1) and smaller (15%) than the default LZ77 strategy,
     // since grain-level texture leaves LZ77 few repeats to find.
-    const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, compression,
-                                     cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY};
+    std::vector<int> params = {cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY};
+    // Level 1 is the speed setting. Given no level, OpenCV uses zlib level 1 with libpng's
+    // Sub filter on every row instead of trying all five filters per row, which was half the
+    // encoding cost (37 of 71 M instructions per terrain frame) for files ~8% smaller.
+    if (compression != 1) params.insert(params.begin(), {cv::IMWRITE_PNG_COMPRESSION, compression});
     if (!cv::imencode(".png", mat, *png, params)) return Status(Errc::kIo, "PNG encoding failed");
   } catch (const cv::Exception& e) {
     return Status(Errc::kIo, std::string("PNG encoding failed: ") + e.what());
