@@ -33,7 +33,9 @@ ToolRun runTool(const std::string& binary, const std::string& args) {
 }
 
 std::string freshDir(const char* name) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
+  // The process id keeps concurrent runs (other build trees on the same machine) apart.
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / (std::string(name) + "_" + std::to_string(getpid()));
   std::filesystem::remove_all(dir);
   return dir.string();
 }

@@ -2,6 +2,7 @@
 // every frame, the calibration, and ground truth that is the scenario's camera trajectory.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -19,7 +20,9 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("flyvo_synth_dataset_" + name);
+  // The process id keeps concurrent runs (other build trees on the same machine) apart.
+  const fs::path p =
+      fs::temp_directory_path() / ("flyvo_synth_dataset_" + std::to_string(getpid()) + "_" + name);
   fs::remove_all(p);
   return p;
 }
