@@ -5,11 +5,13 @@
 #include <gtest/gtest.h>
 
 #include <cctype>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -26,7 +28,7 @@ namespace {
 // Set before main(), before any thread exists.
 std::string enterNetworkOrSayWhy() {
   std::string error;
-  return testsupport::enterPrivateNetwork(&error) ? std::string() : error;
+  return flyvo::testsupport::enterPrivateNetwork(&error) ? std::string() : error;
 }
 const std::string g_namespace_error = enterNetworkOrSayWhy();
 
@@ -60,14 +62,14 @@ long long jsonInt(const std::string& json, const std::string& key) {
 
 TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) {
   if (!g_namespace_error.empty()) GTEST_SKIP() << "no private network namespace: " << g_namespace_error;
-  testsupport::GvSimulator sim;
-  ASSERT_TRUE(sim.start()) << "cannot start " << testsupport::kGvSimulator << " (package aravis-tools)";
-  ASSERT_TRUE(testsupport::GvSimulator::waitForGvcpPort(std::chrono::seconds(10))) << "the simulator never bound its GVCP port";
+  flyvo::testsupport::GvSimulator sim;
+  ASSERT_TRUE(sim.start()) << "cannot start " << flyvo::testsupport::kGvSimulator << " (package aravis-tools)";
+  ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(std::chrono::seconds(10))) << "the simulator never bound its GVCP port";
 
   constexpr int kFrames = 120;
   const std::string rec = freshDir("flyvo_roundtrip_rec");
   // The simulator's ramp scales with exposure: a short one gives black frames.
-  const std::string capture_args = std::string("record --backend aravis --device ") + testsupport::kGvSimulatorAddress +
+  const std::string capture_args = std::string("record --backend aravis --device ") + flyvo::testsupport::kGvSimulatorAddress +
                                    " --out '" + rec + "' --uncalibrated --frames " + std::to_string(kFrames) +
                                    " --width 752 --height 480 --fps 70 --exposure-us 8000";
   // The simulator may take a moment to answer discovery after its start.
@@ -75,7 +77,7 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   for (int attempt = 0; attempt < 5; ++attempt) {
     cap = runTool(FLYVO_CAPTURE_BIN, capture_args);
     if (cap.rc == 0) break;
-    sleepForNs(500'000'000);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
   ASSERT_EQ(cap.rc, 0) << cap.output;
   EXPECT_NE(cap.output.find("recorded " + std::to_string(kFrames) + " frames"), std::string::npos) << cap.output;

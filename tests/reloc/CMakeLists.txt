@@ -16,7 +16,8 @@ target_compile_definitions(test_reloc_data PRIVATE
 # The trainer CLI runs as a real binary.
 flyvo_add_test(test_vocab_cli SOURCES test_vocab_cli.cpp LIBS flyvo::reloc flyvo::opencv_core LABELS data)
 add_dependencies(test_vocab_cli flyvo-vocab)
-target_compile_definitions(test_vocab_cli PRIVATE FLYVO_VOCAB_EXE="$<TARGET_FILE:flyvo-vocab>")
+target_compile_definitions(test_vocab_cli PRIVATE FLYVO_VOCAB_EXE="$<TARGET_FILE:flyvo-vocab>"
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
 
 # The relocaliser end to end on rendered terrain (kidnaps, unmapped terrain, bad input).
 flyvo_add_test(test_relocaliser

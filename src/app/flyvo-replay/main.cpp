@@ -483,6 +483,12 @@ int main(int argc, char** argv) {
                    r.reproject.attempts, r.reproject.fail_warp, r.reproject.fail_converge, r.reproject.fail_photo,
                    p.x(), p.y(), p.z());
     }
+    if (verbose && relocaliser && r.state == flyvo::frontend::TrackingState::kLost) {
+      const flyvo::reloc::RelocResult& rr = relocaliser->lastResult();
+      std::fprintf(stderr, "  reloc: %s (keyframe %lld, %d matches, %d inliers, rms %.2f px, bow %.3f; %d keyframes indexed)\n",
+                   rr.reason, static_cast<long long>(rr.keyframe_id), rr.matches, rr.inliers, rr.rms_px, rr.bow_score,
+                   relocaliser->relocaliser().size());
+    }
     if (r.state == flyvo::frontend::TrackingState::kLost && last_state != flyvo::frontend::TrackingState::kLost) {
       ++lost_events;
     }
