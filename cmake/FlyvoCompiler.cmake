@@ -45,6 +45,16 @@ function(flyvo_add_test name)
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
+# flyvo_test_runs_binary(test exe DEFINE): the test starts flyvo's binary `exe`. It is built
+# first, its path reaches the test as the string macro DEFINE, and the test builds the command
+# with flyvo::testsupport::binaryCommand(DEFINE) (tests/support/binary_command.h), which puts
+# the cross-compiling emulator in front when there is one.
+function(flyvo_test_runs_binary test exe define)
+  add_dependencies(${test} ${exe})
+  target_compile_definitions(${test} PRIVATE ${define}="$<TARGET_FILE:${exe}>")
+  target_link_libraries(${test} PRIVATE flyvo::test_binary_command)
+endfunction()
+
 # Every stage is a folder with its own CMakeLists.txt; a parent adds whichever exist, in name
 # order. Targets may link to targets of a later folder: CMake resolves names at generate time.
 macro(flyvo_add_subfolders)

@@ -6,5 +6,4 @@ flyvo_add_test(test_eval_report SOURCES test_eval_report.cpp
 # End-to-end runs of the flyvo-eval binary; it is built first so the test can call it.
 flyvo_add_test(test_eval_cli SOURCES test_eval_cli.cpp
   LIBS flyvo::eval flyvo::io flyvo::camera flyvo::opencv_core flyvo::opencv_imgcodecs LABELS integration)
-target_compile_definitions(test_eval_cli PRIVATE FLYVO_EVAL_EXE="$<TARGET_FILE:flyvo-eval>")
-add_dependencies(test_eval_cli flyvo-eval)
+flyvo_test_runs_binary(test_eval_cli flyvo-eval FLYVO_EVAL_EXE)

@@ -14,6 +14,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "binary_command.h"
 #include "eval_test_util.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/eval/eval.h"
@@ -44,7 +45,7 @@ class EvalCli : public ::testing::Test {
   }
 
   RunResult run(const std::vector<std::string>& args) const {
-    std::string cmd = "'" FLYVO_EVAL_EXE "'";
+    std::string cmd = testsupport::binaryCommand(FLYVO_EVAL_EXE);
     for (const std::string& a : args) cmd += " '" + a + "'";
     const fs::path log = dir_ / "output.txt";
     cmd += " > '" + log.string() + "' 2>&1";

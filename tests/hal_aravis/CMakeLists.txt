@@ -10,7 +10,6 @@ if(TARGET flyvo::hal_aravis)
   # flyvo-capture end to end, recording from the in-process fake.
   if(TARGET flyvo-capture)
     flyvo_add_test(test_hal_capture_tool SOURCES test_capture_tool.cpp LIBS flyvo::camera flyvo::io LABELS hal)
-    target_compile_definitions(test_hal_capture_tool PRIVATE FLYVO_CAPTURE_BIN="$<TARGET_FILE:flyvo-capture>")
-    add_dependencies(test_hal_capture_tool flyvo-capture)
+    flyvo_test_runs_binary(test_hal_capture_tool flyvo-capture FLYVO_CAPTURE_BIN)
   endif()
 endif()

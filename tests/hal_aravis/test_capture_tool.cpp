@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "binary_command.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
 
@@ -36,7 +37,7 @@ std::string sanitizerEnv() {
 
 CaptureRun runCapture(const std::string& args) {
   CaptureRun r;
-  const std::string cmd = sanitizerEnv() + "'" + FLYVO_CAPTURE_BIN + "' " + args + " 2>&1";
+  const std::string cmd = sanitizerEnv() + flyvo::testsupport::binaryCommand(FLYVO_CAPTURE_BIN) + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   if (p == nullptr) return r;
   char buf[512];

@@ -15,5 +15,4 @@ target_compile_definitions(test_reloc_data PRIVATE
 
 # The trainer CLI runs as a real binary.
 flyvo_add_test(test_vocab_cli SOURCES test_vocab_cli.cpp LIBS flyvo::reloc flyvo::opencv_core LABELS data)
-add_dependencies(test_vocab_cli flyvo-vocab)
-target_compile_definitions(test_vocab_cli PRIVATE FLYVO_VOCAB_EXE="$<TARGET_FILE:flyvo-vocab>")
+flyvo_test_runs_binary(test_vocab_cli flyvo-vocab FLYVO_VOCAB_EXE)

@@ -8,6 +8,7 @@
 #include <string>
 #include <unistd.h>
 
+#include "binary_command.h"
 #include "reloc_data_util.h"
 
 namespace {
@@ -21,7 +22,7 @@ struct CliRun {
 
 CliRun run(const std::string& args) {
   CliRun r;
-  const std::string cmd = std::string(FLYVO_VOCAB_EXE) + " " + args + " 2>&1";
+  const std::string cmd = flyvo::testsupport::binaryCommand(FLYVO_VOCAB_EXE) + " " + args + " 2>&1";
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;
   std::array<char, 4096> buf{};

@@ -1,5 +1,4 @@
 # Runs the flyvo-replay binary end to end on sequences rendered by the synth library.
 flyvo_add_test(test_replay_app SOURCES test_replay_app.cpp LIBS flyvo::synth LABELS pipeline)
-add_dependencies(test_replay_app flyvo-replay)
-target_compile_definitions(test_replay_app PRIVATE FLYVO_REPLAY_EXE="$<TARGET_FILE:flyvo-replay>")
+flyvo_test_runs_binary(test_replay_app flyvo-replay FLYVO_REPLAY_EXE)
 target_compile_definitions(test_replay_app PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")

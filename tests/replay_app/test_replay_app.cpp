@@ -12,6 +12,7 @@
 #include <sstream>
 #include <string>
 
+#include "binary_command.h"
 #include "flyvo/synth/synth.h"
 
 namespace fs = std::filesystem;
@@ -35,7 +36,7 @@ RunResult runReplay(const std::string& args, const fs::path& log_dir) {
   fs::create_directories(log_dir);
   const fs::path out = log_dir / "stdout.txt";
   const fs::path err = log_dir / "stderr.txt";
-  const std::string cmd = std::string("\"") + FLYVO_REPLAY_EXE + "\" " + args + " >\"" + out.string() + "\" 2>\"" +
+  const std::string cmd = flyvo::testsupport::binaryCommand(FLYVO_REPLAY_EXE) + " " + args + " >\"" + out.string() + "\" 2>\"" +
                           err.string() + "\"";
   const int status = std::system(cmd.c_str());
   RunResult r;

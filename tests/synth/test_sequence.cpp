@@ -16,6 +16,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "binary_command.h"
 #include "flyvo/synth/synth.h"
 
 namespace flyvo::synth {
@@ -325,7 +326,7 @@ TEST(SynthSequence, BadConfigAndUnwritableFolder) {
 
 int run(const std::string& args, std::string* output) {
   const fs::path log = scratch("cli_log");
-  const std::string cmd = std::string(FLYVO_SYNTH_EXE) + " " + args + " > " + log.string() + " 2>&1";
+  const std::string cmd = testsupport::binaryCommand(FLYVO_SYNTH_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   if (output != nullptr) *output = readFile(log);
   fs::remove(log);

@@ -10,6 +10,7 @@
 #include <map>
 #include <string>
 
+#include "binary_command.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/synth/synth.h"
 
@@ -25,7 +26,7 @@ fs::path scratch(const std::string& name) {
 }
 
 int runSynth(const std::string& args) {
-  const std::string cmd = std::string(FLYVO_SYNTH_EXE) + " " + args + " > /dev/null 2>&1";
+  const std::string cmd = testsupport::binaryCommand(FLYVO_SYNTH_EXE) + " " + args + " > /dev/null 2>&1";
   return std::system(cmd.c_str());
 }
 
