@@ -22,6 +22,19 @@ if(FLYVO_CPU)
   target_compile_options(flyvo_options INTERFACE ${FLYVO_CPU_FLAGS})
 endif()
 
+# A sysroot's include folders are the cross compiler's implicit ones. CMake reads them from the
+# compiler's -v output, but under ccache with base_dir that output names the sysroot relative to
+# a scratch folder, so they are missed; GTest's imported <sysroot>/usr/include then becomes an
+# -isystem ahead of the compiler's own glibc headers and breaks <mutex> and friends.
+if(CMAKE_SYSROOT)
+  foreach(_lang C CXX)
+    list(APPEND CMAKE_${_lang}_IMPLICIT_INCLUDE_DIRECTORIES ${CMAKE_SYSROOT}/usr/include)
+    if(CMAKE_LIBRARY_ARCHITECTURE)
+      list(APPEND CMAKE_${_lang}_IMPLICIT_INCLUDE_DIRECTORIES ${CMAKE_SYSROOT}/usr/include/${CMAKE_LIBRARY_ARCHITECTURE})
+    endif()
+  endforeach()
+endif()
+
 # Debug builds fill Eigen matrices with NaN so a matrix read before it is written shows up.
 target_compile_definitions(flyvo_options INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
 
