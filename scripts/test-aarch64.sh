@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The aarch64 stage of CI: prepares the arm64 sysroot, cross-builds flyvo for a Cortex-A72,
+# runs the whole test suite under qemu-aarch64, then checks that flyvo-replay built for ARM
+# gives the x86 build's trajectory on a short synthetic flight.
+#   scripts/test-aarch64.sh                  # preset "aarch64" (CI=true: "aarch64-ci", -Werror)
+#   FLYVO_NATIVE_BUILD=build/release scripts/test-aarch64.sh   # x86 build to compare against
+# The x86 binaries come from FLYVO_NATIVE_BUILD (default: the build scripts/test.sh made); when
+# they are missing, only flyvo-synth, flyvo-replay and flyvo-eval are built there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+ci=$([[ ${CI:-} == true ]] && echo true || echo false)
+preset=$($ci && echo aarch64-ci || echo aarch64)
+native_preset=$($ci && echo ci || echo release)
+native_build=${FLYVO_NATIVE_BUILD:-build/$native_preset}
+build=build/$preset
+
+stage_start=$SECONDS
+stage() {  # prints how long the previous stage took, then names the next one
+  local now=$SECONDS
+  [[ -n ${stage_name:-} ]] && echo "test-aarch64: $stage_name took $((now - stage_start)) s"
+  stage_name=$1
+  stage_start=$now
+  [[ -n $stage_name ]] && echo "test-aarch64: == $stage_name"
+  return 0
+}
+
+stage "sysroot"
+bash scripts/setup.sh  # the host tools and the x86 build's packages (does nothing when present)
+bash scripts/setup-aarch64.sh
+
+stage "cross-build ($preset)"
+cmake --preset "$preset"
+cmake --build --preset "$preset" -j "$(nproc)"
+file "$build/src/app/flyvo-replay/flyvo-replay"
+
+stage "tests under qemu-aarch64"
+# The junit file keeps each test's emulated time, for finding the heavy ones.
+ctest --preset "$preset" --output-junit ctest-junit.xml
+count=$(ctest --test-dir "$build" -N | sed -n 's/^Total Tests: *//p')
+echo "test-aarch64: $count tests passed under qemu-aarch64; the slowest:"
+# One <testcase name=".." ... time="seconds"> per test in the junit file.
+sed -n 's/.*<testcase name="\([^"]*\)".* time="\([0-9.]*\)".*/\2 \1/p' "$build/ctest-junit.xml" |
+  sort -rn | head -10 | awk '{ printf "  %7.1f s  %s\n", $1, $2 }'
+
+stage "x86 vs aarch64 replay"
+for exe in flyvo-synth flyvo-replay flyvo-eval; do
+  if [[ ! -x $native_build/src/app/$exe/$exe ]]; then
+    echo "test-aarch64: no x86 $exe in $native_build; building it"
+    [[ -f $native_build/CMakeCache.txt ]] || cmake --preset "$native_preset"
+    cmake --build "$native_build" -j "$(nproc)" --target flyvo-synth flyvo-replay flyvo-eval
+    break
+  fi
+done
+sysroot=$(sed -n 's/^FLYVO_SYSROOT:PATH=//p' "$build/CMakeCache.txt")
+emulator=(qemu-aarch64 -L "$sysroot")
+bash scripts/compare-replay.sh "$native_build/src/app" "$build/src/app" "${emulator[@]}"
+
+stage ""
