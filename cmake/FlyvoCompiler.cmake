@@ -22,6 +22,19 @@ if(FLYVO_CPU)
   target_compile_options(flyvo_options INTERFACE ${FLYVO_CPU_FLAGS})
 endif()
 
+# A sysroot's include folders are the cross compiler's implicit ones. CMake reads them from the
+# compiler's -v output, but under ccache with base_dir that output names the sysroot relative to
+# a scratch folder, so they are missed; GTest's imported <sysroot>/usr/include then becomes an
+# -isystem ahead of the compiler's own glibc headers and breaks <mutex> and friends.
+if(CMAKE_SYSROOT)
+  foreach(_lang C CXX)
+    list(APPEND CMAKE_${_lang}_IMPLICIT_INCLUDE_DIRECTORIES ${CMAKE_SYSROOT}/usr/include)
+    if(CMAKE_LIBRARY_ARCHITECTURE)
+      list(APPEND CMAKE_${_lang}_IMPLICIT_INCLUDE_DIRECTORIES ${CMAKE_SYSROOT}/usr/include/${CMAKE_LIBRARY_ARCHITECTURE})
+    endif()
+  endforeach()
+endif()
+
 # Debug builds fill Eigen matrices with NaN so a matrix read before it is written shows up.
 target_compile_definitions(flyvo_options INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
 
@@ -43,6 +56,16 @@ function(flyvo_add_test name)
   gtest_discover_tests(${name}
     PROPERTIES ENVIRONMENT "FLYVO_DATA_DIR=${FLYVO_DATA_DIR}" LABELS "${labels}" ${extra}
     DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# flyvo_test_runs_binary(test exe DEFINE): the test starts flyvo's binary `exe`. It is built
+# first, its path reaches the test as the string macro DEFINE, and the test builds the command
+# with flyvo::testsupport::binaryCommand(DEFINE) (tests/support/binary_command.h), which puts
+# the cross-compiling emulator in front when there is one.
+function(flyvo_test_runs_binary test exe define)
+  add_dependencies(${test} ${exe})
+  target_compile_definitions(${test} PRIVATE ${define}="$<TARGET_FILE:${exe}>")
+  target_link_libraries(${test} PRIVATE flyvo::test_binary_command)
 endfunction()
 
 # Every stage is a folder with its own CMakeLists.txt; a parent adds whichever exist, in name

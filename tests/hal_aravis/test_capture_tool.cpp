@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <string>
 
+#include "binary_command.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
 #include "tool_run.h"
@@ -32,7 +33,8 @@ std::string sanitizerEnv() {
 }
 
 CaptureRun runCapture(const std::string& args) {
-  return flyvo::hal::testsupport::runCommand(sanitizerEnv() + "'" + FLYVO_CAPTURE_BIN + "' " + args);
+  return flyvo::hal::testsupport::runCommand(sanitizerEnv() + flyvo::testsupport::binaryCommand(FLYVO_CAPTURE_BIN) +
+                                             " " + args);
 }
 
 std::string freshDir(const char* name) {
