@@ -172,9 +172,11 @@ Result<std::unique_ptr<ThreadedMapperLink>> ThreadedMapperLink::create(const Map
 
 ThreadedMapperLink::~ThreadedMapperLink() { stop(); }
 
-Status ThreadedMapperLink::start(void (*on_start)(void*), void* user, PerfCounter* update_counter) {
+Status ThreadedMapperLink::start(void (*on_start)(void*), void (*on_exit)(void*), void* user,
+                                 PerfCounter* update_counter) {
   if (thread_.joinable()) return {Errc::kInvalid, "mapper thread already running"};
   on_start_ = on_start;
+  on_exit_ = on_exit;
   on_start_user_ = user;
   update_counter_ = update_counter;
   stop_.store(false, std::memory_order_relaxed);
@@ -224,7 +226,10 @@ void ThreadedMapperLink::run() {
     const std::uint32_t seen = doorbell_.load(std::memory_order_acquire);
     std::int32_t i = -1;
     if (!jobs_.try_pop(i)) {
-      if (stop_.load(std::memory_order_acquire)) return;
+      if (stop_.load(std::memory_order_acquire)) {
+        if (on_exit_ != nullptr) on_exit_(on_start_user_);
+        return;
+      }
       doorbell_.wait(seen, std::memory_order_acquire);
       continue;
     }

@@ -130,6 +130,9 @@ struct Pipeline::Impl {
   void threadStart(const char* name) {
     if (config.on_thread_start != nullptr) config.on_thread_start(name, config.on_thread_start_user);
   }
+  void threadExit(const char* name) {
+    if (config.on_thread_exit != nullptr) config.on_thread_exit(name, config.on_thread_start_user);
+  }
 
   PipelineConfig config;
   hal::Camera& camera;
@@ -268,6 +271,7 @@ void Pipeline::Impl::cameraLoop() {
   camera.stop();
   camera_done.store(true, std::memory_order_release);
   frame_sem.release();
+  threadExit("camera");
 }
 
 void Pipeline::Impl::track(std::int32_t slot) {
@@ -357,6 +361,7 @@ void Pipeline::Impl::trackerLoop() {
   }
   tracker_done.store(true, std::memory_order_release);
   pose_sem.release();
+  threadExit("tracker");
 }
 
 void Pipeline::Impl::outputLoop() {
@@ -378,6 +383,7 @@ void Pipeline::Impl::outputLoop() {
     if (nowNs() - last_flush_ns >= period_ns) flushSinks();
   }
   flushSinks();
+  threadExit("output");
 }
 
 void Pipeline::Impl::runSequential() {
@@ -437,7 +443,8 @@ Status Pipeline::start() {
   m.running.store(true);
   if (m.mapper != nullptr) {
     static constexpr auto kOnMapper = [](void* user) { static_cast<Impl*>(user)->threadStart("mapper"); };
-    if (Status s = m.mapper->start(kOnMapper, &m, m.c_mapper); !s) return s;
+    static constexpr auto kOffMapper = [](void* user) { static_cast<Impl*>(user)->threadExit("mapper"); };
+    if (Status s = m.mapper->start(kOnMapper, kOffMapper, &m, m.c_mapper); !s) return s;
   }
   m.output_thread = std::thread([&m] { m.outputLoop(); });
   m.tracker_thread = std::thread([&m] { m.trackerLoop(); });

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -281,11 +282,21 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   const char* kThreads[] = {"tracker", "mapper", "output"};
   PipelineConfig c = baseConfig(true);
   c.on_thread_start = [](const char* name, void*) { (void)testsupport::registerThisThread(name); };
+  // Each thread's counts as it finishes its work, before its thread-local teardown (OpenCV's
+  // allocates): that is after the flight.
+  static testsupport::AllocCounts at_exit[3];
+  static const char* const kNames[] = {"tracker", "mapper", "output"};
+  c.on_thread_exit = [](const char* name, void*) {
+    for (int i = 0; i < 3; ++i) {
+      if (std::string_view(name) == kNames[i]) {
+        at_exit[i] = testsupport::registeredThreadAllocs(name).value_or(testsupport::AllocCounts{});
+      }
+    }
+  };
 
   struct WatchSink final : PoseSink {
     std::uint64_t count = 0, valid = 0, resets = 0;
     testsupport::AllocCounts at_warm_up[3]{};
-    testsupport::AllocCounts at_last[3]{};  // taken at the last pose: before the threads exit
     std::uint64_t last = 0;                 // the pose count of the last frame
     bool warm = false;
     std::int64_t rss_from = -1, rss_end = -1;
@@ -301,9 +312,6 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
         if (const char* trap = std::getenv("FLYVO_ALLOC_TRAP")) testsupport::reportRegisteredAllocations(std::atoi(trap));
       }
       if (count == kRssFrom) rss_from = residentBytes();
-      if (count == last) {
-        for (int i = 0; i < 3; ++i) at_last[i] = testsupport::registeredThreadAllocs(names[i]).value_or(testsupport::AllocCounts{});
-      }
       rss_end = residentBytes();
     }
   } sink;
@@ -321,13 +329,11 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   // Still the first map at the end: allocation-free tracking, not a re-initialising loop.
   EXPECT_EQ(sink.resets, 0u);
   EXPECT_GE(sink.valid, static_cast<std::uint64_t>(kFrames) - 120) << "valid poses " << sink.valid;
-  // (Thread exit itself allocates: OpenCV's thread-local storage is torn down then. That is
-  // after the flight, so the window ends at the last pose.)
   ASSERT_EQ(sink.count, sink.last);
   for (int i = 0; i < 3; ++i) {
     ASSERT_TRUE(testsupport::registeredThreadAllocs(kThreads[i])) << kThreads[i] << " never registered";
-    EXPECT_EQ(sink.at_last[i].allocations - sink.at_warm_up[i].allocations, 0u)
-        << kThreads[i] << " allocated " << (sink.at_last[i].bytes - sink.at_warm_up[i].bytes) << " bytes after warm-up";
+    EXPECT_EQ(at_exit[i].allocations - sink.at_warm_up[i].allocations, 0u)
+        << kThreads[i] << " allocated " << (at_exit[i].bytes - sink.at_warm_up[i].bytes) << " bytes after warm-up";
   }
   const double grew_mib = static_cast<double>(sink.rss_end - sink.rss_from) / (1024.0 * 1024.0);
   std::printf("resident: %.1f MiB at frame %llu, %.1f MiB at frame %llu (+%.3f MiB); peak %.1f MiB\n",

@@ -189,9 +189,9 @@ class ThreadedMapperLink final : public MapperLink {
   static Result<std::unique_ptr<ThreadedMapperLink>> create(const MapperConfig& config, const CameraModel& pinhole);
   ~ThreadedMapperLink() override;
 
-  // `on_start` (may be null) runs first on the mapper thread (naming, real-time settings, tests).
-  // `update_counter` (may be null) times each job.
-  Status start(void (*on_start)(void*), void* user, PerfCounter* update_counter);
+  // `on_start` and `on_exit` (may be null) run first and last on the mapper thread (naming,
+  // real-time settings, tests). `update_counter` (may be null) times each job.
+  Status start(void (*on_start)(void*), void (*on_exit)(void*), void* user, PerfCounter* update_counter);
   // Processes what was submitted, then joins.
   void stop();
 
@@ -221,6 +221,7 @@ class ThreadedMapperLink final : public MapperLink {
   std::atomic<std::uint64_t> submitted_{0}, skipped_{0}, dropped_{0};
   PerfCounter* update_counter_ = nullptr;
   void (*on_start_)(void*) = nullptr;
+  void (*on_exit_)(void*) = nullptr;
   void* on_start_user_ = nullptr;
   std::thread thread_;
 };

@@ -85,7 +85,10 @@ struct PipelineConfig {
   // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",
   // "output"); for instrumentation and tests. May be null.
   void (*on_thread_start)(const char* name, void* user) = nullptr;
-  void* on_thread_start_user = nullptr;
+  // Called last on each pipeline thread, after its final message and before the thread's
+  // own teardown (thread-local destructors, which may allocate). May be null.
+  void (*on_thread_exit)(const char* name, void* user) = nullptr;
+  void* on_thread_start_user = nullptr;  // passed to both hooks
 
   Status validate() const;
 };
