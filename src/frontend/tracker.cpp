@@ -371,8 +371,18 @@ Tracker::RelocOutcome Tracker::pollRelocalisation() {
     boot_level_[k] = 0;
     ++k;
   }
-  // The map is rebuilt around the request frame, in the same world and at the same scale.
   (void)pyramids_[cur_].copyFrom(reloc_pyr_);
+  // The map still held (the window around where tracking was lost) is tried first: reprojected
+  // from the recovered pose and refined by feature alignment and motion-only Gauss-Newton, it
+  // corrects the PnP pose directly and leaves a dense map to carry on with.
+  if (map_.numKeyframes() > 0 && refineAgainstMap(T_w_c.inverse())) {
+    cur_ = 1 - cur_;
+    state_ = TrackingState::kTracking;
+    reloc_pose_ = StampedPose{reloc_t_ns_, T_c_w_.inverse()};
+    return RelocOutcome::kResumed;
+  }
+  // Otherwise the map is rebuilt around the request frame from the inliers, in the same world
+  // and at the same scale.
   const Status s = bootstrap(reloc_frame_id_, reloc_t_ns_, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), k),
                              std::span<const Eigen::Vector3d>(boot_pw_.data(), k),
                              std::span<const int>(boot_level_.data(), k), config_.min_inliers);
@@ -380,6 +390,30 @@ Tracker::RelocOutcome Tracker::pollRelocalisation() {
   cur_ = 1 - cur_;
   reloc_pose_ = StampedPose{reloc_t_ns_, T_w_c};
   return RelocOutcome::kResumed;
+}
+
+bool Tracker::refineAgainstMap(const SE3& T_c_w_guess) {
+  const ReprojectStats rs = reprojector_.reproject(map_, pyramids_[cur_], T_c_w_guess, reloc_frame_id_, matches_);
+  const auto nm = static_cast<std::size_t>(rs.matches);
+  for (std::size_t i = 0; i < nm; ++i) {
+    const FeatureMatch& m = matches_[i];
+    pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
+  }
+  SE3 T_c_w = T_c_w_guess;
+  const PoseRefineStats ps = optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
+                                          std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, &T_c_w);
+  if (ps.inliers < config_.min_inliers) return false;
+  T_c_w_ = T_c_w;
+  n_last_ = 0;
+  for (std::size_t i = 0; i < nm; ++i) {
+    if (inlier_[i] && n_last_ < static_cast<int>(last_matches_.size())) {
+      last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
+    }
+  }
+  T_last_w_ = T_c_w_;
+  T_cur_last_ = SE3();
+  have_last_ = true;
+  return true;
 }
 
 int Tracker::insertConverged() {

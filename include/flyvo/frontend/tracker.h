@@ -179,6 +179,8 @@ class Tracker {
   void addKeyframe(FrameResult* result);
   int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
   void startSeeds(mapping::MapperJob* job);
+  // Relocalisation: the request frame (pyramids_[cur_]) against the map held, from a pose guess.
+  bool refineAgainstMap(const SE3& T_c_w_guess);
   void submitToMapper(bool is_keyframe, std::uint64_t frame_id);
   int insertConverged();
   // The frame as the front end sees it: img itself, or its pinhole resampling.
