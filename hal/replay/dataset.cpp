@@ -20,7 +20,8 @@ namespace fs = std::filesystem;
 const char* datasetFormatName(DatasetFormat format) {
   switch (format) {
     case DatasetFormat::kEuroc: return "EuRoC/ASL";
-    case DatasetFormat::kTum: return "TUM";
+    case DatasetFormat::kTum: return "TUM RGB-D";
+    case DatasetFormat::kTumMono: return "TUM monoVO";
     case DatasetFormat::kKitti: return "KITTI odometry";
     case DatasetFormat::kImageList: return "image list";
     case DatasetFormat::kUzhVamr: return "UZH VAMR";
@@ -414,6 +415,84 @@ Status openUzhVamr(const fs::path& root, const DatasetOptions& options, Dataset*
   return Status::ok();
 }
 
+// ---- TUM monoVO ---------------------------------------------------------------------------
+
+Status openTumMono(const fs::path& root, const DatasetOptions& options, Dataset* d) {
+  const fs::path images = root / "images";
+  if (!isDir(images)) {
+    if (isFile(root / "images.zip")) {
+      return Status(Errc::kNotFound, images.string() + ": missing; the sequence ships its images in images.zip: "
+                                                       "unzip it into images/ first");
+    }
+    return Status(Errc::kNotFound, images.string() + ": missing (TUM monoVO keeps its frames in images/)");
+  }
+  const std::string times = (root / "times.txt").string();
+  Result<io::TextFile> file = io::readTextFile(times);
+  if (!file) return file.status();
+  if (file->data.empty()) return Status(Errc::kInvalid, times + ": empty (no frames)");
+  // "<id> <t_s> [<exposure_ms>]"; the image is images/<id>.jpg (the release) or .png.
+  std::string ext;
+  std::vector<std::string_view> fields;
+  for (const io::TextLine& line : file->data) {
+    io::splitFields(line.text, &fields);
+    if (fields.size() < 2) {
+      return Status(Errc::kCorrupt, io::where(times, line.number) + ": expected '<image id> <timestamp s> "
+                                                                    "[<exposure ms>]', found " +
+                                        std::to_string(fields.size()) + " field(s)");
+    }
+    std::int64_t t_ns = 0;
+    if (!io::parseSecondsToNs(fields[1], &t_ns)) {
+      return Status(Errc::kCorrupt, io::where(times, line.number) + ": timestamp '" + std::string(fields[1]) +
+                                        "' is not a number of seconds");
+    }
+    const std::string id(fields[0]);
+    if (ext.empty()) {
+      for (const char* candidate : {".jpg", ".png"}) {
+        if (isFile(images / (id + candidate))) ext = candidate;
+      }
+    }
+    if (Status st = appendFrame(d, times, line.number, t_ns, (images / (id + (ext.empty() ? ".jpg" : ext))).string());
+        !st) {
+      return st;
+    }
+  }
+  if (ext.empty()) {
+    return Status(Errc::kNotFound, images.string() + ": none of the images listed in " + times +
+                                       " exists (looked for <id>.jpg and <id>.png)");
+  }
+  // Frames listed before the first image's extension was known got .jpg: redo them.
+  for (DatasetFrame& f : d->frames) {
+    if (isFile(f.image_path)) continue;
+    fs::path p(f.image_path);
+    p.replace_extension(ext);
+    f.image_path = p.string();
+  }
+  trimToExistingImages(d, times);
+
+  if (options.camera_yaml_path.empty()) {
+    Result<CameraModel> camera = loadTumMonoCamera((root / "camera.txt").string());
+    if (!camera) return camera.status();
+    d->camera = *camera;
+    d->calibration_path = (root / "camera.txt").string();
+  } else if (Status st = loadFlyvoCameraYaml(options.camera_yaml_path, d); !st) {
+    return st;
+  }
+  if (isFile(root / "pcalib.txt") || isFile(root / "vignette.png")) {
+    d->warnings.push_back(root.string() + ": pcalib.txt / vignette.png (photometric calibration) are not used");
+  }
+  // The release's ground truth covers only the first and last stretch of each sequence (the
+  // loop); finish() reports how many frames it spans.
+  std::string gt_path = options.groundtruth_path;
+  for (const char* name : {"groundtruthSync.txt", "groundtruth.txt"}) {
+    if (gt_path.empty() && isFile(root / name)) gt_path = (root / name).string();
+  }
+  if (gt_path.empty()) {
+    d->warnings.push_back(root.string() + ": no groundtruthSync.txt or groundtruth.txt");
+    return Status::ok();
+  }
+  return loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_b_c, d);
+}
+
 // ---- plain image list ---------------------------------------------------------------------
 
 Status openImageList(const fs::path& list, const DatasetOptions& options, Dataset* d) {
@@ -501,6 +580,9 @@ Result<Dataset> openDataset(const std::string& path, const DatasetOptions& optio
     } else if (isFile(root / "rgb.txt")) {
       d.format = DatasetFormat::kTum;
       status = openTum(root, options, &d);
+    } else if (isFile(root / "times.txt") && isFile(root / "camera.txt")) {
+      d.format = DatasetFormat::kTumMono;
+      status = openTumMono(root, options, &d);
     } else if (isFile(root / "times.txt") && isDir(root / options.kitti_image_folder)) {
       d.format = DatasetFormat::kKitti;
       status = openKitti(root, options, &d);
@@ -510,7 +592,8 @@ Result<Dataset> openDataset(const std::string& path, const DatasetOptions& optio
     } else {
       return Status(Errc::kUnsupported,
                     path + ": not a dataset flyvo knows (looked for mav0/" + options.euroc_camera +
-                        "/data.csv, rgb.txt, times.txt + " + options.kitti_image_folder + "/, images/ + K.txt)");
+                        "/data.csv, rgb.txt, times.txt + camera.txt, times.txt + " + options.kitti_image_folder +
+                        "/, images/ + K.txt)");
     }
   }
   if (!status) return status;

@@ -1,5 +1,6 @@
 #include "flyvo/camera/calibration.h"
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -211,6 +212,14 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
     return Status::ok();
   }
   if (Status s = readNumbers(dnode, path, "distortion_coefficients", -1, &d); !s) return s;
+  if (cam->distortion == DistortionModel::kFov) {
+    if (d.size() != 1) {
+      return {Errc::kInvalid, where(path, "distortion_coefficients") + " has " + std::to_string(d.size()) +
+                                  " numbers, fov expects 1 (omega, radians)"};
+    }
+    cam->d[0] = d[0];
+    return Status::ok();
+  }
   const char* expected =
       cam->distortion == DistortionModel::kRadTan ? "k1 k2 p1 p2" : "k1 k2 k3 k4";
   // OpenCV calibrations often carry a fifth radtan term k3 fixed at zero: harmless.
@@ -274,9 +283,10 @@ Result<DistortionModel> parseDistortionModel(std::string_view name) {
     return DistortionModel::kRadTan;
   }
   if (name == "equidistant" || name == "equi") return DistortionModel::kEquidistant;
+  if (name == "fov") return DistortionModel::kFov;
   return Status(Errc::kUnsupported,
                 "distortion model '" + std::string(name) +
-                    "' is unknown (expected none, radtan/radial-tangential or equidistant)");
+                    "' is unknown (expected none, radtan/radial-tangential, equidistant or fov)");
 }
 
 Result<CameraCalibration> loadEurocSensorYaml(const std::string& path) {
@@ -393,6 +403,90 @@ Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d
   return cam;
 }
 
+Result<CameraModel> loadTumMonoCamera(const std::string& path) {
+  if (Status s = checkReadableFile(path); !s) return s;
+  std::ifstream in(path);
+  if (!in) return Status(Errc::kIo, path + ": cannot open for reading");
+  std::string model_line, size_line;
+  if (!std::getline(in, model_line)) return Status(Errc::kInvalid, path + ": empty file (expected the camera model on line 1)");
+  if (!std::getline(in, size_line)) return Status(Errc::kInvalid, path + ":2: missing the image size line ('<width> <height>')");
+  const std::string at1 = path + ":1";
+  std::istringstream first(model_line);
+  std::string name;
+  first >> name;
+  // DSO writes the model name first; the oldest files (TUM monoVO) give five bare numbers: FOV.
+  const bool bare = !name.empty() && (std::isdigit(static_cast<unsigned char>(name[0])) || name[0] == '-' ||
+                                      name[0] == '.' || name[0] == '+');
+  std::string rest;
+  std::getline(first, rest);
+  std::vector<double> v;
+  if (Status s = parseNumbers(bare ? model_line : rest, at1, &v); !s) return s;
+  CameraModel cam;
+  std::size_t expected = 0;
+  if (bare) {
+    if (v.size() == 5) {
+      cam.distortion = DistortionModel::kFov;
+    } else if (v.size() == 8) {
+      cam.distortion = DistortionModel::kRadTan;
+    } else {
+      return Status(Errc::kInvalid, at1 + ": " + std::to_string(v.size()) +
+                                        " numbers without a model name; expected 5 (fx fy cx cy omega: FOV) or 8 "
+                                        "(fx fy cx cy k1 k2 p1 p2: RadTan)");
+    }
+    expected = v.size();
+  } else if (name == "FOV") {
+    cam.distortion = DistortionModel::kFov;
+    expected = 5;
+  } else if (name == "Pinhole") {
+    cam.distortion = DistortionModel::kNone;
+    expected = 5;  // fx fy cx cy 0
+  } else if (name == "RadTan" || name == "OpenCV") {
+    cam.distortion = DistortionModel::kRadTan;
+    expected = 8;
+  } else if (name == "EquiDistant" || name == "KannalaBrandt") {
+    cam.distortion = DistortionModel::kEquidistant;
+    expected = 8;
+  } else {
+    return Status(Errc::kUnsupported, at1 + ": camera model '" + name +
+                                          "' is unknown (expected FOV, Pinhole, RadTan, OpenCV, EquiDistant, "
+                                          "KannalaBrandt, or five bare FOV numbers)");
+  }
+  if (v.size() != expected) {
+    return Status(Errc::kInvalid, at1 + ": " + (bare ? std::string("FOV") : name) + " takes " +
+                                      std::to_string(expected) + " numbers, found " + std::to_string(v.size()));
+  }
+  std::vector<double> size;
+  if (Status s = parseNumbers(size_line, path + ":2", &size); !s) return s;
+  if (size.size() != 2 || size[0] != std::floor(size[0]) || size[1] != std::floor(size[1]) || size[0] < 1 ||
+      size[1] < 1 || size[0] > 1e5 || size[1] > 1e5) {
+    return Status(Errc::kInvalid, path + ":2: expected the image size as two whole numbers '<width> <height>'");
+  }
+  cam.width = static_cast<int>(size[0]);
+  cam.height = static_cast<int>(size[1]);
+  cam.fx = v[0];
+  cam.fy = v[1];
+  cam.cx = v[2];
+  cam.cy = v[3];
+  // DSO's convention: a principal point below 1 means intrinsics relative to the image size,
+  // with pixel (0, 0)'s corner at the origin, so the centre convention shifts by half a pixel.
+  if (cam.cx < 1.0 && cam.cy < 1.0) {
+    cam.fx *= cam.width;
+    cam.fy *= cam.height;
+    cam.cx = cam.cx * cam.width - 0.5;
+    cam.cy = cam.cy * cam.height - 0.5;
+  }
+  switch (cam.distortion) {
+    case DistortionModel::kFov: cam.d = {v[4], 0.0, 0.0, 0.0}; break;
+    case DistortionModel::kNone:
+      if (v[4] != 0.0) return Status(Errc::kInvalid, at1 + ": Pinhole's fifth number must be 0");
+      break;
+    case DistortionModel::kRadTan:
+    case DistortionModel::kEquidistant: cam.d = {v[4], v[5], v[6], v[7]}; break;
+  }
+  if (Status s = validateNamed(cam, at1); !s) return s;
+  return cam;
+}
+
 Result<CameraCalibration> loadCameraYaml(const std::string& path) {
   cv::FileStorage fs;
   if (Status s = openYaml(path, &fs); !s) return s;
@@ -437,7 +531,10 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
     fs << "distortion_model" << distortionModelName(cam.distortion);
     fs << "intrinsics"
        << "[:" << cam.fx << cam.fy << cam.cx << cam.cy << "]";
-    if (cam.distortion != DistortionModel::kNone) {
+    if (cam.distortion == DistortionModel::kFov) {
+      fs << "distortion_coefficients"
+         << "[:" << cam.d[0] << "]";
+    } else if (cam.distortion != DistortionModel::kNone) {
       fs << "distortion_coefficients"
          << "[:" << cam.d[0] << cam.d[1] << cam.d[2] << cam.d[3] << "]";
     }

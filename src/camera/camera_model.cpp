@@ -49,6 +49,19 @@ void equidistantPoly(const std::array<double, 4>& d, double theta, double* theta
   *dtheta_d = dpoly;
 }
 
+// A radial model (xd, yd) = s(r) (x, y) and its Jacobian s I + (s'(r) / r) [x y]^T [x y].
+void applyRadialScale(double s, double ds_over_r, double x, double y, double* xd, double* yd,
+                      Eigen::Matrix2d* J) {
+  *xd = s * x;
+  *yd = s * y;
+  if (J != nullptr) {
+    (*J)(0, 0) = s + ds_over_r * x * x;
+    (*J)(0, 1) = ds_over_r * x * y;
+    (*J)(1, 0) = (*J)(0, 1);
+    (*J)(1, 1) = s + ds_over_r * y * y;
+  }
+}
+
 // Equidistant distortion of a normalised point, with d(xd, yd)/d(x, y). False where theta_d
 // stops increasing with theta (the model is not invertible there).
 bool distortEquidistant(const std::array<double, 4>& d, double x, double y, double* xd, double* yd,
@@ -69,15 +82,28 @@ bool distortEquidistant(const std::array<double, 4>& d, double x, double y, doub
     const double dtheta_d_dr = dtheta_d / (1.0 + r2);
     ds_over_r = (dtheta_d_dr * r - theta_d) / (r2 * r);
   }
-  *xd = s * x;
-  *yd = s * y;
-  if (J != nullptr) {
-    (*J)(0, 0) = s + ds_over_r * x * x;
-    (*J)(0, 1) = ds_over_r * x * y;
-    (*J)(1, 0) = (*J)(0, 1);
-    (*J)(1, 1) = s + ds_over_r * y * y;
-  }
+  applyRadialScale(s, ds_over_r, x, y, xd, yd, J);
   return dtheta_d > 0.0;
+}
+
+// Field-of-view model: r_d = atan(a r) / omega with a = 2 tan(omega / 2). It increases with r
+// for every omega in (0, pi), so projection is always invertible.
+void distortFov(double omega, double x, double y, double* xd, double* yd, Eigen::Matrix2d* J) {
+  const double a = 2.0 * std::tan(0.5 * omega);
+  const double r2 = x * x + y * y;
+  const double r = std::sqrt(r2);
+  double s = 0.0, ds_over_r = 0.0;
+  if (r < 1e-8) {
+    // Series at r = 0: atan(a r) = a r - (a r)^3 / 3 + O(r^5).
+    s = a / omega * (1.0 - a * a * r2 / 3.0);
+    ds_over_r = -2.0 * a * a * a / (3.0 * omega);
+  } else {
+    const double r_d = std::atan(a * r) / omega;
+    const double dr_d_dr = a / (omega * (1.0 + a * a * r2));
+    s = r_d / r;
+    ds_over_r = (dr_d_dr * r - r_d) / (r2 * r);
+  }
+  applyRadialScale(s, ds_over_r, x, y, xd, yd, J);
 }
 
 bool finite(double v) { return std::isfinite(v); }
@@ -96,6 +122,7 @@ const char* distortionModelName(DistortionModel model) {
     case DistortionModel::kNone: return "none";
     case DistortionModel::kRadTan: return "radial-tangential";
     case DistortionModel::kEquidistant: return "equidistant";
+    case DistortionModel::kFov: return "fov";
   }
   return "unknown";
 }
@@ -125,6 +152,15 @@ Status CameraModel::validate() const {
     case DistortionModel::kNone:
     case DistortionModel::kRadTan:
     case DistortionModel::kEquidistant: break;
+    case DistortionModel::kFov:
+      if (!finite(d[0]) || !(d[0] > 0.0) || !(d[0] < 2.0 * kHalfPi)) {
+        return {Errc::kInvalid, "fov distortion omega = " + num(d[0]) +
+                                    " must be in (0, pi) radians"};
+      }
+      if (d[1] != 0.0 || d[2] != 0.0 || d[3] != 0.0) {
+        return {Errc::kInvalid, "fov distortion takes one coefficient (omega); coefficients 1..3 must be 0"};
+      }
+      break;
     default:
       return {Errc::kUnsupported,
               "distortion model " + std::to_string(static_cast<int>(distortion)) + " is unknown"};
@@ -156,6 +192,7 @@ bool CameraModel::project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv,
     case DistortionModel::kEquidistant:
       if (!distortEquidistant(d, x, y, &xd, &yd, J_d_ptr)) return false;
       break;
+    case DistortionModel::kFov: distortFov(d[0], x, y, &xd, &yd, J_d_ptr); break;
   }
   if (uv != nullptr) *uv = Eigen::Vector2d(fx * xd + cx, fy * yd + cy);
   if (J_uv_p != nullptr) {
@@ -263,6 +300,20 @@ bool CameraModel::unproject(const Eigen::Vector2d& uv, Eigen::Vector3d* bearing)
         const double s = std::sin(theta) / theta_d;
         *bearing = Eigen::Vector3d(xd * s, yd * s, std::cos(theta));
       }
+      return true;
+    }
+    case DistortionModel::kFov: {
+      // Closed form: r = tan(omega r_d) / (2 tan(omega / 2)). Pixels with omega r_d at or past
+      // pi/2 are rays at or beyond 90 degrees: no preimage in front of the camera.
+      const double omega = d[0];
+      const double r_d = std::sqrt(xd * xd + yd * yd);
+      if (r_d < 1e-15) {
+        if (bearing != nullptr) *bearing = Eigen::Vector3d(xd, yd, 1.0).normalized();
+        return true;
+      }
+      if (!(omega * r_d < kHalfPi)) return false;
+      const double r = std::tan(omega * r_d) / (2.0 * std::tan(0.5 * omega));
+      if (bearing != nullptr) *bearing = Eigen::Vector3d(xd * r / r_d, yd * r / r_d, 1.0).normalized();
       return true;
     }
   }

@@ -29,6 +29,7 @@ const char* eurocDistortionName(DistortionModel model) {
     case DistortionModel::kNone: return "none";
     case DistortionModel::kRadTan: return "radial-tangential";
     case DistortionModel::kEquidistant: return "equidistant";
+    case DistortionModel::kFov: return "fov";
   }
   return "none";
 }
@@ -90,9 +91,14 @@ std::string cameraSensorYaml(const EurocWriterOptions& o) {
     << "camera_model: pinhole\n"
     << "intrinsics: [" << num(c.fx) << ", " << num(c.fy) << ", " << num(c.cx) << ", " << num(c.cy)
     << "] #fu, fv, cu, cv\n"
-    << "distortion_model: " << eurocDistortionName(c.distortion) << "\n"
-    << "distortion_coefficients: [" << num(c.d[0]) << ", " << num(c.d[1]) << ", " << num(c.d[2]) << ", "
-    << num(c.d[3]) << "]\n";
+    << "distortion_model: " << eurocDistortionName(c.distortion) << "\n";
+  // Kalibr's fov model has one coefficient (omega); the others have four.
+  if (c.distortion == DistortionModel::kFov) {
+    s << "distortion_coefficients: [" << num(c.d[0]) << "]\n";
+  } else {
+    s << "distortion_coefficients: [" << num(c.d[0]) << ", " << num(c.d[1]) << ", " << num(c.d[2]) << ", "
+      << num(c.d[3]) << "]\n";
+  }
   return s.str();
 }
 

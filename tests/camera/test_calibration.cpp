@@ -164,8 +164,8 @@ TEST_F(CalibEurocBad, NonPositiveFocalLength) {
 }
 
 TEST_F(CalibEurocBad, UnknownDistortionModel) {
-  expectFailure(replaced(original(), "radial-tangential", "fov"), Errc::kUnsupported,
-                "'distortion_model'", "'fov'");
+  expectFailure(replaced(original(), "radial-tangential", "double-sphere"), Errc::kUnsupported,
+                "'distortion_model'", "'double-sphere'");
 }
 
 TEST_F(CalibEurocBad, UnsupportedCameraModel) {
@@ -469,7 +469,17 @@ TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
   pinhole.camera.cx = 601.8873;
   pinhole.camera.cy = 183.1104;
 
-  for (const CameraCalibration& c : {fisheye, pinhole}) {
+  CameraCalibration fov;
+  fov.camera.width = 1280;
+  fov.camera.height = 1024;
+  fov.camera.fx = 446.91584;
+  fov.camera.fy = 447.071232;
+  fov.camera.cx = 630.7192;
+  fov.camera.cy = 510.497504;
+  fov.camera.distortion = DistortionModel::kFov;
+  fov.camera.d = {0.933271, 0.0, 0.0, 0.0};
+
+  for (const CameraCalibration& c : {fisheye, pinhole, fov}) {
     const std::string path = (dir_ / "cam.yaml").string();
     ASSERT_TRUE(saveCameraYaml(path, c).isOk());
     Result<CameraCalibration> back = loadCameraYaml(path);
@@ -533,6 +543,74 @@ TEST_F(CalibCameraYaml, MissingKeyAndBadValues) {
 
 // ---- image size check --------------------------------------------------------------------
 
+// ---- TUM monoVO / DSO camera.txt ----------------------------------------------------------
+
+using CalibTumMono = CalibFiles;
+
+TEST_F(CalibTumMono, ReadsTheReleaseFormatWithRelativeIntrinsics) {
+  // TUM monoVO sequence_01's camera.txt: five bare numbers (FOV), relative to 1280x1024.
+  const std::string path = write("camera.txt",
+                                 "0.349153000000000\t0.436593000000000\t0.493140000000000\t0.499021000000000\t0."
+                                 "933271000000000\n1280 1024\ncrop\n640 480\n");
+  Result<CameraModel> cam = loadTumMonoCamera(path);
+  ASSERT_TRUE(cam.isOk()) << cam.status().toString();
+  EXPECT_EQ(cam->distortion, DistortionModel::kFov);
+  EXPECT_EQ(cam->width, 1280);
+  EXPECT_EQ(cam->height, 1024);
+  EXPECT_DOUBLE_EQ(cam->fx, 0.349153 * 1280);
+  EXPECT_DOUBLE_EQ(cam->fy, 0.436593 * 1024);
+  EXPECT_DOUBLE_EQ(cam->cx, 0.493140 * 1280 - 0.5);
+  EXPECT_DOUBLE_EQ(cam->cy, 0.499021 * 1024 - 0.5);
+  EXPECT_DOUBLE_EQ(cam->d[0], 0.933271);
+}
+
+TEST_F(CalibTumMono, ReadsNamedModelsInPixels) {
+  Result<CameraModel> radtan =
+      loadTumMonoCamera(write("radtan.txt", "RadTan 458.654 457.296 367.215 248.375 -0.28340811 0.07395907 "
+                                            "0.00019359 1.76187114e-05\n752 480\nnone\n752 480\n"));
+  ASSERT_TRUE(radtan.isOk()) << radtan.status().toString();
+  EXPECT_EQ(radtan->distortion, DistortionModel::kRadTan);
+  EXPECT_DOUBLE_EQ(radtan->fx, 458.654);
+  EXPECT_DOUBLE_EQ(radtan->cx, 367.215);
+  EXPECT_DOUBLE_EQ(radtan->d[3], 1.76187114e-05);
+  Result<CameraModel> equi = loadTumMonoCamera(
+      write("equi.txt", "EquiDistant 190.97 190.97 254.93 256.89 0.0034 0.0007 -0.0020 0.0002\n512 512\n"));
+  ASSERT_TRUE(equi.isOk()) << equi.status().toString();
+  EXPECT_EQ(equi->distortion, DistortionModel::kEquidistant);
+  EXPECT_DOUBLE_EQ(equi->d[2], -0.0020);
+  Result<CameraModel> pinhole = loadTumMonoCamera(write("pin.txt", "Pinhole 707.09 707.09 601.88 183.11 0\n1226 370\n"));
+  ASSERT_TRUE(pinhole.isOk()) << pinhole.status().toString();
+  EXPECT_EQ(pinhole->distortion, DistortionModel::kNone);
+}
+
+TEST_F(CalibTumMono, BadFilesNameTheLine) {
+  struct Case {
+    const char* text;
+    const char* expect;
+  };
+  const Case cases[] = {
+      {"", "empty"},
+      {"0.3 0.4 0.5 0.5 0.9\n", ":2: missing the image size"},
+      {"Kalibr 1 2 3 4 5\n640 480\n", ":1: camera model 'Kalibr' is unknown"},
+      {"RadTan 458 457 367 248 -0.28\n752 480\n", ":1: RadTan takes 8 numbers, found 5"},
+      {"0.3 0.4 0.5\n640 480\n", ":1: 3 numbers without a model name"},
+      {"FOV 300 300 320 x 0.9\n640 480\n", ":1: 'x' is not a number"},
+      {"FOV 300 300 320 240 0.9\n640\n", ":2: expected the image size"},
+      {"FOV 300 300 320 240 3.5\n640 480\n", "omega"},
+      {"Pinhole 300 300 320 240 0.1\n640 480\n", "fifth number must be 0"},
+  };
+  for (const Case& c : cases) {
+    const std::string path = write("camera.txt", c.text);
+    Result<CameraModel> cam = loadTumMonoCamera(path);
+    ASSERT_FALSE(cam.isOk()) << c.text;
+    EXPECT_TRUE(contains(cam.status().message(), c.expect)) << c.text << " -> " << cam.status().message();
+    EXPECT_TRUE(contains(cam.status().message(), path)) << cam.status().message();
+  }
+  Result<CameraModel> missing = loadTumMonoCamera((dir_ / "nope.txt").string());
+  ASSERT_FALSE(missing.isOk());
+  EXPECT_TRUE(contains(missing.status().message(), "nope.txt")) << missing.status().message();
+}
+
 TEST(CalibCheckImageSize, NamesTheImageAndBothSizes) {
   CameraModel cam;
   cam.width = 752;
@@ -569,13 +647,14 @@ TEST(CalibDistortionNames, ParsesKalibrAndRosNames) {
   EXPECT_EQ(*parseDistortionModel("plumb_bob"), DistortionModel::kRadTan);
   EXPECT_EQ(*parseDistortionModel("equidistant"), DistortionModel::kEquidistant);
   EXPECT_EQ(*parseDistortionModel("none"), DistortionModel::kNone);
-  Result<DistortionModel> bad = parseDistortionModel("fov");
+  EXPECT_EQ(*parseDistortionModel("fov"), DistortionModel::kFov);
+  Result<DistortionModel> bad = parseDistortionModel("double-sphere");
   ASSERT_FALSE(bad.isOk());
   EXPECT_EQ(bad.status().code(), Errc::kUnsupported);
-  EXPECT_TRUE(contains(bad.status().message(), "'fov'"));
+  EXPECT_TRUE(contains(bad.status().message(), "'double-sphere'"));
   // Every name the writer uses must parse back.
-  for (DistortionModel m :
-       {DistortionModel::kNone, DistortionModel::kRadTan, DistortionModel::kEquidistant}) {
+  for (DistortionModel m : {DistortionModel::kNone, DistortionModel::kRadTan, DistortionModel::kEquidistant,
+                            DistortionModel::kFov}) {
     Result<DistortionModel> r = parseDistortionModel(distortionModelName(m));
     ASSERT_TRUE(r.isOk());
     EXPECT_EQ(*r, m);

@@ -72,6 +72,21 @@ CameraModel strongFisheyeCam() {
   return cam;
 }
 
+// TUM monoVO sequence_01's camera.txt (FOV model, intrinsics relative to 1280x1024), in
+// pixels: fx = 0.349153 * 1280, cx = 0.493140 * 1280 - 0.5, and so on.
+CameraModel fovCam() {
+  CameraModel cam;
+  cam.width = 1280;
+  cam.height = 1024;
+  cam.fx = 446.91584;
+  cam.fy = 447.071232;
+  cam.cx = 630.7192;
+  cam.cy = 510.497504;
+  cam.distortion = DistortionModel::kFov;
+  cam.d = {0.933271, 0.0, 0.0, 0.0};
+  return cam;
+}
+
 CameraModel pinholeCam() {
   CameraModel cam;
   cam.width = 1226;
@@ -144,6 +159,25 @@ TEST(CameraProject, EquidistantMatchesOpenCvFisheye) {
                                cvD(cam));
     expectProjectMatches(cam, pts, cv_uv, 1e-9);
   }
+}
+
+TEST(CameraProject, FovMatchesHandWorkedValue) {
+  // (0.6, -0.3, 1.2): r = |(0.5, -0.25)| = 0.5590170, r_d = atan(2 r tan(omega / 2)) / omega
+  // = 0.5092727; pixel = f * (r_d / r) * (x, y) + c, worked out independently in Python.
+  Eigen::Vector2d uv;
+  ASSERT_TRUE(fovCam().project({0.6, -0.3, 1.2}, &uv));
+  EXPECT_NEAR(uv.x(), 850.4104830803155, 1e-9);
+  EXPECT_NEAR(uv.y(), 400.61366928698396, 1e-9);
+}
+
+TEST(CameraUnproject, FovRefusesRaysAtOrBeyondNinetyDegrees) {
+  // omega r_d = pi/2 is a ray parallel to the image plane; a pixel beyond has no preimage.
+  const CameraModel cam = fovCam();
+  const double r_d_edge = M_PI / 2.0 / cam.d[0];
+  Eigen::Vector3d f;
+  EXPECT_TRUE(cam.unproject({cam.cx + 0.999 * r_d_edge * cam.fx, cam.cy}, &f));
+  EXPECT_GT(f.z(), 0.0);
+  EXPECT_FALSE(cam.unproject({cam.cx + 1.001 * r_d_edge * cam.fx, cam.cy}, &f));
 }
 
 TEST(CameraProject, NoneIsPlainPinhole) {
@@ -247,6 +281,34 @@ TEST(CameraRoundTrip, StrongFisheyeWholeImage) {
   expectRoundTripOverImage(strongFisheyeCam(), 1.0);
 }
 
+TEST(CameraRoundTrip, FovWholeImageCircle) {
+  // TUM monoVO's wide lens: the image corners lie beyond omega r_d = pi/2 (rays past 90 deg,
+  // dark on the sensor). Pixels inside that circle round-trip; those outside are refused.
+  const CameraModel cam = fovCam();
+  const double r_d_edge = M_PI / 2.0 / cam.d[0];
+  int inside = 0, refused = 0;
+  for (int v = 0; v < cam.height; v += 2) {
+    for (int u = 0; u < cam.width; u += 2) {
+      const Eigen::Vector2d uv(u, v);
+      const double r_d = std::hypot((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy);
+      Eigen::Vector3d f;
+      const bool ok = cam.unproject(uv, &f);
+      if (r_d < r_d_edge * 0.999) {
+        ASSERT_TRUE(ok) << "pixel (" << u << ", " << v << ")";
+        Eigen::Vector2d back;
+        ASSERT_TRUE(cam.project(f, &back));
+        ASSERT_LT((back - uv).norm(), 1e-6) << "pixel (" << u << ", " << v << ")";
+        ++inside;
+      } else if (r_d > r_d_edge * 1.001) {
+        EXPECT_FALSE(ok) << "pixel (" << u << ", " << v << ") is beyond 90 degrees";
+        ++refused;
+      }
+    }
+  }
+  EXPECT_GT(inside, 250000);
+  EXPECT_GT(refused, 1000);
+}
+
 TEST(CameraRoundTrip, FisheyeWholeImageCircle) {
   // The corners of this 190-degree lens look behind the camera (theta >= 90 deg), which a
   // z-forward model cannot represent: those pixels must be refused, all others round-trip.
@@ -319,17 +381,27 @@ TEST(CameraJacobian, EquidistantMatchesCentralDifferences) {
   expectJacobianMatchesNumeric(fisheyeCam(), std::tan(80.0 * M_PI / 180.0), 6);
   expectJacobianMatchesNumeric(strongFisheyeCam(), 3.0, 7);
 }
-TEST(CameraJacobian, EquidistantOnTheOpticalAxis) {
-  // r = 0 is a special case in the formula (theta_d / r); the Jacobian must stay finite there.
-  const CameraModel cam = strongFisheyeCam();
+// On the optical axis (r = 0, a special case of every radial formula) the pixel is the
+// principal point and d(uv)/d(p) = f * s0 / z, with s0 the model's radial scale at r = 0.
+void expectOnAxisJacobian(const CameraModel& cam, double s0) {
   Eigen::Vector2d uv;
   Eigen::Matrix<double, 2, 3> J;
   ASSERT_TRUE(cam.project({0.0, 0.0, 2.0}, &uv, &J));
   EXPECT_NEAR(uv.x(), cam.cx, 1e-12);
   EXPECT_NEAR(uv.y(), cam.cy, 1e-12);
   Eigen::Matrix<double, 2, 3> expected;
-  expected << cam.fx / 2.0, 0.0, 0.0, 0.0, cam.fy / 2.0, 0.0;
+  expected << cam.fx * s0 / 2.0, 0.0, 0.0, 0.0, cam.fy * s0 / 2.0, 0.0;
   EXPECT_LT((J - expected).norm(), 1e-9) << J;
+}
+
+TEST(CameraJacobian, EquidistantOnTheOpticalAxis) { expectOnAxisJacobian(strongFisheyeCam(), 1.0); }
+
+TEST(CameraJacobian, FovMatchesCentralDifferences) {
+  expectJacobianMatchesNumeric(fovCam(), 2.5, 8);
+}
+TEST(CameraJacobian, FovOnTheOpticalAxis) {
+  const CameraModel cam = fovCam();
+  expectOnAxisJacobian(cam, 2.0 * std::tan(0.5 * cam.d[0]) / cam.d[0]);
 }
 
 TEST(CameraScaled, HalfResolutionMapsPixelCentres) {
@@ -377,16 +449,29 @@ TEST(CameraValidate, NamesTheFieldAtFault) {
   s = cam.validate();
   EXPECT_FALSE(s.isOk());
   EXPECT_NE(s.message().find("distortion"), std::string::npos) << s.message();
+
+  for (double omega : {0.0, -0.5, M_PI, 4.0}) {
+    cam = fovCam();
+    cam.d[0] = omega;
+    s = cam.validate();
+    EXPECT_EQ(s.code(), Errc::kInvalid) << omega;
+    EXPECT_NE(s.message().find("omega"), std::string::npos) << s.message();
+  }
+  cam = fovCam();
+  cam.d[1] = 0.1;
+  s = cam.validate();
+  EXPECT_NE(s.message().find("one coefficient"), std::string::npos) << s.message();
 }
 
 TEST(CameraModelName, KalibrNames) {
   EXPECT_STREQ(distortionModelName(DistortionModel::kNone), "none");
   EXPECT_STREQ(distortionModelName(DistortionModel::kRadTan), "radial-tangential");
   EXPECT_STREQ(distortionModelName(DistortionModel::kEquidistant), "equidistant");
+  EXPECT_STREQ(distortionModelName(DistortionModel::kFov), "fov");
 }
 
 TEST(CameraHotPath, ProjectAndUnprojectAllocateNothing) {
-  const CameraModel cams[] = {pinholeCam(), eurocCam0(), uzhCam(), fisheyeCam()};
+  const CameraModel cams[] = {pinholeCam(), eurocCam0(), uzhCam(), fisheyeCam(), fovCam()};
   double sum = 0.0;
   int ok = 0;
   testsupport::AllocWatch watch;

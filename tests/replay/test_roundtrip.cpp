@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstring>
 
 #include "flyvo/camera/calibration.h"
@@ -128,6 +129,57 @@ TEST_F(ReplayRoundTrip, TumFolderWithCameraYaml) {
   Image8 image;
   ASSERT_TRUE(loadFrame(*d, 3, &image).isOk());
   EXPECT_EQ(0, std::memcmp(image.data(), images_[3].data(), images_[3].width() * images_[3].height()));
+}
+
+TEST_F(ReplayRoundTrip, TumMonoFolderWithDsoCameraTxt) {
+  const fs::path root = dir_ / "sequence_01";
+  fs::create_directories(root / "images");
+  std::string times;
+  char id[16];
+  Trajectory gt;
+  for (std::size_t i = 0; i < kFrames; ++i) {
+    std::snprintf(id, sizeof(id), "%05zu", i);
+    if (i != 3) fs::copy_file(source_.frames[i * 7].image_path, root / "images" / (std::string(id) + ".png"));
+    const std::int64_t t_ns = 1'437'037'880'000'000'000 + 50'000'000LL * static_cast<std::int64_t>(i);
+    times += std::string(id) + " " + io::formatNsAsSeconds(t_ns) + " 16.3\n";
+    if (i < 2) gt.push_back({t_ns, bodyPose(i)});  // the release covers only the start and the end
+  }
+  test::spit(root / "times.txt", times);
+  ASSERT_TRUE(io::writeTum((root / "groundtruthSync.txt").string(), gt).isOk());
+  const CameraModel& c = source_.camera;
+  char camera[256];
+  std::snprintf(camera, sizeof(camera), "RadTan %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n%d %d\ncrop\n640 480\n",
+                c.fx, c.fy, c.cx, c.cy, c.d[0], c.d[1], c.d[2], c.d[3], c.width, c.height);
+  test::spit(root / "camera.txt", camera);
+
+  Result<Dataset> d = openDataset(root.string());
+  ASSERT_TRUE(d.isOk()) << d.status().toString();
+  EXPECT_EQ(d->format, DatasetFormat::kTumMono);
+  ASSERT_EQ(d->frames.size(), kFrames);
+  EXPECT_EQ(d->frames[1].t_ns - d->frames[0].t_ns, 50'000'000);
+  EXPECT_EQ(d->camera.distortion, DistortionModel::kRadTan);
+  EXPECT_EQ(d->camera.d[1], c.d[1]);
+  ASSERT_EQ(d->groundtruth.size(), 2u);
+  bool warned_gap = false, warned_span = false;
+  for (const std::string& w : d->warnings) {
+    warned_gap = warned_gap || w.find("00003.png") != std::string::npos;
+    warned_span = warned_span || w.find("spans 2 of 6") != std::string::npos;
+  }
+  EXPECT_TRUE(warned_gap);
+  EXPECT_TRUE(warned_span);
+  Image8 image;
+  ASSERT_TRUE(loadFrame(*d, 2, &image).isOk());
+  EXPECT_EQ(0, std::memcmp(image.data(), images_[2].data(), images_[2].width() * images_[2].height()));
+  const Status gap = loadFrame(*d, 3, &image);
+  EXPECT_EQ(gap.code(), Errc::kNotFound);
+  EXPECT_NE(gap.message().find("00003.png"), std::string::npos) << gap.message();
+
+  // As released, the images are still zipped: say what to do.
+  fs::rename(root / "images", root / "images_unpacked");
+  test::spit(root / "images.zip", "PK");
+  Result<Dataset> zipped = openDataset(root.string());
+  ASSERT_FALSE(zipped.isOk());
+  EXPECT_NE(zipped.status().message().find("unzip"), std::string::npos) << zipped.status().message();
 }
 
 TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {

@@ -1,7 +1,7 @@
 #pragma once
-// Calibration loaders: EuRoC/Kalibr sensor.yaml, KITTI calib.txt, UZH VAMR K.txt + D.txt, and
-// flyvo's own camera YAML (read and write). They run once at start-up, so they may allocate;
-// none throws. Every error names the file and the key or line at fault.
+// Calibration loaders: EuRoC/Kalibr sensor.yaml, KITTI calib.txt, UZH VAMR K.txt + D.txt, TUM
+// monoVO / DSO camera.txt, and flyvo's own camera YAML (read and write). They run once at
+// start-up, so they may allocate; none throws. Every error names the file and the key or line at fault.
 //
 // The YAML readers use cv::FileStorage, which treats a file without a leading `%YAML`
 // directive as XML; such files (Kalibr writes none) are read with `%YAML:1.0` put in front.
@@ -24,7 +24,7 @@ struct CameraCalibration {
 };
 
 // Kalibr / EuRoC / ROS names: "none", "radtan", "radial-tangential", "plumb_bob",
-// "equidistant", "equi". kUnsupported for anything else, naming it.
+// "equidistant", "equi", "fov" (one coefficient, omega). kUnsupported for anything else, naming it.
 Result<DistortionModel> parseDistortionModel(std::string_view name);
 
 // EuRoC `mav0/camN/sensor.yaml` (Kalibr's sensor definition, starting with `%YAML:1.0`):
@@ -43,6 +43,14 @@ Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view nam
 // for the course camera (fx, fy differ by 0.025%). The image size is passed by the caller.
 Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d_path, int width,
                                  int height);
+
+// TUM monoVO / DSO `camera.txt`: line 1 the model, either five bare numbers `fx fy cx cy omega`
+// (FOV, as TUM monoVO ships) or a name and its numbers (`FOV fx fy cx cy omega`, `Pinhole fx fy
+// cx cy 0`, `RadTan|OpenCV fx fy cx cy k1 k2 p1 p2`, `EquiDistant|KannalaBrandt fx fy cx cy k1 k2
+// k3 k4`); line 2 `<width> <height>`. Intrinsics with cx, cy < 1 are relative to the image size
+// (DSO's convention, pixel corner at 0). Lines 3-4, DSO's rectification target, are ignored:
+// flyvo resamples with its own undistorter.
+Result<CameraModel> loadTumMonoCamera(const std::string& path);
 
 // flyvo's camera YAML: width, height, camera_model (pinhole), distortion_model, intrinsics
 // [fx fy cx cy], distortion_coefficients (omitted for none), optional rate_hz, optional

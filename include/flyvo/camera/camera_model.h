@@ -1,7 +1,8 @@
 #pragma once
 // Camera projection models: pinhole with no distortion, pinhole + radial-tangential
-// (Kalibr `pinhole`/`radtan`, OpenCV's k1 k2 p1 p2), and equidistant fisheye (Kalibr
-// `equidistant`, OpenCV's cv::fisheye k1..k4). A plain value type: no virtual calls and no
+// (Kalibr `pinhole`/`radtan`, OpenCV's k1 k2 p1 p2), equidistant fisheye (Kalibr
+// `equidistant`, OpenCV's cv::fisheye k1..k4), and the field-of-view model of Devernay and
+// Faugeras (Kalibr `fov`, SVO's ATAN and DSO's FOV camera, as in TUM monoVO's camera.txt). A plain value type: no virtual calls and no
 // allocation in project/unproject, so the tracker can call it per pixel.
 
 #include <array>
@@ -11,7 +12,7 @@
 
 namespace flyvo {
 
-enum class DistortionModel { kNone, kRadTan, kEquidistant };
+enum class DistortionModel { kNone, kRadTan, kEquidistant, kFov };
 
 const char* distortionModelName(DistortionModel model);
 
@@ -23,7 +24,8 @@ struct CameraModel {
   double cx = 0.0;
   double cy = 0.0;
   DistortionModel distortion = DistortionModel::kNone;
-  // kRadTan: k1 k2 p1 p2. kEquidistant: k1 k2 k3 k4. kNone: unused.
+  // kRadTan: k1 k2 p1 p2. kEquidistant: k1 k2 k3 k4. kFov: omega (radians, in (0, pi)), then
+  // zeros: r_d = atan(2 r tan(omega / 2)) / omega on the normalised plane. kNone: unused.
   std::array<double, 4> d{};
 
   // Checks sizes, focal lengths and principal point; the message names what is wrong.

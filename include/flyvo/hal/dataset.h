@@ -11,6 +11,10 @@
 //              truth is the body (IMU) pose: T_w_c = T_w_b * T_b_c with T_b_c = cam0's T_BS.
 //   kTum       <root>/rgb.txt ("t_s path"), groundtruth.txt (TUM, camera poses), and a flyvo
 //              camera YAML (TUM has no standard one): <root>/camera.yaml or options.
+//   kTumMono   <root>/{times.txt ("id t_s [exposure_ms]"), images/<id>.jpg|png, camera.txt (DSO
+//              format: FOV, Pinhole, RadTan, EquiDistant)}, ground truth from
+//              groundtruthSync.txt or groundtruth.txt (TUM, camera poses; the release covers
+//              only the start and end of each sequence). Photometric calibration is not used.
 //   kKitti     <root>/{image_0/%06d.png, times.txt, calib.txt (P0)}, poses from
 //              options.groundtruth_path, <root>/poses/*.txt (if one) or
 //              <root>/../../poses/<root name>.txt. Frames past the last image are dropped.
@@ -36,7 +40,7 @@
 
 namespace flyvo::hal {
 
-enum class DatasetFormat { kEuroc, kTum, kKitti, kImageList, kUzhVamr };
+enum class DatasetFormat { kEuroc, kTum, kTumMono, kKitti, kImageList, kUzhVamr };
 
 const char* datasetFormatName(DatasetFormat format);
 
