@@ -2,6 +2,7 @@
 // simulator (over UDP, inside this process's own network namespace) into an EuRoC folder, and
 // flyvo-replay reads that folder back. The simulator's ramp is not trackable terrain, so the
 // replay is checked for loading every frame, not for poses.
+#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <cctype>
@@ -104,8 +105,14 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
     ASSERT_EQ(im.rows, 480);
     ASSERT_EQ(im.type(), CV_8UC1);
   }
-  const double mean_period_s = 1e-9 * static_cast<double>(t_ns.back() - t_ns.front()) / (kFrames - 1);
-  EXPECT_NEAR(1.0 / mean_period_s, 70.0, 7.0);
+  // The rate asked for reached the camera (the simulator's default is not 70 Hz). The median
+  // spacing, not the mean: on a loaded machine a frame the recorder missed leaves one double
+  // gap, which would pull the mean off while the camera kept its rate.
+  std::vector<std::int64_t> spacing;
+  for (std::size_t i = 1; i < t_ns.size(); ++i) spacing.push_back(t_ns[i] - t_ns[i - 1]);
+  std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2), spacing.end());
+  const double median_period_s = 1e-9 * static_cast<double>(spacing[spacing.size() / 2]);
+  EXPECT_NEAR(1.0 / median_period_s, 70.0, 7.0);
   auto calib = loadEurocSensorYaml(rec + "/mav0/cam0/sensor.yaml");
   ASSERT_TRUE(calib.isOk()) << calib.status().toString();
   EXPECT_EQ(calib->camera.width, 752);
