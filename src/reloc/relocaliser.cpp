@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <opencv2/calib3d.hpp>
@@ -66,7 +67,17 @@ Status RelocaliserConfig::validate() const {
   if (!in(direct_index_level, 0, 8)) return rangeError("direct_index_level", num(direct_index_level), "must be 0..8");
   if (!in(min_matches, 4, query_features))
     return rangeError("min_matches", num(min_matches), "must be 4..query_features (P3P needs 3 + 1)");
-  if (!in(min_inliers, 4, min_matches)) return rangeError("min_inliers", num(min_inliers), "must be 4..min_matches");
+  if (!in(min_ransac_inliers, 4, min_matches))
+    return rangeError("min_ransac_inliers", num(min_ransac_inliers), "must be 4..min_matches");
+  if (!in(min_inliers, min_ransac_inliers, query_features))
+    return rangeError("min_inliers", num(min_inliers), "must be min_ransac_inliers..query_features");
+  if (!in(guided_keyframes, 0, 1000)) return rangeError("guided_keyframes", num(guided_keyframes), "must be 0..1000");
+  if (!(guided_radius_px > 0.0 && guided_radius_px <= 64.0))
+    return rangeError("guided_radius_px", num(guided_radius_px), "must be in (0, 64] (pixels)");
+  if (!in(guided_max_hamming, 0, 256))
+    return rangeError("guided_max_hamming", num(guided_max_hamming), "must be 0..256");
+  if (!(guided_ratio > 0.0f && guided_ratio <= 1.0f))
+    return rangeError("guided_ratio", num(static_cast<double>(guided_ratio)), "must be in (0, 1]");
   if (!(min_inlier_ratio >= 0.0f && min_inlier_ratio <= 1.0f))
     return rangeError("min_inlier_ratio", num(static_cast<double>(min_inlier_ratio)), "must be in [0, 1]");
   if (!(ransac_px > 0.0)) return rangeError("ransac_px", num(ransac_px), "must be > 0 (pixels)");
@@ -157,6 +168,13 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->attempt_pw_.resize(qn);
   r->best_uv_.resize(qn);
   r->best_pw_.resize(qn);
+  r->grid_cols_ = (camera.width + kGridCellPx - 1) / kGridCellPx;
+  r->grid_rows_ = (camera.height + kGridCellPx - 1) / kGridCellPx;
+  r->grid_start_.resize(static_cast<std::size_t>(r->grid_cols_ * r->grid_rows_ + 1));
+  r->grid_items_.resize(qn);
+  r->near_.reserve(kfs);
+  r->guided_dist_.resize(qn);
+  r->guided_pw_.resize(qn);
   return r;
 }
 
@@ -310,6 +328,7 @@ RelocResult Relocaliser::relocalise(const ImageView8& img) {
     result.reason = "BoW transform failed";
     return result;
   }
+  if (config_.guided_keyframes > 0) buildQueryGrid(nq);
   QueryParams qp;
   qp.min_score = config_.min_bow_score;
   const int nc = db_->query(q_bow_, qp, candidates_);
@@ -394,7 +413,7 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
   }
   const int n_ransac = ok ? static_cast<int>(pnp_inliers_.size()) : 0;
   out->inliers = n_ransac;
-  if (n_ransac < config_.min_inliers) return kStageRansac;
+  if (n_ransac < config_.min_ransac_inliers) return kStageRansac;
   if (static_cast<float>(n_ransac) < config_.min_inlier_ratio * static_cast<float>(m)) return kStageRatio;
 
   for (int i = 0; i < n_ransac; ++i) {
@@ -402,19 +421,30 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
     refine_object_[static_cast<std::size_t>(i)] = pnp_object_[k];
     refine_image_[static_cast<std::size_t>(i)] = pnp_image_[k];
   }
-  try {
-    cv::solvePnPRefineLM(cv::Mat(n_ransac, 1, CV_64FC3, refine_object_.data()),
-                         cv::Mat(n_ransac, 1, CV_64FC2, refine_image_.data()), K, cv::noArray(), rvec, tvec);
-  } catch (const cv::Exception&) {
-    return kStageRefine;
-  }
   cv::Matx33d R;
   cv::Rodrigues(rvec, R);
   Eigen::Matrix3d R_c_w;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) R_c_w(r, c) = R(r, c);
-  const SE3 T_c_w(R_c_w, Eigen::Vector3d(tvec[0], tvec[1], tvec[2]));
-  if (!R_c_w.allFinite() || !T_c_w.translation().allFinite()) return kStageRefine;
+  if (!R_c_w.allFinite()) return kStageRefine;
+  SE3 T_c_w(Eigen::Quaterniond(R_c_w).normalized(), Eigen::Vector3d(tvec[0], tvec[1], tvec[2]));
+  if (!refinePose(n_ransac, &T_c_w)) return kStageRefine;
+
+  if (config_.guided_keyframes > 0) {
+    // The first pose rests on one keyframe's few matches; the neighbours' points projected
+    // with it give several times more, and two rounds of refinement (a loose gate first, for
+    // a first pose still off by a few pixels) settle the pose on them.
+    m = guidedMatches(T_c_w, slot);
+    out->matches = m;
+    for (const double gate : {2.0 * config_.ransac_px, config_.ransac_px}) {
+      const int n = selectWithin(m, T_c_w, gate);
+      if (n < config_.min_ransac_inliers) {
+        out->inliers = n;
+        return kStageRefinedInliers;
+      }
+      if (!refinePose(n, &T_c_w)) return kStageRefine;
+    }
+  }
 
   // Final inliers and RMS in pixels over all putative matches, against the refined pose.
   const double thr2 = config_.ransac_px * config_.ransac_px;
@@ -435,10 +465,141 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
   out->rms_px = inliers > 0 ? std::sqrt(sum2 / inliers) : 0.0;
   out->T_w_c = T_c_w.inverse();
   if (inliers < config_.min_inliers) return kStageRefinedInliers;
+  if (static_cast<float>(inliers) < config_.min_inlier_ratio * static_cast<float>(m)) return kStageRatio;
   if (out->rms_px > config_.max_rms_px) return kStageRms;
   out->success = true;
   out->reason = "ok";
   return kStageOk;
+}
+
+bool Relocaliser::refinePose(int n, SE3* T_c_w) {
+  const Eigen::Matrix3d R0 = T_c_w->rotationMatrix();
+  cv::Matx33d R;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R(r, c) = R0(r, c);
+  cv::Vec3d rvec;
+  cv::Rodrigues(R, rvec);
+  const Eigen::Vector3d t0 = T_c_w->translation();
+  cv::Vec3d tvec(t0.x(), t0.y(), t0.z());
+  try {
+    cv::solvePnPRefineLM(cv::Mat(n, 1, CV_64FC3, refine_object_.data()), cv::Mat(n, 1, CV_64FC2, refine_image_.data()),
+                         cv::Matx33d::eye(), cv::noArray(), rvec, tvec);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+  cv::Rodrigues(rvec, R);
+  Eigen::Matrix3d R_c_w;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R_c_w(r, c) = R(r, c);
+  const Eigen::Vector3d t(tvec[0], tvec[1], tvec[2]);
+  if (!R_c_w.allFinite() || !t.allFinite()) return false;
+  *T_c_w = SE3(Eigen::Quaterniond(R_c_w).normalized(), t);
+  return true;
+}
+
+int Relocaliser::selectWithin(int m, const SE3& T_c_w, double thr_px) {
+  const double thr2 = thr_px * thr_px;
+  int n = 0;
+  for (int i = 0; i < m; ++i) {
+    const auto fi = static_cast<std::size_t>(i);
+    Eigen::Vector2d uv;
+    if (!camera_.project(T_c_w * pnp_object_[fi], &uv) || (uv - pnp_uv_[fi]).squaredNorm() > thr2) continue;
+    refine_object_[static_cast<std::size_t>(n)] = pnp_object_[fi];
+    refine_image_[static_cast<std::size_t>(n)] = pnp_image_[fi];
+    ++n;
+  }
+  return n;
+}
+
+void Relocaliser::buildQueryGrid(int nq) {
+  std::fill(grid_start_.begin(), grid_start_.end(), 0);
+  const auto cellOf = [this](const Eigen::Vector2d& uv) {
+    const int cx = std::clamp(static_cast<int>(uv.x()) / kGridCellPx, 0, grid_cols_ - 1);
+    const int cy = std::clamp(static_cast<int>(uv.y()) / kGridCellPx, 0, grid_rows_ - 1);
+    return static_cast<std::size_t>(cy * grid_cols_ + cx);
+  };
+  for (int i = 0; i < nq; ++i) ++grid_start_[cellOf(q_uv_[static_cast<std::size_t>(i)]) + 1];
+  for (std::size_t c = 1; c < grid_start_.size(); ++c) grid_start_[c] += grid_start_[c - 1];
+  // Fill back to front, so each cell's range ends where the next one starts.
+  for (int i = nq - 1; i >= 0; --i) {
+    const std::size_t c = cellOf(q_uv_[static_cast<std::size_t>(i)]);
+    grid_items_[static_cast<std::size_t>(--grid_start_[c + 1])] = i;
+  }
+  // grid_start_[c + 1] now holds the start of cell c; shift so cell c spans [start[c], start[c+1]).
+  for (std::size_t c = 0; c + 1 < grid_start_.size(); ++c) grid_start_[c] = grid_start_[c + 1];
+  grid_start_.back() = nq;
+}
+
+int Relocaliser::guidedMatches(const SE3& T_c_w, int candidate_slot) {
+  const Eigen::Vector3d center = T_c_w.inverse().translation();
+  near_.clear();
+  for (std::size_t i = 0; i < slots_.size(); ++i) {
+    if (slots_[i].id < 0 || static_cast<int>(i) == candidate_slot) continue;
+    near_.emplace_back((slots_[i].T_w_c.translation() - center).squaredNorm(), static_cast<int>(i));
+  }
+  const std::size_t n_near = std::min(near_.size(), static_cast<std::size_t>(config_.guided_keyframes - 1));
+  std::partial_sort(near_.begin(), near_.begin() + static_cast<std::ptrdiff_t>(n_near), near_.end());
+  near_.resize(n_near);
+  near_.emplace_back(0.0, candidate_slot);
+
+  const int nq = q_feats_.size();
+  std::fill_n(guided_dist_.begin(), nq, std::numeric_limits<int>::max());
+  const double r = config_.guided_radius_px;
+  const double r2 = r * r;
+  const auto stride = static_cast<std::size_t>(config_.max_points_per_keyframe);
+  for (const auto& [d2, s] : near_) {
+    const auto base = static_cast<std::size_t>(s) * stride;
+    const int np = slots_[static_cast<std::size_t>(s)].points;
+    for (int j = 0; j < np; ++j) {
+      const Eigen::Vector3d& p_w = kf_p_w_[base + static_cast<std::size_t>(j)];
+      Eigen::Vector2d uv;
+      if (!camera_.project(T_c_w * p_w, &uv)) continue;
+      const int x0 = std::max(0, static_cast<int>((uv.x() - r) / kGridCellPx));
+      const int x1 = std::min(grid_cols_ - 1, static_cast<int>((uv.x() + r) / kGridCellPx));
+      const int y0 = std::max(0, static_cast<int>((uv.y() - r) / kGridCellPx));
+      const int y1 = std::min(grid_rows_ - 1, static_cast<int>((uv.y() + r) / kGridCellPx));
+      const OrbDescriptor& desc = kf_desc_[base + static_cast<std::size_t>(j)];
+      int best = std::numeric_limits<int>::max(), second = best, best_q = -1;
+      for (int cy = y0; cy <= y1; ++cy) {
+        for (int cx = x0; cx <= x1; ++cx) {
+          const auto cell = static_cast<std::size_t>(cy * grid_cols_ + cx);
+          for (std::int32_t k = grid_start_[cell]; k < grid_start_[cell + 1]; ++k) {
+            const auto q = static_cast<std::size_t>(grid_items_[static_cast<std::size_t>(k)]);
+            if (q_norm_ok_[q] == 0 || (q_uv_[q] - uv).squaredNorm() > r2) continue;
+            const int d = hammingDistance(desc, q_feats_.descriptors[q]);
+            if (d < best) {
+              second = best;
+              best = d;
+              best_q = static_cast<int>(q);
+            } else if (d < second) {
+              second = d;
+            }
+          }
+        }
+      }
+      if (best_q < 0 || best > config_.guided_max_hamming) continue;
+      if (second != std::numeric_limits<int>::max() &&
+          !(static_cast<float>(best) < config_.guided_ratio * static_cast<float>(second)))
+        continue;
+      // One map point per query corner: the same point seen from several keyframes lands on
+      // the same corner, and only its closest description counts.
+      const auto q = static_cast<std::size_t>(best_q);
+      if (best < guided_dist_[q]) {
+        guided_dist_[q] = best;
+        guided_pw_[q] = p_w;
+      }
+    }
+  }
+  int m = 0;
+  for (int i = 0; i < nq; ++i) {
+    const auto q = static_cast<std::size_t>(i);
+    if (guided_dist_[q] == std::numeric_limits<int>::max()) continue;
+    const auto k = static_cast<std::size_t>(m++);
+    pnp_object_[k] = guided_pw_[q];
+    pnp_image_[k] = q_norm_[q];
+    pnp_uv_[k] = q_uv_[q];
+  }
+  return m;
 }
 
 }  // namespace flyvo::reloc

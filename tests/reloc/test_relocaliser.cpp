@@ -388,10 +388,20 @@ TEST(RelocaliserMatching, KeyframeImageRelocalisesOntoItsPoseAtEveryLevel) {
 TEST(RelocaliserCreate, BadConfigCameraOrVocabularyIsNamed) {
   const CameraModel cam = testing::pinholeCamera();
   RelocaliserConfig c;
-  c.min_inliers = c.min_matches + 1;
+  c.min_ransac_inliers = c.min_matches + 1;
   auto r = Relocaliser::create(c, shippedVocabulary(), cam);
   ASSERT_FALSE(r);
+  EXPECT_NE(r.status().message().find("relocaliser.min_ransac_inliers"), std::string::npos) << r.status().message();
+  c = RelocaliserConfig{};
+  c.min_inliers = c.min_ransac_inliers - 1;  // the final test may not be looser than the first
+  r = Relocaliser::create(c, shippedVocabulary(), cam);
+  ASSERT_FALSE(r);
   EXPECT_NE(r.status().message().find("relocaliser.min_inliers"), std::string::npos) << r.status().message();
+  c = RelocaliserConfig{};
+  c.guided_radius_px = 0.0;
+  r = Relocaliser::create(c, shippedVocabulary(), cam);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.status().message().find("relocaliser.guided_radius_px"), std::string::npos) << r.status().message();
 
   CameraModel tiny = cam;
   tiny.width = 40;

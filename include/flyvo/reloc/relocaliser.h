@@ -10,9 +10,14 @@
 //                 Hamming matching with the ratio test against its map points (within
 //                 level-1 vocabulary nodes by default) -> PnP-RANSAC
 //                 (AP3P or P3P) -> Levenberg-Marquardt refinement of the pose on the inliers
-//                 -> acceptance tests (inliers, inlier ratio, reprojection RMS). The candidate
-//                 with the most accepted inliers wins. False relocalisation is worse than
-//                 none, so the defaults are strict.
+//                 -> guided matching (ORB-SLAM's search by projection): the map points of the
+//                 guided_keyframes keyframes nearest to that pose are projected into the
+//                 query and matched by descriptor within guided_radius_px -> refinement on
+//                 those -> strict acceptance tests (inliers, inlier ratio, reprojection RMS).
+//                 The candidate with the most accepted inliers wins. False relocalisation is
+//                 worse than none, so the final tests are strict; only the first, putative
+//                 stage (min_matches, min_ransac_inliers) is loose, because one keyframe of
+//                 the VO's map holds ~150 points and a kidnapped view shares a part of them.
 //
 // Fixed memory: create() sizes every flyvo buffer (keyframe slots, descriptors, points, BoW
 // vectors, the database, match and PnP scratch). OpenCV allocates inside cv::ORB and
@@ -54,7 +59,7 @@ struct RelocaliserConfig {
   int max_keyframes = 200;            // keyframe slots (oldest evicted when full)
   int max_points_per_keyframe = 300;  // map points described per keyframe (the first ones given)
   int descriptors_per_keyframe = 500; // map points + extra ORB corners, for the BoW vector
-  int query_features = 500;           // ORB corners of the lost frame
+  int query_features = 1000;          // ORB corners of the lost frame
   int min_keyframe_points = 20;       // a keyframe with fewer described map points is refused
   // A map point whose world position, seen from the keyframe's pose, lands farther than this
   // from its pixel (or behind the camera) is inconsistent input and is left out.
@@ -69,9 +74,17 @@ struct RelocaliserConfig {
   // nodes) compares ~10x fewer pairs than 0 and keeps ~90% of the matches on the revisit
   // kidnaps; level 2 keeps only ~65% and starts to fail queries.
   int direct_index_level = 1;
-  int min_matches = 30;               // putative matches needed before RANSAC
-  int min_inliers = 30;               // after refinement
-  float min_inlier_ratio = 0.3f;      // inliers / putative matches
+  int min_matches = 15;               // putative matches with the candidate needed before RANSAC
+  int min_ransac_inliers = 12;        // RANSAC inliers needed to go on to guided matching
+  int min_inliers = 30;               // final, after guided matching and refinement
+  float min_inlier_ratio = 0.3f;      // inliers / putative matches, after RANSAC and at the end
+  // Guided matching: the map points of this many keyframes nearest to the first pose (the
+  // candidate always among them) are projected into the query; 0 turns it off (the final
+  // tests then run on the candidate's own matches).
+  int guided_keyframes = 15;
+  double guided_radius_px = 8.0;      // search radius around each projection, level-0 pixels
+  int guided_max_hamming = 64;
+  float guided_ratio = 0.9f;          // best < ratio * second best among query corners in the radius
   double ransac_px = 2.0;             // RANSAC and final inlier threshold, level-0 pixels
   double max_rms_px = 1.2;            // reprojection RMS over the final inliers
   int ransac_iterations = 500;
@@ -150,6 +163,15 @@ class Relocaliser {
   // Verifies one candidate; fills `out` (success or the reason it failed) and returns the
   // failure stage (higher = got further) for picking the most informative reason.
   int verify(int slot, double bow_score, RelocResult* out);
+  // Buckets the query's corners into grid_cell_px cells for the guided search.
+  void buildQueryGrid(int nq);
+  // Replaces the putative matches (pnp_*) by those found by projecting the map points of the
+  // keyframes nearest to T_c_w into the query; returns their count.
+  int guidedMatches(const SE3& T_c_w, int candidate_slot);
+  // Levenberg-Marquardt on the first n refine_* pairs, from and into T_c_w. False on failure.
+  bool refinePose(int n, SE3* T_c_w);
+  // Copies the pnp_* matches that reproject within thr_px under T_c_w into refine_*; returns how many.
+  int selectWithin(int m, const SE3& T_c_w, double thr_px);
 
   RelocaliserConfig config_;
   const Vocabulary& voc_;
@@ -190,6 +212,15 @@ class Relocaliser {
   std::vector<int> pnp_inliers_;
   std::vector<Eigen::Vector3d> refine_object_;
   std::vector<Eigen::Vector2d> refine_image_;
+  // Guided matching scratch: the query's corners by grid cell (counting sort), the nearest
+  // keyframes, and per query corner the best map point found so far.
+  static constexpr int kGridCellPx = 16;
+  int grid_cols_ = 0, grid_rows_ = 0;
+  std::vector<std::int32_t> grid_start_;   // cells + 1
+  std::vector<std::int32_t> grid_items_;   // query corner indices, by cell
+  std::vector<std::pair<double, int>> near_;
+  std::vector<int> guided_dist_;
+  std::vector<Eigen::Vector3d> guided_pw_;
   // Final inliers of the candidate being verified, and of the best accepted one.
   std::vector<Eigen::Vector2d> attempt_uv_, best_uv_;
   std::vector<Eigen::Vector3d> attempt_pw_, best_pw_;
