@@ -372,24 +372,28 @@ Tracker::RelocOutcome Tracker::pollRelocalisation() {
     ++k;
   }
   (void)pyramids_[cur_].copyFrom(reloc_pyr_);
-  // The map still held (the window around where tracking was lost) is tried first: reprojected
-  // from the recovered pose and refined by feature alignment and motion-only Gauss-Newton, it
-  // corrects the PnP pose directly and leaves a dense map to carry on with.
+  // The map is rebuilt around the request frame from the relocaliser's inliers: points of
+  // the keyframes it indexed (the map where the camera is now), in the same world and at the
+  // same scale. The window still held was built where tracking was lost, possibly far away
+  // and after the drift since the place was first mapped; refining the recovered pose against
+  // it pulls the pose onto that drift (on the revisit kidnaps the error grew from 1-3 cm to
+  // 0.1-0.2 m that way), so it is only the fallback when the inliers are too few to track.
+  // (The count is checked here so that a refusal builds no error message on this thread.)
+  if (static_cast<int>(k) >= config_.min_inliers &&
+      bootstrap(reloc_frame_id_, reloc_t_ns_, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), k),
+                std::span<const Eigen::Vector3d>(boot_pw_.data(), k), std::span<const int>(boot_level_.data(), k),
+                config_.min_inliers)) {
+    cur_ = 1 - cur_;
+    reloc_pose_ = StampedPose{reloc_t_ns_, T_w_c};
+    return RelocOutcome::kResumed;
+  }
   if (map_.numKeyframes() > 0 && refineAgainstMap(T_w_c.inverse())) {
     cur_ = 1 - cur_;
     state_ = TrackingState::kTracking;
     reloc_pose_ = StampedPose{reloc_t_ns_, T_c_w_.inverse()};
     return RelocOutcome::kResumed;
   }
-  // Otherwise the map is rebuilt around the request frame from the inliers, in the same world
-  // and at the same scale.
-  const Status s = bootstrap(reloc_frame_id_, reloc_t_ns_, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), k),
-                             std::span<const Eigen::Vector3d>(boot_pw_.data(), k),
-                             std::span<const int>(boot_level_.data(), k), config_.min_inliers);
-  if (!s) return RelocOutcome::kFailed;
-  cur_ = 1 - cur_;
-  reloc_pose_ = StampedPose{reloc_t_ns_, T_w_c};
-  return RelocOutcome::kResumed;
+  return RelocOutcome::kFailed;
 }
 
 bool Tracker::refineAgainstMap(const SE3& T_c_w_guess) {
