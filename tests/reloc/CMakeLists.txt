@@ -26,3 +26,12 @@ flyvo_add_test(test_relocaliser
   LABELS pipeline)
 target_compile_definitions(test_relocaliser PRIVATE
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
+
+# Kidnap recovery through the real odometry on a short rendered loop (about 40 s CPU on x86;
+# one kidnap instead of three when FLYVO_UNDER_EMULATION is defined).
+flyvo_add_test(test_kidnap_odometry
+  SOURCES test_kidnap_odometry.cpp
+  LIBS flyvo::map_relocaliser flyvo::odometry flyvo::eval flyvo::synth
+  LABELS pipeline)
+target_compile_definitions(test_kidnap_odometry PRIVATE
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
