@@ -122,13 +122,23 @@ TEST_F(RelocaliserMap, KidnappedQueriesRelocaliseInTheMapFrame) {
 }
 
 // Terrain that was never mapped (another seed) must never relocalise: 200 queries along the
-// whole revisit flight against the 30-keyframe map.
+// whole revisit flight against the 30-keyframe map. The same queries also go to a relocaliser
+// whose first, putative stage is opened all the way (4 matches, 4 RANSAC inliers, no inlier
+// ratio), so that chance poses do reach guided matching: the final tests (30 inliers and the
+// RMS, without the ratio) alone must still refuse every one.
 TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
   auto reloc = buildRelocaliser(RelocaliserConfig{});
   ASSERT_NE(reloc, nullptr);
+  RelocaliserConfig loose;
+  loose.min_matches = 4;
+  loose.min_ransac_inliers = 4;
+  loose.min_inlier_ratio = 0.0f;
+  auto reloc_loose = buildRelocaliser(loose);
+  ASSERT_NE(reloc_loose, nullptr);
   auto other = testing::World::make(kUnmappedSeed, camera_);
   ASSERT_NE(other, nullptr);
   int successes = 0, most_inliers = 0, most_matches = 0;
+  int loose_successes = 0, loose_guided = 0, loose_most_inliers = 0;
   double best_score = 0.0;
   for (int i = 0; i < 200; ++i) {
     ImageView8 img;
@@ -140,11 +150,23 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
     best_score = std::max(best_score, r.bow_score);
     if (r.success) std::printf("  FALSE relocalisation at t %.1f s: kf %lld, %d inliers\n", 0.3 * i,
                                static_cast<long long>(r.keyframe_id), r.inliers);
+    const RelocResult l = reloc_loose->relocalise(img);
+    loose_successes += l.success;
+    // Failing after the RANSAC stage means the query went through guided matching.
+    loose_guided += std::string(l.reason) == "too few inliers after refinement" ||
+                    std::string(l.reason) == "reprojection RMS too high";
+    loose_most_inliers = std::max(loose_most_inliers, l.inliers);
+    if (l.success) std::printf("  FALSE relocalisation (loose first stage) at t %.1f s: kf %lld, %d inliers\n",
+                               0.3 * i, static_cast<long long>(l.keyframe_id), l.inliers);
   }
   std::printf("unmapped terrain: %d/200 relocalised; most matches %d, most inliers %d (min_inliers %d), best BoW "
               "score %.3f\n",
               successes, most_matches, most_inliers, RelocaliserConfig{}.min_inliers, best_score);
+  std::printf("loose first stage: %d/200 relocalised, %d went through guided matching, most inliers %d\n",
+              loose_successes, loose_guided, loose_most_inliers);
   EXPECT_EQ(successes, 0);
+  EXPECT_EQ(loose_successes, 0);
+  EXPECT_GT(loose_guided, 0);  // else the loose relocaliser tested nothing the strict one did not
 }
 
 // After create(), what allocates per call. Counted through operator new only (cv::Mat's
