@@ -25,7 +25,8 @@
 // free; they belong on the mapper thread, never on the tracker's.
 //
 // Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
-// against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB; addKeyframe() ~79 M,
+// against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB, with 500 query corners
+// (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run); addKeyframe() ~79 M,
 // 76 M in cv::ORB. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
 // Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
 // plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
