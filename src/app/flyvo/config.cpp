@@ -181,7 +181,8 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.add("relocalisation.vocabulary", Kind::kInputFile, &pc.vocabulary_path);
   t.i("relocalisation.top_k", &pc.relocaliser.top_k, 1, 100);
   t.i("relocalisation.max_keyframes", &pc.relocaliser.max_keyframes, 1, 100000);
-  t.i("relocalisation.min_inliers", &pc.relocaliser.min_inliers, 6, 10000);
+  // At least the first PnP stage's inliers, at most the query's corners (RelocaliserConfig).
+  t.i("relocalisation.min_inliers", &pc.relocaliser.min_inliers, 12, 1000);
 
   frontend::TrackerConfig& tc = pc.odometry.tracker;
   t.i("tracker.pyramid_levels", &tc.pyramid_levels, 2, vision::ImagePyramid::kMaxLevels);
