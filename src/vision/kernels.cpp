@@ -61,6 +61,17 @@ void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t
   }
 }
 
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst) {
+  for (int i = 0; i < n; ++i) {
+    const std::uint8_t* p = src + xy[2 * i + 1] * stride + xy[2 * i];
+    const int ax = fx[i], ay = fy[i];
+    const int top = p[0] * (kRemapOne - ax) + p[1] * ax;
+    const int bot = p[stride] * (kRemapOne - ax) + p[stride + 1] * ax;
+    dst[i] = static_cast<std::uint8_t>((top * (kRemapOne - ay) + bot * ay + (1 << 19)) >> 20);
+  }
+}
+
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
   PatchSums8 s;
   for (int r = 0; r < 8; ++r) {
@@ -198,6 +209,83 @@ PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const st
   return s;
 }
 
+namespace {
+// Eight outputs of remapBilinear10 from xy/fx/fy at index i.
+inline void remap8(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                   const std::uint16_t* fy, int i, std::uint8_t* dst) {
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i one = _mm_set1_epi16(kRemapOne);
+  // Source offsets y0 * stride + x0 with one multiply-add per pixel pair (x0, y0).
+  const __m128i to_offset = _mm_set1_epi32(static_cast<std::int32_t>((stride << 16) | 1));
+  alignas(16) std::int32_t off[8];
+  _mm_store_si128(reinterpret_cast<__m128i*>(off),
+                  _mm_madd_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(xy + 2 * i)), to_offset));
+  _mm_store_si128(reinterpret_cast<__m128i*>(off + 4),
+                  _mm_madd_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(xy + 2 * i + 8)), to_offset));
+  // Gather each pixel's horizontal pair (two bytes) of the top and of the bottom row.
+  __m128i t = zero, b = zero;
+  auto pair = [&](int k) {
+    std::uint16_t v;
+    std::memcpy(&v, src + off[k], 2);
+    return static_cast<int>(v);
+  };
+  auto pair_below = [&](int k) {
+    std::uint16_t v;
+    std::memcpy(&v, src + off[k] + stride, 2);
+    return static_cast<int>(v);
+  };
+  t = _mm_insert_epi16(t, pair(0), 0);
+  b = _mm_insert_epi16(b, pair_below(0), 0);
+  t = _mm_insert_epi16(t, pair(1), 1);
+  b = _mm_insert_epi16(b, pair_below(1), 1);
+  t = _mm_insert_epi16(t, pair(2), 2);
+  b = _mm_insert_epi16(b, pair_below(2), 2);
+  t = _mm_insert_epi16(t, pair(3), 3);
+  b = _mm_insert_epi16(b, pair_below(3), 3);
+  t = _mm_insert_epi16(t, pair(4), 4);
+  b = _mm_insert_epi16(b, pair_below(4), 4);
+  t = _mm_insert_epi16(t, pair(5), 5);
+  b = _mm_insert_epi16(b, pair_below(5), 5);
+  t = _mm_insert_epi16(t, pair(6), 6);
+  b = _mm_insert_epi16(b, pair_below(6), 6);
+  t = _mm_insert_epi16(t, pair(7), 7);
+  b = _mm_insert_epi16(b, pair_below(7), 7);
+  // Weight pairs (1024 - f, f) per pixel, the layout madd wants against (p0, p1).
+  const __m128i vfx = _mm_loadu_si128(reinterpret_cast<const __m128i*>(fx + i));
+  const __m128i vfy = _mm_loadu_si128(reinterpret_cast<const __m128i*>(fy + i));
+  const __m128i gx = _mm_sub_epi16(one, vfx), gy = _mm_sub_epi16(one, vfy);
+  const __m128i wx[2] = {_mm_unpacklo_epi16(gx, vfx), _mm_unpackhi_epi16(gx, vfx)};
+  const __m128i wy[2] = {_mm_unpacklo_epi16(gy, vfy), _mm_unpackhi_epi16(gy, vfy)};
+  const __m128i tp[2] = {_mm_unpacklo_epi8(t, zero), _mm_unpackhi_epi8(t, zero)};
+  const __m128i bp[2] = {_mm_unpacklo_epi8(b, zero), _mm_unpackhi_epi8(b, zero)};
+  const __m128i low9 = _mm_set1_epi32(511);
+  const __m128i half = _mm_set1_epi32(1 << 19);
+  __m128i out[2];
+  for (int h = 0; h < 2; ++h) {
+    const __m128i top = _mm_madd_epi16(tp[h], wx[h]);  // < 2^18
+    const __m128i bot = _mm_madd_epi16(bp[h], wx[h]);
+    // SSE2 has no 32-bit multiply: split top and bot at bit 9 so each half times the 11-bit
+    // vertical weights is again one 16-bit multiply-add; top * (1024 - fy) + bot * fy =
+    // 512 (top_hi (1024 - fy) + bot_hi fy) + (top_lo (1024 - fy) + bot_lo fy), exactly.
+    const __m128i hi = _mm_or_si128(_mm_srli_epi32(top, 9), _mm_slli_epi32(_mm_srli_epi32(bot, 9), 16));
+    const __m128i lo = _mm_or_si128(_mm_and_si128(top, low9), _mm_slli_epi32(_mm_and_si128(bot, low9), 16));
+    const __m128i sum = _mm_add_epi32(_mm_slli_epi32(_mm_madd_epi16(hi, wy[h]), 9), _mm_madd_epi16(lo, wy[h]));
+    out[h] = _mm_srli_epi32(_mm_add_epi32(sum, half), 20);
+  }
+  const __m128i v16 = _mm_packs_epi32(out[0], out[1]);  // 0..255, no saturation
+  _mm_storel_epi64(reinterpret_cast<__m128i*>(dst + i), _mm_packus_epi16(v16, v16));
+}
+}  // namespace
+
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst) {
+  if (n < 8 || stride > 32767 || stride < 0) {
+    scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
+    return;
+  }
+  for (int i0 = 0; i0 < n; i0 += 8) remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
+}
+
 #elif defined(FLYVO_SIMD_NEON)
 
 namespace {
@@ -262,6 +350,62 @@ PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const st
   s.sumsq = static_cast<std::int32_t>(vaddvq_u32(sumsq));
   s.cross = static_cast<std::int32_t>(vaddvq_u32(cross));
   return s;
+}
+
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst) {
+  if (n < 8 || stride > 32767 || stride < 0) {
+    scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
+    return;
+  }
+  const uint16x8_t one = vdupq_n_u16(kRemapOne);
+  const int16x4_t vstride = vdup_n_s16(static_cast<std::int16_t>(stride));
+  for (int i0 = 0; i0 < n; i0 += 8) {
+    const int i = i0 + 8 <= n ? i0 : n - 8;  // the last step overlaps the previous one
+    const int16x8x2_t q = vld2q_s16(xy + 2 * i);  // val[0] = x0, val[1] = y0
+    alignas(16) std::int32_t off[8];
+    vst1q_s32(off, vmlal_s16(vmovl_s16(vget_low_s16(q.val[0])), vget_low_s16(q.val[1]), vstride));
+    vst1q_s32(off + 4, vmlal_s16(vmovl_s16(vget_high_s16(q.val[0])), vget_high_s16(q.val[1]), vstride));
+    // Each pixel's horizontal byte pair of the top and of the bottom row, one lane load each.
+    uint16x8_t t = vdupq_n_u16(0), b = vdupq_n_u16(0);
+    const std::uint8_t* below = src + stride;
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[0]), t, 0);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[0]), b, 0);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[1]), t, 1);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[1]), b, 1);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[2]), t, 2);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[2]), b, 2);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[3]), t, 3);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[3]), b, 3);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[4]), t, 4);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[4]), b, 4);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[5]), t, 5);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[5]), b, 5);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[6]), t, 6);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[6]), b, 6);
+    t = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(src + off[7]), t, 7);
+    b = vld1q_lane_u16(reinterpret_cast<const std::uint16_t*>(below + off[7]), b, 7);
+    const uint16x8_t vfx = vld1q_u16(fx + i), vfy = vld1q_u16(fy + i);
+    const uint16x8_t gx = vsubq_u16(one, vfx), gy = vsubq_u16(one, vfy);
+    const uint16x8_t mask = vdupq_n_u16(0xff);
+    // Little-endian lanes: the low byte is the left pixel.
+    const uint16x8_t t0 = vandq_u16(t, mask), t1 = vshrq_n_u16(t, 8);
+    const uint16x8_t b0 = vandq_u16(b, mask), b1 = vshrq_n_u16(b, 8);
+    uint32x4_t res[2];
+    for (int h = 0; h < 2; ++h) {
+      const uint16x4_t g = h == 0 ? vget_low_u16(gx) : vget_high_u16(gx);
+      const uint16x4_t f = h == 0 ? vget_low_u16(vfx) : vget_high_u16(vfx);
+      const uint32x4_t top = vmlal_u16(vmull_u16(h == 0 ? vget_low_u16(t0) : vget_high_u16(t0), g),
+                                       h == 0 ? vget_low_u16(t1) : vget_high_u16(t1), f);
+      const uint32x4_t bot = vmlal_u16(vmull_u16(h == 0 ? vget_low_u16(b0) : vget_high_u16(b0), g),
+                                       h == 0 ? vget_low_u16(b1) : vget_high_u16(b1), f);
+      const uint32x4_t wy0 = vmovl_u16(h == 0 ? vget_low_u16(gy) : vget_high_u16(gy));
+      const uint32x4_t wy1 = vmovl_u16(h == 0 ? vget_low_u16(vfy) : vget_high_u16(vfy));
+      // < 2^28: no overflow; the rounding shift adds 2^19 as the scalar code does.
+      res[h] = vrshrq_n_u32(vmlaq_u32(vmulq_u32(top, wy0), bot, wy1), 20);
+    }
+    vst1_u8(dst + i, vmovn_u16(vcombine_u16(vmovn_u32(res[0]), vmovn_u32(res[1]))));
+  }
 }
 
 #endif
@@ -355,6 +499,10 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
 
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
   scalar::warpBilinear(data, stride, g, size, out);
+}
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst) {
+  scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
 }
 
 void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {

@@ -1,12 +1,12 @@
 #include "flyvo/vision/undistort.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
+
+#include "flyvo/vision/kernels.h"
 
 namespace flyvo::vision {
-
-namespace {
-constexpr int kTapOne = 1024;  // fixed-point 1.0 of the undistortion weights (10 bits)
-}  // namespace
 
 Status Undistorter::configure(const CameraModel& cam) {
   if (Status s = cam.validate(); !s) return s;
@@ -18,8 +18,15 @@ Status Undistorter::configure(const CameraModel& cam) {
   if (!active_) {
     map_u_.clear();
     map_v_.clear();
-    taps_.clear();
+    tap_xy_.clear();
+    tap_fx_.clear();
+    tap_fy_.clear();
+    zero_runs_.clear();
     return Status::ok();
+  }
+  if (cam.width > 32767 || cam.height > 32767) {
+    return {Errc::kUnsupported, "Undistorter: image " + std::to_string(cam.width) + "x" + std::to_string(cam.height) +
+                                    " exceeds the 16-bit taps (32767 pixels a side)"};
   }
   const auto n = static_cast<std::size_t>(cam.width) * static_cast<std::size_t>(cam.height);
   map_u_.assign(n, -1.0f);
@@ -42,23 +49,38 @@ Status Undistorter::configure(const CameraModel& cam) {
   }
   // Fixed-point taps for apply(). A source exactly on the last column/row has fraction 0
   // there; it is moved one tap inwards with fraction 1 so the 2x2 read stays inside.
-  taps_.assign(n, Tap{});
-  for (std::size_t i = 0; i < n; ++i) {
-    if (map_u_[i] < 0.0f) continue;
-    int x0 = static_cast<int>(map_u_[i]);
-    int y0 = static_cast<int>(map_v_[i]);
-    int fx = static_cast<int>(std::lround((map_u_[i] - static_cast<float>(x0)) * static_cast<float>(kTapOne)));
-    int fy = static_cast<int>(std::lround((map_v_[i] - static_cast<float>(y0)) * static_cast<float>(kTapOne)));
-    if (x0 >= cam.width - 1) {
-      x0 = cam.width - 2;
-      fx = kTapOne;
+  tap_xy_.assign(2 * n, 0);
+  tap_fx_.assign(n, 0);
+  tap_fy_.assign(n, 0);
+  zero_runs_.clear();
+  for (int v = 0; v < cam.height; ++v) {
+    for (int u = 0; u < cam.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(u);
+      if (map_u_[i] < 0.0f) {
+        if (!zero_runs_.empty() && zero_runs_.back().v == v && zero_runs_.back().u_end == u) {
+          ++zero_runs_.back().u_end;
+        } else {
+          zero_runs_.push_back(ZeroRun{v, u, u + 1});
+        }
+        continue;
+      }
+      int x0 = static_cast<int>(map_u_[i]);
+      int y0 = static_cast<int>(map_v_[i]);
+      int fx = static_cast<int>(std::lround((map_u_[i] - static_cast<float>(x0)) * static_cast<float>(kRemapOne)));
+      int fy = static_cast<int>(std::lround((map_v_[i] - static_cast<float>(y0)) * static_cast<float>(kRemapOne)));
+      if (x0 >= cam.width - 1) {
+        x0 = cam.width - 2;
+        fx = kRemapOne;
+      }
+      if (y0 >= cam.height - 1) {
+        y0 = cam.height - 2;
+        fy = kRemapOne;
+      }
+      tap_xy_[2 * i] = static_cast<std::int16_t>(x0);
+      tap_xy_[2 * i + 1] = static_cast<std::int16_t>(y0);
+      tap_fx_[i] = static_cast<std::uint16_t>(fx);
+      tap_fy_[i] = static_cast<std::uint16_t>(fy);
     }
-    if (y0 >= cam.height - 1) {
-      y0 = cam.height - 2;
-      fy = kTapOne;
-    }
-    taps_[i] = Tap{static_cast<std::int16_t>(x0), static_cast<std::int16_t>(y0), static_cast<std::uint16_t>(fx),
-                   static_cast<std::uint16_t>(fy)};
   }
   if (valid < n / 2) {
     return {Errc::kUnsupported, std::string("Undistorter: the ") + distortionModelName(cam.distortion) +
@@ -70,25 +92,12 @@ Status Undistorter::configure(const CameraModel& cam) {
 void Undistorter::apply(const ImageView8& in, const MutableImageView8& out) const {
   const int w = distorted_.width;
   const int h = distorted_.height;
-  const std::ptrdiff_t s = in.stride;
   for (int v = 0; v < h; ++v) {
-    std::uint8_t* dst = out.row(v);
-    const Tap* tap = taps_.data() + static_cast<std::ptrdiff_t>(v) * w;
-    for (int u = 0; u < w; ++u) {
-      const Tap t = tap[u];
-      if (t.x0 < 0) {
-        dst[u] = 0;
-        continue;
-      }
-      // Integer bilinear with 10-bit weights (as OpenCV's remap does with 5): within 0.25
-      // grey levels of the float interpolation before rounding, and no float conversions.
-      const std::uint8_t* p = in.data + t.y0 * s + t.x0;
-      const int fx = t.fx, fy = t.fy;
-      const int top = p[0] * (kTapOne - fx) + p[1] * fx;
-      const int bot = p[s] * (kTapOne - fx) + p[s + 1] * fx;
-      dst[u] = static_cast<std::uint8_t>((top * (kTapOne - fy) + bot * fy + (1 << 19)) >> 20);
-    }
+    const auto row = static_cast<std::size_t>(v) * static_cast<std::size_t>(w);
+    remapBilinear10(in.data, in.stride, tap_xy_.data() + 2 * row, tap_fx_.data() + row, tap_fy_.data() + row, w,
+                    out.row(v));
   }
+  for (const ZeroRun& z : zero_runs_) std::fill(out.row(z.v) + z.u_begin, out.row(z.v) + z.u_end, std::uint8_t{0});
 }
 
 bool Undistorter::distortedPixel(const Eigen::Vector2f& px, Eigen::Vector2f* src) const {

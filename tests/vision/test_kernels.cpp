@@ -299,6 +299,66 @@ TEST(SimdKernels, AffineWarpWithIdentityGridCopiesPixels) {
   EXPECT_FLOAT_EQ(out[0], 0.5f * (static_cast<float>(img.at(5, 7)[0]) + static_cast<float>(img.at(6, 7)[0])));
 }
 
+// Random taps over the whole image, fractions including both ends (0 and 1024).
+struct RemapTaps {
+  std::vector<std::int16_t> xy;
+  std::vector<std::uint16_t> fx, fy;
+};
+RemapTaps randomTaps(const TestImage& img, int n, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> x(0, img.width - 2), y(0, img.height - 2), f(0, kRemapOne);
+  RemapTaps t;
+  for (int i = 0; i < n; ++i) {
+    t.xy.push_back(static_cast<std::int16_t>(x(rng)));
+    t.xy.push_back(static_cast<std::int16_t>(y(rng)));
+    const int k = i % 5;  // every fifth tap sits on an end of the fraction range
+    t.fx.push_back(static_cast<std::uint16_t>(k == 0 ? 0 : k == 1 ? kRemapOne : f(rng)));
+    t.fy.push_back(static_cast<std::uint16_t>(k == 2 ? kRemapOne : k == 3 ? 0 : f(rng)));
+  }
+  return t;
+}
+
+void expectRemapAgrees(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  for (const int n : {1, 7, 8, 9, 15, 16, 17, 752, 1226}) {
+    const RemapTaps t = randomTaps(img, n, seed + static_cast<std::uint32_t>(n));
+    std::vector<std::uint8_t> ref(static_cast<std::size_t>(n), 0), simd(static_cast<std::size_t>(n), 1);
+    scalar::remapBilinear10(img.pixels.data(), img.stride, t.xy.data(), t.fx.data(), t.fy.data(), n, ref.data());
+    remapBilinear10(img.pixels.data(), img.stride, t.xy.data(), t.fx.data(), t.fy.data(), n, simd.data());
+    for (int i = 0; i < n; ++i) {
+      ASSERT_EQ(ref[static_cast<std::size_t>(i)], simd[static_cast<std::size_t>(i)])
+          << what << " n=" << n << " output " << i << " (" << simdPathName() << ")";
+    }
+  }
+}
+
+TEST(SimdKernels, RemapBilinearMatchesScalarExactly) {
+  expectRemapAgrees(randomImage(200, 100, 61), 62, "random");
+  TestImage white = randomImage(64, 40, 63);
+  std::fill(white.pixels.begin(), white.pixels.end(), std::uint8_t{255});
+  expectRemapAgrees(white, 64, "white");  // the largest sums
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectRemapAgrees(real, 65, "kitti 000000");
+}
+
+TEST(SimdKernels, RemapBilinearReferenceIsTheRoundedBilinearMean) {
+  const TestImage img = randomImage(20, 20, 66);
+  const std::uint8_t* p = img.at(4, 6);
+  // Half way in both directions: the mean of the four taps, rounded half up.
+  const std::int16_t xy[2] = {4, 6};
+  const std::uint16_t half[1] = {kRemapOne / 2};
+  std::uint8_t out = 0;
+  scalar::remapBilinear10(img.pixels.data(), img.stride, xy, half, half, 1, &out);
+  const int sum = p[0] + p[1] + p[img.stride] + p[img.stride + 1];
+  EXPECT_EQ(out, (sum + 2) / 4);
+  // Fraction 1024 in x is the right-hand pixel, exactly.
+  const std::uint16_t one[1] = {kRemapOne}, zero[1] = {0};
+  scalar::remapBilinear10(img.pixels.data(), img.stride, xy, one, zero, 1, &out);
+  EXPECT_EQ(out, p[1]);
+  scalar::remapBilinear10(img.pixels.data(), img.stride, xy, zero, one, 1, &out);
+  EXPECT_EQ(out, p[img.stride]);
+}
+
 // The undistortion resampler runs integer bilinear with 10-bit weights: against the float
 // interpolation of the same map, rounded, no pixel may differ by more than one grey level.
 TEST(Undistorter, FixedPointResamplingMatchesFloatBilinearWithinOneGreyLevel) {

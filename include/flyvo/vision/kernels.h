@@ -49,7 +49,17 @@ struct AffineGrid {
   float dv_x = 0.0f, dv_y = 1.0f;  // one step down a patch column
 };
 
+// Fixed-point bilinear remap (the undistortion's per-pixel loop): output i reads the 2x2 block
+// of src whose top-left pixel is (xy[2i], xy[2i+1]), with 10-bit fractions fx[i], fy[i] in
+// [0, 1024]: top = p00 (1024 - fx) + p01 fx, bot = p10 (1024 - fx) + p11 fx, and
+// dst[i] = (top (1024 - fy) + bot fy + 2^19) >> 20. Exact integer arithmetic, so every path
+// gives the same bytes.
+inline constexpr int kRemapOne = 1024;
+
 namespace scalar {
+
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst);
 
 // dst (w x h, dst_stride) = rounded mean of each 2x2 block of src: (a + b + c + d + 2) >> 2.
 void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
@@ -80,5 +90,9 @@ void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const B
 AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
                           const float* tmpl, const float* gx, const float* gy, float gain, float bias);
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out);
+// Eight outputs per step (the last step overlaps the previous one); n < 8 or a stride above
+// 32767 runs the scalar code.
+void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
+                     const std::uint16_t* fy, int n, std::uint8_t* dst);
 
 }  // namespace flyvo::vision

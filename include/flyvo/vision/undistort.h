@@ -22,7 +22,7 @@ namespace flyvo::vision {
 
 class Undistorter {
  public:
-  // Allocates the maps (two floats and an 8-byte tap per pixel) when `cam` has distortion; a pinhole camera
+  // Allocates the maps (two floats and 8 bytes of taps per pixel) when `cam` has distortion; a pinhole camera
   // makes the undistorter inactive and apply() must not be called.
   Status configure(const CameraModel& cam);
   bool active() const { return active_; }
@@ -45,15 +45,16 @@ class Undistorter {
   CameraModel pinhole_;
   std::vector<float> map_u_;  // row-major, width x height; < 0 where there is no source
   std::vector<float> map_v_;
-  // The same map as apply() reads it: top-left source tap and 10-bit fractions per pixel
-  // (x0 < 0 where there is no source), so the per-frame loop is integer arithmetic.
-  struct Tap {
-    std::int16_t x0 = -1;
-    std::int16_t y0 = 0;
-    std::uint16_t fx = 0;  // 0..1024
-    std::uint16_t fy = 0;
+  // The same map as apply() reads it (vision::remapBilinear10): top-left source tap (x0, y0)
+  // and 10-bit fractions per pixel, so the per-frame loop is integer arithmetic. Pixels with
+  // no source read tap (0, 0) and are then cleared through zero_runs_.
+  std::vector<std::int16_t> tap_xy_;  // x0, y0 per pixel
+  std::vector<std::uint16_t> tap_fx_;  // 0..1024
+  std::vector<std::uint16_t> tap_fy_;
+  struct ZeroRun {
+    int v, u_begin, u_end;
   };
-  std::vector<Tap> taps_;
+  std::vector<ZeroRun> zero_runs_;  // row, [u_begin, u_end) with no source
 };
 
 }  // namespace flyvo::vision
