@@ -9,6 +9,10 @@
 #   scripts/callgrind-stages.sh [--build DIR] replay DATASET [MAX_FRAMES]
 #       flyvo-replay on a dataset (e.g. a flyvo-synth survey): monocular, with undistortion
 #       and the depth-filter update; MAX_FRAMES defaults to 600
+#   scripts/callgrind-stages.sh [--build DIR] creep SURVEY_DIR
+#       bench_tracker's SurveyReplay over a whole flyvo-synth survey, collected over two
+#       windows only (the first 500 tracking frames, the last 500 frames): one table each,
+#       to compare the per-frame cost early and late in the sequence
 #
 # Prints one line per stage: instructions per call, calls, and instructions per tracking
 # frame (a frame that ran sparse alignment). Needs valgrind and python3.
@@ -34,21 +38,46 @@ case $mode in
     cmd=("$build/src/app/flyvo-replay/flyvo-replay" --dataset "$dataset" --out "$out/replay"
          --max-frames "${3:-600}")
     ;;
+  creep)
+    survey=${2:?creep needs a survey folder}
+    export FLYVO_SURVEY_DIR=$survey  # not through env(1): valgrind does not follow the exec
+    cmd=("$build/bench/tracker/bench_tracker" --benchmark_filter=SurveyReplay)
+    ;;
   *)
-    echo "callgrind-stages: unknown mode '$mode' (bench or replay)" >&2
+    echo "callgrind-stages: unknown mode '$mode' (bench, replay or creep)" >&2
     exit 2
     ;;
 esac
-if [[ ! -x ${cmd[0]} ]]; then
-  echo "callgrind-stages: ${cmd[0]} not built (cmake --build $build --target $(basename "${cmd[0]}"))" >&2
+exe=${cmd[0]}
+if [[ ! -x $exe ]]; then
+  echo "callgrind-stages: $exe not built (cmake --build $build --target $(basename "$exe"))" >&2
   exit 2
 fi
 
-valgrind --tool=callgrind --callgrind-out-file="$out/cg.out" --toggle-collect="$collect" "${cmd[@]}" \
-  >"$out/run.log" 2>&1 || { cat "$out/run.log" >&2; exit 1; }
-grep -E 'flyvo-replay: [0-9]+ frames|TrackerReplay/' "$out/run.log" || true
+if [[ $mode == creep ]]; then
+  # The benchmark switches instrumentation and collection on itself (client requests) and
+  # dumps one profile per window.
+  valgrind --tool=callgrind --callgrind-out-file="$out/cg.out" --instr-atstart=no --collect-atstart=no "${cmd[@]}" \
+    >"$out/run.log" 2>&1 || { cat "$out/run.log" >&2; exit 1; }
+  grep -E 'SurveyReplay' "$out/run.log" || true
+  profiles=()
+  for f in "$out"/cg.out*; do
+    grep -qE '^desc: Trigger: Client Request: (first|last)500' "$f" && profiles+=("$f")
+  done
+  if [[ ${#profiles[@]} -ne 2 ]]; then
+    echo "callgrind-stages: expected 2 window profiles, got ${#profiles[@]} (is bench_tracker built with valgrind/callgrind.h?)" >&2
+    exit 1
+  fi
+else
+  valgrind --tool=callgrind --callgrind-out-file="$out/cg.out" --toggle-collect="$collect" "${cmd[@]}" \
+    >"$out/run.log" 2>&1 || { cat "$out/run.log" >&2; exit 1; }
+  grep -E 'flyvo-replay: [0-9]+ frames|TrackerReplay/' "$out/run.log" || true
+  profiles=("$out/cg.out")
+fi
 
-python3 - "$out/cg.out" <<'EOF'
+for profile in "${profiles[@]}"; do
+[[ $mode == creep ]] && echo "== $(sed -n 's/^desc: Trigger: Client Request: //p' "$profile") =="
+python3 - "$profile" <<'EOF'
 import re
 import sys
 
@@ -132,3 +161,4 @@ print(f"{'tracking frame (processFrame - keyframe - depth filter - bootstrap)':<
 print(f"{'tracking frame + depth filter':<48}{(per_tracking_frame + cost['depth_filter'] / frames) / 1e6:>26.3f}")
 print(f"{'all of processFrame (incl. keyframes, bootstrap)':<48}{total / frames / 1e6:>26.3f}")
 EOF
+done

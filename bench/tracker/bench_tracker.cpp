@@ -16,9 +16,18 @@
 //   bench_tracker --benchmark_counters_tabular=true
 //   FLYVO_BENCH_STAGE_CSV=stages.csv bench_tracker   # per-frame stage times as CSV
 //   scripts/callgrind-stages.sh bench                # instructions per stage and frame
+//   scripts/callgrind-stages.sh creep DIR            # the same, first vs last 500 survey frames
+//
+// Under callgrind (started with --instr-atstart=no --collect-atstart=no), SurveyReplay
+// collects only inside processFrame and only over the first 500 tracking frames and the last
+// 500 frames of the sequence, dumping each window on its own ("first500", "last500").
 
 #include <benchmark/benchmark.h>
 #include <sched.h>
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#define FLYVO_HAVE_CALLGRIND 1
+#endif
 #include <time.h>
 
 #include <algorithm>
@@ -236,6 +245,45 @@ void TrackerReplay(benchmark::State& state) {
     }
   }
 }
+// Callgrind collection over two windows of frames (a no-op outside callgrind): the first
+// window's costs are dumped as "first500" when it ends, the second's as "last500".
+class CallgrindWindows {
+ public:
+  void beforeFrame(bool in_first, bool in_last) {
+#if defined(FLYVO_HAVE_CALLGRIND)
+    const int window = in_first ? 1 : in_last ? 2 : 0;
+    if (window != window_) {
+      close();
+      if (window != 0) CALLGRIND_START_INSTRUMENTATION;
+      window_ = window;
+    }
+    if (window_ != 0) CALLGRIND_TOGGLE_COLLECT;
+#else
+    (void)in_first;
+    (void)in_last;
+#endif
+  }
+  void afterFrame() {
+#if defined(FLYVO_HAVE_CALLGRIND)
+    if (window_ != 0) CALLGRIND_TOGGLE_COLLECT;
+#endif
+  }
+  void finish() {
+    close();
+    window_ = 0;
+  }
+
+ private:
+  void close() {
+#if defined(FLYVO_HAVE_CALLGRIND)
+    if (window_ == 0) return;
+    CALLGRIND_DUMP_STATS_AT(window_ == 1 ? "first500" : "last500");
+    CALLGRIND_STOP_INSTRUMENTATION;
+#endif
+  }
+  int window_ = 0;
+};
+
 void SurveyReplay(benchmark::State& state) {
   pinToLastCpu();
   const char* dir = std::getenv("FLYVO_SURVEY_DIR");
@@ -251,6 +299,10 @@ void SurveyReplay(benchmark::State& state) {
   const CameraModel cam = dataset->camera;
   constexpr std::size_t kCreepWindow = 500;
   std::vector<double> track_ms, with_df_ms, total_ms, cpu_df_ms;
+  // What a frame works on, per tracking frame: the creep check compares these over time.
+  std::vector<double> n_candidates, n_attempts, n_points, n_keyframes, n_seeds;
+  const std::size_t n_frames = dataset->frames.size();
+  CallgrindWindows windows;
   int tracked = 0, keyframes = 0, lost = 0;
   double features = 0.0;
   for (auto _ : state) {
@@ -272,6 +324,11 @@ void SurveyReplay(benchmark::State& state) {
     with_df_ms.clear();
     total_ms.clear();
     cpu_df_ms.clear();
+    n_candidates.clear();
+    n_attempts.clear();
+    n_points.clear();
+    n_keyframes.clear();
+    n_seeds.clear();
     tracked = keyframes = lost = 0;
     features = 0.0;
     bool init_done = false;
@@ -299,9 +356,16 @@ void SurveyReplay(benchmark::State& state) {
           }
         }
       } else if (tracker.state() == TrackingState::kTracking) {
+        windows.beforeFrame(track_ms.size() < kCreepWindow, i + kCreepWindow >= n_frames);
         const double cpu0 = threadCpuMs();
         const FrameResult r = tracker.processFrame(view, t_ns);
         const double cpu_ms = threadCpuMs() - cpu0;
+        windows.afterFrame();
+        n_candidates.push_back(r.reproject.candidates);
+        n_attempts.push_back(r.reproject.attempts);
+        n_points.push_back(tracker.map().numPoints());
+        n_keyframes.push_back(tracker.map().numKeyframes());
+        n_seeds.push_back(tracker.activeSeeds());
         const StageTimesNs& t = r.times;
         const double track = 1e-6 * static_cast<double>(t.pyramid + t.sparse_align + t.reproject + t.pose + t.structure);
         tracked += r.pose_valid ? 1 : 0;
@@ -320,6 +384,7 @@ void SurveyReplay(benchmark::State& state) {
       }
       state.PauseTiming();
     }
+    windows.finish();
     state.ResumeTiming();
   }
   reportTimes(state, "track", track_ms);
@@ -339,6 +404,13 @@ void SurveyReplay(benchmark::State& state) {
     state.counters["last500_frame_ms"] = meanOf(total_ms.end() - first, total_ms.end());
     state.counters["first500_cpu_track_df_ms"] = meanOf(cpu_df_ms.begin(), cpu_df_ms.begin() + first);
     state.counters["last500_cpu_track_df_ms"] = meanOf(cpu_df_ms.end() - first, cpu_df_ms.end());
+    const std::pair<const char*, const std::vector<double>*> counts[] = {
+        {"candidates", &n_candidates}, {"attempts", &n_attempts}, {"map_points", &n_points},
+        {"keyframes_held", &n_keyframes}, {"seeds", &n_seeds}};
+    for (const auto& [name, v] : counts) {
+      state.counters[std::string("first500_") + name] = meanOf(v->begin(), v->begin() + first);
+      state.counters[std::string("last500_") + name] = meanOf(v->end() - first, v->end());
+    }
   }
 }
 BENCHMARK(SurveyReplay)->Unit(benchmark::kMillisecond)->Iterations(1);

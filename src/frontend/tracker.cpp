@@ -72,6 +72,7 @@ mapping::MapperConfig TrackerConfig::mapperConfig(const CameraModel& cam) const 
   mc.width = cam.width;
   mc.height = cam.height;
   mc.pyramid_levels = pyramid_levels;
+  mc.max_keyframes = map.max_keyframes;
   return mc;
 }
 
@@ -309,8 +310,14 @@ void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
   job->is_keyframe = is_keyframe;
   job->n_seeds = 0;
   job->n_kf_points = 0;
+  job->n_keyframe_ids = -1;
   if (is_keyframe) {
     startSeeds(job);
+    // The window as it is now: the mapper stops updating seeds whose keyframe left it.
+    job->n_keyframe_ids = 0;
+    for (int k = 0; k < map_.maxKeyframes() && job->n_keyframe_ids < static_cast<int>(job->keyframe_ids.size()); ++k) {
+      if (map_.isKeyframe(k)) job->keyframe_ids[static_cast<std::size_t>(job->n_keyframe_ids++)] = static_cast<std::int64_t>(map_.keyframe(k).frame_id);
+    }
     // The keyframe's tracked points (observed in it by addKeyframe): the relocaliser's 3-D.
     const auto cap = static_cast<int>(job->kf_px.size());
     for (int i = 0; i < n_last_ && job->n_kf_points < cap; ++i) {

@@ -530,12 +530,13 @@ Result<UpdateSummary> DepthFilter::update(std::span<const ImageView8> pyramid, c
   return summary;
 }
 
-int DepthFilter::removeKeyframe(std::int64_t keyframe_id) {
+template <typename Pred>
+int DepthFilter::removeSeedsIf(Pred&& drop) {
   std::size_t write = 0;
   int removed = 0;
   for (std::size_t read = 0; read < order_.size(); ++read) {
     const std::int32_t slot = order_[read];
-    if (slots_[static_cast<std::size_t>(slot)].ref_keyframe_id == keyframe_id) {
+    if (drop(slots_[static_cast<std::size_t>(slot)])) {
       free_.push_back(slot);
       ++removed;
     } else {
@@ -545,6 +546,16 @@ int DepthFilter::removeKeyframe(std::int64_t keyframe_id) {
   order_.resize(write);
   stats_.removed_keyframe += static_cast<std::uint64_t>(removed);
   return removed;
+}
+
+int DepthFilter::removeKeyframe(std::int64_t keyframe_id) {
+  return removeSeedsIf([&](const Seed& seed) { return seed.ref_keyframe_id == keyframe_id; });
+}
+
+int DepthFilter::retainKeyframes(std::span<const std::int64_t> keyframe_ids) {
+  return removeSeedsIf([&](const Seed& seed) {
+    return std::find(keyframe_ids.begin(), keyframe_ids.end(), seed.ref_keyframe_id) == keyframe_ids.end();
+  });
 }
 
 int DepthFilter::setKeyframePose(std::int64_t keyframe_id, const SE3& T_w_kf) {

@@ -11,6 +11,7 @@ Status MapperConfig::validate() const {
   if (max_seeds_per_keyframe < 1 || max_converged_per_job < 1) {
     return {Errc::kInvalid, "MapperConfig: max_seeds_per_keyframe and max_converged_per_job must be >= 1"};
   }
+  if (max_keyframes < 1) return {Errc::kInvalid, "MapperConfig: max_keyframes must be >= 1"};
   if (job_slots < 1 || converged_ring < 1) {
     return {Errc::kInvalid, "MapperConfig: job_slots = " + std::to_string(job_slots) + " and converged_ring = " +
                                 std::to_string(converged_ring) + " must be >= 1"};
@@ -27,6 +28,7 @@ Status configureJob(MapperJob* job, const MapperConfig& config) {
   job->seed_px.resize(static_cast<std::size_t>(config.max_seeds_per_keyframe));
   job->kf_px.resize(static_cast<std::size_t>(config.max_points_per_keyframe));
   job->kf_pw.resize(static_cast<std::size_t>(config.max_points_per_keyframe));
+  job->keyframe_ids.resize(static_cast<std::size_t>(config.max_keyframes));
   return job->pyramid.configure(config.width, config.height, config.pyramid_levels);
 }
 
@@ -71,6 +73,10 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   const int levels = job.pyramid.levels();
   for (int l = 0; l < levels; ++l) levels_[static_cast<std::size_t>(l)] = job.pyramid.level(l);
   const std::span<const ImageView8> pyramid(levels_.data(), static_cast<std::size_t>(levels));
+  if (job.is_keyframe && job.n_keyframe_ids >= 0) {
+    const auto n = std::min(static_cast<std::size_t>(job.n_keyframe_ids), job.keyframe_ids.size());
+    (void)filter_.retainKeyframes(std::span<const std::int64_t>(job.keyframe_ids.data(), n));
+  }
   int written = 0;
   if (filter_.size() > 0) {
     const std::size_t cap = std::min(out.size(), converged_.size());

@@ -479,6 +479,43 @@ TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
   EXPECT_EQ(df->stats().removed_keyframe, 100u);
 }
 
+// The mapper passes the keyframes the map still holds: the seeds of any other keyframe go,
+// the rest keep their order, and nothing is allocated.
+TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
+  auto df = DepthFilter::create(DepthFilterConfig{}, cam_);
+  ASSERT_TRUE(df.isOk());
+  const std::vector<SeedPixel> px = gridPixels(cam_, 20, 40);
+  const std::span<const SeedPixel> all(px);
+  ASSERT_GT(px.size(), 90u);
+  for (int kf = 1; kf <= 3; ++kf) {
+    auto r = df->addKeyframe(kf * 10, T_w_ref_, pyr_ref_.span(), all.subspan(static_cast<std::size_t>(30 * (kf - 1)), 30),
+                             2.8, 1.0);
+    ASSERT_TRUE(r.isOk());
+    ASSERT_EQ(*r, 30);
+  }
+  const std::int64_t held[] = {30, 10, 99};  // keyframe 20 left the window; 99 has no seeds
+  int removed = -1;
+  std::uint64_t allocs = 0;
+  {
+    const testsupport::AllocWatch watch;
+    removed = df->retainKeyframes(held);
+    allocs = watch.allocations();
+  }
+  EXPECT_EQ(allocs, 0u);
+  EXPECT_EQ(removed, 30);
+  EXPECT_EQ(df->size(), 60);
+  EXPECT_EQ(df->stats().removed_keyframe, 30u);
+  for (int i = 0; i < df->size(); ++i) EXPECT_NE(df->seed(i).ref_keyframe_id, 20) << i;
+  EXPECT_EQ(df->seed(0).ref_keyframe_id, 10);   // oldest first, as before
+  EXPECT_EQ(df->seed(59).ref_keyframe_id, 30);
+  // Freed slots are reused.
+  auto again = df->addKeyframe(40, T_w_ref_, pyr_ref_.span(), all.first(30), 2.8, 1.0);
+  ASSERT_TRUE(again.isOk());
+  EXPECT_EQ(df->size(), 90);
+  EXPECT_EQ(df->retainKeyframes({}), 90);  // an empty window drops everything
+  EXPECT_EQ(df->size(), 0);
+}
+
 TEST_F(MappingSeedStore, BorderPixelsAreRejectedAndCounted) {
   auto df = DepthFilter::create(DepthFilterConfig{}, cam_);
   ASSERT_TRUE(df.isOk());

@@ -210,6 +210,11 @@ class DepthFilter {
 
   // Drops every seed of a keyframe (the map removed it). Returns how many.
   int removeKeyframe(std::int64_t keyframe_id);
+  // Drops every seed whose keyframe is not in `keyframe_ids` (the keyframes the map still
+  // holds): a converged seed of a dropped keyframe has nowhere to go, so updating it is wasted
+  // work, and without this such seeds pile up to the capacity. Counted in
+  // stats().removed_keyframe; returns how many. No allocation.
+  int retainKeyframes(std::span<const std::int64_t> keyframe_ids);
 
   // The front end refined a keyframe's pose: its seeds search from the new one. Returns how
   // many seeds were moved. No allocation.
@@ -227,6 +232,9 @@ class DepthFilter {
 
   bool isConverged(const SeedState& s) const;
   void dropOldest(int count);
+  // Frees the live seeds `drop` picks (counted as removed with their keyframe).
+  template <typename Pred>
+  int removeSeedsIf(Pred&& drop);
 
   DepthFilterConfig config_;
   CameraModel camera_;

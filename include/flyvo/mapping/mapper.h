@@ -80,6 +80,11 @@ struct MapperJob {
   int n_seeds = 0;
   double depth_mean = 0.0;
   double depth_min = 0.0;
+  // Keyframe only: the frame ids of the keyframes the tracker's map holds, this one included
+  // (the window changes only when a keyframe is added); the mapper drops the seeds of the
+  // others. -1: not given, nothing is dropped.
+  std::vector<std::int64_t> keyframe_ids;  // capacity fixed at configure (max_keyframes)
+  int n_keyframe_ids = -1;
   // Keyframe only: the map points it observes (for the relocaliser's database).
   std::vector<Eigen::Vector2f> kf_px;   // capacity fixed at configure
   std::vector<Eigen::Vector3d> kf_pw;
@@ -102,6 +107,7 @@ struct MapperConfig {
   int converged_ring = 1024;         // threaded link only
   int width = 0, height = 0, pyramid_levels = 0;  // of the frames (set by the tracker)
   int max_points_per_keyframe = 400;
+  int max_keyframes = 10;  // the tracker's keyframe window (MapperJob::keyframe_ids capacity)
 
   Status validate() const;
 };
