@@ -298,10 +298,17 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   int best_x0 = 0, best_y0 = 0, best_i = -1;
   std::int32_t best_sum_cur = 0;
   int last_x0 = std::numeric_limits<int>::min(), last_y0 = 0;
+  // The mapper's camera is normally the tracker's pinhole one: then project() of a point on
+  // the z = 1 plane is this affine map, the same arithmetic without the call and the switch.
+  const bool pinhole = camera_.distortion == DistortionModel::kNone;
   for (int i = 0; i <= n_steps; ++i) {
     const Eigen::Vector2d n = nA + static_cast<double>(i) * step;
     Eigen::Vector2d px0;
-    if (!camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), &px0)) continue;
+    if (pinhole) {
+      px0 = Eigen::Vector2d(camera_.fx * n.x() + camera_.cx, camera_.fy * n.y() + camera_.cy);
+    } else if (!camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), &px0)) {
+      continue;
+    }
     const Eigen::Vector2d pxl = toLevel(px0, level);
     // The candidate centre sits between pixels (floor(u) + 0.5) so the 8x8 patch needs no
     // interpolation; its top-left pixel is floor(u) - 3.
@@ -379,16 +386,14 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
         !vision::isInsideForInterpolation(img, u0 + kPatch - 1, v0 + kPatch - 1)) {
       return SearchResult::kRefineFailed;
     }
-    double jg = 0.0, je = 0.0;
-    for (int r = 0; r < kPatch; ++r) {
-      for (int c = 0; c < kPatch; ++c) {
-        const auto k = static_cast<std::size_t>(r * kPatch + c);
-        const double e = static_cast<double>(vision::interpolateBilinear(img, u0 + static_cast<float>(c), v0 + static_cast<float>(r))) -
-                         static_cast<double>(tmpl[k]) - bias;
-        jg += static_cast<double>(grad[k]) * e;
-        je += e;
-      }
-    }
+    // The patch is axis-aligned, so all 64 samples share one set of bilinear weights: the SIMD
+    // alignment kernel gives sum(grad * e) and sum(e) for e = I - tmpl - bias in one pass.
+    const int xi = static_cast<int>(u0), yi = static_cast<int>(v0);  // u0, v0 >= 0 (checked)
+    const vision::AlignMoments mom = vision::alignMoments(
+        img.row(yi) + xi, img.stride,
+        vision::BilinearWeights::of(u0 - static_cast<float>(xi), v0 - static_cast<float>(yi)), kPatch, tmpl.data(),
+        grad.data(), grad.data(), 1.0f, static_cast<float>(bias));
+    const double jg = static_cast<double>(mom.gx), je = static_cast<double>(mom.one);
     const double d_t = (kPatchArea * jg - h01 * je) / det;
     const double d_b = (h00 * je - h01 * jg) / det;
     u -= d_t * dir;
