@@ -462,12 +462,18 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
   const F4 du_x = splat(g.du_x), du_y = splat(g.du_y);
   alignas(16) static constexpr float kLane[4] = {0.0f, 1.0f, 2.0f, 3.0f};
   const F4 lane = loadF(kLane);
-  const int s4 = size & ~3;
+  if (size < 4) {
+    scalar::warpBilinear(data, stride, g, size, out);
+    return;
+  }
   for (int r = 0; r < size; ++r) {
     const float ur = g.u0 + static_cast<float>(r) * g.dv_x;
     const float vr = g.v0 + static_cast<float>(r) * g.dv_y;
     float* row_out = out + r * size;
-    for (int c = 0; c < s4; c += 4) {
+    // Samples c..c+3 of this row. A row that is not a multiple of 4 ends with a block moved
+    // back to end at `size`: the samples it repeats come out the same, as the arithmetic per
+    // sample does not depend on the block.
+    auto block = [&](int c) {
       const F4 cf = add(splat(static_cast<float>(c)), lane);  // exact: small integers
       const F4 u = add(splat(ur), mul(cf, du_x));
       const F4 v = add(splat(vr), mul(cf, du_y));
@@ -490,8 +496,9 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
       const F4 top = add(toFloat(vt0), mul(fx, toFloat(subI(loadI(t1), vt0))));
       const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(loadI(b1), vb0))));
       storeF(row_out + c, add(top, mul(fy, sub(bot, top))));
-    }
-    scalar::warpRow(data, stride, ur, vr, g.du_x, g.du_y, s4, size, row_out);
+    };
+    for (int c = 0; c + 4 <= size; c += 4) block(c);
+    if ((size & 3) != 0) block(size - 4);
   }
 }
 

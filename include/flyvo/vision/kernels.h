@@ -81,8 +81,9 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
 
 }  // namespace scalar
 
-// SIMD versions: same contracts. halfSample ends each row with an overlapping vector block;
-// the float kernels finish widths that are not a multiple of 4 with the scalar code.
+// SIMD versions: same contracts. halfSample and warpBilinear end each row with an overlapping
+// vector block; sampleBilinear finishes widths that are not a multiple of 4 with the scalar
+// code.
 void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl);
 void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
