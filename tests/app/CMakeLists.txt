@@ -8,8 +8,8 @@ target_compile_definitions(test_app_config PRIVATE
 flyvo_add_test(test_app_binary SERIAL SOURCES test_flyvo_binary.cpp
   LIBS flyvo::app_config flyvo::io flyvo::output flyvo::mavlink_decoder_client LABELS integration)
 add_dependencies(test_app_binary flyvo)
-target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
-  FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>")
+target_link_libraries(test_app_binary PRIVATE flyvo::test_binary_command)  # the emulator prefix
 
 # The binary on the Aravis backend against the GigE Vision simulator, in a network namespace of
 # the test's own (the helpers live with the Aravis backend's tests).
@@ -17,6 +17,6 @@ if(TARGET flyvo::hal_aravis)
   flyvo_add_test(test_app_aravis SERIAL SOURCES test_flyvo_aravis.cpp LIBS flyvo::io LABELS integration)
   target_include_directories(test_app_aravis PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_aravis)
   add_dependencies(test_app_aravis flyvo)
-  target_compile_definitions(test_app_aravis PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
-    FLYVO_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+  target_compile_definitions(test_app_aravis PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>")
+  target_link_libraries(test_app_aravis PRIVATE flyvo::test_binary_command)
 endif()

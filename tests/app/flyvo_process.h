@@ -2,7 +2,7 @@
 // The `flyvo` binary as a child process for end-to-end tests: stdout and stderr go to files, it
 // is stopped by signal and waited for with a deadline, and killed by its PID if the test ends
 // early. The binary's path comes from CMake (FLYVO_BINARY); under a cross build it runs through
-// the emulator (FLYVO_EMULATOR, a CMake list).
+// the emulator (kTestEmulator, from flyvo::test_binary_command).
 
 #include <fcntl.h>
 #include <signal.h>
@@ -21,6 +21,8 @@
 #include <thread>
 #include <vector>
 
+#include "flyvo_test_emulator.h"
+
 extern char** environ;
 
 namespace flyvo::testsupport {
@@ -37,9 +39,6 @@ inline std::string readAll(const std::filesystem::path& p) {
 #ifndef FLYVO_BINARY
 #error "FLYVO_BINARY must name the flyvo executable"
 #endif
-#ifndef FLYVO_EMULATOR
-#define FLYVO_EMULATOR ""
-#endif
 
 // flyvo as a child process, stdout and stderr in files; killed by its pid if the test ends early.
 class FlyvoProcess {
@@ -53,11 +52,7 @@ class FlyvoProcess {
   }
   bool start(const std::vector<std::string>& args, const std::filesystem::path& out, const std::filesystem::path& err) {
     std::vector<std::string> cmd;
-    // CMAKE_CROSSCOMPILING_EMULATOR is a CMake list: ';'-separated words.
-    std::stringstream emu(FLYVO_EMULATOR);
-    for (std::string w; std::getline(emu, w, ';');) {
-      if (!w.empty()) cmd.push_back(w);
-    }
+    for (const char* const* w = kTestEmulator; *w != nullptr; ++w) cmd.emplace_back(*w);
     cmd.push_back(FLYVO_BINARY);
     cmd.insert(cmd.end(), args.begin(), args.end());
     std::vector<char*> argv;
