@@ -16,9 +16,13 @@ native_build=${FLYVO_NATIVE_BUILD:-build/$native_preset}
 build=build/$preset
 
 stage_start=$SECONDS
+summary=()
 stage() {  # prints how long the previous stage took, then names the next one
   local now=$SECONDS
-  [[ -n ${stage_name:-} ]] && echo "test-aarch64: $stage_name took $((now - stage_start)) s"
+  if [[ -n ${stage_name:-} ]]; then
+    echo "test-aarch64: $stage_name took $((now - stage_start)) s"
+    summary+=("$(printf '%6d s  %s' $((now - stage_start)) "$stage_name")")
+  fi
   stage_name=$1
   stage_start=$now
   [[ -n $stage_name ]] && echo "test-aarch64: == $stage_name"
@@ -36,7 +40,10 @@ file "$build/src/app/flyvo-replay/flyvo-replay"
 
 stage "tests under qemu-aarch64"
 # The junit file keeps each test's emulated time, for finding the heavy ones.
-ctest --preset "$preset" --output-junit ctest-junit.xml
+# Wall time depends on the machine's load; the CPU seconds (of ctest and every emulated test,
+# over the -j of the preset) are what another 2-core machine would need, give or take.
+TIMEFORMAT="test-aarch64: ctest under qemu: wall %0R s, CPU %0U s user + %0S s system"
+time ctest --preset "$preset" --output-junit ctest-junit.xml
 count=$(ctest --test-dir "$build" -N | sed -n 's/^Total Tests: *//p')
 echo "test-aarch64: $count tests passed under qemu-aarch64; the slowest:"
 # One <testcase name=".." ... time="seconds"> per test in the junit file.
@@ -57,3 +64,5 @@ emulator=(qemu-aarch64 -L "$sysroot")
 bash scripts/compare-replay.sh "$native_build/src/app" "$build/src/app" "${emulator[@]}"
 
 stage ""
+echo "test-aarch64: stage times"
+printf '%s\n' "${summary[@]}"
