@@ -47,6 +47,11 @@ function(flyvo_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main flyvo::options)
   target_compile_definitions(${name} PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
+  # Under qemu a test may use a smaller workload (FLYVO_UNDER_EMULATION=1), never a weaker
+  # assertion; each such test says why its property does not depend on the size.
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    target_compile_definitions(${name} PRIVATE FLYVO_UNDER_EMULATION=1)
+  endif()
   # PROPERTIES is a flat key/value list, so a list of labels must keep its separators escaped.
   string(REPLACE ";" "\\;" labels "${ARG_LABELS}")
   set(extra)

@@ -1,2 +1,3 @@
 flyvo_add_test(test_pipeline SOURCES test_pipeline.cpp
                LIBS flyvo::pipeline flyvo::synth flyvo::eval flyvo::alloc_counter LABELS pipeline)
+target_compile_definitions(test_pipeline PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")

@@ -3,12 +3,16 @@
 // over a long flight.
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <string_view>
 #include <thread>
@@ -38,27 +42,78 @@ struct Flight {
   std::vector<Image8> frames;
 };
 
+void renderFlight(Flight* fl) {
+  synth::TerrainConfig tc;
+  tc.seed = 1;
+  auto terrain = synth::Terrain::generate(tc);
+  EXPECT_TRUE(terrain) << terrain.status().toString();
+  auto renderer = synth::Renderer::create(**terrain, fl->cam);
+  EXPECT_TRUE(renderer) << renderer.status().toString();
+  auto render = [&](int begin, int end) {
+    for (int k = begin; k < end; ++k) {
+      const double t_s = static_cast<double>(k) / kRateHz;
+      (void)(*renderer)->render(fl->scenario.T_w_c(t_s), synth::FrameParams{},
+                                fl->frames[static_cast<std::size_t>(k)].view());
+    }
+  };
+  std::thread half([&] { render(kRendered / 2, kRendered); });
+  render(0, kRendered / 2);
+  half.join();
+}
+
+// Under qemu the render is most of this binary's cost (some 10 CPU minutes, and ctest runs
+// every test in a process of its own), so there the first process keeps the frames in the build
+// tree and the others read them back, under a lock. The renderer is deterministic, so each test
+// gets the very bytes it would render itself. The file is redone when the test binary (which
+// links the renderer) is newer than it.
+bool readOrRenderCachedFlight(Flight* fl) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight";
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  const int lock = ::open((dir / "lock").c_str(), O_RDWR | O_CREAT, 0644);
+  if (lock < 0 || ::flock(lock, LOCK_EX) != 0) {
+    if (lock >= 0) ::close(lock);
+    return false;
+  }
+  const fs::path file = dir / "frames.raw";
+  const std::size_t frame_bytes = static_cast<std::size_t>(fl->cam.width) * static_cast<std::size_t>(fl->cam.height);
+  const std::uintmax_t want_bytes = frame_bytes * kRendered;
+  const bool fresh = fs::exists(file, ec) && fs::file_size(file, ec) == want_bytes &&
+                     fs::last_write_time(file, ec) >= fs::last_write_time("/proc/self/exe", ec);
+  bool ok = true;
+  if (fresh) {
+    std::ifstream in(file, std::ios::binary);
+    for (Image8& image : fl->frames) in.read(reinterpret_cast<char*>(image.data()), static_cast<std::streamsize>(frame_bytes));
+    ok = static_cast<bool>(in);
+  } else {
+    renderFlight(fl);
+    const fs::path tmp = dir / "frames.raw.tmp";
+    {
+      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+      for (const Image8& image : fl->frames) {
+        out.write(reinterpret_cast<const char*>(image.data()), static_cast<std::streamsize>(frame_bytes));
+      }
+    }
+    fs::rename(tmp, file, ec);  // a failed write only costs the next process a render
+  }
+  ::flock(lock, LOCK_UN);
+  ::close(lock);
+  return ok;
+}
+
+#if defined(FLYVO_UNDER_EMULATION)
+constexpr bool kUnderEmulation = true;
+#else
+constexpr bool kUnderEmulation = false;
+#endif
+
 const Flight& flight() {
   static const Flight* f = [] {
     auto* fl = new Flight();
     fl->cam = synth::defaultCamera();
-    synth::TerrainConfig tc;
-    tc.seed = 1;
-    auto terrain = synth::Terrain::generate(tc);
-    EXPECT_TRUE(terrain) << terrain.status().toString();
-    auto renderer = synth::Renderer::create(**terrain, fl->cam);
-    EXPECT_TRUE(renderer) << renderer.status().toString();
     fl->frames.assign(kRendered, Image8(fl->cam.width, fl->cam.height));
-    auto render = [&](int begin, int end) {
-      for (int k = begin; k < end; ++k) {
-        const double t_s = static_cast<double>(k) / kRateHz;
-        (void)(*renderer)->render(fl->scenario.T_w_c(t_s), synth::FrameParams{},
-                                  fl->frames[static_cast<std::size_t>(k)].view());
-      }
-    };
-    std::thread half([&] { render(kRendered / 2, kRendered); });
-    render(0, kRendered / 2);
-    half.join();
+    if (!kUnderEmulation || !readOrRenderCachedFlight(fl)) renderFlight(fl);
     return fl;
   }();
   return *f;
@@ -274,9 +329,11 @@ std::int64_t peakResidentBytes() {
 }
 
 // Tracker, mapper and output threads allocate nothing after a warm-up of 100 frames, over
-// 4,900 more; resident memory from frame 500 to the end grows by under 1 MiB.
+// 4,900 more; resident memory from frame 500 to the end grows by under 1 MiB. Under qemu the
+// flight is 1,500 frames (1,400 after warm-up, the RSS window 1,000): the same checks on the
+// same code, while the figures of record (5,000 frames) come from the native run.
 TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
-  constexpr std::int64_t kFrames = 5000;
+  constexpr std::int64_t kFrames = kUnderEmulation ? 1500 : 5000;
   constexpr std::uint64_t kWarmUp = 100;
   constexpr std::uint64_t kRssFrom = 500;
   const char* kThreads[] = {"tracker", "mapper", "output"};
