@@ -11,6 +11,8 @@ if(FLYVO_SANITIZE)
   target_compile_options(flyvo_options INTERFACE -fsanitize=${FLYVO_SANITIZE} -fno-omit-frame-pointer
                                                  -fno-sanitize-recover=all)
   target_link_options(flyvo_options INTERFACE -fsanitize=${FLYVO_SANITIZE})
+  # Lets a test shrink a workload that is too slow under a sanitizer (never its thresholds).
+  target_compile_definitions(flyvo_options INTERFACE FLYVO_SANITIZED=1)
 endif()
 
 if(FLYVO_CPU)
