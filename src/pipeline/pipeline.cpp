@@ -75,15 +75,15 @@ struct FrameSlot {
   hal::FrameMeta meta;
 };
 
-std::string applyThreadSettings(std::thread& t, const char* name, const ThreadSettings& s) {
+std::string applyThreadSettings(pthread_t t, const char* name, const ThreadSettings& s) {
   std::string report;
   const std::string tname = std::string("flyvo-") + name;
-  (void)pthread_setname_np(t.native_handle(), tname.substr(0, 15).c_str());
+  (void)pthread_setname_np(t, tname.substr(0, 15).c_str());
   if (s.cpu >= 0) {
     cpu_set_t set;
     CPU_ZERO(&set);
     CPU_SET(s.cpu, &set);
-    if (int e = pthread_setaffinity_np(t.native_handle(), sizeof(set), &set); e != 0) {
+    if (int e = pthread_setaffinity_np(t, sizeof(set), &set); e != 0) {
       report += std::string(name) + " thread: CPU affinity " + std::to_string(s.cpu) + " refused (" +
                 std::strerror(e) + "), running unpinned\n";
     }
@@ -91,7 +91,7 @@ std::string applyThreadSettings(std::thread& t, const char* name, const ThreadSe
   if (s.fifo_priority > 0) {
     sched_param sp{};
     sp.sched_priority = s.fifo_priority;
-    if (int e = pthread_setschedparam(t.native_handle(), SCHED_FIFO, &sp); e != 0) {
+    if (int e = pthread_setschedparam(t, SCHED_FIFO, &sp); e != 0) {
       report += std::string(name) + " thread: SCHED_FIFO priority " + std::to_string(s.fifo_priority) +
                 " refused (" + std::strerror(e) + "), running on the default scheduler\n";
     }
@@ -449,12 +449,12 @@ Status Pipeline::start() {
   m.output_thread = std::thread([&m] { m.outputLoop(); });
   m.tracker_thread = std::thread([&m] { m.trackerLoop(); });
   m.camera_thread = std::thread([&m] { m.cameraLoop(); });
-  m.thread_report += applyThreadSettings(m.camera_thread, "camera", m.config.camera_thread);
-  m.thread_report += applyThreadSettings(m.tracker_thread, "tracker", m.config.tracker_thread);
-  m.thread_report += applyThreadSettings(m.output_thread, "output", m.config.output_thread);
-  if (m.config.mapper_thread.fifo_priority > 0 || m.config.mapper_thread.cpu >= 0) {
-    m.thread_report += "mapper thread: real-time settings are not applied yet (runs on the default scheduler)\n";
+  m.thread_report += applyThreadSettings(m.camera_thread.native_handle(), "camera", m.config.camera_thread);
+  m.thread_report += applyThreadSettings(m.tracker_thread.native_handle(), "tracker", m.config.tracker_thread);
+  if (m.mapper != nullptr) {
+    m.thread_report += applyThreadSettings(m.mapper->nativeHandle(), "mapper", m.config.mapper_thread);
   }
+  m.thread_report += applyThreadSettings(m.output_thread.native_handle(), "output", m.config.output_thread);
   return Status::ok();
 }
 

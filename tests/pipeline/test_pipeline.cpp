@@ -3,6 +3,10 @@
 // over a long flight.
 
 #include <fcntl.h>
+#include <linux/capability.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -10,6 +14,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <sstream>
 #include <string_view>
 #include <thread>
 #include <vector>
@@ -245,6 +250,77 @@ TEST(Pipeline, BadConfigurationIsRefusedWithTheKey) {
   p = Pipeline::create(c, camera, flight().cam);
   ASSERT_FALSE(p);
   EXPECT_NE(p.status().message().find("fifo_priority"), std::string::npos) << p.status().toString();
+}
+
+// The mapper thread runs inside the mapping library, yet takes its real-time settings like the
+// other three: pinned to CPU 0, it still runs there when it finishes.
+TEST(Pipeline, MapperThreadTakesItsRealTimeSettings) {
+  PipelineConfig c = baseConfig(true);
+  c.mapper_thread.cpu = 0;
+  static std::atomic<int> mapper_cpus{-1}, mapper_on_cpu0{-1};
+  c.on_thread_exit = [](const char* name, void*) {
+    if (std::string_view(name) != "mapper") return;
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (sched_getaffinity(0, sizeof(set), &set) != 0) return;
+    mapper_cpus.store(CPU_COUNT(&set));
+    mapper_on_cpu0.store(CPU_ISSET(0, &set) ? 1 : 0);
+  };
+  PipelineCounters counts;
+  (void)run(c, 100, &counts);
+  EXPECT_EQ(counts.frames_tracked.load(), 100u);
+  EXPECT_EQ(mapper_cpus.load(), 1) << "the mapper thread was not pinned";
+  EXPECT_EQ(mapper_on_cpu0.load(), 1);
+}
+
+// Effective capabilities of the calling thread (threads it starts inherit them).
+bool setSysNice(bool on) {
+  __user_cap_header_struct hdr{_LINUX_CAPABILITY_VERSION_3, 0};
+  __user_cap_data_struct data[2]{};
+  if (syscall(SYS_capget, &hdr, data) != 0) return false;
+  if (on) {
+    data[0].effective |= data[0].permitted & (1u << CAP_SYS_NICE);
+  } else {
+    data[0].effective &= ~(1u << CAP_SYS_NICE);
+  }
+  return syscall(SYS_capset, &hdr, data) == 0;
+}
+
+// Without the right to SCHED_FIFO (no CAP_SYS_NICE, RLIMIT_RTPRIO 0), each thread's refusal is
+// one line naming the thread, and the flight goes on.
+TEST(Pipeline, RefusedFifoIsOneLinePerThreadAndTheRunGoesOn) {
+  rlimit old_rt{};
+  ASSERT_EQ(getrlimit(RLIMIT_RTPRIO, &old_rt), 0);
+  rlimit no_rt = old_rt;
+  no_rt.rlim_cur = 0;
+  ASSERT_EQ(setrlimit(RLIMIT_RTPRIO, &no_rt), 0);
+  ASSERT_TRUE(setSysNice(false));
+  PipelineConfig c = baseConfig(true);
+  for (ThreadSettings* t : {&c.camera_thread, &c.tracker_thread, &c.mapper_thread, &c.output_thread}) {
+    t->fifo_priority = 10;
+  }
+  MemoryCamera camera(&flight().frames, 100, kRateHz, kT0Ns);
+  auto p = Pipeline::create(c, camera, flight().cam);
+  ASSERT_TRUE(p) << p.status().toString();
+  RecordingSink sink(128);
+  (*p)->addSink(&sink);
+  const Status started = (*p)->start();
+  const Status ended = (*p)->wait();
+  EXPECT_TRUE(setSysNice(true));
+  EXPECT_EQ(setrlimit(RLIMIT_RTPRIO, &old_rt), 0);
+  ASSERT_TRUE(started) << started.toString();
+  EXPECT_TRUE(ended) << ended.toString();
+  EXPECT_EQ((*p)->counters().frames_tracked.load(), 100u);
+  const std::string report = (*p)->threadReport();
+  std::istringstream lines(report);
+  std::vector<std::string> got;
+  for (std::string line; std::getline(lines, line);) got.push_back(line);
+  ASSERT_EQ(got.size(), 4u) << report;
+  for (const char* name : {"camera", "tracker", "mapper", "output"}) {
+    const std::string want = std::string(name) + " thread: SCHED_FIFO priority 10 refused";
+    EXPECT_EQ(std::count_if(got.begin(), got.end(), [&](const std::string& l) { return l.rfind(want, 0) == 0; }), 1)
+        << want << " in\n" << report;
+  }
 }
 
 // Resident set size from /proc/self/statm, read without operator new.

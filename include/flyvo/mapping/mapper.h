@@ -194,6 +194,8 @@ class ThreadedMapperLink final : public MapperLink {
   Status start(void (*on_start)(void*), void (*on_exit)(void*), void* user, PerfCounter* update_counter);
   // Processes what was submitted, then joins.
   void stop();
+  // The mapper thread, for the caller's real-time settings; valid between start() and stop().
+  std::thread::native_handle_type nativeHandle() { return thread_.native_handle(); }
 
   MapperJob* acquire() override;
   void submit(MapperJob* job) override;
