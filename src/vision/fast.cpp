@@ -5,6 +5,7 @@
 #include <string>
 
 #include "flyvo/vision/interpolate.h"
+#include "flyvo/vision/kernels.h"
 
 namespace flyvo::vision {
 namespace {
@@ -47,22 +48,13 @@ bool isFast9Corner(const ImageView8& img, int x, int y, int threshold) {
 }
 
 float shiTomasiScore(const ImageView8& img, int x, int y) {
-  float a = 0.0f, b = 0.0f, c = 0.0f;
-  const std::ptrdiff_t s = img.stride;
-  for (int dy = -4; dy < 4; ++dy) {
-    const std::uint8_t* p = img.data + (y + dy) * s + x - 4;
-    for (int dx = 0; dx < 8; ++dx) {
-      const float gx = 0.5f * static_cast<float>(p[dx + 1] - p[dx - 1]);
-      const float gy = 0.5f * static_cast<float>(p[dx + s] - p[dx - s]);
-      a += gx * gx;
-      b += gx * gy;
-      c += gy * gy;
-    }
-  }
+  // The gradients are halves of integer differences: their products and sums are exact in
+  // float too, so the integer sums give the same score as summing 0.5 * d in float.
+  const GradientSums8 g = gradientSums8x8(img.data + (y - 4) * img.stride + (x - 4), img.stride);
   const float inv_n = 1.0f / 64.0f;
-  a *= inv_n;
-  b *= inv_n;
-  c *= inv_n;
+  const float a = 0.25f * static_cast<float>(g.xx) * inv_n;
+  const float b = 0.25f * static_cast<float>(g.xy) * inv_n;
+  const float c = 0.25f * static_cast<float>(g.yy) * inv_n;
   return 0.5f * (a + c - std::sqrt((a - c) * (a - c) + 4.0f * b * b));
 }
 
@@ -91,6 +83,7 @@ Status FastGridDetector::configure(const FastGridConfig& config) {
   const auto n = static_cast<std::size_t>(cols_) * static_cast<std::size_t>(rows_);
   best_.assign(n, Corner{});
   occupied_.assign(n, 0);
+  candidates_.assign(static_cast<std::size_t>(config.width), 0);
   return Status::ok();
 }
 
@@ -112,15 +105,23 @@ int FastGridDetector::detect(const ImagePyramid& pyramid, std::span<Corner> out)
   const int n_levels = std::min(config_.levels, pyramid.levels());
   for (int level = 0; level < n_levels; ++level) {
     const ImageView8 img = pyramid.level(level);
+    const int chunk = static_cast<int>(candidates_.size());
     for (int y = kBorder; y < img.height - kBorder; ++y) {
-      for (int x = kBorder; x < img.width - kBorder; ++x) {
-        if (!isFast9Corner(img, x, y, config_.threshold)) continue;
-        const float u0 = baseFromLevel(static_cast<float>(x), level);
-        const float v0 = baseFromLevel(static_cast<float>(y), level);
-        const auto cell = static_cast<std::size_t>(cellOf(u0, v0));
-        if (occupied_[cell]) continue;
-        const float score = shiTomasiScore(img, x, y);
-        if (score > best_[cell].score) best_[cell] = Corner{u0, v0, score, level};
+      // The vector pretest rejects most pixels; the full segment test and the score run on
+      // the few left, in the same order as a plain scan, so the corners are the same.
+      for (int x_begin = kBorder; x_begin < img.width - kBorder; x_begin += chunk) {
+        const int n_cand = fastPretest(img.row(y) + x_begin, img.stride,
+                                       std::min(chunk, img.width - kBorder - x_begin), config_.threshold,
+                                       candidates_.data());
+        for (int k = 0; k < n_cand; ++k) {
+          const int x = x_begin + candidates_[static_cast<std::size_t>(k)];
+          const float u0 = baseFromLevel(static_cast<float>(x), level);
+          const float v0 = baseFromLevel(static_cast<float>(y), level);
+          const auto cell = static_cast<std::size_t>(cellOf(u0, v0));
+          if (occupied_[cell] || !isFast9Corner(img, x, y, config_.threshold)) continue;
+          const float score = shiTomasiScore(img, x, y);
+          if (score > best_[cell].score) best_[cell] = Corner{u0, v0, score, level};
+        }
       }
     }
   }

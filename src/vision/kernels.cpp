@@ -1,5 +1,7 @@
 #include "flyvo/vision/kernels.h"
 
+#include <algorithm>
+#include <bit>
 #include <cstring>
 
 #if defined(__ARM_NEON)
@@ -123,7 +125,54 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
   }
 }
 
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
+  GradientSums8 g;
+  for (int r = 0; r < 8; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    for (int c = 0; c < 8; ++c) {
+      const int dx = p[c + 1] - p[c - 1];
+      const int dy = p[c + stride] - p[c - stride];
+      g.xx += dx * dx;
+      g.xy += dx * dy;
+      g.yy += dy * dy;
+    }
+  }
+  return g;
+}
+
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
+  int k = 0;
+  for (int i = 0; i < n; ++i) {
+    const std::uint8_t* c = centre + i;
+    const int hi = c[0] + threshold;
+    const int lo = c[0] - threshold;
+    const int up = c[-3 * stride], right = c[3], down = c[3 * stride], left = c[-3];
+    // Two neighbouring compass pixels: (up or down) and (right or left).
+    const bool bright = (up > hi || down > hi) && (right > hi || left > hi);
+    const bool dark = (up < lo || down < lo) && (right < lo || left < lo);
+    if (bright || dark) out[k++] = i;
+  }
+  return k;
+}
+
 }  // namespace scalar
+
+#if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
+namespace {
+// The horizontal tap pairs of four bilinear samples with top-left pixels (xs[i], ys[i]):
+// pairs[i] = row ys[i], pairs[4 + i] = the row below. Neither SSE2 nor NEON gathers bytes;
+// two 16-bit loads a sample are half the loads of byte-wise taps, and the vector unit splits
+// the bytes.
+inline void loadTapPairs4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs,
+                          const std::int32_t* ys, std::uint16_t* pairs) {
+  for (int i = 0; i < 4; ++i) {
+    const std::uint8_t* p = data + ys[i] * stride + xs[i];
+    std::memcpy(pairs + i, p, 2);
+    std::memcpy(pairs + 4 + i, p + stride, 2);
+  }
+}
+}  // namespace
+#endif
 
 #if defined(FLYVO_SIMD_SSE2)
 
@@ -139,7 +188,6 @@ inline F4 loadF(const float* p) { return _mm_loadu_ps(p); }
 inline void storeF(float* p, F4 v) { _mm_storeu_ps(p, v); }
 inline I4 truncToInt(F4 v) { return _mm_cvttps_epi32(v); }  // toward zero, as static_cast<int>
 inline F4 toFloat(I4 v) { return _mm_cvtepi32_ps(v); }
-inline I4 loadI(const std::int32_t* p) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p)); }
 inline void storeI(std::int32_t* p, I4 v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v); }
 inline I4 subI(I4 a, I4 b) { return _mm_sub_epi32(a, b); }
 inline F4 load4AsFloat(const std::uint8_t* p) {
@@ -158,6 +206,19 @@ inline std::int32_t horizontalSum(__m128i v) {
   alignas(16) std::int32_t l[4];
   _mm_store_si128(reinterpret_cast<__m128i*>(l), v);
   return (l[0] + l[1]) + (l[2] + l[3]);
+}
+inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
+                        I4* t0, I4* t1, I4* b0, I4* b1) {
+  alignas(16) std::uint16_t pairs[8];
+  loadTapPairs4(data, stride, xs, ys, pairs);
+  const __m128i v = _mm_load_si128(reinterpret_cast<const __m128i*>(pairs));
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i left = _mm_and_si128(v, _mm_set1_epi16(0x00ff));  // little endian: left pixel low
+  const __m128i right = _mm_srli_epi16(v, 8);
+  *t0 = _mm_unpacklo_epi16(left, zero);
+  *b0 = _mm_unpackhi_epi16(left, zero);
+  *t1 = _mm_unpacklo_epi16(right, zero);
+  *b1 = _mm_unpackhi_epi16(right, zero);
 }
 }  // namespace
 
@@ -286,6 +347,58 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
   for (int i0 = 0; i0 < n; i0 += 8) remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
 }
 
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
+  const __m128i zero = _mm_setzero_si128();
+  const auto load8 = [&](const std::uint8_t* q) {
+    return _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)), zero);
+  };
+  __m128i xx = zero, xy = zero, yy = zero;
+  for (int r = 0; r < 8; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    const __m128i gx = _mm_sub_epi16(load8(p + 1), load8(p - 1));
+    const __m128i gy = _mm_sub_epi16(load8(p + stride), load8(p - stride));
+    xx = _mm_add_epi32(xx, _mm_madd_epi16(gx, gx));
+    xy = _mm_add_epi32(xy, _mm_madd_epi16(gx, gy));
+    yy = _mm_add_epi32(yy, _mm_madd_epi16(gy, gy));
+  }
+  return {horizontalSum(xx), horizontalSum(xy), horizontalSum(yy)};
+}
+
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i t = _mm_set1_epi8(static_cast<char>(static_cast<std::uint8_t>(std::clamp(threshold, 0, 255))));
+  const auto load = [](const std::uint8_t* q) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(q)); };
+  int k = 0;
+  int i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const std::uint8_t* c = centre + i;
+    const __m128i v = load(c);
+    // Saturating bounds: a centre + threshold above 255 (or below 0) admits no pixel, as in
+    // the scalar test with ints.
+    const __m128i hi = _mm_adds_epu8(v, t);
+    const __m128i lo = _mm_subs_epu8(v, t);
+    const __m128i up = load(c - 3 * stride), down = load(c + 3 * stride), left = load(c - 3), right = load(c + 3);
+    // 0xff where the pixel is NOT brighter than hi (p - hi saturates to 0), resp. not darker.
+    const auto notAbove = [&](__m128i p) { return _mm_cmpeq_epi8(_mm_subs_epu8(p, hi), zero); };
+    const auto notBelow = [&](__m128i p) { return _mm_cmpeq_epi8(_mm_subs_epu8(lo, p), zero); };
+    const __m128i no_bright = _mm_or_si128(_mm_and_si128(notAbove(up), notAbove(down)),
+                                           _mm_and_si128(notAbove(right), notAbove(left)));
+    const __m128i no_dark = _mm_or_si128(_mm_and_si128(notBelow(up), notBelow(down)),
+                                         _mm_and_si128(notBelow(right), notBelow(left)));
+    auto mask = static_cast<unsigned>(_mm_movemask_epi8(_mm_and_si128(no_bright, no_dark))) ^ 0xffffu;
+    while (mask != 0) {
+      out[k++] = i + std::countr_zero(mask);
+      mask &= mask - 1;
+    }
+  }
+  if (i < n) {
+    const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
+    for (int j = 0; j < m; ++j) out[k + j] += i;
+    k += m;
+  }
+  return k;
+}
+
 #elif defined(FLYVO_SIMD_NEON)
 
 namespace {
@@ -299,7 +412,6 @@ inline F4 loadF(const float* p) { return vld1q_f32(p); }
 inline void storeF(float* p, F4 v) { vst1q_f32(p, v); }
 inline I4 truncToInt(F4 v) { return vcvtq_s32_f32(v); }  // toward zero, as static_cast<int>
 inline F4 toFloat(I4 v) { return vcvtq_f32_s32(v); }
-inline I4 loadI(const std::int32_t* p) { return vld1q_s32(p); }
 inline void storeI(std::int32_t* p, I4 v) { vst1q_s32(p, v); }
 inline I4 subI(I4 a, I4 b) { return vsubq_s32(a, b); }
 inline F4 load4AsFloat(const std::uint8_t* p) {
@@ -310,6 +422,18 @@ inline F4 load4AsFloat(const std::uint8_t* p) {
 }
 inline float horizontalSum(F4 v) {
   return (vgetq_lane_f32(v, 0) + vgetq_lane_f32(v, 1)) + (vgetq_lane_f32(v, 2) + vgetq_lane_f32(v, 3));
+}
+inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
+                        I4* t0, I4* t1, I4* b0, I4* b1) {
+  alignas(16) std::uint16_t pairs[8];
+  loadTapPairs4(data, stride, xs, ys, pairs);
+  const uint16x8_t v = vld1q_u16(pairs);
+  const uint16x8_t left = vandq_u16(v, vdupq_n_u16(0x00ff));  // little endian: left pixel low
+  const uint16x8_t right = vshrq_n_u16(v, 8);
+  *t0 = vreinterpretq_s32_u32(vmovl_u16(vget_low_u16(left)));
+  *b0 = vreinterpretq_s32_u32(vmovl_u16(vget_high_u16(left)));
+  *t1 = vreinterpretq_s32_u32(vmovl_u16(vget_low_u16(right)));
+  *b1 = vreinterpretq_s32_u32(vmovl_u16(vget_high_u16(right)));
 }
 }  // namespace
 
@@ -408,6 +532,52 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
   }
 }
 
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
+  int32x4_t xx = vdupq_n_s32(0), xy = xx, yy = xx;
+  for (int r = 0; r < 8; ++r) {
+    const std::uint8_t* p = top_left + r * stride;
+    // The wrapped unsigned difference read as signed is the exact difference.
+    const int16x8_t gx = vreinterpretq_s16_u16(vsubl_u8(vld1_u8(p + 1), vld1_u8(p - 1)));
+    const int16x8_t gy = vreinterpretq_s16_u16(vsubl_u8(vld1_u8(p + stride), vld1_u8(p - stride)));
+    xx = vmlal_s16(vmlal_s16(xx, vget_low_s16(gx), vget_low_s16(gx)), vget_high_s16(gx), vget_high_s16(gx));
+    xy = vmlal_s16(vmlal_s16(xy, vget_low_s16(gx), vget_low_s16(gy)), vget_high_s16(gx), vget_high_s16(gy));
+    yy = vmlal_s16(vmlal_s16(yy, vget_low_s16(gy), vget_low_s16(gy)), vget_high_s16(gy), vget_high_s16(gy));
+  }
+  return {vaddvq_s32(xx), vaddvq_s32(xy), vaddvq_s32(yy)};
+}
+
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
+  const uint8x16_t t = vdupq_n_u8(static_cast<std::uint8_t>(std::clamp(threshold, 0, 255)));
+  int k = 0;
+  int i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const std::uint8_t* c = centre + i;
+    const uint8x16_t v = vld1q_u8(c);
+    const uint8x16_t hi = vqaddq_u8(v, t);  // saturating, as on SSE2
+    const uint8x16_t lo = vqsubq_u8(v, t);
+    const uint8x16_t up = vld1q_u8(c - 3 * stride), down = vld1q_u8(c + 3 * stride);
+    const uint8x16_t left = vld1q_u8(c - 3), right = vld1q_u8(c + 3);
+    const uint8x16_t bright = vandq_u8(vorrq_u8(vcgtq_u8(up, hi), vcgtq_u8(down, hi)),
+                                       vorrq_u8(vcgtq_u8(right, hi), vcgtq_u8(left, hi)));
+    const uint8x16_t dark = vandq_u8(vorrq_u8(vcltq_u8(up, lo), vcltq_u8(down, lo)),
+                                     vorrq_u8(vcltq_u8(right, lo), vcltq_u8(left, lo)));
+    // One nibble per pixel (NEON has no movemask).
+    const uint8x8_t nib = vshrn_n_u16(vreinterpretq_u16_u8(vorrq_u8(bright, dark)), 4);
+    std::uint64_t bits = vget_lane_u64(vreinterpret_u64_u8(nib), 0);
+    while (bits != 0) {
+      const int j = std::countr_zero(bits) >> 2;
+      out[k++] = i + j;
+      bits &= ~(std::uint64_t{0xf} << (4 * j));
+    }
+  }
+  if (i < n) {
+    const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
+    for (int j = 0; j < m; ++j) out[k + j] += i;
+    k += m;
+  }
+  return k;
+}
+
 #endif
 
 #if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
@@ -481,20 +651,13 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
       const I4 yi = truncToInt(v);
       const F4 fx = sub(u, toFloat(xi));
       const F4 fy = sub(v, toFloat(yi));
-      std::int32_t xs[4], ys[4], t0[4], t1[4], b0[4], b1[4];
+      std::int32_t xs[4], ys[4];
       storeI(xs, xi);
       storeI(ys, yi);
-      // Neither SSE2 nor NEON gathers bytes: fetch each lane's four taps with scalar loads.
-      for (int i = 0; i < 4; ++i) {
-        const std::uint8_t* p = data + ys[i] * stride + xs[i];
-        t0[i] = p[0];
-        t1[i] = p[1];
-        b0[i] = p[stride];
-        b1[i] = p[stride + 1];
-      }
-      const I4 vt0 = loadI(t0), vb0 = loadI(b0);
-      const F4 top = add(toFloat(vt0), mul(fx, toFloat(subI(loadI(t1), vt0))));
-      const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(loadI(b1), vb0))));
+      I4 vt0, vt1, vb0, vb1;
+      gatherTaps4(data, stride, xs, ys, &vt0, &vt1, &vb0, &vb1);
+      const F4 top = add(toFloat(vt0), mul(fx, toFloat(subI(vt1, vt0))));
+      const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(vb1, vb0))));
       storeF(row_out + c, add(top, mul(fy, sub(bot, top))));
     };
     for (int c = 0; c + 4 <= size; c += 4) block(c);
@@ -525,6 +688,12 @@ void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const B
 AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
                           const float* tmpl, const float* gx, const float* gy, float gain, float bias) {
   return scalar::alignMoments(top_left, stride, w, n, tmpl, gx, gy, gain, bias);
+}
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
+  return scalar::gradientSums8x8(top_left, stride);
+}
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
+  return scalar::fastPretest(centre, stride, n, threshold, out);
 }
 
 #endif

@@ -15,6 +15,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "flyvo/vision/fast.h"
 #include "flyvo/vision/kernels.h"
 #include "flyvo/vision/undistort.h"
 
@@ -129,6 +130,84 @@ void expectPatchSumsAgree(const TestImage& img, std::uint32_t seed, int n_positi
     ASSERT_EQ(a.sumsq, b.sumsq) << what << " position " << k;
     ASSERT_EQ(a.cross, b.cross) << what << " position " << k;
   }
+}
+
+// FAST pretest: every row of the image (3-pixel margin), several thresholds, the SIMD blocks
+// and the scalar tail both exercised by the widths.
+void expectFastPretestAgrees(const TestImage& img, const std::string& what) {
+  const int n = img.width - 6;
+  std::vector<std::int32_t> ref(static_cast<std::size_t>(n)), simd(ref.size());
+  for (const int threshold : {1, 20, 60, 254}) {
+    for (int y = 3; y < img.height - 3; ++y) {
+      const std::uint8_t* c = img.at(3, y);
+      const int a = scalar::fastPretest(c, img.stride, n, threshold, ref.data());
+      const int b = fastPretest(c, img.stride, n, threshold, simd.data());
+      ASSERT_EQ(a, b) << what << " row " << y << " threshold " << threshold;
+      for (int k = 0; k < a; ++k) ASSERT_EQ(ref[static_cast<std::size_t>(k)], simd[static_cast<std::size_t>(k)]) << what;
+    }
+  }
+}
+
+TEST(SimdKernels, FastPretestMatchesScalarExactly) {
+  const int sizes[][2] = {{752, 40}, {47, 30}, {22, 9}, {7, 7}};
+  std::uint32_t seed = 21;
+  for (const auto& s : sizes) {
+    expectFastPretestAgrees(randomImage(s[0], s[1], seed++), std::to_string(s[0]) + "x" + std::to_string(s[1]));
+  }
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectFastPretestAgrees(img, "kitti 000000");
+}
+
+// The pretest may only drop pixels that are not corners: on a real frame, every FAST-9
+// corner passes it, and it drops most other pixels (else it would save nothing).
+TEST(SimdKernels, FastPretestKeepsEveryCornerAndDropsMostPixels) {
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  const ImageView8 view{img.pixels.data(), img.width, img.height, img.stride};
+  const int n = img.width - 6;
+  std::vector<std::int32_t> pass(static_cast<std::size_t>(n));
+  long corners = 0, passed = 0, pixels = 0;
+  for (int y = 3; y < img.height - 3; ++y) {
+    const int m = fastPretest(img.at(3, y), img.stride, n, 20, pass.data());
+    std::vector<bool> ok(static_cast<std::size_t>(n), false);
+    for (int k = 0; k < m; ++k) ok[static_cast<std::size_t>(pass[static_cast<std::size_t>(k)])] = true;
+    for (int x = 3; x < img.width - 3; ++x) {
+      if (isFast9Corner(view, x, y, 20)) {
+        ++corners;
+        ASSERT_TRUE(ok[static_cast<std::size_t>(x - 3)]) << "corner at " << x << "," << y << " failed the pretest";
+      }
+    }
+    passed += m;
+    pixels += n;
+  }
+  EXPECT_GT(corners, 1000);
+  EXPECT_LT(passed, pixels / 4) << "the pretest kept " << passed << " of " << pixels << " pixels";
+}
+
+void expectGradientSumsAgree(const TestImage& img, std::uint32_t seed, int n_positions, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> px(1, img.width - 9), py(1, img.height - 9);
+  for (int k = 0; k < n_positions; ++k) {
+    const std::uint8_t* p = img.at(px(rng), py(rng));
+    const GradientSums8 a = scalar::gradientSums8x8(p, img.stride);
+    const GradientSums8 b = gradientSums8x8(p, img.stride);
+    ASSERT_EQ(a.xx, b.xx) << what << " position " << k;
+    ASSERT_EQ(a.xy, b.xy) << what << " position " << k;
+    ASSERT_EQ(a.yy, b.yy) << what << " position " << k;
+  }
+}
+
+TEST(SimdKernels, GradientSumsMatchScalarExactly) {
+  expectGradientSumsAgree(randomImage(100, 60, 9), 5, 500, "random");
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectGradientSumsAgree(img, 6, 2000, "kitti 000000");
+  // Extreme gradients: a 0/255 checkerboard gives |d| = 255 everywhere it changes.
+  TestImage cb = randomImage(16, 16, 1);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) cb.pixels[static_cast<std::size_t>(y * cb.stride + x)] = ((x / 2 + y) & 1) ? 255 : 0;
+  expectGradientSumsAgree(cb, 7, 50, "checkerboard");
 }
 
 TEST(SimdKernels, PatchSumsMatchScalarExactly) {

@@ -1,8 +1,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <set>
+#include <tuple>
 #include <vector>
 
 #include "flyvo/vision/fast.h"
@@ -177,6 +179,82 @@ TEST_F(DetectorTest, OnePerCellCappedSortedDeterministic) {
   std::set<int> blocked;
   for (int i = 0; i < 20; ++i) blocked.insert(det.cellOf(out[i].u, out[i].v));
   for (int i = 0; i < m; ++i) EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
+}
+
+// shiTomasiScore sums integer gradients; this is the float sum it replaced. The halves of
+// integer differences and their products are exact in float, so the two must agree bit for
+// bit (the detector's choice of corners depends on exact ties and order).
+float floatShiTomasi(const ImageView8& img, int x, int y) {
+  float a = 0.0f, b = 0.0f, c = 0.0f;
+  for (int dy = -4; dy < 4; ++dy) {
+    const std::uint8_t* p = img.data + (y + dy) * img.stride + x - 4;
+    for (int dx = 0; dx < 8; ++dx) {
+      const float gx = 0.5f * static_cast<float>(p[dx + 1] - p[dx - 1]);
+      const float gy = 0.5f * static_cast<float>(p[dx + img.stride] - p[dx - img.stride]);
+      a += gx * gx;
+      b += gx * gy;
+      c += gy * gy;
+    }
+  }
+  a *= 1.0f / 64.0f;
+  b *= 1.0f / 64.0f;
+  c *= 1.0f / 64.0f;
+  return 0.5f * (a + c - std::sqrt((a - c) * (a - c) + 4.0f * b * b));
+}
+
+TEST_F(DetectorTest, ShiTomasiScoreEqualsTheFloatSumExactly) {
+  const ImageView8 img = pyr_.level(0);
+  Image8 noise(64, 64);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> grey(0, 255);
+  for (int i = 0; i < 64 * 64; ++i) noise.data()[i] = static_cast<std::uint8_t>(grey(rng));
+  for (int y = 8; y < img.height - 8; y += 7)
+    for (int x = 8; x < img.width - 8; x += 5) ASSERT_EQ(shiTomasiScore(img, x, y), floatShiTomasi(img, x, y));
+  for (int y = 5; y < 59; ++y)
+    for (int x = 5; x < 59; ++x) ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
+}
+
+// The detector (vector pretest, then the full test on the survivors) against a plain scan
+// of every pixel with the full test and the float score: the same corners, in the same order.
+TEST_F(DetectorTest, SameCornersAsAPlainScan) {
+  FastGridConfig cfg;
+  FastGridDetector det;
+  ASSERT_TRUE(det.configure(cfg).isOk());
+  for (int i = 0; i < 40; ++i) det.setOccupied(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480));
+  std::vector<Corner> out(300);
+  const int n = det.detect(pyr_, out);
+  std::vector<Corner> best(static_cast<std::size_t>(det.gridCols() * det.gridRows()));
+  std::vector<bool> occupied(best.size(), false);
+  for (int i = 0; i < 40; ++i)
+    occupied[static_cast<std::size_t>(det.cellOf(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480)))] = true;
+  for (int level = 0; level < cfg.levels; ++level) {
+    const ImageView8 img = pyr_.level(level);
+    for (int y = 8; y < img.height - 8; ++y) {
+      for (int x = 8; x < img.width - 8; ++x) {
+        if (!isFast9Corner(img, x, y, cfg.threshold)) continue;
+        const float u = baseFromLevel(static_cast<float>(x), level), v = baseFromLevel(static_cast<float>(y), level);
+        const auto cell = static_cast<std::size_t>(det.cellOf(u, v));
+        if (occupied[cell]) continue;
+        const float score = floatShiTomasi(img, x, y);
+        if (score > best[cell].score) best[cell] = Corner{u, v, score, level};
+      }
+    }
+  }
+  std::vector<Corner> ref;
+  for (const Corner& c : best)
+    if (c.score >= cfg.min_score && c.score > 0.0f) ref.push_back(c);
+  std::stable_sort(ref.begin(), ref.end(), [](const Corner& a, const Corner& b) { return a.score > b.score; });
+  ASSERT_EQ(n, std::min<int>(static_cast<int>(ref.size()), cfg.max_corners));
+  ASSERT_GT(n, 100);
+  // partial_sort is not stable: compare as sets of (cell, score, level).
+  std::set<std::tuple<int, float, int>> a, b;
+  for (int i = 0; i < n; ++i) {
+    a.insert({det.cellOf(out[static_cast<std::size_t>(i)].u, out[static_cast<std::size_t>(i)].v),
+              out[static_cast<std::size_t>(i)].score, out[static_cast<std::size_t>(i)].level});
+    b.insert({det.cellOf(ref[static_cast<std::size_t>(i)].u, ref[static_cast<std::size_t>(i)].v),
+              ref[static_cast<std::size_t>(i)].score, ref[static_cast<std::size_t>(i)].level});
+  }
+  EXPECT_EQ(a, b);
 }
 
 TEST(FastConfig, RejectsBadValues) {

@@ -60,6 +60,7 @@ class FastGridDetector {
   int rows_ = 0;
   std::vector<Corner> best_;            // one slot per cell, score 0 = empty
   std::vector<std::uint8_t> occupied_;  // one flag per cell
+  std::vector<std::int32_t> candidates_;  // pretest survivors of one row (level-0 width)
 };
 
 }  // namespace flyvo::vision

@@ -56,6 +56,16 @@ struct AffineGrid {
 // gives the same bytes.
 inline constexpr int kRemapOne = 1024;
 
+// Integer structure-tensor sums of an 8x8 window (top-left pixel given) with central
+// differences dx = p[x + 1] - p[x - 1], dy = p[x + stride] - p[x - stride]: exact, so a
+// float score computed from them does not depend on the order of summation. Reads one pixel
+// beyond the window on every side.
+struct GradientSums8 {
+  std::int32_t xx = 0;  // sum dx^2
+  std::int32_t xy = 0;  // sum dx dy
+  std::int32_t yy = 0;  // sum dy^2
+};
+
 namespace scalar {
 
 void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
@@ -79,6 +89,16 @@ AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, c
 // it. Precondition: every sample is inside the image for interpolation.
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out);
 
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride);
+
+// FAST-9's compass pretest on n consecutive pixels of a row starting at centre: a pixel
+// passes when two neighbouring compass pixels at radius 3 (up and right, right and down,
+// down and left, or left and up) are both brighter than centre + threshold or both darker
+// than centre - threshold. Any arc of 9 contiguous circle pixels covers such a pair, so a
+// pixel that fails cannot be a corner. Writes the offsets (0..n-1) of the pixels that pass
+// to out (room for n), in increasing order, and returns their count. Needs a 3-pixel margin.
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
+
 }  // namespace scalar
 
 // SIMD versions: same contracts. halfSample and warpBilinear end each row with an overlapping
@@ -95,5 +115,8 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
 // 32767 runs the scalar code.
 void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
                      const std::uint16_t* fy, int n, std::uint8_t* dst);
+GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride);
+// Sixteen pixels per step, the rest with the scalar code.
+int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
 
 }  // namespace flyvo::vision
