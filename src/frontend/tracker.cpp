@@ -304,7 +304,13 @@ void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
   job->frame_id = static_cast<std::int64_t>(frame_id);
   job->min_keyframe_id = map_first_frame_id_;
   job->T_w_c = T_c_w_.inverse();
-  (void)job->pyramid.copyFrom(pyramids_[cur_]);
+  // A copy of the frame (0.47 M instructions at 752x480) only when another thread runs the job.
+  if (mapper_->runsInSubmit()) {
+    job->borrowed_pyramid = &pyramids_[cur_];
+  } else {
+    job->borrowed_pyramid = nullptr;
+    (void)job->pyramid.copyFrom(pyramids_[cur_]);
+  }
   job->world = world_;
   job->relocalise = false;
   job->is_keyframe = is_keyframe;
@@ -356,6 +362,7 @@ bool Tracker::requestRelocalisation(const ImageView8& img, std::int64_t t_ns) {
   job->is_keyframe = false;
   job->n_seeds = 0;
   job->n_kf_points = 0;
+  job->borrowed_pyramid = nullptr;
   (void)job->pyramid.copyFrom(reloc_pyr_);
   reloc_pending_ = true;
   mapper_->submit(job);

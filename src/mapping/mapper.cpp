@@ -59,7 +59,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
     reloc->inliers = 0;
     reloc->frame_id = job.frame_id;
     reloc->keyframe_id = -1;
-    if (reloc_ != nullptr) reloc_->relocalise(job.pyramid.level(0), reloc);
+    if (reloc_ != nullptr) reloc_->relocalise(job.frame().level(0), reloc);
     reloc->frame_id = job.frame_id;
     return 0;
   }
@@ -70,8 +70,9 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
       (void)filter_.removeKeyframe(filter_.seed(0).ref_keyframe_id);
     }
   }
-  const int levels = job.pyramid.levels();
-  for (int l = 0; l < levels; ++l) levels_[static_cast<std::size_t>(l)] = job.pyramid.level(l);
+  const vision::ImagePyramid& frame = job.frame();
+  const int levels = frame.levels();
+  for (int l = 0; l < levels; ++l) levels_[static_cast<std::size_t>(l)] = frame.level(l);
   const std::span<const ImageView8> pyramid(levels_.data(), static_cast<std::size_t>(levels));
   if (job.is_keyframe && job.n_keyframe_ids >= 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_keyframe_ids), job.keyframe_ids.size());
@@ -99,7 +100,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   }
   if (job.is_keyframe && reloc_ != nullptr && job.n_kf_points > 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_kf_points), job.kf_px.size());
-    reloc_->addKeyframe(job.frame_id, job.pyramid.level(0), job.T_w_c,
+    reloc_->addKeyframe(job.frame_id, frame.level(0), job.T_w_c,
                         std::span<const Eigen::Vector2f>(job.kf_px.data(), n),
                         std::span<const Eigen::Vector3d>(job.kf_pw.data(), n));
   }

@@ -74,6 +74,11 @@ struct MapperJob {
   std::int64_t min_keyframe_id = 0;  // seeds of keyframes before this one belong to an old map
   SE3 T_w_c;
   vision::ImagePyramid pyramid;      // the frame, pinhole; copied in by the tracker
+  // Instead of the copy, a borrow of the tracker's pyramid, for links whose submit() runs the
+  // job before it returns (MapperLink::runsInSubmit()): the frame is alive and unchanged for
+  // that call. Null: `pyramid` holds the frame.
+  const vision::ImagePyramid* borrowed_pyramid = nullptr;
+  const vision::ImagePyramid& frame() const { return borrowed_pyramid != nullptr ? *borrowed_pyramid : pyramid; }
   bool is_keyframe = false;
   // Keyframe only: where to start seeds, and the scene depth the keyframe sees (m).
   std::vector<SeedPixel> seed_px;    // capacity fixed at configure
@@ -162,6 +167,9 @@ class MapperLink {
   virtual bool pollReloc(RelocMsg* out) = 0;
   // The relocaliser the mapper consults (before the first job).
   virtual void setRelocaliser(RelocaliserPort* reloc) = 0;
+  // True when submit() has processed the job by the time it returns, so the job may borrow
+  // the caller's images (MapperJob::borrowed_pyramid) instead of copying them.
+  virtual bool runsInSubmit() const = 0;
 };
 
 // Runs the mapper inside submit(): single thread, deterministic.
@@ -175,6 +183,7 @@ class SyncMapperLink final : public MapperLink {
   MapperLinkStats stats() const override { return stats_; }
   bool pollReloc(RelocMsg* out) override;
   void setRelocaliser(RelocaliserPort* reloc) override { mapper_.setRelocaliser(reloc); }
+  bool runsInSubmit() const override { return true; }
   const Mapper& mapper() const { return mapper_; }
 
  private:
@@ -210,6 +219,7 @@ class ThreadedMapperLink final : public MapperLink {
   MapperLinkStats stats() const override;
   bool pollReloc(RelocMsg* out) override { return reloc_ring_.try_pop(*out); }
   void setRelocaliser(RelocaliserPort* reloc) override { mapper_.setRelocaliser(reloc); }
+  bool runsInSubmit() const override { return false; }
 
  private:
   ThreadedMapperLink(Mapper mapper, const MapperConfig& config);
