@@ -91,6 +91,9 @@ stages = [
     ("structure", "flyvo::frontend::refinePoint("),
     ("depth_filter", "flyvo::mapping::DepthFilter::update("),
     ("keyframe", "flyvo::frontend::Tracker::addKeyframe("),
+    ("keyframe_corners", "flyvo::frontend::Tracker::startSeeds"),  # FAST grid for new seeds
+    ("reloc_indexing", "flyvo::reloc::Relocaliser::addKeyframe("),  # ORB + BoW of a keyframe
+    ("pyramid_copies", "flyvo::vision::ImagePyramid::copyFrom("),  # keyframes, mapper jobs
     ("bootstrap", "flyvo::frontend::Tracker::initialise"),  # first frame / map from depth or two views
 ]
 tracking = {"undistort", "pyramid", "sparse_align", "reproject+feature_align", "pose", "structure"}
@@ -160,5 +163,8 @@ print(f"{'tracking frame (processFrame - keyframe - depth filter - bootstrap)':<
       f"{per_tracking_frame / 1e6:>7.3f}")
 print(f"{'tracking frame + depth filter':<48}{(per_tracking_frame + cost['depth_filter'] / frames) / 1e6:>26.3f}")
 print(f"{'all of processFrame (incl. keyframes, bootstrap)':<48}{total / frames / 1e6:>26.3f}")
+# The relocaliser's keyframe indexing runs inside processFrame only with the sequential
+# mapper (flyvo-replay); the threaded flyvo runs it on the mapper thread.
+print(f"{'  without the relocaliser keyframe indexing':<48}{(total - cost['reloc_indexing']) / frames / 1e6:>26.3f}")
 EOF
 done
