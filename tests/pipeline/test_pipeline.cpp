@@ -6,6 +6,7 @@
 #include <linux/capability.h>
 #include <sched.h>
 #include <sys/file.h>
+#include <sys/mman.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
@@ -15,6 +16,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -392,22 +394,70 @@ std::int64_t residentBytes() {
   return pages * ::sysconf(_SC_PAGESIZE);
 }
 
-std::int64_t peakResidentBytes() {
+// The resident pages of the process's anonymous mappings (heap, thread stacks, mmap'd pools:
+// where growth would show), counted with mincore over /proc/self/maps, read without operator
+// new. Under qemu-user this is the figure to use: qemu emulates /proc/self/maps (the guest's
+// mappings only) but passes /proc/self/statm through to the host, where qemu's own translation
+// cache and allocations grow as new guest code runs.
+// Natively it is the kernel's RssAnon less the shared libraries' copied-on-write data pages,
+// which do not change after start-up (175.3 against 181.4 MiB at the end of PipelineLongRun).
+std::int64_t anonResidentBytes() {
+  static char buf[1 << 18];  // the whole maps file: one read per call, parsed after it
+  static unsigned char vec[4096];
+  const int fd = ::open("/proc/self/maps", O_RDONLY);
+  if (fd < 0) return -1;
+  std::size_t len = 0;
+  for (ssize_t n; len < sizeof(buf) - 1 && (n = ::read(fd, buf + len, sizeof(buf) - 1 - len)) > 0;) {
+    len += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  if (len == sizeof(buf) - 1) return -1;  // truncated: better no figure than a wrong one
+  buf[len] = '\0';
+  const std::uintptr_t page = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
+  std::int64_t pages = 0;
+  for (char* line = buf; *line != '\0';) {
+    char* eol = std::strchr(line, '\n');
+    if (eol != nullptr) *eol = '\0';
+    // "begin-end perms offset dev inode [path]": anonymous when the inode is 0.
+    unsigned long long begin = 0, end = 0, inode = 1;
+    char perms[8] = {};
+    if (std::sscanf(line, "%llx-%llx %7s %*x %*s %llu", &begin, &end, perms, &inode) == 4 && inode == 0 &&
+        perms[0] == 'r' && std::strstr(line, "[vvar]") == nullptr && std::strstr(line, "[vsyscall]") == nullptr) {
+      for (std::uintptr_t a = begin; a < end;) {
+        const std::uintptr_t chunk = std::min<std::uintptr_t>(end - a, sizeof(vec) * page);
+        if (::mincore(reinterpret_cast<void*>(a), chunk, vec) != 0) break;
+        for (std::uintptr_t i = 0; i < chunk / page; ++i) pages += vec[i] & 1;
+        a += chunk;
+      }
+    }
+    if (eol == nullptr) break;
+    line = eol + 1;
+  }
+  return pages * static_cast<std::int64_t>(page);
+}
+
+// A "Key: N kB" line of /proc/self/status, in bytes (-1 when absent).
+std::int64_t statusBytes(const char* key) {
   std::FILE* f = std::fopen("/proc/self/status", "r");
   if (f == nullptr) return -1;
   char line[256];
   long long kb = -1;
+  const std::size_t n = std::strlen(key);
   while (std::fgets(line, sizeof(line), f) != nullptr) {
-    if (std::sscanf(line, "VmHWM: %lld kB", &kb) == 1) break;
+    if (std::strncmp(line, key, n) == 0 && line[n] == ':' && std::sscanf(line + n + 1, "%lld", &kb) == 1) break;
   }
   std::fclose(f);
-  return kb * 1024;
+  return kb < 0 ? -1 : kb * 1024;
 }
+
+std::int64_t peakResidentBytes() { return statusBytes("VmHWM"); }
 
 // Tracker, mapper and output threads allocate nothing after a warm-up of 100 frames, over
 // 4,900 more; resident memory from frame 500 to the end grows by under 1 MiB. Under qemu the
-// flight is 1,500 frames (1,400 after warm-up, the RSS window 1,000): the same checks on the
-// same code, while the figures of record (5,000 frames) come from the native run.
+// flight is 1,500 frames (1,400 after warm-up, the window 1,000) and the memory checked is
+// the guest's anonymous resident memory (anonResidentBytes), since statm there is qemu's own:
+// the same checks on the same code, while the figures of record (5,000 frames, the kernel's
+// RSS) come from the native run.
 TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   constexpr std::int64_t kFrames = kUnderEmulation ? 1500 : 5000;
   constexpr std::uint64_t kWarmUp = 100;
@@ -432,7 +482,7 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
     testsupport::AllocCounts at_warm_up[3]{};
     std::uint64_t last = 0;                 // the pose count of the last frame
     bool warm = false;
-    std::int64_t rss_from = -1, rss_end = -1;
+    std::int64_t rss_from = -1, rss_end = -1, anon_from = -1, anon_end = -1;
     const char* const* names = nullptr;
     void onPose(const PoseMsg& m) override {
       ++count;
@@ -444,8 +494,14 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
         // FLYVO_ALLOC_TRAP=N: print where the next N allocations come from.
         if (const char* trap = std::getenv("FLYVO_ALLOC_TRAP")) testsupport::reportRegisteredAllocations(std::atoi(trap));
       }
-      if (count == kRssFrom) rss_from = residentBytes();
-      rss_end = residentBytes();
+      if (count == kRssFrom) {
+        rss_from = residentBytes();
+        anon_from = anonResidentBytes();
+      }
+      if (count == last) {
+        rss_end = residentBytes();
+        anon_end = anonResidentBytes();
+      }
     }
   } sink;
   sink.names = kThreads;
@@ -468,14 +524,28 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
     EXPECT_EQ(at_exit[i].allocations - sink.at_warm_up[i].allocations, 0u)
         << kThreads[i] << " allocated " << (at_exit[i].bytes - sink.at_warm_up[i].bytes) << " bytes after warm-up";
   }
-  const double grew_mib = static_cast<double>(sink.rss_end - sink.rss_from) / (1024.0 * 1024.0);
-  std::printf("resident: %.1f MiB at frame %llu, %.1f MiB at frame %llu (+%.3f MiB); peak %.1f MiB\n",
-              static_cast<double>(sink.rss_from) / 1048576.0, static_cast<unsigned long long>(kRssFrom),
-              static_cast<double>(sink.rss_end) / 1048576.0, static_cast<unsigned long long>(sink.count), grew_mib,
-              static_cast<double>(peakResidentBytes()) / 1048576.0);
+  constexpr double kMiB = 1024.0 * 1024.0;
+  std::printf("resident (statm): %.1f MiB at frame %llu, %.1f MiB at frame %llu (+%.3f MiB); peak %.1f MiB\n",
+              static_cast<double>(sink.rss_from) / kMiB, static_cast<unsigned long long>(kRssFrom),
+              static_cast<double>(sink.rss_end) / kMiB, static_cast<unsigned long long>(sink.count),
+              static_cast<double>(sink.rss_end - sink.rss_from) / kMiB, static_cast<double>(peakResidentBytes()) / kMiB);
+  std::printf("anonymous resident (mincore): %.1f MiB at frame %llu, %.1f MiB at the end (+%.3f MiB)\n",
+              static_cast<double>(sink.anon_from) / kMiB, static_cast<unsigned long long>(kRssFrom),
+              static_cast<double>(sink.anon_end) / kMiB, static_cast<double>(sink.anon_end - sink.anon_from) / kMiB);
   (*p)->printSummary(stdout);
-  EXPECT_GT(sink.rss_from, 0);
-  EXPECT_LT(grew_mib, 1.0);
+  if (!kUnderEmulation) {
+    // The guest's measure checked against the kernel's own count, where that is the process's:
+    // it only misses the libraries' written data pages (3.4 % here).
+    const std::int64_t anon_now = anonResidentBytes(), rss_anon = statusBytes("RssAnon");
+    std::printf("anonymous resident now: %.1f MiB (mincore), %.1f MiB (RssAnon)\n",
+                static_cast<double>(anon_now) / kMiB, static_cast<double>(rss_anon) / kMiB);
+    EXPECT_NEAR(static_cast<double>(anon_now), static_cast<double>(rss_anon), 0.05 * static_cast<double>(rss_anon));
+  }
+  const std::int64_t from = kUnderEmulation ? sink.anon_from : sink.rss_from;
+  const std::int64_t end = kUnderEmulation ? sink.anon_end : sink.rss_end;
+  EXPECT_GT(from, 0);
+  EXPECT_GT(end, 0);
+  EXPECT_LT(static_cast<double>(end - from) / kMiB, 1.0);
 }
 
 }  // namespace
