@@ -27,11 +27,11 @@ flyvo_add_test(test_relocaliser
 target_compile_definitions(test_relocaliser PRIVATE
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
 
-# Kidnap recovery through the real odometry on a short rendered loop (about 40 s CPU on x86;
-# one kidnap instead of three when FLYVO_UNDER_EMULATION is defined).
+# Kidnap recovery through the real odometry on a short rendered loop (about 40 s CPU on x86,
+# the longest single test under qemu: COST makes ctest start it first).
 flyvo_add_test(test_kidnap_odometry
   SOURCES test_kidnap_odometry.cpp
   LIBS flyvo::map_relocaliser flyvo::odometry flyvo::eval flyvo::synth
-  LABELS pipeline)
+  LABELS pipeline COST 1000)
 target_compile_definitions(test_kidnap_odometry PRIVATE
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")

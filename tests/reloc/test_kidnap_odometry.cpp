@@ -27,11 +27,11 @@ constexpr double kRateHz = 70.0;
 constexpr double kLapS = 6.0;       // one loop of the flight
 constexpr double kBlackoutS = 1.0;  // each kidnap
 constexpr double kGapS = 0.4;       // seen frames between kidnaps (as in the README's trials)
-#ifdef FLYVO_UNDER_EMULATION
-constexpr int kKidnaps = 1;         // the emulator is ~20x slower; one trial still exercises it all
-#else
+// Three under qemu too. A one-kidnap flight saved only a quarter of the time (the frames up to
+// the first kidnap are most of it) and made the bound ill-posed: its short flight's ATE is
+// 3.7 mm, under the relocaliser's own centimetre error (test_relocaliser.cpp), so the native
+// build failed it exactly as the ARM one did (0.0103 m against 2 x 0.0037 m).
 constexpr int kKidnaps = 3;
-#endif
 
 // The revisit flight's loop shrunk to kLapS: out 5 m and back (the ~12 m wide footprint at
 // 7 m covers the start again), with its attitude wiggles; ~2.6 m/s at the fastest.
