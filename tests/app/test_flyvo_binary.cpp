@@ -28,6 +28,7 @@
 
 #include "config.h"
 #include "flyvo_process.h"
+#include "hang_guard.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/mavlink.h"
 #include "mavlink_decoder_client.h"
@@ -55,17 +56,17 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
   // Mid-flight: once the log has poses on disk (flushed), and a little later still.
-  const auto deadline = Clock::now() + std::chrono::seconds(120);
+  const auto deadline = Clock::now() + testsupport::hangGuard(std::chrono::seconds(120));
   while (poseLines(traj) < 20) {
     ASSERT_TRUE(flyvo.running()) << "flyvo ended before flying:\n" << out() << err();
-    ASSERT_LT(Clock::now(), deadline) << "no poses in the log after 120 s:\n" << out() << err();
+    ASSERT_LT(Clock::now(), deadline) << "no poses in the log in time:\n" << out() << err();
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(700));
   ASSERT_TRUE(flyvo.running()) << "the 60 s flight ended before the signal";
   flyvo.signal(sig);
-  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
-  ASSERT_NE(status, -1) << "flyvo did not stop within 60 s of the signal";
+  const int status = flyvo.wait(Clock::now() + testsupport::hangGuard(std::chrono::seconds(60)));
+  ASSERT_NE(status, -1) << "flyvo did not stop in time after the signal";
   ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
   EXPECT_EQ(WEXITSTATUS(status), 0) << err();
   EXPECT_NE(out().find(sig == SIGINT ? "flyvo: stopped by SIGINT" : "flyvo: stopped by SIGTERM"), std::string::npos)
@@ -99,7 +100,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   testsupport::DecoderProcess decoder;
   // Exits by itself only after a huge count or 10 minutes; the test stops it when done.
   ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30, 600000));
-  const auto deadline = Clock::now() + std::chrono::seconds(240);
+  const auto deadline = Clock::now() + testsupport::hangGuard(std::chrono::seconds(240));
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";
 
@@ -137,7 +138,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   std::map<int, testsupport::JsonObject> decoded;
   const std::size_t total = odo + vpe + hb;
   while (decoded.size() < total) {
-    auto line = decoder.readLine(Clock::now() + std::chrono::seconds(20));
+    auto line = decoder.readLine(Clock::now() + testsupport::hangGuard(std::chrono::seconds(20)));
     ASSERT_TRUE(line) << "decoder saw " << decoded.size() << " of " << total << " datagrams";
     testsupport::JsonReader r(*line);
     auto obj = r.object();
@@ -196,7 +197,7 @@ TEST_F(FlyvoBinary, BadConfigExitsWithStatusTwoAndNamesTheKey) {
   const std::string config = writeConfig("camera:\n  backend: synth\ntracker:\n  min_inliers: 2\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
-  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
+  const int status = flyvo.wait(Clock::now() + testsupport::hangGuard(std::chrono::seconds(60)));
   ASSERT_NE(status, -1);
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 2);
@@ -209,7 +210,7 @@ TEST_F(FlyvoBinary, PrintConfigShowsEveryKeyAndExits) {
   const std::string config = writeConfig("camera: {backend: synth, seed: 5}\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(flyvo.start({"--config", config, "--print-config"}, dir_ / "stdout.txt", dir_ / "stderr.txt"));
-  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(60));
+  const int status = flyvo.wait(Clock::now() + testsupport::hangGuard(std::chrono::seconds(60)));
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 0) << err();
   // What it prints is a configuration that loads back to the same values.

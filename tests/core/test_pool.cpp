@@ -8,6 +8,7 @@
 #include "alloc_counter.h"
 #include "flyvo/core/pool.h"
 #include "flyvo/core/spsc_ring.h"
+#include "hang_guard.h"
 
 namespace flyvo {
 namespace {
@@ -131,7 +132,7 @@ TEST(SlotPool, IdsRoundTripBetweenThreadsThroughRings) {
   SlotPool<Payload> pool(8, PoolFullPolicy::kRefuse);
   SpscRing<SlotId, 8> to_reader;
   SpscRing<SlotId, 8> to_owner;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(120));
 
   std::uint64_t bad = 0;
   std::uint64_t seen = 0;

@@ -9,6 +9,7 @@
 
 #include "alloc_counter.h"
 #include "flyvo/core/spsc_ring.h"
+#include "hang_guard.h"
 
 namespace flyvo {
 namespace {
@@ -161,7 +162,7 @@ TEST(SpscRing, TwoThreadStressKeepsOrderAndChecksum) {
   constexpr std::uint64_t kItems = 4'000'000;
   auto ring = std::make_unique<SpscRing<Sample, 1023>>();
   // A guard so a bug shows as a failure, not a hung CI job; it is far above any real run time.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(120));
 
   std::uint64_t produced_sum = 0;
   std::thread producer([&] {
@@ -249,7 +250,7 @@ TEST(LatestWins, TwoThreadsAccountForEveryMessage) {
   std::uint64_t last = 0;
   std::uint64_t not_increasing = 0;
   std::uint64_t v = 0;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(120));
   for (;;) {
     const bool finished = done.load(std::memory_order_acquire);
     if (latest.takeLatest(v)) {

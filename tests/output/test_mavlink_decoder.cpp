@@ -19,6 +19,7 @@
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/udp_sender.h"
 #include "mavlink_decoder_client.h"
+#include "hang_guard.h"
 
 namespace flyvo::mavlink {
 namespace {
@@ -160,7 +161,7 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
   const int expect = static_cast<int>(datagrams.size());
   ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), expect, 20000))
       << "could not start " << *node;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
 
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";

@@ -18,6 +18,7 @@
 #include "flyvo/sinks/pose_sinks.h"
 #include "mavlink_decoder_client.h"
 #include "pose_stream.h"
+#include "hang_guard.h"
 
 namespace flyvo::sinks {
 namespace {
@@ -71,7 +72,7 @@ TEST(PoseSinksDecoder, MavlinkStreamMatchesTumLog) {
 
   testsupport::DecoderProcess decoder;
   ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), static_cast<int>(expect), 20000));
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";
 

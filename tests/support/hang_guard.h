@@ -1,0 +1,21 @@
+#pragma once
+// Wall-clock limits in the tests only stop a hung test from hanging CI; none is a speed check
+// (speed is measured in the benchmarks). Under qemu-user (FLYVO_UNDER_EMULATION) the same work
+// takes 5-50x longer, more on a loaded machine, so every such limit goes through hangGuard().
+
+#include <chrono>
+
+namespace flyvo::testsupport {
+
+#ifdef FLYVO_UNDER_EMULATION
+inline constexpr int kHangGuardScale = 10;
+#else
+inline constexpr int kHangGuardScale = 1;
+#endif
+
+template <class Rep, class Period>
+constexpr std::chrono::duration<Rep, Period> hangGuard(std::chrono::duration<Rep, Period> limit) {
+  return limit * kHangGuardScale;
+}
+
+}  // namespace flyvo::testsupport
