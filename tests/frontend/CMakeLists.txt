@@ -7,3 +7,4 @@ flyvo_add_test(test_frontend_pose_map SOURCES test_pose_map.cpp LIBS flyvo::fron
 target_include_directories(test_frontend_pose_map PRIVATE ${_scene_dir})
 flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend flyvo::alloc_counter LABELS pipeline)
 target_include_directories(test_frontend_tracker PRIVATE ${_scene_dir})
+target_compile_definitions(test_frontend_tracker PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")

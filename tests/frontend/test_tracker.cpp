@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "alloc_counter.h"
+#include "frame_cache.h"
 #include "flyvo/frontend/tracker.h"
 #include "plane_scene.h"
 
@@ -42,8 +43,15 @@ class TrackerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     cam_ = new CameraModel(testing::testCamera(376, 240));
-    images_ = new std::vector<Image8>(kFrames);
-    for (int k = 0; k < kFrames; ++k) testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
+    images_ = new std::vector<Image8>(kFrames, Image8(cam_->width, cam_->height));
+    const auto render = [] {
+      for (int k = 0; k < kFrames; ++k) testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
+    };
+#ifdef FLYVO_UNDER_EMULATION
+    // The render is most of each case's time under qemu: the cases share it.
+    if (testsupport::readOrRenderFrames(FLYVO_TEST_WORK_DIR "/tracker_frames", images_, render)) return;
+#endif
+    render();
   }
   static void TearDownTestSuite() {
     delete images_;

@@ -32,6 +32,7 @@
 #include "flyvo/synth/synth.h"
 #include "memory_camera.h"
 #include "alloc_counter.h"
+#include "frame_cache.h"
 
 namespace flyvo::pipeline {
 namespace {
@@ -68,45 +69,11 @@ void renderFlight(Flight* fl) {
   half.join();
 }
 
-// Under qemu the render is most of this binary's cost (some 10 CPU minutes, and ctest runs
-// every test in a process of its own), so there the first process keeps the frames in the build
-// tree and the others read them back, under a lock. The renderer is deterministic, so each test
-// gets the very bytes it would render itself. The file is redone when the test binary (which
-// links the renderer) is newer than it.
+// Under qemu the render is most of this binary's cost (some 10 CPU minutes): there the
+// processes of this binary share one render (tests/support/frame_cache.h).
 bool readOrRenderCachedFlight(Flight* fl) {
-  namespace fs = std::filesystem;
-  const fs::path dir = fs::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight";
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  const int lock = ::open((dir / "lock").c_str(), O_RDWR | O_CREAT, 0644);
-  if (lock < 0 || ::flock(lock, LOCK_EX) != 0) {
-    if (lock >= 0) ::close(lock);
-    return false;
-  }
-  const fs::path file = dir / "frames.raw";
-  const std::size_t frame_bytes = static_cast<std::size_t>(fl->cam.width) * static_cast<std::size_t>(fl->cam.height);
-  const std::uintmax_t want_bytes = frame_bytes * kRendered;
-  const bool fresh = fs::exists(file, ec) && fs::file_size(file, ec) == want_bytes &&
-                     fs::last_write_time(file, ec) >= fs::last_write_time("/proc/self/exe", ec);
-  bool ok = true;
-  if (fresh) {
-    std::ifstream in(file, std::ios::binary);
-    for (Image8& image : fl->frames) in.read(reinterpret_cast<char*>(image.data()), static_cast<std::streamsize>(frame_bytes));
-    ok = static_cast<bool>(in);
-  } else {
-    renderFlight(fl);
-    const fs::path tmp = dir / "frames.raw.tmp";
-    {
-      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      for (const Image8& image : fl->frames) {
-        out.write(reinterpret_cast<const char*>(image.data()), static_cast<std::streamsize>(frame_bytes));
-      }
-    }
-    fs::rename(tmp, file, ec);  // a failed write only costs the next process a render
-  }
-  ::flock(lock, LOCK_UN);
-  ::close(lock);
-  return ok;
+  return testsupport::readOrRenderFrames(std::filesystem::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight", &fl->frames,
+                                         [fl] { renderFlight(fl); });
 }
 
 #if defined(FLYVO_UNDER_EMULATION)
