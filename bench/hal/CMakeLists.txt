@@ -2,3 +2,12 @@
 add_executable(bench_hal bench_hal.cpp ${PROJECT_SOURCE_DIR}/tests/hal_v4l2/fake_v4l2_device.cpp)
 target_include_directories(bench_hal PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_v4l2)
 target_link_libraries(bench_hal PRIVATE flyvo::hal_v4l2 flyvo::hal_common benchmark::benchmark flyvo::options)
+
+# 70 Hz delivery from Aravis's GigE Vision simulator over loopback, in a network namespace of
+# the bench's own (needs root or CAP_SYS_ADMIN, like tests/hal_aravis).
+if(TARGET flyvo::hal_aravis)
+  add_executable(bench_aravis_gv bench_aravis_gv.cpp)
+  target_include_directories(bench_aravis_gv PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_aravis)
+  target_link_libraries(bench_aravis_gv PRIVATE flyvo::hal_aravis flyvo::hal_common flyvo::core benchmark::benchmark
+                                                flyvo::options)
+endif()

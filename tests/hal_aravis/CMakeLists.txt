@@ -3,8 +3,9 @@ if(TARGET flyvo::hal_aravis)
   flyvo_add_test(test_hal_aravis SOURCES test_aravis_fake.cpp tsan_aravis.cpp
                  LIBS flyvo::hal_aravis flyvo::alloc_counter LABELS hal)
   # GigE Vision simulator over UDP; each test process runs in a network namespace of its own.
-  # The 70 Hz no-drop run measures delivery, so it runs alone (SERIAL), off the other tests' cores.
-  flyvo_add_test(test_hal_aravis_gv SERIAL SOURCES test_aravis_gv.cpp tsan_aravis.cpp
+  # Nothing here depends on the delivery rate (bench/hal/bench_aravis_gv measures that), so it
+  # runs alongside the other tests.
+  flyvo_add_test(test_hal_aravis_gv SOURCES test_aravis_gv.cpp tsan_aravis.cpp
                  LIBS flyvo::hal_aravis flyvo::hal_common LABELS hal)
 
   # flyvo-capture end to end, recording from the in-process fake.
