@@ -1,11 +1,11 @@
 if(TARGET flyvo::hal_aravis)
   # In-process fake camera: no network.
-  flyvo_add_test(test_hal_aravis SOURCES test_aravis_fake.cpp tsan_aravis.cpp
+  flyvo_add_test(test_hal_aravis SOURCES test_aravis_fake.cpp
                  LIBS flyvo::hal_aravis flyvo::alloc_counter LABELS hal)
   # GigE Vision simulator over UDP; each test process runs in a network namespace of its own.
   # Nothing here depends on the delivery rate (bench/hal/bench_aravis_gv measures that), so it
   # runs alongside the other tests.
-  flyvo_add_test(test_hal_aravis_gv SOURCES test_aravis_gv.cpp tsan_aravis.cpp
+  flyvo_add_test(test_hal_aravis_gv SOURCES test_aravis_gv.cpp
                  LIBS flyvo::hal_aravis flyvo::hal_common LABELS hal)
 
   # flyvo-capture end to end, recording from the in-process fake.

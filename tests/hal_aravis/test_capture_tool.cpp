@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -15,18 +16,19 @@ namespace {
 
 using CaptureRun = flyvo::hal::testsupport::ToolRun;
 
-// Under ThreadSanitizer the tool gets the same suppressions as the Aravis tests
-// (tsan_aravis.cpp): Aravis and GLib are not instrumented.
+// Under ThreadSanitizer the tool carries the Aravis and GLib suppressions itself (the backend's
+// __tsan_default_suppressions); GDAL, loaded by OpenCV, needs one more.
 std::string sanitizerEnv() {
 #if defined(__SANITIZE_THREAD__)
   const std::string supp = ::testing::TempDir() + "/flyvo_capture_tsan.supp";
   if (FILE* f = std::fopen(supp.c_str(), "w")) {
     // OpenCV's PNG path loads GDAL, whose own mutex order TSan flags.
-    std::fputs("race:libaravis-0.8.so.0\nrace:libglib-2.0.so.0\nrace:libgio-2.0.so.0\nrace:libgobject-2.0.so.0\n"
-               "deadlock:libgdal\n", f);
+    std::fputs("deadlock:libgdal\n", f);
     std::fclose(f);
   }
-  return "TSAN_OPTIONS=suppressions='" + supp + "' ";
+  // Appended, so the options the run was given (halt_on_error, log_path) still hold.
+  const char* inherited = std::getenv("TSAN_OPTIONS");
+  return "TSAN_OPTIONS='" + std::string(inherited != nullptr ? inherited : "") + ":suppressions=" + supp + "' ";
 #else
   return "";
 #endif
