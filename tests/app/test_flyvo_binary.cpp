@@ -40,6 +40,12 @@ using testsupport::FlyvoProcess;
 using testsupport::readAll;
 namespace fs = std::filesystem;
 
+#if defined(FLYVO_SANITIZED)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+
 class FlyvoBinary : public testsupport::FlyvoTest {
  protected:
   void interruptMidFlight(int sig, bool threaded);
@@ -54,8 +60,10 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
       "outputs: {trajectory: trajectory.tum}\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
-  // Mid-flight: once the log has poses on disk (flushed), and a little later still.
-  const auto deadline = Clock::now() + std::chrono::seconds(120);
+  // Mid-flight: once the log has poses on disk (flushed), and a little later still. The wait
+  // only guards against a hang: under ThreadSanitizer the synth backend's terrain generation at
+  // start-up alone takes minutes on a loaded 2-core machine.
+  const auto deadline = Clock::now() + std::chrono::seconds(kSanitized ? 900 : 120);
   while (poseLines(traj) < 20) {
     ASSERT_TRUE(flyvo.running()) << "flyvo ended before flying:\n" << out() << err();
     ASSERT_LT(Clock::now(), deadline) << "no poses in the log after 120 s:\n" << out() << err();
@@ -99,7 +107,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   testsupport::DecoderProcess decoder;
   // Exits by itself only after a huge count or 10 minutes; the test stops it when done.
   ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30, 600000));
-  const auto deadline = Clock::now() + std::chrono::seconds(240);
+  const auto deadline = Clock::now() + std::chrono::seconds(kSanitized ? 900 : 240);  // a hang guard, as above
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";
 

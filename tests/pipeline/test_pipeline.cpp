@@ -67,10 +67,10 @@ void renderFlight(Flight* fl) {
 }
 
 // Under qemu the render is most of this binary's cost (some 10 CPU minutes, and ctest runs
-// every test in a process of its own), so there the first process keeps the frames in the build
-// tree and the others read them back, under a lock. The renderer is deterministic, so each test
-// gets the very bytes it would render itself. The file is redone when the test binary (which
-// links the renderer) is newer than it.
+// every test in a process of its own), and under the sanitizers a good part of it, so there the
+// first process keeps the frames in the build tree and the others read them back, under a
+// lock. The renderer is deterministic, so each test gets the very bytes it would render itself.
+// The file is redone when the test binary (which links the renderer) is newer than it.
 bool readOrRenderCachedFlight(Flight* fl) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight";
@@ -112,13 +112,18 @@ constexpr bool kUnderEmulation = true;
 #else
 constexpr bool kUnderEmulation = false;
 #endif
+#if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
+constexpr bool kCacheRender = true;
+#else
+constexpr bool kCacheRender = false;
+#endif
 
 const Flight& flight() {
   static const Flight* f = [] {
     auto* fl = new Flight();
     fl->cam = synth::defaultCamera();
     fl->frames.assign(kRendered, Image8(fl->cam.width, fl->cam.height));
-    if (!kUnderEmulation || !readOrRenderCachedFlight(fl)) renderFlight(fl);
+    if (!kCacheRender || !readOrRenderCachedFlight(fl)) renderFlight(fl);
     return fl;
   }();
   return *f;
