@@ -6,43 +6,69 @@
 #   scripts/test-sanitizers.sh                 # both
 #   scripts/test-sanitizers.sh debug           # one of them
 #   FLYVO_TSAN_TESTS='Pipeline' scripts/test-sanitizers.sh tsan   # another ctest -R for tsan
-# JOBS (default 2) sets the build and ctest parallelism. Exits non-zero if any run failed.
+#   (FLYVO_TSAN_TARGETS: the targets the tsan build compiles, the ones those tests need)
+# JOBS (default 2) sets the build and ctest parallelism; FLYVO_{ASAN,UBSAN,TSAN}_OPTIONS replace
+# the default sanitizer options. Exits non-zero if any test failed or any report was written.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
 jobs=${JOBS:-2}
 tsan_tests=${FLYVO_TSAN_TESTS:-'SpscRing|LatestWins|SlotPool|Perf|AllocCounter|Pipeline|FlyvoBinary|FlyvoAravis|Aravis'}
+# What the tsan filter runs, so the tsan build compiles only those (the rest of the suite is
+# single-threaded and runs under ASan/UBSan).
+tsan_targets=${FLYVO_TSAN_TARGETS:-'test_core_rt test_pipeline test_app_binary test_app_aravis test_hal_aravis test_hal_aravis_gv flyvo'}
 presets=("$@")
 [[ ${#presets[@]} -eq 0 ]] && presets=(debug tsan)
 
-# A finding stops the process with a non-zero status, so ctest counts it as a failure.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1:abort_on_error=0:check_initialization_order=1}
-export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
-export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
-
+# A finding stops the process with a non-zero status, so ctest counts it as a failure. Reports
+# also go to files (log_path): a finding in a child process whose status a test does not check
+# (a tool run by a test) is still counted.
+# run_timed FILE CMD...: CMD's wall, user and system seconds into FILE (package `time`).
+run_timed() {
+  local out=$1
+  shift
+  if [[ -x /usr/bin/time ]]; then /usr/bin/time -f '%e %U %S' -o "$out" "$@"; else "$@"; fi
+}
 summary=()
 status=0
 for preset in "${presets[@]}"; do
   case $preset in
-    debug) filter=() ;;
-    tsan) filter=(-R "$tsan_tests") ;;
+    debug) filter=(); targets=() ;;
+    tsan) filter=(-R "$tsan_tests"); read -ra targets <<< "$tsan_targets"; targets=(--target "${targets[@]}") ;;
     *) echo "test-sanitizers.sh: unknown preset '$preset' (debug or tsan)" >&2; exit 2 ;;
   esac
-  log=build/$preset/sanitizer-ctest.log
+  dir=build/$preset
+  reports=$PWD/$dir/sanitizer-reports
+  log=$dir/sanitizer-ctest.log
+  rm -rf "$reports"
+  mkdir -p "$reports"
+  export ASAN_OPTIONS=${FLYVO_ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1:abort_on_error=0:check_initialization_order=1}:log_path=$reports/asan
+  export UBSAN_OPTIONS=${FLYVO_UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}:log_path=$reports/ubsan
+  export TSAN_OPTIONS=${FLYVO_TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}:log_path=$reports/tsan
   start=$(date +%s)
-  if ! cmake --preset "$preset" >/dev/null || ! cmake --build --preset "$preset" -j "$jobs"; then
+  if ! cmake --preset "$preset" >/dev/null || ! run_timed "$dir/sanitizer-build.time" cmake --build --preset "$preset" -j "$jobs" "${targets[@]}"; then
     summary+=("$preset: configure or build failed")
     status=1
     continue
   fi
   built=$(date +%s)
-  ctest --preset "$preset" -j "$jobs" "${filter[@]}" 2>&1 | tee "$log"
+  run_timed "$dir/sanitizer-ctest.time" ctest --preset "$preset" -j "$jobs" "${filter[@]}" 2>&1 | tee "$log"
   rc=${PIPESTATUS[0]}
   [[ $rc -ne 0 ]] && status=1
   end=$(date +%s)
   counts=$(grep -E 'tests passed, [0-9]+ tests? failed out of [0-9]+' "$log" | tail -1)
   [[ -z $counts ]] && counts="no tests ran"
-  summary+=("$preset: $counts; build $((built - start)) s, tests $((end - built)) s (log: $log)")
+  cpu=""
+  if [[ -s $dir/sanitizer-ctest.time ]]; then
+    read -r wall user sys < <(tail -1 "$dir/sanitizer-ctest.time")
+    cpu=", CPU $(awk -v u="$user" -v s="$sys" 'BEGIN { printf "%.0f", u + s }') s"
+  fi
+  found=$(find "$reports" -type f | wc -l)
+  [[ $found -ne 0 ]] && status=1
+  summary+=("$preset: $counts; sanitizer reports: $found; build $((built - start)) s, tests $((end - built)) s wall$cpu (log: $log)")
+  for f in $(find "$reports" -type f | sort); do
+    summary+=("  $f: $(grep -m1 -E 'ERROR|WARNING|runtime error' "$f")")
+  done
 done
 
 echo
