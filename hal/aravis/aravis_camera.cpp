@@ -31,6 +31,11 @@ extern "C" const char* __tsan_default_suppressions() {
          "race:libgio-2.0.so.0\n"
          "race:libgobject-2.0.so.0\n";
 }
+// A suppression matches only a stack TSan still has. Aravis fills a buffer from its stream
+// thread long (in TSan's history) before flyvo's camera thread copies it; with the default
+// history the write's stack is lost in the busy flyvo binary and the hand-off is reported as a
+// race with no Aravis frame to match. The longest history keeps it. TSAN_OPTIONS can override.
+extern "C" const char* __tsan_default_options() { return "history_size=7"; }
 #endif
 
 namespace flyvo::hal {

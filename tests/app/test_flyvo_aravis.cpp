@@ -65,6 +65,14 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
       "outputs: {trajectory: trajectory.tum}\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
+  // The log is opened once the camera is configured, right before the pipeline starts; under
+  // the sanitizers that start-up takes longer than the streaming below.
+  const auto up_by = Clock::now() + std::chrono::seconds(120);
+  while (!fs::exists(dir_ / "trajectory.tum")) {
+    ASSERT_TRUE(flyvo.running()) << "flyvo ended during start-up:\n" << out() << err();
+    ASSERT_LT(Clock::now(), up_by) << "flyvo did not open its log within 120 s:\n" << out() << err();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
   // A few seconds of streaming; flyvo must still be running (a camera failure ends it early).
   const auto run_until = Clock::now() + std::chrono::seconds(4);
   while (Clock::now() < run_until) {

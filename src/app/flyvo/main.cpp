@@ -38,7 +38,7 @@ constexpr const char* kUsage =
     "  --config FILE     the configuration (see src/app/flyvo/configs/ for examples)\n"
     "  --print-config    print the effective configuration (every key, defaults included) and exit\n";
 
-// Set once before the signal handlers are installed, cleared before the pipeline dies. An
+// Set once the pipeline exists, cleared before it dies. An
 // atomic pointer load is lock-free, so the handler stays async-signal-safe.
 std::atomic<flyvo::pipeline::Pipeline*> g_pipeline{nullptr};
 volatile std::sig_atomic_t g_signal = 0;
@@ -229,6 +229,8 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   if (print_only) return 0;
 
+  // Before the camera opens, so SIGINT/SIGTERM during start-up also end the run cleanly.
+  installSignalHandlers();
   auto camera = makeCamera(config.camera);
   if (!camera) return fail(camera.status().message());
 
@@ -252,7 +254,9 @@ int main(int argc, char** argv) {
   if (mavlink) pipe.addSink(mavlink.get());
 
   g_pipeline.store(&pipe, std::memory_order_release);
-  installSignalHandlers();
+  // A signal during start-up (opening the camera takes seconds, minutes under ThreadSanitizer)
+  // came before there was a pipeline to stop: the run then ends at once, drained and reported.
+  if (g_signal != 0) pipe.requestStop();
   flyvo::Status run = pipe.start();
   // Refused real-time settings (SCHED_FIFO needs CAP_SYS_NICE), one line each; the run goes on.
   if (const std::string report = pipe.threadReport(); !report.empty()) {
