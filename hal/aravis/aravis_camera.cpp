@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <vector>
 
 #include "flyvo/core/image.h"
 #include "flyvo/hal/common/clock.h"
@@ -25,20 +26,27 @@
 // flyvo frames are still reported. Defined here, in the backend every program that streams
 // from Aravis links (flyvo, flyvo-capture, the tests), rather than in each program.
 #if defined(__SANITIZE_THREAD__)
+extern "C" void AnnotateBenignRaceSized(const char* file, int line, const volatile void* mem, unsigned long size,
+                                        const char* description);
 extern "C" const char* __tsan_default_suppressions() {
   return "race:libaravis-0.8.so.0\n"
          "race:libglib-2.0.so.0\n"
          "race:libgio-2.0.so.0\n"
          "race:libgobject-2.0.so.0\n";
 }
-// A suppression matches only a stack TSan still has. Aravis fills a buffer from its stream
-// thread long (in TSan's history) before flyvo's camera thread copies it; with the default
-// history the write's stack is lost in the busy flyvo binary and the hand-off is reported as a
-// race with no Aravis frame to match. The longest history keeps it. TSAN_OPTIONS can override.
-extern "C" const char* __tsan_default_options() { return "history_size=7"; }
 #endif
 
 namespace flyvo::hal {
+
+// The buffers' own memory: Aravis's stream thread fills it long (in TSan's history) before
+// flyvo reads it, and in a busy program the write's stack is often lost, so no frame names the
+// library and the suppressions above cannot match. The hand-off itself goes through GLib's
+// queue, which TSan cannot see; only these bytes are exempt.
+inline void exemptAravisFilledMemory([[maybe_unused]] const std::vector<std::uint8_t>& memory) {
+#if defined(__SANITIZE_THREAD__)
+  AnnotateBenignRaceSized(__FILE__, __LINE__, memory.data(), memory.size(), "filled by Aravis's stream thread");
+#endif
+}
 
 namespace {
 
@@ -514,6 +522,7 @@ struct AravisCamera::Impl {
     for (int i = 0; i < cfg.buffer_count; ++i) {
       Slot& s = slots[static_cast<std::size_t>(i)];
       s.memory.resize(payload);
+      exemptAravisFilledMemory(s.memory);
       s.buffer = arv_buffer_new_full(payload, s.memory.data(), reinterpret_cast<gpointer>(static_cast<std::intptr_t>(i)), nullptr);
       s.in_stream = false;
       s.with_user = false;
