@@ -13,13 +13,40 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <vector>
 
 #include "flyvo/core/image.h"
 #include "flyvo/hal/common/clock.h"
 #include "flyvo/hal/common/pixel_convert.h"
 #include "flyvo/hal/common/sequence_tracker.h"
 
+// Aravis and GLib are not built with ThreadSanitizer: their hand-offs (GAsyncQueue, GThread,
+// GCond) are invisible to it, so every buffer an Aravis thread fills and flyvo then reads looks
+// like a race. Reports with a frame inside those libraries are suppressed; races between two
+// flyvo frames are still reported. Defined here, in the backend every program that streams
+// from Aravis links (flyvo, flyvo-capture, the tests), rather than in each program.
+#if defined(__SANITIZE_THREAD__)
+extern "C" void AnnotateBenignRaceSized(const char* file, int line, const volatile void* mem, unsigned long size,
+                                        const char* description);
+extern "C" const char* __tsan_default_suppressions() {
+  return "race:libaravis-0.8.so.0\n"
+         "race:libglib-2.0.so.0\n"
+         "race:libgio-2.0.so.0\n"
+         "race:libgobject-2.0.so.0\n";
+}
+#endif
+
 namespace flyvo::hal {
+
+// The buffers' own memory: Aravis's stream thread fills it long (in TSan's history) before
+// flyvo reads it, and in a busy program the write's stack is often lost, so no frame names the
+// library and the suppressions above cannot match. The hand-off itself goes through GLib's
+// queue, which TSan cannot see; only these bytes are exempt.
+inline void exemptAravisFilledMemory([[maybe_unused]] const std::vector<std::uint8_t>& memory) {
+#if defined(__SANITIZE_THREAD__)
+  AnnotateBenignRaceSized(__FILE__, __LINE__, memory.data(), memory.size(), "filled by Aravis's stream thread");
+#endif
+}
 
 namespace {
 
@@ -495,6 +522,7 @@ struct AravisCamera::Impl {
     for (int i = 0; i < cfg.buffer_count; ++i) {
       Slot& s = slots[static_cast<std::size_t>(i)];
       s.memory.resize(payload);
+      exemptAravisFilledMemory(s.memory);
       s.buffer = arv_buffer_new_full(payload, s.memory.data(), reinterpret_cast<gpointer>(static_cast<std::intptr_t>(i)), nullptr);
       s.in_stream = false;
       s.with_user = false;

@@ -69,8 +69,9 @@ void renderFlight(Flight* fl) {
   half.join();
 }
 
-// Under qemu the render is most of this binary's cost (some 10 CPU minutes): there the
-// processes of this binary share one render (tests/support/frame_cache.h).
+// Under qemu the render is most of this binary's cost (some 10 CPU minutes), and under the
+// sanitizers a good part of it: there the processes of this binary share one render
+// (tests/support/frame_cache.h).
 bool readOrRenderCachedFlight(Flight* fl) {
   return testsupport::readOrRenderFrames(std::filesystem::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight", &fl->frames,
                                          [fl] { renderFlight(fl); });
@@ -81,13 +82,18 @@ constexpr bool kUnderEmulation = true;
 #else
 constexpr bool kUnderEmulation = false;
 #endif
+#if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
+constexpr bool kCacheRender = true;
+#else
+constexpr bool kCacheRender = false;
+#endif
 
 const Flight& flight() {
   static const Flight* f = [] {
     auto* fl = new Flight();
     fl->cam = synth::defaultCamera();
     fl->frames.assign(kRendered, Image8(fl->cam.width, fl->cam.height));
-    if (!kUnderEmulation || !readOrRenderCachedFlight(fl)) renderFlight(fl);
+    if (!kCacheRender || !readOrRenderCachedFlight(fl)) renderFlight(fl);
     return fl;
   }();
   return *f;
