@@ -46,9 +46,10 @@ TIMEFORMAT="test-aarch64: ctest under qemu: wall %0R s, CPU %0U s user + %0S s s
 time ctest --preset "$preset" --output-junit ctest-junit.xml
 count=$(ctest --test-dir "$build" -N | sed -n 's/^Total Tests: *//p')
 echo "test-aarch64: $count tests passed under qemu-aarch64; the slowest:"
-# One <testcase name=".." ... time="seconds"> per test in the junit file.
+# One <testcase name=".." ... time="seconds"> per test in the junit file. awk, not head, keeps
+# the first ten: head would close the pipe early, and sort's SIGPIPE fails the stage (pipefail).
 sed -n 's/.*<testcase name="\([^"]*\)".* time="\([0-9.]*\)".*/\2 \1/p' "$build/ctest-junit.xml" |
-  sort -rn | head -10 | awk '{ printf "  %7.1f s  %s\n", $1, $2 }'
+  sort -rn | awk 'NR <= 10 { printf "  %7.1f s  %s\n", $1, $2 }'
 
 stage "x86 vs aarch64 replay"
 for exe in flyvo-synth flyvo-replay flyvo-eval; do
