@@ -17,9 +17,13 @@ namespace {
 constexpr int kPatch = 8;                // ZMSSD / refinement patch edge
 constexpr int kPatchArea = kPatch * kPatch;
 constexpr int kBorderPatch = kPatch + 2;  // one extra ring for the template gradients
-static_assert(kPatch == 8, "the integer search uses the 8x8 kernel vision::patchSums8x8");
+static_assert(kPatch == 8 && kPatchArea == SearchTemplate::kArea,
+              "the search uses the 8x8 kernels vision::patchSums8x8 and vision::alignMoments1D8x8");
 constexpr float kPatchHalf = 0.5f * static_cast<float>(kPatch - 1);  // offsets -3.5..3.5
 constexpr double kHalfPatchPx = 4.0;     // finite-difference step of the affine warp, ref level
+// Largest distance (level-0 px) of a distorted epipolar segment's midpoint from its chord for
+// which the samples are interpolated along the chord instead of projected one by one.
+constexpr double kStraightEpipolarPx = 0.05;
 
 bool isFinite(double v) { return std::isfinite(v); }
 
@@ -33,23 +37,52 @@ Eigen::Vector2d fromLevel(const Eigen::Vector2d& pxl, int level) {
   return {(pxl.x() + 0.5) * s - 0.5, (pxl.y() + 0.5) * s - 0.5};
 }
 
-// A_cur_ref (level-0 ref offsets to level-0 cur offsets) of a fronto-parallel patch at the
-// seed's depth, through the full camera model so distorted images warp correctly.
+// A_cur_ref (level-0 ref offsets to level-0 cur offsets) of a fronto-parallel patch at
+// `depth` along the seed's ray, through the full camera model so distorted images warp
+// correctly; the offset rays were unprojected when the seed was made.
 // vision::affineWarpPinhole is the pinhole-only shortcut of the same idea.
-bool affineWarp(const CameraModel& cam, const Eigen::Vector2d& px_ref, const Eigen::Vector3d& p_ref,
-                const SE3& T_cur_ref, double half_px, Eigen::Matrix2d* A_cur_ref) {
+bool affineWarp(const CameraModel& cam, const Seed& seed, double depth, const SE3& T_cur_ref, double half_px,
+                Eigen::Matrix2d* A_cur_ref) {
+  const Eigen::Vector3d p_ref = seed.f_ref * depth;
   Eigen::Vector2d c;
   if (!cam.project(T_cur_ref * p_ref, &c)) return false;
   for (int axis = 0; axis < 2; ++axis) {
-    Eigen::Vector2d px = px_ref;
-    px[axis] += half_px;
-    Eigen::Vector3d f;
-    if (!cam.unproject(px, &f) || f.z() <= 1e-9) return false;
-    const Eigen::Vector3d p = f * (p_ref.z() / f.z());
+    const Eigen::Vector3d p = (axis == 0 ? seed.n_right : seed.n_down) * p_ref.z();
     Eigen::Vector2d uv;
     if (!cam.project(T_cur_ref * p, &uv)) return false;
     A_cur_ref->col(axis) = (uv - c) / half_px;
   }
+  return true;
+}
+
+// Warps the seed's reference patch with A_ref_cur (search-level offsets to ref-level offsets)
+// into `t`: the 8x8 template, its 8-bit copy and sums, and its gradients.
+bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level, SearchTemplate* t) {
+  std::array<float, kBorderPatch * kBorderPatch> border{};
+  if (!vision::warpAffinePatch(seed.refPatchView(), A_ref_cur, seed.patch_center, kBorderPatch, border.data())) {
+    return false;
+  }
+  // The integer-position search runs on a rounded 8-bit copy of the template (as SVO does):
+  // integer sums are exact and vectorise; the float template serves the sub-pixel step.
+  std::int32_t sum_ref = 0;
+  std::int32_t sumsq_ref = 0;
+  for (int r = 0; r < kPatch; ++r) {
+    for (int c = 0; c < kPatch; ++c) {
+      const float* b = border.data() + (r + 1) * kBorderPatch + (c + 1);
+      const auto k = static_cast<std::size_t>(r * kPatch + c);
+      t->tmpl[k] = b[0];
+      t->gx[k] = 0.5f * (b[1] - b[-1]);
+      t->gy[k] = 0.5f * (b[kBorderPatch] - b[-kBorderPatch]);
+      const auto q = static_cast<std::int32_t>(std::clamp(b[0] + 0.5f, 0.0f, 255.0f));
+      t->tmpl8[k] = static_cast<std::uint8_t>(q);
+      sum_ref += q;
+      sumsq_ref += q * q;
+    }
+  }
+  t->sum_ref = sum_ref;
+  t->sumsq_ref = sumsq_ref;
+  t->A_ref_cur = A_ref_cur;
+  t->level = level;
   return true;
 }
 
@@ -103,6 +136,9 @@ Status DepthFilterConfig::validate() const {
   if (!(min_baseline_ratio >= 0.0) || !isFinite(min_baseline_ratio)) return bad("min_baseline_ratio", "must be >= 0");
   if (subpixel_iterations < 1 || subpixel_iterations > 100) return bad("subpixel_iterations", "must be in [1, 100]");
   if (!(subpixel_convergence_px > 0.0)) return bad("subpixel_convergence_px", "must be > 0 px");
+  if (!(template_reuse_tolerance >= 0.0) || !isFinite(template_reuse_tolerance)) {
+    return bad("template_reuse_tolerance", "must be finite and >= 0");
+  }
   return Status::ok();
 }
 
@@ -118,6 +154,7 @@ DepthFilter::DepthFilter(const DepthFilterConfig& config, const CameraModel& cam
     : config_(config), camera_(camera), px_error_angle_(pixelErrorAngle(camera, config.pixel_noise)) {
   const auto n = static_cast<std::size_t>(config_.capacity);
   slots_.resize(n);
+  templates_.resize(n);
   order_.reserve(n);
   free_.reserve(n);
   // Highest slot on top, so slots fill in index order (only matters for cache locality).
@@ -167,12 +204,23 @@ double DepthFilter::computeTau(const SE3& T_ref_cur, const Eigen::Vector3d& f_re
   const Eigen::Vector3d a = f_ref * z - t;
   const double a_norm = a.norm();
   if (t_norm < 1e-12 || a_norm < 1e-12) return std::numeric_limits<double>::infinity();
-  const double alpha = std::acos(std::clamp(f_ref.dot(t) / t_norm, -1.0, 1.0));
-  const double beta = std::acos(std::clamp(a.dot(-t) / (t_norm * a_norm), -1.0, 1.0));
-  const double beta_plus = beta + px_error_angle;
-  const double gamma_plus = std::numbers::pi - alpha - beta_plus;
-  if (!(gamma_plus > 0.0)) return std::numeric_limits<double>::infinity();
-  const double z_plus = t_norm * std::sin(beta_plus) / std::sin(gamma_plus);  // law of sines
+  // The triangle (reference centre, current centre, point) by the law of sines, with the
+  // angles kept as (cos, sin) pairs from dot and cross products: well conditioned at small
+  // angles, and no acos/sin calls per measurement. alpha is at the reference centre, beta at
+  // the current one; beta grows by the angle of one pixel of noise.
+  const double ca = f_ref.dot(t) / t_norm;
+  const double sa = f_ref.cross(t).norm() / t_norm;
+  const double cb = -a.dot(t) / (t_norm * a_norm);
+  const double sb = a.cross(t).norm() / (t_norm * a_norm);
+  const double ce = std::cos(px_error_angle), se = std::sin(px_error_angle);
+  const double cb_plus = cb * ce - sb * se;
+  const double sb_plus = sb * ce + cb * se;
+  // gamma_plus = pi - alpha - beta_plus must stay positive: beta_plus within [0, pi] and below
+  // pi - alpha, where cos falls, so cos(beta_plus) > cos(pi - alpha) = -cos(alpha).
+  if (!(sb_plus >= 0.0) || !(cb_plus > -ca)) return std::numeric_limits<double>::infinity();
+  const double sin_gamma_plus = sa * cb_plus + ca * sb_plus;  // sin(alpha + beta_plus)
+  if (!(sin_gamma_plus > 0.0)) return std::numeric_limits<double>::infinity();
+  const double z_plus = t_norm * sb_plus / sin_gamma_plus;
   return z_plus - z;
 }
 
@@ -208,9 +256,16 @@ bool DepthFilter::makeSeed(std::int64_t keyframe_id, const SE3& T_w_ref, std::sp
   if (x0 < 0 || y0 < 0 || x0 + Seed::kRefPatchSize > img.width || y0 + Seed::kRefPatchSize > img.height) {
     return false;
   }
-  Eigen::Vector3d f;
-  if (!camera_.unproject(pixel.px, &f)) return false;
+  Eigen::Vector3d f, f_right, f_down;
+  const double half_px = kHalfPatchPx * static_cast<double>(1 << pixel.level);
+  if (!camera_.unproject(pixel.px, &f) || !camera_.unproject(pixel.px + Eigen::Vector2d(half_px, 0.0), &f_right) ||
+      !camera_.unproject(pixel.px + Eigen::Vector2d(0.0, half_px), &f_down) || !(f_right.z() > 1e-9) ||
+      !(f_down.z() > 1e-9)) {
+    return false;
+  }
 
+  seed->n_right = f_right / f_right.z();
+  seed->n_down = f_down / f_down.z();
   seed->state = initialState(depth_mean, depth_min);
   seed->ref_keyframe_id = keyframe_id;
   seed->T_w_ref = T_w_ref;
@@ -227,7 +282,7 @@ bool DepthFilter::makeSeed(std::int64_t keyframe_id, const SE3& T_w_ref, std::sp
 }
 
 SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const ImageView8> pyramid,
-                                            const SE3& T_w_cur, EpipolarMatch* match) const {
+                                            const SE3& T_w_cur, EpipolarMatch* match, SearchTemplate* reuse) const {
   const SE3 T_cur_ref = T_w_cur.inverse() * seed.T_w_ref;
   const SeedState& s = seed.state;
   const double sigma = std::sqrt(s.sigma2);
@@ -242,8 +297,8 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   if (pA.z() <= 1e-6 || pB.z() <= 1e-6 || p_est.z() <= 1e-6) return SearchResult::kNotVisible;
   Eigen::Vector2d px_est;
   if (!camera_.project(p_est, &px_est) || !camera_.isInFrame(px_est)) return SearchResult::kNotVisible;
-  // The segment is walked on the z = 1 plane and every sample projected through the camera,
-  // so a distorted (curved) epipolar line is followed exactly.
+  // The segment runs on the z = 1 plane; every sample is a point of it projected through the
+  // camera, so a distorted (curved) epipolar line is followed.
   const Eigen::Vector2d nA = pA.head<2>() / pA.z();
   const Eigen::Vector2d nB = pB.head<2>() / pB.z();
   Eigen::Vector2d pxA, pxB;
@@ -256,59 +311,58 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
 
   Eigen::Matrix2d A_cur_ref;
   const double half_px = kHalfPatchPx * static_cast<double>(1 << seed.level);
-  if (!affineWarp(camera_, seed.px_ref, seed.f_ref * depth_est, T_cur_ref, half_px, &A_cur_ref)) {
-    return SearchResult::kWarpFailed;
-  }
+  if (!affineWarp(camera_, seed, depth_est, T_cur_ref, half_px, &A_cur_ref)) return SearchResult::kWarpFailed;
   // A_cur_ref above maps ref level-0 offsets; per ref-level pixel it is scaled by 2^level.
   const int max_level = std::min(config_.max_search_level, static_cast<int>(pyramid.size()) - 1);
   if (max_level < 0) return SearchResult::kNotVisible;
   const int level = vision::bestSearchLevel(A_cur_ref * static_cast<double>(1 << seed.level), max_level);
   if (std::abs(A_cur_ref.determinant()) < 1e-8) return SearchResult::kWarpFailed;
   // Target offsets at the search level -> source offsets at the seed's level.
-  const Eigen::Matrix2d A_ref_cur = A_cur_ref.inverse() * std::ldexp(1.0, level - seed.level);
-  std::array<float, kBorderPatch * kBorderPatch> border{};
-  if (!vision::warpAffinePatch(seed.refPatchView(), A_ref_cur.cast<float>(), seed.patch_center, kBorderPatch,
-                               border.data())) {
+  const Eigen::Matrix2f A_ref_cur = (A_cur_ref.inverse() * std::ldexp(1.0, level - seed.level)).cast<float>();
+  SearchTemplate local;
+  SearchTemplate& t = reuse != nullptr ? *reuse : local;
+  const bool reusable = t.level == level &&
+                        (t.A_ref_cur - A_ref_cur).cwiseAbs().maxCoeff() <= static_cast<float>(config_.template_reuse_tolerance);
+  if (!reusable && !buildTemplate(seed, A_ref_cur, level, &t)) {
+    t.level = -1;
     return SearchResult::kWarpFailed;
   }
-  // The integer-position search runs on a rounded 8-bit copy of the template (as SVO does):
-  // integer sums are exact and vectorise; the float template serves the sub-pixel step.
-  std::array<float, kPatchArea> tmpl{};
-  std::array<std::uint8_t, kPatchArea> tmpl8{};
-  std::int32_t sum_ref = 0;
-  std::int32_t sumsq_ref = 0;
-  for (int r = 0; r < kPatch; ++r) {
-    for (int c = 0; c < kPatch; ++c) {
-      const float v = border[static_cast<std::size_t>((r + 1) * kBorderPatch + c + 1)];
-      const auto k = static_cast<std::size_t>(r * kPatch + c);
-      tmpl[k] = v;
-      const auto q = static_cast<std::int32_t>(std::clamp(v + 0.5f, 0.0f, 255.0f));
-      tmpl8[k] = static_cast<std::uint8_t>(q);
-      sum_ref += q;
-      sumsq_ref += q * q;
-    }
-  }
+  match->template_reused = reusable;
+  const std::int32_t sum_ref = t.sum_ref;
+  const std::int32_t sumsq_ref = t.sumsq_ref;
 
   const ImageView8& img = pyramid[static_cast<std::size_t>(level)];
   const double length_l = length0 / static_cast<double>(1 << level);
   const int n_steps = std::max(1, static_cast<int>(std::ceil(length_l / config_.epipolar_step_px)));
   const Eigen::Vector2d step = (nB - nA) / static_cast<double>(n_steps);
+  // Samples are equally spaced on the z = 1 plane. A pinhole camera maps them to equally
+  // spaced pixels; a distorted one does too, to within a small fraction of a pixel, on a
+  // segment whose midpoint lies on its chord. Only a visibly curved one is projected sample by
+  // sample.
+  bool straight = camera_.distortion == DistortionModel::kNone;
+  if (!straight) {
+    Eigen::Vector2d px_mid;
+    const Eigen::Vector2d n_mid = 0.5 * (nA + nB);
+    straight = camera_.project(Eigen::Vector3d(n_mid.x(), n_mid.y(), 1.0), &px_mid) &&
+               (px_mid - 0.5 * (pxA + pxB)).squaredNorm() < kStraightEpipolarPx * kStraightEpipolarPx;
+  }
+  const Eigen::Vector2d step_px = (pxB - pxA) / static_cast<double>(n_steps);
+  const auto sampleAt = [&](int i, Eigen::Vector2d* px0) {
+    if (straight) {
+      *px0 = pxA + static_cast<double>(i) * step_px;
+      return true;
+    }
+    const Eigen::Vector2d n = nA + static_cast<double>(i) * step;
+    return camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), px0);
+  };
 
   std::int64_t best = std::numeric_limits<std::int64_t>::max();
   int best_x0 = 0, best_y0 = 0, best_i = -1;
   std::int32_t best_sum_cur = 0;
   int last_x0 = std::numeric_limits<int>::min(), last_y0 = 0;
-  // The mapper's camera is normally the tracker's pinhole one: then project() of a point on
-  // the z = 1 plane is this affine map, the same arithmetic without the call and the switch.
-  const bool pinhole = camera_.distortion == DistortionModel::kNone;
   for (int i = 0; i <= n_steps; ++i) {
-    const Eigen::Vector2d n = nA + static_cast<double>(i) * step;
     Eigen::Vector2d px0;
-    if (pinhole) {
-      px0 = Eigen::Vector2d(camera_.fx * n.x() + camera_.cx, camera_.fy * n.y() + camera_.cy);
-    } else if (!camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), &px0)) {
-      continue;
-    }
+    if (!sampleAt(i, &px0)) continue;
     const Eigen::Vector2d pxl = toLevel(px0, level);
     // The candidate centre sits between pixels (floor(u) + 0.5) so the 8x8 patch needs no
     // interpolation; its top-left pixel is floor(u) - 3.
@@ -321,7 +375,7 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
     last_y0 = y0;
     // One pixel of margin for the sub-pixel refinement.
     if (x0 < 1 || y0 < 1 || x0 + kPatch + 1 >= img.width || y0 + kPatch + 1 >= img.height) continue;
-    const vision::PatchSums8 sums = vision::patchSums8x8(img.row(y0) + x0, img.stride, tmpl8.data());
+    const vision::PatchSums8 sums = vision::patchSums8x8(img.row(y0) + x0, img.stride, t.tmpl8.data());
     const std::int32_t sum_cur = sums.sum, sumsq_cur = sums.sumsq, sum_cross = sums.cross;
     // ZMSSD * N = N sum((r - c)^2) - (sum r - sum c)^2, exact in integers.
     const std::int64_t diff = sum_ref - sum_cur;
@@ -341,38 +395,21 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   if (match->zmssd > config_.zmssd_threshold_per_pixel * kPatchArea) return SearchResult::kNoMatch;
 
   // Local direction of the (possibly curved) epipolar line at the best sample.
-  Eigen::Vector2d dir;
-  {
-    const int i0 = std::max(0, best_i - 1);
-    const int i1 = std::min(n_steps, best_i + 1);
+  Eigen::Vector2d dir = pxB - pxA;
+  if (!straight) {
     Eigen::Vector2d q0, q1;
-    const Eigen::Vector2d n0 = nA + static_cast<double>(i0) * step;
-    const Eigen::Vector2d n1 = nA + static_cast<double>(i1) * step;
-    const bool ok = camera_.project(Eigen::Vector3d(n0.x(), n0.y(), 1.0), &q0) &&
-                    camera_.project(Eigen::Vector3d(n1.x(), n1.y(), 1.0), &q1);
-    dir = ok ? Eigen::Vector2d(q1 - q0) : Eigen::Vector2d(pxB - pxA);
+    if (sampleAt(std::max(0, best_i - 1), &q0) && sampleAt(std::min(n_steps, best_i + 1), &q1)) dir = q1 - q0;
     if (dir.norm() < 1e-9) dir = pxB - pxA;
-    if (dir.norm() < 1e-9) dir = Eigen::Vector2d::UnitX();  // a point-like segment: refine along u
-    dir.normalize();
   }
+  if (dir.norm() < 1e-9) dir = Eigen::Vector2d::UnitX();  // a point-like segment: refine along u
+  dir.normalize();
 
   // 1-D inverse-compositional refinement along the line with an intensity offset: the
   // template Jacobian [dT/dt, 1] is fixed, so the 2x2 Hessian is inverted once.
-  const float dx = static_cast<float>(dir.x());
-  const float dy = static_cast<float>(dir.y());
   std::array<float, kPatchArea> grad{};
-  double h00 = 0.0, h01 = 0.0;
-  for (int r = 0; r < kPatch; ++r) {
-    for (int c = 0; c < kPatch; ++c) {
-      const float* b = border.data() + (r + 1) * kBorderPatch + (c + 1);
-      const float gx = 0.5f * (b[1] - b[-1]);
-      const float gy = 0.5f * (b[kBorderPatch] - b[-kBorderPatch]);
-      const float g = gx * dx + gy * dy;
-      grad[static_cast<std::size_t>(r * kPatch + c)] = g;
-      h00 += static_cast<double>(g) * static_cast<double>(g);
-      h01 += static_cast<double>(g);
-    }
-  }
+  const vision::DirectionalGradient dg = vision::directionalGradient(
+      t.gx.data(), t.gy.data(), kPatchArea, static_cast<float>(dir.x()), static_cast<float>(dir.y()), grad.data());
+  const double h00 = static_cast<double>(dg.gg), h01 = static_cast<double>(dg.g);
   const double det = h00 * kPatchArea - h01 * h01;
   if (!(det > 1e-6)) return SearchResult::kRefineFailed;  // no texture along the line
   const Eigen::Vector2d start(best_x0 + kPatchHalf, best_y0 + kPatchHalf);
@@ -386,14 +423,12 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
         !vision::isInsideForInterpolation(img, u0 + kPatch - 1, v0 + kPatch - 1)) {
       return SearchResult::kRefineFailed;
     }
-    // The patch is axis-aligned, so all 64 samples share one set of bilinear weights: the SIMD
-    // alignment kernel gives sum(grad * e) and sum(e) for e = I - tmpl - bias in one pass.
+    // The patch is axis-aligned, so all 64 samples share one set of bilinear weights.
     const int xi = static_cast<int>(u0), yi = static_cast<int>(v0);  // u0, v0 >= 0 (checked)
-    const vision::AlignMoments mom = vision::alignMoments(
-        img.row(yi) + xi, img.stride,
-        vision::BilinearWeights::of(u0 - static_cast<float>(xi), v0 - static_cast<float>(yi)), kPatch, tmpl.data(),
-        grad.data(), grad.data(), 1.0f, static_cast<float>(bias));
-    const double jg = static_cast<double>(mom.gx), je = static_cast<double>(mom.one);
+    const vision::AlignMoments1D mom =
+        vision::alignMoments1D8x8(img.row(yi) + xi, img.stride, u0 - static_cast<float>(xi),
+                                  v0 - static_cast<float>(yi), t.tmpl.data(), grad.data(), static_cast<float>(bias));
+    const double jg = static_cast<double>(mom.g), je = static_cast<double>(mom.one);
     const double d_t = (kPatchArea * jg - h01 * je) / det;
     const double d_b = (h00 * je - h01 * jg) / det;
     u -= d_t * dir;
@@ -455,6 +490,7 @@ Result<int> DepthFilter::addKeyframe(std::int64_t keyframe_id, const SE3& T_w_kf
       continue;
     }
     free_.pop_back();
+    templates_[static_cast<std::size_t>(slot)].level = -1;
     seed.id = next_seed_id_++;
     order_.push_back(slot);
     ++added;
@@ -472,7 +508,8 @@ Result<UpdateSummary> DepthFilter::update(std::span<const ImageView8> pyramid, c
     const std::int32_t slot = order_[read];
     Seed& seed = slots_[static_cast<std::size_t>(slot)];
     EpipolarMatch match;
-    const SearchResult r = findEpipolarMatch(seed, pyramid, T_w_cur, &match);
+    const SearchResult r = findEpipolarMatch(seed, pyramid, T_w_cur, &match, &templates_[static_cast<std::size_t>(slot)]);
+    if (match.template_reused) ++stats_.templates_reused;
     switch (r) {
       case SearchResult::kFound: {
         const SE3 T_ref_cur = seed.T_w_ref.inverse() * T_w_cur;

@@ -155,6 +155,41 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
   return k;
 }
 
+AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
+                                 const float* tmpl, const float* grad, float bias) {
+  // Each image row is interpolated horizontally once and serves two output rows.
+  auto across = [fx](const std::uint8_t* p, float* h) {
+    for (int c = 0; c < 8; ++c) {
+      const float a = static_cast<float>(p[c]);
+      h[c] = a + fx * (static_cast<float>(p[c + 1]) - a);
+    }
+  };
+  AlignMoments1D m;
+  float above[8], below[8];
+  across(top_left, above);
+  for (int r = 0; r < 8; ++r) {
+    across(top_left + (r + 1) * stride, below);
+    for (int c = 0; c < 8; ++c) {
+      const int k = r * 8 + c;
+      const float res = above[c] + fy * (below[c] - above[c]) - tmpl[k] - bias;
+      m.g += res * grad[k];
+      m.one += res;
+    }
+    std::copy(below, below + 8, above);
+  }
+  return m;
+}
+
+DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g) {
+  DirectionalGradient s;
+  for (int k = 0; k < n; ++k) {
+    g[k] = gx[k] * dx + gy[k] * dy;
+    s.gg += g[k] * g[k];
+    s.g += g[k];
+  }
+  return s;
+}
+
 }  // namespace scalar
 
 #if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
@@ -665,6 +700,45 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
   }
 }
 
+
+AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
+                                 const float* tmpl, const float* grad, float bias) {
+  const F4 vfx = splat(fx), vfy = splat(fy), vbias = splat(bias);
+  auto across = [&](const std::uint8_t* p, F4* lo, F4* hi) {
+    const F4 a = load4AsFloat(p), b = load4AsFloat(p + 4);
+    *lo = add(a, mul(vfx, sub(load4AsFloat(p + 1), a)));
+    *hi = add(b, mul(vfx, sub(load4AsFloat(p + 5), b)));
+  };
+  F4 above_lo, above_hi, below_lo, below_hi;
+  across(top_left, &above_lo, &above_hi);
+  F4 sg = splat(0.0f), s1 = sg;
+  for (int r = 0; r < 8; ++r) {
+    across(top_left + (r + 1) * stride, &below_lo, &below_hi);
+    const float* t = tmpl + r * 8;
+    const float* gr = grad + r * 8;
+    const F4 res_lo = sub(sub(add(above_lo, mul(vfy, sub(below_lo, above_lo))), loadF(t)), vbias);
+    const F4 res_hi = sub(sub(add(above_hi, mul(vfy, sub(below_hi, above_hi))), loadF(t + 4)), vbias);
+    sg = add(sg, add(mul(res_lo, loadF(gr)), mul(res_hi, loadF(gr + 4))));
+    s1 = add(s1, add(res_lo, res_hi));
+    above_lo = below_lo;
+    above_hi = below_hi;
+  }
+  return {horizontalSum(sg), horizontalSum(s1)};
+}
+
+DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g) {
+  if ((n & 3) != 0) return scalar::directionalGradient(gx, gy, n, dx, dy, g);
+  const F4 vdx = splat(dx), vdy = splat(dy);
+  F4 gg = splat(0.0f), gs = gg;
+  for (int k = 0; k < n; k += 4) {
+    const F4 v = add(mul(loadF(gx + k), vdx), mul(loadF(gy + k), vdy));
+    storeF(g + k, v);
+    gg = add(gg, mul(v, v));
+    gs = add(gs, v);
+  }
+  return {horizontalSum(gg), horizontalSum(gs)};
+}
+
 #else
 
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
@@ -694,6 +768,14 @@ GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t strid
 }
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
   return scalar::fastPretest(centre, stride, n, threshold, out);
+}
+
+AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
+                                 const float* tmpl, const float* grad, float bias) {
+  return scalar::alignMoments1D8x8(top_left, stride, fx, fy, tmpl, grad, bias);
+}
+DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g) {
+  return scalar::directionalGradient(gx, gy, n, dx, dy, g);
 }
 
 #endif

@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <random>
 #include <vector>
 
 #include "alloc_counter.h"
@@ -173,6 +174,41 @@ TEST(MappingComputeTau, MatchesPlaneGeometry) {
   EXPECT_TRUE(std::isinf(DepthFilter::computeTau(SE3(), f, 2.0, 0.0025)));
 }
 
+// Random triangles against SVO's formulation with angles (acos, then the law of sines with
+// sin): the same tau, and the same verdict where the widened ray no longer meets the
+// reference ray (gamma_plus <= 0).
+TEST(MappingComputeTau, AgreesWithTheAngleFormulation) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), depth(0.3, 30.0);
+  int finite = 0, infinite = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const Eigen::Vector3d f = Eigen::Vector3d(0.4 * u(rng), 0.4 * u(rng), 1.0).normalized();
+    const double scale = std::pow(10.0, 2.0 * u(rng) - 1.0);  // baselines 1 mm .. 1 m
+    const SE3 T_ref_cur(Eigen::Quaterniond::Identity(), scale * Eigen::Vector3d(u(rng), u(rng), 0.3 * u(rng)));
+    const double z = depth(rng);
+    const double err = k % 50 == 0 ? 1.2 : 0.0025;  // and a few huge errors
+    const Eigen::Vector3d& t = T_ref_cur.translation();
+    const Eigen::Vector3d a = f * z - t;
+    const double alpha = std::acos(std::clamp(f.dot(t) / t.norm(), -1.0, 1.0));
+    const double beta = std::acos(std::clamp(a.dot(-t) / (t.norm() * a.norm()), -1.0, 1.0));
+    const double gamma_plus = std::numbers::pi - alpha - (beta + err);
+    const double tau = DepthFilter::computeTau(T_ref_cur, f, z, err);
+    if (gamma_plus <= 1e-9) {
+      EXPECT_TRUE(std::isinf(tau)) << k;
+      ++infinite;
+      continue;
+    }
+    if (gamma_plus < 1e-6) continue;  // the two verdicts may differ by rounding this close
+    const double expect = t.norm() * std::sin(beta + err) / std::sin(gamma_plus) - z;
+    ASSERT_TRUE(std::isfinite(tau)) << k;
+    EXPECT_NEAR(tau, expect, 1e-7 * (std::abs(expect) + z)) << k;
+    ++finite;
+  }
+  // Both verdicts are exercised: a baseline far below the depth leaves gamma_plus <= 0.
+  EXPECT_GT(finite, 2000);
+  EXPECT_GT(infinite, 1000);
+}
+
 TEST(MappingComputeTau, InverseDepthVarianceAndPixelAngle) {
   const double v = DepthFilter::inverseDepthVariance(2.0, 0.1);
   const double half = 0.5 * (1.0 / 1.9 - 1.0 / 2.1);
@@ -211,17 +247,28 @@ std::vector<SeedPixel> gridPixels(const CameraModel& cam, int step, int margin, 
 
 class MappingEpipolar : public ::testing::TestWithParam<bool> {};
 
-// Seeds on a keyframe of a rendered ground (with two boxes, so depth varies), searched in a
-// second view: the match lands on the true projection and triangulates the true depth.
 // The parameter renders through a radial-tangential camera (EuRoC's coefficients).
-TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
+CameraModel epipolarCamera(bool radtan) {
   CameraModel cam = pinholeCamera(640, 480, 420.0);
-  if (GetParam()) {
+  if (radtan) {
     cam.distortion = DistortionModel::kRadTan;
     cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
   }
+  return cam;
+}
+
+// Ground with two boxes, so depth varies.
+Scene epipolarScene() {
   Scene scene;
   scene.boxes = {{-0.9, -0.3, -0.5, 0.2, 0.8}, {0.4, 1.0, 0.1, 0.7, 0.5}};
+  return scene;
+}
+
+// Seeds on a keyframe of a rendered ground, searched in a second view: the match lands on the
+// true projection and triangulates the true depth.
+TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
+  const CameraModel cam = epipolarCamera(GetParam());
+  const Scene scene = epipolarScene();
   const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
   const SE3 T_w_cur = downwardPose(0.35, 0.1, 2.9) * SE3(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
   Image8 img_ref, img_cur;
@@ -271,6 +318,75 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   std::sort(depth_err.begin(), depth_err.end());
   ASSERT_FALSE(depth_err.empty());
   EXPECT_LT(depth_err[depth_err.size() / 2], 0.005);
+}
+
+// The next frame, 1/70 s later at 2 m/s (4 px of image motion), barely changes the warp: the
+// search reuses the seed's template and lands where a freshly warped one does. A frame seen
+// from much further along needs a new template, and a zero tolerance never reuses one.
+TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
+  const CameraModel cam = epipolarCamera(GetParam());
+  const Scene scene = epipolarScene();
+  const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
+  const SE3 tilt(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur = downwardPose(0.35, 0.1, 2.9) * tilt;
+  const SE3 T_w_next = downwardPose(0.35 + 2.0 / 70.0, 0.1, 2.9) * tilt;
+  const SE3 T_w_far = downwardPose(0.9, 0.1, 2.2) * SE3(expSO3(Eigen::Vector3d(0.0, 0.0, 0.4)), Eigen::Vector3d::Zero());
+  Image8 img_ref, img_cur, img_next, img_far;
+  scene.render(cam, T_w_ref, &img_ref);
+  scene.render(cam, T_w_cur, &img_cur);
+  scene.render(cam, T_w_next, &img_next);
+  scene.render(cam, T_w_far, &img_far);
+  Pyr pr, pc, pn, pf;
+  buildPyramid(img_ref, &pr);
+  buildPyramid(img_cur, &pc);
+  buildPyramid(img_next, &pn);
+  buildPyramid(img_far, &pf);
+
+  DepthFilterConfig cfg;
+  auto df = DepthFilter::create(cfg, cam);
+  ASSERT_TRUE(df.isOk()) << df.status().toString();
+  DepthFilterConfig never = cfg;
+  never.template_reuse_tolerance = 0.0;
+  auto df_never = DepthFilter::create(never, cam);
+  ASSERT_TRUE(df_never.isOk());
+  int both = 0, reused = 0, agree = 0, reused_far = 0, found_far = 0, reused_never = 0;
+  for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
+    Seed seed;
+    if (!df->makeSeed(1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
+    seed.state.mu = 1.0 / scene.depthAlong(T_w_ref, seed.f_ref);
+    seed.state.sigma2 = 0.01 * seed.state.mu * seed.state.mu;
+    SearchTemplate t;
+    EpipolarMatch first, next, fresh;
+    if (df->findEpipolarMatch(seed, pc.span(), T_w_cur, &first, &t) != SearchResult::kFound) continue;
+    EXPECT_FALSE(first.template_reused);
+    const SearchResult r_next = df->findEpipolarMatch(seed, pn.span(), T_w_next, &next, &t);
+    const SearchResult r_fresh = df->findEpipolarMatch(seed, pn.span(), T_w_next, &fresh);
+    EXPECT_FALSE(fresh.template_reused);
+    if (r_next == SearchResult::kFound && r_fresh == SearchResult::kFound) {
+      ++both;
+      if (next.template_reused) ++reused;
+      if ((next.px_cur - fresh.px_cur).norm() < 0.05 && std::abs(next.depth - fresh.depth) < 0.002 * fresh.depth) ++agree;
+    }
+    SearchTemplate t_never;
+    EpipolarMatch m_never;
+    (void)df_never->findEpipolarMatch(seed, pc.span(), T_w_cur, &m_never, &t_never);
+    (void)df_never->findEpipolarMatch(seed, pn.span(), T_w_next, &m_never, &t_never);
+    if (m_never.template_reused) ++reused_never;
+    EpipolarMatch far;
+    if (df->findEpipolarMatch(seed, pf.span(), T_w_far, &far, &t) == SearchResult::kFound) {
+      ++found_far;
+      if (far.template_reused) ++reused_far;
+    }
+  }
+  ASSERT_GT(both, 60);
+  // EuRoC's strong barrel distortion changes a patch's local scale by ~0.5 % per 4 px of
+  // image motion near the rim, so there the warp drifts past the tolerance more often.
+  const double min_reused = GetParam() ? 0.75 : 0.9;
+  EXPECT_GE(reused, min_reused * both) << reused << " of " << both;
+  EXPECT_GE(agree, 0.95 * both) << agree << " of " << both;
+  EXPECT_EQ(reused_never, 0);
+  ASSERT_GT(found_far, 20);
+  EXPECT_EQ(reused_far, 0) << "a 0.4 rad turn and a 25 % closer view kept the old template";
 }
 
 INSTANTIATE_TEST_SUITE_P(Cameras, MappingEpipolar, ::testing::Values(false, true),

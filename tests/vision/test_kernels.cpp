@@ -327,6 +327,95 @@ TEST(SimdKernels, AlignMomentsOfAPerfectMatchAreZero) {
   EXPECT_FLOAT_EQ(b.gx, -64.0f * 3.0f);
 }
 
+void expectMoments1DAgree(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> frac(0.0f, 1.0f), grad(-60.0f, 60.0f), grey(0.0f, 255.0f);
+  std::uniform_int_distribution<int> px(0, img.width - 9), py(0, img.height - 9);
+  for (int k = 0; k < 200; ++k) {
+    float tmpl[64], g[64];
+    for (int i = 0; i < 64; ++i) {
+      tmpl[i] = grey(rng);
+      g[i] = grad(rng);
+    }
+    const float bias = -20.0f + 40.0f * frac(rng);
+    const float fx = frac(rng), fy = frac(rng);
+    const std::uint8_t* p = img.at(px(rng), py(rng));
+    const AlignMoments1D a = scalar::alignMoments1D8x8(p, img.stride, fx, fy, tmpl, g, bias);
+    const AlignMoments1D b = alignMoments1D8x8(p, img.stride, fx, fy, tmpl, g, bias);
+    const std::string at = what + " patch " + std::to_string(k);
+    ASSERT_NEAR(a.g, b.g, kMomentRelTol * 64.0f * 510.0f * 60.0f) << at;
+    ASSERT_NEAR(a.one, b.one, kMomentRelTol * 64.0f * 510.0f) << at;
+  }
+}
+
+TEST(SimdKernels, AlignMoments1DMatchScalar) {
+  expectMoments1DAgree(randomImage(80, 64, 41), 42, "random");
+  const TestImage real = realImage();
+  ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectMoments1DAgree(real, 43, "kitti 000000");
+}
+
+// The 1-D moments are the 2-D ones with gain 1 and grad in the gx slot: the same bilinear
+// samples, interpolated in another order.
+TEST(SimdKernels, AlignMoments1DAreTheMomentsAlongOneGradient) {
+  const TestImage img = randomImage(40, 40, 44);
+  std::mt19937 rng(45);
+  std::uniform_real_distribution<float> frac(0.0f, 1.0f), grad(-60.0f, 60.0f), grey(0.0f, 255.0f);
+  for (int k = 0; k < 50; ++k) {
+    float tmpl[64], g[64];
+    for (int i = 0; i < 64; ++i) {
+      tmpl[i] = grey(rng);
+      g[i] = grad(rng);
+    }
+    const float fx = frac(rng), fy = frac(rng), bias = 10.0f * frac(rng);
+    const std::uint8_t* p = img.at(3 + k % 20, 5 + k % 17);
+    const AlignMoments1D a = scalar::alignMoments1D8x8(p, img.stride, fx, fy, tmpl, g, bias);
+    const AlignMoments b = scalar::alignMoments(p, img.stride, BilinearWeights::of(fx, fy), 8, tmpl, g, g, 1.0f, bias);
+    EXPECT_NEAR(a.g, b.gx, kMomentRelTol * 64.0f * 510.0f * 60.0f) << k;
+    EXPECT_NEAR(a.one, b.one, kMomentRelTol * 64.0f * 510.0f) << k;
+  }
+  // An integer position with no bias matches its own pixels exactly.
+  float tmpl[64], g[64];
+  for (int r = 0; r < 8; ++r) {
+    for (int c = 0; c < 8; ++c) {
+      tmpl[r * 8 + c] = static_cast<float>(img.at(2 + c, 2 + r)[0]);
+      g[r * 8 + c] = 1.0f;
+    }
+  }
+  const AlignMoments1D m = alignMoments1D8x8(img.at(2, 2), img.stride, 0.0f, 0.0f, tmpl, g, 0.0f);
+  EXPECT_EQ(m.g, 0.0f);
+  EXPECT_EQ(m.one, 0.0f);
+  const AlignMoments1D biased = alignMoments1D8x8(img.at(2, 2), img.stride, 0.0f, 0.0f, tmpl, g, 3.0f);
+  EXPECT_FLOAT_EQ(biased.one, -64.0f * 3.0f);
+  EXPECT_FLOAT_EQ(biased.g, -64.0f * 3.0f);
+}
+
+TEST(SimdKernels, DirectionalGradientMatchesScalar) {
+  std::mt19937 rng(46);
+  std::uniform_real_distribution<float> grad(-255.0f, 255.0f), angle(0.0f, 6.2831853f);
+  for (const int n : {64, 16, 6}) {  // 6 takes the scalar path inside the SIMD entry point
+    for (int k = 0; k < 100; ++k) {
+      float gx[64], gy[64], ga[64], gb[64];
+      for (int i = 0; i < n; ++i) {
+        gx[i] = grad(rng);
+        gy[i] = grad(rng);
+      }
+      const float th = angle(rng);
+      const DirectionalGradient a = scalar::directionalGradient(gx, gy, n, std::cos(th), std::sin(th), ga);
+      const DirectionalGradient b = directionalGradient(gx, gy, n, std::cos(th), std::sin(th), gb);
+      for (int i = 0; i < n; ++i) ASSERT_NEAR(ga[i], gb[i], 1e-5f * 512.0f) << n << " " << k << " " << i;
+      ASSERT_NEAR(a.gg, b.gg, kMomentRelTol * static_cast<float>(n) * 512.0f * 512.0f) << n << " " << k;
+      ASSERT_NEAR(a.g, b.g, kMomentRelTol * static_cast<float>(n) * 512.0f) << n << " " << k;
+    }
+  }
+  // Along x the projection is gx itself.
+  float gx[8] = {1, -2, 3, -4, 5, -6, 7, -8}, gy[8] = {9, 9, 9, 9, 9, 9, 9, 9}, g[8];
+  const DirectionalGradient s = directionalGradient(gx, gy, 8, 1.0f, 0.0f, g);
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(g[i], gx[i]);
+  EXPECT_EQ(s.g, -4.0f);
+  EXPECT_EQ(s.gg, 204.0f);
+}
+
 void expectWarpAgrees(const TestImage& img, std::uint32_t seed, const std::string& what) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> unit(-1.0f, 1.0f);

@@ -57,8 +57,28 @@ struct Seed {
   // position in this block's pixel coordinates.
   std::array<std::uint8_t, kRefPatchSize * kRefPatchSize> ref_patch{};
   Eigen::Vector2f patch_center = Eigen::Vector2f::Zero();
+  // The reference rays 4 ref-level pixels right of and below the corner, on the z = 1 plane:
+  // the affine warp of every search projects them, and unprojecting them once here keeps a
+  // distorted camera's iterative unprojection out of the per-frame work.
+  Eigen::Vector3d n_right = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d n_down = Eigen::Vector3d::UnitZ();
 
   ImageView8 refPatchView() const { return {ref_patch.data(), kRefPatchSize, kRefPatchSize, kRefPatchSize}; }
+};
+
+// The affinely warped 8x8 template of a seed's last search and what the search derives from
+// it. At 70 Hz the warp of consecutive frames differs by a few thousandths, so the next search
+// reuses it while the warp stays within DepthFilterConfig::template_reuse_tolerance.
+struct SearchTemplate {
+  static constexpr int kArea = 64;
+  int level = -1;  // search level it was warped for; -1: empty
+  Eigen::Matrix2f A_ref_cur = Eigen::Matrix2f::Zero();  // the warp it was made with
+  std::array<float, kArea> tmpl{};  // row-major
+  std::array<float, kArea> gx{};    // central differences of the warped patch
+  std::array<float, kArea> gy{};
+  std::array<std::uint8_t, kArea> tmpl8{};  // rounded, for the integer ZMSSD scan
+  std::int32_t sum_ref = 0;
+  std::int32_t sumsq_ref = 0;
 };
 
 struct DepthFilterConfig {
@@ -81,6 +101,10 @@ struct DepthFilterConfig {
   double min_baseline_ratio = 0.002;
   int subpixel_iterations = 10;
   double subpixel_convergence_px = 0.03;
+  // Largest change of any entry of the template warp (search-level offsets to ref-level
+  // offsets) that still reuses the last search's template; it moves a sample at most
+  // 9 x this many ref-level pixels. 0 warps a fresh template every search.
+  double template_reuse_tolerance = 0.01;
 
   Status validate() const;
 };
@@ -117,6 +141,7 @@ struct DepthFilterStats {
   std::uint64_t search_failures = 0;    // searched, no match (counts as outlier evidence)
   std::uint64_t skipped_low_baseline = 0;
   std::uint64_t skipped_not_visible = 0;  // out of view, segment too long, or warp failed
+  std::uint64_t templates_reused = 0;     // searches that reused the seed's last template
 };
 
 // What one update() call did.
@@ -146,6 +171,7 @@ struct EpipolarMatch {
   int search_level = 0;
   double depth = 0.0;   // along the reference bearing (depth = |p_ref|), m
   double zmssd = 0.0;   // best integer-position score
+  bool template_reused = false;  // the search matched with the seed's previous template
 };
 
 class DepthFilter {
@@ -190,9 +216,12 @@ class DepthFilter {
                               double depth_mean, double depth_min, Seed* seed) const;
 
   // Searches the seed's inverse-depth interval mu +- 2 sigma along its epipolar segment in the
-  // current frame. Does not modify the seed.
+  // current frame. Does not modify the seed. `reuse` is the seed's template from its last
+  // search: used when the warp is within template_reuse_tolerance of the one it was made with,
+  // rebuilt otherwise. Without it the template is built for this search only.
   [[nodiscard]] SearchResult findEpipolarMatch(const Seed& seed, std::span<const ImageView8> pyramid,
-                                               const SE3& T_w_cur, EpipolarMatch* match) const;
+                                               const SE3& T_w_cur, EpipolarMatch* match,
+                                               SearchTemplate* reuse = nullptr) const;
 
   // Starts seeds at `pixels` of keyframe `keyframe_id` (pose T_w_kf). depth_mean and
   // depth_min (m) describe the scene the keyframe sees. When the store is full, the oldest
@@ -240,6 +269,7 @@ class DepthFilter {
   CameraModel camera_;
   double px_error_angle_ = 0.0;
   std::vector<Seed> slots_;             // capacity entries, never resized after create()
+  std::vector<SearchTemplate> templates_;  // one per slot
   std::vector<std::int32_t> order_;     // live slots, oldest first; capacity reserved
   std::vector<std::int32_t> free_;      // free slots (stack); capacity reserved
   std::uint64_t next_seed_id_ = 0;

@@ -32,6 +32,20 @@ struct AlignMoments {
   float one = 0.0f; // sum r
 };
 
+// Sums of the 1-D alignment along one direction (the depth filter's sub-pixel step on the
+// epipolar line): r_k = sample_k - tmpl_k - bias over an 8x8 axis-aligned bilinear patch.
+struct AlignMoments1D {
+  float g = 0.0f;    // sum r * grad
+  float one = 0.0f;  // sum r
+};
+
+// g_k = gx_k * dx + gy_k * dy: a template gradient projected on a direction, with the sums
+// of the 1-D Hessian [[sum g^2, sum g], [sum g, n]].
+struct DirectionalGradient {
+  float gg = 0.0f;  // sum g^2
+  float g = 0.0f;   // sum g
+};
+
 // Bilinear weights of a sub-pixel offset (fx, fy) in [0, 1): the four taps of every sample
 // of an axis-aligned patch.
 struct BilinearWeights {
@@ -99,6 +113,15 @@ GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t strid
 // to out (room for n), in increasing order, and returns their count. Needs a 3-pixel margin.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
 
+// 8x8 samples at fraction (fx, fy) of the top-left pixel, interpolated along rows first:
+// h = p0 + fx (p1 - p0) on each row, then h_r + fy (h_{r+1} - h_r); and the 1-D moments
+// against tmpl/grad. Reads a 9x9 block.
+AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
+                                 const float* tmpl, const float* grad, float bias);
+
+// Writes g (n entries) and returns its sums; n a multiple of 4.
+DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
+
 }  // namespace scalar
 
 // SIMD versions: same contracts. halfSample and warpBilinear end each row with an overlapping
@@ -118,5 +141,8 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
 GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride);
 // Sixteen pixels per step, the rest with the scalar code.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
+AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
+                                 const float* tmpl, const float* grad, float bias);
+DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
 
 }  // namespace flyvo::vision
