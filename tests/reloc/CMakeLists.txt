@@ -19,13 +19,15 @@ flyvo_test_runs_binary(test_vocab_cli flyvo-vocab FLYVO_VOCAB_EXE)
 target_compile_definitions(test_vocab_cli PRIVATE
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
 
-# The relocaliser end to end on rendered terrain (kidnaps, unmapped terrain, bad input).
+# The relocaliser end to end on rendered terrain (kidnaps, unmapped terrain, bad input); COST:
+# its unmapped-terrain test is one of the longest under qemu.
 flyvo_add_test(test_relocaliser
   SOURCES test_relocaliser.cpp
   LIBS flyvo::reloc flyvo::synth flyvo::alloc_counter flyvo::opencv_core flyvo::opencv_features2d
-  LABELS pipeline)
+  LABELS pipeline COST 250)
 target_compile_definitions(test_relocaliser PRIVATE
-  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin"
+  FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # Kidnap recovery through the real odometry on a short rendered loop (about 40 s CPU on x86,
 # the longest single test under qemu: COST makes ctest start it first).

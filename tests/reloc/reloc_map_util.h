@@ -67,17 +67,27 @@ class World {
   bool keyframe(double t_s, const SE3& T_w_c, int max_points, RenderedKeyframe* kf) {
     ImageView8 v;
     if (!render(T_w_c, &v, true)) return false;
+    liftKeyframe(camera_, t_s, T_w_c, image_, depth_, max_points, kf);
+    return true;
+  }
+
+  // The last render's z-depth (m), valid after render(..., with_depth = true).
+  const ImageT<float>& depth() const { return depth_; }
+
+  // keyframe() from an image and its z-depth rendered at T_w_c.
+  static void liftKeyframe(const CameraModel& camera, double t_s, const SE3& T_w_c, const Image8& image,
+                           const ImageT<float>& depth, int max_points, RenderedKeyframe* kf) {
     kf->t_s = t_s;
     kf->T_w_c = T_w_c;
-    kf->image = image_;
+    kf->image = image;
     kf->px.clear();
     kf->p_w.clear();
-    const cv::Mat mat(camera_.height, camera_.width, CV_8UC1, image_.data());
+    const cv::Mat mat(camera.height, camera.width, CV_8UC1, const_cast<std::uint8_t*>(image.data()));
     std::vector<cv::KeyPoint> corners;
     cv::FAST(mat, corners, 20, true);
     constexpr int kCell = 24;
-    const int gw = (camera_.width + kCell - 1) / kCell;
-    const int gh = (camera_.height + kCell - 1) / kCell;
+    const int gw = (camera.width + kCell - 1) / kCell;
+    const int gh = (camera.height + kCell - 1) / kCell;
     std::vector<int> best(static_cast<std::size_t>(gw * gh), -1);
     for (std::size_t i = 0; i < corners.size(); ++i) {
       const int cell = static_cast<int>(corners[i].pt.y) / kCell * gw + static_cast<int>(corners[i].pt.x) / kCell;
@@ -94,13 +104,12 @@ class World {
       if (static_cast<int>(kf->px.size()) >= max_points) break;
       const int x = static_cast<int>(corners[static_cast<std::size_t>(c)].pt.x);
       const int y = static_cast<int>(corners[static_cast<std::size_t>(c)].pt.y);
-      const double z = static_cast<double>(depth_.view().at(x, y));
+      const double z = static_cast<double>(depth.view().at(x, y));
       if (!(z > 0.0)) continue;
-      const Eigen::Vector3d p_c((x - camera_.cx) / camera_.fx * z, (y - camera_.cy) / camera_.fy * z, z);
+      const Eigen::Vector3d p_c((x - camera.cx) / camera.fx * z, (y - camera.cy) / camera.fy * z, z);
       kf->px.emplace_back(static_cast<float>(x), static_cast<float>(y));
       kf->p_w.push_back(T_w_c * p_c);
     }
-    return true;
   }
 
   const synth::Terrain& terrain() const { return *terrain_; }

@@ -13,6 +13,7 @@
 #include "reloc_data_util.h"
 #include "reloc_map_util.h"
 #include "alloc_counter.h"
+#include "frame_cache.h"
 
 namespace flyvo::reloc {
 namespace {
@@ -20,6 +21,7 @@ namespace {
 constexpr std::uint64_t kMappedSeed = 21;
 constexpr std::uint64_t kUnmappedSeed = 22;
 constexpr int kPointsPerKeyframe = 300;
+constexpr int kKeyframes = 30;
 
 using testing::shippedVocabulary;
 
@@ -36,10 +38,34 @@ class RelocaliserMap : public ::testing::Test {
     world_ = testing::World::make(kMappedSeed, camera_).release();
     ASSERT_NE(world_, nullptr);
     keyframes_ = new std::vector<testing::RenderedKeyframe>();
-    for (int i = 0; i < 30; ++i) {
+    std::vector<Image8> images(kKeyframes, Image8(camera_.width, camera_.height));
+    std::vector<ImageT<float>> depths(kKeyframes, ImageT<float>(camera_.width, camera_.height));
+    bool rendered = true;
+    const auto render = [&] {
+      for (int i = 0; i < kKeyframes; ++i) {
+        ImageView8 v;
+        rendered = rendered && world_->render(scenario().T_w_c(static_cast<double>(i)), &v, true);
+        const auto k = static_cast<std::size_t>(i);
+        std::copy(v.data, v.data + images[k].width() * images[k].height(), images[k].data());
+        depths[k] = world_->depth();
+      }
+    };
+#if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
+    // Under qemu these renders take some 40 s in each of the three processes of this suite
+    // (ctest runs every case in its own): they share one (tests/support/frame_cache.h).
+    std::vector<testsupport::CacheBlock> blocks;
+    testsupport::appendBlocks(&images, &blocks);
+    testsupport::appendBlocks(&depths, &blocks);
+    if (!testsupport::readOrRenderBlocks(FLYVO_TEST_WORK_DIR "/reloc_map_keyframes", blocks, render)) render();
+#else
+    render();
+#endif
+    ASSERT_TRUE(rendered);
+    for (int i = 0; i < kKeyframes; ++i) {
       testing::RenderedKeyframe kf;
-      const double t = static_cast<double>(i);
-      ASSERT_TRUE(world_->keyframe(t, scenario().T_w_c(t), kPointsPerKeyframe, &kf));
+      const auto k = static_cast<std::size_t>(i);
+      testing::World::liftKeyframe(camera_, static_cast<double>(i), scenario().T_w_c(static_cast<double>(i)), images[k],
+                                   depths[k], kPointsPerKeyframe, &kf);
       keyframes_->push_back(std::move(kf));
     }
   }
@@ -126,6 +152,15 @@ TEST_F(RelocaliserMap, KidnappedQueriesRelocaliseInTheMapFrame) {
 // whose first, putative stage is opened all the way (4 matches, 4 RANSAC inliers, no inlier
 // ratio), so that chance poses do reach guided matching: the final tests (30 inliers and the
 // RMS, without the ratio) alone must still refuse every one.
+// Under qemu every fourth of those queries (50, 1.2 s apart along the same flight): a query
+// (a render and two relocalisations) costs some 3 s there, and the 200 made this the longest
+// test of the suite (688 s). Any false relocalisation still fails it, and the loose stage
+// must still send some of the 50 through guided matching.
+#if defined(FLYVO_UNDER_EMULATION)
+constexpr int kUnmappedQueryStride = 4;
+#else
+constexpr int kUnmappedQueryStride = 1;
+#endif
 TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
   auto reloc = buildRelocaliser(RelocaliserConfig{});
   ASSERT_NE(reloc, nullptr);
@@ -140,7 +175,9 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
   int successes = 0, most_inliers = 0, most_matches = 0;
   int loose_successes = 0, loose_guided = 0, loose_most_inliers = 0;
   double best_score = 0.0;
-  for (int i = 0; i < 200; ++i) {
+  int queries = 0;
+  for (int i = 0; i < 200; i += kUnmappedQueryStride) {
+    ++queries;
     ImageView8 img;
     ASSERT_TRUE(other->render(scenario().T_w_c(0.3 * i), &img));
     const RelocResult r = reloc->relocalise(img);
@@ -159,11 +196,11 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
     if (l.success) std::printf("  FALSE relocalisation (loose first stage) at t %.1f s: kf %lld, %d inliers\n",
                                0.3 * i, static_cast<long long>(l.keyframe_id), l.inliers);
   }
-  std::printf("unmapped terrain: %d/200 relocalised; most matches %d, most inliers %d (min_inliers %d), best BoW "
+  std::printf("unmapped terrain: %d/%d relocalised; most matches %d, most inliers %d (min_inliers %d), best BoW "
               "score %.3f\n",
-              successes, most_matches, most_inliers, RelocaliserConfig{}.min_inliers, best_score);
-  std::printf("loose first stage: %d/200 relocalised, %d went through guided matching, most inliers %d\n",
-              loose_successes, loose_guided, loose_most_inliers);
+              successes, queries, most_matches, most_inliers, RelocaliserConfig{}.min_inliers, best_score);
+  std::printf("loose first stage: %d/%d relocalised, %d went through guided matching, most inliers %d\n",
+              loose_successes, queries, loose_guided, loose_most_inliers);
   EXPECT_EQ(successes, 0);
   EXPECT_EQ(loose_successes, 0);
   EXPECT_GT(loose_guided, 0);  // else the loose relocaliser tested nothing the strict one did not
