@@ -7,10 +7,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <iterator>
 #include <numbers>
 #include <vector>
 
 #include "alloc_counter.h"
+#include "frame_cache.h"
 #include "flyvo/mapping/depth_filter.h"
 #include "flyvo/vision/pyramid.h"
 #include "scene.h"
@@ -328,16 +330,30 @@ class MappingSeedStore : public ::testing::Test {
     cam_ = pinholeCamera(640, 480, 420.0);
     scene_.boxes = {{-0.6, 0.0, -0.4, 0.3, 0.6}};
     T_w_ref_ = downwardPose(0.0, 0.0, 3.0);
-    scene_.render(cam_, T_w_ref_, &img_ref_);
-    buildPyramid(img_ref_, &pyr_ref_);
     // A sideways flight past the keyframe, with a little rotation.
     for (int k = 1; k <= kFrames; ++k) {
       const double s = 0.03 * k;
       poses_.push_back(downwardPose(s, 0.4 * s, 3.0 - 0.2 * s) *
                        SE3(expSO3(Eigen::Vector3d(0.01 * s, -0.02 * s, 0.03 * s)), Eigen::Vector3d::Zero()));
-      frames_.emplace_back();
-      scene_.render(cam_, poses_.back(), &frames_.back());
     }
+    // The keyframe's image first, then the flight's.
+    std::vector<Image8> images(kFrames + 1, Image8(cam_.width, cam_.height));
+    const auto render = [&images] {
+      scene_.render(cam_, T_w_ref_, &images[0]);
+      for (int k = 0; k < kFrames; ++k) {
+        scene_.render(cam_, poses_[static_cast<std::size_t>(k)], &images[static_cast<std::size_t>(k) + 1]);
+      }
+    };
+#if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
+    // Under qemu this render takes some 25 CPU seconds, once per test process (ctest runs each
+    // case in its own): the cases of this build tree share one (tests/support/frame_cache.h).
+    if (!testsupport::readOrRenderFrames(FLYVO_TEST_WORK_DIR "/seed_store_frames", &images, render)) render();
+#else
+    render();
+#endif
+    img_ref_ = std::move(images[0]);
+    frames_.assign(std::make_move_iterator(images.begin() + 1), std::make_move_iterator(images.end()));
+    buildPyramid(img_ref_, &pyr_ref_);
     pyrs_.resize(frames_.size());
     for (std::size_t i = 0; i < frames_.size(); ++i) buildPyramid(frames_[i], &pyrs_[i]);
   }
