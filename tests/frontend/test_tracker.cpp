@@ -227,11 +227,18 @@ class GroundTruthDepthDistorted : public DepthSource {
   CameraModel cam_;
 };
 
+// Under qemu the first 30 frames of the 60: rendering the distorted frames (one process only,
+// so there is no render to share) was most of its 103 s there. The bounds are relative to the
+// path flown, the allocation check starts at frame 5, as natively.
 TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   CameraModel cam = *cam_;
   cam.distortion = DistortionModel::kRadTan;
   cam.d = {-0.28, 0.07, 2e-4, 2e-5};
+#ifdef FLYVO_UNDER_EMULATION
+  constexpr int kN = 30;
+#else
   constexpr int kN = 60;
+#endif
   std::vector<Image8> images(kN);
   for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
   Tracker tracker;
