@@ -5,8 +5,12 @@ target_compile_definitions(test_app_config PRIVATE
   FLYVO_APP_CONFIG_DIR="${PROJECT_SOURCE_DIR}/src/app/flyvo/configs")
 
 # End to end: the real binary on live synthetic flights (SIGINT, MAVLink through node-mavlink).
-flyvo_add_test(test_app_binary SERIAL SOURCES test_flyvo_binary.cpp
-  LIBS flyvo::app_config flyvo::io flyvo::output flyvo::mavlink_decoder_client LABELS integration)
+# Not SERIAL: no check depends on the delivery rate (a frame rendered late goes out at once,
+# and the clocks in the tests are hang guards), and run alone at the end they left one core
+# idle for some 6 minutes under qemu. COST starts them early there (MAVLink 177 s, SIGINT and
+# SIGTERM 96 s each under qemu).
+flyvo_add_test(test_app_binary SOURCES test_flyvo_binary.cpp
+  LIBS flyvo::app_config flyvo::io flyvo::output flyvo::mavlink_decoder_client LABELS integration COST 180)
 add_dependencies(test_app_binary flyvo)
 target_compile_definitions(test_app_binary PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>")
 target_link_libraries(test_app_binary PRIVATE flyvo::test_binary_command)  # the emulator prefix
