@@ -6,9 +6,10 @@
 #   scripts/callgrind-stages.sh [--build DIR] bench
 #       bench_tracker's recorded 752x480 sequence (300 frames, ground-truth depth for new
 #       points: tracking only, no depth filter)
-#   scripts/callgrind-stages.sh [--build DIR] replay DATASET [MAX_FRAMES]
-#       flyvo-replay on a dataset (e.g. a flyvo-synth survey): monocular, with undistortion
-#       and the depth-filter update; MAX_FRAMES defaults to 600
+#   scripts/callgrind-stages.sh [--build DIR] replay DATASET [MAX_FRAMES [REPLAY_OPTION...]]
+#       flyvo-replay on a dataset (e.g. a flyvo-synth survey): monocular, with the depth-filter
+#       update (and the undistortion of a distorted camera unless a --config sets
+#       resample_to_pinhole 0); MAX_FRAMES defaults to 600
 #   scripts/callgrind-stages.sh [--build DIR] creep SURVEY_DIR
 #       bench_tracker's SurveyReplay over a whole flyvo-synth survey, collected over two
 #       windows only (the first 500 tracking frames, the last 500 frames): one table each,
@@ -36,7 +37,7 @@ case $mode in
   replay)
     dataset=${2:?replay needs a dataset folder}
     cmd=("$build/src/app/flyvo-replay/flyvo-replay" --dataset "$dataset" --out "$out/replay"
-         --max-frames "${3:-600}")
+         --max-frames "${3:-600}" "${@:4}")
     ;;
   creep)
     survey=${2:?creep needs a survey folder}

@@ -7,10 +7,11 @@
 namespace flyvo::frontend {
 namespace {
 
-// Pixel of p_c and d(pixel)/d(p_c); false behind the camera.
+// Pixel of p_c and d(pixel)/d(p_c), the lens distortion included; false behind the camera.
 bool projectWithJacobian(const CameraModel& cam, const Eigen::Vector3d& p_c, Eigen::Vector2d* uv,
                          Eigen::Matrix<double, 2, 3>* J) {
   if (p_c.z() <= 1e-9) return false;
+  if (cam.distortion != DistortionModel::kNone) return cam.project(p_c, uv, J);
   const double iz = 1.0 / p_c.z();
   *uv = Eigen::Vector2d(cam.fx * p_c.x() * iz + cam.cx, cam.fy * p_c.y() * iz + cam.cy);
   if (J) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <string>
 
+#include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/interpolate.h"
 #include "flyvo/vision/patch.h"
 
@@ -21,6 +22,7 @@ Status Reprojector::configure(const ReprojectorConfig& config, const CameraModel
   }
   config_ = config;
   cam_ = cam;
+  pinhole_field_only_ = false;
   cols_ = (cam.width + config.cell_px - 1) / config.cell_px;
   rows_ = (cam.height + config.cell_px - 1) / config.cell_px;
   const auto n = static_cast<std::size_t>(max_points);
@@ -72,9 +74,10 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
   constexpr int kPatch = 8;
   const double half_px = static_cast<double>((kPatch / 2 + 1) << ref_level);
   Eigen::Matrix2d A_cur_ref;
-  if (!vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref)) {
-    return false;
-  }
+  const bool warped = cam_.distortion == DistortionModel::kNone
+                          ? vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref)
+                          : vision::affineWarpCamera(cam_, T_ref_w * point.p_w, T_cur_ref, &A_cur_ref);
+  if (!warped) return false;
   if (std::abs(A_cur_ref.determinant()) < 1e-3) return false;
   // A feature found at a coarse level has no fine texture to align on: an up-sampled coarse
   // reference against the sharp fine image neither converges nor agrees, so align it at
@@ -112,6 +115,8 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
   ReprojectStats stats;
   const auto border = static_cast<double>(config_.border_px);
   std::size_t n = 0;
+  // Pinhole keeps its closed form (the results of the resampled path, bit for bit).
+  const bool pinhole = cam_.distortion == DistortionModel::kNone;
   for (int k = 0; k < map.maxKeyframes(); ++k) {
     if (!map.isKeyframe(k)) continue;
     for (const map::PointId pid : map.keyframe(k).points) {
@@ -120,7 +125,14 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
       p.last_projected_frame = frame_id;
       const Eigen::Vector3d p_c = T_c_w * p.p_w;
       if (p_c.z() <= 1e-6) continue;
-      const Eigen::Vector2d uv(cam_.fx * p_c.x() / p_c.z() + cam_.cx, cam_.fy * p_c.y() / p_c.z() + cam_.cy);
+      // The field test first: it is a fraction of a lens projection and refuses most points.
+      if (pinhole_field_only_ && !vision::inPinholeField(cam_, p_c, border)) continue;
+      Eigen::Vector2d uv;
+      if (pinhole) {
+        uv = Eigen::Vector2d(cam_.fx * p_c.x() / p_c.z() + cam_.cx, cam_.fy * p_c.y() / p_c.z() + cam_.cy);
+      } else if (!cam_.project(p_c, &uv)) {
+        continue;
+      }
       if (!cam_.isInFrame(uv, border) || n == candidates_.size()) continue;
       candidates_[n] = Candidate{pid, uv.cast<float>()};
       cell_of_candidate_[n] = static_cast<int>(uv.y()) / config_.cell_px * cols_ +

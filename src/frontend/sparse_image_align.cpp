@@ -12,15 +12,19 @@
 
 namespace flyvo::frontend {
 
-Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy) {
-  const float iz = 1.0f / p.z();
-  Eigen::Matrix<float, 2, 3> J_pi;
-  J_pi << fx * iz, 0.0f, -fx * p.x() * iz * iz, 0.0f, fy * iz, -fy * p.y() * iz * iz;
+Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Matrix<float, 2, 3>& J_pi, const Eigen::Vector3f& p) {
   Eigen::Matrix<float, 3, 6> J_p;  // d(exp(xi) p)/d(xi) at 0 = [I, -hat(p)]
   J_p << 1, 0, 0, 0, p.z(), -p.y(),  //
       0, 1, 0, -p.z(), 0, p.x(),       //
       0, 0, 1, p.y(), -p.x(), 0;
   return J_pi * J_p;
+}
+
+Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy) {
+  const float iz = 1.0f / p.z();
+  Eigen::Matrix<float, 2, 3> J_pi;
+  J_pi << fx * iz, 0.0f, -fx * p.x() * iz * iz, 0.0f, fy * iz, -fy * p.y() * iz * iz;
+  return projectionJacobian(J_pi, p);
 }
 
 Status SparseImageAlign::configure(const SparseAlignConfig& config, const CameraModel& cam) {
@@ -37,7 +41,8 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
     return {Errc::kInvalid, "SparseImageAlign: camera focal lengths must be positive"};
   }
   config_ = config;
-  cam_ = vision::PinholeF::fromModel(cam);
+  const vision::CameraF base = vision::CameraF::fromModel(cam);
+  for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l) cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
   const auto n = static_cast<std::size_t>(config.max_points);
   jac_.resize(n);
   hessian_.resize(n);
@@ -48,13 +53,23 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
 }
 
 void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::Vector3f> p_ref, int level) {
-  const vision::PinholeF cam = cam_.atLevel(level);
+  const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
   const std::size_t n = std::min(p_ref.size(), visible_.size());
   for (std::size_t i = 0; i < n; ++i) {
     visible_[i] = 0;
     const Eigen::Vector3f& p = p_ref[i];
     if (p.z() <= 1e-6f) continue;
-    const Eigen::Vector2f px = cam.project(p);
+    Eigen::Vector2f px;
+    Eigen::Matrix<float, 2, 6> J_proj;
+    if (!cam.distorted()) {
+      if (!cam.project(p, &px)) continue;
+      J_proj = projectionJacobian(p, cam.fx, cam.fy);
+    } else {
+      // The patch is sampled on the raw image, so its Jacobian carries the lens's.
+      Eigen::Matrix<float, 2, 3> J_pi;
+      if (!cam.projectWithJacobian(p, &px, &J_pi)) continue;
+      J_proj = projectionJacobian(J_pi, p);
+    }
     // Patch samples at px + (-1.5 .. 1.5), plus one pixel each side for the gradient.
     const float u0 = px.x() - 2.5f;
     const float v0 = px.y() - 2.5f;
@@ -69,7 +84,6 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     float vals[6][6];
     vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, vision::BilinearWeights::of(fx, fy), 6, 6,
                            &vals[0][0]);
-    const Eigen::Matrix<float, 2, 6> J_proj = projectionJacobian(p, cam.fx, cam.fy);
     PatchJacobian& J = jac_[i];
     float* patch = &ref_patch_[i * kPatchArea];
     Eigen::Matrix<float, kPatchArea, 1> gx, gy;
@@ -120,7 +134,7 @@ inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float
 float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
                                   const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float robust_c,
                                   Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms_out) {
-  const vision::PinholeF cam = cam_.atLevel(level);
+  const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
   H->setZero();
   b->setZero();
   float cost = 0.0f;
@@ -135,7 +149,8 @@ float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::
     const Eigen::Vector3f pc = R * p_ref[i] + t;
     if (pc.z() <= 1e-6f) continue;
     float sample[kPatchArea];
-    if (!samplePatch4(cur, cam.project(pc), sample)) continue;
+    Eigen::Vector2f uv;
+    if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
     const float* ref = &ref_patch_[i * kPatchArea];
     float e2 = 0.0f;
     for (int k = 0; k < kPatchArea; ++k) {
@@ -163,7 +178,7 @@ float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::
 
 float SparseImageAlign::medianPatchRms(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
                                        const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
-  const vision::PinholeF cam = cam_.atLevel(level);
+  const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
   const std::size_t n = std::min(p_ref.size(), visible_.size());
   std::size_t m = 0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -171,7 +186,8 @@ float SparseImageAlign::medianPatchRms(const ImageView8& cur, std::span<const Ei
     const Eigen::Vector3f pc = R * p_ref[i] + t;
     if (pc.z() <= 1e-6f) continue;
     float sample[kPatchArea];
-    if (!samplePatch4(cur, cam.project(pc), sample)) continue;
+    Eigen::Vector2f uv;
+    if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
     const float* ref = &ref_patch_[i * kPatchArea];
     float e2 = 0.0f;
     for (int k = 0; k < kPatchArea; ++k) e2 += (sample[k] - ref[k]) * (sample[k] - ref[k]);

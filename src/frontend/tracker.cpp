@@ -5,6 +5,8 @@
 #include <string>
 #include <utility>
 
+#include "flyvo/vision/camera_f.h"
+
 namespace flyvo::frontend {
 namespace {
 
@@ -81,10 +83,15 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   if (cam.width <= 0 || cam.height <= 0 || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
     return {Errc::kInvalid, "Tracker: camera size and focal lengths must be positive"};
   }
-  if (Status s = undistort_.configure(cam); !s) return s;
+  // Tracking on the raw image, the undistorter is configured with the lens removed, which
+  // makes it a pass-through.
+  CameraModel lens_removed = cam;
+  lens_removed.distortion = DistortionModel::kNone;
+  lens_removed.d = {};
+  if (Status s = undistort_.configure(config.resample_to_pinhole ? cam : lens_removed); !s) return s;
   config_ = config;
-  cam_ = undistort_.pinhole();
-  if (undistort_.active()) undistorted_ = Image8(cam.width, cam.height);
+  cam_ = undistort_.active() ? undistort_.pinhole() : cam;
+  undistorted_ = undistort_.active() ? Image8(cam.width, cam.height) : Image8();
   for (auto& p : pyramids_) {
     if (Status s = p.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
   }
@@ -96,8 +103,10 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   const int n_track = std::max(config.reproject.max_features, config.detector.max_corners);
   SparseAlignConfig ac = config.align;
   ac.max_points = std::max(ac.max_points, n_track);
-  if (Status s = aligner_.configure(ac, cam); !s) return s;
-  if (Status s = reprojector_.configure(config.reproject, cam, mc.max_points); !s) return s;
+  if (Status s = aligner_.configure(ac, cam_); !s) return s;
+  if (Status s = reprojector_.configure(config.reproject, cam_, mc.max_points); !s) return s;
+  pinhole_field_only_ = cam_.distortion != DistortionModel::kNone && !config.use_lens_rim;
+  reprojector_.setPinholeFieldOnly(pinhole_field_only_);
   vision::FastGridConfig dc = config.detector;
   dc.width = cam.width;
   dc.height = cam.height;
@@ -163,6 +172,25 @@ bool Tracker::depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const 
   return depth.depthAt(t_ns, src, d) && *d > 0.0;
 }
 
+bool Tracker::inTrackedField(const Eigen::Vector2f& px) const {
+  if (!pinhole_field_only_) return true;
+  Eigen::Vector3d f;
+  return cam_.unproject(px.cast<double>(), &f) &&
+         vision::inPinholeField(cam_, f, static_cast<double>(config_.reproject.border_px));
+}
+
+bool Tracker::backProject(const Eigen::Vector2f& px, double depth, Eigen::Vector3d* p_c) const {
+  if (cam_.distortion == DistortionModel::kNone) {
+    *p_c = Eigen::Vector3d((double{px.x()} - cam_.cx) / cam_.fx * depth, (double{px.y()} - cam_.cy) / cam_.fy * depth,
+                           depth);
+    return true;
+  }
+  Eigen::Vector3d f;
+  if (!cam_.unproject(px.cast<double>(), &f) || !(f.z() > 1e-9)) return false;
+  *p_c = f * (depth / f.z());
+  return true;
+}
+
 Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
                           std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w,
                           std::span<const int> level, int min_points) {
@@ -220,7 +248,7 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
   std::size_t m = 0;
   for (std::size_t i = 0; i < px.size(); ++i) {
     Eigen::Vector2f q;
-    if (!undistort_.pinholePixel(px[i], &q) || !cam_.isInFrame(q.cast<double>())) continue;
+    if (!undistort_.pinholePixel(px[i], &q) || !cam_.isInFrame(q.cast<double>()) || !inTrackedField(q)) continue;
     boot_px_[m] = q;
     boot_pw_[m] = p_w[i];
     ++m;
@@ -243,8 +271,8 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
     const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
     double d = 0.0;
     const Eigen::Vector2f px(c.u, c.v);
-    if (!depthAtPinhole(depth, t_ns, px, &d)) continue;
-    const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
+    Eigen::Vector3d p_c;
+    if (!inTrackedField(px) || !depthAtPinhole(depth, t_ns, px, &d) || !backProject(px, d, &p_c)) continue;
     boot_px_[m] = px;
     boot_pw_[m] = T_w_c * p_c;
     boot_level_[m] = c.level;
@@ -265,8 +293,8 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
     const vision::Corner& c = corners_[static_cast<std::size_t>(i)];
     double d = 0.0;
     const Eigen::Vector2f px(c.u, c.v);
-    if (!depthAtPinhole(*depth_source_, t_ns, px, &d)) continue;
-    const Eigen::Vector3d p_c((double{c.u} - cam_.cx) / cam_.fx * d, (double{c.v} - cam_.cy) / cam_.fy * d, d);
+    Eigen::Vector3d p_c;
+    if (!inTrackedField(px) || !depthAtPinhole(*depth_source_, t_ns, px, &d) || !backProject(px, d, &p_c)) continue;
     const map::PointId id = map_.addPoint(T_w_c * p_c, kf, px, c.level);
     if (id == map::kInvalidId) break;
     ++added;
@@ -282,11 +310,13 @@ void Tracker::startSeeds(mapping::MapperJob* job) {
   if (!(last_median_depth_ > 0.0)) return;
   // Corners in cells not taken by tracked points (the occupancy was set by the caller).
   const int n = detector_.detect(pyramids_[cur_], corners_);
-  const std::size_t m = std::min(static_cast<std::size_t>(n), job->seed_px.size());
-  for (std::size_t i = 0; i < m; ++i) {
-    job->seed_px[i] = mapping::SeedPixel{Eigen::Vector2d(corners_[i].u, corners_[i].v), corners_[i].level};
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < static_cast<std::size_t>(n) && k < job->seed_px.size(); ++i) {
+    const vision::Corner& c = corners_[i];
+    if (!inTrackedField(Eigen::Vector2f(c.u, c.v))) continue;
+    job->seed_px[k++] = mapping::SeedPixel{Eigen::Vector2d(c.u, c.v), c.level};
   }
-  job->n_seeds = static_cast<int>(m);
+  job->n_seeds = static_cast<int>(k);
   job->depth_mean = last_median_depth_;
   job->depth_min = std::max(0.1 * last_median_depth_, config_.seed_min_depth_ratio * last_min_depth_);
 }

@@ -298,8 +298,8 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   int best_x0 = 0, best_y0 = 0, best_i = -1;
   std::int32_t best_sum_cur = 0;
   int last_x0 = std::numeric_limits<int>::min(), last_y0 = 0;
-  // The mapper's camera is normally the tracker's pinhole one: then project() of a point on
-  // the z = 1 plane is this affine map, the same arithmetic without the call and the switch.
+  // The mapper's camera is the tracker's: for a pinhole one, project() of a point on the
+  // z = 1 plane is this affine map, the same arithmetic without the call and the switch.
   const bool pinhole = camera_.distortion == DistortionModel::kNone;
   for (int i = 0; i <= n_steps; ++i) {
     const Eigen::Vector2d n = nA + static_cast<double>(i) * step;

@@ -40,9 +40,9 @@ Mapper::Mapper(DepthFilter filter, const MapperConfig& config)
       converged_(static_cast<std::size_t>(config.max_converged_per_job)),
       levels_(static_cast<std::size_t>(config.pyramid_levels)) {}
 
-Result<Mapper> Mapper::create(const MapperConfig& config, const CameraModel& pinhole) {
+Result<Mapper> Mapper::create(const MapperConfig& config, const CameraModel& camera) {
   if (Status s = config.validate(); !s) return s;
-  auto df = DepthFilter::create(config.depth_filter, pinhole);
+  auto df = DepthFilter::create(config.depth_filter, camera);
   if (!df) return Status(df.status().code(), "mapper depth filter: " + df.status().message());
   return Mapper(std::move(*df), config);
 }
@@ -122,8 +122,8 @@ bool SyncMapperLink::pollReloc(RelocMsg* out) {
 }
 
 Result<std::unique_ptr<SyncMapperLink>> SyncMapperLink::create(const MapperConfig& config,
-                                                               const CameraModel& pinhole) {
-  auto m = Mapper::create(config, pinhole);
+                                                               const CameraModel& camera) {
+  auto m = Mapper::create(config, camera);
   if (!m) return m.status();
   std::unique_ptr<SyncMapperLink> link(new SyncMapperLink(std::move(*m), config));
   if (Status s = configureJob(&link->job_, config); !s) return s;
@@ -166,8 +166,8 @@ ThreadedMapperLink::ThreadedMapperLink(Mapper mapper, const MapperConfig& config
       reloc_out_(std::make_unique<RelocMsg>()) {}
 
 Result<std::unique_ptr<ThreadedMapperLink>> ThreadedMapperLink::create(const MapperConfig& config,
-                                                                       const CameraModel& pinhole) {
-  auto m = Mapper::create(config, pinhole);
+                                                                       const CameraModel& camera) {
+  auto m = Mapper::create(config, camera);
   if (!m) return m.status();
   std::unique_ptr<ThreadedMapperLink> link(new ThreadedMapperLink(std::move(*m), config));
   for (std::size_t i = 0; i < link->slots_.size(); ++i) {

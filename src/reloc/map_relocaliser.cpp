@@ -8,12 +8,12 @@ namespace flyvo::reloc {
 
 Result<std::unique_ptr<MapRelocaliser>> MapRelocaliser::create(const RelocaliserConfig& config,
                                                                const std::string& vocabulary_path,
-                                                               const CameraModel& pinhole) {
+                                                               const CameraModel& camera) {
   auto voc = Vocabulary::load(vocabulary_path);
   if (!voc) return Status(voc.status().code(), "relocaliser vocabulary " + vocabulary_path + ": " + voc.status().message());
   std::unique_ptr<MapRelocaliser> m(new MapRelocaliser());
   m->vocabulary_ = std::make_unique<Vocabulary>(std::move(*voc));
-  auto r = Relocaliser::create(config, *m->vocabulary_, pinhole);
+  auto r = Relocaliser::create(config, *m->vocabulary_, camera);
   if (!r) return Status(r.status().code(), "relocaliser: " + r.status().message());
   m->reloc_ = std::move(*r);
   return m;

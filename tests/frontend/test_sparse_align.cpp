@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <vector>
 
 #include "flyvo/frontend/sparse_image_align.h"
@@ -38,42 +39,50 @@ TEST(SparseAlignJacobian, ProjectionJacobianMatchesCentralDifferences) {
 // of every patch pixel must equal the central difference of the interpolated reference
 // intensity under a perturbation exp(xi) of the point.
 TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
-  CameraModel cam;
-  cam.width = 120;
-  cam.height = 100;
-  cam.fx = 110.0;
-  cam.fy = 100.0;
-  cam.cx = 59.3;
-  cam.cy = 50.6;
+  CameraModel pin;
+  pin.width = 120;
+  pin.height = 100;
+  pin.fx = 110.0;
+  pin.fy = 100.0;
+  pin.cx = 59.3;
+  pin.cy = 50.6;
+  CameraModel lens = pin;
+  lens.distortion = DistortionModel::kRadTan;
+  lens.d = {-0.28, 0.07, 2e-4, 2e-5};
   Image8 img(120, 100);
   for (int y = 0; y < 100; ++y)
     for (int x = 0; x < 120; ++x) img.data()[y * 120 + x] = static_cast<std::uint8_t>(x + y + 3);
   vision::ImagePyramid pyr;
   ASSERT_TRUE(pyr.configure(120, 100, 2).isOk());
   ASSERT_TRUE(pyr.build(std::as_const(img).view()).isOk());
-  SparseImageAlign align;
-  ASSERT_TRUE(align.configure(SparseAlignConfig{}, cam).isOk());
   const std::vector<Eigen::Vector3f> points = {{0.21f, -0.13f, 1.7f}, {-0.4f, 0.3f, 2.3f}};
-  const vision::PinholeF pin = vision::PinholeF::fromModel(cam);
-  for (int level = 0; level < 2; ++level) {
-    const vision::PinholeF pl = pin.atLevel(level);
-    for (int i = 0; i < 2; ++i) {
-      for (int k = 0; k < SparseImageAlign::kPatchArea; ++k) {
-        Eigen::Matrix<float, 1, 6> J;
-        ASSERT_TRUE(align.referenceJacobian(pyr, points, level, i, k, &J));
-        const Eigen::Vector2f offset(static_cast<float>(k % 4) - 1.5f, static_cast<float>(k / 4) - 1.5f);
-        for (int j = 0; j < 6; ++j) {
-          const double eps = 1e-3;
-          Vector6d xi = Vector6d::Zero();
-          xi[j] = eps;
-          auto intensity = [&](const Vector6d& x) {
-            const Eigen::Vector3f q = (SE3::exp(x) * points[static_cast<std::size_t>(i)].cast<double>()).cast<float>();
-            const Eigen::Vector2f uv = pl.project(q) + offset;
-            return double{vision::interpolateBilinear(pyr.level(level), uv.x(), uv.y())};
-          };
-          const double num = (intensity(xi) - intensity(-xi)) / (2.0 * eps);
-          EXPECT_NEAR(double{J[j]}, num, 0.05 + 2e-3 * std::abs(num))
-              << "level " << level << " point " << i << " pixel " << k << " col " << j;
+  for (const CameraModel& cam : {pin, lens}) {
+    SCOPED_TRACE(distortionModelName(cam.distortion));
+    SparseImageAlign align;
+    ASSERT_TRUE(align.configure(SparseAlignConfig{}, cam).isOk());
+    const vision::CameraF camf = vision::CameraF::fromModel(cam);
+    for (int level = 0; level < 2; ++level) {
+      const vision::CameraF cl = camf.atLevel(level);
+      for (int i = 0; i < 2; ++i) {
+        for (int k = 0; k < SparseImageAlign::kPatchArea; ++k) {
+          Eigen::Matrix<float, 1, 6> J;
+          ASSERT_TRUE(align.referenceJacobian(pyr, points, level, i, k, &J));
+          const Eigen::Vector2f offset(static_cast<float>(k % 4) - 1.5f, static_cast<float>(k / 4) - 1.5f);
+          for (int j = 0; j < 6; ++j) {
+            const double eps = 1e-3;
+            Vector6d xi = Vector6d::Zero();
+            xi[j] = eps;
+            auto intensity = [&](const Vector6d& x) {
+              const Eigen::Vector3f q = (SE3::exp(x) * points[static_cast<std::size_t>(i)].cast<double>()).cast<float>();
+              Eigen::Vector2f uv;
+              EXPECT_TRUE(cl.project(q, &uv));
+              uv += offset;
+              return double{vision::interpolateBilinear(pyr.level(level), uv.x(), uv.y())};
+            };
+            const double num = (intensity(xi) - intensity(-xi)) / (2.0 * eps);
+            EXPECT_NEAR(double{J[j]}, num, 0.05 + 2e-3 * std::abs(num))
+                << "level " << level << " point " << i << " pixel " << k << " col " << j;
+          }
         }
       }
     }
@@ -82,14 +91,18 @@ TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
 
 class SparseAlignScene : public ::testing::Test {
  protected:
+  virtual CameraModel camera() const { return testing::testCamera(); }
+
   void SetUp() override {
-    cam_ = testing::testCamera();
+    cam_ = camera();
+    const bool lens = cam_.distortion != DistortionModel::kNone;
     T_w_ref_ = testing::downwardPose({0.2, 0.1, 2.5}, 0.02, -0.01, 0.1);
     // About one frame at 70 Hz of brisk flight: 4 cm and 1.5 degrees.
     T_w_cur_ = T_w_ref_ * SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.026, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
                                Eigen::Vector3d(0.035, -0.02, 0.015));
-    testing::renderGround(cam_, T_w_ref_, &ref_img_);
-    testing::renderGround(cam_, T_w_cur_, &cur_img_);
+    const auto render = lens ? testing::renderGroundDistorted : testing::renderGround;
+    render(cam_, T_w_ref_, &ref_img_);
+    render(cam_, T_w_cur_, &cur_img_);
     ASSERT_TRUE(ref_.configure(cam_.width, cam_.height, 5).isOk());
     ASSERT_TRUE(cur_.configure(cam_.width, cam_.height, 5).isOk());
     ASSERT_TRUE(ref_.build(std::as_const(ref_img_).view()).isOk());
@@ -103,19 +116,25 @@ class SparseAlignScene : public ::testing::Test {
     ASSERT_GE(n, 100);
     for (int i = 0; i < n; ++i) {
       Eigen::Vector3d p_w;
-      const double depth = testing::rayToGround(cam_, T_w_ref_, corners[static_cast<std::size_t>(i)].u,
-                                                corners[static_cast<std::size_t>(i)].v, &p_w);
+      const auto ray = lens ? testing::rayToGroundDistorted : testing::rayToGround;
+      const double depth =
+          ray(cam_, T_w_ref_, corners[static_cast<std::size_t>(i)].u, corners[static_cast<std::size_t>(i)].v, &p_w);
       ASSERT_GT(depth, 0.0);
       p_ref_.push_back((T_w_ref_.inverse() * p_w).cast<float>());
     }
     T_true_ = T_w_cur_.inverse() * T_w_ref_;
   }
 
-  SparseAlignStats run(SE3* T, const SparseAlignConfig& cfg = SparseAlignConfig{}) {
+  SparseAlignStats run(SE3* T, const SparseAlignConfig& cfg = SparseAlignConfig{}) { return run(T, cfg, cam_); }
+  SparseAlignStats run(SE3* T, const SparseAlignConfig& cfg, const CameraModel& cam) {
     SparseImageAlign align;
-    EXPECT_TRUE(align.configure(cfg, cam_).isOk());
+    EXPECT_TRUE(align.configure(cfg, cam).isOk());
     return align.align(ref_, cur_, p_ref_, T);
   }
+
+  // The same bounds on every camera (the pinhole scene's and the lens's).
+  void expectConvergesFromZeroMotion();
+  void expectConvergesFromPerturbedPose();
 
   CameraModel cam_;
   SE3 T_w_ref_, T_w_cur_, T_true_;
@@ -124,7 +143,7 @@ class SparseAlignScene : public ::testing::Test {
   std::vector<Eigen::Vector3f> p_ref_;
 };
 
-TEST_F(SparseAlignScene, ConvergesFromZeroMotion) {
+void SparseAlignScene::expectConvergesFromZeroMotion() {
   SE3 T;  // identity: the tracker's prior without a motion model
   const SparseAlignStats s = run(&T);
   const SE3 err = T_true_.inverse() * T;
@@ -134,7 +153,7 @@ TEST_F(SparseAlignScene, ConvergesFromZeroMotion) {
   EXPECT_GE(s.valid_patches, 100);
 }
 
-TEST_F(SparseAlignScene, ConvergesFromPerturbedPose) {
+void SparseAlignScene::expectConvergesFromPerturbedPose() {
   Vector6d d;
   d << -0.03, 0.02, 0.02, 0.01, -0.015, 0.02;
   SE3 T = T_true_ * SE3::exp(d);
@@ -143,6 +162,10 @@ TEST_F(SparseAlignScene, ConvergesFromPerturbedPose) {
   EXPECT_LT(err.translation().norm(), 0.004);
   EXPECT_LT(rotationDeg(err), 0.1);
 }
+
+TEST_F(SparseAlignScene, ConvergesFromZeroMotion) { expectConvergesFromZeroMotion(); }
+
+TEST_F(SparseAlignScene, ConvergesFromPerturbedPose) { expectConvergesFromPerturbedPose(); }
 
 // The robust weight must reject patches whose depth is wrong. Run down to level 1: at the
 // default finest level (2, a quarter of the resolution) these outliers sit only ~1.2 px off,
@@ -165,6 +188,36 @@ TEST_F(SparseAlignScene, DeterministicBitForBit) {
   run(&b);
   EXPECT_EQ(a.translation(), b.translation());
   EXPECT_EQ(a.unitQuaternion().coeffs(), b.unitQuaternion().coeffs());
+}
+
+// The same scene through EuRoC cam0's radtan lens, aligned on the raw images: the patch
+// Jacobians carry the lens's, and every projection goes through it.
+class SparseAlignDistortedScene : public SparseAlignScene {
+ protected:
+  CameraModel camera() const override {
+    CameraModel cam = testing::testCamera();
+    cam.distortion = DistortionModel::kRadTan;
+    cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+    return cam;
+  }
+};
+
+TEST_F(SparseAlignDistortedScene, ConvergesOnTheRawImageFromZeroMotion) { expectConvergesFromZeroMotion(); }
+
+TEST_F(SparseAlignDistortedScene, ConvergesOnTheRawImageFromPerturbedPose) { expectConvergesFromPerturbedPose(); }
+
+// The lens matters: the same raw images aligned as if they were pinhole land far off.
+TEST_F(SparseAlignDistortedScene, IgnoringTheLensLandsOff) {
+  CameraModel pinhole = cam_;
+  pinhole.distortion = DistortionModel::kNone;
+  pinhole.d = {};
+  SE3 T_lens, T_pin;
+  run(&T_lens);
+  run(&T_pin, SparseAlignConfig{}, pinhole);
+  const double err_lens = (T_true_.inverse() * T_lens).translation().norm();
+  const double err_pin = (T_true_.inverse() * T_pin).translation().norm();
+  std::printf("raw radtan images: translation error %.4f m through the lens, %.4f m as pinhole\n", err_lens, err_pin);
+  EXPECT_GT(err_pin, 3.0 * err_lens);
 }
 
 TEST(SparseAlignConfigTest, RejectsBadLevels) {

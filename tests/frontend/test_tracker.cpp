@@ -203,8 +203,15 @@ TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   cam.distortion = DistortionModel::kRadTan;
   cam.d = {-0.28, 0.07, 2e-4, 2e-5};
   ASSERT_TRUE(tracker.configure(TrackerConfig{}, cam).isOk());
+  // Resampled to pinhole by default: the front end works in the lens-free camera.
   EXPECT_EQ(tracker.trackingCamera().distortion, DistortionModel::kNone);
   EXPECT_EQ(tracker.trackingCamera().fx, cam.fx);
+  TrackerConfig raw;
+  raw.resample_to_pinhole = false;
+  ASSERT_TRUE(tracker.configure(raw, cam).isOk());
+  // Tracked on the raw image: the front end works in the configured camera.
+  EXPECT_EQ(tracker.trackingCamera().distortion, DistortionModel::kRadTan);
+  EXPECT_EQ(tracker.trackingCamera().d, cam.d);
   TrackerConfig c;
   c.align.max_level = 5;
   const Status s = tracker.configure(c, testing::testCamera());
@@ -212,8 +219,8 @@ TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   EXPECT_NE(s.message().find("align.max_level"), std::string::npos);
 }
 
-// The same flight seen through an EuRoC-like radtan lens: the tracker resamples to pinhole
-// and must keep the pinhole run's accuracy.
+// The same flight seen through an EuRoC-like radtan lens: tracked on the raw image (and, for
+// comparison, resampled to pinhole first), it must keep the pinhole run's accuracy.
 class GroundTruthDepthDistorted : public DepthSource {
  public:
   explicit GroundTruthDepthDistorted(const CameraModel& cam) : cam_(cam) {}
@@ -234,29 +241,35 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   constexpr int kN = 60;
   std::vector<Image8> images(kN);
   for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
-  Tracker tracker;
-  ASSERT_TRUE(tracker.configure(config(), cam).isOk());
   const GroundTruthDepthDistorted depth(cam);
-  tracker.setDepthSource(&depth);
-  const SE3 T_w0 = truePose(0);
-  double sq_err = 0.0, max_rot_deg = 0.0;
-  long news_after_warmup = 0;
-  for (int k = 0; k < kN; ++k) {
-    const auto before = testsupport::processAllocs().allocations;
-    const FrameResult r = tracker.processFrame(std::as_const(images[static_cast<std::size_t>(k)]).view(), stamp(k));
-    if (k >= 5) news_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
-    ASSERT_TRUE(r.pose_valid) << "frame " << k << " inliers " << r.n_inliers;
-    const SE3 truth = T_w0.inverse() * truePose(k);
-    sq_err += (r.T_w_c.translation() - truth.translation()).squaredNorm();
-    max_rot_deg = std::max(max_rot_deg, logSO3((truth.inverse() * r.T_w_c).unitQuaternion()).norm() * 57.29577951308232);
+  for (const bool resample : {false, true}) {
+    SCOPED_TRACE(resample ? "resampled to pinhole" : "raw image");
+    TrackerConfig tc = config();
+    tc.resample_to_pinhole = resample;
+    Tracker tracker;
+    ASSERT_TRUE(tracker.configure(tc, cam).isOk());
+    tracker.setDepthSource(&depth);
+    const SE3 T_w0 = truePose(0);
+    double sq_err = 0.0, max_rot_deg = 0.0;
+    long news_after_warmup = 0;
+    for (int k = 0; k < kN; ++k) {
+      const auto before = testsupport::processAllocs().allocations;
+      const FrameResult r = tracker.processFrame(std::as_const(images[static_cast<std::size_t>(k)]).view(), stamp(k));
+      if (k >= 5) news_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
+      ASSERT_TRUE(r.pose_valid) << "frame " << k << " inliers " << r.n_inliers;
+      const SE3 truth = T_w0.inverse() * truePose(k);
+      sq_err += (r.T_w_c.translation() - truth.translation()).squaredNorm();
+      max_rot_deg =
+          std::max(max_rot_deg, logSO3((truth.inverse() * r.T_w_c).unitQuaternion()).norm() * 57.29577951308232);
+    }
+    const double path = 0.012 * (kN - 1);
+    const double rmse = std::sqrt(sq_err / kN);
+    std::printf("radtan, %s: position RMSE %.4f m (%.2f%% of %.2f m), max rotation error %.3f deg\n",
+                resample ? "resampled" : "raw", rmse, 100.0 * rmse / path, path, max_rot_deg);
+    EXPECT_LT(rmse, 0.005 * path);
+    EXPECT_LT(max_rot_deg, 0.3);
+    EXPECT_EQ(news_after_warmup, 0) << "no allocation per frame";
   }
-  const double path = 0.012 * (kN - 1);
-  const double rmse = std::sqrt(sq_err / kN);
-  std::printf("radtan: position RMSE %.4f m (%.2f%% of %.2f m), max rotation error %.3f deg\n", rmse,
-              100.0 * rmse / path, path, max_rot_deg);
-  EXPECT_LT(rmse, 0.005 * path);
-  EXPECT_LT(max_rot_deg, 0.3);
-  EXPECT_EQ(news_after_warmup, 0) << "the resampling must not allocate per frame";
 }
 
 }  // namespace

@@ -17,8 +17,8 @@
 
 namespace flyvo::reloc::testing {
 
-// The default synthetic camera without its distortion: the relocaliser gets level-0 pinhole
-// images, as the tracker's undistorted pyramid provides.
+// The default synthetic camera without its distortion: the component tests render and
+// relocalise through it (the relocaliser takes any camera model; the tracker hands it its own).
 inline CameraModel pinholeCamera() {
   CameraModel c = synth::defaultCamera();
   c.distortion = DistortionModel::kNone;

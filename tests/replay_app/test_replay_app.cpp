@@ -108,12 +108,21 @@ class ReplayAppTest : public ::testing::Test {
     return r.isOk();
   }
 
-  void checkGroundTruthDepthRun(const std::string& name, bool distorted) {
+  // resample: the run resamples the images to pinhole (the default), else it tracks on the raw
+  // images (--config with resample_to_pinhole 0).
+  void checkGroundTruthDepthRun(const std::string& name, bool distorted, bool resample = true) {
     ASSERT_TRUE(ensureRendered(name));
-    const fs::path out = *root_ / ("out_" + name);
+    const std::string tag = name + (resample ? "" : "_raw");
+    const fs::path out = *root_ / ("out_" + tag);
+    std::string config;
+    if (!resample) {
+      const fs::path cfg = *root_ / "raw.cfg";
+      std::ofstream(cfg) << "resample_to_pinhole 0\n";
+      config = " --config \"" + cfg.string() + "\"";
+    }
     const RunResult r = runReplay("--dataset \"" + (*root_ / name).string() + "\" --depth-source groundtruth --out \"" +
-                                out.string() + "\"",
-                            *root_ / ("log_" + name));
+                                out.string() + "\"" + config,
+                            *root_ / ("log_" + tag));
     ASSERT_EQ(r.rc, 0) << r.out << r.err;
     EXPECT_NE(r.out.find("NOT monocular"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("ATE RMSE"), std::string::npos) << r.out;
@@ -123,7 +132,10 @@ class ReplayAppTest : public ::testing::Test {
     const std::string json = readFile(out / "metrics.json");
     EXPECT_NE(json.find("\"depth_source\": \"groundtruth\""), std::string::npos) << json;
     EXPECT_NE(json.find("\"monocular\": false"), std::string::npos);
-    EXPECT_NE(json.find(distorted ? "\"images_undistorted\": true" : "\"images_undistorted\": false"),
+    EXPECT_NE(json.find(distorted ? "\"camera_model\": \"radial-tangential\"" : "\"camera_model\": \"none\""),
+              std::string::npos)
+        << json;
+    EXPECT_NE(json.find(distorted && resample ? "\"images_undistorted\": true" : "\"images_undistorted\": false"),
               std::string::npos);
     const double frames = jsonNumber(json, "frames");
     const double tracked = jsonNumber(json, "tracked_frames");
@@ -134,7 +146,7 @@ class ReplayAppTest : public ::testing::Test {
     EXPECT_LE(jsonNumber(json, "tracking_ms_p50"), jsonNumber(json, "tracking_ms_p99"));
     const double ate_pct = jsonNumber(json, "ate_percent_of_path");
     const double scale = jsonNumber(json, "scale");
-    std::printf("%s: ATE %.4f m = %.2f %% of %.3f m path, sim3 scale %.4f\n", name.c_str(),
+    std::printf("%s: ATE %.4f m = %.2f %% of %.3f m path, sim3 scale %.4f\n", tag.c_str(),
                 jsonNumber(json, "ate_rmse_m"), ate_pct, jsonNumber(json, "path_length_m"), scale);
     // Ground-truth depth makes the map metric: the trajectory must be close in shape and scale
     // (the design's bar for ATE is 0.5 % of the path; this run gets about 0.05 %).
@@ -149,6 +161,10 @@ fs::path* ReplayAppTest::root_ = nullptr;
 TEST_F(ReplayAppTest, GroundTruthDepthPinhole) { checkGroundTruthDepthRun("pinhole", false); }
 
 TEST_F(ReplayAppTest, GroundTruthDepthDistortedRadtan) { checkGroundTruthDepthRun("radtan", true); }
+
+TEST_F(ReplayAppTest, GroundTruthDepthDistortedRadtanOnTheRawImages) {
+  checkGroundTruthDepthRun("radtan", true, false);
+}
 
 // One second of survey is too little motion for the two-view initialiser: the run must say
 // so and produce no poses rather than invent them.

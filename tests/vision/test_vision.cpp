@@ -7,6 +7,7 @@
 #include <tuple>
 #include <vector>
 
+#include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/interpolate.h"
 #include "flyvo/vision/patch.h"
@@ -120,6 +121,153 @@ TEST(Patch, AffineWarpOfGroundPlane) {
   EXPECT_NEAR(A(0, 0), std::cos(0.3), 1e-6);
   EXPECT_NEAR(A(1, 0), std::sin(0.3), 1e-6);
   EXPECT_EQ(bestSearchLevel(A, 3), 0);
+}
+
+// The lenses CameraF must project through: EuRoC cam0's radtan, a UZH-like stronger radtan,
+// an equidistant fisheye and an FOV lens, all at 752x480.
+std::vector<CameraModel> lensCameras() {
+  CameraModel radtan = testing::testCamera();
+  radtan.fx = 458.654;
+  radtan.fy = 457.296;
+  radtan.cx = 367.215;
+  radtan.cy = 248.375;
+  radtan.distortion = DistortionModel::kRadTan;
+  radtan.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+  CameraModel uzh = radtan;
+  uzh.d = {-0.40, 0.17, -4e-4, 6e-4};
+  CameraModel fisheye = radtan;
+  fisheye.distortion = DistortionModel::kEquidistant;
+  fisheye.d = {-0.0137, 0.0036, -0.0045, 0.0011};
+  CameraModel fov = radtan;
+  fov.distortion = DistortionModel::kFov;
+  fov.d = {0.93, 0.0, 0.0, 0.0};
+  return {radtan, uzh, fisheye, fov};
+}
+
+// A point of the camera frame seen at pixel (u, v) of `cam`, at depth z.
+Eigen::Vector3d pointAtPixel(const CameraModel& cam, double u, double v, double z) {
+  Eigen::Vector3d f;
+  EXPECT_TRUE(cam.unproject(Eigen::Vector2d(u, v), &f));
+  return f * (z / f.z());
+}
+
+TEST(CameraF, PinholeIsThePinholeClosedForm) {
+  const CameraModel cam = testing::testCamera();
+  for (int level = 0; level < 3; ++level) {
+    const CameraF c = CameraF::fromModel(cam).atLevel(level);
+    const float s = 1.0f / static_cast<float>(1 << level);
+    EXPECT_FALSE(c.distorted());
+    EXPECT_EQ(c.fx, static_cast<float>(cam.fx) * s);
+    EXPECT_EQ(c.cx, (static_cast<float>(cam.cx) + 0.5f) * s - 0.5f);
+    const Eigen::Vector3f p(0.31f, -0.22f, 1.7f);
+    Eigen::Vector2f uv;
+    ASSERT_TRUE(c.project(p, &uv));
+    const float iz = 1.0f / p.z();
+    EXPECT_EQ(uv.x(), c.fx * p.x() * iz + c.cx);
+    EXPECT_EQ(uv.y(), c.fy * p.y() * iz + c.cy);
+  }
+}
+
+// Over the whole image and at every pyramid level: the float projection agrees with
+// CameraModel's double one, its Jacobian (lens included) with central differences of that
+// projection, and unprojectToPlane inverts it.
+TEST(CameraF, ProjectionJacobianAndUnprojectionThroughTheLens) {
+  for (const CameraModel& cam : lensCameras()) {
+    SCOPED_TRACE(distortionModelName(cam.distortion));
+    for (int level = 0; level < 3; ++level) {
+      const CameraF c = CameraF::fromModel(cam).atLevel(level);
+      ASSERT_TRUE(c.distorted());
+      const CameraModel& m = c.model;
+      EXPECT_DOUBLE_EQ(m.fx, cam.fx / (1 << level));
+      int checked = 0;
+      double worst_px = 0.0, worst_jac = 0.0, worst_round_trip = 0.0;
+      for (double v = 2.0; v < m.height - 2.0; v += 0.1 * m.height) {
+        for (double u = 2.0; u < m.width - 2.0; u += 0.1 * m.width) {
+          const Eigen::Vector3d p = pointAtPixel(m, u, v, 1.3 + 0.001 * u);
+          Eigen::Vector2f uv;
+          Eigen::Matrix<float, 2, 3> J;
+          ASSERT_TRUE(c.projectWithJacobian(p.cast<float>(), &uv, &J)) << u << " " << v;
+          Eigen::Vector2f uv_only;
+          ASSERT_TRUE(c.project(p.cast<float>(), &uv_only));
+          EXPECT_EQ(uv, uv_only);
+          worst_px = std::max(worst_px, (uv.cast<double>() - Eigen::Vector2d(u, v)).norm());
+          for (int j = 0; j < 3; ++j) {
+            const double eps = 1e-6;
+            Eigen::Vector3d dp = Eigen::Vector3d::Zero();
+            dp[j] = eps;
+            Eigen::Vector2d a, b;
+            ASSERT_TRUE(m.project(p + dp, &a) && m.project(p - dp, &b));
+            const Eigen::Vector2d num = (a - b) / (2.0 * eps);
+            worst_jac = std::max(worst_jac, (J.col(j).cast<double>() - num).norm() / std::max(1.0, num.norm()));
+          }
+          Eigen::Vector3f plane;
+          ASSERT_TRUE(c.unprojectToPlane(uv, &plane));
+          EXPECT_EQ(plane.z(), 1.0f);
+          Eigen::Vector2f back;
+          ASSERT_TRUE(c.project(plane, &back));
+          worst_round_trip = std::max(worst_round_trip, (back - uv).cast<double>().norm());
+          ++checked;
+        }
+      }
+      EXPECT_GE(checked, 81);
+      // Float against double: pixel coordinates in the hundreds round at ~3e-5 px.
+      EXPECT_LT(worst_px, 1e-3) << "level " << level;
+      EXPECT_LT(worst_jac, 1e-3) << "level " << level;
+      EXPECT_LT(worst_round_trip, 1e-3) << "level " << level;
+    }
+  }
+}
+
+TEST(CameraF, RefusesPointsBehindAndBeyondTheFold) {
+  CameraModel cam = lensCameras()[0];
+  cam.d = {-0.5, 0.0, 0.0, 0.0};  // r (1 - r^2 / 2) stops growing at r = 0.82
+  const CameraF c = CameraF::fromModel(cam);
+  Eigen::Vector2f uv;
+  Eigen::Matrix<float, 2, 3> J;
+  EXPECT_FALSE(c.project(Eigen::Vector3f(0.1f, 0.1f, -1.0f), &uv));
+  EXPECT_FALSE(c.projectWithJacobian(Eigen::Vector3f(0.1f, 0.1f, 0.0f), &uv, &J));
+  EXPECT_TRUE(c.project(Eigen::Vector3f(0.7f, 0.0f, 1.0f), &uv));
+  for (const float x : {1.0f, 2.0f}) {  // past the fold; at 2 the radial factor is negative
+    EXPECT_FALSE(c.project(Eigen::Vector3f(x, 0.0f, 1.0f), &uv)) << x;
+    EXPECT_FALSE(c.projectWithJacobian(Eigen::Vector3f(0.0f, x, 1.0f), &uv, &J)) << x;
+    Eigen::Vector2d uv_d;
+    EXPECT_FALSE(c.model.project(Eigen::Vector3d(x, 0.0, 1.0), &uv_d)) << x;
+  }
+}
+
+// The analytic warp through the lens against finite differences of the same map (reference
+// pixel -> ray at the point's depth -> current pixel) with a small step.
+TEST(Patch, AffineWarpThroughTheLensMatchesFiniteDifferences) {
+  const SE3 T_cur_ref(Eigen::Quaterniond(Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.2, 1.0, 0.4).normalized())),
+                      Eigen::Vector3d(0.15, -0.05, -0.3));
+  for (const CameraModel& cam : lensCameras()) {
+    SCOPED_TRACE(distortionModelName(cam.distortion));
+    for (const Eigen::Vector2d& px_ref : {Eigen::Vector2d(60.0, 50.0), Eigen::Vector2d(370.0, 250.0),
+                                         Eigen::Vector2d(690.0, 420.0)}) {
+      const Eigen::Vector3d p_ref = pointAtPixel(cam, px_ref.x(), px_ref.y(), 2.0);
+      Eigen::Matrix2d A;
+      ASSERT_TRUE(affineWarpCamera(cam, p_ref, T_cur_ref, &A));
+      auto curPixel = [&](const Eigen::Vector2d& px) {
+        const Eigen::Vector3d p = pointAtPixel(cam, px.x(), px.y(), 2.0);
+        Eigen::Vector2d uv;
+        EXPECT_TRUE(cam.project(T_cur_ref * p, &uv));
+        return uv;
+      };
+      const double h = 1e-3;
+      for (int axis = 0; axis < 2; ++axis) {
+        const Eigen::Vector2d d = Eigen::Vector2d::Unit(axis) * h;
+        const Eigen::Vector2d num = (curPixel(px_ref + d) - curPixel(px_ref - d)) / (2.0 * h);
+        EXPECT_NEAR((A.col(axis) - num).norm(), 0.0, 1e-5) << px_ref.transpose() << " axis " << axis;
+      }
+    }
+  }
+  // Without a lens it is the pinhole warp up to its finite-difference step.
+  const CameraModel pin = testing::testCamera();
+  const Eigen::Vector2d px(400.0, 260.0);
+  Eigen::Matrix2d A, A_pin;
+  ASSERT_TRUE(affineWarpCamera(pin, pointAtPixel(pin, px.x(), px.y(), 2.0), T_cur_ref, &A));
+  ASSERT_TRUE(affineWarpPinhole(pin, px, 2.0, T_cur_ref, 0.01, &A_pin));
+  EXPECT_NEAR((A - A_pin).norm(), 0.0, 1e-4);
 }
 
 TEST(Fast, SquareCornersYesEdgesAndFlatNo) {

@@ -49,7 +49,7 @@ Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d
 // cx cy 0`, `RadTan|OpenCV fx fy cx cy k1 k2 p1 p2`, `EquiDistant|KannalaBrandt fx fy cx cy k1 k2
 // k3 k4`); line 2 `<width> <height>`. Intrinsics with cx, cy < 1 are relative to the image size
 // (DSO's convention, pixel corner at 0). Lines 3-4, DSO's rectification target, are ignored:
-// flyvo resamples with its own undistorter.
+// flyvo resamples with its own undistorter or tracks on the raw image (resample_to_pinhole).
 Result<CameraModel> loadTumMonoCamera(const std::string& path);
 
 // flyvo's camera YAML: width, height, camera_model (pinhole), distortion_model, intrinsics

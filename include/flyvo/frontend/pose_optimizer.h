@@ -1,7 +1,8 @@
 #pragma once
 // Pose and structure refinement (SVO stage 3): motion-only Gauss-Newton on the camera pose
 // with a Huber weight on the pixel reprojection error, then outlier rejection; and a small
-// Gauss-Newton that refines one 3-D point from its observations. Pinhole projection.
+// Gauss-Newton that refines one 3-D point from its observations. Pixels are in the camera's
+// own (distorted) image: the errors and Jacobians go through CameraModel's projection.
 // No allocation: the caller passes the observation arrays.
 
 #include <cstdint>

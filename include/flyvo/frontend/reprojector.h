@@ -55,6 +55,9 @@ class Reprojector {
  public:
   Status configure(const ReprojectorConfig& config, const CameraModel& cam, int max_points);
   const ReprojectorConfig& config() const { return config_; }
+  // Project only points inside the pinhole field of the camera (vision::inPinholeField): a
+  // distorted camera's rim is then left out. Off after configure().
+  void setPinholeFieldOnly(bool on) { pinhole_field_only_ = on && cam_.distortion != DistortionModel::kNone; }
 
   // frame_id must differ from call to call (it marks points already projected this frame).
   ReprojectStats reproject(map::Map& map, const vision::ImagePyramid& cur, const SE3& T_c_w,
@@ -73,6 +76,7 @@ class Reprojector {
 
   ReprojectorConfig config_;
   CameraModel cam_;
+  bool pinhole_field_only_ = false;
   int cols_ = 0;
   int rows_ = 0;
   std::vector<Candidate> candidates_;    // by projection order

@@ -10,6 +10,7 @@
 // so an occluded or mismatched patch is down-weighted as a whole. All storage is sized by
 // configure(); align() allocates nothing.
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -20,7 +21,7 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
-#include "flyvo/vision/pinhole.h"
+#include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/pyramid.h"
 
 namespace flyvo::frontend {
@@ -48,6 +49,9 @@ struct SparseAlignStats {
 // d(pixel)/d(xi) of pi(exp(xi) * p) at xi = 0 for a pinhole (fx, fy), with xi = [v; w]:
 // the 2x6 Jacobian of a perturbed point's projection.
 Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy);
+// The same for any camera, from J_pi = d(pixel)/d(p) at p (vision::CameraF::projectWithJacobian,
+// the lens distortion included).
+Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Matrix<float, 2, 3>& J_pi, const Eigen::Vector3f& p);
 
 class SparseImageAlign {
  public:
@@ -80,7 +84,7 @@ class SparseImageAlign {
                        const Eigen::Matrix3f& R, const Eigen::Vector3f& t);
 
   SparseAlignConfig config_;
-  vision::PinholeF cam_;
+  std::array<vision::CameraF, vision::ImagePyramid::kMaxLevels> cam_;  // per level
   std::vector<PatchJacobian, Eigen::aligned_allocator<PatchJacobian>> jac_;
   std::vector<Matrix6f, Eigen::aligned_allocator<Matrix6f>> hessian_;
   std::vector<float> ref_patch_;       // max_points * kPatchArea

@@ -18,11 +18,14 @@
 // of the next tracked frame. By default the link runs the mapper inline (SyncMapperLink,
 // deterministic); the pipeline passes a ThreadedMapperLink.
 //
-// Cameras with distortion (radtan, equidistant) are handled by resampling each frame once to a
-// pinhole image of the same intrinsics (vision::Undistorter, maps precomputed in configure),
-// so alignment, reprojection and refinement all keep the closed-form pinhole fast path; a
-// pinhole camera skips the resampling. Poses are unaffected; pixels in FrameResult-related
-// state (map observations) are pinhole pixels of trackingCamera().
+// Cameras with distortion (radtan, equidistant, FOV) are handled in one of two ways.
+// TrackerConfig::resample_to_pinhole (the default) resamples each frame once to a pinhole image
+// of the same intrinsics (vision::Undistorter, maps precomputed in configure), and
+// trackingCamera() is that pinhole camera. Without it the tracker works on the raw image, as
+// rpg_svo does: the pyramid and the corners are the camera's own, and every projection,
+// Jacobian and affine warp goes through the lens model (vision::CameraF in sparse alignment,
+// CameraModel elsewhere), and trackingCamera() is the configured camera. Pinhole cameras keep
+// the closed forms either way. Pixels in map observations are pixels of trackingCamera().
 //
 // Single thread and deterministic: the same frames give the same output bit for bit (no
 // clocks or randomness influence results; stage times are measured but only reported).
@@ -91,6 +94,17 @@ struct TrackerConfig {
   // corner) never finds those depths, and the map dies with the view.
   double seed_min_depth_ratio = 0.25;
   int max_converged_per_frame = 100;  // converged seeds turned into points per frame, at most
+  // Resample every frame of a distorted camera to a pinhole image first (5.3 M instructions a
+  // 752x480 frame); off: track on the raw image through the lens model (4.5 M fewer a frame
+  // on the survey). On by default while relocalisation on raw images is less accurate
+  // (KidnapOdometry: 1.5-1.8 cm after a kidnap against 0.9-1.3 cm). No effect on a pinhole
+  // camera.
+  bool resample_to_pinhole = true;
+  // Track on the raw image's whole field, the lens's rim included. Off: features and map
+  // points stay within the field a pinhole image of the same intrinsics covers (the field the
+  // resampled path saw). On UZH VAMR the rim's points raise the ATE from 1.2 to 2.4 mm (its
+  // two-coefficient radial calibration extrapolates there); on the survey it is no better.
+  bool use_lens_rim = false;
 
   // The mapper this tracker feeds (frame size, levels, seed capacity filled in).
   mapping::MapperConfig mapperConfig(const CameraModel& cam) const;
@@ -128,7 +142,8 @@ class Tracker {
  public:
   Status configure(const TrackerConfig& config, const CameraModel& cam);
   const TrackerConfig& config() const { return config_; }
-  // The pinhole camera the front end works in (the configured one without its distortion).
+  // The camera of the images the front end works on: the configured one, or its pinhole
+  // version with resample_to_pinhole.
   const CameraModel& trackingCamera() const { return cam_; }
 
   // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
@@ -186,11 +201,16 @@ class Tracker {
   // The frame as the front end sees it: img itself, or its pinhole resampling.
   ImageView8 toPinhole(const ImageView8& img);
   bool depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px, double* d) const;
+  // The point at z = depth seen at pixel px of cam_.
+  bool backProject(const Eigen::Vector2f& px, double depth, Eigen::Vector3d* p_c) const;
+  // Pixel px of cam_ lies in the field the tracker uses (see TrackerConfig::use_lens_rim).
+  bool inTrackedField(const Eigen::Vector2f& px) const;
 
   TrackerConfig config_;
-  CameraModel cam_;  // pinhole
+  CameraModel cam_;  // trackingCamera()
+  bool pinhole_field_only_ = false;  // distorted cam_ without use_lens_rim
   vision::Undistorter undistort_;
-  Image8 undistorted_;  // camera-sized when undistort_ is active
+  Image8 undistorted_;  // camera-sized when undistort_ is active (resample_to_pinhole)
   const DepthSource* depth_source_ = nullptr;
   TrackingState state_ = TrackingState::kInitialising;
   std::uint64_t frame_counter_ = 0;

@@ -49,7 +49,7 @@ struct RelocMsg {
   std::int32_t n_points;
   std::int32_t inliers;
   bool success;
-  float px[kMaxRelocPoints][2];     // level-0 pinhole pixels in the request frame
+  float px[kMaxRelocPoints][2];     // level-0 pixels of the tracker's camera in the request frame
   double p_w[kMaxRelocPoints][3];   // their world points
 };
 
@@ -58,7 +58,7 @@ struct RelocMsg {
 class RelocaliserPort {
  public:
   virtual ~RelocaliserPort() = default;
-  // A keyframe of the map: its level-0 pinhole image, pose and the map points it observes.
+  // A keyframe of the map: its level-0 image (the tracker's camera), pose and the map points it observes.
   virtual void addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
                            std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) = 0;
   // The world changed (re-initialisation): every keyframe so far is of no use.
@@ -73,7 +73,7 @@ struct MapperJob {
   bool relocalise = false;           // lost: look this frame up in the keyframe database
   std::int64_t min_keyframe_id = 0;  // seeds of keyframes before this one belong to an old map
   SE3 T_w_c;
-  vision::ImagePyramid pyramid;      // the frame, pinhole; copied in by the tracker
+  vision::ImagePyramid pyramid;      // the frame as the tracker sees it; copied in by the tracker
   // Instead of the copy, a borrow of the tracker's pyramid, for links whose submit() runs the
   // job before it returns (MapperLink::runsInSubmit()): the frame is alive and unchanged for
   // that call. Null: `pyramid` holds the frame.
@@ -120,7 +120,7 @@ struct MapperConfig {
 // The stage itself: one job at a time, on whichever thread the link uses.
 class Mapper {
  public:
-  static Result<Mapper> create(const MapperConfig& config, const CameraModel& pinhole);
+  static Result<Mapper> create(const MapperConfig& config, const CameraModel& camera);
   Mapper(Mapper&&) = default;
   Mapper& operator=(Mapper&&) = default;
 
@@ -175,7 +175,7 @@ class MapperLink {
 // Runs the mapper inside submit(): single thread, deterministic.
 class SyncMapperLink final : public MapperLink {
  public:
-  static Result<std::unique_ptr<SyncMapperLink>> create(const MapperConfig& config, const CameraModel& pinhole);
+  static Result<std::unique_ptr<SyncMapperLink>> create(const MapperConfig& config, const CameraModel& camera);
   MapperJob* acquire() override;
   void submit(MapperJob* job) override;
   int poll(std::span<ConvergedMsg> out) override;
@@ -201,7 +201,7 @@ class SyncMapperLink final : public MapperLink {
 // Runs the mapper on its own thread; lock-free rings between it and the tracker.
 class ThreadedMapperLink final : public MapperLink {
  public:
-  static Result<std::unique_ptr<ThreadedMapperLink>> create(const MapperConfig& config, const CameraModel& pinhole);
+  static Result<std::unique_ptr<ThreadedMapperLink>> create(const MapperConfig& config, const CameraModel& camera);
   ~ThreadedMapperLink() override;
 
   // `on_start` and `on_exit` (may be null) run first and last on the mapper thread (naming,

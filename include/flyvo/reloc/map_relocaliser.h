@@ -25,9 +25,9 @@ struct MapRelocaliserStats {
 
 class MapRelocaliser final : public mapping::RelocaliserPort {
  public:
-  // `pinhole` is the tracker's camera (trackingCamera()): the mapper's images are pinhole.
+  // `camera` is the tracker's camera (trackingCamera()), the camera of the mapper's images.
   static Result<std::unique_ptr<MapRelocaliser>> create(const RelocaliserConfig& config, const std::string& vocabulary_path,
-                                                        const CameraModel& pinhole);
+                                                        const CameraModel& camera);
 
   void addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
                    std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) override;

@@ -1,8 +1,9 @@
 // flyvo-replay: runs the tracker over a recorded dataset, single-threaded and free-running,
 // writes the trajectory and, with ground truth, scores it.
 //
-// Distorted cameras are handled inside the tracker (it resamples to a pinhole image); the
-// app hands it the dataset's frames and calibration as they are.
+// Distorted cameras are handled inside the tracker (it resamples to a pinhole image, or with
+// resample_to_pinhole 0 tracks on the raw image); the app hands it the dataset's frames and
+// calibration as they are.
 
 #include <algorithm>
 #include <chrono>
@@ -43,7 +44,8 @@ constexpr const char* kUsage =
     "                         pyramid_levels, min_inliers, min_init_points, max_refined_points,\n"
     "                         refine_iterations, keyframe_distance_ratio, constant_velocity_prior,\n"
     "                         lost_reinit_frames,\n"
-    "                         max_features, max_corners, use_depth_filter\n"
+    "                         max_features, max_corners, use_depth_filter, resample_to_pinhole,\n"
+    "                         use_lens_rim\n"
     "  --max-frames N         stop after N frames (default: all)\n"
     "  --vocabulary FILE      BoW vocabulary for relocalisation after a loss (default: the shipped\n"
     "                         data/vocab/flyvo_terrain_k10l5.bin); 'none' turns relocalisation off\n"
@@ -103,6 +105,14 @@ flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::Odometry
     else if (key == "use_depth_filter") {
       if (v != 0.0 && v != 1.0) return {flyvo::Errc::kInvalid, where + ": expected 0 or 1"};
       config->use_depth_filter = v != 0.0;
+    }
+    else if (key == "resample_to_pinhole") {
+      if (v != 0.0 && v != 1.0) return {flyvo::Errc::kInvalid, where + ": expected 0 or 1"};
+      config->resample_to_pinhole = v != 0.0;
+    }
+    else if (key == "use_lens_rim") {
+      if (v != 0.0 && v != 1.0) return {flyvo::Errc::kInvalid, where + ": expected 0 or 1"};
+      config->use_lens_rim = v != 0.0;
     }
     else if (key == "constant_velocity_prior") {
       if (v != 0.0 && v != 1.0) return {flyvo::Errc::kInvalid, where + ": expected 0 or 1"};
@@ -357,7 +367,7 @@ int main(int argc, char** argv) {
     return fail("odometry (camera from " + dataset.calibration_path + "): " + s.toString());
   }
   const flyvo::frontend::Tracker& tracker = odometry.tracker();
-  const bool resampled = cam_in.distortion != flyvo::DistortionModel::kNone;
+  const bool resampled = tconfig.resample_to_pinhole && cam_in.distortion != flyvo::DistortionModel::kNone;
   if (gt_depth) odometry.tracker().setDepthSource(&depth);
   std::unique_ptr<flyvo::reloc::MapRelocaliser> relocaliser;
   if (!gt_depth && vocabulary != "none" && tconfig.use_depth_filter) {

@@ -193,6 +193,8 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.d("tracker.keyframe_distance_ratio", &tc.keyframe_distance_ratio, 1e-4, 10.0, "x mean scene depth");
   t.b("tracker.constant_velocity_prior", &tc.constant_velocity_prior);
   t.b("tracker.use_depth_filter", &tc.use_depth_filter);
+  t.b("tracker.resample_to_pinhole", &tc.resample_to_pinhole);
+  t.b("tracker.use_lens_rim", &tc.use_lens_rim);
   t.i("tracker.max_converged_per_frame", &tc.max_converged_per_frame, 0, 100000);
   t.i("tracker.max_features", &tc.reproject.max_features, 10, 10000);
   t.i("tracker.max_corners", &tc.detector.max_corners, 10, 10000);
