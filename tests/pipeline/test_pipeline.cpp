@@ -41,7 +41,17 @@ using testsupport::MemoryCamera;
 
 constexpr double kRateHz = 70.0;
 constexpr std::int64_t kT0Ns = 1'000'000'000;
-constexpr int kRendered = 420;  // 6 s of the survey: initialisation (~frame 80) and 5 s of tracking
+#if defined(FLYVO_UNDER_EMULATION)
+constexpr bool kUnderEmulation = true;
+#else
+constexpr bool kUnderEmulation = false;
+#endif
+// The flight tests fly kFlown frames: 6 s of the survey, initialisation (~frame 80) and 5 s of
+// tracking. Under qemu, where a frame takes some 1.3 CPU-s to render, only the first 4 s are
+// rendered and the camera flies them back (MemoryCamera's ping-pong): the same checks, over a
+// turn and ground already mapped, for a third less rendering.
+constexpr int kFlown = 420;
+constexpr int kRendered = kUnderEmulation ? 280 : kFlown;
 
 // The survey's first seconds, rendered once for every test of this binary.
 struct Flight {
@@ -69,31 +79,19 @@ void renderFlight(Flight* fl) {
   half.join();
 }
 
-// Under qemu the render is most of this binary's cost (some 10 CPU minutes), and under the
-// sanitizers a good part of it: there the processes of this binary share one render
-// (tests/support/frame_cache.h).
+// The render is most of this binary's cost: some 20 CPU-s in each of its processes natively
+// and 10 CPU minutes under qemu. The processes share one (tests/support/frame_cache.h).
 bool readOrRenderCachedFlight(Flight* fl) {
   return testsupport::readOrRenderFrames(std::filesystem::path(FLYVO_TEST_WORK_DIR) / "pipeline_flight", &fl->frames,
                                          [fl] { renderFlight(fl); });
 }
-
-#if defined(FLYVO_UNDER_EMULATION)
-constexpr bool kUnderEmulation = true;
-#else
-constexpr bool kUnderEmulation = false;
-#endif
-#if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
-constexpr bool kCacheRender = true;
-#else
-constexpr bool kCacheRender = false;
-#endif
 
 const Flight& flight() {
   static const Flight* f = [] {
     auto* fl = new Flight();
     fl->cam = synth::defaultCamera();
     fl->frames.assign(kRendered, Image8(fl->cam.width, fl->cam.height));
-    if (!kCacheRender || !readOrRenderCachedFlight(fl)) renderFlight(fl);
+    if (!readOrRenderCachedFlight(fl)) renderFlight(fl);
     return fl;
   }();
   return *f;
@@ -158,7 +156,7 @@ eval::Metrics score(const std::vector<PoseMsg>& poses) {
     if (!m.pose_valid) continue;
     est.push_back(StampedPose{m.t_ns, m.T_w_c()});
   }
-  for (std::int64_t k = 0; k < kRendered; ++k) {
+  for (std::int64_t k = 0; k < kFlown; ++k) {
     gt.push_back(StampedPose{kT0Ns + k * static_cast<std::int64_t>(1e9 / kRateHz), truth(k)});
   }
   eval::EvalOptions opt;
@@ -169,8 +167,8 @@ eval::Metrics score(const std::vector<PoseMsg>& poses) {
 }
 
 TEST(Pipeline, SequentialIsDeterministic) {
-  const std::vector<PoseMsg> a = run(baseConfig(false), kRendered);
-  const std::vector<PoseMsg> b = run(baseConfig(false), kRendered);
+  const std::vector<PoseMsg> a = run(baseConfig(false), kFlown);
+  const std::vector<PoseMsg> b = run(baseConfig(false), kFlown);
   ASSERT_EQ(a.size(), b.size());
   ASSERT_GT(a.size(), 300u);
   for (std::size_t i = 0; i < a.size(); ++i) {
@@ -182,16 +180,16 @@ TEST(Pipeline, SequentialIsDeterministic) {
 
 TEST(Pipeline, ThreadedTracksLikeSequential) {
   PipelineCounters seq_counts, thr_counts;
-  const std::vector<PoseMsg> seq = run(baseConfig(false), kRendered, &seq_counts);
-  const std::vector<PoseMsg> thr = run(baseConfig(true), kRendered, &thr_counts);
+  const std::vector<PoseMsg> seq = run(baseConfig(false), kFlown, &seq_counts);
+  const std::vector<PoseMsg> thr = run(baseConfig(true), kFlown, &thr_counts);
   // Lossless: every frame reaches the tracker in both modes (+1 pose: the init reference).
-  EXPECT_EQ(thr_counts.frames_tracked.load(), static_cast<std::uint64_t>(kRendered));
+  EXPECT_EQ(thr_counts.frames_tracked.load(), static_cast<std::uint64_t>(kFlown));
   EXPECT_EQ(thr.size(), seq.size());
   auto valid = [](const std::vector<PoseMsg>& v) {
     return std::count_if(v.begin(), v.end(), [](const PoseMsg& m) { return m.pose_valid; });
   };
   const long n_seq = valid(seq), n_thr = valid(thr);
-  std::printf("valid poses: sequential %ld, threaded %ld of %d frames\n", n_seq, n_thr, kRendered);
+  std::printf("valid poses: sequential %ld, threaded %ld of %d frames\n", n_seq, n_thr, kFlown);
   EXPECT_GE(n_thr, n_seq - 5);
   // The initialisation does not involve the mapper: both share the first map exactly, and
   // differ only by when converged points arrive. Both must be as accurate as the tracker is.

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cmath>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <filesystem>
@@ -74,7 +76,19 @@ class ReplayAppTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete root_; }
 
+  // Under a lock: tests that share a render start together under ctest -j, and without it each
+  // rendered its own copy (a minute or two of CPU each under qemu).
   static bool ensureRendered(const std::string& name) {
+    const fs::path dir = *root_ / name;
+    if (fs::exists(dir / "RENDERED")) return true;
+    const int lock = ::open((*root_ / (name + ".lock")).c_str(), O_RDWR | O_CREAT, 0644);
+    if (lock >= 0) ::flock(lock, LOCK_EX);  // unlocked, a concurrent render only costs time
+    const bool ok = renderOnce(name);
+    if (lock >= 0) ::close(lock);
+    return ok;
+  }
+
+  static bool renderOnce(const std::string& name) {
     const fs::path dir = *root_ / name;
     if (fs::exists(dir / "RENDERED")) return true;
     const fs::path tmp = *root_ / (name + ".tmp" + std::to_string(static_cast<long long>(::getpid())));
