@@ -3,10 +3,16 @@
 # (through scripts/setup.sh's package logic), and a Debian 12 arm64 sysroot holding flyvo's
 # target -dev packages, made with mmdebstrap from the host's own apt sources.
 #   scripts/setup-aarch64.sh [SYSROOT_DIR]     default: .cache/sysroot-aarch64
+#   scripts/setup-aarch64.sh --host-only       only the host packages (apt), no sysroot
 # Idempotent: a sysroot whose stamp matches the package list is reused as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+host_only=false
+if [[ ${1:-} == --host-only ]]; then
+  host_only=true
+  shift
+fi
 sysroot=${1:-.cache/sysroot-aarch64}
 target_packages=(
   libc6-dev libstdc++-12-dev
@@ -29,6 +35,8 @@ if ((${#missing[@]})); then
   "${sudo_cmd[@]}" apt-get update -qq
   "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+
+$host_only && exit 0
 
 stamp="$sysroot/.flyvo-sysroot"
 want="bookworm arm64 fixups-2 ${target_packages[*]}"
