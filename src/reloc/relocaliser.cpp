@@ -164,6 +164,7 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->pnp_inliers_.reserve(qn);
   r->refine_object_.resize(qn);
   r->refine_image_.resize(qn);
+  r->refine_uv_.resize(qn);
   r->attempt_uv_.resize(qn);
   r->attempt_pw_.resize(qn);
   r->best_uv_.resize(qn);
@@ -420,6 +421,7 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
     const auto k = static_cast<std::size_t>(pnp_inliers_[static_cast<std::size_t>(i)]);
     refine_object_[static_cast<std::size_t>(i)] = pnp_object_[k];
     refine_image_[static_cast<std::size_t>(i)] = pnp_image_[k];
+    refine_uv_[static_cast<std::size_t>(i)] = pnp_uv_[k];
   }
   cv::Matx33d R;
   cv::Rodrigues(rvec, R);
@@ -494,7 +496,56 @@ bool Relocaliser::refinePose(int n, SE3* T_c_w) {
   const Eigen::Vector3d t(tvec[0], tvec[1], tvec[2]);
   if (!R_c_w.allFinite() || !t.allFinite()) return false;
   *T_c_w = SE3(Eigen::Quaterniond(R_c_w).normalized(), t);
+  // The corners' noise is isotropic in pixels of the image ORB ran on. On a pinhole camera the
+  // z = 1 plane is those pixels scaled, so the fit above is already least squares in pixels;
+  // on a distorted raw image the plane stretches the rim's pixels (up to ~2x for the survey's
+  // radtan inside the pinhole field) and gives the rim's noisier corners the centre's weight:
+  // on KidnapOdometry's raw path two of the relocalised poses were 1.03 and 0.67 cm off, 0.49
+  // and 0.56 cm fitted in pixels.
+  if (camera_.distortion != DistortionModel::kNone) refineInPixels(n, T_c_w);
   return true;
+}
+
+void Relocaliser::refineInPixels(int n, SE3* T_c_w) const {
+  const auto cost = [&](const SE3& T, Eigen::Matrix<double, 6, 6>* H, Eigen::Matrix<double, 6, 1>* b) {
+    double c = 0.0;
+    if (H != nullptr) {
+      H->setZero();
+      b->setZero();
+    }
+    for (int i = 0; i < n; ++i) {
+      const auto fi = static_cast<std::size_t>(i);
+      const Eigen::Vector3d p_c = T * refine_object_[fi];
+      Eigen::Vector2d uv;
+      Eigen::Matrix<double, 2, 3> J_pi;
+      if (!camera_.project(p_c, &uv, H != nullptr ? &J_pi : nullptr)) return std::numeric_limits<double>::infinity();
+      const Eigen::Vector2d e = refine_uv_[fi] - uv;
+      c += e.squaredNorm();
+      if (H == nullptr) continue;
+      Eigen::Matrix<double, 3, 6> J_p;
+      J_p.leftCols<3>().setIdentity();
+      J_p.rightCols<3>() = -hat(p_c);
+      const Eigen::Matrix<double, 2, 6> J = J_pi * J_p;
+      H->noalias() += J.transpose() * J;
+      b->noalias() += J.transpose() * e;
+    }
+    return c;
+  };
+  SE3 T = *T_c_w;
+  Eigen::Matrix<double, 6, 6> H;
+  Eigen::Matrix<double, 6, 1> b;
+  double c = cost(T, &H, &b);
+  for (int it = 0; it < 5 && std::isfinite(c); ++it) {
+    const Eigen::Matrix<double, 6, 1> xi = H.ldlt().solve(b);
+    if (!xi.allFinite()) break;
+    const SE3 T_new = SE3::exp(xi) * T;
+    const double c_new = cost(T_new, nullptr, nullptr);
+    if (!(c_new < c)) break;
+    T = T_new;
+    c = cost(T, &H, &b);
+    if (xi.norm() < 1e-10) break;
+  }
+  *T_c_w = T;
 }
 
 int Relocaliser::selectWithin(int m, const SE3& T_c_w, double thr_px) {
@@ -506,6 +557,7 @@ int Relocaliser::selectWithin(int m, const SE3& T_c_w, double thr_px) {
     if (!camera_.project(T_c_w * pnp_object_[fi], &uv) || (uv - pnp_uv_[fi]).squaredNorm() > thr2) continue;
     refine_object_[static_cast<std::size_t>(n)] = pnp_object_[fi];
     refine_image_[static_cast<std::size_t>(n)] = pnp_image_[fi];
+    refine_uv_[static_cast<std::size_t>(n)] = pnp_uv_[fi];
     ++n;
   }
   return n;

@@ -72,6 +72,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   Trajectory estimate, groundtruth;
   std::vector<int> frames_to_recover(kKidnaps, -1);  // seen frames after the blackout
   std::vector<std::int64_t> reloc_t_ns(kKidnaps, 0);
+  std::vector<RelocResult> reloc_result(kKidnaps);
   int last_kidnap = -1, seen_since = 0, relocalisations = 0;
   std::uint8_t max_reset_counter = 0;
   for (int i = 0; i < frames; ++i) {
@@ -99,6 +100,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
       if (last_kidnap >= 0 && frames_to_recover[static_cast<std::size_t>(last_kidnap)] < 0) {
         frames_to_recover[static_cast<std::size_t>(last_kidnap)] = seen_since;
         reloc_t_ns[static_cast<std::size_t>(last_kidnap)] = t_ns;
+        reloc_result[static_cast<std::size_t>(last_kidnap)] = reloc->get()->lastResult();
       }
     }
   }
@@ -116,11 +118,27 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   int ok = 0;
   for (int k = 0; k < kKidnaps; ++k) {
     const auto ks = static_cast<std::size_t>(k);
-    double err = std::nan("");
-    for (const eval::PoseError& pe : m->errors)
-      if (pe.t_ns == reloc_t_ns[ks]) err = pe.position_error_m;
+    double err = std::nan(""), rot_err = std::nan(""), before = std::nan(""), after = 0.0;
+    int n_after = 0;
+    // Which stage loses accuracy: the relocaliser's own pose (this frame's), against the
+    // tracking before the blackout and after the bootstrap from its inliers (the next 0.3 s).
+    for (std::size_t e = 0; e < m->errors.size(); ++e) {
+      const eval::PoseError& pe = m->errors[e];
+      if (pe.t_ns < static_cast<std::int64_t>(blackoutStart(k) * 1e9)) before = pe.position_error_m;
+      if (pe.t_ns == reloc_t_ns[ks]) {
+        err = pe.position_error_m;
+        rot_err = pe.rotation_error_deg;
+      } else if (reloc_t_ns[ks] > 0 && pe.t_ns > reloc_t_ns[ks] && pe.t_ns <= reloc_t_ns[ks] + 300'000'000) {
+        after += pe.position_error_m;
+        ++n_after;
+      }
+    }
     std::printf("  kidnap %d at %.1f s: recovered after %d frames, position error %.4f m (2 x ATE %.4f m)\n", k,
                 blackoutStart(k), frames_to_recover[ks], err, 2.0 * ate);
+    std::printf("    relocaliser: %d inliers, %.2f px RMS, rotation error %.3f deg; tracked before %.4f m, "
+                "mean over the next 0.3 s %.4f m\n",
+                reloc_result[ks].inliers, reloc_result[ks].rms_px, rot_err, before,
+                n_after > 0 ? after / n_after : std::nan(""));
     EXPECT_GE(frames_to_recover[ks], 0) << "kidnap " << k << " not recovered";
     EXPECT_LE(frames_to_recover[ks], 5) << "kidnap " << k;
     EXPECT_LE(err, 2.0 * ate) << "kidnap " << k;  // NaN (no pose at the relocalised frame) fails too

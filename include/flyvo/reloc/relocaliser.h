@@ -171,6 +171,9 @@ class Relocaliser {
   int guidedMatches(const SE3& T_c_w, int candidate_slot);
   // Levenberg-Marquardt on the first n refine_* pairs, from and into T_c_w. False on failure.
   bool refinePose(int n, SE3* T_c_w);
+  // Gauss-Newton on the same pairs' pixel errors (refine_uv_) through the lens model, from and
+  // into T_c_w; a step that raises the error is not taken.
+  void refineInPixels(int n, SE3* T_c_w) const;
   // Copies the pnp_* matches that reproject within thr_px under T_c_w into refine_*; returns how many.
   int selectWithin(int m, const SE3& T_c_w, double thr_px);
 
@@ -213,6 +216,7 @@ class Relocaliser {
   std::vector<int> pnp_inliers_;
   std::vector<Eigen::Vector3d> refine_object_;
   std::vector<Eigen::Vector2d> refine_image_;
+  std::vector<Eigen::Vector2d> refine_uv_;  // the refine_* pairs' pixels
   // Guided matching scratch: the query's corners by grid cell (counting sort), the nearest
   // keyframes, and per query corner the best map point found so far.
   static constexpr int kGridCellPx = 16;
