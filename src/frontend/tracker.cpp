@@ -410,7 +410,11 @@ Tracker::RelocOutcome Tracker::pollRelocalisation() {
   const auto n = static_cast<std::size_t>(std::clamp(m.n_points, 0, mapping::kMaxRelocPoints));
   std::size_t k = 0;
   for (std::size_t i = 0; i < n && k < boot_px_.size(); ++i) {
-    boot_px_[k] = Eigen::Vector2f(m.px[i][0], m.px[i][1]);
+    const Eigen::Vector2f px(m.px[i][0], m.px[i][1]);
+    // The relocaliser matches corners over the whole raw image; the map it rebuilds keeps to
+    // the field every other bootstrap keeps to (use_lens_rim).
+    if (!inTrackedField(px)) continue;
+    boot_px_[k] = px;
     boot_pw_[k] = Eigen::Vector3d(m.p_w[i][0], m.p_w[i][1], m.p_w[i][2]);
     boot_level_[k] = 0;
     ++k;
