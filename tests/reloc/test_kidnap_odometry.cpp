@@ -17,6 +17,7 @@
 
 #include "flyvo/eval/eval.h"
 #include "flyvo/frontend/odometry.h"
+#include "flyvo/map/map.h"
 #include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/synth/synth.h"
 
@@ -47,6 +48,41 @@ SE3 bodyPose(double t) {
 
 double blackoutStart(int k) { return kLapS + 0.5 + k * (kBlackoutS + kGapS); }
 
+// A pixel and the world point it observes (a map observation or a relocaliser inlier).
+struct Correspondence {
+  std::int64_t t_ns = 0;
+  Eigen::Vector2d px;
+  Eigen::Vector3d p_w;
+};
+
+// Mean and RMS pixel error of correspondences against the ground-truth camera poses brought
+// into the estimate's world (a diagnostic: which measurements the relocalised pose rests on).
+struct PixelError {
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  double rms = std::nan("");
+};
+PixelError errorAtGroundTruth(const std::vector<Correspondence>& cs, const eval::Sim3Transform& A,
+                              const CameraModel& cam, const SE3& T_b_c) {
+  PixelError pe;
+  double sum2 = 0.0;
+  int n = 0;
+  for (const Correspondence& c : cs) {
+    const SE3 gt = bodyPose(static_cast<double>(c.t_ns) * 1e-9) * T_b_c;
+    const Eigen::Matrix3d R_est = A.R_gt_est.transpose() * gt.rotationMatrix();
+    const Eigen::Vector3d p_est = A.R_gt_est.transpose() * (gt.translation() - A.t_gt_est) / A.scale;
+    Eigen::Vector2d uv;
+    if (!cam.project(SE3(Eigen::Quaterniond(R_est), p_est).inverse() * c.p_w, &uv)) continue;
+    pe.mean += c.px - uv;
+    sum2 += (c.px - uv).squaredNorm();
+    ++n;
+  }
+  if (n > 0) {
+    pe.mean /= n;
+    pe.rms = std::sqrt(sum2 / n);
+  }
+  return pe;
+}
+
 TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   const CameraModel cam = synth::defaultCamera();
   synth::TerrainConfig tc;
@@ -73,6 +109,8 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   std::vector<int> frames_to_recover(kKidnaps, -1);  // seen frames after the blackout
   std::vector<std::int64_t> reloc_t_ns(kKidnaps, 0);
   std::vector<RelocResult> reloc_result(kKidnaps);
+  std::vector<std::vector<Correspondence>> reloc_inliers(kKidnaps);
+  std::vector<Correspondence> map_obs;  // the tracker's keyframe observations before the first kidnap
   int last_kidnap = -1, seen_since = 0, relocalisations = 0;
   std::uint8_t max_reset_counter = 0;
   for (int i = 0; i < frames; ++i) {
@@ -90,6 +128,19 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
       ASSERT_TRUE(renderer->get()->render(T_w_c, synth::FrameParams{}, image.view(), {}));
       if (last_kidnap >= 0) ++seen_since;
     }
+    if (kidnap == 0 && map_obs.empty()) {
+      const map::Map& mp = odometry.tracker().map();
+      for (int kf = 0; kf < mp.maxKeyframes(); ++kf) {
+        if (!mp.isKeyframe(kf)) continue;
+        for (const map::PointId id : mp.keyframe(kf).points) {
+          if (!mp.isPoint(id)) continue;
+          const map::MapPoint& p = mp.point(id);
+          for (int j = 0; j < p.n_obs; ++j)
+            if (p.obs[static_cast<std::size_t>(j)].keyframe == kf)
+              map_obs.push_back(Correspondence{mp.keyframe(kf).t_ns, p.obs[static_cast<std::size_t>(j)].px.cast<double>(), p.p_w});
+        }
+      }
+    }
     const frontend::OdometryResult o =
         odometry.processFrame(kidnap >= 0 ? std::as_const(black).view() : std::as_const(image).view(), t_ns);
     max_reset_counter = std::max(max_reset_counter, o.reset_counter);
@@ -101,6 +152,10 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
         frames_to_recover[static_cast<std::size_t>(last_kidnap)] = seen_since;
         reloc_t_ns[static_cast<std::size_t>(last_kidnap)] = t_ns;
         reloc_result[static_cast<std::size_t>(last_kidnap)] = reloc->get()->lastResult();
+        const auto px = reloc->get()->relocaliser().inlierPixels();
+        const auto pw = reloc->get()->relocaliser().inlierPoints();
+        for (std::size_t j = 0; j < px.size() && j < pw.size(); ++j)
+          reloc_inliers[static_cast<std::size_t>(last_kidnap)].push_back(Correspondence{t_ns, px[j], pw[j]});
       }
     }
   }
@@ -115,6 +170,11 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   const double ate = m->ate_position_m.rmse;
   std::printf("%d frames, %zu poses in the first world, ATE %.4f m, %d relocalisations\n", frames, estimate.size(),
               ate, relocalisations);
+  const CameraModel& track_cam = odometry.tracker().trackingCamera();
+  const PixelError map_err = errorAtGroundTruth(map_obs, m->alignment.T_gt_est, track_cam, T_b_c);
+  std::printf("  the window's %zu keyframe observations before the first kidnap: %.3f px RMS (mean %.2f, %.2f) "
+              "at the ground-truth poses\n",
+              map_obs.size(), map_err.rms, map_err.mean.x(), map_err.mean.y());
   int ok = 0;
   for (int k = 0; k < kKidnaps; ++k) {
     const auto ks = static_cast<std::size_t>(k);
@@ -135,10 +195,11 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
     }
     std::printf("  kidnap %d at %.1f s: recovered after %d frames, position error %.4f m (2 x ATE %.4f m)\n", k,
                 blackoutStart(k), frames_to_recover[ks], err, 2.0 * ate);
-    std::printf("    relocaliser: %d inliers, %.2f px RMS, rotation error %.3f deg; tracked before %.4f m, "
-                "mean over the next 0.3 s %.4f m\n",
-                reloc_result[ks].inliers, reloc_result[ks].rms_px, rot_err, before,
-                n_after > 0 ? after / n_after : std::nan(""));
+    const PixelError in_err = errorAtGroundTruth(reloc_inliers[ks], m->alignment.T_gt_est, track_cam, T_b_c);
+    std::printf("    relocaliser: %d inliers, %.2f px RMS (%.2f px, mean %.2f, %.2f at the ground-truth pose), rotation "
+                "error %.3f deg; tracked before %.4f m, mean over the next 0.3 s %.4f m\n",
+                reloc_result[ks].inliers, reloc_result[ks].rms_px, in_err.rms, in_err.mean.x(), in_err.mean.y(), rot_err,
+                before, n_after > 0 ? after / n_after : std::nan(""));
     EXPECT_GE(frames_to_recover[ks], 0) << "kidnap " << k << " not recovered";
     EXPECT_LE(frames_to_recover[ks], 5) << "kidnap " << k;
     EXPECT_LE(err, 2.0 * ate) << "kidnap " << k;  // NaN (no pose at the relocalised frame) fails too
