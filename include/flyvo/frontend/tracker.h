@@ -97,8 +97,8 @@ struct TrackerConfig {
   // Resample every frame of a distorted camera to a pinhole image first (5.3 M instructions a
   // 752x480 frame); off: track on the raw image through the lens model (4.5 M fewer a frame
   // on the survey). On by default while relocalisation on raw images is less accurate
-  // (KidnapOdometry: 1.5-1.8 cm after a kidnap against 0.9-1.3 cm). No effect on a pinhole
-  // camera.
+  // (KidnapOdometry: 1.7 cm after one kidnap against 1.0-1.3 cm; the revisit flight recovers
+  // 17 of 20 kidnaps against 20). No effect on a pinhole camera.
   bool resample_to_pinhole = true;
   // Track on the raw image's whole field, the lens's rim included. Off: features and map
   // points stay within the field a pinhole image of the same intrinsics covers (the field the
