@@ -8,6 +8,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace flyvo::reloc {
 namespace {
@@ -49,6 +50,8 @@ Status OrbExtractorConfig::validate() const {
     return {Errc::kInvalid, "orb.scale_factor = " + std::to_string(scale_factor) + ": must be in (1, 2]"};
   if (fast_threshold < 1 || fast_threshold > 255)
     return {Errc::kInvalid, "orb.fast_threshold = " + std::to_string(fast_threshold) + ": must be 1..255"};
+  if (extra_min_level < 0 || extra_min_level >= levels)
+    return {Errc::kInvalid, "orb.extra_min_level = " + std::to_string(extra_min_level) + ": must be 0..levels - 1"};
   if (!(min_distance_px >= 0.0f))
     return {Errc::kInvalid, "orb.min_distance_px must be >= 0"};
   if (width <= 2 * kEdgeThreshold || height <= 2 * kEdgeThreshold)
@@ -59,6 +62,13 @@ Status OrbExtractorConfig::validate() const {
 
 struct OrbExtractor::Impl {
   cv::Ptr<cv::ORB> orb;
+  // With extra_min_level > 0: ORB over the pyramid from that level up, run on that level's
+  // image, built the way cv::ORB builds its own levels so that the keypoints land on the
+  // same pixels of the pyramid orb->compute() describes them in.
+  cv::Ptr<cv::ORB> detector;
+  cv::Mat detect_level;
+  cv::Mat scratch_level;
+  float detect_scale = 1.0f;  // level-0 pixels per detect_level pixel
   std::vector<cv::KeyPoint> detected;
   std::vector<cv::KeyPoint> keypoints;
   cv::Mat descriptors;
@@ -72,6 +82,13 @@ Result<std::unique_ptr<OrbExtractor>> OrbExtractor::create(const OrbExtractorCon
   std::unique_ptr<OrbExtractor> e(new OrbExtractor(config));
   e->impl_->orb = cv::ORB::create(config.max_features, config.scale_factor, config.levels, kEdgeThreshold,
                                   0, 2, cv::ORB::HARRIS_SCORE, kPatchSize, config.fast_threshold);
+  if (config.extra_min_level > 0) {
+    e->impl_->detector = cv::ORB::create(config.max_features, config.scale_factor,
+                                         config.levels - config.extra_min_level, kEdgeThreshold, 0, 2,
+                                         cv::ORB::HARRIS_SCORE, kPatchSize, config.fast_threshold);
+    e->impl_->detect_scale = static_cast<float>(
+        std::pow(static_cast<double>(config.scale_factor), static_cast<double>(config.extra_min_level)));
+  }
   e->impl_->detected.reserve(static_cast<std::size_t>(config.max_features) * 2);
   e->impl_->keypoints.reserve(static_cast<std::size_t>(config.max_features) * 2);
   return e;
@@ -105,7 +122,28 @@ Status OrbExtractor::extract(ImageView8 image, std::span<const Corner> given, Or
   const std::size_t n_given = im.keypoints.size();
   if (static_cast<int>(n_given) < cap) {
     im.detected.clear();
-    im.orb->detect(mat, im.detected);
+    if (im.detector) {
+      // cv::ORB's chain: each level resampled from the one below, sizes rounded from level 0.
+      cv::Mat prev = mat;
+      for (int l = 1; l <= config_.extra_min_level; ++l) {
+        const float inv =
+            1.0f / static_cast<float>(std::pow(static_cast<double>(config_.scale_factor), static_cast<double>(l)));
+        const cv::Size size(cvRound(static_cast<float>(image.width) * inv),
+                            cvRound(static_cast<float>(image.height) * inv));
+        // Two buffers in turn, the last level landing in detect_level.
+        cv::Mat& next = (config_.extra_min_level - l) % 2 != 0 ? im.scratch_level : im.detect_level;
+        cv::resize(prev, next, size, 0, 0, cv::INTER_LINEAR_EXACT);
+        prev = next;
+      }
+      im.detector->detect(im.detect_level, im.detected);
+      for (cv::KeyPoint& kp : im.detected) {
+        kp.pt *= im.detect_scale;
+        kp.size *= im.detect_scale;
+        kp.octave += config_.extra_min_level;
+      }
+    } else {
+      im.orb->detect(mat, im.detected);
+    }
     // Strongest first; ties by position so the order never depends on the sort's whims.
     std::sort(im.detected.begin(), im.detected.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
       if (a.response != b.response) return a.response > b.response;

@@ -90,14 +90,23 @@ Status RelocaliserConfig::validate() const {
   return Status::ok();
 }
 
-OrbExtractorConfig RelocaliserConfig::orbConfig(const CameraModel& camera, int max_features) const {
+OrbExtractorConfig RelocaliserConfig::queryOrbConfig(const CameraModel& camera) const {
   OrbExtractorConfig oc;
-  oc.max_features = max_features;
+  oc.max_features = query_features;
   oc.levels = orb_levels;
   oc.scale_factor = orb_scale_factor;
   oc.fast_threshold = orb_fast_threshold;
   oc.width = camera.width;
   oc.height = camera.height;
+  return oc;
+}
+
+OrbExtractorConfig RelocaliserConfig::keyframeOrbConfig(const CameraModel& camera) const {
+  OrbExtractorConfig oc = queryOrbConfig(camera);
+  oc.max_features = descriptors_per_keyframe;
+  oc.levels = keyframe_orb_levels;
+  oc.scale_factor = keyframe_orb_scale_factor;
+  oc.extra_min_level = keyframe_extra_min_level;
   return oc;
 }
 
@@ -115,9 +124,9 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   if (Status s = camera.validate(); !s) return Status(s.code(), "Relocaliser::create: camera: " + s.message());
 
   std::unique_ptr<Relocaliser> r(new Relocaliser(config, vocabulary, camera));
-  auto kf_orb = OrbExtractor::create(config.orbConfig(camera, config.descriptors_per_keyframe));
+  auto kf_orb = OrbExtractor::create(config.keyframeOrbConfig(camera));
   if (!kf_orb) return Status(kf_orb.status().code(), "Relocaliser::create: " + kf_orb.status().message());
-  auto q_orb = OrbExtractor::create(config.orbConfig(camera, config.query_features));
+  auto q_orb = OrbExtractor::create(config.queryOrbConfig(camera));
   if (!q_orb) return Status(q_orb.status().code(), "Relocaliser::create: " + q_orb.status().message());
   r->kf_orb_ = std::move(*kf_orb);
   r->query_orb_ = std::move(*q_orb);

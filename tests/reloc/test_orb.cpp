@@ -106,6 +106,68 @@ TEST(OrbExtractor, DeterministicAndShiftInvariant) {
   EXPECT_GT(hammingDistance(a.descriptors[0], a.descriptors[1]), 30);
 }
 
+// The relocaliser's keyframe set-up: extra corners from level 1 up only, the given corners at
+// level 0, still filled to the fixed count.
+TEST(OrbExtractor, ExtraCornersFromAHigherLevelOnly) {
+  const cv::Mat img = makeScene(640, 480, 4);
+  OrbExtractorConfig c;
+  c.max_features = 200;
+  c.levels = 3;
+  c.scale_factor = 2.0f;
+  c.extra_min_level = 1;
+  c.width = 640;
+  c.height = 480;
+  auto e = OrbExtractor::create(c);
+  ASSERT_TRUE(e) << e.status().toString();
+  const std::vector<Corner> given{{100.0f, 100.0f}, {320.0f, 240.0f}};
+  OrbFeatures a(200), b(200);
+  ASSERT_TRUE((*e)->extract(view(img), given, &a));
+  ASSERT_TRUE((*e)->extract(view(img), given, &b));
+  EXPECT_EQ(a.size(), 200);
+  int n_given = 0;
+  int per_level[3] = {0, 0, 0};
+  for (const OrbFeature& f : a.features) {
+    ASSERT_GE(f.level, 0);
+    ASSERT_LT(f.level, 3);
+    if (f.given_index >= 0) {
+      ++n_given;
+      EXPECT_EQ(f.level, 0);
+    } else {
+      ++per_level[f.level];
+    }
+  }
+  EXPECT_EQ(n_given, 2);
+  EXPECT_EQ(per_level[0], 0);
+  EXPECT_GT(per_level[1], 0);
+  EXPECT_GT(per_level[2], 0);
+  ASSERT_EQ(a.size(), b.size());
+  for (int i = 0; i < a.size(); ++i)
+    EXPECT_EQ(a.descriptors[static_cast<std::size_t>(i)], b.descriptors[static_cast<std::size_t>(i)]);
+
+  // A longer chain (two resamplings at 1.2) starts the extras at its level too.
+  OrbExtractorConfig c8 = c;
+  c8.levels = 8;
+  c8.scale_factor = 1.2f;
+  c8.extra_min_level = 2;
+  auto e8 = OrbExtractor::create(c8);
+  ASSERT_TRUE(e8) << e8.status().toString();
+  OrbFeatures d(200);
+  ASSERT_TRUE((*e8)->extract(view(img), given, &d));
+  EXPECT_EQ(d.size(), 200);
+  int at_level2 = 0;
+  for (const OrbFeature& f : d.features) {
+    if (f.given_index >= 0) continue;
+    EXPECT_GE(f.level, 2);
+    at_level2 += f.level == 2;
+  }
+  EXPECT_GT(at_level2, 0);
+
+  c.extra_min_level = 3;  // no level left to detect on
+  auto bad = OrbExtractor::create(c);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.status().message().find("extra_min_level"), std::string::npos);
+}
+
 TEST(OrbExtractor, RejectsBadConfigAndInput) {
   OrbExtractorConfig c;
   c.width = 640;

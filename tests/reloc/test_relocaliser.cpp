@@ -221,7 +221,7 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
   auto r = Relocaliser::create(c, shippedVocabulary(), camera_);
   ASSERT_TRUE(r) << r.status().toString();
   Relocaliser& reloc = **r;
-  const OrbExtractorConfig oc = c.orbConfig(camera_, c.descriptors_per_keyframe);
+  const OrbExtractorConfig oc = c.keyframeOrbConfig(camera_);
   auto orb = OrbExtractor::create(oc);
   ASSERT_TRUE(orb) << orb.status().toString();
   OrbFeatures feats(oc.max_features);

@@ -68,6 +68,9 @@ struct OrbExtractorConfig {
   int fast_threshold = 20;
   // Extra corners closer than this (level-0 px) to a given corner are duplicates and dropped.
   float min_distance_px = 3.0f;
+  // Extra corners come from this pyramid level up (0: every level). Where the given corners
+  // already cover level 0, 1 skips FAST on the largest image, most of the detection's cost.
+  int extra_min_level = 0;
   int width = 0;               // image size the extractor is configured for
   int height = 0;
 

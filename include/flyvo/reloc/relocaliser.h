@@ -26,8 +26,10 @@
 //
 // Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
 // against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB, with 500 query corners
-// (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run); addKeyframe() ~79 M,
-// 76 M in cv::ORB. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
+// (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run). addKeyframe()
+// on the survey replay 21.9 M, 19.1 M of it ORB (73.2 M and 70.3 M with the queries' 8 x 1.2
+// pyramid and extra corners from level 0). cv::ORB may use OpenCV's thread pool;
+// cv::setNumThreads() confines it.
 // Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
 // plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
 //
@@ -92,15 +94,24 @@ struct RelocaliserConfig {
   double ransac_confidence = 0.999;
   PnpSolver solver = PnpSolver::kAp3p;
 
-  // ORB settings shared by keyframes and queries.
+  // ORB settings of the queries (and the FAST threshold of the keyframes too).
   int orb_levels = 8;
   float orb_scale_factor = 1.2f;
   int orb_fast_threshold = 20;
+  // The keyframes' pyramid. Its per-pixel work (FAST, the descriptor blur, resampling) is
+  // most of addKeyframe(); 3 octaves of 2 span the queries' 1..3.6 with 1.31 instead of
+  // 3.27 images' worth of pixels, and the extra corners come from levels 1 and 2 only, as
+  // the map points already describe level 0. The map-point descriptors, the ones PnP
+  // matches, are at level 0 either way; the query, at 8 x 1.2, covers every scale between.
+  int keyframe_orb_levels = 3;
+  float keyframe_orb_scale_factor = 2.0f;
+  int keyframe_extra_min_level = 1;
 
   // Names the first field out of range.
   Status validate() const;
-  // The ORB extractor settings for `max_features` corners on images of `camera`'s size.
-  OrbExtractorConfig orbConfig(const CameraModel& camera, int max_features) const;
+  // The ORB extractor settings of addKeyframe() and of relocalise() on `camera`'s images.
+  OrbExtractorConfig keyframeOrbConfig(const CameraModel& camera) const;
+  OrbExtractorConfig queryOrbConfig(const CameraModel& camera) const;
 };
 
 struct RelocResult {
