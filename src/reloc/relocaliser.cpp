@@ -8,6 +8,10 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
+#include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/camera_f.h"
+#include "flyvo/vision/patch.h"
+
 namespace flyvo::reloc {
 namespace {
 
@@ -82,6 +86,8 @@ Status RelocaliserConfig::validate() const {
     return rangeError("min_inlier_ratio", num(static_cast<double>(min_inlier_ratio)), "must be in [0, 1]");
   if (!(ransac_px > 0.0)) return rangeError("ransac_px", num(ransac_px), "must be > 0 (pixels)");
   if (!(max_rms_px > 0.0)) return rangeError("max_rms_px", num(max_rms_px), "must be > 0 (pixels)");
+  if (!(refine_max_move_px > 0.0))
+    return rangeError("refine_max_move_px", num(refine_max_move_px), "must be > 0 (pixels)");
   if (!in(ransac_iterations, 1, 100'000))
     return rangeError("ransac_iterations", num(ransac_iterations), "must be 1..100000");
   if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0))
@@ -140,6 +146,10 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->slots_.resize(kfs);
   r->kf_desc_.resize(kfs * pts);
   r->kf_p_w_.resize(kfs * pts);
+  if (config.refine_matches) {
+    r->kf_patch_.resize(kfs * pts * static_cast<std::size_t>(kPatchStore * kPatchStore));
+    r->kf_patch_px_.resize(kfs * pts);
+  }
   if (config.direct_index_level > 0) {
     r->kf_direct_.reserve(kfs);
     for (std::size_t i = 0; i < kfs; ++i) r->kf_direct_.emplace_back(config.max_points_per_keyframe);
@@ -161,6 +171,7 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->pnp_object_.resize(qn);
   r->pnp_image_.resize(qn);
   r->pnp_uv_.resize(qn);
+  r->pnp_entry_.resize(qn);
   r->pnp_inliers_.reserve(qn);
   r->refine_object_.resize(qn);
   r->refine_image_.resize(qn);
@@ -176,6 +187,7 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->near_.reserve(kfs);
   r->guided_dist_.resize(qn);
   r->guided_pw_.resize(qn);
+  r->guided_entry_.resize(qn);
   return r;
 }
 
@@ -271,6 +283,7 @@ Status Relocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img,
     const auto corner = static_cast<std::size_t>(kf_feats_.features[fi].given_index);
     kf_desc_[base + fi] = kf_feats_.descriptors[fi];
     kf_p_w_[base + fi] = p_w[static_cast<std::size_t>(kf_corner_point_[corner])];
+    if (config_.refine_matches) storePatch(img, px[static_cast<std::size_t>(kf_corner_point_[corner])], base + fi);
   }
   if (config_.direct_index_level > 0) {
     const std::span<const OrbDescriptor> point_desc(kf_desc_.data() + base, static_cast<std::size_t>(described));
@@ -345,7 +358,7 @@ RelocResult Relocaliser::relocalise(const ImageView8& img) {
     const int slot = findSlot(static_cast<std::int64_t>(cand.id));
     if (slot < 0) continue;  // cannot happen: the database mirrors the slots
     ++result.candidates;
-    const int stage = verify(slot, static_cast<double>(cand.score), &attempt);
+    const int stage = verify(slot, static_cast<double>(cand.score), img, &attempt);
     // Successes compete on inliers; failures only provide the reason.
     const bool better = stage == kStageOk ? (best_stage < kStageOk || attempt.inliers > result.inliers)
                                           : stage > best_stage;
@@ -366,7 +379,7 @@ RelocResult Relocaliser::relocalise(const ImageView8& img) {
   return result;
 }
 
-int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
+int Relocaliser::verify(int slot, double bow_score, const ImageView8& img, RelocResult* out) {
   const Slot& kf = slots_[static_cast<std::size_t>(slot)];
   *out = RelocResult{};
   out->keyframe_id = kf.id;
@@ -389,6 +402,7 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
     pnp_object_[static_cast<std::size_t>(m)] = kf_p_w_[base + static_cast<std::size_t>(ci)];
     pnp_image_[static_cast<std::size_t>(m)] = q_norm_[static_cast<std::size_t>(qi)];
     pnp_uv_[static_cast<std::size_t>(m)] = q_uv_[static_cast<std::size_t>(qi)];
+    pnp_entry_[static_cast<std::size_t>(m)] = static_cast<std::int32_t>(base + static_cast<std::size_t>(ci));
     ++m;
   }
   out->matches = m;
@@ -448,6 +462,23 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
     }
   }
 
+  // The putative matches stay the inlier ratio's denominator: the refinement only keeps or
+  // drops matches and must not make a weak candidate look better supported.
+  const int putative = m;
+  if (config_.refine_matches) {
+    // Too few aligned (a view turned or scaled past what the stored patches allow) leaves the
+    // ORB corners to the acceptance, as without refinement. The pose is already within a
+    // pixel, so Gauss-Newton in pixels finishes it (and, unlike OpenCV's refinement, allocates
+    // nothing). pnp_image_ is not read past this point.
+    const int n = alignMatches(img, m, T_c_w);
+    if (n >= config_.min_inliers) {
+      refineInPixels(n, &T_c_w);
+      std::copy_n(refine_object_.begin(), n, pnp_object_.begin());
+      std::copy_n(refine_uv_.begin(), n, pnp_uv_.begin());
+      m = n;
+    }
+  }
+
   // Final inliers and RMS in pixels over all putative matches, against the refined pose.
   const double thr2 = config_.ransac_px * config_.ransac_px;
   int inliers = 0;
@@ -467,7 +498,7 @@ int Relocaliser::verify(int slot, double bow_score, RelocResult* out) {
   out->rms_px = inliers > 0 ? std::sqrt(sum2 / inliers) : 0.0;
   out->T_w_c = T_c_w.inverse();
   if (inliers < config_.min_inliers) return kStageRefinedInliers;
-  if (static_cast<float>(inliers) < config_.min_inlier_ratio * static_cast<float>(m)) return kStageRatio;
+  if (static_cast<float>(inliers) < config_.min_inlier_ratio * static_cast<float>(putative)) return kStageRatio;
   if (out->rms_px > config_.max_rms_px) return kStageRms;
   out->success = true;
   out->reason = "ok";
@@ -639,6 +670,7 @@ int Relocaliser::guidedMatches(const SE3& T_c_w, int candidate_slot) {
       if (best < guided_dist_[q]) {
         guided_dist_[q] = best;
         guided_pw_[q] = p_w;
+        guided_entry_[q] = static_cast<std::int32_t>(base + static_cast<std::size_t>(j));
       }
     }
   }
@@ -650,8 +682,65 @@ int Relocaliser::guidedMatches(const SE3& T_c_w, int candidate_slot) {
     pnp_object_[k] = guided_pw_[q];
     pnp_image_[k] = q_norm_[q];
     pnp_uv_[k] = q_uv_[q];
+    pnp_entry_[k] = guided_entry_[q];
   }
   return m;
+}
+
+void Relocaliser::storePatch(const ImageView8& img, const Eigen::Vector2f& px, std::size_t entry) {
+  // Whole pixels around the point, its sub-pixel position kept beside them: the warp at query
+  // time then interpolates the keyframe's pixels once, not a resampled copy of them.
+  constexpr int kHalf = kPatchStore / 2 - 1;
+  const int x0 = static_cast<int>(std::floor(px.x())) - kHalf;
+  const int y0 = static_cast<int>(std::floor(px.y())) - kHalf;
+  Eigen::Vector2f& at = kf_patch_px_[entry];
+  if (x0 < 0 || y0 < 0 || x0 + kPatchStore > img.width || y0 + kPatchStore > img.height) {
+    at = Eigen::Vector2f(-1.0f, -1.0f);
+    return;
+  }
+  std::uint8_t* dst = kf_patch_.data() + entry * static_cast<std::size_t>(kPatchStore * kPatchStore);
+  for (int r = 0; r < kPatchStore; ++r)
+    std::copy_n(img.data + (y0 + r) * img.stride + x0, kPatchStore, dst + r * kPatchStore);
+  at = Eigen::Vector2f(px.x() - static_cast<float>(x0), px.y() - static_cast<float>(y0));
+}
+
+int Relocaliser::alignMatches(const ImageView8& img, int m, const SE3& T_c_w) {
+  // The feature alignment's patch and photometric limits (frontend::ReprojectorConfig).
+  constexpr int kPatch = 8;
+  constexpr float kMaxAlignRms = 40.0f;
+  constexpr float kMinGain = 0.5f, kMaxGain = 2.0f;
+  const double gate2 = config_.ransac_px * config_.ransac_px;
+  const double move2 = config_.refine_max_move_px * config_.refine_max_move_px;
+  const auto stride = static_cast<std::size_t>(config_.max_points_per_keyframe);
+  const auto patch_bytes = static_cast<std::size_t>(kPatchStore * kPatchStore);
+  const frontend::Align2DConfig align;
+  int n = 0;
+  for (int i = 0; i < m; ++i) {
+    const auto fi = static_cast<std::size_t>(i);
+    const Eigen::Vector3d p_c = T_c_w * pnp_object_[fi];
+    Eigen::Vector2d uv;
+    if (!camera_.project(p_c, &uv) || (uv - pnp_uv_[fi]).squaredNorm() > gate2) continue;
+    const auto entry = static_cast<std::size_t>(pnp_entry_[fi]);
+    const Eigen::Vector2f& at = kf_patch_px_[entry];
+    if (at.x() < 0.0f) continue;
+    const SE3& T_w_ref = slots_[entry / stride].T_w_c;
+    Eigen::Matrix2d A_cur_ref;
+    if (!vision::affineWarpCamera(camera_, T_w_ref.inverse() * pnp_object_[fi], T_c_w * T_w_ref, &A_cur_ref) ||
+        !(std::abs(A_cur_ref.determinant()) > 1e-3))
+      continue;
+    const ImageView8 stored{kf_patch_.data() + entry * patch_bytes, kPatchStore, kPatchStore, kPatchStore};
+    float ref[(kPatch + 2) * (kPatch + 2)];
+    if (!vision::warpAffinePatch(stored, A_cur_ref.inverse().cast<float>(), at, kPatch + 2, ref)) continue;
+    Eigen::Vector2f px = uv.cast<float>();
+    const frontend::Align2DResult r = frontend::align2D(img, ref, kPatch, align, &px);
+    if (!r.converged || r.rms > kMaxAlignRms || r.gain < kMinGain || r.gain > kMaxGain) continue;
+    const Eigen::Vector2d px_d = px.cast<double>();
+    if ((px_d - uv).squaredNorm() > move2) continue;
+    const auto k = static_cast<std::size_t>(n++);
+    refine_object_[k] = pnp_object_[fi];
+    refine_uv_[k] = px_d;
+  }
+  return n;
 }
 
 }  // namespace flyvo::reloc

@@ -63,7 +63,8 @@ class World {
 
   // A keyframe at T_w_c with up to `max_points` map points: FAST corners, the strongest per
   // 24 px cell (spread over the image like the tracker's grid detector), lifted to 3-D
-  // through the rendered z-depth at their pixel centres, so the map is exact.
+  // through the rendered z-depth at their pixel centres (and the lens model, if any), so the
+  // map is exact.
   bool keyframe(double t_s, const SE3& T_w_c, int max_points, RenderedKeyframe* kf) {
     ImageView8 v;
     if (!render(T_w_c, &v, true)) return false;
@@ -106,7 +107,12 @@ class World {
       const int y = static_cast<int>(corners[static_cast<std::size_t>(c)].pt.y);
       const double z = static_cast<double>(depth.view().at(x, y));
       if (!(z > 0.0)) continue;
-      const Eigen::Vector3d p_c((x - camera.cx) / camera.fx * z, (y - camera.cy) / camera.fy * z, z);
+      Eigen::Vector3d p_c((x - camera.cx) / camera.fx * z, (y - camera.cy) / camera.fy * z, z);
+      if (camera.distortion != DistortionModel::kNone) {
+        Eigen::Vector3d f;
+        if (!camera.unproject(Eigen::Vector2d(x, y), &f) || !(f.z() > 0.0)) continue;
+        p_c = f * (z / f.z());
+      }
       kf->px.emplace_back(static_cast<float>(x), static_cast<float>(y));
       kf->p_w.push_back(T_w_c * p_c);
     }

@@ -444,6 +444,81 @@ TEST(RelocaliserMatching, KeyframeImageRelocalisesOntoItsPoseAtEveryLevel) {
   }
 }
 
+// The photometric refinement on a distorted (radtan) camera, the raw image the tracker hands
+// the relocaliser when it does not resample: kidnapped second-lap queries against first-lap
+// keyframes (every 2 s), relocalised with and without refine_matches. The inliers' pixels are
+// compared with the projections of their (exact) map points at the query's true pose. ORB's
+// corners sit on the integer grid of eight octaves, ~1 px off; aligned from the map's own
+// patches they come to a fraction of that, and the pose follows. Under qemu (where the
+// unmapped-terrain test strides its queries) 4 queries instead of 12.
+constexpr int kRefineQueries = kUnmappedQueryStride == 1 ? 12 : 4;
+TEST(RelocaliserRefine, AlignedInliersLieCloserToTheTrueProjectionsOnARadTanCamera) {
+  const CameraModel cam = synth::defaultCamera();
+  ASSERT_NE(cam.distortion, DistortionModel::kNone);
+  auto world = testing::World::make(kMappedSeed, cam);
+  ASSERT_NE(world, nullptr);
+  const synth::Scenario scenario(synth::ScenarioKind::kRevisit);
+  RelocaliserConfig with, without;
+  without.refine_matches = false;
+  auto r_with = Relocaliser::create(with, shippedVocabulary(), cam);
+  auto r_without = Relocaliser::create(without, shippedVocabulary(), cam);
+  ASSERT_TRUE(r_with && r_without);
+  for (int i = 0; i < 15; ++i) {
+    const double t = 2.0 * i;
+    testing::RenderedKeyframe kf;
+    ASSERT_TRUE(world->keyframe(t, scenario.T_w_c(t), kPointsPerKeyframe, &kf));
+    ASSERT_TRUE((*r_with)->addKeyframe(i, kf.image.view().asConst(), kf.T_w_c, kf.px, kf.p_w));
+    ASSERT_TRUE((*r_without)->addKeyframe(i, kf.image.view().asConst(), kf.T_w_c, kf.px, kf.p_w));
+  }
+  struct Tally {
+    int ok = 0;
+    double sum2 = 0.0;  // squared pixel errors at the true pose, over all inliers
+    int n = 0;
+    double sum_pos_m = 0.0;
+  };
+  Tally tally[2];
+  Relocaliser* relocs[2] = {r_without->get(), r_with->get()};
+  for (int q = 0; q < kRefineQueries; ++q) {
+    const double t = 30.37 + 30.0 * q / kRefineQueries;
+    const SE3 T_w_c = scenario.T_w_c(t);
+    const SE3 T_c_w = T_w_c.inverse();
+    ImageView8 img;
+    ASSERT_TRUE(world->render(T_w_c, &img));
+    for (int k = 0; k < 2; ++k) {
+      const RelocResult r = relocs[k]->relocalise(img);
+      double sum2 = 0.0;
+      const auto uv = relocs[k]->inlierPixels();
+      const auto pw = relocs[k]->inlierPoints();
+      for (std::size_t i = 0; r.success && i < uv.size(); ++i) {
+        Eigen::Vector2d truth;
+        ASSERT_TRUE(cam.project(T_c_w * pw[i], &truth));
+        sum2 += (uv[i] - truth).squaredNorm();
+      }
+      const double pos_m = (r.T_w_c.translation() - T_w_c.translation()).norm();
+      std::printf("  t %6.2f s  %-9s %-4s inliers %3d  rms %.2f px  at the true pose %.2f px  err %.4f m\n", t,
+                  k == 1 ? "refined" : "ORB", r.success ? "ok" : "FAIL", r.inliers, r.rms_px,
+                  uv.empty() || !r.success ? 0.0 : std::sqrt(sum2 / static_cast<double>(uv.size())), pos_m);
+      if (!r.success) continue;
+      Tally& tl = tally[k];
+      ++tl.ok;
+      tl.sum2 += sum2;
+      tl.n += static_cast<int>(uv.size());
+      tl.sum_pos_m += pos_m;
+    }
+  }
+  double rms[2], mean_pos[2];
+  for (int k = 0; k < 2; ++k) {
+    rms[k] = tally[k].n > 0 ? std::sqrt(tally[k].sum2 / tally[k].n) : 0.0;
+    mean_pos[k] = tally[k].ok > 0 ? tally[k].sum_pos_m / tally[k].ok : 0.0;
+    std::printf("%s: %d/%d relocalised, inliers %.2f px RMS from the true projections, position error mean %.4f m\n",
+                k == 1 ? "refined" : "ORB", tally[k].ok, kRefineQueries, rms[k], mean_pos[k]);
+  }
+  ASSERT_GT(tally[0].ok, 0);
+  EXPECT_GE(tally[1].ok, tally[0].ok);
+  EXPECT_LT(rms[1], 0.5 * rms[0]);
+  EXPECT_LT(mean_pos[1], mean_pos[0]);
+}
+
 TEST(RelocaliserCreate, BadConfigCameraOrVocabularyIsNamed) {
   const CameraModel cam = testing::pinholeCamera();
   RelocaliserConfig c;
@@ -456,6 +531,11 @@ TEST(RelocaliserCreate, BadConfigCameraOrVocabularyIsNamed) {
   r = Relocaliser::create(c, shippedVocabulary(), cam);
   ASSERT_FALSE(r);
   EXPECT_NE(r.status().message().find("relocaliser.min_inliers"), std::string::npos) << r.status().message();
+  c = RelocaliserConfig{};
+  c.refine_max_move_px = 0.0;
+  r = Relocaliser::create(c, shippedVocabulary(), cam);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.status().message().find("relocaliser.refine_max_move_px"), std::string::npos) << r.status().message();
   c = RelocaliserConfig{};
   c.guided_radius_px = 0.0;
   r = Relocaliser::create(c, shippedVocabulary(), cam);

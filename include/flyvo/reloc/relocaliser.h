@@ -13,7 +13,8 @@
 //                 -> guided matching (ORB-SLAM's search by projection): the map points of the
 //                 guided_keyframes keyframes nearest to that pose are projected into the
 //                 query and matched by descriptor within guided_radius_px -> refinement on
-//                 those -> strict acceptance tests (inliers, inlier ratio, reprojection RMS).
+//                 those -> (refine_matches) each inlier re-found by aligning the keyframe's
+//                 patch of its point in the query, the pose refitted -> strict acceptance tests (inliers, inlier ratio, reprojection RMS).
 //                 The candidate with the most accepted inliers wins. False relocalisation is
 //                 worse than none, so the final tests are strict; only the first, putative
 //                 stage (min_matches, min_ransac_inliers) is loose, because one keyframe of
@@ -29,6 +30,7 @@
 // (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run); addKeyframe() ~79 M,
 // 76 M in cv::ORB. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
 // Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
+// 264 more with refine_matches (a 16x16 patch and its centre),
 // plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
 //
 // Capacity: when all max_keyframes slots are taken, addKeyframe() evicts the oldest keyframe
@@ -91,6 +93,14 @@ struct RelocaliserConfig {
   int ransac_iterations = 500;
   double ransac_confidence = 0.999;
   PnpSolver solver = PnpSolver::kAp3p;
+  // Photometric refinement of the final matches (SVO's feature alignment): each keyframe keeps
+  // a level-0 patch around every described map point; once a candidate has its pose, every
+  // match is re-found by aligning its patch, warped affinely into the query, from the point's
+  // projection, and the pose is fitted again on those positions. ORB corners sit at integer
+  // pixels of 8 octaves (~1 px off); the aligned ones are sub-pixel and agree with the map's own
+  // observations. Costs kPatchStore^2 bytes a map point (create() sizes it).
+  bool refine_matches = true;
+  double refine_max_move_px = 2.0;    // an alignment that ends farther from the projection is dropped
 
   // ORB settings shared by keyframes and queries.
   int orb_levels = 8;
@@ -163,7 +173,7 @@ class Relocaliser {
   void releaseSlot(int slot);
   // Verifies one candidate; fills `out` (success or the reason it failed) and returns the
   // failure stage (higher = got further) for picking the most informative reason.
-  int verify(int slot, double bow_score, RelocResult* out);
+  int verify(int slot, double bow_score, const ImageView8& img, RelocResult* out);
   // Buckets the query's corners into grid_cell_px cells for the guided search.
   void buildQueryGrid(int nq);
   // Replaces the putative matches (pnp_*) by those found by projecting the map points of the
@@ -176,6 +186,12 @@ class Relocaliser {
   void refineInPixels(int n, SE3* T_c_w) const;
   // Copies the pnp_* matches that reproject within thr_px under T_c_w into refine_*; returns how many.
   int selectWithin(int m, const SE3& T_c_w, double thr_px);
+  // Keeps the patch around keyframe pixel px for map point entry `entry` (slot base + index).
+  void storePatch(const ImageView8& img, const Eigen::Vector2f& px, std::size_t entry);
+  // Aligns the stored patches of the first m pnp_* matches that reproject within ransac_px
+  // under T_c_w in `img`, from their projections; writes the aligned ones into refine_object_
+  // and refine_uv_ and returns how many.
+  int alignMatches(const ImageView8& img, int m, const SE3& T_c_w);
 
   RelocaliserConfig config_;
   const Vocabulary& voc_;
@@ -192,6 +208,13 @@ class Relocaliser {
   std::vector<OrbDescriptor> kf_desc_;
   std::vector<Eigen::Vector3d> kf_p_w_;
   std::vector<FeatureVector> kf_direct_;  // per slot (used when direct_index_level > 0)
+  // Per map point (refine_matches): kPatchStore^2 level-0 pixels around its keyframe pixel and
+  // that pixel's position inside them (x < 0: no patch, too near the border). The margin
+  // around the aligned (8 + 2)^2 patch lets the warp rotate it by any angle at scales up to
+  // ~1.15 (1.6 along the axes).
+  static constexpr int kPatchStore = 16;
+  std::vector<std::uint8_t> kf_patch_;
+  std::vector<Eigen::Vector2f> kf_patch_px_;
 
   // addKeyframe scratch.
   OrbFeatures kf_feats_;
@@ -213,6 +236,7 @@ class Relocaliser {
   std::vector<Eigen::Vector3d> pnp_object_;  // cv::Point3d-compatible layout
   std::vector<Eigen::Vector2d> pnp_image_;
   std::vector<Eigen::Vector2d> pnp_uv_;      // the same matches' pixels
+  std::vector<std::int32_t> pnp_entry_;      // the same matches' map point entries (slot base + index)
   std::vector<int> pnp_inliers_;
   std::vector<Eigen::Vector3d> refine_object_;
   std::vector<Eigen::Vector2d> refine_image_;
@@ -226,6 +250,7 @@ class Relocaliser {
   std::vector<std::pair<double, int>> near_;
   std::vector<int> guided_dist_;
   std::vector<Eigen::Vector3d> guided_pw_;
+  std::vector<std::int32_t> guided_entry_;
   // Final inliers of the candidate being verified, and of the best accepted one.
   std::vector<Eigen::Vector2d> attempt_uv_, best_uv_;
   std::vector<Eigen::Vector3d> attempt_pw_, best_pw_;
