@@ -202,14 +202,14 @@ TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   CameraModel cam = testing::testCamera();
   cam.distortion = DistortionModel::kRadTan;
   cam.d = {-0.28, 0.07, 2e-4, 2e-5};
-  ASSERT_TRUE(tracker.configure(TrackerConfig{}, cam).isOk());
-  // Resampled to pinhole by default: the front end works in the lens-free camera.
+  TrackerConfig resampled;
+  resampled.resample_to_pinhole = true;
+  ASSERT_TRUE(tracker.configure(resampled, cam).isOk());
+  // Resampled to pinhole: the front end works in the lens-free camera.
   EXPECT_EQ(tracker.trackingCamera().distortion, DistortionModel::kNone);
   EXPECT_EQ(tracker.trackingCamera().fx, cam.fx);
-  TrackerConfig raw;
-  raw.resample_to_pinhole = false;
-  ASSERT_TRUE(tracker.configure(raw, cam).isOk());
-  // Tracked on the raw image: the front end works in the configured camera.
+  ASSERT_TRUE(tracker.configure(TrackerConfig{}, cam).isOk());
+  // Tracked on the raw image by default: the front end works in the configured camera.
   EXPECT_EQ(tracker.trackingCamera().distortion, DistortionModel::kRadTan);
   EXPECT_EQ(tracker.trackingCamera().d, cam.d);
   TrackerConfig c;

@@ -122,16 +122,16 @@ class ReplayAppTest : public ::testing::Test {
     return r.isOk();
   }
 
-  // resample: the run resamples the images to pinhole (the default), else it tracks on the raw
-  // images (--config with resample_to_pinhole 0).
-  void checkGroundTruthDepthRun(const std::string& name, bool distorted, bool resample = true) {
+  // resample: the run resamples the images to pinhole (--config with resample_to_pinhole 1),
+  // else it tracks on the raw images (the default).
+  void checkGroundTruthDepthRun(const std::string& name, bool distorted, bool resample = false) {
     ASSERT_TRUE(ensureRendered(name));
-    const std::string tag = name + (resample ? "" : "_raw");
+    const std::string tag = name + (resample ? "_resampled" : "");
     const fs::path out = *root_ / ("out_" + tag);
     std::string config;
-    if (!resample) {
-      const fs::path cfg = *root_ / "raw.cfg";
-      std::ofstream(cfg) << "resample_to_pinhole 0\n";
+    if (resample) {
+      const fs::path cfg = *root_ / "resampled.cfg";
+      std::ofstream(cfg) << "resample_to_pinhole 1\n";
       config = " --config \"" + cfg.string() + "\"";
     }
     const RunResult r = runReplay("--dataset \"" + (*root_ / name).string() + "\" --depth-source groundtruth --out \"" +
@@ -176,8 +176,8 @@ TEST_F(ReplayAppTest, GroundTruthDepthPinhole) { checkGroundTruthDepthRun("pinho
 
 TEST_F(ReplayAppTest, GroundTruthDepthDistortedRadtan) { checkGroundTruthDepthRun("radtan", true); }
 
-TEST_F(ReplayAppTest, GroundTruthDepthDistortedRadtanOnTheRawImages) {
-  checkGroundTruthDepthRun("radtan", true, false);
+TEST_F(ReplayAppTest, GroundTruthDepthDistortedRadtanResampledToPinhole) {
+  checkGroundTruthDepthRun("radtan", true, true);
 }
 
 // One second of survey is too little motion for the two-view initialiser: the run must say

@@ -19,9 +19,9 @@
 // deterministic); the pipeline passes a ThreadedMapperLink.
 //
 // Cameras with distortion (radtan, equidistant, FOV) are handled in one of two ways.
-// TrackerConfig::resample_to_pinhole (the default) resamples each frame once to a pinhole image
-// of the same intrinsics (vision::Undistorter, maps precomputed in configure), and
-// trackingCamera() is that pinhole camera. Without it the tracker works on the raw image, as
+// TrackerConfig::resample_to_pinhole resamples each frame once to a pinhole image of the same
+// intrinsics (vision::Undistorter, maps precomputed in configure), and trackingCamera() is
+// that pinhole camera. Without it (the default) the tracker works on the raw image, as
 // rpg_svo does: the pyramid and the corners are the camera's own, and every projection,
 // Jacobian and affine warp goes through the lens model (vision::CameraF in sparse alignment,
 // CameraModel elsewhere), and trackingCamera() is the configured camera. Pinhole cameras keep
@@ -95,11 +95,12 @@ struct TrackerConfig {
   double seed_min_depth_ratio = 0.25;
   int max_converged_per_frame = 100;  // converged seeds turned into points per frame, at most
   // Resample every frame of a distorted camera to a pinhole image first (5.3 M instructions a
-  // 752x480 frame); off: track on the raw image through the lens model (4.5 M fewer a frame
-  // on the survey). On by default while relocalisation on raw images is less accurate
-  // (KidnapOdometry: 1.7 cm after one kidnap against 1.0-1.3 cm; the revisit flight recovers
-  // 17 of 20 kidnaps against 20). No effect on a pinhole camera.
-  bool resample_to_pinhole = true;
+  // 752x480 frame); off (the default): track on the raw image through the lens model (4.5 M
+  // fewer a frame on the survey, as accurate). Off by default since the relocaliser aligns its
+  // matches photometrically: its ORB corners alone (~1 px) made raw-image relocalisation less
+  // accurate than resampled (KidnapOdometry 1.7 cm after one kidnap, the revisit flight 17 of
+  // 20). No effect on a pinhole camera.
+  bool resample_to_pinhole = false;
   // Track on the raw image's whole field, the lens's rim included. Off: features and map
   // points stay within the field a pinhole image of the same intrinsics covers (the field the
   // resampled path saw). On UZH VAMR the rim's points raise the ATE from 1.2 to 2.4 mm (its

@@ -1,8 +1,8 @@
 // flyvo-replay: runs the tracker over a recorded dataset, single-threaded and free-running,
 // writes the trajectory and, with ground truth, scores it.
 //
-// Distorted cameras are handled inside the tracker (it resamples to a pinhole image, or with
-// resample_to_pinhole 0 tracks on the raw image); the app hands it the dataset's frames and
+// Distorted cameras are handled inside the tracker (it tracks on the raw image, or with
+// resample_to_pinhole 1 resamples to a pinhole image); the app hands it the dataset's frames and
 // calibration as they are.
 
 #include <algorithm>
