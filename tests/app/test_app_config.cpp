@@ -161,6 +161,7 @@ camera:
   max_frames: 50
 pipeline: {frame_slots: 5, pose_ring: 128, mapper_slots: 2, threaded: false, flush_period_s: 0.5}
 odometry: {lost_reinit_frames: 12}
+relocalisation: {max_keyframes: 40, refine_matches: false}
 tracker:
   pyramid_levels: 4
   min_inliers: 25
@@ -197,6 +198,8 @@ outputs:
   EXPECT_EQ(c.camera.buffer_count, 6);
   EXPECT_EQ(c.camera.first_frame, 3);
   EXPECT_EQ(c.camera.max_frames, 50);
+  EXPECT_EQ(c.pipeline.relocaliser.max_keyframes, 40);
+  EXPECT_FALSE(c.pipeline.relocaliser.refine_matches);
   EXPECT_EQ(c.pipeline.frame_slots, 5);
   EXPECT_EQ(c.pipeline.pose_ring, 128);
   EXPECT_EQ(c.pipeline.mapper_slots, 2);

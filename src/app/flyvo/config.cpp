@@ -181,6 +181,9 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.add("relocalisation.vocabulary", Kind::kInputFile, &pc.vocabulary_path);
   t.i("relocalisation.top_k", &pc.relocaliser.top_k, 1, 100);
   t.i("relocalisation.max_keyframes", &pc.relocaliser.max_keyframes, 1, 100000);
+  // Off keeps no patches (264 bytes a map point slot, 15.8 MB at 200 keyframes of 300 points)
+  // and leaves the relocalised pose on the ORB corners, ~5x less precise.
+  t.b("relocalisation.refine_matches", &pc.relocaliser.refine_matches);
   // At least the first PnP stage's inliers, at most the query's corners (RelocaliserConfig).
   t.i("relocalisation.min_inliers", &pc.relocaliser.min_inliers, 12, 1000);
 
