@@ -28,7 +28,9 @@
 // Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
 // against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB, with 500 query corners
 // (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run); addKeyframe() ~79 M,
-// 76 M in cv::ORB. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
+// 76 M in cv::ORB. The photometric refinement adds ~10 M to a query (callgrind, 30 kidnaps of
+// test_relocaliser against 30 keyframes: 10.5 M of 197 M) and 44 k to addKeyframe().
+// cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
 // Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
 // 264 more with refine_matches (a 16x16 patch and its centre),
 // plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
