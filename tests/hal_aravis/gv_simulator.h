@@ -8,7 +8,7 @@
 #include <net/if.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -21,7 +21,6 @@
 #include <string>
 #include <thread>
 
-extern char** environ;
 
 namespace flyvo::testsupport {
 
@@ -58,20 +57,33 @@ class GvSimulator {
   bool start() {
     char* argv[] = {const_cast<char*>(kGvSimulator), const_cast<char*>("-i"), const_cast<char*>(kGvSimulatorAddress),
                     nullptr};
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    sched_param param{};
-    param.sched_priority = kPriority;
-    posix_spawnattr_setschedpolicy(&attr, SCHED_FIFO);
-    posix_spawnattr_setschedparam(&attr, &param);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSCHEDULER);
-    realtime_ = posix_spawnp(&pid_, kGvSimulator, nullptr, &attr, argv, environ) == 0;
-    posix_spawnattr_destroy(&attr);
-    if (!realtime_ && posix_spawnp(&pid_, kGvSimulator, nullptr, nullptr, argv, environ) != 0) {
+    // fork + exec rather than posix_spawn, for PR_SET_PDEATHSIG: a test that dies (a sanitizer
+    // abort, a crash, ctest's timeout) takes its simulator with it instead of leaving it
+    // streaming in an orphaned namespace. The child only makes async-signal-safe calls.
+    const pid_t parent = getpid();
+    const pid_t pid = fork();
+    if (pid < 0) return false;
+    if (pid == 0) {
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (getppid() != parent) _exit(127);  // the parent died before the prctl took effect
+      sched_param param{};
+      param.sched_priority = kPriority;
+      // Refused without CAP_SYS_NICE; the simulator then runs at normal priority.
+      (void)sched_setscheduler(0, SCHED_FIFO, &param);
+      execvp(kGvSimulator, argv);
+      _exit(127);
+    }
+    pid_ = pid;
+    // A child that could not exec exits at once with 127.
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let it bind its GVCP port
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
       return false;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let it bind its GVCP port
+    sched_param param{};
+    realtime_ = sched_getscheduler(pid_) == SCHED_FIFO && sched_getparam(pid_, &param) == 0 &&
+                param.sched_priority == kPriority;
     return true;
   }
   void stop(int sig = SIGTERM) {

@@ -4,11 +4,15 @@
 // broadcasts included — stay inside it. The simulator is started and stopped by PID.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <fstream>
 #include <string>
+#include <thread>
 
 #include "flyvo/hal/aravis_camera.h"
 #include "flyvo/hal/common/clock.h"
@@ -237,6 +241,46 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   // asserted; bench/hal/bench_aravis_gv.cpp measures drops at 70 Hz.
   std::printf("[gv-sim] after the reconnect: 30 frames, %u dropped\n", dropped);
   EXPECT_GT(f.meta.sequence, after);
+}
+
+// A test process that dies without stopping its simulator (a sanitizer abort, a crash, ctest's
+// timeout) takes the simulator with it: a process in between plays the dying test.
+TEST(HalAravisGvSimulator, DiesWithTheProcessThatStartedIt) {
+  if (!g_in_namespace) GTEST_SKIP() << "no private network namespace: " << g_namespace_error;
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t test_pid = fork();
+  ASSERT_GE(test_pid, 0);
+  if (test_pid == 0) {
+    close(fds[0]);
+    Simulator sim;
+    const pid_t sim_pid = sim.start() ? sim.pid() : -1;
+    (void)!write(fds[1], &sim_pid, sizeof sim_pid);
+    _exit(0);  // no destructor: the simulator is never stopped
+  }
+  close(fds[1]);
+  pid_t sim_pid = -1;
+  ASSERT_EQ(read(fds[0], &sim_pid, sizeof sim_pid), static_cast<ssize_t>(sizeof sim_pid));
+  close(fds[0]);
+  int status = 0;
+  ASSERT_EQ(waitpid(test_pid, &status, 0), test_pid);
+  ASSERT_GT(sim_pid, 0) << "cannot start " << kSimulator;
+  // Gone, or a zombie left for init to reap: either way no longer running.
+  const auto running = [sim_pid] {
+    std::ifstream stat("/proc/" + std::to_string(sim_pid) + "/stat");
+    std::string line;
+    if (!std::getline(stat, line)) return false;
+    const auto close_paren = line.rfind(')');
+    return close_paren != std::string::npos && close_paren + 2 < line.size() && line[close_paren + 2] != 'Z' &&
+           line[close_paren + 2] != 'X';
+  };
+  bool alive = true;
+  for (int i = 0; i < 100 && alive; ++i) {
+    alive = running();
+    if (alive) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (alive) kill(sim_pid, SIGKILL);
+  EXPECT_FALSE(alive) << kSimulator << " (pid " << sim_pid << ") outlived the process that started it";
 }
 
 }  // namespace
