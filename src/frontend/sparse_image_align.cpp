@@ -48,6 +48,9 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
   hessian_.resize(n);
   ref_patch_.resize(n * kPatchArea);
   visible_.resize(n);
+  kept_.resize(n);
+  residual_.resize(n * kPatchArea);
+  patch_rms_.resize(n);
   scratch_.resize(n);
   return Status::ok();
 }
@@ -131,19 +134,11 @@ inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float
 
 }  // namespace
 
-float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                                  const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float robust_c,
-                                  Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms_out) {
+int SparseImageAlign::evaluate(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
+                               const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
   const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
-  H->setZero();
-  b->setZero();
-  float cost = 0.0f;
-  float sq_sum = 0.0f;
-  int valid = 0;
   const std::size_t n = std::min(p_ref.size(), visible_.size());
-  Eigen::Matrix<float, kPatchArea, 1> res;
-  const float inv_c2 = 1.0f / (robust_c * robust_c);
-  const float c2_6 = robust_c * robust_c / 6.0f;
+  int m = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (!visible_[i]) continue;
     const Eigen::Vector3f pc = R * p_ref[i] + t;
@@ -152,51 +147,51 @@ float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::
     Eigen::Vector2f uv;
     if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
     const float* ref = &ref_patch_[i * kPatchArea];
+    float* res = &residual_[static_cast<std::size_t>(m) * kPatchArea];
     float e2 = 0.0f;
     for (int k = 0; k < kPatchArea; ++k) {
       res[k] = sample[k] - ref[k];
       e2 += res[k] * res[k];
     }
-    const float rms = std::sqrt(e2 * (1.0f / kPatchArea));
+    kept_[static_cast<std::size_t>(m)] = static_cast<int>(i);
+    patch_rms_[static_cast<std::size_t>(m)] = std::sqrt(e2 * (1.0f / kPatchArea));
+    ++m;
+  }
+  return m;
+}
+
+float SparseImageAlign::medianRms(int m) {
+  if (m == 0) return 0.0f;
+  std::copy(patch_rms_.begin(), patch_rms_.begin() + m, scratch_.begin());
+  auto mid = scratch_.begin() + m / 2;
+  std::nth_element(scratch_.begin(), mid, scratch_.begin() + m);
+  return *mid;
+}
+
+float SparseImageAlign::accumulate(int m, float robust_c, Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid,
+                                   float* rms_out) {
+  H->setZero();
+  b->setZero();
+  float cost = 0.0f;
+  float sq_sum = 0.0f;
+  const float inv_c2 = 1.0f / (robust_c * robust_c);
+  const float c2_6 = robust_c * robust_c / 6.0f;
+  for (int j = 0; j < m; ++j) {
+    const float rms = patch_rms_[static_cast<std::size_t>(j)];
     // Tukey: w = (1 - (e/c)^2)^2 inside c, 0 outside; rho = c^2/6 (1 - (1 - (e/c)^2)^3).
     const float q = rms < robust_c ? 1.0f - (rms * rms) * inv_c2 : 0.0f;
     const float w = q * q;
     cost += c2_6 * (1.0f - q * q * q);
     sq_sum += rms * rms;
-    if (w == 0.0f) {
-      ++valid;
-      continue;
-    }
+    if (w == 0.0f) continue;
+    const auto i = static_cast<std::size_t>(kept_[static_cast<std::size_t>(j)]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> res(&residual_[static_cast<std::size_t>(j) * kPatchArea]);
     H->noalias() += w * hessian_[i];
     b->noalias() += w * (jac_[i].transpose() * res);
-    ++valid;
   }
-  *n_valid = valid;
-  *rms_out = valid > 0 ? std::sqrt(sq_sum / static_cast<float>(valid)) : 0.0f;
-  return valid > 0 ? cost / static_cast<float>(valid) : std::numeric_limits<float>::infinity();
-}
-
-float SparseImageAlign::medianPatchRms(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                                       const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
-  const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
-  const std::size_t n = std::min(p_ref.size(), visible_.size());
-  std::size_t m = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!visible_[i]) continue;
-    const Eigen::Vector3f pc = R * p_ref[i] + t;
-    if (pc.z() <= 1e-6f) continue;
-    float sample[kPatchArea];
-    Eigen::Vector2f uv;
-    if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
-    const float* ref = &ref_patch_[i * kPatchArea];
-    float e2 = 0.0f;
-    for (int k = 0; k < kPatchArea; ++k) e2 += (sample[k] - ref[k]) * (sample[k] - ref[k]);
-    scratch_[m++] = std::sqrt(e2 * (1.0f / kPatchArea));
-  }
-  if (m == 0) return 0.0f;
-  auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(m / 2);
-  std::nth_element(scratch_.begin(), mid, scratch_.begin() + static_cast<std::ptrdiff_t>(m));
-  return *mid;
+  *n_valid = m;
+  *rms_out = m > 0 ? std::sqrt(sq_sum / static_cast<float>(m)) : 0.0f;
+  return m > 0 ? cost / static_cast<float>(m) : std::numeric_limits<float>::infinity();
 }
 
 SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const vision::ImagePyramid& cur,
@@ -211,8 +206,7 @@ SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const 
     const ImageView8 cur_img = cur.level(level);
     Eigen::Matrix3f R = T.rotationMatrix().cast<float>();
     Eigen::Vector3f t = T.translation().cast<float>();
-    const float robust_c =
-        std::max(config_.min_robust_c, config_.robust_scale * medianPatchRms(cur_img, p_ref, level, R, t));
+    float robust_c = 0.0f;  // from the first iteration's residuals
     float prev_cost = std::numeric_limits<float>::infinity();
     SE3 T_prev = T;
     bool converged = false;
@@ -221,7 +215,9 @@ SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const 
       Eigen::Matrix<float, 6, 1> b;
       int n_valid = 0;
       float rms = 0.0f;
-      const float cost = linearise(cur_img, p_ref, level, R, t, robust_c, &H, &b, &n_valid, &rms);
+      const int m = evaluate(cur_img, p_ref, level, R, t);
+      if (it == 0) robust_c = std::max(config_.min_robust_c, config_.robust_scale * medianRms(m));
+      const float cost = accumulate(m, robust_c, &H, &b, &n_valid, &rms);
       ++stats.iterations;
       if (n_valid < 6) break;
       if (cost > prev_cost) {  // the last step made things worse: undo it and stop this level

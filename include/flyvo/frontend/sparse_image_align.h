@@ -76,12 +76,15 @@ class SparseImageAlign {
   using Matrix6f = Eigen::Matrix<float, 6, 6>;
 
   void precompute(const ImageView8& ref, std::span<const Eigen::Vector3f> p_ref, int level);
-  // Returns the weighted cost and fills H, b; valid count in *n_valid.
-  float linearise(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                  const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float robust_c, Matrix6f* H,
-                  Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms);
-  float medianPatchRms(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                       const Eigen::Matrix3f& R, const Eigen::Vector3f& t);
+  // Samples every visible patch at (R, t) in `cur` and keeps the residuals and RMS of those
+  // inside the image; returns their count. One pass serves both the median that sets the
+  // robust scale and the weighted sums, so the first iteration of a level samples only once.
+  int evaluate(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level, const Eigen::Matrix3f& R,
+               const Eigen::Vector3f& t);
+  // Median RMS of the m patches evaluate() kept.
+  float medianRms(int m);
+  // Returns the weighted cost of the m kept patches and fills H, b; valid count in *n_valid.
+  float accumulate(int m, float robust_c, Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms);
 
   SparseAlignConfig config_;
   std::array<vision::CameraF, vision::ImagePyramid::kMaxLevels> cam_;  // per level
@@ -89,7 +92,11 @@ class SparseImageAlign {
   std::vector<Matrix6f, Eigen::aligned_allocator<Matrix6f>> hessian_;
   std::vector<float> ref_patch_;       // max_points * kPatchArea
   std::vector<std::uint8_t> visible_;  // reference patch inside the image at this level
-  std::vector<float> scratch_;         // per-patch RMS for the median
+  // What evaluate() kept, compacted: point index, residuals (kPatchArea each) and RMS.
+  std::vector<int> kept_;
+  std::vector<float> residual_;
+  std::vector<float> patch_rms_;
+  std::vector<float> scratch_;  // a copy of patch_rms_ for the median's partial sort
 };
 
 }  // namespace flyvo::frontend
