@@ -44,7 +44,8 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
   const vision::CameraF base = vision::CameraF::fromModel(cam);
   for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l) cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
   const auto n = static_cast<std::size_t>(config.max_points);
-  jac_.resize(n);
+  jac_proj_.resize(n);
+  grad_.resize(n * 2 * kPatchArea);
   hessian_.resize(n);
   ref_patch_.resize(n * kPatchArea);
   visible_.resize(n);
@@ -87,9 +88,9 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     float vals[6][6];
     vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, vision::BilinearWeights::of(fx, fy), 6, 6,
                            &vals[0][0]);
-    PatchJacobian& J = jac_[i];
     float* patch = &ref_patch_[i * kPatchArea];
-    Eigen::Matrix<float, kPatchArea, 1> gx, gy;
+    float* gx = &grad_[i * 2 * kPatchArea];
+    float* gy = gx + kPatchArea;
     for (int r = 0; r < kPatchSize; ++r) {
       for (int c = 0; c < kPatchSize; ++c) {
         const int k = r * kPatchSize + c;
@@ -98,18 +99,13 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
         gy[k] = 0.5f * (vals[r + 2][c + 1] - vals[r][c + 1]);
       }
     }
-    // Column by column, so each is a few packet operations over the 16 pixels.
-    for (int j = 0; j < 6; ++j) J.col(j) = gx * J_proj(0, j) + gy * J_proj(1, j);
-    // J J^T by hand: Eigen sends a 6x16 by 16x6 product to its blocked GEMM, whose packing
-    // costs more than the arithmetic at this size.
-    Matrix6f& H = hessian_[i];
-    for (int a = 0; a < 6; ++a) {
-      for (int c = a; c < 6; ++c) {
-        const float sum = J.col(a).dot(J.col(c));
-        H(a, c) = sum;
-        H(c, a) = sum;
-      }
-    }
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gx_v(gx), gy_v(gy);
+    const float sxx = gx_v.squaredNorm(), sxy = gx_v.dot(gy_v), syy = gy_v.squaredNorm();
+    Matrix26f G_J;  // G J_proj
+    G_J.row(0) = sxx * J_proj.row(0) + sxy * J_proj.row(1);
+    G_J.row(1) = sxy * J_proj.row(0) + syy * J_proj.row(1);
+    jac_proj_[i] = J_proj;
+    hessian_[i].noalias() = J_proj.transpose() * G_J;
     visible_[i] = 1;
   }
 }
@@ -186,8 +182,11 @@ float SparseImageAlign::accumulate(int m, float robust_c, Matrix6f* H, Eigen::Ma
     if (w == 0.0f) continue;
     const auto i = static_cast<std::size_t>(kept_[static_cast<std::size_t>(j)]);
     const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> res(&residual_[static_cast<std::size_t>(j) * kPatchArea]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gx(&grad_[i * 2 * kPatchArea]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gy(&grad_[i * 2 * kPatchArea + kPatchArea]);
+    const Eigen::Vector2f g_r(gx.dot(res), gy.dot(res));
     H->noalias() += w * hessian_[i];
-    b->noalias() += w * (jac_[i].transpose() * res);
+    b->noalias() += (w * g_r.x()) * jac_proj_[i].row(0).transpose() + (w * g_r.y()) * jac_proj_[i].row(1).transpose();
   }
   *n_valid = m;
   *rms_out = m > 0 ? std::sqrt(sq_sum / static_cast<float>(m)) : 0.0f;
@@ -250,7 +249,9 @@ bool SparseImageAlign::referenceJacobian(const vision::ImagePyramid& ref, std::s
                                          int level, int i, int k, Eigen::Matrix<float, 1, 6>* J) {
   precompute(ref.level(level), p_ref, level);
   if (!visible_[static_cast<std::size_t>(i)]) return false;
-  *J = jac_[static_cast<std::size_t>(i)].row(k);
+  const auto ii = static_cast<std::size_t>(i);
+  const float* gx = &grad_[ii * 2 * kPatchArea];
+  *J = gx[k] * jac_proj_[ii].row(0) + gx[kPatchArea + k] * jac_proj_[ii].row(1);
   return true;
 }
 

@@ -71,9 +71,11 @@ class SparseImageAlign {
                          int level, int i, int k, Eigen::Matrix<float, 1, 6>* J);
 
  private:
-  // One column per parameter, 16 contiguous pixels each: the dot products vectorise.
-  using PatchJacobian = Eigen::Matrix<float, kPatchArea, 6>;
+  // A patch's photometric Jacobian is [gx gy] J_proj (16x2 times 2x6): its Hessian is
+  // J_proj^T G J_proj with G the 2x2 gradient tensor, and J^T r is J_proj^T [gx.r; gy.r].
+  // Kept factored, the per-patch sums are over 2 gradient columns, not 6 Jacobian columns.
   using Matrix6f = Eigen::Matrix<float, 6, 6>;
+  using Matrix26f = Eigen::Matrix<float, 2, 6>;
 
   void precompute(const ImageView8& ref, std::span<const Eigen::Vector3f> p_ref, int level);
   // Samples every visible patch at (R, t) in `cur` and keeps the residuals and RMS of those
@@ -88,7 +90,8 @@ class SparseImageAlign {
 
   SparseAlignConfig config_;
   std::array<vision::CameraF, vision::ImagePyramid::kMaxLevels> cam_;  // per level
-  std::vector<PatchJacobian, Eigen::aligned_allocator<PatchJacobian>> jac_;
+  std::vector<Matrix26f, Eigen::aligned_allocator<Matrix26f>> jac_proj_;
+  std::vector<float> grad_;  // max_points * 2 * kPatchArea: gx then gy of each patch
   std::vector<Matrix6f, Eigen::aligned_allocator<Matrix6f>> hessian_;
   std::vector<float> ref_patch_;       // max_points * kPatchArea
   std::vector<std::uint8_t> visible_;  // reference patch inside the image at this level
