@@ -63,7 +63,6 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
   const int nb = n + 2;
   // Jacobian of the residual w.r.t. (du, dv, gain, bias) is [gx, gy, T, 1]; with the
   // gain near 1 this is constant, which is what makes the compositional form cheap.
-  float hxx = 0.0f, hxy = 0.0f, hxt = 0.0f, hx1 = 0.0f, hyy = 0.0f, hyt = 0.0f, hy1 = 0.0f, htt = 0.0f, ht1 = 0.0f;
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
       const int k = r * n + c;
@@ -73,17 +72,25 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
       gy[k] = 0.5f * (p[nb] - p[-nb]);
     }
   }
-  for (int k = 0; k < kMax; ++k) {
-    hxx += gx[k] * gx[k];
-    hxy += gx[k] * gy[k];
-    hxt += gx[k] * tmpl[k];
-    hx1 += gx[k];
-    hyy += gy[k] * gy[k];
-    hyt += gy[k] * tmpl[k];
-    hy1 += gy[k];
-    htt += tmpl[k] * tmpl[k];
-    ht1 += tmpl[k];
+  // The nine sums in four lanes (n * n is a multiple of 4 for every size): a sequential
+  // float sum cannot be vectorised, and these sums are most of an alignment's set-up.
+  static_assert(kMax % 4 == 0);
+  using A4 = Eigen::Array4f;
+  A4 sxx = A4::Zero(), sxy = sxx, sxt = sxx, sx1 = sxx, syy = sxx, syt = sxx, sy1 = sxx, stt = sxx, st1 = sxx;
+  for (int k = 0; k < kMax; k += 4) {
+    const A4 ax = Eigen::Map<const A4>(gx + k), ay = Eigen::Map<const A4>(gy + k), at = Eigen::Map<const A4>(tmpl + k);
+    sxx += ax * ax;
+    sxy += ax * ay;
+    sxt += ax * at;
+    sx1 += ax;
+    syy += ay * ay;
+    syt += ay * at;
+    sy1 += ay;
+    stt += at * at;
+    st1 += at;
   }
+  const float hxx = sxx.sum(), hxy = sxy.sum(), hxt = sxt.sum(), hx1 = sx1.sum(), hyy = syy.sum(), hyt = syt.sum(),
+              hy1 = sy1.sum(), htt = stt.sum(), ht1 = st1.sum();
   Eigen::Matrix4f H;
   H << hxx, hxy, hxt, hx1, hxy, hyy, hyt, hy1, hxt, hyt, htt, ht1, hx1, hy1, ht1, static_cast<float>(kMax);
   // H is 4x4 and fixed for the whole alignment: invert it once, so an iteration's solve is a
