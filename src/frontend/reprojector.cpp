@@ -22,6 +22,7 @@ Status Reprojector::configure(const ReprojectorConfig& config, const CameraModel
   }
   config_ = config;
   cam_ = cam;
+  cam_f_ = vision::CameraF::fromModel(cam);
   pinhole_field_only_ = false;
   cols_ = (cam.width + config.cell_px - 1) / config.cell_px;
   rows_ = (cam.height + config.cell_px - 1) / config.cell_px;
@@ -74,10 +75,16 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
   constexpr int kPatch = 8;
   const double half_px = static_cast<double>((kPatch / 2 + 1) << ref_level);
   Eigen::Matrix2d A_cur_ref;
-  const bool warped = cam_.distortion == DistortionModel::kNone
-                          ? vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref)
-                          : vision::affineWarpCamera(cam_, T_ref_w * point.p_w, T_cur_ref, &A_cur_ref);
-  if (!warped) return false;
+  if (cam_.distortion == DistortionModel::kNone) {
+    if (!vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref)) return false;
+  } else {
+    Eigen::Matrix2f A_f;
+    if (!vision::affineWarpCamera(cam_f_, (T_ref_w * point.p_w).cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
+                                  T_cur_ref.translation().cast<float>(), &A_f)) {
+      return false;
+    }
+    A_cur_ref = A_f.cast<double>();
+  }
   if (std::abs(A_cur_ref.determinant()) < 1e-3) return false;
   // A feature found at a coarse level has no fine texture to align on: an up-sampled coarse
   // reference against the sharp fine image neither converges nor agrees, so align it at
@@ -130,8 +137,12 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
       Eigen::Vector2d uv;
       if (pinhole) {
         uv = Eigen::Vector2d(cam_.fx * p_c.x() / p_c.z() + cam_.cx, cam_.fy * p_c.y() / p_c.z() + cam_.cy);
-      } else if (!cam_.project(p_c, &uv)) {
-        continue;
+      } else {
+        // The lens in float: the candidate pixel is stored in float anyway, and the double
+        // projection (not inlined, with its Jacobian) was most of this loop.
+        Eigen::Vector2f uv_f;
+        if (!cam_f_.project(p_c.cast<float>(), &uv_f)) continue;
+        uv = uv_f.cast<double>();
       }
       if (!cam_.isInFrame(uv, border) || n == candidates_.size()) continue;
       candidates_[n] = Candidate{pid, uv.cast<float>()};

@@ -67,4 +67,21 @@ bool affineWarpCamera(const CameraModel& cam, const Eigen::Vector3d& p_ref, cons
   return true;
 }
 
+bool affineWarpCamera(const CameraF& cam, const Eigen::Vector3f& p_ref, const Eigen::Matrix3f& R_cur_ref,
+                      const Eigen::Vector3f& t_cur_ref, Eigen::Matrix2f* A_cur_ref) {
+  Eigen::Matrix<float, 2, 3> J_ref, J_cur;
+  Eigen::Vector2f uv;
+  if (!cam.projectWithJacobian(p_ref, &uv, &J_ref) ||
+      !cam.projectWithJacobian(R_cur_ref * p_ref + t_cur_ref, &uv, &J_cur)) {
+    return false;
+  }
+  // As the double version: the inverse of J_ref's left block takes a reference pixel offset
+  // to the plane z = z_ref, J_cur R takes the plane to the current image.
+  const Eigen::Matrix2f J_ref_xy = J_ref.leftCols<2>();
+  const float det = J_ref_xy.determinant();
+  if (!(std::abs(det) > 1e-12f)) return false;
+  *A_cur_ref = (J_cur * R_cur_ref).leftCols<2>() * J_ref_xy.inverse();
+  return true;
+}
+
 }  // namespace flyvo::vision

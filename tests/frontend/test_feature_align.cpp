@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/patch.h"
 #include "plane_scene.h"
@@ -98,6 +99,46 @@ TEST(FeatureAlign, FailsOutsideTheImage) {
   for (int i = 0; i < 100; ++i) patch[i] = static_cast<float>(i % 10 * 10 + i / 10);
   Eigen::Vector2f px(2.0f, 25.0f);
   EXPECT_FALSE(align2D(std::as_const(img).view(), patch, 8, Align2DConfig{}, &px).converged);
+}
+
+// The reprojector warps each candidate's patch with the float warp through CameraF: it must
+// agree with the double warp through CameraModel (whose derivation test_vision checks against
+// finite differences) to float precision, over the whole raw image of a strong lens, and be
+// the pinhole warp without one.
+TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
+  const SE3 T_cur_ref(Eigen::Quaterniond(Eigen::AngleAxisd(0.15, Eigen::Vector3d(0.3, 1.0, -0.2).normalized())),
+                      Eigen::Vector3d(0.12, -0.04, -0.25));
+  CameraModel euroc = testing::testCamera();
+  euroc.distortion = DistortionModel::kRadTan;
+  euroc.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+  CameraModel uzh = euroc;
+  uzh.d = {-0.40, 0.17, -4e-4, 6e-4};
+  const CameraModel pin = testing::testCamera();
+  int checked = 0;
+  for (const CameraModel& cam : {euroc, uzh, pin}) {
+    SCOPED_TRACE(distortionModelName(cam.distortion));
+    const vision::CameraF cam_f = vision::CameraF::fromModel(cam);
+    for (double u = 20.0; u < cam.width; u += 90.0) {
+      for (double v = 20.0; v < cam.height; v += 70.0) {
+        Eigen::Vector3d f;
+        ASSERT_TRUE(cam.unproject(Eigen::Vector2d(u, v), &f));
+        const Eigen::Vector3d p_ref = f * (2.5 / f.z());
+        Eigen::Matrix2d A;
+        Eigen::Matrix2f A_f;
+        ASSERT_TRUE(vision::affineWarpCamera(cam, p_ref, T_cur_ref, &A));
+        ASSERT_TRUE(vision::affineWarpCamera(cam_f, p_ref.cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
+                                             T_cur_ref.translation().cast<float>(), &A_f));
+        EXPECT_LT((A_f.cast<double>() - A).norm(), 1e-5 * A.norm()) << u << " " << v;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 3 * 9 * 7);
+  // Behind the current camera there is no warp.
+  const vision::CameraF cam_f = vision::CameraF::fromModel(euroc);
+  Eigen::Matrix2f A_f;
+  EXPECT_FALSE(vision::affineWarpCamera(cam_f, Eigen::Vector3f(0.0f, 0.0f, 2.0f), Eigen::Matrix3f::Identity(),
+                                        Eigen::Vector3f(0.0f, 0.0f, -3.0f), &A_f));
 }
 
 }  // namespace

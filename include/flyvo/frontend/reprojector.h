@@ -17,6 +17,7 @@
 #include "flyvo/frontend/feature_align.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/map/map.h"
+#include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/pyramid.h"
 
 namespace flyvo::frontend {
@@ -76,6 +77,7 @@ class Reprojector {
 
   ReprojectorConfig config_;
   CameraModel cam_;
+  vision::CameraF cam_f_;  // the lens in float, for the per-point projection and warp
   bool pinhole_field_only_ = false;
   int cols_ = 0;
   int rows_ = 0;

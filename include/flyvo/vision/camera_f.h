@@ -104,5 +104,9 @@ inline bool inPinholeField(const CameraModel& cam, const Eigen::Vector3d& p_c, d
 // takes finite differences of the same map). False when p_ref is behind either camera.
 bool affineWarpCamera(const CameraModel& cam, const Eigen::Vector3d& p_ref, const SE3& T_cur_ref,
                       Eigen::Matrix2d* A_cur_ref);
+// The same in float through CameraF (level 0), with R_cur_ref, t_cur_ref of T_cur_ref: for
+// the tracker's per-candidate warp, where the warp only shapes an 8x8 patch.
+bool affineWarpCamera(const CameraF& cam, const Eigen::Vector3f& p_ref, const Eigen::Matrix3f& R_cur_ref,
+                      const Eigen::Vector3f& t_cur_ref, Eigen::Matrix2f* A_cur_ref);
 
 }  // namespace flyvo::vision
