@@ -85,9 +85,16 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     const int y0 = static_cast<int>(v0);
     const float fx = u0 - static_cast<float>(x0);
     const float fy = v0 - static_cast<float>(y0);
-    float vals[6][6];
-    vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, vision::BilinearWeights::of(fx, fy), 6, 6,
-                           &vals[0][0]);
+    // Rows of 8 where the image has the two extra columns: two whole vector blocks a row are
+    // cheaper than one and a scalar tail of 2, and the 6 samples used come out the same.
+    float vals[6][8];
+    const int w = x0 + 8 < ref.width ? 8 : 6;
+    const vision::BilinearWeights bw = vision::BilinearWeights::of(fx, fy);
+    if (w == 8) {
+      vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, bw, 8, 6, &vals[0][0]);
+    } else {
+      for (int r = 0; r < 6; ++r) vision::sampleBilinear(ref.data + (y0 + r) * ref.stride + x0, ref.stride, bw, 6, 1, vals[r]);
+    }
     float* patch = &ref_patch_[i * kPatchArea];
     float* gx = &grad_[i * 2 * kPatchArea];
     float* gy = gx + kPatchArea;
