@@ -63,21 +63,12 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
   const int nb = n + 2;
   // Jacobian of the residual w.r.t. (du, dv, gain, bias) is [gx, gy, T, 1]; with the
   // gain near 1 this is constant, which is what makes the compositional form cheap.
-  for (int r = 0; r < n; ++r) {
-    for (int c = 0; c < n; ++c) {
-      const int k = r * n + c;
-      const float* p = ref_with_border + (r + 1) * nb + (c + 1);
-      tmpl[k] = p[0];
-      gx[k] = 0.5f * (p[1] - p[-1]);
-      gy[k] = 0.5f * (p[nb] - p[-nb]);
-    }
-  }
-  // The nine sums in four lanes (n * n is a multiple of 4 for every size): a sequential
-  // float sum cannot be vectorised, and these sums are most of an alignment's set-up.
+  // The template, its gradients and the nine Hessian sums in one pass, four lanes at a time
+  // (a sequential float sum cannot be vectorised, and these sums are most of the set-up).
   static_assert(kMax % 4 == 0);
   using A4 = Eigen::Array4f;
   A4 sxx = A4::Zero(), sxy = sxx, sxt = sxx, sx1 = sxx, syy = sxx, syt = sxx, sy1 = sxx, stt = sxx, st1 = sxx;
-  for (int k = 0; k < kMax; k += 4) {
+  auto accumulate4 = [&](int k) {
     const A4 ax = Eigen::Map<const A4>(gx + k), ay = Eigen::Map<const A4>(gy + k), at = Eigen::Map<const A4>(tmpl + k);
     sxx += ax * ax;
     sxy += ax * ay;
@@ -88,6 +79,30 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
     sy1 += ay;
     stt += at * at;
     st1 += at;
+  };
+  if constexpr (n % 4 == 0) {
+    for (int r = 0; r < n; ++r) {
+      for (int c = 0; c < n; c += 4) {
+        const int k = r * n + c;
+        const float* p = ref_with_border + (r + 1) * nb + (c + 1);
+        using M4 = Eigen::Map<const A4>;
+        Eigen::Map<A4>(tmpl + k) = M4(p);
+        Eigen::Map<A4>(gx + k) = 0.5f * (M4(p + 1) - M4(p - 1));
+        Eigen::Map<A4>(gy + k) = 0.5f * (M4(p + nb) - M4(p - nb));
+        accumulate4(k);
+      }
+    }
+  } else {  // rows that are not a multiple of 4: the patch is filled first, then summed
+    for (int r = 0; r < n; ++r) {
+      for (int c = 0; c < n; ++c) {
+        const int k = r * n + c;
+        const float* p = ref_with_border + (r + 1) * nb + (c + 1);
+        tmpl[k] = p[0];
+        gx[k] = 0.5f * (p[1] - p[-1]);
+        gy[k] = 0.5f * (p[nb] - p[-nb]);
+      }
+    }
+    for (int k = 0; k < kMax; k += 4) accumulate4(k);
   }
   const float hxx = sxx.sum(), hxy = sxy.sum(), hxt = sxt.sum(), hx1 = sx1.sum(), hyy = syy.sum(), hyt = syt.sum(),
               hy1 = sy1.sum(), htt = stt.sum(), ht1 = st1.sum();
