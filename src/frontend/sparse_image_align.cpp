@@ -13,11 +13,18 @@
 namespace flyvo::frontend {
 
 Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Matrix<float, 2, 3>& J_pi, const Eigen::Vector3f& p) {
-  Eigen::Matrix<float, 3, 6> J_p;  // d(exp(xi) p)/d(xi) at 0 = [I, -hat(p)]
-  J_p << 1, 0, 0, 0, p.z(), -p.y(),  //
-      0, 1, 0, -p.z(), 0, p.x(),       //
-      0, 0, 1, p.y(), -p.x(), 0;
-  return J_pi * J_p;
+  // J_pi [I, -hat(p)], d(exp(xi) p)/d(xi) at 0, written out: the product through Eigen is a
+  // call of its own per patch, and its zero terms add nothing (the sums come out the same).
+  Eigen::Matrix<float, 2, 6> J;
+  for (int r = 0; r < 2; ++r) {
+    J(r, 0) = J_pi(r, 0);
+    J(r, 1) = J_pi(r, 1);
+    J(r, 2) = J_pi(r, 2);
+    J(r, 3) = -J_pi(r, 1) * p.z() + J_pi(r, 2) * p.y();
+    J(r, 4) = J_pi(r, 0) * p.z() - J_pi(r, 2) * p.x();
+    J(r, 5) = -J_pi(r, 0) * p.y() + J_pi(r, 1) * p.x();
+  }
+  return J;
 }
 
 Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy) {
@@ -112,7 +119,11 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     G_J.row(0) = sxx * J_proj.row(0) + sxy * J_proj.row(1);
     G_J.row(1) = sxy * J_proj.row(0) + syy * J_proj.row(1);
     jac_proj_[i] = J_proj;
-    hessian_[i].noalias() = J_proj.transpose() * G_J;
+    // J_proj^T G_J by hand (Eigen's 6x2 by 2x6 product is an out-of-line loop here).
+    Matrix6f& H = hessian_[i];
+    for (int c = 0; c < 6; ++c) {
+      for (int a = 0; a < 6; ++a) H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
+    }
     visible_[i] = 1;
   }
 }
