@@ -23,9 +23,10 @@
 // intrinsics (vision::Undistorter, maps precomputed in configure), and trackingCamera() is
 // that pinhole camera. Without it (the default) the tracker works on the raw image, as
 // rpg_svo does: the pyramid and the corners are the camera's own, and every projection,
-// Jacobian and affine warp goes through the lens model (vision::CameraF in sparse alignment,
-// CameraModel elsewhere), and trackingCamera() is the configured camera. Pinhole cameras keep
-// the closed forms either way. Pixels in map observations are pixels of trackingCamera().
+// Jacobian and affine warp goes through the lens model (vision::CameraF, in float, in sparse
+// alignment and the reprojector; CameraModel elsewhere), and trackingCamera() is the
+// configured camera. Pinhole cameras keep the closed forms either way. Pixels in map
+// observations are pixels of trackingCamera().
 //
 // Single thread and deterministic: the same frames give the same output bit for bit (no
 // clocks or randomness influence results; stage times are measured but only reported).
