@@ -13,11 +13,18 @@
 namespace flyvo::frontend {
 
 Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Matrix<float, 2, 3>& J_pi, const Eigen::Vector3f& p) {
-  Eigen::Matrix<float, 3, 6> J_p;  // d(exp(xi) p)/d(xi) at 0 = [I, -hat(p)]
-  J_p << 1, 0, 0, 0, p.z(), -p.y(),  //
-      0, 1, 0, -p.z(), 0, p.x(),       //
-      0, 0, 1, p.y(), -p.x(), 0;
-  return J_pi * J_p;
+  // J_pi [I, -hat(p)], d(exp(xi) p)/d(xi) at 0, written out: the product through Eigen is a
+  // call of its own per patch, and its zero terms add nothing (the sums come out the same).
+  Eigen::Matrix<float, 2, 6> J;
+  for (int r = 0; r < 2; ++r) {
+    J(r, 0) = J_pi(r, 0);
+    J(r, 1) = J_pi(r, 1);
+    J(r, 2) = J_pi(r, 2);
+    J(r, 3) = -J_pi(r, 1) * p.z() + J_pi(r, 2) * p.y();
+    J(r, 4) = J_pi(r, 0) * p.z() - J_pi(r, 2) * p.x();
+    J(r, 5) = -J_pi(r, 0) * p.y() + J_pi(r, 1) * p.x();
+  }
+  return J;
 }
 
 Eigen::Matrix<float, 2, 6> projectionJacobian(const Eigen::Vector3f& p, float fx, float fy) {
@@ -44,10 +51,14 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
   const vision::CameraF base = vision::CameraF::fromModel(cam);
   for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l) cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
   const auto n = static_cast<std::size_t>(config.max_points);
-  jac_.resize(n);
+  jac_proj_.resize(n);
+  grad_.resize(n * 2 * kPatchArea);
   hessian_.resize(n);
   ref_patch_.resize(n * kPatchArea);
   visible_.resize(n);
+  kept_.resize(n);
+  residual_.resize(n * kPatchArea);
+  patch_rms_.resize(n);
   scratch_.resize(n);
   return Status::ok();
 }
@@ -81,12 +92,19 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     const int y0 = static_cast<int>(v0);
     const float fx = u0 - static_cast<float>(x0);
     const float fy = v0 - static_cast<float>(y0);
-    float vals[6][6];
-    vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, vision::BilinearWeights::of(fx, fy), 6, 6,
-                           &vals[0][0]);
-    PatchJacobian& J = jac_[i];
+    // Rows of 8 where the image has the two extra columns: two whole vector blocks a row are
+    // cheaper than one and a scalar tail of 2, and the 6 samples used come out the same.
+    float vals[6][8];
+    const int w = x0 + 8 < ref.width ? 8 : 6;
+    const vision::BilinearWeights bw = vision::BilinearWeights::of(fx, fy);
+    if (w == 8) {
+      vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, bw, 8, 6, &vals[0][0]);
+    } else {
+      for (int r = 0; r < 6; ++r) vision::sampleBilinear(ref.data + (y0 + r) * ref.stride + x0, ref.stride, bw, 6, 1, vals[r]);
+    }
     float* patch = &ref_patch_[i * kPatchArea];
-    Eigen::Matrix<float, kPatchArea, 1> gx, gy;
+    float* gx = &grad_[i * 2 * kPatchArea];
+    float* gy = gx + kPatchArea;
     for (int r = 0; r < kPatchSize; ++r) {
       for (int c = 0; c < kPatchSize; ++c) {
         const int k = r * kPatchSize + c;
@@ -95,17 +113,16 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
         gy[k] = 0.5f * (vals[r + 2][c + 1] - vals[r][c + 1]);
       }
     }
-    // Column by column, so each is a few packet operations over the 16 pixels.
-    for (int j = 0; j < 6; ++j) J.col(j) = gx * J_proj(0, j) + gy * J_proj(1, j);
-    // J J^T by hand: Eigen sends a 6x16 by 16x6 product to its blocked GEMM, whose packing
-    // costs more than the arithmetic at this size.
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gx_v(gx), gy_v(gy);
+    const float sxx = gx_v.squaredNorm(), sxy = gx_v.dot(gy_v), syy = gy_v.squaredNorm();
+    Matrix26f G_J;  // G J_proj
+    G_J.row(0) = sxx * J_proj.row(0) + sxy * J_proj.row(1);
+    G_J.row(1) = sxy * J_proj.row(0) + syy * J_proj.row(1);
+    jac_proj_[i] = J_proj;
+    // J_proj^T G_J by hand (Eigen's 6x2 by 2x6 product is an out-of-line loop here).
     Matrix6f& H = hessian_[i];
-    for (int a = 0; a < 6; ++a) {
-      for (int c = a; c < 6; ++c) {
-        const float sum = J.col(a).dot(J.col(c));
-        H(a, c) = sum;
-        H(c, a) = sum;
-      }
+    for (int c = 0; c < 6; ++c) {
+      for (int a = 0; a < 6; ++a) H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
     }
     visible_[i] = 1;
   }
@@ -131,19 +148,11 @@ inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float
 
 }  // namespace
 
-float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                                  const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float robust_c,
-                                  Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid, float* rms_out) {
+int SparseImageAlign::evaluate(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
+                               const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
   const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
-  H->setZero();
-  b->setZero();
-  float cost = 0.0f;
-  float sq_sum = 0.0f;
-  int valid = 0;
   const std::size_t n = std::min(p_ref.size(), visible_.size());
-  Eigen::Matrix<float, kPatchArea, 1> res;
-  const float inv_c2 = 1.0f / (robust_c * robust_c);
-  const float c2_6 = robust_c * robust_c / 6.0f;
+  int m = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (!visible_[i]) continue;
     const Eigen::Vector3f pc = R * p_ref[i] + t;
@@ -152,51 +161,54 @@ float SparseImageAlign::linearise(const ImageView8& cur, std::span<const Eigen::
     Eigen::Vector2f uv;
     if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
     const float* ref = &ref_patch_[i * kPatchArea];
+    float* res = &residual_[static_cast<std::size_t>(m) * kPatchArea];
     float e2 = 0.0f;
     for (int k = 0; k < kPatchArea; ++k) {
       res[k] = sample[k] - ref[k];
       e2 += res[k] * res[k];
     }
-    const float rms = std::sqrt(e2 * (1.0f / kPatchArea));
+    kept_[static_cast<std::size_t>(m)] = static_cast<int>(i);
+    patch_rms_[static_cast<std::size_t>(m)] = std::sqrt(e2 * (1.0f / kPatchArea));
+    ++m;
+  }
+  return m;
+}
+
+float SparseImageAlign::medianRms(int m) {
+  if (m == 0) return 0.0f;
+  std::copy(patch_rms_.begin(), patch_rms_.begin() + m, scratch_.begin());
+  auto mid = scratch_.begin() + m / 2;
+  std::nth_element(scratch_.begin(), mid, scratch_.begin() + m);
+  return *mid;
+}
+
+float SparseImageAlign::accumulate(int m, float robust_c, Matrix6f* H, Eigen::Matrix<float, 6, 1>* b, int* n_valid,
+                                   float* rms_out) {
+  H->setZero();
+  b->setZero();
+  float cost = 0.0f;
+  float sq_sum = 0.0f;
+  const float inv_c2 = 1.0f / (robust_c * robust_c);
+  const float c2_6 = robust_c * robust_c / 6.0f;
+  for (int j = 0; j < m; ++j) {
+    const float rms = patch_rms_[static_cast<std::size_t>(j)];
     // Tukey: w = (1 - (e/c)^2)^2 inside c, 0 outside; rho = c^2/6 (1 - (1 - (e/c)^2)^3).
     const float q = rms < robust_c ? 1.0f - (rms * rms) * inv_c2 : 0.0f;
     const float w = q * q;
     cost += c2_6 * (1.0f - q * q * q);
     sq_sum += rms * rms;
-    if (w == 0.0f) {
-      ++valid;
-      continue;
-    }
+    if (w == 0.0f) continue;
+    const auto i = static_cast<std::size_t>(kept_[static_cast<std::size_t>(j)]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> res(&residual_[static_cast<std::size_t>(j) * kPatchArea]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gx(&grad_[i * 2 * kPatchArea]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gy(&grad_[i * 2 * kPatchArea + kPatchArea]);
+    const Eigen::Vector2f g_r(gx.dot(res), gy.dot(res));
     H->noalias() += w * hessian_[i];
-    b->noalias() += w * (jac_[i].transpose() * res);
-    ++valid;
+    b->noalias() += (w * g_r.x()) * jac_proj_[i].row(0).transpose() + (w * g_r.y()) * jac_proj_[i].row(1).transpose();
   }
-  *n_valid = valid;
-  *rms_out = valid > 0 ? std::sqrt(sq_sum / static_cast<float>(valid)) : 0.0f;
-  return valid > 0 ? cost / static_cast<float>(valid) : std::numeric_limits<float>::infinity();
-}
-
-float SparseImageAlign::medianPatchRms(const ImageView8& cur, std::span<const Eigen::Vector3f> p_ref, int level,
-                                       const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
-  const vision::CameraF& cam = cam_[static_cast<std::size_t>(level)];
-  const std::size_t n = std::min(p_ref.size(), visible_.size());
-  std::size_t m = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!visible_[i]) continue;
-    const Eigen::Vector3f pc = R * p_ref[i] + t;
-    if (pc.z() <= 1e-6f) continue;
-    float sample[kPatchArea];
-    Eigen::Vector2f uv;
-    if (!cam.project(pc, &uv) || !samplePatch4(cur, uv, sample)) continue;
-    const float* ref = &ref_patch_[i * kPatchArea];
-    float e2 = 0.0f;
-    for (int k = 0; k < kPatchArea; ++k) e2 += (sample[k] - ref[k]) * (sample[k] - ref[k]);
-    scratch_[m++] = std::sqrt(e2 * (1.0f / kPatchArea));
-  }
-  if (m == 0) return 0.0f;
-  auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(m / 2);
-  std::nth_element(scratch_.begin(), mid, scratch_.begin() + static_cast<std::ptrdiff_t>(m));
-  return *mid;
+  *n_valid = m;
+  *rms_out = m > 0 ? std::sqrt(sq_sum / static_cast<float>(m)) : 0.0f;
+  return m > 0 ? cost / static_cast<float>(m) : std::numeric_limits<float>::infinity();
 }
 
 SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const vision::ImagePyramid& cur,
@@ -211,8 +223,7 @@ SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const 
     const ImageView8 cur_img = cur.level(level);
     Eigen::Matrix3f R = T.rotationMatrix().cast<float>();
     Eigen::Vector3f t = T.translation().cast<float>();
-    const float robust_c =
-        std::max(config_.min_robust_c, config_.robust_scale * medianPatchRms(cur_img, p_ref, level, R, t));
+    float robust_c = 0.0f;  // from the first iteration's residuals
     float prev_cost = std::numeric_limits<float>::infinity();
     SE3 T_prev = T;
     bool converged = false;
@@ -221,7 +232,9 @@ SparseAlignStats SparseImageAlign::align(const vision::ImagePyramid& ref, const 
       Eigen::Matrix<float, 6, 1> b;
       int n_valid = 0;
       float rms = 0.0f;
-      const float cost = linearise(cur_img, p_ref, level, R, t, robust_c, &H, &b, &n_valid, &rms);
+      const int m = evaluate(cur_img, p_ref, level, R, t);
+      if (it == 0) robust_c = std::max(config_.min_robust_c, config_.robust_scale * medianRms(m));
+      const float cost = accumulate(m, robust_c, &H, &b, &n_valid, &rms);
       ++stats.iterations;
       if (n_valid < 6) break;
       if (cost > prev_cost) {  // the last step made things worse: undo it and stop this level
@@ -254,7 +267,9 @@ bool SparseImageAlign::referenceJacobian(const vision::ImagePyramid& ref, std::s
                                          int level, int i, int k, Eigen::Matrix<float, 1, 6>* J) {
   precompute(ref.level(level), p_ref, level);
   if (!visible_[static_cast<std::size_t>(i)]) return false;
-  *J = jac_[static_cast<std::size_t>(i)].row(k);
+  const auto ii = static_cast<std::size_t>(i);
+  const float* gx = &grad_[ii * 2 * kPatchArea];
+  *J = gx[k] * jac_proj_[ii].row(0) + gx[kPatchArea + k] * jac_proj_[ii].row(1);
   return true;
 }
 
