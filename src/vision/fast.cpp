@@ -10,41 +10,16 @@
 namespace flyvo::vision {
 namespace {
 
-// Bresenham circle of radius 3, clockwise from the top.
-constexpr int kCircleX[16] = {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1};
-constexpr int kCircleY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3};
-
 // Margin (level pixels) kept free of corners: the score window needs 5, and the patches the
 // tracker later cuts around a feature need a little more.
 constexpr int kBorder = 8;
-
-bool hasNineContiguous(std::uint32_t mask16) {
-  std::uint32_t m = mask16 | (mask16 << 16);  // unroll the circle so arcs may wrap
-  std::uint32_t run = m;
-  for (int k = 1; k < 9; ++k) run &= m >> k;
-  return run != 0;
-}
 
 }  // namespace
 
 bool isFast9Corner(const ImageView8& img, int x, int y, int threshold) {
   const std::uint8_t* c = img.data + y * img.stride + x;
-  const int hi = c[0] + threshold;
-  const int lo = c[0] - threshold;
-  const std::ptrdiff_t s = img.stride;
-  // Any arc of 9 covers at least two of the four compass pixels.
-  const int p0 = c[-3 * s], p4 = c[3], p8 = c[3 * s], p12 = c[-3];
-  const int n_bright = (p0 > hi) + (p4 > hi) + (p8 > hi) + (p12 > hi);
-  const int n_dark = (p0 < lo) + (p4 < lo) + (p8 < lo) + (p12 < lo);
-  if (n_bright < 2 && n_dark < 2) return false;
-  std::uint32_t bright = 0;
-  std::uint32_t dark = 0;
-  for (int i = 0; i < 16; ++i) {
-    const int p = c[kCircleY[i] * s + kCircleX[i]];
-    bright |= static_cast<std::uint32_t>(p > hi) << i;
-    dark |= static_cast<std::uint32_t>(p < lo) << i;
-  }
-  return (n_bright >= 2 && hasNineContiguous(bright)) || (n_dark >= 2 && hasNineContiguous(dark));
+  // The vector test reads one pixel beyond the circle on the right.
+  return x + 4 < img.width ? fast9SegmentTest(c, img.stride, threshold) : scalar::fast9SegmentTest(c, img.stride, threshold);
 }
 
 float shiTomasiScore(const ImageView8& img, int x, int y) {

@@ -14,6 +14,21 @@
 
 namespace flyvo::vision {
 
+namespace {
+// FAST's Bresenham circle of radius 3, clockwise from the top.
+constexpr int kFastCircleX[16] = {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1};
+constexpr int kFastCircleY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3};
+
+// True when the 16-bit circle mask (bit i = circle pixel i) holds 9 contiguous set bits.
+constexpr bool hasNineContiguous(std::uint32_t mask16) {
+  const std::uint32_t m = mask16 | (mask16 << 16);  // unroll the circle so arcs may wrap
+  std::uint32_t run = m & (m >> 1);  // runs of 2 start here
+  run &= run >> 2;                   // of 4
+  run &= run >> 4;                   // of 8
+  return (run & (m >> 8)) != 0;      // of 9
+}
+}  // namespace
+
 const char* simdPathName() {
 #if defined(FLYVO_SIMD_NEON)
   return "neon";
@@ -155,6 +170,19 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
   return k;
 }
 
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {
+  const int hi = centre[0] + threshold;
+  const int lo = centre[0] - threshold;
+  std::uint32_t bright = 0;
+  std::uint32_t dark = 0;
+  for (int i = 0; i < 16; ++i) {
+    const int p = centre[kFastCircleY[i] * stride + kFastCircleX[i]];
+    bright |= static_cast<std::uint32_t>(p > hi) << i;
+    dark |= static_cast<std::uint32_t>(p < lo) << i;
+  }
+  return hasNineContiguous(bright) || hasNineContiguous(dark);
+}
+
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
                                  const float* tmpl, const float* grad, float bias) {
   // Each image row is interpolated horizontally once and serves two output rows.
@@ -194,6 +222,29 @@ DirectionalGradient directionalGradient(const float* gx, const float* gy, int n,
 
 #if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
 namespace {
+// The SIMD segment test loads 8 pixels (x - 3 .. x + 4) of each circle row and keeps, in the
+// low half, rows -3, -2, -1 where they cross the circle (lanes 0..6 = dx -3..3) plus (3, 0)
+// in lane 7; in the high half rows 3, 2, 1 the same way plus (-3, 0) in lane 7. Lane k holds
+// circle pixel kFastLaneCircle[k]: the top arc in order, the bottom one mirrored.
+constexpr int kFastLaneCircle[16] = {13, 14, 15, 0, 1, 2, 3, 4, 11, 10, 9, 8, 7, 6, 5, 12};
+
+// One bit per 16-bit lane mask: whether its circle pixels hold a 9-arc. 8 KB, built by the
+// compiler, so the test needs no reordering of the lanes into circle order.
+struct NineArcTable {
+  std::uint64_t bits[1024] = {};
+  bool has(unsigned lane_mask) const { return ((bits[lane_mask >> 6] >> (lane_mask & 63u)) & 1u) != 0; }
+};
+constexpr NineArcTable makeNineArcTable() {
+  NineArcTable t;
+  for (std::uint32_t m = 0; m < 65536; ++m) {
+    std::uint32_t circle = 0;
+    for (int k = 0; k < 16; ++k) circle |= ((m >> k) & 1u) << kFastLaneCircle[k];
+    if (hasNineContiguous(circle)) t.bits[m >> 6] |= std::uint64_t{1} << (m & 63u);
+  }
+  return t;
+}
+constexpr NineArcTable kNineArc = makeNineArcTable();
+
 // The horizontal tap pairs of four bilinear samples with top-left pixels (xs[i], ys[i]):
 // pairs[i] = row ys[i], pairs[4 + i] = the row below. Neither SSE2 nor NEON gathers bytes;
 // two 16-bit loads a sample are half the loads of byte-wise taps, and the vector unit splits
@@ -413,14 +464,14 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
     const __m128i hi = _mm_adds_epu8(v, t);
     const __m128i lo = _mm_subs_epu8(v, t);
     const __m128i up = load(c - 3 * stride), down = load(c + 3 * stride), left = load(c - 3), right = load(c + 3);
-    // 0xff where the pixel is NOT brighter than hi (p - hi saturates to 0), resp. not darker.
-    const auto notAbove = [&](__m128i p) { return _mm_cmpeq_epi8(_mm_subs_epu8(p, hi), zero); };
-    const auto notBelow = [&](__m128i p) { return _mm_cmpeq_epi8(_mm_subs_epu8(lo, p), zero); };
-    const __m128i no_bright = _mm_or_si128(_mm_and_si128(notAbove(up), notAbove(down)),
-                                           _mm_and_si128(notAbove(right), notAbove(left)));
-    const __m128i no_dark = _mm_or_si128(_mm_and_si128(notBelow(up), notBelow(down)),
-                                         _mm_and_si128(notBelow(right), notBelow(left)));
-    auto mask = static_cast<unsigned>(_mm_movemask_epi8(_mm_and_si128(no_bright, no_dark))) ^ 0xffffu;
+    // (up or down brighter) and (right or left brighter) is min(max(up, down), max(right, left))
+    // brighter; the dark pair likewise with min and max swapped. p - hi saturates to 0 unless
+    // p > hi.
+    const __m128i bright_floor = _mm_min_epu8(_mm_max_epu8(up, down), _mm_max_epu8(right, left));
+    const __m128i dark_ceil = _mm_max_epu8(_mm_min_epu8(up, down), _mm_min_epu8(right, left));
+    const __m128i neither =
+        _mm_cmpeq_epi8(_mm_or_si128(_mm_subs_epu8(bright_floor, hi), _mm_subs_epu8(lo, dark_ceil)), zero);
+    auto mask = static_cast<unsigned>(_mm_movemask_epi8(neither)) ^ 0xffffu;
     while (mask != 0) {
       out[k++] = i + std::countr_zero(mask);
       mask &= mask - 1;
@@ -432,6 +483,31 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
     k += m;
   }
   return k;
+}
+
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {
+  if (threshold < 0) return scalar::fast9SegmentTest(centre, stride, threshold);
+  const auto row = [&](int dy) { return _mm_loadl_epi64(reinterpret_cast<const __m128i*>(centre + dy * stride - 3)); };
+  const auto lanes = [](long long bytes) { return _mm_set1_epi64x(bytes); };
+  const __m128i r0 = row(0);
+  const __m128i outer = _mm_and_si128(_mm_unpacklo_epi64(row(-3), row(3)), lanes(0x000000ffffff0000));
+  const __m128i mid = _mm_and_si128(_mm_unpacklo_epi64(row(-2), row(2)), lanes(0x0000ff000000ff00));
+  const __m128i inner = _mm_and_si128(_mm_unpacklo_epi64(row(-1), row(1)), lanes(0x00ff0000000000ff));
+  // Byte 6 of row 0 (dx = 3) to lane 7, byte 0 (dx = -3) to lane 15.
+  const __m128i side = _mm_and_si128(_mm_unpacklo_epi64(_mm_slli_epi64(r0, 8), _mm_slli_epi64(r0, 56)),
+                                     lanes(static_cast<long long>(0xff00000000000000ull)));
+  const __m128i circle = _mm_or_si128(_mm_or_si128(outer, mid), _mm_or_si128(inner, side));
+  // The centre (byte 3 of row 0) in every lane; saturated bounds admit no pixel where
+  // centre + threshold > 255 or centre - threshold < 0, as the integer test.
+  __m128i c = _mm_unpacklo_epi8(r0, r0);
+  c = _mm_shuffle_epi32(_mm_shufflelo_epi16(c, _MM_SHUFFLE(3, 3, 3, 3)), 0);
+  const __m128i t = _mm_set1_epi8(static_cast<char>(static_cast<std::uint8_t>(std::min(threshold, 255))));
+  const __m128i hi = _mm_adds_epu8(c, t);
+  const __m128i lo = _mm_subs_epu8(c, t);
+  const __m128i zero = _mm_setzero_si128();
+  const auto bright = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(circle, hi), zero))) ^ 0xffffu;
+  const auto dark = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(lo, circle), zero))) ^ 0xffffu;
+  return kNineArc.has(bright) || kNineArc.has(dark);
 }
 
 #elif defined(FLYVO_SIMD_NEON)
@@ -592,10 +668,9 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
     const uint8x16_t lo = vqsubq_u8(v, t);
     const uint8x16_t up = vld1q_u8(c - 3 * stride), down = vld1q_u8(c + 3 * stride);
     const uint8x16_t left = vld1q_u8(c - 3), right = vld1q_u8(c + 3);
-    const uint8x16_t bright = vandq_u8(vorrq_u8(vcgtq_u8(up, hi), vcgtq_u8(down, hi)),
-                                       vorrq_u8(vcgtq_u8(right, hi), vcgtq_u8(left, hi)));
-    const uint8x16_t dark = vandq_u8(vorrq_u8(vcltq_u8(up, lo), vcltq_u8(down, lo)),
-                                     vorrq_u8(vcltq_u8(right, lo), vcltq_u8(left, lo)));
+    // As on SSE2: a bright pair is min(max(up, down), max(right, left)) brighter.
+    const uint8x16_t bright = vcgtq_u8(vminq_u8(vmaxq_u8(up, down), vmaxq_u8(right, left)), hi);
+    const uint8x16_t dark = vcltq_u8(vmaxq_u8(vminq_u8(up, down), vminq_u8(right, left)), lo);
     // One nibble per pixel (NEON has no movemask).
     const uint8x8_t nib = vshrn_n_u16(vreinterpretq_u16_u8(vorrq_u8(bright, dark)), 4);
     std::uint64_t bits = vget_lane_u64(vreinterpret_u64_u8(nib), 0);
@@ -611,6 +686,29 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
     k += m;
   }
   return k;
+}
+
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {
+  if (threshold < 0) return scalar::fast9SegmentTest(centre, stride, threshold);
+  const auto row = [&](int dy) { return vld1_u8(centre + dy * stride - 3); };
+  const auto lanes = [](std::uint64_t bytes) { return vcreate_u8(bytes); };
+  const uint8x8_t r0 = row(0);
+  // The lane layout of the SSE2 version: the masks cover lanes 0..6, the shifted row 0 fills lane 7.
+  const auto half = [&](int outer, int mid, int inner, uint8x8_t side) {
+    return vbsl_u8(lanes(0x000000ffffff0000), row(outer),
+                   vbsl_u8(lanes(0x0000ff000000ff00), row(mid), vbsl_u8(lanes(0x00ff0000000000ff), row(inner), side)));
+  };
+  const uint8x8_t r0_x3 = vreinterpret_u8_u64(vshl_n_u64(vreinterpret_u64_u8(r0), 8));    // dx = 3 in lane 7
+  const uint8x8_t r0_xm3 = vreinterpret_u8_u64(vshl_n_u64(vreinterpret_u64_u8(r0), 56));  // dx = -3 in lane 7
+  const uint8x16_t circle = vcombine_u8(half(-3, -2, -1, r0_x3), half(3, 2, 1, r0_xm3));
+  const uint8x16_t c = vdupq_lane_u8(r0, 3);
+  const uint8x16_t t = vdupq_n_u8(static_cast<std::uint8_t>(std::min(threshold, 255)));
+  const uint8x16_t weights = {1, 2, 4, 8, 16, 32, 64, 128, 1, 2, 4, 8, 16, 32, 64, 128};
+  const auto bits = [&](uint8x16_t m) {
+    const uint8x16_t w = vandq_u8(m, weights);
+    return static_cast<unsigned>(vaddv_u8(vget_low_u8(w))) | (static_cast<unsigned>(vaddv_u8(vget_high_u8(w))) << 8);
+  };
+  return kNineArc.has(bits(vcgtq_u8(circle, vqaddq_u8(c, t)))) || kNineArc.has(bits(vcltq_u8(circle, vqsubq_u8(c, t))));
 }
 
 #endif
@@ -768,6 +866,9 @@ GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t strid
 }
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out) {
   return scalar::fastPretest(centre, stride, n, threshold, out);
+}
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {
+  return scalar::fast9SegmentTest(centre, stride, threshold);
 }
 
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,

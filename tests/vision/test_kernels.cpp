@@ -185,6 +185,86 @@ TEST(SimdKernels, FastPretestKeepsEveryCornerAndDropsMostPixels) {
   EXPECT_LT(passed, pixels / 4) << "the pretest kept " << passed << " of " << pixels << " pixels";
 }
 
+// FAST-9 by its definition, written for reading rather than speed: some start on the circle
+// from which 9 pixels in a row (wrapping) are all brighter, or all darker.
+bool referenceFast9(const std::uint8_t* c, std::ptrdiff_t stride, int threshold) {
+  static constexpr int kX[16] = {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1};
+  static constexpr int kY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3};
+  for (const int sign : {1, -1}) {
+    for (int start = 0; start < 16; ++start) {
+      int run = 0;
+      while (run < 9) {
+        const int i = (start + run) % 16;
+        const int d = c[kY[i] * stride + kX[i]] - c[0];
+        if (!(sign * d > threshold)) break;
+        ++run;
+      }
+      if (run == 9) return true;
+    }
+  }
+  return false;
+}
+
+// Every pixel with the margin the SIMD test needs (3, and 4 on the right), several thresholds:
+// the scalar test and the SIMD test against the reference. Counts the corners in *corners.
+void expectFast9Agrees(const TestImage& img, const std::vector<int>& thresholds, const std::string& what, long* corners) {
+  *corners = 0;
+  for (const int threshold : thresholds) {
+    for (int y = 3; y < img.height - 3; ++y) {
+      for (int x = 3; x < img.width - 4; ++x) {
+        const std::uint8_t* c = img.at(x, y);
+        const bool ref = referenceFast9(c, img.stride, threshold);
+        ASSERT_EQ(scalar::fast9SegmentTest(c, img.stride, threshold), ref)
+            << what << " scalar at " << x << "," << y << " threshold " << threshold;
+        ASSERT_EQ(fast9SegmentTest(c, img.stride, threshold), ref)
+            << what << " " << simdPathName() << " at " << x << "," << y << " threshold " << threshold;
+        *corners += ref ? 1 : 0;
+      }
+    }
+  }
+}
+
+// Pixels drawn from {128 +- 20 +- {0, 1}, 128}: with threshold 20 most circle pixels sit at or
+// next to a bound, so the strict comparisons and the arcs of exactly 8, 9 and 16 all occur.
+TestImage boundaryImage(int width, int height, std::uint32_t seed) {
+  TestImage img = randomImage(width, height, seed);
+  const std::uint8_t levels[] = {107, 108, 109, 128, 147, 148, 149};
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> pick(0, 6);
+  for (std::uint8_t& p : img.pixels) p = levels[pick(rng)];
+  for (int y = 0; y < height; y += 2) {  // a centre of 128 on every other row
+    for (int x = 0; x < width; x += 2) img.pixels[static_cast<std::size_t>(y * img.stride + x)] = 128;
+  }
+  return img;
+}
+
+TEST(SimdKernels, Fast9SegmentTestMatchesTheDefinitionOnEveryPixel) {
+  // Uniform noise: corners are rare but exist at low thresholds; a negative threshold takes
+  // the scalar fallback, 255 and above admit nothing.
+  long corners = 0;
+  expectFast9Agrees(randomImage(97, 61, 41), {-3, 0, 1, 5, 20, 60, 254, 255, 300}, "random", &corners);
+  EXPECT_GT(corners, 100);
+  // Few grey levels around the bounds, and blocky images with long arcs.
+  expectFast9Agrees(boundaryImage(120, 80, 42), {19, 20, 21}, "boundary", &corners);
+  EXPECT_GT(corners, 200);
+  TestImage blocks = randomImage(160, 120, 43);
+  std::mt19937 rng(44);
+  std::uniform_int_distribution<int> grey(0, 255);
+  for (int by = 0; by < 120; by += 6) {
+    for (int bx = 0; bx < 160; bx += 5) {
+      const auto g = static_cast<std::uint8_t>(grey(rng));
+      for (int y = by; y < std::min(by + 6, 120); ++y)
+        for (int x = bx; x < std::min(bx + 5, 160); ++x) blocks.pixels[static_cast<std::size_t>(y * blocks.stride + x)] = g;
+    }
+  }
+  expectFast9Agrees(blocks, {1, 20, 60}, "blocks", &corners);
+  EXPECT_GT(corners, 1000);
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectFast9Agrees(img, {10, 20, 40}, "kitti 000000", &corners);
+  EXPECT_GT(corners, 1000);
+}
+
 void expectGradientSumsAgree(const TestImage& img, std::uint32_t seed, int n_positions, const std::string& what) {
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> px(1, img.width - 9), py(1, img.height - 9);

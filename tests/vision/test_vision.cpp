@@ -362,6 +362,37 @@ TEST_F(DetectorTest, ShiTomasiScoreEqualsTheFloatSumExactly) {
     for (int x = 5; x < 59; ++x) ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
 }
 
+// isFast9Corner (the vector segment test inside the image, the scalar one at its right edge)
+// against FAST-9 by its definition on every pixel of the rendered ground and its pyramid.
+TEST_F(DetectorTest, SegmentTestIsFast9OnEveryPixel) {
+  constexpr int kX[16] = {0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3, -3, -3, -2, -1};
+  constexpr int kY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -3};
+  long corners = 0;
+  for (int level = 0; level < pyr_.levels(); ++level) {
+    const ImageView8 img = pyr_.level(level);
+    for (const int threshold : {5, 20, 40}) {
+      for (int y = 3; y < img.height - 3; ++y) {
+        for (int x = 3; x < img.width - 3; ++x) {
+          bool ref = false;
+          for (int start = 0; start < 16 && !ref; ++start) {
+            int bright = 0, dark = 0;
+            for (int k = 0; k < 9; ++k) {
+              const int i = (start + k) % 16;
+              const int d = img.at(x + kX[i], y + kY[i]) - img.at(x, y);
+              bright += d > threshold ? 1 : 0;
+              dark += d < -threshold ? 1 : 0;
+            }
+            ref = bright == 9 || dark == 9;
+          }
+          ASSERT_EQ(isFast9Corner(img, x, y, threshold), ref) << "level " << level << " at " << x << "," << y;
+          corners += ref ? 1 : 0;
+        }
+      }
+    }
+  }
+  EXPECT_GT(corners, 1000);
+}
+
 // The detector (vector pretest, then the full test on the survivors) against a plain scan
 // of every pixel with the full test and the float score: the same corners, in the same order.
 TEST_F(DetectorTest, SameCornersAsAPlainScan) {

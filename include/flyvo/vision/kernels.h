@@ -113,6 +113,13 @@ GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t strid
 // to out (room for n), in increasing order, and returns their count. Needs a 3-pixel margin.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
 
+// FAST-9's full segment test at centre: true when 9 contiguous pixels of the radius-3
+// Bresenham circle are all brighter than centre + threshold or all darker than
+// centre - threshold (integer comparisons, no saturation). Needs a 3-pixel margin and, for
+// the SIMD version, which reads 8 bytes from x - 3 on each of the 7 rows, a 4th pixel on the
+// right.
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold);
+
 // 8x8 samples at fraction (fx, fy) of the top-left pixel, interpolated along rows first:
 // h = p0 + fx (p1 - p0) on each row, then h_r + fy (h_{r+1} - h_r); and the 1-D moments
 // against tmpl/grad. Reads a 9x9 block.
@@ -141,6 +148,9 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
 GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride);
 // Sixteen pixels per step, the rest with the scalar code.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
+// The 16 circle pixels in one vector (7 row loads, lanes picked by masks), two compares and a
+// table of the 9-arc masks; a negative threshold runs the scalar code.
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold);
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
                                  const float* tmpl, const float* grad, float bias);
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
