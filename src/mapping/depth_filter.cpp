@@ -41,17 +41,25 @@ Eigen::Vector2d fromLevel(const Eigen::Vector2d& pxl, int level) {
 // `depth` along the seed's ray, through the full camera model so distorted images warp
 // correctly; the offset rays were unprojected when the seed was made.
 // vision::affineWarpPinhole is the pinhole-only shortcut of the same idea.
-bool affineWarp(const CameraModel& cam, const Seed& seed, double depth, const SE3& T_cur_ref, double half_px,
+bool affineWarp(const vision::CameraF& cam, const Seed& seed, double depth, const SE3& T_cur_ref, double half_px,
                 Eigen::Matrix2d* A_cur_ref) {
   const Eigen::Vector3d p_ref = seed.f_ref * depth;
-  Eigen::Vector2d c;
-  if (!cam.project(T_cur_ref * p_ref, &c)) return false;
+  Eigen::Vector2f c;
+  if (!cam.project((T_cur_ref * p_ref).cast<float>(), &c)) return false;
   for (int axis = 0; axis < 2; ++axis) {
     const Eigen::Vector3d p = (axis == 0 ? seed.n_right : seed.n_down) * p_ref.z();
-    Eigen::Vector2d uv;
-    if (!cam.project(T_cur_ref * p, &uv)) return false;
-    A_cur_ref->col(axis) = (uv - c) / half_px;
+    Eigen::Vector2f uv;
+    if (!cam.project((T_cur_ref * p).cast<float>(), &uv)) return false;
+    A_cur_ref->col(axis) = (uv - c).cast<double>() / half_px;
   }
+  return true;
+}
+
+// Level-0 pixel of the z = 1 plane point n, through the float camera.
+bool projectPlane(const vision::CameraF& cam, const Eigen::Vector2d& n, Eigen::Vector2d* px) {
+  Eigen::Vector2f uv;
+  if (!cam.project(Eigen::Vector3f(static_cast<float>(n.x()), static_cast<float>(n.y()), 1.0f), &uv)) return false;
+  *px = uv.cast<double>();
   return true;
 }
 
@@ -84,6 +92,37 @@ bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level
   t->A_ref_cur = A_ref_cur;
   t->level = level;
   return true;
+}
+
+// Residual (level-0 px) below which unprojectNear accepts its point: float projection
+// rounds to ~1e-4 px at the image edge, and the match itself is good to ~0.03 px.
+constexpr float kUnprojectTolPx = 2e-3f;
+
+// The bearing seen at level-0 pixel px, by Newton on the float projection from n, a point of
+// the z = 1 plane near the answer (the search segment at the match's fraction: a few steps
+// instead of CameraModel's iteration from the distorted point). Falls back to
+// CameraModel::unproject when the steps do not converge.
+bool unprojectNear(const vision::CameraF& cam_f, const CameraModel& cam, const Eigen::Vector2d& px, Eigen::Vector2d n,
+                   Eigen::Vector3d* bearing) {
+  const Eigen::Vector2f target = px.cast<float>();
+  for (int it = 0; it < 4; ++it) {
+    Eigen::Vector2f uv;
+    Eigen::Matrix<float, 2, 3> J_uv_p;
+    if (!cam_f.projectWithJacobian(Eigen::Vector3f(static_cast<float>(n.x()), static_cast<float>(n.y()), 1.0f), &uv,
+                                   &J_uv_p)) {
+      break;
+    }
+    const Eigen::Vector2f e = target - uv;
+    if (e.squaredNorm() < kUnprojectTolPx * kUnprojectTolPx) {
+      *bearing = Eigen::Vector3d(n.x(), n.y(), 1.0).normalized();
+      return true;
+    }
+    // On the z = 1 plane d(uv)/d(n) is the left block of d(uv)/d(p).
+    const Eigen::Matrix2f J_uv_n = J_uv_p.leftCols<2>();
+    if (!(std::abs(J_uv_n.determinant()) > 1e-6f)) break;
+    n += (J_uv_n.inverse() * e).cast<double>();
+  }
+  return cam.unproject(px, bearing);
 }
 
 // Depth of the reference ray at the point closest to both rays, least squares on
@@ -151,7 +190,10 @@ Result<DepthFilter> DepthFilter::create(const DepthFilterConfig& config, const C
 }
 
 DepthFilter::DepthFilter(const DepthFilterConfig& config, const CameraModel& camera)
-    : config_(config), camera_(camera), px_error_angle_(pixelErrorAngle(camera, config.pixel_noise)) {
+    : config_(config),
+      camera_(camera),
+      camera_f_(vision::CameraF::fromModel(camera)),
+      px_error_angle_(pixelErrorAngle(camera, config.pixel_noise)) {
   const auto n = static_cast<std::size_t>(config_.capacity);
   slots_.resize(n);
   templates_.resize(n);
@@ -296,22 +338,21 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   const Eigen::Vector3d p_est = T_cur_ref * (seed.f_ref * depth_est);
   if (pA.z() <= 1e-6 || pB.z() <= 1e-6 || p_est.z() <= 1e-6) return SearchResult::kNotVisible;
   Eigen::Vector2d px_est;
-  if (!camera_.project(p_est, &px_est) || !camera_.isInFrame(px_est)) return SearchResult::kNotVisible;
+  if (!projectPlane(camera_f_, p_est.head<2>() / p_est.z(), &px_est) || !camera_.isInFrame(px_est)) {
+    return SearchResult::kNotVisible;
+  }
   // The segment runs on the z = 1 plane; every sample is a point of it projected through the
   // camera, so a distorted (curved) epipolar line is followed.
   const Eigen::Vector2d nA = pA.head<2>() / pA.z();
   const Eigen::Vector2d nB = pB.head<2>() / pB.z();
   Eigen::Vector2d pxA, pxB;
-  if (!camera_.project(Eigen::Vector3d(nA.x(), nA.y(), 1.0), &pxA) ||
-      !camera_.project(Eigen::Vector3d(nB.x(), nB.y(), 1.0), &pxB)) {
-    return SearchResult::kNotVisible;
-  }
+  if (!projectPlane(camera_f_, nA, &pxA) || !projectPlane(camera_f_, nB, &pxB)) return SearchResult::kNotVisible;
   const double length0 = (pxB - pxA).norm();
   if (length0 > config_.max_epipolar_length_px) return SearchResult::kTooLong;
 
   Eigen::Matrix2d A_cur_ref;
   const double half_px = kHalfPatchPx * static_cast<double>(1 << seed.level);
-  if (!affineWarp(camera_, seed, depth_est, T_cur_ref, half_px, &A_cur_ref)) return SearchResult::kWarpFailed;
+  if (!affineWarp(camera_f_, seed, depth_est, T_cur_ref, half_px, &A_cur_ref)) return SearchResult::kWarpFailed;
   // A_cur_ref above maps ref level-0 offsets; per ref-level pixel it is scaled by 2^level.
   const int max_level = std::min(config_.max_search_level, static_cast<int>(pyramid.size()) - 1);
   if (max_level < 0) return SearchResult::kNotVisible;
@@ -343,7 +384,7 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   if (!straight) {
     Eigen::Vector2d px_mid;
     const Eigen::Vector2d n_mid = 0.5 * (nA + nB);
-    straight = camera_.project(Eigen::Vector3d(n_mid.x(), n_mid.y(), 1.0), &px_mid) &&
+    straight = projectPlane(camera_f_, n_mid, &px_mid) &&
                (px_mid - 0.5 * (pxA + pxB)).squaredNorm() < kStraightEpipolarPx * kStraightEpipolarPx;
   }
   const Eigen::Vector2d step_px = (pxB - pxA) / static_cast<double>(n_steps);
@@ -352,8 +393,7 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
       *px0 = pxA + static_cast<double>(i) * step_px;
       return true;
     }
-    const Eigen::Vector2d n = nA + static_cast<double>(i) * step;
-    return camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), px0);
+    return projectPlane(camera_f_, nA + static_cast<double>(i) * step, px0);
   };
 
   std::int64_t best = std::numeric_limits<std::int64_t>::max();
@@ -443,8 +483,14 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
 
   match->search_level = level;
   match->px_cur = fromLevel(u, level);
+  // The match lies on the segment (the refinement runs along it): its fraction of the way
+  // from pxA to pxB starts the unprojection.
+  const Eigen::Vector2d chord = pxB - pxA;
+  const double along = chord.squaredNorm() > 1e-12 ? (match->px_cur - pxA).dot(chord) / chord.squaredNorm() : 0.0;
   Eigen::Vector3d f_cur;
-  if (!camera_.unproject(match->px_cur, &f_cur)) return SearchResult::kTriangulationFailed;
+  if (!unprojectNear(camera_f_, camera_, match->px_cur, nA + along * (nB - nA), &f_cur)) {
+    return SearchResult::kTriangulationFailed;
+  }
   if (!triangulateDepth(T_cur_ref, seed.f_ref, f_cur.normalized(), &match->depth)) {
     return SearchResult::kTriangulationFailed;
   }

@@ -24,6 +24,7 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
+#include "flyvo/vision/camera_f.h"
 
 namespace flyvo::mapping {
 
@@ -267,6 +268,9 @@ class DepthFilter {
 
   DepthFilterConfig config_;
   CameraModel camera_;
+  // The same camera in float, for the projections of every search (the segment ends, the
+  // warp's three points): level-0 pixels to ~1e-4 px, far below the search step.
+  vision::CameraF camera_f_;
   double px_error_angle_ = 0.0;
   std::vector<Seed> slots_;             // capacity entries, never resized after create()
   std::vector<SearchTemplate> templates_;  // one per slot
