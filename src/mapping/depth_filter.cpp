@@ -74,6 +74,7 @@ bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level
   // integer sums are exact and vectorise; the float template serves the sub-pixel step.
   std::int32_t sum_ref = 0;
   std::int32_t sumsq_ref = 0;
+  double sum_tmpl = 0.0, sum_tmpl_gx = 0.0, sum_tmpl_gy = 0.0;
   for (int r = 0; r < kPatch; ++r) {
     for (int c = 0; c < kPatch; ++c) {
       const float* b = border.data() + (r + 1) * kBorderPatch + (c + 1);
@@ -85,10 +86,16 @@ bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level
       t->tmpl8[k] = static_cast<std::uint8_t>(q);
       sum_ref += q;
       sumsq_ref += q * q;
+      sum_tmpl += static_cast<double>(t->tmpl[k]);
+      sum_tmpl_gx += static_cast<double>(t->tmpl[k]) * static_cast<double>(t->gx[k]);
+      sum_tmpl_gy += static_cast<double>(t->tmpl[k]) * static_cast<double>(t->gy[k]);
     }
   }
   t->sum_ref = sum_ref;
   t->sumsq_ref = sumsq_ref;
+  t->sum_tmpl = sum_tmpl;
+  t->sum_tmpl_gx = sum_tmpl_gx;
+  t->sum_tmpl_gy = sum_tmpl_gy;
   t->A_ref_cur = A_ref_cur;
   t->level = level;
   return true;
@@ -452,6 +459,13 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   const double h00 = static_cast<double>(dg.gg), h01 = static_cast<double>(dg.g);
   const double det = h00 * kPatchArea - h01 * h01;
   if (!(det > 1e-6)) return SearchResult::kRefineFailed;  // no texture along the line
+  // The residual moments sum (I - T - bias) grad and sum (I - T - bias) split into the image's
+  // sums, which vision::blockSums8x8 gives for every fraction of one integer cell, and the
+  // template's, fixed for the search: iterations on the same cell read no pixels.
+  const double sum_tmpl_grad = t.sum_tmpl_gx * static_cast<double>(static_cast<float>(dir.x())) +
+                               t.sum_tmpl_gy * static_cast<double>(static_cast<float>(dir.y()));
+  vision::BlockSums8 cell;
+  int cell_x = std::numeric_limits<int>::min(), cell_y = 0;
   const Eigen::Vector2d start(best_x0 + kPatchHalf, best_y0 + kPatchHalf);
   Eigen::Vector2d u = start;
   double bias = static_cast<double>(best_sum_cur - sum_ref) / kPatchArea;
@@ -463,12 +477,22 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
         !vision::isInsideForInterpolation(img, u0 + kPatch - 1, v0 + kPatch - 1)) {
       return SearchResult::kRefineFailed;
     }
-    // The patch is axis-aligned, so all 64 samples share one set of bilinear weights.
     const int xi = static_cast<int>(u0), yi = static_cast<int>(v0);  // u0, v0 >= 0 (checked)
-    const vision::AlignMoments1D mom =
-        vision::alignMoments1D8x8(img.row(yi) + xi, img.stride, u0 - static_cast<float>(xi),
-                                  v0 - static_cast<float>(yi), t.tmpl.data(), grad.data(), static_cast<float>(bias));
-    const double jg = static_cast<double>(mom.g), je = static_cast<double>(mom.one);
+    if (xi != cell_x || yi != cell_y) {
+      cell = vision::blockSums8x8(img.row(yi) + xi, img.stride, grad.data());
+      cell_x = xi;
+      cell_y = yi;
+    }
+    const double fx = static_cast<double>(u0 - static_cast<float>(xi));
+    const double fy = static_cast<double>(v0 - static_cast<float>(yi));
+    const double w[4] = {(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy};
+    double sum_img_grad = 0.0, sum_img = 0.0;
+    for (int k = 0; k < 4; ++k) {
+      sum_img_grad += w[k] * static_cast<double>(cell.weighted[k]);
+      sum_img += w[k] * static_cast<double>(cell.plain[k]);
+    }
+    const double jg = sum_img_grad - sum_tmpl_grad - bias * h01;
+    const double je = sum_img - t.sum_tmpl - bias * kPatchArea;
     const double d_t = (kPatchArea * jg - h01 * je) / det;
     const double d_b = (h00 * je - h01 * jg) / det;
     u -= d_t * dir;

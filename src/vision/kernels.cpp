@@ -218,6 +218,23 @@ DirectionalGradient directionalGradient(const float* gx, const float* gy, int n,
   return s;
 }
 
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w) {
+  BlockSums8 s;
+  for (int a = 0; a < 2; ++a) {
+    for (int b = 0; b < 2; ++b) {
+      for (int r = 0; r < 8; ++r) {
+        const std::uint8_t* p = top_left + (r + a) * stride + b;
+        for (int c = 0; c < 8; ++c) {
+          const auto v = static_cast<float>(p[c]);
+          s.weighted[2 * a + b] += v * w[r * 8 + c];
+          s.plain[2 * a + b] += v;
+        }
+      }
+    }
+  }
+  return s;
+}
+
 }  // namespace scalar
 
 #if defined(FLYVO_SIMD_SSE2) || defined(FLYVO_SIMD_NEON)
@@ -292,6 +309,16 @@ inline std::int32_t horizontalSum(__m128i v) {
   alignas(16) std::int32_t l[4];
   _mm_store_si128(reinterpret_cast<__m128i*>(l), v);
   return (l[0] + l[1]) + (l[2] + l[3]);
+}
+// Eight pixels as two float vectors, and their sum.
+inline void load8AsFloat(const std::uint8_t* p, F4* lo, F4* hi) {
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i v16 = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), zero);
+  *lo = _mm_cvtepi32_ps(_mm_unpacklo_epi16(v16, zero));
+  *hi = _mm_cvtepi32_ps(_mm_unpackhi_epi16(v16, zero));
+}
+inline int byteSum8(const std::uint8_t* p) {
+  return _mm_cvtsi128_si32(_mm_sad_epu8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), _mm_setzero_si128()));
 }
 inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
                         I4* t0, I4* t1, I4* b0, I4* b1) {
@@ -534,6 +561,12 @@ inline F4 load4AsFloat(const std::uint8_t* p) {
 inline float horizontalSum(F4 v) {
   return (vgetq_lane_f32(v, 0) + vgetq_lane_f32(v, 1)) + (vgetq_lane_f32(v, 2) + vgetq_lane_f32(v, 3));
 }
+inline void load8AsFloat(const std::uint8_t* p, F4* lo, F4* hi) {
+  const uint16x8_t v16 = vmovl_u8(vld1_u8(p));
+  *lo = vcvtq_f32_u32(vmovl_u16(vget_low_u16(v16)));
+  *hi = vcvtq_f32_u32(vmovl_u16(vget_high_u16(v16)));
+}
+inline int byteSum8(const std::uint8_t* p) { return vaddlv_u8(vld1_u8(p)); }
 inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
                         I4* t0, I4* t1, I4* b0, I4* b1) {
   alignas(16) std::uint16_t pairs[8];
@@ -837,6 +870,54 @@ DirectionalGradient directionalGradient(const float* gx, const float* gy, int n,
   return {horizontalSum(gg), horizontalSum(gs)};
 }
 
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w) {
+  // Image row j serves the windows of row offset 0 as their row j (weights row j) and those
+  // of offset 1 as their row j - 1: each row is converted once, and few vectors stay live.
+  const F4 zero = splat(0.0f);
+  F4 s00 = zero, s01 = zero, s10 = zero, s11 = zero;
+  F4 w_prev0 = zero, w_prev1 = zero;
+  int first = 0, middle = 0, last = 0;        // row sums of columns 0..7
+  int first1 = 0, middle1 = 0, last1 = 0;     // of columns 1..8
+  for (int j = 0; j <= 8; ++j) {
+    const std::uint8_t* q = top_left + j * stride;
+    F4 a0, a1, b0, b1;
+    load8AsFloat(q, &a0, &a1);
+    load8AsFloat(q + 1, &b0, &b1);
+    const int sa = byteSum8(q), sb = byteSum8(q + 1);
+    if (j == 0) {
+      first = sa;
+      first1 = sb;
+    } else if (j == 8) {
+      last = sa;
+      last1 = sb;
+    } else {
+      middle += sa;
+      middle1 += sb;
+    }
+    if (j > 0) {
+      s10 = add(s10, add(mul(a0, w_prev0), mul(a1, w_prev1)));
+      s11 = add(s11, add(mul(b0, w_prev0), mul(b1, w_prev1)));
+    }
+    if (j < 8) {
+      const F4 w0 = loadF(w + j * 8), w1 = loadF(w + j * 8 + 4);
+      s00 = add(s00, add(mul(a0, w0), mul(a1, w1)));
+      s01 = add(s01, add(mul(b0, w0), mul(b1, w1)));
+      w_prev0 = w0;
+      w_prev1 = w1;
+    }
+  }
+  BlockSums8 s;
+  s.weighted[0] = horizontalSum(s00);
+  s.weighted[1] = horizontalSum(s01);
+  s.weighted[2] = horizontalSum(s10);
+  s.weighted[3] = horizontalSum(s11);
+  s.plain[0] = static_cast<float>(first + middle);
+  s.plain[1] = static_cast<float>(first1 + middle1);
+  s.plain[2] = static_cast<float>(middle + last);
+  s.plain[3] = static_cast<float>(middle1 + last1);
+  return s;
+}
+
 #else
 
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out) {
@@ -877,6 +958,9 @@ AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t st
 }
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g) {
   return scalar::directionalGradient(gx, gy, n, dx, dy, g);
+}
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w) {
+  return scalar::blockSums8x8(top_left, stride, w);
 }
 
 #endif

@@ -428,6 +428,63 @@ void expectMoments1DAgree(const TestImage& img, std::uint32_t seed, const std::s
   }
 }
 
+// Block sums: SIMD against scalar (plain sums exactly), and the blend of the four windows at
+// a fraction against the 1-D moments computed there directly, the use the depth filter makes
+// of them: sum (I - T - b) g = blend(weighted) - sum T g - b sum g, sum (I - T - b) likewise.
+void expectBlockSumsAgree(const TestImage& img, std::uint32_t seed, const std::string& what) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> frac(0.0f, 1.0f), grad(-60.0f, 60.0f), grey(0.0f, 255.0f);
+  std::uniform_int_distribution<int> px(0, img.width - 9), py(0, img.height - 9);
+  for (int k = 0; k < 200; ++k) {
+    float tmpl[64], g[64];
+    double sum_tg = 0.0, sum_t = 0.0, sum_g = 0.0;
+    for (int i = 0; i < 64; ++i) {
+      tmpl[i] = grey(rng);
+      g[i] = grad(rng);
+      sum_tg += static_cast<double>(tmpl[i]) * static_cast<double>(g[i]);
+      sum_t += static_cast<double>(tmpl[i]);
+      sum_g += static_cast<double>(g[i]);
+    }
+    const std::uint8_t* p = img.at(px(rng), py(rng));
+    const std::string at = what + " block " + std::to_string(k);
+    const BlockSums8 a = scalar::blockSums8x8(p, img.stride, g);
+    const BlockSums8 b = blockSums8x8(p, img.stride, g);
+    for (int w = 0; w < 4; ++w) {
+      ASSERT_EQ(a.plain[w], b.plain[w]) << at << " window " << w;
+      ASSERT_NEAR(a.weighted[w], b.weighted[w], kMomentRelTol * 64.0f * 255.0f * 60.0f) << at << " window " << w;
+    }
+    const float bias = -20.0f + 40.0f * frac(rng);
+    const float fx = frac(rng), fy = frac(rng);
+    const double dx = fx, dy = fy;
+    const double wts[4] = {(1.0 - dx) * (1.0 - dy), dx * (1.0 - dy), (1.0 - dx) * dy, dx * dy};
+    double blend_g = 0.0, blend_one = 0.0;
+    for (int w = 0; w < 4; ++w) {
+      blend_g += wts[w] * static_cast<double>(b.weighted[w]);
+      blend_one += wts[w] * static_cast<double>(b.plain[w]);
+    }
+    const AlignMoments1D m = scalar::alignMoments1D8x8(p, img.stride, fx, fy, tmpl, g, bias);
+    const double b_d = bias;
+    ASSERT_NEAR(blend_g - sum_tg - b_d * sum_g, static_cast<double>(m.g), 1e-5 * 64.0 * 510.0 * 60.0) << at;
+    ASSERT_NEAR(blend_one - sum_t - b_d * 64.0, static_cast<double>(m.one), 1e-5 * 64.0 * 510.0) << at;
+  }
+}
+
+TEST(SimdKernels, BlockSumsMatchScalarAndGiveTheMomentsAtAnyFraction) {
+  expectBlockSumsAgree(randomImage(40, 30, 51), 52, "random");
+  const TestImage img = realImage();
+  ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
+  expectBlockSumsAgree(img, 53, "kitti 000000");
+  // The plain sums are the window sums: a constant block of 7 gives 64 * 7 in every window.
+  std::vector<std::uint8_t> flat(9 * 9, 7);
+  float ones[64];
+  std::fill(ones, ones + 64, 1.0f);
+  const BlockSums8 c = blockSums8x8(flat.data(), 9, ones);
+  for (int w = 0; w < 4; ++w) {
+    EXPECT_EQ(c.plain[w], 448.0f);
+    EXPECT_EQ(c.weighted[w], 448.0f);
+  }
+}
+
 TEST(SimdKernels, AlignMoments1DMatchScalar) {
   expectMoments1DAgree(randomImage(80, 64, 41), 42, "random");
   const TestImage real = realImage();

@@ -80,6 +80,10 @@ struct SearchTemplate {
   std::array<std::uint8_t, kArea> tmpl8{};  // rounded, for the integer ZMSSD scan
   std::int32_t sum_ref = 0;
   std::int32_t sumsq_ref = 0;
+  // Sums of tmpl, tmpl * gx and tmpl * gy: the template's share of the sub-pixel moments.
+  double sum_tmpl = 0.0;
+  double sum_tmpl_gx = 0.0;
+  double sum_tmpl_gy = 0.0;
 };
 
 struct DepthFilterConfig {

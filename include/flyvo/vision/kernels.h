@@ -80,6 +80,16 @@ struct GradientSums8 {
   std::int32_t yy = 0;  // sum dy^2
 };
 
+// Sums of the four 8x8 windows of a 9x9 block at offsets (a, b) in {0, 1}^2 (rows, columns),
+// index 2a + b: plain, and weighted by an 8x8 w (row-major). The bilinear 8x8 patch at
+// fraction (fx, fy) of the top-left pixel blends these windows by (1 - fx)(1 - fy),
+// fx (1 - fy), (1 - fx) fy and fx fy, so its sums against w follow at any fraction of the
+// cell: sub-pixel iterations that stay on one integer cell read its pixels once.
+struct BlockSums8 {
+  float weighted[4] = {};
+  float plain[4] = {};  // integers, exact in float
+};
+
 namespace scalar {
 
 void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
@@ -129,6 +139,9 @@ AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t st
 // Writes g (n entries) and returns its sums; n a multiple of 4.
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
 
+// Reads the 9x9 block at top_left; sums in row-major order.
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w);
+
 }  // namespace scalar
 
 // SIMD versions: same contracts. halfSample and warpBilinear end each row with an overlapping
@@ -154,5 +167,7 @@ bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int thr
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
                                  const float* tmpl, const float* grad, float bias);
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
+// Four lanes a row; the weighted sums round differently from the scalar order.
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w);
 
 }  // namespace flyvo::vision
