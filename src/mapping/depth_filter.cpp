@@ -18,7 +18,7 @@ constexpr int kPatch = 8;                // ZMSSD / refinement patch edge
 constexpr int kPatchArea = kPatch * kPatch;
 constexpr int kBorderPatch = kPatch + 2;  // one extra ring for the template gradients
 static_assert(kPatch == 8 && kPatchArea == SearchTemplate::kArea,
-              "the search uses the 8x8 kernels vision::patchSums8x8 and vision::alignMoments1D8x8");
+              "the search uses the 8x8 kernels vision::patchSums8x8 and vision::blockSums8x8");
 constexpr float kPatchHalf = 0.5f * static_cast<float>(kPatch - 1);  // offsets -3.5..3.5
 constexpr double kHalfPatchPx = 4.0;     // finite-difference step of the affine warp, ref level
 // Largest distance (level-0 px) of a distorted epipolar segment's midpoint from its chord for
