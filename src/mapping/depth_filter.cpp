@@ -18,7 +18,7 @@ constexpr int kPatch = 8;                // ZMSSD / refinement patch edge
 constexpr int kPatchArea = kPatch * kPatch;
 constexpr int kBorderPatch = kPatch + 2;  // one extra ring for the template gradients
 static_assert(kPatch == 8 && kPatchArea == SearchTemplate::kArea,
-              "the search uses the 8x8 kernels vision::patchSums8x8 and vision::alignMoments1D8x8");
+              "the search uses the 8x8 kernels vision::patchSums8x8 and vision::blockSums8x8");
 constexpr float kPatchHalf = 0.5f * static_cast<float>(kPatch - 1);  // offsets -3.5..3.5
 constexpr double kHalfPatchPx = 4.0;     // finite-difference step of the affine warp, ref level
 // Largest distance (level-0 px) of a distorted epipolar segment's midpoint from its chord for
@@ -41,17 +41,25 @@ Eigen::Vector2d fromLevel(const Eigen::Vector2d& pxl, int level) {
 // `depth` along the seed's ray, through the full camera model so distorted images warp
 // correctly; the offset rays were unprojected when the seed was made.
 // vision::affineWarpPinhole is the pinhole-only shortcut of the same idea.
-bool affineWarp(const CameraModel& cam, const Seed& seed, double depth, const SE3& T_cur_ref, double half_px,
+bool affineWarp(const vision::CameraF& cam, const Seed& seed, double depth, const SE3& T_cur_ref, double half_px,
                 Eigen::Matrix2d* A_cur_ref) {
   const Eigen::Vector3d p_ref = seed.f_ref * depth;
-  Eigen::Vector2d c;
-  if (!cam.project(T_cur_ref * p_ref, &c)) return false;
+  Eigen::Vector2f c;
+  if (!cam.project((T_cur_ref * p_ref).cast<float>(), &c)) return false;
   for (int axis = 0; axis < 2; ++axis) {
     const Eigen::Vector3d p = (axis == 0 ? seed.n_right : seed.n_down) * p_ref.z();
-    Eigen::Vector2d uv;
-    if (!cam.project(T_cur_ref * p, &uv)) return false;
-    A_cur_ref->col(axis) = (uv - c) / half_px;
+    Eigen::Vector2f uv;
+    if (!cam.project((T_cur_ref * p).cast<float>(), &uv)) return false;
+    A_cur_ref->col(axis) = (uv - c).cast<double>() / half_px;
   }
+  return true;
+}
+
+// Level-0 pixel of the z = 1 plane point n, through the float camera.
+bool projectPlane(const vision::CameraF& cam, const Eigen::Vector2d& n, Eigen::Vector2d* px) {
+  Eigen::Vector2f uv;
+  if (!cam.project(Eigen::Vector3f(static_cast<float>(n.x()), static_cast<float>(n.y()), 1.0f), &uv)) return false;
+  *px = uv.cast<double>();
   return true;
 }
 
@@ -66,6 +74,7 @@ bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level
   // integer sums are exact and vectorise; the float template serves the sub-pixel step.
   std::int32_t sum_ref = 0;
   std::int32_t sumsq_ref = 0;
+  double sum_tmpl = 0.0, sum_tmpl_gx = 0.0, sum_tmpl_gy = 0.0;
   for (int r = 0; r < kPatch; ++r) {
     for (int c = 0; c < kPatch; ++c) {
       const float* b = border.data() + (r + 1) * kBorderPatch + (c + 1);
@@ -77,13 +86,50 @@ bool buildTemplate(const Seed& seed, const Eigen::Matrix2f& A_ref_cur, int level
       t->tmpl8[k] = static_cast<std::uint8_t>(q);
       sum_ref += q;
       sumsq_ref += q * q;
+      sum_tmpl += static_cast<double>(t->tmpl[k]);
+      sum_tmpl_gx += static_cast<double>(t->tmpl[k]) * static_cast<double>(t->gx[k]);
+      sum_tmpl_gy += static_cast<double>(t->tmpl[k]) * static_cast<double>(t->gy[k]);
     }
   }
   t->sum_ref = sum_ref;
   t->sumsq_ref = sumsq_ref;
+  t->sum_tmpl = sum_tmpl;
+  t->sum_tmpl_gx = sum_tmpl_gx;
+  t->sum_tmpl_gy = sum_tmpl_gy;
   t->A_ref_cur = A_ref_cur;
   t->level = level;
   return true;
+}
+
+// Residual (level-0 px) below which unprojectNear accepts its point: float projection
+// rounds to ~1e-4 px at the image edge, and the match itself is good to ~0.03 px.
+constexpr float kUnprojectTolPx = 2e-3f;
+
+// The bearing seen at level-0 pixel px, by Newton on the float projection from n, a point of
+// the z = 1 plane near the answer (the search segment at the match's fraction: a few steps
+// instead of CameraModel's iteration from the distorted point). Falls back to
+// CameraModel::unproject when the steps do not converge.
+bool unprojectNear(const vision::CameraF& cam_f, const CameraModel& cam, const Eigen::Vector2d& px, Eigen::Vector2d n,
+                   Eigen::Vector3d* bearing) {
+  const Eigen::Vector2f target = px.cast<float>();
+  for (int it = 0; it < 4; ++it) {
+    Eigen::Vector2f uv;
+    Eigen::Matrix<float, 2, 3> J_uv_p;
+    if (!cam_f.projectWithJacobian(Eigen::Vector3f(static_cast<float>(n.x()), static_cast<float>(n.y()), 1.0f), &uv,
+                                   &J_uv_p)) {
+      break;
+    }
+    const Eigen::Vector2f e = target - uv;
+    if (e.squaredNorm() < kUnprojectTolPx * kUnprojectTolPx) {
+      *bearing = Eigen::Vector3d(n.x(), n.y(), 1.0).normalized();
+      return true;
+    }
+    // On the z = 1 plane d(uv)/d(n) is the left block of d(uv)/d(p).
+    const Eigen::Matrix2f J_uv_n = J_uv_p.leftCols<2>();
+    if (!(std::abs(J_uv_n.determinant()) > 1e-6f)) break;
+    n += (J_uv_n.inverse() * e).cast<double>();
+  }
+  return cam.unproject(px, bearing);
 }
 
 // Depth of the reference ray at the point closest to both rays, least squares on
@@ -151,7 +197,10 @@ Result<DepthFilter> DepthFilter::create(const DepthFilterConfig& config, const C
 }
 
 DepthFilter::DepthFilter(const DepthFilterConfig& config, const CameraModel& camera)
-    : config_(config), camera_(camera), px_error_angle_(pixelErrorAngle(camera, config.pixel_noise)) {
+    : config_(config),
+      camera_(camera),
+      camera_f_(vision::CameraF::fromModel(camera)),
+      px_error_angle_(pixelErrorAngle(camera, config.pixel_noise)) {
   const auto n = static_cast<std::size_t>(config_.capacity);
   slots_.resize(n);
   templates_.resize(n);
@@ -296,22 +345,21 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   const Eigen::Vector3d p_est = T_cur_ref * (seed.f_ref * depth_est);
   if (pA.z() <= 1e-6 || pB.z() <= 1e-6 || p_est.z() <= 1e-6) return SearchResult::kNotVisible;
   Eigen::Vector2d px_est;
-  if (!camera_.project(p_est, &px_est) || !camera_.isInFrame(px_est)) return SearchResult::kNotVisible;
+  if (!projectPlane(camera_f_, p_est.head<2>() / p_est.z(), &px_est) || !camera_.isInFrame(px_est)) {
+    return SearchResult::kNotVisible;
+  }
   // The segment runs on the z = 1 plane; every sample is a point of it projected through the
   // camera, so a distorted (curved) epipolar line is followed.
   const Eigen::Vector2d nA = pA.head<2>() / pA.z();
   const Eigen::Vector2d nB = pB.head<2>() / pB.z();
   Eigen::Vector2d pxA, pxB;
-  if (!camera_.project(Eigen::Vector3d(nA.x(), nA.y(), 1.0), &pxA) ||
-      !camera_.project(Eigen::Vector3d(nB.x(), nB.y(), 1.0), &pxB)) {
-    return SearchResult::kNotVisible;
-  }
+  if (!projectPlane(camera_f_, nA, &pxA) || !projectPlane(camera_f_, nB, &pxB)) return SearchResult::kNotVisible;
   const double length0 = (pxB - pxA).norm();
   if (length0 > config_.max_epipolar_length_px) return SearchResult::kTooLong;
 
   Eigen::Matrix2d A_cur_ref;
   const double half_px = kHalfPatchPx * static_cast<double>(1 << seed.level);
-  if (!affineWarp(camera_, seed, depth_est, T_cur_ref, half_px, &A_cur_ref)) return SearchResult::kWarpFailed;
+  if (!affineWarp(camera_f_, seed, depth_est, T_cur_ref, half_px, &A_cur_ref)) return SearchResult::kWarpFailed;
   // A_cur_ref above maps ref level-0 offsets; per ref-level pixel it is scaled by 2^level.
   const int max_level = std::min(config_.max_search_level, static_cast<int>(pyramid.size()) - 1);
   if (max_level < 0) return SearchResult::kNotVisible;
@@ -343,7 +391,7 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   if (!straight) {
     Eigen::Vector2d px_mid;
     const Eigen::Vector2d n_mid = 0.5 * (nA + nB);
-    straight = camera_.project(Eigen::Vector3d(n_mid.x(), n_mid.y(), 1.0), &px_mid) &&
+    straight = projectPlane(camera_f_, n_mid, &px_mid) &&
                (px_mid - 0.5 * (pxA + pxB)).squaredNorm() < kStraightEpipolarPx * kStraightEpipolarPx;
   }
   const Eigen::Vector2d step_px = (pxB - pxA) / static_cast<double>(n_steps);
@@ -352,8 +400,7 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
       *px0 = pxA + static_cast<double>(i) * step_px;
       return true;
     }
-    const Eigen::Vector2d n = nA + static_cast<double>(i) * step;
-    return camera_.project(Eigen::Vector3d(n.x(), n.y(), 1.0), px0);
+    return projectPlane(camera_f_, nA + static_cast<double>(i) * step, px0);
   };
 
   std::int64_t best = std::numeric_limits<std::int64_t>::max();
@@ -412,6 +459,13 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
   const double h00 = static_cast<double>(dg.gg), h01 = static_cast<double>(dg.g);
   const double det = h00 * kPatchArea - h01 * h01;
   if (!(det > 1e-6)) return SearchResult::kRefineFailed;  // no texture along the line
+  // The residual moments sum (I - T - bias) grad and sum (I - T - bias) split into the image's
+  // sums, which vision::blockSums8x8 gives for every fraction of one integer cell, and the
+  // template's, fixed for the search: iterations on the same cell read no pixels.
+  const double sum_tmpl_grad = t.sum_tmpl_gx * static_cast<double>(static_cast<float>(dir.x())) +
+                               t.sum_tmpl_gy * static_cast<double>(static_cast<float>(dir.y()));
+  vision::BlockSums8 cell;
+  int cell_x = std::numeric_limits<int>::min(), cell_y = 0;
   const Eigen::Vector2d start(best_x0 + kPatchHalf, best_y0 + kPatchHalf);
   Eigen::Vector2d u = start;
   double bias = static_cast<double>(best_sum_cur - sum_ref) / kPatchArea;
@@ -423,12 +477,22 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
         !vision::isInsideForInterpolation(img, u0 + kPatch - 1, v0 + kPatch - 1)) {
       return SearchResult::kRefineFailed;
     }
-    // The patch is axis-aligned, so all 64 samples share one set of bilinear weights.
     const int xi = static_cast<int>(u0), yi = static_cast<int>(v0);  // u0, v0 >= 0 (checked)
-    const vision::AlignMoments1D mom =
-        vision::alignMoments1D8x8(img.row(yi) + xi, img.stride, u0 - static_cast<float>(xi),
-                                  v0 - static_cast<float>(yi), t.tmpl.data(), grad.data(), static_cast<float>(bias));
-    const double jg = static_cast<double>(mom.g), je = static_cast<double>(mom.one);
+    if (xi != cell_x || yi != cell_y) {
+      cell = vision::blockSums8x8(img.row(yi) + xi, img.stride, grad.data());
+      cell_x = xi;
+      cell_y = yi;
+    }
+    const double fx = static_cast<double>(u0 - static_cast<float>(xi));
+    const double fy = static_cast<double>(v0 - static_cast<float>(yi));
+    const double w[4] = {(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy};
+    double sum_img_grad = 0.0, sum_img = 0.0;
+    for (int k = 0; k < 4; ++k) {
+      sum_img_grad += w[k] * static_cast<double>(cell.weighted[k]);
+      sum_img += w[k] * static_cast<double>(cell.plain[k]);
+    }
+    const double jg = sum_img_grad - sum_tmpl_grad - bias * h01;
+    const double je = sum_img - t.sum_tmpl - bias * kPatchArea;
     const double d_t = (kPatchArea * jg - h01 * je) / det;
     const double d_b = (h00 * je - h01 * jg) / det;
     u -= d_t * dir;
@@ -443,8 +507,14 @@ SearchResult DepthFilter::findEpipolarMatch(const Seed& seed, std::span<const Im
 
   match->search_level = level;
   match->px_cur = fromLevel(u, level);
+  // The match lies on the segment (the refinement runs along it): its fraction of the way
+  // from pxA to pxB starts the unprojection.
+  const Eigen::Vector2d chord = pxB - pxA;
+  const double along = chord.squaredNorm() > 1e-12 ? (match->px_cur - pxA).dot(chord) / chord.squaredNorm() : 0.0;
   Eigen::Vector3d f_cur;
-  if (!camera_.unproject(match->px_cur, &f_cur)) return SearchResult::kTriangulationFailed;
+  if (!unprojectNear(camera_f_, camera_, match->px_cur, nA + along * (nB - nA), &f_cur)) {
+    return SearchResult::kTriangulationFailed;
+  }
   if (!triangulateDepth(T_cur_ref, seed.f_ref, f_cur.normalized(), &match->depth)) {
     return SearchResult::kTriangulationFailed;
   }

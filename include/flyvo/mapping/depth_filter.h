@@ -24,6 +24,7 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
+#include "flyvo/vision/camera_f.h"
 
 namespace flyvo::mapping {
 
@@ -79,6 +80,10 @@ struct SearchTemplate {
   std::array<std::uint8_t, kArea> tmpl8{};  // rounded, for the integer ZMSSD scan
   std::int32_t sum_ref = 0;
   std::int32_t sumsq_ref = 0;
+  // Sums of tmpl, tmpl * gx and tmpl * gy: the template's share of the sub-pixel moments.
+  double sum_tmpl = 0.0;
+  double sum_tmpl_gx = 0.0;
+  double sum_tmpl_gy = 0.0;
 };
 
 struct DepthFilterConfig {
@@ -267,6 +272,9 @@ class DepthFilter {
 
   DepthFilterConfig config_;
   CameraModel camera_;
+  // The same camera in float, for the projections of every search (the segment ends, the
+  // warp's three points): level-0 pixels to ~1e-4 px, far below the search step.
+  vision::CameraF camera_f_;
   double px_error_angle_ = 0.0;
   std::vector<Seed> slots_;             // capacity entries, never resized after create()
   std::vector<SearchTemplate> templates_;  // one per slot

@@ -80,6 +80,16 @@ struct GradientSums8 {
   std::int32_t yy = 0;  // sum dy^2
 };
 
+// Sums of the four 8x8 windows of a 9x9 block at offsets (a, b) in {0, 1}^2 (rows, columns),
+// index 2a + b: plain, and weighted by an 8x8 w (row-major). The bilinear 8x8 patch at
+// fraction (fx, fy) of the top-left pixel blends these windows by (1 - fx)(1 - fy),
+// fx (1 - fy), (1 - fx) fy and fx fy, so its sums against w follow at any fraction of the
+// cell: sub-pixel iterations that stay on one integer cell read its pixels once.
+struct BlockSums8 {
+  float weighted[4] = {};
+  float plain[4] = {};  // integers, exact in float
+};
+
 namespace scalar {
 
 void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::int16_t* xy, const std::uint16_t* fx,
@@ -113,6 +123,13 @@ GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t strid
 // to out (room for n), in increasing order, and returns their count. Needs a 3-pixel margin.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
 
+// FAST-9's full segment test at centre: true when 9 contiguous pixels of the radius-3
+// Bresenham circle are all brighter than centre + threshold or all darker than
+// centre - threshold (integer comparisons, no saturation). Needs a 3-pixel margin and, for
+// the SIMD version, which reads 8 bytes from x - 3 on each of the 7 rows, a 4th pixel on the
+// right.
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold);
+
 // 8x8 samples at fraction (fx, fy) of the top-left pixel, interpolated along rows first:
 // h = p0 + fx (p1 - p0) on each row, then h_r + fy (h_{r+1} - h_r); and the 1-D moments
 // against tmpl/grad. Reads a 9x9 block.
@@ -121,6 +138,9 @@ AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t st
 
 // Writes g (n entries) and returns its sums; n a multiple of 4.
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
+
+// Reads the 9x9 block at top_left; sums in row-major order.
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w);
 
 }  // namespace scalar
 
@@ -141,8 +161,13 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
 GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride);
 // Sixteen pixels per step, the rest with the scalar code.
 int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int threshold, std::int32_t* out);
+// The 16 circle pixels in one vector (7 row loads, lanes picked by masks), two compares and a
+// table of the 9-arc masks; a negative threshold runs the scalar code.
+bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold);
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
                                  const float* tmpl, const float* grad, float bias);
 DirectionalGradient directionalGradient(const float* gx, const float* gy, int n, float dx, float dy, float* g);
+// Four lanes a row; the weighted sums round differently from the scalar order.
+BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, const float* w);
 
 }  // namespace flyvo::vision
