@@ -1,4 +1,4 @@
-# flyvo::reloc: ORB descriptors, the binary vocabulary tree (training, transform, file), the
+# flyvo::reloc: ORB features (flyvo's own, no cv::ORB), the binary vocabulary tree (training, transform, file), the
 # keyframe database (inverted index, islands), PnP-RANSAC verification of candidates and the
 # relocaliser that ties them together.
 add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe_database.cpp pnp_verify.cpp
@@ -6,7 +6,7 @@ add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe
 add_library(flyvo::reloc ALIAS flyvo_reloc)
 target_link_libraries(flyvo_reloc
   PUBLIC flyvo::core flyvo::camera
-  PRIVATE flyvo::vision flyvo::frontend flyvo::opencv_core flyvo::opencv_imgproc flyvo::opencv_features2d flyvo::opencv_calib3d
+  PRIVATE flyvo::vision flyvo::frontend flyvo::opencv_core flyvo::opencv_calib3d
           flyvo::options)
 
 # The relocaliser behind the mapper's RelocaliserPort (links the mapping stage's interface).

@@ -168,7 +168,7 @@ Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig
   r->kf_corners_.reserve(pts);
   r->kf_corner_point_.reserve(pts);
   r->kf_bow_.reserve(config.descriptors_per_keyframe);
-  r->kf_points_bow_.reserve(config.max_points_per_keyframe);
+  if (config.direct_index_level > 0) r->kf_points_fv_.reserve(config.max_points_per_keyframe);
   r->evicted_.resize(1);
   r->q_feats_.reserve(config.query_features);
   r->q_bow_.reserve(config.query_features);
@@ -273,7 +273,13 @@ Status Relocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img,
                                 " reproject within " + num(config_.max_keyframe_reprojection_px) +
                                 " px; ORB needs 32 px from the border); min_keyframe_points = " +
                                 std::to_string(config_.min_keyframe_points)};
-  if (Status s = voc_.transform(kf_feats_.descriptors, &kf_bow_); !s) return {s.code(), who() + ": " + s.message()};
+  // One descent of the tree per descriptor: the BoW vector of all of them, and the direct
+  // index of the map points' (the first `described`).
+  const bool direct = config_.direct_index_level > 0;
+  if (Status s = voc_.transform(kf_feats_.descriptors, &kf_bow_, direct ? &kf_points_fv_ : nullptr,
+                                direct ? config_.direct_index_level : 2, described);
+      !s)
+    return {s.code(), who() + ": " + s.message()};
 
   int slot = -1;
   for (std::size_t i = 0; i < slots_.size() && slot < 0; ++i)
@@ -294,13 +300,7 @@ Status Relocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img,
     kf_p_w_[base + fi] = p_w[static_cast<std::size_t>(kf_corner_point_[corner])];
     if (config_.refine_matches) storePatch(img, px[static_cast<std::size_t>(kf_corner_point_[corner])], base + fi);
   }
-  if (config_.direct_index_level > 0) {
-    const std::span<const OrbDescriptor> point_desc(kf_desc_.data() + base, static_cast<std::size_t>(described));
-    if (Status s = voc_.transform(point_desc, &kf_points_bow_, &kf_direct_[static_cast<std::size_t>(slot)],
-                                  config_.direct_index_level);
-        !s)
-      return {s.code(), who() + ": " + s.message()};
-  }
+  if (direct) std::swap(kf_direct_[static_cast<std::size_t>(slot)], kf_points_fv_);  // swaps buffers, no copy
   if (Status s = db_->add(static_cast<KeyframeId>(keyframe_id), static_cast<std::int64_t>(next_sequence_), kf_bow_);
       !s)
     return {s.code(), who() + ": " + s.message()};

@@ -6,23 +6,12 @@
 #include <limits>
 #include <string>
 
+#include "splitmix64.h"
+
 namespace flyvo::reloc {
 namespace {
 
-// splitmix64: tiny, well mixed and identical everywhere (std:: distributions are not).
-struct SplitMix64 {
-  std::uint64_t state;
-  std::uint64_t next() {
-    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  // Uniform in [0, n) for n > 0 (the modulo bias is below 2^-40 for our n).
-  std::uint64_t below(std::uint64_t n) { return next() % n; }
-  // Uniform in [0, 1) with 53 bits.
-  double unit() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-};
+using detail::SplitMix64;
 
 // Bitwise majority of a set of descriptors (ties -> 0, as DBoW2).
 OrbDescriptor majority(const OrbDescriptor* const* members, std::size_t n,
@@ -339,16 +328,17 @@ WordId Vocabulary::wordOf(const OrbDescriptor& d, int direct_level, NodeId* node
 }
 
 Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVector* bow, FeatureVector* fv,
-                             int direct_level) const {
+                             int direct_level, int fv_features) const {
   if (bow == nullptr) return {Errc::kInvalid, "Vocabulary::transform: bow is null"};
   if (empty()) return {Errc::kInvalid, "Vocabulary::transform: empty vocabulary"};
   const int n = static_cast<int>(descriptors.size());
   if (n > bow->capacity())
     return {Errc::kFull, "Vocabulary::transform: " + std::to_string(n) + " descriptors, BowVector capacity " +
                              std::to_string(bow->capacity())};
+  const int n_fv = fv_features < 0 ? n : std::min(fv_features, n);
   if (fv != nullptr) {
-    if (n > fv->capacity())
-      return {Errc::kFull, "Vocabulary::transform: " + std::to_string(n) + " descriptors, FeatureVector capacity " +
+    if (n_fv > fv->capacity())
+      return {Errc::kFull, "Vocabulary::transform: " + std::to_string(n_fv) + " descriptors, FeatureVector capacity " +
                                std::to_string(fv->capacity())};
     if (direct_level < 1 || direct_level > levels_)
       return {Errc::kInvalid, "Vocabulary::transform: direct_level " + std::to_string(direct_level) +
@@ -358,9 +348,10 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   BowEntry* e = bow->entries_.data();
   for (int i = 0; i < n; ++i) {
     NodeId at = 0;
-    const WordId w = wordOf(descriptors[static_cast<std::size_t>(i)], fv != nullptr ? direct_level : 0, &at);
+    const bool indexed = fv != nullptr && i < n_fv;
+    const WordId w = wordOf(descriptors[static_cast<std::size_t>(i)], indexed ? direct_level : 0, &at);
     e[i] = BowEntry{w, word_weight_[w]};
-    if (fv != nullptr) fv->entries_[static_cast<std::size_t>(i)] = FeatureNodeEntry{at, static_cast<std::uint32_t>(i)};
+    if (indexed) fv->entries_[static_cast<std::size_t>(i)] = FeatureNodeEntry{at, static_cast<std::uint32_t>(i)};
   }
   // In-place introsort: no allocation. Merge repeats (tf), drop idf-0 words, L1-normalise.
   std::sort(e, e + n, [](const BowEntry& a, const BowEntry& b) { return a.word < b.word; });
@@ -382,10 +373,10 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   }
   if (fv != nullptr) {
     FeatureNodeEntry* f = fv->entries_.data();
-    std::sort(f, f + n, [](const FeatureNodeEntry& a, const FeatureNodeEntry& b) {
+    std::sort(f, f + n_fv, [](const FeatureNodeEntry& a, const FeatureNodeEntry& b) {
       return a.node != b.node ? a.node < b.node : a.feature < b.feature;
     });
-    fv->size_ = n;
+    fv->size_ = n_fv;
   }
   return Status::ok();
 }

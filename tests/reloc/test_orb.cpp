@@ -1,8 +1,14 @@
+#include <algorithm>
+#include <cstdio>
+#include <span>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "alloc_counter.h"
 #include "flyvo/reloc/orb.h"
 #include "reloc_test_util.h"
 
@@ -191,6 +197,148 @@ TEST(OrbExtractor, RejectsBadConfigAndInput) {
   OrbFeatures tiny(10);
   s = ex->extract(view(makeScene(640, 480, 3)), {}, &tiny);
   EXPECT_EQ(s.code(), Errc::kFull);
+}
+
+// extract() allocates nothing, from its first call on, with and without given corners and on
+// both pyramids (the queries' bilinear 8 x 1.2, the keyframes' half-sampled 3 x 2).
+TEST(OrbExtractor, ExtractAllocatesNothing) {
+  const cv::Mat img = makeScene(640, 480, 5);
+  const std::vector<Corner> given{{100.0f, 100.0f}, {320.0f, 240.0f}, {500.5f, 400.25f}};
+  for (const bool keyframe : {false, true}) {
+    OrbExtractorConfig c;
+    c.max_features = 500;
+    c.width = 640;
+    c.height = 480;
+    if (keyframe) {
+      c.levels = 3;
+      c.scale_factor = 2.0f;
+      c.extra_min_level = 1;
+    }
+    auto e = OrbExtractor::create(c);
+    ASSERT_TRUE(e) << e.status().toString();
+    OrbFeatures out(c.max_features);
+    for (int run = 0; run < 2; ++run) {
+      testsupport::AllocWatch w;
+      ASSERT_TRUE((*e)->extract(view(img), run == 0 ? std::span<const Corner>(given) : std::span<const Corner>(), &out));
+      EXPECT_EQ(w.allocations(), 0u) << (keyframe ? "keyframe" : "query") << " run " << run;
+      EXPECT_EQ(out.size(), c.max_features);
+    }
+  }
+}
+
+// The steering: the scene turned by 90 degrees (exactly, pixel for pixel) gives nearly the
+// same descriptor at the same corner; the orientation bins are 12 degrees wide and 90 is 7.5
+// of them, so the pattern is steered 6 degrees off at worst.
+TEST(OrbExtractor, SteeredDescriptorsFollowARotation) {
+  const cv::Mat img = makeScene(480, 480, 6);
+  cv::Mat turned;
+  cv::rotate(img, turned, cv::ROTATE_90_CLOCKWISE);  // (x, y) -> (479 - y, x)
+  auto ex = makeExtractor(300, 480, 480);
+  OrbFeatures a(300), b(300);
+  ASSERT_TRUE(ex->extract(view(img), {}, &a));
+  std::vector<Corner> given, moved;
+  for (int i = 0; i < a.size() && given.size() < 40; ++i) {
+    const OrbFeature& f = a.features[static_cast<std::size_t>(i)];
+    if (f.level != 0 || f.x < 60 || f.y < 60 || f.x > 420 || f.y > 420) continue;
+    given.push_back({f.x, f.y});
+    moved.push_back({479.0f - f.y, f.x});
+  }
+  ASSERT_GE(given.size(), 20u);
+  ASSERT_TRUE(ex->extract(view(img), given, &a));
+  ASSERT_TRUE(ex->extract(view(turned), moved, &b));
+  std::vector<int> same, other;
+  for (std::size_t g = 0; g < given.size(); ++g) {
+    ASSERT_EQ(a.features[g].given_index, static_cast<int>(g));
+    ASSERT_EQ(b.features[g].given_index, static_cast<int>(g));
+    same.push_back(hammingDistance(a.descriptors[g], b.descriptors[g]));
+    other.push_back(hammingDistance(a.descriptors[g], b.descriptors[(g + 1) % given.size()]));
+  }
+  std::sort(same.begin(), same.end());
+  std::sort(other.begin(), other.end());
+  const int median_same = same[same.size() / 2];
+  const int median_other = other[other.size() / 2];
+  std::printf("90-degree turn: median Hamming distance %d at the same corner, %d between corners\n", median_same,
+              median_other);
+  EXPECT_LT(median_same, 40);
+  EXPECT_GT(median_other, 3 * median_same);
+}
+
+// A scene of our own making (integers only, no OpenCV drawing), so the same bytes on every
+// platform: value noise over 16-px cells plus hard-edged boxes.
+Image8 integerScene(int w, int h, std::uint64_t seed) {
+  testing::Rng rng{seed};
+  const int cw = w / 16 + 2, ch = h / 16 + 2;
+  std::vector<int> grid(static_cast<std::size_t>(cw * ch));
+  for (int& v : grid) v = rng.below(256);
+  Image8 img(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int gx = x / 16, gy = y / 16, fx = x % 16, fy = y % 16;
+      const auto at = [&](int i, int j) { return grid[static_cast<std::size_t>(j * cw + i)]; };
+      const int top = at(gx, gy) * (16 - fx) + at(gx + 1, gy) * fx;
+      const int bot = at(gx, gy + 1) * (16 - fx) + at(gx + 1, gy + 1) * fx;
+      img.data()[y * w + x] = static_cast<std::uint8_t>((top * (16 - fy) + bot * fy) >> 8);
+    }
+  for (int i = 0; i < 300; ++i) {
+    const int x0 = rng.below(w), y0 = rng.below(h), bw = 3 + rng.below(20), bh = 3 + rng.below(20);
+    const auto v = static_cast<std::uint8_t>(rng.below(256));
+    for (int y = y0; y < std::min(h, y0 + bh); ++y)
+      for (int x = x0; x < std::min(w, x0 + bw); ++x) img.data()[y * w + x] = v;
+  }
+  return img;
+}
+
+std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001B3ull;
+  return h;
+}
+
+std::uint64_t featureHash(const OrbFeatures& f) {
+  std::uint64_t h = 0xCBF29CE484222325ull;
+  for (int i = 0; i < f.size(); ++i) {
+    const OrbFeature& o = f.features[static_cast<std::size_t>(i)];
+    h = fnv1a(h, &o.x, sizeof o.x);
+    h = fnv1a(h, &o.y, sizeof o.y);
+    h = fnv1a(h, &o.angle_deg, sizeof o.angle_deg);
+    h = fnv1a(h, &o.response, sizeof o.response);
+    h = fnv1a(h, &o.level, sizeof o.level);
+    h = fnv1a(h, &o.given_index, sizeof o.given_index);
+    h = fnv1a(h, f.descriptors[static_cast<std::size_t>(i)].data(), sizeof(OrbDescriptor));
+  }
+  return h;
+}
+
+// The features and bits are a function of the image alone: the same hash on x86-64 and
+// aarch64 (the qemu suite runs this too), with SSE2, NEON or the scalar kernels. A change to
+// the extractor that is meant to change its output changes these constants, and the shipped
+// vocabulary has to be retrained with it (data/vocab/README.md).
+TEST(OrbExtractor, SameFeaturesAndBitsOnEveryPlatform) {
+  const Image8 img = integerScene(752, 480, 7);
+  OrbExtractorConfig q;
+  q.max_features = 1000;
+  q.width = 752;
+  q.height = 480;
+  OrbExtractorConfig k = q;
+  k.max_features = 500;
+  k.levels = 3;
+  k.scale_factor = 2.0f;
+  k.extra_min_level = 1;
+  std::vector<Corner> given;
+  for (int i = 0; i < 300; ++i) given.push_back({40.0f + static_cast<float>((i * 37) % 670) + 0.25f,
+                                                 40.0f + static_cast<float>((i * 53) % 400) + 0.5f});
+  auto eq = OrbExtractor::create(q);
+  auto ek = OrbExtractor::create(k);
+  ASSERT_TRUE(eq && ek);
+  OrbFeatures fq(q.max_features), fk(k.max_features);
+  ASSERT_TRUE((*eq)->extract(img.view(), {}, &fq));
+  ASSERT_TRUE((*ek)->extract(img.view(), given, &fk));
+  EXPECT_EQ(fq.size(), 1000);
+  EXPECT_EQ(fk.size(), 500);
+  std::printf("query features hash %016llx, keyframe features hash %016llx\n",
+              static_cast<unsigned long long>(featureHash(fq)), static_cast<unsigned long long>(featureHash(fk)));
+  EXPECT_EQ(featureHash(fq), 0xb226eebc89729e66ull);
+  EXPECT_EQ(featureHash(fk), 0x891d4fff1c5c1dfeull);
 }
 
 }  // namespace

@@ -206,16 +206,11 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
   EXPECT_GT(loose_guided, 0);  // else the loose relocaliser tested nothing the strict one did not
 }
 
-// After create(), what allocates per call. Counted through operator new only (cv::Mat's
-// buffers come from malloc and are not seen). addKeyframe's allocations must be exactly those
-// of the ORB extraction it runs (the same cv::ORB work on the same image and corners): flyvo's
-// own part allocates nothing, evictions included. relocalise() is reported: cv::ORB and
-// cv::solvePnPRansac allocate inside, per candidate.
-TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
-  // OpenCV's worker threads would take part of the work, and of the allocations, in varying
-  // shares; on the calling thread alone the counts are repeatable.
-  const int cv_threads = cv::getNumThreads();
-  cv::setNumThreads(0);
+// After create(), what allocates per call (operator new; flyvo calls no malloc directly).
+// addKeyframe() allocates nothing at all, from the very first call on and evictions included:
+// the ORB extraction, the BoW transform and the database all run in buffers create() sized.
+// relocalise() is reported: cv::solvePnPRansac allocates inside, per candidate.
+TEST_F(RelocaliserMap, AddKeyframeAllocatesNothing) {
   RelocaliserConfig c;
   c.max_keyframes = 8;
   auto r = Relocaliser::create(c, shippedVocabulary(), camera_);
@@ -228,20 +223,17 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
   std::vector<Corner> corners;
   corners.reserve(kPointsPerKeyframe);
 
-  std::vector<std::uint64_t> add_allocs, query_allocs;
+  std::vector<std::uint64_t> query_allocs;
   for (std::size_t i = 0; i < 20; ++i) {  // 20 adds into 8 slots: evictions included
     const testing::RenderedKeyframe& kf = (*keyframes_)[i];
     testsupport::AllocWatch w;
     ASSERT_TRUE(reloc.addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w));
-    add_allocs.push_back(w.allocations());
+    EXPECT_EQ(w.allocations(), 0u) << "keyframe " << i;
     corners.clear();
     for (const auto& p : kf.px) corners.push_back(Corner{p.x(), p.y()});
     testsupport::AllocWatch w_orb;
     ASSERT_TRUE((*orb)->extract(kf.image.view(), corners, &feats));
-    // (The very first call also pays OpenCV's one-time set-up.)
-    if (i > 0) {
-      EXPECT_EQ(add_allocs.back(), w_orb.allocations()) << "keyframe " << i;
-    }
+    EXPECT_EQ(w_orb.allocations(), 0u) << "keyframe " << i;
     // The same corners got described (those clear of ORB's border).
     const auto given = std::count_if(feats.features.begin(), feats.features.end(),
                                      [](const OrbFeature& f) { return f.given_index >= 0; });
@@ -252,6 +244,9 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
   EXPECT_EQ(reloc.lastEvicted(), 11);
   EXPECT_FALSE(reloc.contains(11));
   EXPECT_TRUE(reloc.contains(12));
+  // On OpenCV's calling thread alone the counts are repeatable.
+  const int cv_threads = cv::getNumThreads();
+  cv::setNumThreads(0);
   for (int i = 0; i < 6; ++i) {
     const testing::RenderedKeyframe& kf = (*keyframes_)[static_cast<std::size_t>(14 + i)];
     testsupport::AllocWatch w;
@@ -259,9 +254,7 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesOnlyInsideOpenCv) {
     query_allocs.push_back(w.allocations());
     EXPECT_TRUE(res.success) << res.reason;
   }
-  std::printf("operator new calls per addKeyframe:");
-  for (auto a : add_allocs) std::printf(" %llu", static_cast<unsigned long long>(a));
-  std::printf("\noperator new calls per relocalise:");
+  std::printf("operator new calls per relocalise:");
   for (auto a : query_allocs) std::printf(" %llu", static_cast<unsigned long long>(a));
   std::printf("\n");
   cv::setNumThreads(cv_threads);
@@ -376,13 +369,19 @@ TEST_F(RelocaliserInput, KeyframeWithoutUsablePointsIsRefused) {
 // query of the same image finds corners again), on flat ground 5 m below an identity camera.
 void cornerPoints(const CameraModel& cam, const Image8& img, std::vector<Eigen::Vector2f>* px,
                   std::vector<Eigen::Vector3d>* p_w) {
-  const cv::Mat mat(img.height(), img.width(), CV_8UC1, const_cast<std::uint8_t*>(img.data()));
-  std::vector<cv::KeyPoint> kps;
-  cv::ORB::create(200, 1.2f, 1)->detect(mat, kps);
-  for (const cv::KeyPoint& k : kps) {
-    if (!cam.isInFrame(Eigen::Vector2d(k.pt.x, k.pt.y), 40.0)) continue;  // clear of ORB's border
-    px->emplace_back(k.pt.x, k.pt.y);
-    const Eigen::Vector2d uv(k.pt.x, k.pt.y);
+  OrbExtractorConfig oc;
+  oc.max_features = 200;
+  oc.levels = 1;
+  oc.width = cam.width;
+  oc.height = cam.height;
+  auto orb = OrbExtractor::create(oc);
+  ASSERT_TRUE(orb) << orb.status().toString();
+  OrbFeatures feats(oc.max_features);
+  ASSERT_TRUE((*orb)->extract(img.view(), {}, &feats));
+  for (const OrbFeature& k : feats.features) {
+    if (!cam.isInFrame(Eigen::Vector2d(k.x, k.y), 40.0)) continue;  // clear of ORB's border
+    px->emplace_back(k.x, k.y);
+    const Eigen::Vector2d uv(k.x, k.y);
     p_w->emplace_back((uv.x() - cam.cx) / cam.fx * 5.0, (uv.y() - cam.cy) / cam.fy * 5.0, 5.0);
   }
 }

@@ -2,10 +2,26 @@
 // ORB features for relocalisation: 256-bit binary descriptors at the tracker's own corners,
 // topped up with extra ORB corners to a fixed count.
 //
+// flyvo's own ORB (oriented FAST and steered BRIEF, after Rublee et al. 2011), not cv::ORB:
+//   pyramid      exact 2x2 averaging for scale_factor 2 (vision::halfSample), else fixed-point
+//                bilinear resampling of each level from the one below, pixel centres aligned
+//   detection    FAST-9 (vision's segment test) on each level from extra_min_level up, 3x3
+//                non-max suppression on FAST's sum-of-differences score, then the strongest
+//                by Harris response (8x8 structure tensor, k = 0.04) within a per-level budget
+//                geometric in 1 / scale_factor, as cv::ORB's
+//   orientation  intensity centroid over the disc of radius 15, quantised to 30 bins of 12 deg
+//   descriptor   256 tests between points of a pattern drawn once from a fixed-seed PRNG
+//                (Gaussian, sigma 31/5 px, inside the disc of radius 15: BRIEF's G II), steered
+//                by the bin's angle (rotated copies made in create()), on the level smoothed by
+//                a separable [1 2 3 4 5 4 3 2 1] kernel (sigma 2) over the rows that need it.
+// Every step past create() is integer arithmetic in a fixed order (level-0 coordinates are
+// exact products in double), so the features and bits are the same on x86-64 and aarch64 and
+// with any compiler; the pattern and bin tables come from libm's cos/sin once, rounded to
+// integers. extract() allocates nothing: create() sizes every buffer.
+//
 // The descriptor is a plain std::array of four 64-bit words so that keyframes can store it in
-// fixed pools and the vocabulary can compare it with four popcounts. Bits follow OpenCV's byte
-// order (byte j of the cv::Mat row is bits 8j..8j+7 of the little-endian words); Hamming
-// distance does not depend on the order anyway.
+// fixed pools and the vocabulary can compare it with four popcounts: test i is bit i % 64 of
+// word i / 64.
 
 #include <array>
 #include <bit>
@@ -54,8 +70,8 @@ struct Corner {
 struct OrbFeature {
   float x = 0.0f;        // level-0 pixels
   float y = 0.0f;
-  float angle_deg = 0.0f;
-  float response = 0.0f;
+  float angle_deg = 0.0f;  // the centre of the orientation bin the descriptor was steered by
+  float response = 0.0f;   // Harris response of an extra corner (0 for a given one)
   std::int16_t level = 0;  // pyramid octave the descriptor was computed at
   // Index into the caller's `given` corners, or -1 for an extra corner found here.
   std::int32_t given_index = -1;
@@ -90,9 +106,9 @@ struct OrbFeatures {
   std::vector<OrbDescriptor> descriptors;  // descriptors[i] belongs to features[i]
 };
 
-// Wraps cv::ORB. Not thread-safe: one extractor per thread. OpenCV allocates internally
-// (pyramid, keypoint lists) on every call; flyvo's own buffers are reused, so this belongs on
-// the mapper/relocaliser thread, never on the tracker's hot path.
+// Not thread-safe: one extractor per thread. Fixed memory: create() allocates the pyramid, the
+// smoothing and detection buffers (about 4 bytes a level-0 pixel plus the coarser levels) and
+// the steered pattern (61 KB); extract() allocates nothing.
 class OrbExtractor {
  public:
   static Result<std::unique_ptr<OrbExtractor>> create(const OrbExtractorConfig& config);
@@ -104,7 +120,8 @@ class OrbExtractor {
 
   // Describes `given` corners (those within the ORB patch border are skipped; the survivors
   // keep their index in OrbFeature::given_index), then adds the strongest extra ORB corners
-  // until max_features. `out` must have capacity >= max_features. Results are deterministic.
+  // until max_features. `out` must have capacity >= max_features. Results are deterministic
+  // and the same on every platform.
   Status extract(ImageView8 image, std::span<const Corner> given, OrbFeatures* out);
 
  private:

@@ -20,10 +20,10 @@
 //                 stage (min_matches, min_ransac_inliers) is loose, because one keyframe of
 //                 the VO's map holds ~150 points and a kidnapped view shares a part of them.
 //
-// Fixed memory: create() sizes every flyvo buffer (keyframe slots, descriptors, points, BoW
-// vectors, the database, match and PnP scratch). OpenCV allocates inside cv::ORB and
-// cv::solvePnPRansac on every call, so addKeyframe() and relocalise() are not allocation
-// free; they belong on the mapper thread, never on the tracker's.
+// Fixed memory: create() sizes every buffer (keyframe slots, descriptors, points, BoW
+// vectors, the database, flyvo's own ORB extractors, match and PnP scratch), so addKeyframe()
+// allocates nothing. relocalise() is not allocation free: OpenCV allocates inside
+// cv::solvePnPRansac on every call. Both belong on the mapper thread, never on the tracker's.
 //
 // Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
 // against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB, with 500 query corners
@@ -233,7 +233,7 @@ class Relocaliser {
   std::vector<Corner> kf_corners_;
   std::vector<std::int32_t> kf_corner_point_;  // corner -> index into the caller's points
   BowVector kf_bow_;
-  BowVector kf_points_bow_;
+  FeatureVector kf_points_fv_;  // the map points' direct index, swapped into its slot
   std::vector<KeyframeId> evicted_;
 
   // relocalise scratch.

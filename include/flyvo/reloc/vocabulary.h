@@ -139,10 +139,12 @@ class Vocabulary {
 
   // descriptors -> L1-normalised tf-idf BoW vector; words of weight 0 are left out. When `fv`
   // is given it receives the direct index at `direct_level` (1..levels; a feature whose leaf
-  // is shallower is filed under its leaf). Fails with kFull if a buffer's capacity is below
-  // descriptors.size(); allocates nothing.
+  // is shallower is filed under its leaf); with fv_features >= 0 only the first fv_features
+  // descriptors go into it (one tree descent serves both, where a caller indexes a subset).
+  // Fails with kFull if a buffer's capacity is below descriptors.size() (fv: below the count
+  // it receives); allocates nothing.
   Status transform(std::span<const OrbDescriptor> descriptors, BowVector* bow,
-                   FeatureVector* fv = nullptr, int direct_level = 2) const;
+                   FeatureVector* fv = nullptr, int direct_level = 2, int fv_features = -1) const;
 
  private:
   int k_ = 0;
