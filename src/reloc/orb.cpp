@@ -13,36 +13,25 @@ namespace flyvo::reloc {
 namespace {
 
 // The descriptor patch is 31 px; corners closer than kEdgeThreshold to a level's border are
-// dropped, which leaves room for the steered pattern (radius <= 16 after rotation), the
-// smoothing around it and the orientation disc.
+// dropped, which leaves room for the steered pattern (kPatternReach), the smoothing around it
+// and the orientation disc.
 constexpr int kPatchSize = 31;
 constexpr int kHalfPatch = kPatchSize / 2;
 constexpr int kEdgeThreshold = kPatchSize;
-// Radius of the disc the pattern's points are drawn in, and its sigma (patch / 5, BRIEF's
-// G II): a point is (x, y) with x, y ~ N(0, sigma^2), redrawn when outside the disc.
-constexpr int kPatternRadius = 15;
-constexpr std::int64_t kSigmaNum = kPatchSize;  // sigma = kSigmaNum / kSigmaDen px
-constexpr std::int64_t kSigmaDen = 5;
+// The pattern's points are uniform over the 31 x 31 patch (BRIEF's G I): spread tests are less
+// correlated than Gaussian ones (G II) crowding the centre, which once steered mostly measure
+// the same central gradient; on the revisit flight's kidnaps G II let ~10x more wrong
+// candidates through the putative matching. Rotated, a point reaches 15 sqrt 2 < 22 px out.
+constexpr int kPatternReach = 22;
 constexpr int kPairs = 256;
 constexpr int kAngleBins = 30;  // 12 degrees each
 // Smoothing: [1 2 3 4 5 4 3 2 1] along rows and columns (two 5-box passes each way, sigma 2 as
 // ORB's Gaussian), so a sample reads 4 px around it.
 constexpr int kSmoothRadius = 4;
 constexpr int kDiscSpan = 2 * kHalfPatch + 2;  // the orientation disc's rows, padded to 32
+static_assert(kPatternReach + kSmoothRadius < kEdgeThreshold, "the steered pattern's samples must be smoothed pixels");
 
 using detail::SplitMix64;  // the pattern is the same bits everywhere
-
-// a / b rounded half away from zero, b > 0.
-std::int64_t divRound(std::int64_t a, std::int64_t b) { return a >= 0 ? (a + b / 2) / b : -((-a + b / 2) / b); }
-
-// One pattern coordinate ~ N(0, sigma^2) in integers: the sum of 12 uniforms (Irwin-Hall) has
-// the normal's first four moments to within a few percent, which is all a BRIEF pattern needs.
-int gaussianCoordinate(SplitMix64* rng) {
-  std::int64_t s = 0;
-  for (int i = 0; i < 12; ++i) s += 2 * static_cast<std::int64_t>(rng->next() >> 48);
-  s -= 12 * 65535;  // zero mean; standard deviation 2^17
-  return static_cast<int>(divRound(s * kSigmaNum, kSigmaDen << 17));
-}
 
 struct Point {
   int x = 0;
@@ -55,10 +44,9 @@ std::array<std::array<Point, 2>, kPairs> makePattern() {
   SplitMix64 rng{0x666C79766F4F5242ull};  // "flyvoORB"
   std::array<std::array<Point, 2>, kPairs> pairs{};
   const auto draw = [&rng] {
-    for (;;) {
-      const Point p{gaussianCoordinate(&rng), gaussianCoordinate(&rng)};
-      if (p.x * p.x + p.y * p.y <= kPatternRadius * kPatternRadius) return p;
-    }
+    const auto x = static_cast<int>(rng.below(kPatchSize)) - kHalfPatch;
+    const auto y = static_cast<int>(rng.below(kPatchSize)) - kHalfPatch;
+    return Point{x, y};
   };
   int n = 0;
   while (n < kPairs) {
@@ -97,26 +85,28 @@ constexpr int kRingY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -
 // i.e. over the 16 arcs of 9 contiguous ring pixels the best smallest difference from the
 // centre, on either side, minus one. So score >= t exactly when vision::isFast9Corner(t) holds,
 // and the score doubles as the segment test. Fixed-length 16-bit loops: they vectorise.
-int fastScore(const ImageView8& img, int x, int y) {
-  const std::uint8_t* c = img.data + y * img.stride + x;
+// `ring` holds the ring's offsets in the image.
+int fastScore(const std::uint8_t* c, const std::array<std::ptrdiff_t, 16>& ring) {
   std::int16_t d[24];
-  for (int i = 0; i < 16; ++i) d[i] = static_cast<std::int16_t>(c[kRingY[i] * img.stride + kRingX[i]] - c[0]);
+  for (int i = 0; i < 16; ++i) d[i] = static_cast<std::int16_t>(c[ring[static_cast<std::size_t>(i)]] - c[0]);
   for (int i = 0; i < 8; ++i) d[16 + i] = d[i];
-  std::int16_t lo[16], hi[16];
-  for (int k = 0; k < 16; ++k) lo[k] = hi[k] = d[k];
-  for (int j = 1; j < 9; ++j) {
-    for (int k = 0; k < 16; ++k) {
-      lo[k] = std::min(lo[k], d[k + j]);
-      hi[k] = std::max(hi[k], d[k + j]);
-    }
+  // Minima and maxima of runs of 2, 4, 8 and then 9 ring pixels.
+  std::int16_t lo2[23], hi2[23], lo4[21], hi4[21];
+  for (int i = 0; i < 23; ++i) {
+    lo2[i] = std::min(d[i], d[i + 1]);
+    hi2[i] = std::max(d[i], d[i + 1]);
   }
-  int bright = lo[0];
-  int dark = hi[0];
-  for (int k = 1; k < 16; ++k) {
-    bright = std::max<int>(bright, lo[k]);
-    dark = std::min<int>(dark, hi[k]);
+  for (int i = 0; i < 21; ++i) {
+    lo4[i] = std::min(lo2[i], lo2[i + 2]);
+    hi4[i] = std::max(hi2[i], hi2[i + 2]);
   }
-  return std::max(bright, -dark) - 1;
+  std::int16_t bright = -256;
+  std::int16_t dark = 256;
+  for (int k = 0; k < 16; ++k) {
+    bright = std::max(bright, std::min(std::min(lo4[k], lo4[k + 4]), d[k + 8]));
+    dark = std::min(dark, std::max(std::max(hi4[k], hi4[k + 4]), d[k + 8]));
+  }
+  return std::max<int>(bright, -dark) - 1;
 }
 
 // 25 x the Harris response det - 0.04 trace^2 of the 8x8 structure tensor around (x, y), in
@@ -393,6 +383,8 @@ void OrbExtractor::Impl::detectLevel(const ImageView8& img, int level, int thres
   const int b = kEdgeThreshold;
   if (budget == 0 || img.width <= 2 * b || img.height <= 2 * b) return;
   const int n = img.width - 2 * b;
+  std::array<std::ptrdiff_t, 16> ring{};
+  for (std::size_t i = 0; i < ring.size(); ++i) ring[i] = kRingY[i] * img.stride + kRingX[i];
   // Row y's FAST scores live in ring slot y % 3 (zero where no corner, and all zero between
   // calls); row y - 1 is suppressed once row y is known. Ties go to the later pixel in
   // raster order, so exactly one of two equal neighbours survives.
@@ -405,7 +397,7 @@ void OrbExtractor::Impl::detectLevel(const ImageView8& img, int level, int thres
       const int m = vision::fastPretest(img.row(y) + b, img.stride, n, threshold, pretest.data());
       for (int k = 0; k < m; ++k) {
         const int x = b + pretest[static_cast<std::size_t>(k)];
-        const int v = fastScore(img, x, y);
+        const int v = fastScore(img.row(y) + x, ring);
         if (v < threshold) continue;
         score[x] = v;
         ring_xs[s][static_cast<std::size_t>(ring_n[s]++)] = x;
@@ -461,7 +453,7 @@ int OrbExtractor::Impl::angleBin(const ImageView8& img, int x, int y) const {
   {
     const std::int16_t* wx = disc_x[0].data();
     std::int32_t sx = 0;
-    for (int k = 0; k < kDiscSpan; ++k) sx += wx[k] * c[k];
+    for (int k = 0; k < kDiscSpan; ++k) sx += wx[k] * static_cast<std::int16_t>(c[k]);
     m10 += sx;
   }
   for (int dy = 1; dy <= kHalfPatch; ++dy) {
@@ -471,9 +463,13 @@ int OrbExtractor::Impl::angleBin(const ImageView8& img, int x, int y) const {
     const std::uint8_t* down = c + dy * img.stride;
     std::int32_t sx = 0;
     std::int32_t sd = 0;
+    // 16-bit operands (sums <= 510, products <= 8160): the multiply-adds pair up in 16-bit
+    // lanes into 32-bit sums.
     for (int k = 0; k < kDiscSpan; ++k) {
-      sx += wx[k] * (up[k] + down[k]);
-      sd += in[k] * (down[k] - up[k]);
+      const auto sum = static_cast<std::int16_t>(up[k] + down[k]);
+      const auto diff = static_cast<std::int16_t>(down[k] - up[k]);
+      sx += wx[k] * sum;
+      sd += in[k] * diff;
     }
     m10 += sx;
     m01 += dy * sd;
@@ -601,7 +597,6 @@ Status OrbExtractor::extract(ImageView8 image, std::span<const Corner> given, Or
   // orientation on the level image and the steered tests on the smoothed one.
   const int n = out->size();
   out->descriptors.resize(static_cast<std::size_t>(n));
-  constexpr int kReach = kPatternRadius + 1;  // a rotated pattern point's farthest row
   for (int l = 0; l <= top_used; ++l) {
     int y_min = 1 << 30, y_max = -1;
     for (int i = 0; i < n; ++i) {
@@ -611,7 +606,7 @@ Status OrbExtractor::extract(ImageView8 image, std::span<const Corner> given, Or
     }
     if (y_max < 0) continue;
     const ImageView8 img = im.levelView(image, l);
-    im.smoothLevel(img, y_min - kReach, y_max + kReach + 1);
+    im.smoothLevel(img, y_min - kPatternReach, y_max + kPatternReach + 1);
     for (int i = 0; i < n; ++i) {
       OrbFeature& f = out->features[static_cast<std::size_t>(i)];
       if (f.level != l) continue;

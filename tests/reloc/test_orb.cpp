@@ -337,8 +337,8 @@ TEST(OrbExtractor, SameFeaturesAndBitsOnEveryPlatform) {
   EXPECT_EQ(fk.size(), 500);
   std::printf("query features hash %016llx, keyframe features hash %016llx\n",
               static_cast<unsigned long long>(featureHash(fq)), static_cast<unsigned long long>(featureHash(fk)));
-  EXPECT_EQ(featureHash(fq), 0xb226eebc89729e66ull);
-  EXPECT_EQ(featureHash(fk), 0x891d4fff1c5c1dfeull);
+  EXPECT_EQ(featureHash(fq), 0xfc38c225f284c554ull);
+  EXPECT_EQ(featureHash(fk), 0x9969b568047d57f0ull);
 }
 
 }  // namespace

@@ -11,9 +11,10 @@
 //                geometric in 1 / scale_factor, as cv::ORB's
 //   orientation  intensity centroid over the disc of radius 15, quantised to 30 bins of 12 deg
 //   descriptor   256 tests between points of a pattern drawn once from a fixed-seed PRNG
-//                (Gaussian, sigma 31/5 px, inside the disc of radius 15: BRIEF's G II), steered
-//                by the bin's angle (rotated copies made in create()), on the level smoothed by
-//                a separable [1 2 3 4 5 4 3 2 1] kernel (sigma 2) over the rows that need it.
+//                (uniform over the 31 x 31 patch: BRIEF's G I, less correlated once steered
+//                than Gaussian G II), steered by the bin's angle (rotated copies made in
+//                create()), on the level smoothed by a separable [1 2 3 4 5 4 3 2 1] kernel
+//                (sigma 2) over the rows that need it.
 // Every step past create() is integer arithmetic in a fixed order (level-0 coordinates are
 // exact products in double), so the features and bits are the same on x86-64 and aarch64 and
 // with any compiler; the pattern and bin tables come from libm's cos/sin once, rounded to
