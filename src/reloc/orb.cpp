@@ -6,6 +6,7 @@
 #include <numbers>
 #include <string>
 
+#include "flyvo/vision/fast.h"
 #include "flyvo/vision/kernels.h"
 #include "splitmix64.h"
 
@@ -83,8 +84,8 @@ constexpr int kRingY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -
 
 // FAST's score (Rosten et al.): the largest threshold at which (x, y) is still a FAST-9 corner,
 // i.e. over the 16 arcs of 9 contiguous ring pixels the best smallest difference from the
-// centre, on either side, minus one. So score >= t exactly when vision::isFast9Corner(t) holds,
-// and the score doubles as the segment test. Fixed-length 16-bit loops: they vectorise.
+// centre, on either side, minus one. So score >= t exactly when vision::isFast9Corner(t) holds.
+// Fixed-length 16-bit loops.
 // `ring` holds the ring's offsets in the image.
 int fastScore(const std::uint8_t* c, const std::array<std::ptrdiff_t, 16>& ring) {
   std::int16_t d[24];
@@ -132,14 +133,16 @@ void smoothRow9(const In* in, std::uint16_t* tmp, std::uint16_t* out, int w) {
 
 // out[x] = (sum of rows 0..4 from `first` at x) >> shift, x in [kSmoothRadius, w -
 // kSmoothRadius). The callers' sums fit 16 bits, and saying so lets the loop run in 16-bit lanes.
-void sumRows5(const std::uint16_t* first, std::ptrdiff_t stride, int shift, std::uint16_t* out, int w) {
+// (The shift is a template argument: a constant shift vectorises, a variable one did not.)
+template <int kShift>
+void sumRows5(const std::uint16_t* first, std::ptrdiff_t stride, std::uint16_t* out, int w) {
   const std::uint16_t* r0 = first;
   const std::uint16_t* r1 = r0 + stride;
   const std::uint16_t* r2 = r1 + stride;
   const std::uint16_t* r3 = r2 + stride;
   const std::uint16_t* r4 = r3 + stride;
   for (int x = kSmoothRadius; x < w - kSmoothRadius; ++x)
-    out[x] = static_cast<std::uint16_t>(static_cast<std::uint16_t>(r0[x] + r1[x] + r2[x] + r3[x] + r4[x]) >> shift);
+    out[x] = static_cast<std::uint16_t>(static_cast<std::uint16_t>(r0[x] + r1[x] + r2[x] + r3[x] + r4[x]) >> kShift);
 }
 
 }  // namespace
@@ -397,6 +400,9 @@ void OrbExtractor::Impl::detectLevel(const ImageView8& img, int level, int thres
       const int m = vision::fastPretest(img.row(y) + b, img.stride, n, threshold, pretest.data());
       for (int k = 0; k < m; ++k) {
         const int x = b + pretest[static_cast<std::size_t>(k)];
+        // The segment test first: it rejects about half the pretest's survivors for less
+        // than half the score's cost (the score alone would give the same corners).
+        if (!vision::isFast9Corner(img, x, y, threshold)) continue;
         const int v = fastScore(img.row(y) + x, ring);
         if (v < threshold) continue;
         score[x] = v;
@@ -439,8 +445,8 @@ void OrbExtractor::Impl::smoothLevel(const ImageView8& img, int y_begin, int y_e
   const std::ptrdiff_t st = smooth_stride;
   for (int y = y_begin - 4; y < y_end + 4; ++y) smoothRow9(img.row(y), smooth_row.data(), smooth_a.data() + y * st, w);
   for (int y = y_begin - 2; y < y_end + 2; ++y)
-    sumRows5(smooth_a.data() + (y - 2) * st, st, 2, smooth_b.data() + y * st, w);
-  for (int y = y_begin; y < y_end; ++y) sumRows5(smooth_b.data() + (y - 2) * st, st, 0, smooth_a.data() + y * st, w);
+    sumRows5<2>(smooth_a.data() + (y - 2) * st, st, smooth_b.data() + y * st, w);
+  for (int y = y_begin; y < y_end; ++y) sumRows5<0>(smooth_b.data() + (y - 2) * st, st, smooth_a.data() + y * st, w);
 }
 
 int OrbExtractor::Impl::angleBin(const ImageView8& img, int x, int y) const {
