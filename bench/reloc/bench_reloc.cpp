@@ -218,7 +218,7 @@ void reportPercentiles(benchmark::State& state, std::vector<double>& ms) {
 }
 
 // The scene and a 50-slot relocaliser, or nullptr after marking the benchmark skipped.
-// OpenCV runs on the calling thread only (cv::setNumThreads(0)): otherwise part of cv::ORB's
+// OpenCV runs on the calling thread only (cv::setNumThreads(0)): otherwise part of RANSAC's
 // work would run on its pool, out of this thread's CPU time.
 std::unique_ptr<Relocaliser> setUp(benchmark::State& state, const RelocScene** scene) {
   cv::setNumThreads(0);

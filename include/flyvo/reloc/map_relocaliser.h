@@ -3,7 +3,8 @@
 // the Relocaliser, indexes the map's keyframes as the mapper receives them, and answers lost
 // frames with a pose and the 2-D/3-D inliers the tracker rebuilds its map from.
 //
-// Runs on the mapper thread only (OpenCV's ORB and RANSAC allocate: never on the tracker's).
+// Runs on the mapper thread only (OpenCV's RANSAC allocates in a query: never on the tracker's;
+// indexing a keyframe allocates nothing).
 
 #include <memory>
 #include <string>

@@ -26,12 +26,12 @@
 // cv::solvePnPRansac on every call. Both belong on the mapper thread, never on the tracker's.
 //
 // Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
-// against 50 keyframes ~101 M instructions, 72 M of them in cv::ORB, with 500 query corners
-// (1000 and guided matching: 15.5 ms CPU p50 in bench_reloc, callgrind not re-run); the
-// photometric refinement adds ~10 M to a query (callgrind, 30 kidnaps of test_relocaliser
-// against 30 keyframes: 10.5 M of 197 M). addKeyframe() on the survey replay 21.9 M, 19.1 M of
-// it ORB (73.2 M and 70.3 M with the queries' 8 x 1.2 pyramid and extra corners from level 0),
-// and 44 k for the patches. cv::ORB may use OpenCV's thread pool; cv::setNumThreads() confines it.
+// over test_relocaliser's 30 kidnaps against 30 keyframes 222 M instructions a query, 59 M of
+// them flyvo's ORB (1000 corners, 8 x 1.2) and 100 M cv::solvePnPRansac (cv::ORB's: 206 M,
+// 80 M and 65 M; the new descriptor lets more wrong putative matches through, so RANSAC runs
+// longer; the photometric refinement ~10 M); 16.8 ms CPU p50 against 50 keyframes in bench_reloc. addKeyframe() on the survey
+// replay 11.4 M (cv::ORB's: 21.6 M), ~9.9 M of it ORB, 2.2 M the one BoW descent per descriptor
+// and 44 k for the patches; 1.1 ms CPU p50 in bench_reloc.
 // Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
 // 264 more with refine_matches (a 16x16 patch and its centre),
 // plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
