@@ -19,6 +19,7 @@ set(FLYVO_CPU "" CACHE STRING "CPU flag file from toolchains/cpu (e.g. cortex-a7
 
 include(FlyvoCompiler)
 include(FlyvoDeps)
+include(FlyvoModules)
 
 enable_testing()
 
@@ -30,3 +31,6 @@ endif()
 if(FLYVO_BUILD_BENCH AND TARGET benchmark::benchmark)
   add_subdirectory(bench)
 endif()
+
+# The build graph for scripts/check-layers.py (who owns which headers, who links whom).
+flyvo_write_layers(${PROJECT_BINARY_DIR}/layers.txt)

@@ -148,12 +148,12 @@ void BM_PerfStats(benchmark::State& state) {
 BENCHMARK(BM_PerfStats);
 
 void BM_MavlinkEncodeOdometry(benchmark::State& state) {
-  mavlink::Encoder enc(1, mavlink::kMavCompIdVisualInertialOdometry);
-  std::array<std::uint8_t, mavlink::kMaxFrameLen> out{};
+  output::mavlink::Encoder enc(1, output::mavlink::kMavCompIdVisualInertialOdometry);
+  std::array<std::uint8_t, output::mavlink::kMaxFrameLen> out{};
   const SE3 T_ned_b(Eigen::Quaterniond(0.9, 0.1, 0.2, 0.3), Eigen::Vector3d(1, 2, 3));
   std::int64_t t_ns = 0;
   for (auto _ : state) {
-    const mavlink::Odometry m = mavlink::makeOdometry(t_ns += 14'285'714, T_ned_b, 0, 90);
+    const output::mavlink::Odometry m = output::mavlink::makeOdometry(t_ns += 14'285'714, T_ned_b, 0, 90);
     auto n = enc.encode(m, out);
     benchmark::DoNotOptimize(n);
     benchmark::DoNotOptimize(out.data());

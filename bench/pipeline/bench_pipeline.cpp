@@ -26,7 +26,7 @@ namespace {
 
 using flyvo::pipeline::Pipeline;
 using flyvo::pipeline::PipelineConfig;
-using flyvo::pipeline::PoseMsg;
+using flyvo::output::PoseMsg;
 using flyvo::testsupport::MemoryCamera;
 
 constexpr double kRateHz = 70.0;
@@ -76,7 +76,7 @@ const Survey& survey() {
 }
 
 // Counts poses (no storage: the output stage stays allocation-free as on the flyer).
-class CountingSink final : public flyvo::pipeline::PoseSink {
+class CountingSink final : public flyvo::output::PoseSink {
  public:
   void onPose(const PoseMsg& pose) override {
     ++poses;

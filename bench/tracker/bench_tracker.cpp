@@ -38,7 +38,7 @@
 #include <utility>
 #include <vector>
 
-#include "flyvo/frontend/initializer.h"
+#include "flyvo/initializer/initializer.h"
 #include "flyvo/frontend/tracker.h"
 #include "flyvo/hal/dataset.h"
 #include "plane_scene.h"
@@ -312,7 +312,7 @@ void SurveyReplay(benchmark::State& state) {
       state.SkipWithError(s.toString().c_str());
       return;
     }
-    Result<Initializer> init = Initializer::create(InitializerConfig{}, cam);
+    Result<initializer::Initializer> init = initializer::Initializer::create(initializer::InitializerConfig{}, cam);
     if (!init) {
       state.SkipWithError(init.status().toString().c_str());
       return;
@@ -341,11 +341,11 @@ void SurveyReplay(benchmark::State& state) {
       state.ResumeTiming();
       const ImageView8 view = std::as_const(img).view();
       if (!init_done) {
-        const InitStep step = init->addFrame(view, t_ns);
-        if (step.state == InitState::kInitialised) {
+        const initializer::InitStep step = init->addFrame(view, t_ns);
+        if (step.state == initializer::InitState::kInitialised) {
           init_px.clear();
           init_pw.clear();
-          for (const InitPoint& p : init->result().points) {
+          for (const initializer::InitPoint& p : init->result().points) {
             init_px.push_back(p.px_cur.cast<float>());
             init_pw.push_back(p.p_ref);
           }

@@ -2,5 +2,6 @@
 # unwrapping and drop counting, the monotonic clock and reconnect back-off.
 add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp clock.cpp pixel_format.cpp)
 add_library(flyvo::hal_common ALIAS flyvo_hal_common)
+flyvo_module_headers(flyvo_hal_common hal)
 target_include_directories(flyvo_hal_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(flyvo_hal_common PUBLIC flyvo::core PRIVATE flyvo::options)
+target_link_libraries(flyvo_hal_common PUBLIC flyvo::core flyvo::camera flyvo::geometry PRIVATE flyvo::options)

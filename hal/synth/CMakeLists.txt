@@ -3,8 +3,9 @@
 # camera backend (flyvo::hal::SynthCamera).
 add_library(flyvo_synth STATIC terrain.cpp renderer.cpp scenario.cpp sequence.cpp synth_camera.cpp)
 add_library(flyvo::synth ALIAS flyvo_synth)
+flyvo_module_headers(flyvo_synth synth)
 target_link_libraries(flyvo_synth
-  PUBLIC flyvo::core flyvo::camera
+  PUBLIC flyvo::core flyvo::camera flyvo::geometry flyvo::hal_common
   PRIVATE flyvo::io flyvo::hal_common flyvo::opencv_core flyvo::opencv_imgcodecs flyvo::options
           Threads::Threads)
 # No fused multiply-add contraction: the terrain must be bit-identical on x86 and ARM.

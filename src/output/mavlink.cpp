@@ -8,7 +8,7 @@
 #include <limits>
 #include <string>
 
-namespace flyvo::mavlink {
+namespace flyvo::output::mavlink {
 namespace {
 
 // Little-endian field access, independent of the host's byte order.
@@ -346,4 +346,4 @@ VisionPositionEstimate makeVisionPositionEstimate(std::int64_t t_ns, const SE3& 
   return m;
 }
 
-}  // namespace flyvo::mavlink
+}  // namespace flyvo::output::mavlink

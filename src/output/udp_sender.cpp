@@ -9,7 +9,7 @@
 #include <cstring>
 #include <utility>
 
-namespace flyvo {
+namespace flyvo::output {
 namespace {
 
 bool parseIpv4(const std::string& text, std::uint32_t& be) {
@@ -108,4 +108,4 @@ Status UdpSender::lastError() const {
   return Status(Errc::kIo, "udp send to " + peer_ + ": " + std::strerror(last_errno_));
 }
 
-}  // namespace flyvo
+}  // namespace flyvo::output

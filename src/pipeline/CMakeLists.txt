@@ -1,4 +1,7 @@
 # The real-time pipeline: camera, tracker, mapper and output threads joined by SPSC rings.
 add_library(flyvo_pipeline STATIC pipeline.cpp)
 add_library(flyvo::pipeline ALIAS flyvo_pipeline)
-target_link_libraries(flyvo_pipeline PUBLIC flyvo::odometry flyvo::reloc flyvo::hal_common flyvo::core PRIVATE flyvo::map_relocaliser flyvo::options Threads::Threads)
+flyvo_module_headers(flyvo_pipeline pipeline)
+target_link_libraries(flyvo_pipeline
+  PUBLIC flyvo::core flyvo::camera flyvo::hal_common flyvo::odometry flyvo::output flyvo::reloc
+  PRIVATE flyvo::mapping flyvo::options Threads::Threads)

@@ -17,24 +17,15 @@
 
 namespace flyvo::pipeline {
 
-static_assert(RingMessage<PoseMsg>, "PoseMsg travels through a ring");
-
-SE3 PoseMsg::T_w_c() const {
-  const Eigen::Quaterniond q(q_w_c[0], q_w_c[1], q_w_c[2], q_w_c[3]);
-  return SE3(q.normalized(), Eigen::Vector3d(p_w_c[0], p_w_c[1], p_w_c[2]));
-}
-
-void PoseMsg::setPose(const SE3& T_w_c) {
-  const Eigen::Quaterniond q = T_w_c.unitQuaternion();
-  q_w_c[0] = q.w();
-  q_w_c[1] = q.x();
-  q_w_c[2] = q.y();
-  q_w_c[3] = q.z();
-  const Eigen::Vector3d& p = T_w_c.translation();
-  p_w_c[0] = p.x();
-  p_w_c[1] = p.y();
-  p_w_c[2] = p.z();
-}
+static_assert(RingMessage<output::PoseMsg>, "PoseMsg travels through a ring");
+using output::PoseMsg;
+using output::PoseSink;
+using output::PoseState;
+using frontend::TrackingState;
+static_assert(static_cast<int>(PoseState::kInitialising) == static_cast<int>(TrackingState::kInitialising) &&
+                  static_cast<int>(PoseState::kTracking) == static_cast<int>(TrackingState::kTracking) &&
+                  static_cast<int>(PoseState::kLost) == static_cast<int>(TrackingState::kLost),
+              "PoseMsg::state carries frontend::TrackingState's values");
 
 Status PipelineConfig::validate() const {
   if (Status s = odometry.validate(); !s) return s;
@@ -138,7 +129,7 @@ struct Pipeline::Impl {
   hal::Camera& camera;
   CameraModel cam;
   PipelineCounters& counters;
-  frontend::Odometry odometry;
+  odometry::Odometry odometry;
   std::unique_ptr<mapping::ThreadedMapperLink> mapper;
   std::unique_ptr<reloc::MapRelocaliser> relocaliser;
 
@@ -278,7 +269,7 @@ void Pipeline::Impl::track(std::int32_t slot) {
   const FrameSlot& f = slots[static_cast<std::size_t>(slot)];
   const std::int64_t t0 = nowNs();
   const bool tracking = odometry.state() == frontend::TrackingState::kTracking;
-  const frontend::OdometryResult o = odometry.processFrame(std::as_const(f.img).view(), f.meta.t_ns);
+  const odometry::OdometryResult o = odometry.processFrame(std::as_const(f.img).view(), f.meta.t_ns);
   const std::int64_t t1 = nowNs();
   bump(counters.frames_tracked);
   if (tracking) {
@@ -479,7 +470,7 @@ const PerfRegistry& Pipeline::perf() const { return impl_->perf; }
 
 std::string Pipeline::threadReport() const { return impl_->thread_report; }
 
-const frontend::Odometry& Pipeline::odometry() const { return impl_->odometry; }
+const odometry::Odometry& Pipeline::odometry() const { return impl_->odometry; }
 
 void Pipeline::printSummary(std::FILE* out) const {
   const PipelineCounters& c = counters_;

@@ -112,7 +112,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
       std::to_string(port) + ", system_id: 9, vision_position_estimate: true}\n");
   auto parsed = loadConfig(config);  // the convention the binary uses, from the same file
   ASSERT_TRUE(parsed) << parsed.status().toString();
-  mavlink::FrameConvention conv;
+  output::mavlink::FrameConvention conv;
   conv.T_b_c = parsed->outputs.mavlink.T_body_cam;
   conv.R_ned_w = conv.T_b_c.rotationMatrix();  // world_frame first_camera
 
@@ -169,19 +169,19 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
     const auto it = by_usec.find(usec);
     ASSERT_NE(it, by_usec.end()) << "ODOMETRY at " << usec << " us is not in the trajectory log";
     const std::size_t k = it->second;
-    const SE3 T_ned_b = mavlink::bodyPoseNed((*traj)[k].T_w_c, conv);
+    const SE3 T_ned_b = output::mavlink::bodyPoseNed((*traj)[k].T_w_c, conv);
     const Eigen::Vector3d p(testsupport::num(d, "x"), testsupport::num(d, "y"), testsupport::num(d, "z"));
     EXPECT_LT((p - T_ned_b.translation()).norm(), 1e-5 * std::max(1.0, p.norm())) << "datagram " << i;
     const auto& q = d.at("q").items;
     ASSERT_EQ(q.size(), 4u);
     const Eigen::Quaterniond qd(q[0].number, q[1].number, q[2].number, q[3].number);
     EXPECT_GT(std::abs(qd.dot(T_ned_b.unitQuaternion())), 1.0 - 1e-6) << "datagram " << i;
-    EXPECT_EQ(static_cast<int>(testsupport::num(d, "frame_id")), mavlink::kMavFrameLocalNed);
-    EXPECT_EQ(static_cast<int>(testsupport::num(d, "child_frame_id")), mavlink::kMavFrameBodyFrd);
+    EXPECT_EQ(static_cast<int>(testsupport::num(d, "frame_id")), output::mavlink::kMavFrameLocalNed);
+    EXPECT_EQ(static_cast<int>(testsupport::num(d, "child_frame_id")), output::mavlink::kMavFrameBodyFrd);
     if (d.at("vx").kind == testsupport::JsonValue::Kind::kNull) continue;
     // A velocity was sent: it is the body-frame difference with the previous logged pose.
     ASSERT_GT(k, 0u) << "velocity on the first pose";
-    const SE3 T_prev = mavlink::bodyPoseNed((*traj)[k - 1].T_w_c, conv);
+    const SE3 T_prev = output::mavlink::bodyPoseNed((*traj)[k - 1].T_w_c, conv);
     const double dt = static_cast<double>((*traj)[k].t_ns - (*traj)[k - 1].t_ns) * 1e-9;
     const Eigen::Vector3d v_b =
         T_ned_b.rotationMatrix().transpose() * (T_ned_b.translation() - T_prev.translation()) / dt;

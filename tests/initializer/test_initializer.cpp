@@ -19,9 +19,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "../mapping/scene.h"
-#include "flyvo/frontend/initializer.h"
+#include "flyvo/initializer/initializer.h"
 
-namespace flyvo::frontend {
+namespace flyvo::initializer {
 namespace {
 
 namespace fs = std::filesystem;
@@ -552,4 +552,4 @@ TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
 }
 
 }  // namespace
-}  // namespace flyvo::frontend
+}  // namespace flyvo::initializer

@@ -9,6 +9,6 @@ flyvo_add_test(test_output_decoder SOURCES test_mavlink_decoder.cpp
 # Pose sinks: the TUM log read back by flyvo::io, the MAVLink sink's stream through the same
 # independent decoder, compared with the TUM log of the same poses.
 flyvo_add_test(test_output_sinks SOURCES test_pose_sinks.cpp
-  LIBS flyvo::sinks flyvo::io flyvo::alloc_counter LABELS unit)
+  LIBS flyvo::output flyvo::io flyvo::alloc_counter LABELS unit)
 flyvo_add_test(test_output_sinks_decoder SOURCES test_pose_sinks_decoder.cpp
-  LIBS flyvo::sinks flyvo::io flyvo::mavlink_decoder_client LABELS integration)
+  LIBS flyvo::output flyvo::io flyvo::mavlink_decoder_client LABELS integration)

@@ -1,5 +1,5 @@
 #pragma once
-// A known stream of pipeline::PoseMsg for the sink tests: a downward camera flying a climbing,
+// A known stream of output::PoseMsg for the sink tests: a downward camera flying a climbing,
 // yawing arc at 70 Hz, with a lost stretch and a world-frame reset in it.
 
 #include <cmath>
@@ -8,7 +8,7 @@
 
 #include <Eigen/Geometry>
 
-#include "flyvo/pipeline/pipeline.h"
+#include "flyvo/output/pose_sink.h"
 
 namespace flyvo::testsupport {
 
@@ -31,10 +31,10 @@ inline SE3 streamPose(int k) {
   return SE3(R, p);
 }
 
-inline std::vector<pipeline::PoseMsg> makePoseStream(const PoseStreamOptions& o) {
-  std::vector<pipeline::PoseMsg> out;
+inline std::vector<output::PoseMsg> makePoseStream(const PoseStreamOptions& o) {
+  std::vector<output::PoseMsg> out;
   for (int k = 0; k < o.frames; ++k) {
-    pipeline::PoseMsg m;
+    output::PoseMsg m;
     m.frame_id = static_cast<std::uint64_t>(k + 1);
     m.sequence = static_cast<std::uint64_t>(k);
     m.t_ns = kStreamT0Ns + k * kStreamDtNs;
@@ -42,7 +42,7 @@ inline std::vector<pipeline::PoseMsg> makePoseStream(const PoseStreamOptions& o)
     m.t_pose_ns = m.t_received_ns + 3'000'000;
     const bool lost = k >= o.lost_from && k < o.lost_to;
     m.pose_valid = !lost;
-    m.state = static_cast<std::uint8_t>(lost ? frontend::TrackingState::kLost : frontend::TrackingState::kTracking);
+    m.state = static_cast<std::uint8_t>(lost ? output::PoseState::kLost : output::PoseState::kTracking);
     m.reset_counter = static_cast<std::uint8_t>(o.reset_at >= 0 && k >= o.reset_at ? 1 : 0);
     m.quality = lost ? 0.0f : 0.3f + 0.5f * static_cast<float>(k % 10) / 10.0f;
     m.n_inliers = lost ? 0 : 60 + k % 40;

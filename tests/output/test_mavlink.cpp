@@ -18,7 +18,7 @@
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/udp_sender.h"
 
-namespace flyvo::mavlink {
+namespace flyvo::output::mavlink {
 namespace {
 
 // ---- CRC_EXTRA, recomputed the way the MAVLink generator defines it -------------------------
@@ -459,4 +459,4 @@ TEST(UdpSender, BadAddressesAreNamed) {
 }
 
 }  // namespace
-}  // namespace flyvo::mavlink
+}  // namespace flyvo::output::mavlink

@@ -21,7 +21,7 @@
 #include "mavlink_decoder_client.h"
 #include "hang_guard.h"
 
-namespace flyvo::mavlink {
+namespace flyvo::output::mavlink {
 namespace {
 
 using testsupport::DecoderProcess;
@@ -261,4 +261,4 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
 }
 
 }  // namespace
-}  // namespace flyvo::mavlink
+}  // namespace flyvo::output::mavlink

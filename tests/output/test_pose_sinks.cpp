@@ -20,10 +20,10 @@
 #include "alloc_counter.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/mavlink.h"
-#include "flyvo/sinks/pose_sinks.h"
+#include "flyvo/output/pose_sinks.h"
 #include "pose_stream.h"
 
-namespace flyvo::sinks {
+namespace flyvo::output {
 namespace {
 
 namespace fs = std::filesystem;
@@ -243,9 +243,9 @@ TEST(MavlinkSink, StreamParsesWithHeartbeatAtOneHertz) {
 
   // While lost the heartbeat goes on and says CRITICAL; flush() sends it without poses.
   g_fake_now_ns = poses.back().t_pose_ns + 2'000'000'000;
-  pipeline::PoseMsg lost = poses.back();
+  output::PoseMsg lost = poses.back();
   lost.pose_valid = false;
-  lost.state = static_cast<std::uint8_t>(frontend::TrackingState::kLost);
+  lost.state = static_cast<std::uint8_t>(output::PoseState::kLost);
   (*sink)->onPose(lost);
   auto after = rx.drain();
   ASSERT_EQ(after.size(), 1u);
@@ -262,8 +262,8 @@ TEST(MavlinkSink, StreamParsesWithHeartbeatAtOneHertz) {
 TEST(MavlinkSink, BodyVelocityAndRatesByFiniteDifference) {
   const MavlinkSinkConfig c = testConfig(14550);
   const auto poses = makePoseStream({});
-  const pipeline::PoseMsg& a = poses[40];
-  const pipeline::PoseMsg& b = poses[41];
+  const output::PoseMsg& a = poses[40];
+  const output::PoseMsg& b = poses[41];
   const mavlink::Odometry first = MavlinkSink::makeOdometry(a, nullptr, c);
   EXPECT_TRUE(std::isnan(first.vx));
   EXPECT_TRUE(std::isnan(first.yawspeed));
@@ -285,7 +285,7 @@ TEST(MavlinkSink, BodyVelocityAndRatesByFiniteDifference) {
   EXPECT_EQ(m.child_frame_id, mavlink::kMavFrameBodyFrd);
 
   // Across a world-frame reset there is no velocity.
-  pipeline::PoseMsg reset = b;
+  output::PoseMsg reset = b;
   reset.reset_counter = 1;
   EXPECT_TRUE(std::isnan(MavlinkSink::makeOdometry(reset, &a, c).vx));
 }
@@ -314,4 +314,4 @@ TEST(MavlinkSink, BadAddressIsNamed) {
 }
 
 }  // namespace
-}  // namespace flyvo::sinks
+}  // namespace flyvo::output

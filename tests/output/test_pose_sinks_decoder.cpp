@@ -15,12 +15,12 @@
 #include <string>
 
 #include "flyvo/io/trajectory_io.h"
-#include "flyvo/sinks/pose_sinks.h"
+#include "flyvo/output/pose_sinks.h"
 #include "mavlink_decoder_client.h"
 #include "pose_stream.h"
 #include "hang_guard.h"
 
-namespace flyvo::sinks {
+namespace flyvo::output {
 namespace {
 
 namespace fs = std::filesystem;
@@ -198,4 +198,4 @@ TEST(PoseSinksDecoder, MavlinkStreamMatchesTumLog) {
 }
 
 }  // namespace
-}  // namespace flyvo::sinks
+}  // namespace flyvo::output

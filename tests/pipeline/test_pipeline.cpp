@@ -37,6 +37,8 @@
 namespace flyvo::pipeline {
 namespace {
 
+using output::PoseMsg;
+using output::PoseSink;
 using testsupport::MemoryCamera;
 
 constexpr double kRateHz = 70.0;

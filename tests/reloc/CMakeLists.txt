@@ -33,7 +33,7 @@ target_compile_definitions(test_relocaliser PRIVATE
 # the longest single test under qemu: COST makes ctest start it first).
 flyvo_add_test(test_kidnap_odometry
   SOURCES test_kidnap_odometry.cpp
-  LIBS flyvo::map_relocaliser flyvo::odometry flyvo::eval flyvo::synth
+  LIBS flyvo::reloc flyvo::odometry flyvo::eval flyvo::synth
   LABELS pipeline COST 1000)
 target_compile_definitions(test_kidnap_odometry PRIVATE
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")

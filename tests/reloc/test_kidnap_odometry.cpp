@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "flyvo/eval/eval.h"
-#include "flyvo/frontend/odometry.h"
+#include "flyvo/odometry/odometry.h"
 #include "flyvo/map/map.h"
 #include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/synth/synth.h"
@@ -92,8 +92,8 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   auto renderer = synth::Renderer::create(**terrain, cam);
   ASSERT_TRUE(renderer) << renderer.status().toString();
 
-  frontend::Odometry odometry;
-  ASSERT_TRUE(odometry.configure(frontend::OdometryConfig{}, cam));
+  odometry::Odometry odometry;
+  ASSERT_TRUE(odometry.configure(odometry::OdometryConfig{}, cam));
   auto reloc = MapRelocaliser::create(RelocaliserConfig{}, FLYVO_VOCAB_FILE, odometry.tracker().trackingCamera());
   ASSERT_TRUE(reloc) << reloc.status().toString();
   ASSERT_TRUE(odometry.setRelocaliser(reloc->get()));
@@ -141,7 +141,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
         }
       }
     }
-    const frontend::OdometryResult o =
+    const odometry::OdometryResult o =
         odometry.processFrame(kidnap >= 0 ? std::as_const(black).view() : std::as_const(image).view(), t_ns);
     max_reset_counter = std::max(max_reset_counter, o.reset_counter);
     if (o.init_reference && o.reset_counter == 0) estimate.push_back(*o.init_reference);

@@ -25,7 +25,7 @@
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
 
-namespace flyvo::mavlink {
+namespace flyvo::output::mavlink {
 
 inline constexpr std::uint8_t kStxV2 = 0xFD;
 inline constexpr std::size_t kHeaderLen = 10;  // STX .. msgid
@@ -196,4 +196,4 @@ VisionPositionEstimate makeVisionPositionEstimate(std::int64_t t_ns, const SE3& 
 // ZYX Euler angles (roll, pitch, yaw) of a rotation matrix, as VISION_POSITION_ESTIMATE wants.
 Eigen::Vector3d eulerZyx(const Eigen::Matrix3d& R) noexcept;
 
-}  // namespace flyvo::mavlink
+}  // namespace flyvo::output::mavlink

@@ -10,7 +10,7 @@
 
 #include "flyvo/core/status.h"
 
-namespace flyvo {
+namespace flyvo::output {
 
 struct UdpSenderConfig {
   std::string dest_ip = "127.0.0.1";  // IPv4 dotted quad
@@ -56,4 +56,4 @@ class UdpSender {
   std::string peer_;  // "ip:port", for messages
 };
 
-}  // namespace flyvo
+}  // namespace flyvo::output

@@ -27,40 +27,12 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/perf.h"
 #include "flyvo/core/status.h"
-#include "flyvo/frontend/odometry.h"
 #include "flyvo/hal/camera.h"
+#include "flyvo/odometry/odometry.h"
+#include "flyvo/output/pose_sink.h"
 #include "flyvo/reloc/relocaliser.h"
 
 namespace flyvo::pipeline {
-
-// Tracker -> output: one per processed frame. Trivially copyable (ring message).
-struct PoseMsg {
-  std::uint64_t frame_id = 0;       // tracker's frame counter (1-based)
-  std::uint64_t sequence = 0;       // camera's device sequence
-  std::int64_t t_ns = 0;            // image timestamp (sensor clock)
-  std::int64_t t_received_ns = 0;   // monotonic: the HAL handed the frame out
-  std::int64_t t_pose_ns = 0;       // monotonic: the tracker finished it
-  double q_w_c[4] = {1.0, 0.0, 0.0, 0.0};  // w, x, y, z
-  double p_w_c[3] = {0.0, 0.0, 0.0};       // camera centre in the world frame, m
-  float quality = 0.0f;             // tracking quality in [0, 1]
-  std::int32_t n_inliers = 0;
-  std::uint8_t state = 0;           // frontend::TrackingState
-  std::uint8_t reset_counter = 0;   // raised when the world frame changes (re-initialisation)
-  bool pose_valid = false;
-  bool is_keyframe = false;
-
-  SE3 T_w_c() const;
-  void setPose(const SE3& T_w_c);
-};
-
-// Receives poses on the output thread, in frame order. onPose() must not block for long and, in
-// steady state, must not allocate. flush() is called about once a second and at shutdown.
-class PoseSink {
- public:
-  virtual ~PoseSink() = default;
-  virtual void onPose(const PoseMsg& pose) = 0;
-  virtual void flush() {}
-};
 
 // Real-time settings of one thread. Refused settings are reported once and ignored.
 struct ThreadSettings {
@@ -69,7 +41,7 @@ struct ThreadSettings {
 };
 
 struct PipelineConfig {
-  frontend::OdometryConfig odometry;
+  odometry::OdometryConfig odometry;
   // Relocalisation on the mapper thread: the BoW vocabulary file ("" = off) and its settings.
   std::string vocabulary_path;
   reloc::RelocaliserConfig relocaliser;
@@ -115,7 +87,7 @@ class Pipeline {
   ~Pipeline();
 
   // Before start(). Borrowed; called on the output thread.
-  void addSink(PoseSink* sink);
+  void addSink(output::PoseSink* sink);
 
   // Threaded: starts the four threads and returns. Sequential: runs the whole stream on the
   // calling thread and returns at its end (or after requestStop() from a sink or signal).
@@ -137,7 +109,7 @@ class Pipeline {
   std::string threadReport() const;
   void printSummary(std::FILE* out) const;
   // The odometry the tracker thread runs; read it only after wait() (or in sequential mode).
-  const frontend::Odometry& odometry() const;
+  const odometry::Odometry& odometry() const;
 
  private:
   Pipeline();

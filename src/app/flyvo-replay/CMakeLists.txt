@@ -1,5 +1,5 @@
 add_executable(flyvo-replay main.cpp)
-target_link_libraries(flyvo-replay PRIVATE flyvo::odometry flyvo::map_relocaliser flyvo::replay flyvo::eval flyvo::io flyvo::camera
+target_link_libraries(flyvo-replay PRIVATE flyvo::odometry flyvo::reloc flyvo::replay flyvo::eval flyvo::io flyvo::camera
                                            flyvo::opencv_core flyvo::opencv_imgcodecs
                                            flyvo::options)
 # The shipped vocabulary, for relocalisation by default in a build tree (--vocabulary overrides).

@@ -24,7 +24,7 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
 #include "flyvo/eval/eval.h"
-#include "flyvo/frontend/odometry.h"
+#include "flyvo/odometry/odometry.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
@@ -66,7 +66,7 @@ std::int64_t nowNs() {
       .count();
 }
 
-flyvo::Status parseConfigFile(const std::string& path, flyvo::frontend::OdometryConfig* odometry) {
+flyvo::Status parseConfigFile(const std::string& path, flyvo::odometry::OdometryConfig* odometry) {
   flyvo::frontend::TrackerConfig* config = &odometry->tracker;
   std::ifstream in(path);
   if (!in) return {flyvo::Errc::kNotFound, path + ": cannot open config file"};
@@ -336,7 +336,7 @@ int main(int argc, char** argv) {
   }
   const bool gt_depth = depth_source == "groundtruth";
 
-  flyvo::frontend::OdometryConfig oconfig;
+  flyvo::odometry::OdometryConfig oconfig;
   if (!config_path.empty()) {
     if (flyvo::Status s = parseConfigFile(config_path, &oconfig); !s) return fail(s.toString());
   }
@@ -362,7 +362,7 @@ int main(int argc, char** argv) {
   // points of new keyframes. After a long loss the odometry re-initialises in a new world
   // frame at a new scale; only the first world's poses are evaluated (see metrics.json:
   // reinitialisations, poses_in_later_worlds).
-  flyvo::frontend::Odometry odometry;
+  flyvo::odometry::Odometry odometry;
   if (flyvo::Status s = odometry.configure(oconfig, cam_in); !s) {
     return fail("odometry (camera from " + dataset.calibration_path + "): " + s.toString());
   }
@@ -443,10 +443,10 @@ int main(int argc, char** argv) {
     const std::int64_t t0 = nowNs();
     // Tracking time covers the tracker's frames only (not KLT/RANSAC initialisation).
     const bool ran_tracker = gt_depth || tracker.state() == flyvo::frontend::TrackingState::kTracking;
-    const flyvo::frontend::OdometryResult o = odometry.processFrame(img, fv.meta.t_ns);
+    const flyvo::odometry::OdometryResult o = odometry.processFrame(img, fv.meta.t_ns);
     const flyvo::frontend::FrameResult& r = o.frame;
     const bool first_world = o.reset_counter == 0;
-    if (!gt_depth) init_last_reason = flyvo::frontend::initReasonName(odometry.lastInitReason());
+    if (!gt_depth) init_last_reason = flyvo::initializer::initReasonName(odometry.lastInitReason());
     if (o.initialised_now) {
       ++init_attempts;
       init_done = true;
@@ -456,7 +456,7 @@ int main(int argc, char** argv) {
         ++tracked;
       }
       std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %d points, reference t %lld ns, world %d)\n",
-                   frames + 1, flyvo::frontend::twoViewModelName(o.init_model), o.init_points,
+                   frames + 1, flyvo::initializer::twoViewModelName(o.init_model), o.init_points,
                    static_cast<long long>(o.init_reference ? o.init_reference->t_ns : 0), int{o.reset_counter});
     }
     reinits = o.reset_counter;

@@ -236,7 +236,7 @@ Table buildTable(AppConfig& c, Scratch& s, std::deque<FloatShadow>& floats) {
   t.dv("tracker.depth_filter.max_epipolar_length_px", &df.max_epipolar_length_px, "px");
   t.dv("tracker.depth_filter.min_baseline_ratio", &df.min_baseline_ratio);
 
-  frontend::InitializerConfig& ic = pc.odometry.initializer;
+  initializer::InitializerConfig& ic = pc.odometry.initializer;
   t.iv("initializer.fast_threshold", &ic.fast_threshold).unit = "grey levels";
   t.iv("initializer.cell_px", &ic.cell_px).unit = "px";
   t.iv("initializer.max_corners", &ic.max_corners);
@@ -713,7 +713,7 @@ std::string valueText(const Param& p) {
     case Kind::kBool: return *static_cast<const bool*>(p.target) ? "true" : "false";
     case Kind::kPose: {
       const SE3& T = *static_cast<const SE3*>(p.target);
-      const Eigen::Vector3d rpy = mavlink::eulerZyx(T.rotationMatrix()) * (180.0 / 3.14159265358979323846);
+      const Eigen::Vector3d rpy = output::mavlink::eulerZyx(T.rotationMatrix()) * (180.0 / 3.14159265358979323846);
       const Eigen::Vector3d& tr = T.translation();
       // 12 digits: the angles went through a rotation matrix, so print what reads back stably.
       auto g = [](double v) {

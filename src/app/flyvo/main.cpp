@@ -24,7 +24,7 @@
 #include "flyvo/hal/v4l2_camera.h"
 #include "flyvo/output/mavlink.h"
 #include "flyvo/pipeline/pipeline.h"
-#include "flyvo/sinks/pose_sinks.h"
+#include "flyvo/output/pose_sinks.h"
 #include "flyvo/synth/synth_camera.h"
 #include "paced_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
@@ -179,8 +179,8 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
   return setup;
 }
 
-flyvo::sinks::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings& m) {
-  flyvo::sinks::MavlinkSinkConfig c;
+flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings& m) {
+  flyvo::output::MavlinkSinkConfig c;
   c.udp.dest_ip = m.address;
   c.udp.dest_port = static_cast<std::uint16_t>(m.port);
   c.udp.bind_ip = m.bind_address;
@@ -195,7 +195,7 @@ flyvo::sinks::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings&
       // World = the first camera; at that moment the body is taken as level and heading north.
       c.convention.R_ned_w = m.T_body_cam.rotationMatrix();
       break;
-    case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::mavlink::rotationNedFromEnu(); break;
+    case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu(); break;
     case flyvo::app::WorldFrame::kNed: c.convention.R_ned_w = Eigen::Matrix3d::Identity(); break;
   }
   return c;
@@ -234,15 +234,15 @@ int main(int argc, char** argv) {
   auto camera = makeCamera(config.camera);
   if (!camera) return fail(camera.status().message());
 
-  std::unique_ptr<flyvo::sinks::TumLogSink> tum;
+  std::unique_ptr<flyvo::output::TumLogSink> tum;
   if (!config.outputs.trajectory.empty()) {
-    auto r = flyvo::sinks::TumLogSink::open(config.outputs.trajectory);
+    auto r = flyvo::output::TumLogSink::open(config.outputs.trajectory);
     if (!r) return fail("outputs.trajectory: " + r.status().message());
     tum = std::move(*r);
   }
-  std::unique_ptr<flyvo::sinks::MavlinkSink> mavlink;
+  std::unique_ptr<flyvo::output::MavlinkSink> mavlink;
   if (config.outputs.mavlink.enabled) {
-    auto r = flyvo::sinks::MavlinkSink::create(mavlinkConfig(config.outputs.mavlink));
+    auto r = flyvo::output::MavlinkSink::create(mavlinkConfig(config.outputs.mavlink));
     if (!r) return fail("outputs.mavlink: " + r.status().message());
     mavlink = std::move(*r);
   }
@@ -276,7 +276,7 @@ int main(int argc, char** argv) {
                 tum->path().c_str());
   }
   if (mavlink) {
-    const flyvo::sinks::MavlinkSinkStats& s = mavlink->stats();
+    const flyvo::output::MavlinkSinkStats& s = mavlink->stats();
     std::printf("mavlink sent: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu send failures\n",
                 static_cast<unsigned long long>(s.odometry), static_cast<unsigned long long>(s.vision_position),
                 static_cast<unsigned long long>(s.heartbeats), static_cast<unsigned long long>(s.send_failures));

@@ -1,4 +1,4 @@
-#include "flyvo/sinks/pose_sinks.h"
+#include "flyvo/output/pose_sinks.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -14,9 +14,9 @@
 
 #include "flyvo/core/clock.h"
 
-namespace flyvo::sinks {
+namespace flyvo::output {
 
-SE3 poseOf(const pipeline::PoseMsg& pose) noexcept {
+SE3 poseOf(const output::PoseMsg& pose) noexcept {
   const Eigen::Quaterniond q(pose.q_w_c[0], pose.q_w_c[1], pose.q_w_c[2], pose.q_w_c[3]);
   return SE3(q, Eigen::Vector3d(pose.p_w_c[0], pose.p_w_c[1], pose.p_w_c[2]));
 }
@@ -91,7 +91,7 @@ void TumLogSink::append(const char* text, std::size_t n) noexcept {
   used_ += n;
 }
 
-void TumLogSink::onPose(const pipeline::PoseMsg& pose) {
+void TumLogSink::onPose(const output::PoseMsg& pose) {
   if (!pose.pose_valid) {
     ++stats_.skipped_invalid;
     return;
@@ -154,8 +154,8 @@ Status TumLogSink::status() const {
 namespace {
 constexpr std::uint8_t kMavStateStandby = 3;
 constexpr std::uint8_t kMavStateCritical = 5;
-constexpr auto kTrackingStateTracking = static_cast<std::uint8_t>(frontend::TrackingState::kTracking);
-constexpr auto kTrackingStateLost = static_cast<std::uint8_t>(frontend::TrackingState::kLost);
+constexpr auto kTrackingStateTracking = static_cast<std::uint8_t>(PoseState::kTracking);
+constexpr auto kTrackingStateLost = static_cast<std::uint8_t>(PoseState::kLost);
 }  // namespace
 
 Result<std::unique_ptr<MavlinkSink>> MavlinkSink::create(const MavlinkSinkConfig& config) {
@@ -194,7 +194,7 @@ void MavlinkSink::maybeHeartbeat() noexcept {
   }
 }
 
-mavlink::Odometry MavlinkSink::makeOdometry(const pipeline::PoseMsg& pose, const pipeline::PoseMsg* previous,
+mavlink::Odometry MavlinkSink::makeOdometry(const output::PoseMsg& pose, const output::PoseMsg* previous,
                                             const MavlinkSinkConfig& config) noexcept {
   const SE3 T_ned_b = mavlink::bodyPoseNed(poseOf(pose), config.convention);
   const float quality = std::clamp(std::round(pose.quality * 100.0f), 1.0f, 100.0f);
@@ -219,7 +219,7 @@ mavlink::Odometry MavlinkSink::makeOdometry(const pipeline::PoseMsg& pose, const
   return m;
 }
 
-void MavlinkSink::onPose(const pipeline::PoseMsg& pose) {
+void MavlinkSink::onPose(const output::PoseMsg& pose) {
   system_status_ = pose.pose_valid || pose.state == kTrackingStateTracking ? mavlink::kMavStateActive
                    : pose.state == kTrackingStateLost                      ? kMavStateCritical
                                                                           : kMavStateStandby;
@@ -252,4 +252,4 @@ void MavlinkSink::onPose(const pipeline::PoseMsg& pose) {
 
 void MavlinkSink::flush() { maybeHeartbeat(); }
 
-}  // namespace flyvo::sinks
+}  // namespace flyvo::output

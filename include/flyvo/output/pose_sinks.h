@@ -3,10 +3,8 @@
 // stream over UDP for PX4 / ArduPilot external-vision fusion.
 //
 // Both are created (and every buffer and socket opened) at start-up by a factory that returns
-// a Status naming what failed; onPose() and flush() then allocate nothing. They live in their
-// own library, apart from flyvo::output (framing and sockets), so that the pipeline may use
-// flyvo::output itself without a dependency cycle: this library depends on the pipeline's
-// message types, never the other way round.
+// a Status naming what failed; onPose() and flush() then allocate nothing. They know the pose
+// message (pose_sink.h), not the pipeline that sends it.
 
 #include <array>
 #include <cstddef>
@@ -17,12 +15,12 @@
 #include "flyvo/geometry/se3.h"
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/udp_sender.h"
-#include "flyvo/pipeline/pipeline.h"
+#include "flyvo/output/pose_sink.h"
 
-namespace flyvo::sinks {
+namespace flyvo::output {
 
 // The camera pose of a message (T_w_c), from its quaternion and position fields.
-SE3 poseOf(const pipeline::PoseMsg& pose) noexcept;
+SE3 poseOf(const output::PoseMsg& pose) noexcept;
 
 // ---- TUM trajectory log ------------------------------------------------------------------
 
@@ -41,7 +39,7 @@ struct TumLogStats {
 // without fsync: after a crash of the process (not of the kernel) the file holds every line up
 // to the last flush, and only whole lines. A buffer that fills up before flush() is written out
 // early rather than dropping poses.
-class TumLogSink final : public pipeline::PoseSink {
+class TumLogSink final : public output::PoseSink {
  public:
   static constexpr std::size_t kMaxLineBytes = 192;
 
@@ -53,7 +51,7 @@ class TumLogSink final : public pipeline::PoseSink {
   TumLogSink(const TumLogSink&) = delete;
   TumLogSink& operator=(const TumLogSink&) = delete;
 
-  void onPose(const pipeline::PoseMsg& pose) override;
+  void onPose(const output::PoseMsg& pose) override;
   void flush() override;
 
   const TumLogStats& stats() const noexcept { return stats_; }
@@ -113,14 +111,14 @@ struct MavlinkSinkStats {
 // message, so the autopilot drops its VO history when the VO world frame changes. Nothing but
 // heartbeats is sent while the tracker has no pose (HEARTBEAT.system_status says why:
 // STANDBY before the first pose, ACTIVE while tracking, CRITICAL when lost).
-class MavlinkSink final : public pipeline::PoseSink {
+class MavlinkSink final : public output::PoseSink {
  public:
   static Result<std::unique_ptr<MavlinkSink>> create(const MavlinkSinkConfig& config);
   ~MavlinkSink() override = default;
   MavlinkSink(const MavlinkSink&) = delete;
   MavlinkSink& operator=(const MavlinkSink&) = delete;
 
-  void onPose(const pipeline::PoseMsg& pose) override;
+  void onPose(const output::PoseMsg& pose) override;
   void flush() override;
 
   const MavlinkSinkStats& stats() const noexcept { return stats_; }
@@ -129,8 +127,8 @@ class MavlinkSink final : public pipeline::PoseSink {
 
   // The ODOMETRY message for `pose` given the previous valid pose of the same world frame
   // (nullptr: none), as onPose() sends it. Pure; for tests and ground tools.
-  static mavlink::Odometry makeOdometry(const pipeline::PoseMsg& pose,
-                                        const pipeline::PoseMsg* previous,
+  static mavlink::Odometry makeOdometry(const output::PoseMsg& pose,
+                                        const output::PoseMsg* previous,
                                         const MavlinkSinkConfig& config) noexcept;
 
  private:
@@ -147,8 +145,8 @@ class MavlinkSink final : public pipeline::PoseSink {
   std::int64_t last_heartbeat_ns_ = 0;
   std::uint8_t system_status_ = 3;  // MAV_STATE_STANDBY until a pose is tracked
   bool have_previous_ = false;
-  pipeline::PoseMsg previous_;
+  output::PoseMsg previous_;
   MavlinkSinkStats stats_;
 };
 
-}  // namespace flyvo::sinks
+}  // namespace flyvo::output

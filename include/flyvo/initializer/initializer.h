@@ -10,24 +10,25 @@
 //
 // The initialiser runs once per (re)initialisation, not in the steady state: it allocates
 // (OpenCV images, KLT pyramids, correspondence vectors), bounded by max_corners and the image
-// size, and a tracker may rebuild it when it has to re-initialise.
+// size, and a tracker may rebuild it when it has to re-initialise. Its KLT state (OpenCV
+// images and point lists) stays behind a pointer, so OpenCV is no part of this interface.
 //
 // Conventions: T_cur_ref maps reference-camera points into the current camera. Pixels are
 // raw (distorted) level-0 pixels; bearings are unit vectors from CameraModel::unproject.
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
 #include <Eigen/Core>
-#include <opencv2/core/mat.hpp>
 
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
 
-namespace flyvo::frontend {
+namespace flyvo::initializer {
 
 enum class TwoViewModel { kNone, kHomography, kEssential };
 const char* twoViewModelName(TwoViewModel model);
@@ -142,6 +143,9 @@ struct InitStep {
 class Initializer {
  public:
   static Result<Initializer> create(const InitializerConfig& config, const CameraModel& camera);
+  ~Initializer();
+  Initializer(Initializer&&) noexcept;
+  Initializer& operator=(Initializer&&) noexcept;
 
   // Forget the reference; the next frame becomes it.
   void reset();
@@ -166,19 +170,18 @@ class Initializer {
                                             TwoViewDiagnostics* diag = nullptr);
 
  private:
+  struct KltTracks;  // the reference image and the tracked corners (initializer.cpp)
+
   Initializer(const InitializerConfig& config, const CameraModel& camera);
-  InitStep setReference(const cv::Mat& image, std::int64_t t_ns);
+  InitStep setReference(const ImageView8& image, std::int64_t t_ns);
 
   InitializerConfig config_;
   CameraModel camera_;
   InitState state_ = InitState::kNoReference;
   TwoViewResult result_;
-  cv::Mat ref_image_;
+  std::unique_ptr<KltTracks> klt_;
   std::int64_t ref_t_ns_ = 0;
   std::int64_t cur_t_ns_ = 0;
-  std::vector<cv::Point2f> ref_px_;
-  std::vector<Eigen::Vector3d> ref_f_;
-  std::vector<cv::Point2f> cur_px_;  // last tracked positions, the next KLT initial guess
 };
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::initializer

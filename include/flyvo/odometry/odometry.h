@@ -21,16 +21,16 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
-#include "flyvo/frontend/initializer.h"
 #include "flyvo/frontend/tracker.h"
+#include "flyvo/initializer/initializer.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/geometry/trajectory.h"
 
-namespace flyvo::frontend {
+namespace flyvo::odometry {
 
 struct OdometryConfig {
-  TrackerConfig tracker;
-  InitializerConfig initializer;
+  frontend::TrackerConfig tracker;
+  initializer::InitializerConfig initializer;
   // Lost for this many frames without recovering: re-initialise with a new map.
   // 0 = never (stay lost; the trajectory stops).
   int lost_reinit_frames = 35;
@@ -42,14 +42,14 @@ struct OdometryConfig {
 };
 
 struct OdometryResult {
-  FrameResult frame;                 // the tracker's view of this frame
+  frontend::FrameResult frame;                 // the tracker's view of this frame
   // Set on the frame that completed a two-view initialisation: the reference frame's pose
   // (the world origin), whose timestamp is earlier than this frame's.
   std::optional<StampedPose> init_reference;
   std::uint8_t reset_counter = 0;    // raised every time the world frame changes
   bool initialised_now = false;
   bool relocalised_now = false;      // recovered in the same world (reset_counter unchanged)
-  TwoViewModel init_model = TwoViewModel::kNone;  // initialised_now: the model chosen
+  initializer::TwoViewModel init_model = initializer::TwoViewModel::kNone;  // initialised_now: the model chosen
   int init_points = 0;
 };
 
@@ -64,27 +64,27 @@ class Odometry {
   // link is set). False without a mapper (use_depth_filter off).
   bool setRelocaliser(mapping::RelocaliserPort* reloc);
 
-  Tracker& tracker() { return tracker_; }
-  const Tracker& tracker() const { return tracker_; }
-  TrackingState state() const { return tracker_.state(); }
+  frontend::Tracker& tracker() { return tracker_; }
+  const frontend::Tracker& tracker() const { return tracker_; }
+  frontend::TrackingState state() const { return tracker_.state(); }
   std::uint8_t resetCounter() const { return reset_counter_; }
   // Why the initialiser has not finished yet (its last step), and the tracker's last refusal
   // of a two-view map (empty if none).
-  InitReason lastInitReason() const { return last_init_reason_; }
+  initializer::InitReason lastInitReason() const { return last_init_reason_; }
   const std::string& lastRefusal() const { return last_refusal_; }
 
  private:
   OdometryConfig config_;
   CameraModel cam_;
-  Tracker tracker_;
-  std::optional<Initializer> initializer_;
+  frontend::Tracker tracker_;
+  std::optional<initializer::Initializer> initializer_;
   std::uint8_t reset_counter_ = 0;
   bool relocaliser_ = false;
   int lost_frames_ = 0;
-  InitReason last_init_reason_ = InitReason::kNone;
+  initializer::InitReason last_init_reason_ = initializer::InitReason::kNone;
   std::string last_refusal_;
   std::vector<Eigen::Vector2f> init_px_;
   std::vector<Eigen::Vector3d> init_pw_;
 };
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::odometry

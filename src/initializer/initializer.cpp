@@ -1,4 +1,4 @@
-#include "flyvo/frontend/initializer.h"
+#include "flyvo/initializer/initializer.h"
 
 #include <algorithm>
 #include <cmath>
@@ -11,7 +11,7 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/video/tracking.hpp>
 
-namespace flyvo::frontend {
+namespace flyvo::initializer {
 
 namespace {
 
@@ -235,18 +235,30 @@ Result<Initializer> Initializer::create(const InitializerConfig& config, const C
   return Initializer(config, camera);
 }
 
+struct Initializer::KltTracks {
+  cv::Mat ref_image;
+  std::vector<cv::Point2f> ref_px;
+  std::vector<Eigen::Vector3d> ref_f;
+  std::vector<cv::Point2f> cur_px;  // last tracked positions, the next KLT initial guess
+};
+
 Initializer::Initializer(const InitializerConfig& config, const CameraModel& camera)
-    : config_(config), camera_(camera) {}
+    : config_(config), camera_(camera), klt_(std::make_unique<KltTracks>()) {}
+
+Initializer::~Initializer() = default;
+Initializer::Initializer(Initializer&&) noexcept = default;
+Initializer& Initializer::operator=(Initializer&&) noexcept = default;
 
 void Initializer::reset() {
   state_ = InitState::kNoReference;
   result_ = TwoViewResult{};
-  ref_px_.clear();
-  ref_f_.clear();
-  cur_px_.clear();
+  klt_->ref_px.clear();
+  klt_->ref_f.clear();
+  klt_->cur_px.clear();
 }
 
-InitStep Initializer::setReference(const cv::Mat& image, std::int64_t t_ns) {
+InitStep Initializer::setReference(const ImageView8& view, std::int64_t t_ns) {
+  const cv::Mat image = wrap(view);
   InitStep step;
   std::vector<cv::KeyPoint> kps;
   cv::FAST(image, kps, config_.fast_threshold, true);
@@ -275,25 +287,25 @@ InitStep Initializer::setReference(const cv::Mat& image, std::int64_t t_ns) {
   });
   if (static_cast<int>(chosen.size()) > config_.max_corners) chosen.resize(static_cast<std::size_t>(config_.max_corners));
 
-  ref_px_.clear();
-  ref_f_.clear();
+  klt_->ref_px.clear();
+  klt_->ref_f.clear();
   for (int i : chosen) {
     const cv::Point2f& p = kps[static_cast<std::size_t>(i)].pt;
     Eigen::Vector3d f;
     if (!camera_.unproject(Eigen::Vector2d(p.x, p.y), &f) || f.z() <= 0.0) continue;
-    ref_px_.push_back(p);
-    ref_f_.push_back(f.normalized());
+    klt_->ref_px.push_back(p);
+    klt_->ref_f.push_back(f.normalized());
   }
-  step.n_tracks = static_cast<int>(ref_px_.size());
+  step.n_tracks = static_cast<int>(klt_->ref_px.size());
   if (step.n_tracks < config_.min_tracks) {
     state_ = InitState::kNoReference;
     step.state = state_;
     step.reason = InitReason::kTooFewCorners;
     return step;
   }
-  image.copyTo(ref_image_);  // the camera buffer is requeued after this call
+  image.copyTo(klt_->ref_image);  // the camera buffer is requeued after this call
   ref_t_ns_ = t_ns;
-  cur_px_ = ref_px_;
+  klt_->cur_px = klt_->ref_px;
   state_ = InitState::kTracking;
   step.state = state_;
   return step;
@@ -308,30 +320,30 @@ InitStep Initializer::addFrame(const ImageView8& image, std::int64_t t_ns) {
   }
   if (state_ == InitState::kInitialised) return step;
   const cv::Mat cur = wrap(image);
-  if (state_ == InitState::kNoReference) return setReference(cur, t_ns);
+  if (state_ == InitState::kNoReference) return setReference(image, t_ns);
 
   const cv::Size win(config_.klt_window_px, config_.klt_window_px);
   const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, config_.klt_iterations, 0.01);
   std::vector<uchar> status;
   std::vector<float> err;
-  cv::calcOpticalFlowPyrLK(ref_image_, cur, ref_px_, cur_px_, status, err, win, config_.klt_levels, crit,
+  cv::calcOpticalFlowPyrLK(klt_->ref_image, cur, klt_->ref_px, klt_->cur_px, status, err, win, config_.klt_levels, crit,
                            cv::OPTFLOW_USE_INITIAL_FLOW);
   std::vector<uchar> status_back(status.size(), 1);
   std::vector<cv::Point2f> back;
   if (config_.klt_forward_backward_px > 0.0) {
-    back = ref_px_;
-    cv::calcOpticalFlowPyrLK(cur, ref_image_, cur_px_, back, status_back, err, win, config_.klt_levels, crit,
+    back = klt_->ref_px;
+    cv::calcOpticalFlowPyrLK(cur, klt_->ref_image, klt_->cur_px, back, status_back, err, win, config_.klt_levels, crit,
                              cv::OPTFLOW_USE_INITIAL_FLOW);
   }
   std::vector<Correspondence> matches;
   std::vector<double> disparity;
   std::size_t w = 0;
   const double fb2 = config_.klt_forward_backward_px * config_.klt_forward_backward_px;
-  for (std::size_t i = 0; i < ref_px_.size(); ++i) {
+  for (std::size_t i = 0; i < klt_->ref_px.size(); ++i) {
     if (!status[i] || !status_back[i]) continue;
-    const cv::Point2f& p = cur_px_[i];
+    const cv::Point2f& p = klt_->cur_px[i];
     if (!back.empty()) {
-      const double dx = back[i].x - ref_px_[i].x, dy = back[i].y - ref_px_[i].y;
+      const double dx = back[i].x - klt_->ref_px[i].x, dy = back[i].y - klt_->ref_px[i].y;
       if (dx * dx + dy * dy > fb2) continue;
     }
     if (p.x < 0.0f || p.y < 0.0f || p.x > static_cast<float>(image.width - 1) ||
@@ -341,23 +353,23 @@ InitStep Initializer::addFrame(const ImageView8& image, std::int64_t t_ns) {
     Eigen::Vector3d f;
     if (!camera_.unproject(Eigen::Vector2d(p.x, p.y), &f) || f.z() <= 0.0) continue;
     Correspondence m;
-    m.px_ref = Eigen::Vector2d(ref_px_[i].x, ref_px_[i].y);
+    m.px_ref = Eigen::Vector2d(klt_->ref_px[i].x, klt_->ref_px[i].y);
     m.px_cur = Eigen::Vector2d(p.x, p.y);
-    m.f_ref = ref_f_[i];
+    m.f_ref = klt_->ref_f[i];
     m.f_cur = f.normalized();
     matches.push_back(m);
     disparity.push_back((m.px_cur - m.px_ref).norm());
-    ref_px_[w] = ref_px_[i];
-    ref_f_[w] = ref_f_[i];
-    cur_px_[w] = cur_px_[i];
+    klt_->ref_px[w] = klt_->ref_px[i];
+    klt_->ref_f[w] = klt_->ref_f[i];
+    klt_->cur_px[w] = klt_->cur_px[i];
     ++w;
   }
-  ref_px_.resize(w);
-  ref_f_.resize(w);
-  cur_px_.resize(w);
+  klt_->ref_px.resize(w);
+  klt_->ref_f.resize(w);
+  klt_->cur_px.resize(w);
   step.n_tracks = static_cast<int>(w);
   if (step.n_tracks < config_.min_tracks) {
-    step = setReference(cur, t_ns);
+    step = setReference(image, t_ns);
     step.reason = step.reason == InitReason::kNone ? InitReason::kTooFewTracks : step.reason;
     return step;
   }
@@ -376,7 +388,7 @@ InitStep Initializer::addFrame(const ImageView8& image, std::int64_t t_ns) {
   }
   step.reason = step.two_view.reason;
   if (step.median_disparity_px > config_.restart_disparity_factor * config_.min_median_disparity_px) {
-    const InitStep restarted = setReference(cur, t_ns);
+    const InitStep restarted = setReference(image, t_ns);
     step.state = restarted.state;
   }
   return step;
@@ -582,4 +594,4 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
   return out;
 }
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::initializer

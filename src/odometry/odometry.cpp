@@ -1,8 +1,16 @@
-#include "flyvo/frontend/odometry.h"
+#include "flyvo/odometry/odometry.h"
 
 #include <string>
 
-namespace flyvo::frontend {
+namespace flyvo::odometry {
+
+using frontend::Tracker;
+using frontend::TrackingState;
+using initializer::Initializer;
+using initializer::InitPoint;
+using initializer::InitState;
+using initializer::InitStep;
+using initializer::TwoViewResult;
 
 Status OdometryConfig::validate() const {
   if (Status s = tracker.validate(); !s) return s;
@@ -124,4 +132,4 @@ OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) 
   return out;
 }
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::odometry
