@@ -100,7 +100,7 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
   --st.fail_warp;
   Eigen::Vector2f px_l(vision::levelFromBase(px_cur->x(), search_level),
                        vision::levelFromBase(px_cur->y(), search_level));
-  const Align2DResult r = align2D(cur.level(search_level), patch, kPatch, config_.align, &px_l);
+  const vision::Align2DResult r = vision::align2D(cur.level(search_level), patch, kPatch, config_.align, &px_l);
   st.align_iterations += r.iterations;
   if (!r.converged) {
     ++st.fail_converge;

@@ -6,7 +6,7 @@ add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe
 add_library(flyvo::reloc ALIAS flyvo_reloc)
 target_link_libraries(flyvo_reloc
   PUBLIC flyvo::core flyvo::camera
-  PRIVATE flyvo::vision flyvo::frontend flyvo::opencv_core flyvo::opencv_calib3d
+  PRIVATE flyvo::vision flyvo::opencv_core flyvo::opencv_calib3d
           flyvo::options)
 
 # The relocaliser behind the mapper's RelocaliserPort (links the mapping stage's interface).

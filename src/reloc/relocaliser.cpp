@@ -8,7 +8,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
-#include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/feature_align.h"
 #include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/patch.h"
 
@@ -714,7 +714,7 @@ void Relocaliser::storePatch(const ImageView8& img, const Eigen::Vector2f& px, s
 }
 
 int Relocaliser::alignMatches(const ImageView8& img, int m, const SE3& T_c_w) {
-  // The feature alignment's patch and photometric limits (frontend::ReprojectorConfig).
+  // The feature alignment's patch and photometric limits (the front end's ReprojectorConfig).
   constexpr int kPatch = 8;
   constexpr float kMaxAlignRms = 40.0f;
   constexpr float kMinGain = 0.5f, kMaxGain = 2.0f;
@@ -722,7 +722,7 @@ int Relocaliser::alignMatches(const ImageView8& img, int m, const SE3& T_c_w) {
   const double move2 = config_.refine_max_move_px * config_.refine_max_move_px;
   const auto stride = static_cast<std::size_t>(config_.max_points_per_keyframe);
   const auto patch_bytes = static_cast<std::size_t>(kPatchStore * kPatchStore);
-  const frontend::Align2DConfig align;
+  const vision::Align2DConfig align;
   int n = 0;
   for (int i = 0; i < m; ++i) {
     const auto fi = static_cast<std::size_t>(i);
@@ -741,7 +741,7 @@ int Relocaliser::alignMatches(const ImageView8& img, int m, const SE3& T_c_w) {
     float ref[(kPatch + 2) * (kPatch + 2)];
     if (!vision::warpAffinePatch(stored, A_cur_ref.inverse().cast<float>(), at, kPatch + 2, ref)) continue;
     Eigen::Vector2f px = uv.cast<float>();
-    const frontend::Align2DResult r = frontend::align2D(img, ref, kPatch, align, &px);
+    const vision::Align2DResult r = vision::align2D(img, ref, kPatch, align, &px);
     if (!r.converged || r.rms > kMaxAlignRms || r.gain < kMinGain || r.gain > kMaxGain) continue;
     const Eigen::Vector2d px_d = px.cast<double>();
     if ((px_d - uv).squaredNorm() > move2) continue;

@@ -1,8 +1,6 @@
 set(_scene_dir ${PROJECT_SOURCE_DIR}/tests/vision)
 flyvo_add_test(test_frontend_align SOURCES test_sparse_align.cpp LIBS flyvo::frontend LABELS unit)
 target_include_directories(test_frontend_align PRIVATE ${_scene_dir})
-flyvo_add_test(test_frontend_feature SOURCES test_feature_align.cpp LIBS flyvo::frontend LABELS unit)
-target_include_directories(test_frontend_feature PRIVATE ${_scene_dir})
 flyvo_add_test(test_frontend_pose_map SOURCES test_pose_map.cpp LIBS flyvo::frontend LABELS unit)
 target_include_directories(test_frontend_pose_map PRIVATE ${_scene_dir})
 flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend flyvo::alloc_counter LABELS pipeline)

@@ -2,7 +2,7 @@
 // Reprojection and feature alignment (SVO stage 2): project the map's points into the
 // current frame, keep at most one per grid cell, and refine each kept point's pixel with an
 // 8x8 patch from the keyframe that saw it under the closest viewing angle, warped affinely
-// into the current view (frontend/feature_align.h). Cells are visited in a fixed shuffled
+// into the current view (vision/feature_align.h). Cells are visited in a fixed shuffled
 // order so the feature cap does not favour one part of the image. All buffers are sized by
 // configure(); reproject() allocates nothing.
 
@@ -14,7 +14,7 @@
 
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
-#include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/feature_align.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/map/map.h"
 #include "flyvo/vision/camera_f.h"
@@ -27,7 +27,7 @@ struct ReprojectorConfig {
   int max_features = 150;     // matches returned at most
   int max_candidates_per_cell = 3;  // alignment attempts in one cell before giving up
   int border_px = 8;          // candidates closer than this to the image edge are skipped
-  Align2DConfig align;
+  vision::Align2DConfig align;
   float max_align_rms = 40.0f;     // residual (grey levels) above which a match is refused
   float min_gain = 0.5f;           // photometric gain (current / reference) outside these
   float max_gain = 2.0f;           // bounds refuses the match

@@ -10,7 +10,7 @@
 
 #include "flyvo/core/image.h"
 
-namespace flyvo::frontend {
+namespace flyvo::vision {
 
 struct Align2DConfig {
   int max_iterations = 10;
@@ -26,11 +26,11 @@ struct Align2DResult {
 };
 
 // ref_with_border: (n + 2) x (n + 2) row-major reference samples around the feature, in the
-// current image's orientation and scale (e.g. vision::warpAffinePatch with size n + 2); the
+// current image's orientation and scale (e.g. warpAffinePatch with size n + 2); the
 // border gives the gradients of the inner n x n patch. n is one of 4, 6, 8, 10, 12, 16 (8 in
 // the tracker); other sizes return converged = false.
 // *px holds the initial position in `cur` (level pixels) and receives the refined one.
 Align2DResult align2D(const ImageView8& cur, const float* ref_with_border, int n, const Align2DConfig& config,
                       Eigen::Vector2f* px);
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::vision

@@ -1,4 +1,4 @@
-#include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/feature_align.h"
 
 #include <cmath>
 
@@ -7,7 +7,7 @@
 #include "flyvo/vision/interpolate.h"
 #include "flyvo/vision/kernels.h"
 
-namespace flyvo::frontend {
+namespace flyvo::vision {
 
 namespace {
 
@@ -121,16 +121,16 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
   for (int it = 0; it < config.max_iterations; ++it) {
     const float u0 = pos.x() - half;
     const float v0 = pos.y() - half;
-    if (!vision::isInsideForInterpolation(cur, u0, v0) ||
-        !vision::isInsideForInterpolation(cur, u0 + static_cast<float>(n - 1), v0 + static_cast<float>(n - 1))) {
+    if (!isInsideForInterpolation(cur, u0, v0) ||
+        !isInsideForInterpolation(cur, u0 + static_cast<float>(n - 1), v0 + static_cast<float>(n - 1))) {
       return result;
     }
     const int x0 = static_cast<int>(u0);
     const int y0 = static_cast<int>(v0);
     const float fx = u0 - static_cast<float>(x0);
     const float fy = v0 - static_cast<float>(y0);
-    const vision::AlignMoments m =
-        vision::alignMoments(cur.data + y0 * cur.stride + x0, cur.stride, vision::BilinearWeights::of(fx, fy), n,
+    const AlignMoments m =
+        alignMoments(cur.data + y0 * cur.stride + x0, cur.stride, BilinearWeights::of(fx, fy), n,
                              tmpl, gx, gy, gain, bias);
     const float e2 = m.e2;
     const float b0 = m.gx, b1 = m.gy, b2 = m.t, b3 = m.one;
@@ -168,4 +168,4 @@ Align2DResult align2D(const ImageView8& cur, const float* ref_with_border, int n
   }
 }
 
-}  // namespace flyvo::frontend
+}  // namespace flyvo::vision

@@ -3,13 +3,13 @@
 #include <cstdio>
 #include <vector>
 
-#include "flyvo/frontend/feature_align.h"
+#include "flyvo/vision/feature_align.h"
 #include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/patch.h"
 #include "plane_scene.h"
 
-namespace flyvo::frontend {
+namespace flyvo::vision {
 namespace {
 
 // A continuous image function: the ground texture at 2.5 mm per pixel (rock edges a few
@@ -54,18 +54,18 @@ TEST_P(FeatureAlignTest, RecoversSubPixelShiftUnderAffineWarpAndBrightnessChange
   const Eigen::Matrix2d A_ref_cur = c.A_cur_ref.inverse();
   // Reference image: identity warp; features at its strongest corners.
   const Image8 ref = renderWarped(kSize, Eigen::Matrix2d::Identity(), {0, 0}, {0, 0}, 1.0, 0.0);
-  vision::ImagePyramid pyr;
+  ImagePyramid pyr;
   ASSERT_TRUE(pyr.configure(kSize, kSize, 1).isOk());
   ASSERT_TRUE(pyr.build(ref.view()).isOk());
-  vision::FastGridDetector det;
-  vision::FastGridConfig dc;
+  FastGridDetector det;
+  FastGridConfig dc;
   dc.width = kSize;
   dc.height = kSize;
   dc.levels = 1;
   dc.cell_px = 20;
   dc.max_corners = 100;
   ASSERT_TRUE(det.configure(dc).isOk());
-  std::vector<vision::Corner> corners(100);
+  std::vector<Corner> corners(100);
   const int n = det.detect(pyr, corners);
   int tested = 0;
   double max_err = 0.0;
@@ -75,7 +75,7 @@ TEST_P(FeatureAlignTest, RecoversSubPixelShiftUnderAffineWarpAndBrightnessChange
     const Eigen::Vector2d y0(kSize / 2 + 0.43, kSize / 2 - 0.28);  // true position in cur
     const Image8 cur = renderWarped(kSize, A_ref_cur, x0, y0, c.gain, c.bias);
     float patch[100];
-    ASSERT_TRUE(vision::warpAffinePatch(ref.view(), A_ref_cur.cast<float>(), x0.cast<float>(), 10, patch));
+    ASSERT_TRUE(warpAffinePatch(ref.view(), A_ref_cur.cast<float>(), x0.cast<float>(), 10, patch));
     Eigen::Vector2f px = (y0 + c.start_offset).cast<float>();
     const Align2DResult r = align2D(cur.view(), patch, 8, Align2DConfig{}, &px);
     EXPECT_TRUE(r.converged) << "corner " << i;
@@ -117,7 +117,7 @@ TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
   int checked = 0;
   for (const CameraModel& cam : {euroc, uzh, pin}) {
     SCOPED_TRACE(distortionModelName(cam.distortion));
-    const vision::CameraF cam_f = vision::CameraF::fromModel(cam);
+    const CameraF cam_f = CameraF::fromModel(cam);
     for (double u = 20.0; u < cam.width; u += 90.0) {
       for (double v = 20.0; v < cam.height; v += 70.0) {
         Eigen::Vector3d f;
@@ -125,8 +125,8 @@ TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
         const Eigen::Vector3d p_ref = f * (2.5 / f.z());
         Eigen::Matrix2d A;
         Eigen::Matrix2f A_f;
-        ASSERT_TRUE(vision::affineWarpCamera(cam, p_ref, T_cur_ref, &A));
-        ASSERT_TRUE(vision::affineWarpCamera(cam_f, p_ref.cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
+        ASSERT_TRUE(affineWarpCamera(cam, p_ref, T_cur_ref, &A));
+        ASSERT_TRUE(affineWarpCamera(cam_f, p_ref.cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
                                              T_cur_ref.translation().cast<float>(), &A_f));
         EXPECT_LT((A_f.cast<double>() - A).norm(), 1e-5 * A.norm()) << u << " " << v;
         ++checked;
@@ -135,11 +135,11 @@ TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
   }
   EXPECT_EQ(checked, 3 * 9 * 7);
   // Behind the current camera there is no warp.
-  const vision::CameraF cam_f = vision::CameraF::fromModel(euroc);
+  const CameraF cam_f = CameraF::fromModel(euroc);
   Eigen::Matrix2f A_f;
-  EXPECT_FALSE(vision::affineWarpCamera(cam_f, Eigen::Vector3f(0.0f, 0.0f, 2.0f), Eigen::Matrix3f::Identity(),
+  EXPECT_FALSE(affineWarpCamera(cam_f, Eigen::Vector3f(0.0f, 0.0f, 2.0f), Eigen::Matrix3f::Identity(),
                                         Eigen::Vector3f(0.0f, 0.0f, -3.0f), &A_f));
 }
 
 }  // namespace
-}  // namespace flyvo::frontend
+}  // namespace flyvo::vision
