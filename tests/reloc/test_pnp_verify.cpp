@@ -3,7 +3,8 @@
 #include <cmath>
 #include <vector>
 
-#include "flyvo/reloc/pnp_verify.h"
+#include "flyvo/camera/camera_model.h"
+#include "flyvo/reloc/pnp.h"
 #include "reloc_test_util.h"
 
 namespace flyvo::reloc {
@@ -67,11 +68,48 @@ Scene makeScene(const CameraModel& cam, int n_points, int n_outliers, std::uint6
   return s;
 }
 
+// The relocaliser's first stage on one candidate: descriptor matches, their pixels
+// unprojected to the z = 1 plane, PnP-RANSAC; success needs 20 matches and 15 inliers.
+struct Verified {
+  bool success = false;
+  SE3 T_w_c;
+  int matches = 0;
+  int inliers = 0;
+};
+
+Verified verify(const Scene& s, const std::vector<OrbDescriptor>& map_desc, const std::vector<Eigen::Vector3d>& p_w,
+                const CameraModel& cam, PnpSolver solver = PnpSolver::kAp3p) {
+  Verified v;
+  std::vector<std::pair<int, int>> matches(s.query_desc.size());
+  const int n = matchDescriptors(PnpQuery{s.query_desc, s.uv}, PnpCandidate{map_desc, p_w}, 64, 0.8f, matches);
+  v.matches = n;
+  std::vector<Eigen::Vector3d> object;
+  std::vector<Eigen::Vector2d> plane;
+  for (int i = 0; i < n; ++i) {
+    const auto [qi, ci] = matches[static_cast<std::size_t>(i)];
+    Eigen::Vector3d f;
+    if (!cam.unproject(s.uv[static_cast<std::size_t>(qi)], &f) || f.z() <= 1e-9) continue;
+    object.push_back(p_w[static_cast<std::size_t>(ci)]);
+    plane.emplace_back(f.x() / f.z(), f.y() / f.z());
+  }
+  if (static_cast<int>(object.size()) < 20) return v;
+  PnpRansacConfig rc;
+  rc.threshold_px = 3.0;
+  rc.iterations = 300;
+  rc.solver = solver;
+  std::vector<int> inliers;
+  PnpRansacResult r;
+  EXPECT_TRUE(solvePnpRansac(object, plane, 0.5 * (cam.fx + cam.fy), rc, &inliers, &r));
+  v.inliers = r.inliers;
+  v.success = r.inliers >= 15 && r.pose_valid;
+  if (v.success) v.T_w_c = r.T_c_w.inverse();
+  return v;
+}
+
 TEST(PnpVerify, RecoversPoseWithOutliers) {
   const CameraModel cam = eurocLikeCamera();
   const Scene s = makeScene(cam, 150, 60, 5);
-  PnpVerifyResult r;
-  ASSERT_TRUE(verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, cam, PnpVerifyConfig{}, &r));
+  const Verified r = verify(s, s.map_desc, s.p_w, cam);
   ASSERT_TRUE(r.success) << "matches " << r.matches << " inliers " << r.inliers;
   const SE3 err = s.T_w_c.inverse() * r.T_w_c;
   EXPECT_LT(err.translation().norm(), 0.02);
@@ -88,10 +126,7 @@ TEST(PnpVerify, RecoversPoseWithOutliers) {
 TEST(PnpVerify, P3pSolverToo) {
   const CameraModel cam = eurocLikeCamera();
   const Scene s = makeScene(cam, 100, 20, 6);
-  PnpVerifyConfig c;
-  c.solver = PnpSolver::kP3p;
-  PnpVerifyResult r;
-  ASSERT_TRUE(verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, cam, c, &r));
+  const Verified r = verify(s, s.map_desc, s.p_w, cam, PnpSolver::kP3p);
   ASSERT_TRUE(r.success);
   EXPECT_LT((r.T_w_c.translation() - s.T_w_c.translation()).norm(), 0.02);
 }
@@ -100,16 +135,14 @@ TEST(PnpVerify, UnrelatedCandidateFails) {
   const CameraModel cam = eurocLikeCamera();
   const Scene s = makeScene(cam, 150, 0, 7);
   const Scene other = makeScene(cam, 150, 0, 8);  // different descriptors and points
-  PnpVerifyResult r;
-  ASSERT_TRUE(verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{other.map_desc, other.p_w}, cam,
-                        PnpVerifyConfig{}, &r));
+  Verified r = verify(s, other.map_desc, other.p_w, cam);
   EXPECT_FALSE(r.success);
   EXPECT_LT(r.matches, 20);
   // Right descriptors, scrambled geometry: matches pass, RANSAC does not.
   std::vector<Eigen::Vector3d> scrambled = s.p_w;
   testing::Rng rng{3};
   for (auto& p : scrambled) p = s.p_w[static_cast<std::size_t>(rng.below(150))];
-  ASSERT_TRUE(verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, scrambled}, cam, PnpVerifyConfig{}, &r));
+  r = verify(s, s.map_desc, scrambled, cam);
   EXPECT_GE(r.matches, 100);
   EXPECT_FALSE(r.success) << "inliers " << r.inliers;
 }
@@ -140,18 +173,19 @@ TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
 }
 
 TEST(PnpVerify, RejectsMismatchedInput) {
-  const CameraModel cam = eurocLikeCamera();
-  const Scene s = makeScene(cam, 50, 0, 10);
-  PnpVerifyResult r;
-  std::vector<Eigen::Vector2d> short_uv(s.uv.begin(), s.uv.begin() + 10);
-  Status st = verifyPnp(PnpQuery{s.query_desc, short_uv}, PnpCandidate{s.map_desc, s.p_w}, cam, PnpVerifyConfig{}, &r);
+  const std::vector<Eigen::Vector3d> object(50, Eigen::Vector3d(0.0, 0.0, 4.0));
+  const std::vector<Eigen::Vector2d> plane(10, Eigen::Vector2d::Zero());
+  std::vector<int> inliers;
+  PnpRansacResult r;
+  Status st = solvePnpRansac(object, plane, 458.0, PnpRansacConfig{}, &inliers, &r);
   EXPECT_EQ(st.code(), Errc::kInvalid);
-  EXPECT_NE(st.message().find("50 descriptors and 10 pixels"), std::string::npos) << st.message();
-  PnpVerifyConfig bad;
-  bad.ratio = 1.5f;
-  st = verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, cam, bad, &r);
+  EXPECT_NE(st.message().find("50 points and 10 plane points"), std::string::npos) << st.message();
+  PnpRansacConfig bad;
+  bad.confidence = 1.5;
+  st = solvePnpRansac(object, std::vector<Eigen::Vector2d>(50, Eigen::Vector2d::Zero()), 458.0, bad, &inliers, &r);
   EXPECT_EQ(st.code(), Errc::kInvalid);
-  EXPECT_NE(st.message().find("ratio"), std::string::npos);
+  EXPECT_NE(st.message().find("confidence"), std::string::npos);
+  EXPECT_EQ(r.inliers, 0);
 }
 
 }  // namespace

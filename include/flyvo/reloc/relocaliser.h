@@ -25,16 +25,12 @@
 // allocates nothing. relocalise() is not allocation free: OpenCV allocates inside
 // cv::solvePnPRansac on every call. Both belong on the mapper thread, never on the tracker's.
 //
-// Cost on 752x480 frames (x86-64 generic build, valgrind callgrind, bench_reloc): relocalise()
-// over test_relocaliser's 30 kidnaps against 30 keyframes 222 M instructions a query, 59 M of
-// them flyvo's ORB (1000 corners, 8 x 1.2) and 100 M cv::solvePnPRansac (cv::ORB's: 206 M,
-// 80 M and 65 M; the new descriptor lets more wrong putative matches through, so RANSAC runs
-// longer; the photometric refinement ~10 M); 16.8 ms CPU p50 against 50 keyframes in bench_reloc. addKeyframe() on the survey
-// replay 11.4 M (cv::ORB's: 21.6 M), ~9.9 M of it ORB, 2.2 M the one BoW descent per descriptor
-// and 44 k for the patches; 1.1 ms CPU p50 in bench_reloc.
-// Memory: per slot max_points_per_keyframe x 64 bytes (descriptor, point, direct index),
-// 264 more with refine_matches (a 16x16 patch and its centre),
-// plus the database's max_keyframes x descriptors_per_keyframe postings (24 bytes each).
+// Memory: per slot max_points_per_keyframe descriptors, world points and direct-index entries,
+// with refine_matches a 16x16 patch and its centre for each of them, plus the database's
+// max_keyframes x descriptors_per_keyframe postings.
+//
+// Inside (src/reloc): the keyframe store, the guided matcher, the verifier (PnP through
+// pnp.h, acceptance, refinement) and the photometric refiner; this class ties them together.
 //
 // Capacity: when all max_keyframes slots are taken, addKeyframe() evicts the oldest keyframe
 // (first added among those present), like the map normally would itself through
@@ -54,9 +50,8 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
-#include "flyvo/reloc/keyframe_database.h"
 #include "flyvo/reloc/orb.h"
-#include "flyvo/reloc/pnp_verify.h"
+#include "flyvo/reloc/pnp.h"
 #include "flyvo/reloc/vocabulary.h"
 
 namespace flyvo::reloc {
@@ -149,13 +144,13 @@ class Relocaliser {
   Relocaliser& operator=(const Relocaliser&) = delete;
   ~Relocaliser();
 
-  const RelocaliserConfig& config() const { return config_; }
-  int size() const { return live_; }
-  bool contains(std::int64_t keyframe_id) const { return findSlot(keyframe_id) >= 0; }
+  const RelocaliserConfig& config() const;
+  int size() const;
+  bool contains(std::int64_t keyframe_id) const;
   // Map points of the keyframe that got descriptors (0 if absent).
   int describedPoints(std::int64_t keyframe_id) const;
   // Id evicted by the last addKeyframe(), or -1.
-  std::int64_t lastEvicted() const { return last_evicted_; }
+  std::int64_t lastEvicted() const;
 
   // A keyframe of the map: its image, pose T_w_c and its map points (pixel px[i] observes
   // world point p_w[i]). Fails with a message on bad input: id < 0 or already present, image
@@ -168,106 +163,13 @@ class Relocaliser {
   RelocResult relocalise(const ImageView8& img);
   // After a successful relocalise(): its final inliers, query pixel and world point, so the
   // caller can rebuild a local map in the same world frame and scale.
-  std::span<const Eigen::Vector2d> inlierPixels() const { return {best_uv_.data(), static_cast<std::size_t>(best_n_)}; }
-  std::span<const Eigen::Vector3d> inlierPoints() const { return {best_pw_.data(), static_cast<std::size_t>(best_n_)}; }
+  std::span<const Eigen::Vector2d> inlierPixels() const;
+  std::span<const Eigen::Vector3d> inlierPoints() const;
 
  private:
-  struct Slot {
-    std::int64_t id = -1;
-    std::uint64_t sequence = 0;
-    SE3 T_w_c;
-    int points = 0;
-  };
-  struct Candidate;
-
-  Relocaliser(const RelocaliserConfig& config, const Vocabulary& vocabulary, const CameraModel& camera);
-  int findSlot(std::int64_t id) const;
-  void releaseSlot(int slot);
-  // Verifies one candidate; fills `out` (success or the reason it failed) and returns the
-  // failure stage (higher = got further) for picking the most informative reason.
-  int verify(int slot, double bow_score, const ImageView8& img, RelocResult* out);
-  // Buckets the query's corners into grid_cell_px cells for the guided search.
-  void buildQueryGrid(int nq);
-  // Replaces the putative matches (pnp_*) by those found by projecting the map points of the
-  // keyframes nearest to T_c_w into the query; returns their count.
-  int guidedMatches(const SE3& T_c_w, int candidate_slot);
-  // Levenberg-Marquardt on the first n refine_* pairs, from and into T_c_w. False on failure.
-  bool refinePose(int n, SE3* T_c_w);
-  // Gauss-Newton on the same pairs' pixel errors (refine_uv_) through the lens model, from and
-  // into T_c_w; a step that raises the error is not taken.
-  void refineInPixels(int n, SE3* T_c_w) const;
-  // Copies the pnp_* matches that reproject within thr_px under T_c_w into refine_*; returns how many.
-  int selectWithin(int m, const SE3& T_c_w, double thr_px);
-  // Keeps the patch around keyframe pixel px for map point entry `entry` (slot base + index).
-  void storePatch(const ImageView8& img, const Eigen::Vector2f& px, std::size_t entry);
-  // Aligns the stored patches of the first m pnp_* matches that reproject within ransac_px
-  // under T_c_w in `img`, from their projections; writes the aligned ones into refine_object_
-  // and refine_uv_ and returns how many.
-  int alignMatches(const ImageView8& img, int m, const SE3& T_c_w);
-
-  RelocaliserConfig config_;
-  const Vocabulary& voc_;
-  CameraModel camera_;
-  std::unique_ptr<OrbExtractor> kf_orb_;
-  std::unique_ptr<OrbExtractor> query_orb_;
-  std::unique_ptr<KeyframeDatabase> db_;
-
-  std::vector<Slot> slots_;
-  int live_ = 0;
-  std::uint64_t next_sequence_ = 0;
-  std::int64_t last_evicted_ = -1;
-  // Per slot, max_points_per_keyframe entries each.
-  std::vector<OrbDescriptor> kf_desc_;
-  std::vector<Eigen::Vector3d> kf_p_w_;
-  std::vector<FeatureVector> kf_direct_;  // per slot (used when direct_index_level > 0)
-  // Per map point (refine_matches): kPatchStore^2 level-0 pixels around its keyframe pixel and
-  // that pixel's position inside them (x < 0: no patch, too near the border). The margin
-  // around the aligned (8 + 2)^2 patch lets the warp rotate it by any angle at scales up to
-  // ~1.15 (1.6 along the axes).
-  static constexpr int kPatchStore = 16;
-  std::vector<std::uint8_t> kf_patch_;
-  std::vector<Eigen::Vector2f> kf_patch_px_;
-
-  // addKeyframe scratch.
-  OrbFeatures kf_feats_;
-  std::vector<Corner> kf_corners_;
-  std::vector<std::int32_t> kf_corner_point_;  // corner -> index into the caller's points
-  BowVector kf_bow_;
-  FeatureVector kf_points_fv_;  // the map points' direct index, swapped into its slot
-  std::vector<KeyframeId> evicted_;
-
-  // relocalise scratch.
-  OrbFeatures q_feats_;
-  BowVector q_bow_;
-  FeatureVector q_direct_;
-  std::vector<Eigen::Vector2d> q_uv_;      // query pixels
-  std::vector<Eigen::Vector2d> q_norm_;    // unprojected to the z = 1 plane
-  std::vector<std::uint8_t> q_norm_ok_;
-  std::vector<QueryResult> candidates_;
-  std::vector<std::pair<int, int>> matches_;
-  std::vector<Eigen::Vector3d> pnp_object_;  // cv::Point3d-compatible layout
-  std::vector<Eigen::Vector2d> pnp_image_;
-  std::vector<Eigen::Vector2d> pnp_uv_;      // the same matches' pixels
-  std::vector<std::int32_t> pnp_entry_;      // the same matches' map point entries (slot base + index)
-  std::vector<int> pnp_inliers_;
-  std::vector<Eigen::Vector3d> refine_object_;
-  std::vector<Eigen::Vector2d> refine_image_;
-  std::vector<Eigen::Vector2d> refine_uv_;  // the refine_* pairs' pixels
-  // Guided matching scratch: the query's corners by grid cell (counting sort), the nearest
-  // keyframes, and per query corner the best map point found so far.
-  static constexpr int kGridCellPx = 16;
-  int grid_cols_ = 0, grid_rows_ = 0;
-  std::vector<std::int32_t> grid_start_;   // cells + 1
-  std::vector<std::int32_t> grid_items_;   // query corner indices, by cell
-  std::vector<std::pair<double, int>> near_;
-  std::vector<int> guided_dist_;
-  std::vector<Eigen::Vector3d> guided_pw_;
-  std::vector<std::int32_t> guided_entry_;
-  // Final inliers of the candidate being verified, and of the best accepted one.
-  std::vector<Eigen::Vector2d> attempt_uv_, best_uv_;
-  std::vector<Eigen::Vector3d> attempt_pw_, best_pw_;
-  int attempt_n_ = 0;
-  int best_n_ = 0;
+  struct Impl;
+  explicit Relocaliser(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace flyvo::reloc

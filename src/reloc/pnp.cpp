@@ -1,4 +1,4 @@
-#include "flyvo/reloc/pnp_verify.h"
+#include "flyvo/reloc/pnp.h"
 
 #include <algorithm>
 #include <limits>
@@ -25,15 +25,28 @@ struct Best2 {
   }
 };
 
+// OpenCV reads the caller's buffers in place: Eigen's Vector3d/Vector2d are packed doubles,
+// the layout of CV_64FC3/CV_64FC2. The inputs are only read.
+cv::Mat pointsMat(std::span<const Eigen::Vector3d> p) {
+  return {static_cast<int>(p.size()), 1, CV_64FC3, const_cast<Eigen::Vector3d*>(p.data())};
+}
+cv::Mat planeMat(std::span<const Eigen::Vector2d> xy) {
+  return {static_cast<int>(xy.size()), 1, CV_64FC2, const_cast<Eigen::Vector2d*>(xy.data())};
+}
+
+bool rotationFromRodrigues(const cv::Vec3d& rvec, Eigen::Matrix3d* R_c_w) {
+  cv::Matx33d R;
+  cv::Rodrigues(rvec, R);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) (*R_c_w)(r, c) = R(r, c);
+  return R_c_w->allFinite();
+}
+
 }  // namespace
 
-Status PnpVerifyConfig::validate() const {
-  if (max_hamming < 0 || max_hamming > 256) return {Errc::kInvalid, "pnp max_hamming must be 0..256"};
-  if (!(ratio > 0.0f) || ratio > 1.0f) return {Errc::kInvalid, "pnp ratio must be in (0, 1]"};
-  if (min_matches < 4) return {Errc::kInvalid, "pnp min_matches must be >= 4 (P3P needs 3 + 1 to disambiguate)"};
-  if (min_inliers < 4) return {Errc::kInvalid, "pnp min_inliers must be >= 4"};
-  if (!(reprojection_px > 0.0)) return {Errc::kInvalid, "pnp reprojection_px must be > 0"};
-  if (ransac_iterations < 1) return {Errc::kInvalid, "pnp ransac_iterations must be >= 1"};
+Status PnpRansacConfig::validate() const {
+  if (!(threshold_px > 0.0)) return {Errc::kInvalid, "pnp threshold_px must be > 0"};
+  if (iterations < 1) return {Errc::kInvalid, "pnp iterations must be >= 1"};
   if (!(confidence > 0.0 && confidence < 1.0)) return {Errc::kInvalid, "pnp confidence must be in (0, 1)"};
   return Status::ok();
 }
@@ -106,66 +119,55 @@ int matchDescriptors(const PnpQuery& query, const PnpCandidate& candidate, int m
   return m;
 }
 
-Status verifyPnp(const PnpQuery& query, const PnpCandidate& candidate, const CameraModel& camera,
-                 const PnpVerifyConfig& config, PnpVerifyResult* result) {
-  if (result == nullptr) return {Errc::kInvalid, "verifyPnp: result is null"};
-  *result = PnpVerifyResult{};
+Status solvePnpRansac(std::span<const Eigen::Vector3d> p_w, std::span<const Eigen::Vector2d> xy, double focal_px,
+                      const PnpRansacConfig& config, std::vector<int>* inliers, PnpRansacResult* result) {
+  if (result == nullptr || inliers == nullptr) return {Errc::kInvalid, "solvePnpRansac: null output"};
+  *result = PnpRansacResult{};
   if (Status s = config.validate(); !s) return s;
-  if (Status s = camera.validate(); !s) return s;
-  if (query.descriptors.size() != query.uv.size())
-    return {Errc::kInvalid, "verifyPnp: query has " + std::to_string(query.descriptors.size()) + " descriptors and " +
-                                std::to_string(query.uv.size()) + " pixels"};
-  if (candidate.descriptors.size() != candidate.p_w.size())
-    return {Errc::kInvalid, "verifyPnp: candidate has " + std::to_string(candidate.descriptors.size()) +
-                                " descriptors and " + std::to_string(candidate.p_w.size()) + " points"};
-
-  std::vector<std::pair<int, int>> matches(query.descriptors.size());
-  const int n = matchDescriptors(query, candidate, config.max_hamming, config.ratio, matches);
-  result->matches = n;
-  if (n < config.min_matches) return Status::ok();
-
-  // Normalised image coordinates (distortion removed through the camera model), so one
-  // identity K serves every distortion model; the pixel threshold scales by the focal length.
-  std::vector<cv::Point3d> object;
-  std::vector<cv::Point2d> image;
-  object.reserve(static_cast<std::size_t>(n));
-  image.reserve(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    const auto [qi, ci] = matches[static_cast<std::size_t>(i)];
-    Eigen::Vector3d f;
-    if (!camera.unproject(query.uv[static_cast<std::size_t>(qi)], &f) || f.z() <= 1e-9) continue;
-    const Eigen::Vector3d& p = candidate.p_w[static_cast<std::size_t>(ci)];
-    object.emplace_back(p.x(), p.y(), p.z());
-    image.emplace_back(f.x() / f.z(), f.y() / f.z());
-  }
-  if (static_cast<int>(object.size()) < config.min_matches) return Status::ok();
-
-  const cv::Matx33d K = cv::Matx33d::eye();
-  cv::Mat rvec, tvec;
-  std::vector<int> inliers;
-  const double focal = 0.5 * (camera.fx + camera.fy);
+  if (!(focal_px > 0.0)) return {Errc::kInvalid, "solvePnpRansac: focal_px must be > 0"};
+  if (p_w.size() != xy.size())
+    return {Errc::kInvalid, "solvePnpRansac: " + std::to_string(p_w.size()) + " points and " +
+                                std::to_string(xy.size()) + " plane points"};
+  cv::Vec3d rvec, tvec;
+  inliers->clear();
   const int flags = config.solver == PnpSolver::kAp3p ? cv::SOLVEPNP_AP3P : cv::SOLVEPNP_P3P;
   bool ok = false;
   try {
-    ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, config.ransac_iterations,
-                            static_cast<float>(config.reprojection_px / focal), config.confidence, inliers, flags);
+    ok = cv::solvePnPRansac(pointsMat(p_w), planeMat(xy), cv::Matx33d::eye(), cv::noArray(), rvec, tvec, false,
+                            config.iterations, static_cast<float>(config.threshold_px / focal_px), config.confidence,
+                            *inliers, flags);
   } catch (const cv::Exception&) {
-    // Degenerate input (e.g. all points coincide) makes OpenCV throw; that is a failed
-    // verification, not an API error.
-    ok = false;
+    ok = false;  // degenerate sample sets make OpenCV throw: a failed verification, not an error
   }
-  result->inliers = static_cast<int>(inliers.size());
-  if (!ok || result->inliers < config.min_inliers) return Status::ok();
-
-  cv::Matx33d R;
-  cv::Rodrigues(rvec, R);
+  result->inliers = ok ? static_cast<int>(inliers->size()) : 0;
+  if (result->inliers == 0) return Status::ok();
   Eigen::Matrix3d R_c_w;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) R_c_w(r, c) = R(r, c);
-  const Eigen::Vector3d t_c_w(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
-  result->T_w_c = SE3(R_c_w, t_c_w).inverse();
-  result->success = true;
+  result->pose_valid = rotationFromRodrigues(rvec, &R_c_w);
+  if (result->pose_valid)
+    result->T_c_w = SE3(Eigen::Quaterniond(R_c_w).normalized(), Eigen::Vector3d(tvec[0], tvec[1], tvec[2]));
   return Status::ok();
+}
+
+bool refinePnpLm(std::span<const Eigen::Vector3d> p_w, std::span<const Eigen::Vector2d> xy, SE3* T_c_w) {
+  const Eigen::Matrix3d R0 = T_c_w->rotationMatrix();
+  cv::Matx33d R;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R(r, c) = R0(r, c);
+  cv::Vec3d rvec;
+  cv::Rodrigues(R, rvec);
+  const Eigen::Vector3d t0 = T_c_w->translation();
+  cv::Vec3d tvec(t0.x(), t0.y(), t0.z());
+  try {
+    cv::solvePnPRefineLM(pointsMat(p_w), planeMat(xy), cv::Matx33d::eye(), cv::noArray(), rvec, tvec);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+  Eigen::Matrix3d R_c_w;
+  const bool r_ok = rotationFromRodrigues(rvec, &R_c_w);
+  const Eigen::Vector3d t(tvec[0], tvec[1], tvec[2]);
+  if (!r_ok || !t.allFinite()) return false;
+  *T_c_w = SE3(Eigen::Quaterniond(R_c_w).normalized(), t);
+  return true;
 }
 
 }  // namespace flyvo::reloc
