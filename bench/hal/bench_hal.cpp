@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "fake_v4l2_device.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/core/clock.h"
 #include "flyvo/hal/common/pixel_convert.h"
 #include "flyvo/hal/v4l2_camera.h"
 
@@ -82,7 +82,7 @@ void BM_V4l2DequeueRequeue(benchmark::State& state) {
   std::vector<std::int64_t> lat;
   lat.reserve(1 << 20);
   for (auto _ : state) {
-    const std::int64_t t0 = monotonicNowNs();
+    const std::int64_t t0 = nowNs();
     FrameView f;
     if (cam.dequeue(100'000'000, &f) != DequeueResult::kFrame) {
       state.SkipWithError("no frame");
@@ -90,7 +90,7 @@ void BM_V4l2DequeueRequeue(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(f.gray8.data);
     cam.requeue(f);
-    if (lat.size() < lat.capacity()) lat.push_back(monotonicNowNs() - t0);
+    if (lat.size() < lat.capacity()) lat.push_back(nowNs() - t0);
   }
   if (!lat.empty()) {
     std::sort(lat.begin(), lat.end());

@@ -15,8 +15,9 @@
 #include <cstring>
 #include <vector>
 
+#include "flyvo/core/clock.h"
 #include "flyvo/core/image.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/hal/common/backoff.h"
 #include "flyvo/hal/common/pixel_convert.h"
 #include "flyvo/hal/common/sequence_tracker.h"
 
@@ -564,7 +565,7 @@ struct AravisCamera::Impl {
     if (error != nullptr) {
       return Status(Errc::kIo, strf("AcquisitionStart on camera '%s' failed: %s", label(), takeError(&error).c_str()));
     }
-    last_frame_ns = monotonicNowNs();
+    last_frame_ns = nowNs();
     last_probe_ns = last_frame_ns;
     state = State::kStreaming;
     return Status::ok();
@@ -617,9 +618,9 @@ struct AravisCamera::Impl {
 
   void reconnectLoop() {
     Backoff local(options.reconnect_initial_ns, options.reconnect_max_ns);
-    local.failed(monotonicNowNs());
+    local.failed(nowNs());
     while (!reconnect_cancel.load(std::memory_order_acquire)) {
-      const std::int64_t now = monotonicNowNs();
+      const std::int64_t now = nowNs();
       if (!local.due(now)) {
         sleepForNs(std::min<std::int64_t>(10'000'000, local.nextAttemptNs() - now));
         continue;
@@ -629,7 +630,7 @@ struct AravisCamera::Impl {
         reconnect_ok.store(true, std::memory_order_release);
         break;
       }
-      local.failed(monotonicNowNs());
+      local.failed(nowNs());
     }
     reconnect_running.store(false, std::memory_order_release);
   }
@@ -670,7 +671,7 @@ struct AravisCamera::Impl {
       last_error = Status(Errc::kInvalid, "dequeue() needs a FrameView to fill");
       return DequeueResult::kError;
     }
-    std::int64_t now = monotonicNowNs();
+    std::int64_t now = nowNs();
     const std::int64_t deadline = now + std::max<std::int64_t>(0, timeout_ns);
     if (!reconnect_thread.joinable() && state == State::kDisconnected) {
       if (!options.auto_reconnect || with_user_count > 0) return DequeueResult::kDisconnected;
@@ -679,7 +680,7 @@ struct AravisCamera::Impl {
     if (reconnect_thread.joinable()) {
       while (reconnect_running.load(std::memory_order_acquire) && now < deadline) {
         sleepForNs(std::min<std::int64_t>(5'000'000, deadline - now));
-        now = monotonicNowNs();
+        now = nowNs();
       }
       if (reconnect_running.load(std::memory_order_acquire)) return DequeueResult::kDisconnected;
       if (!joinWorker()) {
@@ -699,7 +700,7 @@ struct AravisCamera::Impl {
       // Short waits so a lost camera is noticed within the caller's timeout.
       const std::int64_t wait_ns = std::clamp<std::int64_t>(deadline - now, 0, 100'000'000);
       ArvBuffer* b = arv_stream_timeout_pop_buffer(stream, static_cast<guint64>(wait_ns / 1000));
-      now = monotonicNowNs();
+      now = nowNs();
       if (b == nullptr) {
         if (options.trigger == TriggerMode::kFreeRun && now - last_frame_ns >= options.stall_probe_ns &&
             now - last_probe_ns >= options.stall_probe_ns) {

@@ -5,7 +5,6 @@
 // Every frame is a pure function of (config, tick), so the bytes do not depend on W.
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <filesystem>
@@ -16,6 +15,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "flyvo/core/clock.h"
 #include "flyvo/io/euroc_writer.h"
 #include "flyvo/synth/synth.h"
 #include "hash.h"
@@ -192,8 +192,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   if (config.duration_s < 0.0 && config_in.duration_s < 0.0) config.duration_s = defaultDurationS(config.scenario);
   if (out_dir.empty()) return Status(Errc::kInvalid, "output folder: empty path");
 
-  using Clock = std::chrono::steady_clock;
-  const auto t_start = Clock::now();
+  const std::int64_t t_start_ns = nowNs();
   const Scenario scenario(config.scenario);
 
   io::EurocWriterOptions wo;
@@ -222,7 +221,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   auto terrain_r = Terrain::generate(config.terrain);
   if (!terrain_r) return terrain_r.status();
   const Terrain& terrain = **terrain_r;
-  const auto t_terrain = Clock::now();
+  const std::int64_t t_terrain_ns = nowNs();
 
   const std::vector<FramePlan> plan = planFrames(config);
   std::vector<const FramePlan*> kept;
@@ -343,8 +342,8 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   SequenceStats stats;
   stats.frames_written = frames;
   stats.frames_dropped = static_cast<std::int64_t>(plan.size()) - frames;
-  stats.terrain_s = std::chrono::duration<double>(t_terrain - t_start).count();
-  stats.render_s = std::chrono::duration<double>(Clock::now() - t_terrain).count();
+  stats.terrain_s = static_cast<double>(t_terrain_ns - t_start_ns) * 1e-9;
+  stats.render_s = static_cast<double>(nowNs() - t_terrain_ns) * 1e-9;
   return stats;
 }
 

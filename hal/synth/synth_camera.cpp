@@ -1,17 +1,11 @@
 #include "flyvo/synth/synth_camera.h"
 
 #include <algorithm>
-#include <chrono>
 #include <string>
 
-namespace flyvo::hal {
+#include "flyvo/core/clock.h"
 
-namespace {
-std::int64_t monotonicNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-}  // namespace
+namespace flyvo::hal {
 
 SynthCamera::SynthCamera(const synth::SequenceConfig& config) : config_(config), scenario_(config.scenario) {
   config_.terrain.seed = config_.seed;
@@ -118,7 +112,7 @@ DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, FrameView* frame
   out.gray8 = buffer.view().asConst();
   out.meta.t_ns = f.t_ns;
   out.meta.t_exposure_mid_ns = f.t_ns;
-  out.meta.t_received_ns = monotonicNowNs();
+  out.meta.t_received_ns = nowNs();
   out.meta.sequence = sequence;
   out.meta.dropped_before = have_last_ ? static_cast<std::uint32_t>(sequence - last_sequence_ - 1)
                                        : static_cast<std::uint32_t>(sequence);

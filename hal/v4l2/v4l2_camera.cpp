@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "flyvo/core/clock.h"
 #include "flyvo/hal/common/pixel_convert.h"
 
 namespace flyvo::hal {
@@ -512,7 +513,7 @@ void V4l2Camera::releaseBuffers() {
 Status V4l2Camera::start() {
   if (state_ == State::kStreaming) return Status::ok();
   if (state_ == State::kDisconnected) {
-    if (tryReconnect(monotonicNowNs())) return Status::ok();
+    if (tryReconnect(nowNs())) return Status::ok();
     return last_error_;
   }
   if (state_ != State::kConfigured) {
@@ -548,7 +549,7 @@ DequeueResult V4l2Camera::markDisconnected(const char* call, int err) {
                             options_.auto_reconnect ? "; reopening on a back-off" : ""));
   state_ = State::kDisconnected;
   backoff_.reset();
-  backoff_.failed(monotonicNowNs());
+  backoff_.failed(nowNs());
   return DequeueResult::kDisconnected;
 }
 
@@ -583,17 +584,17 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
     last_error_ = Status(Errc::kInvalid, "dequeue() needs a FrameView to fill");
     return DequeueResult::kError;
   }
-  std::int64_t now = monotonicNowNs();
+  std::int64_t now = nowNs();
   const std::int64_t deadline = now + std::max<std::int64_t>(0, timeout_ns);
   if (state_ == State::kDisconnected) {
     if (!options_.auto_reconnect || with_user_count_ > 0) return DequeueResult::kDisconnected;
     if (!backoff_.due(now)) {
       sleepForNs(std::min(backoff_.nextAttemptNs(), deadline) - now);
-      now = monotonicNowNs();
+      now = nowNs();
       if (!backoff_.due(now)) return DequeueResult::kDisconnected;
     }
     if (!tryReconnect(now)) return DequeueResult::kDisconnected;
-    now = monotonicNowNs();
+    now = nowNs();
   }
   if (state_ != State::kStreaming) {
     last_error_ = Status(Errc::kInvalid, "dequeue() on " + options_.device_path + " while not streaming");
@@ -616,7 +617,7 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
     const int r = sys_->poll(&p, 1, timeout_ms);
     if (r < 0) {
       if (errno == EINTR) {
-        now = monotonicNowNs();
+        now = nowNs();
         continue;
       }
       last_error_ = ioError("poll", errno);
@@ -634,7 +635,7 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
       const int err = errno;
       if (err == EAGAIN) {
         ++stats_.eagain;
-        now = monotonicNowNs();
+        now = nowNs();
         continue;
       }
       if (err == ENODEV || err == ENXIO) return markDisconnected("VIDIOC_DQBUF", err);
@@ -658,7 +659,7 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
         last_error_ = ioError("VIDIOC_QBUF", err);
         return DequeueResult::kError;
       }
-      now = monotonicNowNs();
+      now = nowNs();
       continue;
     }
 
@@ -667,7 +668,7 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
     stats_.dropped += step.dropped_before;
     FrameMeta& meta = frame->meta;
     meta = FrameMeta{};
-    meta.t_received_ns = monotonicNowNs();
+    meta.t_received_ns = nowNs();
     if (timestamps_monotonic_ && (b.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
       meta.t_ns = timevalToNs(b.timestamp);
       if ((b.flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_SOE && exposure_us_ > 0.0f) {

@@ -3,7 +3,7 @@
 // 752x480 Mono8 at 70 Hz, opened by IP with a real-time stream thread.
 
 #include "flyvo/hal/aravis_camera.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/core/clock.h"
 #include "gv_simulator.h"
 
 namespace flyvo::testsupport {
@@ -37,7 +37,7 @@ inline hal::ConfigResult gvConfigureWithRetry(hal::AravisCamera& cam, hal::Strea
       s = attempt;
       return r;
     }
-    hal::sleepForNs(300'000'000);
+    sleepForNs(300'000'000);
   }
   return r;
 }

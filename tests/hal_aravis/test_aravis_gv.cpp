@@ -15,7 +15,7 @@
 #include <thread>
 
 #include "flyvo/hal/aravis_camera.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/core/clock.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"
 
@@ -191,7 +191,7 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
     cam.requeue(f);
   }
   sim_.stop(SIGKILL);
-  const std::int64_t killed_ns = monotonicNowNs();
+  const std::int64_t killed_ns = nowNs();
   DequeueResult d = DequeueResult::kFrame;
   int calls = 0;
   // Each call is bounded by its timeout, so a hang shows as a failure here, not a stuck test.
@@ -200,7 +200,7 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
     d = cam.dequeue(200'000'000, &f);
     if (d == DequeueResult::kFrame) cam.requeue(f);  // frames already in flight
   }
-  const double detect_s = static_cast<double>(monotonicNowNs() - killed_ns) * 1e-9;
+  const double detect_s = static_cast<double>(nowNs() - killed_ns) * 1e-9;
   ASSERT_EQ(d, DequeueResult::kDisconnected) << "no disconnect reported " << detect_s << " s after the kill";
   const Status err = cam.lastError();
   EXPECT_EQ(err.code(), Errc::kDisconnected);
@@ -213,20 +213,20 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   FrameView f;
   std::int64_t slowest_ns = 0;
   for (int i = 0; i < 10; ++i) {
-    const std::int64_t t0 = monotonicNowNs();
+    const std::int64_t t0 = nowNs();
     EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
-    slowest_ns = std::max(slowest_ns, monotonicNowNs() - t0);
+    slowest_ns = std::max(slowest_ns, nowNs() - t0);
   }
   std::printf("[gv-sim] slowest dequeue(200 ms) while disconnected: %.1f ms\n", static_cast<double>(slowest_ns) * 1e-6);
   EXPECT_LT(slowest_ns, 1'000'000'000) << "dequeue() blocked far beyond its timeout while reconnecting";
 
-  const std::int64_t restarted_ns = monotonicNowNs();
+  const std::int64_t restarted_ns = nowNs();
   ASSERT_TRUE(sim_.start());
   d = DequeueResult::kDisconnected;
   for (int i = 0; i < 150 && d != DequeueResult::kFrame; ++i) d = cam.dequeue(200'000'000, &f);
   ASSERT_EQ(d, DequeueResult::kFrame) << cam.lastError().toString();
   std::printf("[gv-sim] reconnected %.2f s after restarting the simulator (%llu attempts)\n",
-              static_cast<double>(monotonicNowNs() - restarted_ns) * 1e-9,
+              static_cast<double>(nowNs() - restarted_ns) * 1e-9,
               static_cast<unsigned long long>(cam.stats().reconnect_attempts));
   const std::uint64_t after = f.meta.sequence;
   cam.requeue(f);

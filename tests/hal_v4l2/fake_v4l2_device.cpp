@@ -10,7 +10,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/core/clock.h"
 
 namespace flyvo::hal::testing {
 
@@ -319,7 +319,7 @@ int FakeV4l2Device::ioctlImpl(unsigned long request, void* arg) {
         sequence_ = config_.first_sequence;  // drivers restart the sequence at STREAMON
         frames_ = 0;
         // Whole microseconds, since the timestamp travels as a timeval.
-        stream_start_ns_ = monotonicNowNs() / 1000 * 1000;
+        stream_start_ns_ = nowNs() / 1000 * 1000;
       }
       return 0;
     }

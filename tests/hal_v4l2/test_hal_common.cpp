@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/hal/common/backoff.h"
 #include "flyvo/hal/common/pixel_convert.h"
 #include "flyvo/hal/common/sequence_tracker.h"
 

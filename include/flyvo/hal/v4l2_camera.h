@@ -18,7 +18,7 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/common/clock.h"
+#include "flyvo/hal/common/backoff.h"
 #include "flyvo/hal/common/sequence_tracker.h"
 
 struct pollfd;

@@ -1,15 +1,9 @@
 #pragma once
-// CLOCK_MONOTONIC in int64 nanoseconds, and the reconnect back-off both live backends use.
+// The reconnect back-off both live backends (V4L2, Aravis) use. Times are flyvo::nowNs().
 
 #include <cstdint>
 
 namespace flyvo::hal {
-
-std::int64_t monotonicNowNs();
-// Moves a recent CLOCK_REALTIME stamp onto CLOCK_MONOTONIC using the current offset between
-// the two clocks (libraries such as Aravis stamp buffers with the wall clock).
-std::int64_t realtimeToMonotonicNs(std::int64_t t_realtime_ns);
-void sleepForNs(std::int64_t duration_ns);
 
 // Exponential back-off between reconnect attempts: initial, doubling, capped at max.
 class Backoff {
