@@ -11,8 +11,8 @@
 
 #include "fake_v4l2_device.h"
 #include "flyvo/core/clock.h"
-#include "flyvo/hal/common/pixel_convert.h"
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/pixel_convert.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 
 namespace flyvo::hal {
 namespace {

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "flyvo/core/clock.h"
-#include "flyvo/hal/dataset.h"
-#include "flyvo/hal/replay_camera.h"
+#include "flyvo/hal/replay/dataset.h"
+#include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
 
 namespace {

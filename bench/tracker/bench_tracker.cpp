@@ -40,7 +40,7 @@
 
 #include "flyvo/frontend/initializer.h"
 #include "flyvo/frontend/tracker.h"
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 #include "plane_scene.h"
 
 namespace flyvo::frontend {

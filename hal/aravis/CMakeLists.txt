@@ -2,5 +2,5 @@
 if(TARGET PkgConfig::ARAVIS)
   add_library(flyvo_hal_aravis STATIC aravis_camera.cpp)
   add_library(flyvo::hal_aravis ALIAS flyvo_hal_aravis)
-  target_link_libraries(flyvo_hal_aravis PUBLIC flyvo::core PRIVATE flyvo::hal_common PkgConfig::ARAVIS flyvo::options)
+  target_link_libraries(flyvo_hal_aravis PUBLIC flyvo::core flyvo::hal_common PRIVATE PkgConfig::ARAVIS flyvo::options)
 endif()

@@ -1,4 +1,4 @@
-#include "flyvo/hal/aravis_camera.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 
 #include <arv.h>
 #include <pthread.h>
@@ -17,9 +17,9 @@
 
 #include "flyvo/core/clock.h"
 #include "flyvo/core/image.h"
-#include "flyvo/hal/common/backoff.h"
-#include "flyvo/hal/common/pixel_convert.h"
-#include "flyvo/hal/common/sequence_tracker.h"
+#include "flyvo/hal/backoff.h"
+#include "flyvo/hal/pixel_convert.h"
+#include "flyvo/hal/sequence_tracker.h"
 
 // Aravis and GLib are not built with ThreadSanitizer: their hand-offs (GAsyncQueue, GThread,
 // GCond) are invisible to it, so every buffer an Aravis thread fills and flyvo then reads looks

@@ -1,6 +1,5 @@
-# Helpers shared by the live camera backends (V4L2, Aravis): pixel conversion, sequence
-# unwrapping and drop counting, the reconnect back-off.
+# flyvo::hal_common: the camera interface (flyvo/hal/camera.h) and the helpers the backends
+# share: pixel conversion, sequence unwrapping and drop counting, the reconnect back-off.
 add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp backoff.cpp pixel_format.cpp)
 add_library(flyvo::hal_common ALIAS flyvo_hal_common)
-target_include_directories(flyvo_hal_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flyvo_hal_common PUBLIC flyvo::core PRIVATE flyvo::options)

@@ -1,4 +1,4 @@
-#include "flyvo/hal/common/backoff.h"
+#include "flyvo/hal/backoff.h"
 
 #include <algorithm>
 

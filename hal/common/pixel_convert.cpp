@@ -1,4 +1,4 @@
-#include "flyvo/hal/common/pixel_convert.h"
+#include "flyvo/hal/pixel_convert.h"
 
 #include <algorithm>
 #include <cstring>

@@ -1,4 +1,4 @@
-#include "flyvo/hal/common/sequence_tracker.h"
+#include "flyvo/hal/sequence_tracker.h"
 
 #include <algorithm>
 

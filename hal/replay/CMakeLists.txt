@@ -3,5 +3,5 @@
 add_library(flyvo_replay STATIC dataset.cpp replay_camera.cpp)
 add_library(flyvo::replay ALIAS flyvo_replay)
 target_link_libraries(flyvo_replay
-  PUBLIC flyvo::core flyvo::camera flyvo::io
+  PUBLIC flyvo::core flyvo::camera flyvo::io flyvo::hal_common
   PRIVATE flyvo::opencv_imgcodecs flyvo::opencv_core flyvo::options)

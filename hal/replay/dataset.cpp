@@ -1,4 +1,4 @@
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 
 #include <algorithm>
 #include <charconv>

@@ -1,4 +1,4 @@
-#include "flyvo/hal/replay_camera.h"
+#include "flyvo/hal/replay/replay_camera.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,11 +1,11 @@
 # flyvo::synth: the procedural Mars-analogue terrain, its ray-casting renderer, scenario
 # trajectories, the EuRoC sequence writer (flyvo's built-in dataset) and the synthetic
-# camera backend (flyvo::hal::SynthCamera).
+# camera backend (flyvo::synth::SynthCamera).
 add_library(flyvo_synth STATIC terrain.cpp renderer.cpp scenario.cpp sequence.cpp synth_camera.cpp)
 add_library(flyvo::synth ALIAS flyvo_synth)
 target_link_libraries(flyvo_synth
-  PUBLIC flyvo::core flyvo::camera
-  PRIVATE flyvo::io flyvo::hal_common flyvo::opencv_core flyvo::opencv_imgcodecs flyvo::options
+  PUBLIC flyvo::core flyvo::camera flyvo::hal_common
+  PRIVATE flyvo::io flyvo::opencv_core flyvo::opencv_imgcodecs flyvo::options
           Threads::Threads)
 # No fused multiply-add contraction: the terrain must be bit-identical on x86 and ARM.
 target_compile_options(flyvo_synth PRIVATE -ffp-contract=off)

@@ -5,16 +5,16 @@
 
 #include "flyvo/core/clock.h"
 
-namespace flyvo::hal {
+namespace flyvo::synth {
 
-SynthCamera::SynthCamera(const synth::SequenceConfig& config) : config_(config), scenario_(config.scenario) {
+SynthCamera::SynthCamera(const SequenceConfig& config) : config_(config), scenario_(config.scenario) {
   config_.terrain.seed = config_.seed;
 }
 
 SynthCamera::~SynthCamera() = default;
 
-ConfigResult SynthCamera::configure(StreamConfig& config) {
-  ConfigResult result;
+hal::ConfigResult SynthCamera::configure(hal::StreamConfig& config) {
+  hal::ConfigResult result;
   std::string adjusted;
   const CameraModel& cam = config_.camera;
   if (config.width != cam.width || config.height != cam.height) {
@@ -23,12 +23,12 @@ ConfigResult SynthCamera::configure(StreamConfig& config) {
     config.width = cam.width;
     config.height = cam.height;
   }
-  if (config.format != PixelFormat::kGray8) {
-    adjusted += std::string("format ") + pixelFormatName(config.format) + " -> gray8; ";
-    config.format = PixelFormat::kGray8;
+  if (config.format != hal::PixelFormat::kGray8) {
+    adjusted += std::string("format ") + hal::pixelFormatName(config.format) + " -> gray8; ";
+    config.format = hal::PixelFormat::kGray8;
   }
   if (!(config.fps > 0.0 && config.fps <= 1000.0)) {
-    result.status = ConfigStatus::kInvalid;
+    result.status = hal::ConfigStatus::kInvalid;
     result.message = "fps " + std::to_string(config.fps) + ": must be in (0, 1000]";
     return result;
   }
@@ -39,30 +39,30 @@ ConfigResult SynthCamera::configure(StreamConfig& config) {
     config.buffer_count = buffers;
   }
   if (Status s = config_.validate(); !s) {
-    result.status = ConfigStatus::kInvalid;
+    result.status = hal::ConfigStatus::kInvalid;
     result.message = s.message();
     return result;
   }
-  auto terrain = synth::Terrain::generate(config_.terrain);
+  auto terrain = Terrain::generate(config_.terrain);
   if (!terrain) {
-    result.status = ConfigStatus::kInvalid;
+    result.status = hal::ConfigStatus::kInvalid;
     result.message = terrain.status().message();
     return result;
   }
   terrain_ = std::move(*terrain);
-  auto renderer = synth::Renderer::create(*terrain_, cam);
+  auto renderer = Renderer::create(*terrain_, cam);
   if (!renderer) {
-    result.status = ConfigStatus::kInvalid;
+    result.status = hal::ConfigStatus::kInvalid;
     result.message = renderer.status().message();
     return result;
   }
   renderer_ = std::move(*renderer);
-  plan_ = synth::planFrames(config_);
+  plan_ = planFrames(config_);
   buffers_.assign(static_cast<std::size_t>(buffers), Image8(cam.width, cam.height));
   in_use_.assign(static_cast<std::size_t>(buffers), 0);
   if (config_.write_depth) depth_.resize(cam.width, cam.height);
   configured_ = true;
-  result.status = adjusted.empty() ? ConfigStatus::kValid : ConfigStatus::kAdjusted;
+  result.status = adjusted.empty() ? hal::ConfigStatus::kValid : hal::ConfigStatus::kAdjusted;
   result.message = adjusted;
   return result;
 }
@@ -78,13 +78,13 @@ Status SynthCamera::start() {
 
 void SynthCamera::stop() { started_ = false; }
 
-DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, FrameView* frame) {
+hal::DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, hal::FrameView* frame) {
   if (!started_ || frame == nullptr) {
     last_error_ = Status(Errc::kInvalid, "synth camera: dequeue() when not started or without a frame");
-    return DequeueResult::kError;
+    return hal::DequeueResult::kError;
   }
   while (next_tick_ < plan_.size() && plan_[next_tick_].dropped) ++next_tick_;
-  if (next_tick_ >= plan_.size()) return DequeueResult::kEndOfStream;
+  if (next_tick_ >= plan_.size()) return hal::DequeueResult::kEndOfStream;
   int slot = -1;
   for (std::size_t i = 0; i < in_use_.size(); ++i) {
     if (!in_use_[i]) {
@@ -93,22 +93,22 @@ DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, FrameView* frame
     }
   }
   // Every buffer is held by the caller: as a device would, nothing arrives until one returns.
-  if (slot < 0) return DequeueResult::kTimeout;
-  const synth::FramePlan& f = plan_[next_tick_++];
-  SE3 poses[synth::Renderer::kMaxBlurSamples];
-  const int n = synth::subFramePoses(config_, scenario_, f.t_ns, poses, synth::Renderer::kMaxBlurSamples);
-  const synth::FrameParams params = synth::frameParams(config_, f);
+  if (slot < 0) return hal::DequeueResult::kTimeout;
+  const FramePlan& f = plan_[next_tick_++];
+  SE3 poses[Renderer::kMaxBlurSamples];
+  const int n = subFramePoses(config_, scenario_, f.t_ns, poses, Renderer::kMaxBlurSamples);
+  const FrameParams params = frameParams(config_, f);
   Image8& buffer = buffers_[static_cast<std::size_t>(slot)];
   ImageViewT<float> depth = config_.write_depth ? depth_.view() : ImageViewT<float>{};
   const Status s = n == 1 ? renderer_->render(poses[0], params, buffer.view(), depth)
                           : renderer_->renderBlurred(poses, n, params, buffer.view(), depth);
   if (!s) {
     last_error_ = s;
-    return DequeueResult::kError;
+    return hal::DequeueResult::kError;
   }
   in_use_[static_cast<std::size_t>(slot)] = 1;
   const auto sequence = static_cast<std::uint64_t>(f.index);
-  FrameView out;
+  hal::FrameView out;
   out.gray8 = buffer.view().asConst();
   out.meta.t_ns = f.t_ns;
   out.meta.t_exposure_mid_ns = f.t_ns;
@@ -122,10 +122,10 @@ DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, FrameView* frame
   last_sequence_ = sequence;
   have_last_ = true;
   *frame = out;
-  return DequeueResult::kFrame;
+  return hal::DequeueResult::kFrame;
 }
 
-void SynthCamera::requeue(const FrameView& frame) {
+void SynthCamera::requeue(const hal::FrameView& frame) {
   const int i = frame.meta.buffer_index;
   if (i >= 0 && static_cast<std::size_t>(i) < in_use_.size()) in_use_[static_cast<std::size_t>(i)] = 0;
 }
@@ -139,4 +139,4 @@ ImageViewT<const float> SynthCamera::lastDepth() const {
   return depth_.view();
 }
 
-}  // namespace flyvo::hal
+}  // namespace flyvo::synth

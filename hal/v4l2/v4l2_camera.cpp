@@ -1,4 +1,4 @@
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 
 #include <fcntl.h>
 #include <linux/videodev2.h>
@@ -15,7 +15,7 @@
 #include <cstring>
 
 #include "flyvo/core/clock.h"
-#include "flyvo/hal/common/pixel_convert.h"
+#include "flyvo/hal/pixel_convert.h"
 
 namespace flyvo::hal {
 

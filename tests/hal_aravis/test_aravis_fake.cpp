@@ -6,7 +6,7 @@
 #include <type_traits>
 
 #include "alloc_counter.h"
-#include "flyvo/hal/aravis_camera.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 
 namespace flyvo::hal {
 namespace {

@@ -14,7 +14,7 @@
 #include <string>
 #include <thread>
 
-#include "flyvo/hal/aravis_camera.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 #include "flyvo/core/clock.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 
 namespace flyvo::hal::testing {
 

@@ -5,9 +5,9 @@
 #include <vector>
 
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/common/backoff.h"
-#include "flyvo/hal/common/pixel_convert.h"
-#include "flyvo/hal/common/sequence_tracker.h"
+#include "flyvo/hal/backoff.h"
+#include "flyvo/hal/pixel_convert.h"
+#include "flyvo/hal/sequence_tracker.h"
 
 namespace flyvo::hal {
 namespace {

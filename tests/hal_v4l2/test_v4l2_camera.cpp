@@ -12,7 +12,7 @@
 
 #include "alloc_counter.h"
 #include "fake_v4l2_device.h"
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 
 namespace flyvo::hal {
 namespace {

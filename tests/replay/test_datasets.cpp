@@ -5,7 +5,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 #include "flyvo/io/trajectory_io.h"
 #include "replay_test_util.h"
 

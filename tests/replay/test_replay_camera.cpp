@@ -6,8 +6,8 @@
 #include <cstring>
 
 #include "flyvo/camera/calibration.h"
-#include "flyvo/hal/dataset.h"
-#include "flyvo/hal/replay_camera.h"
+#include "flyvo/hal/replay/dataset.h"
+#include "flyvo/hal/replay/replay_camera.h"
 #include "replay_test_util.h"
 
 namespace flyvo::hal {

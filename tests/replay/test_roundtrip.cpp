@@ -7,7 +7,7 @@
 #include <cstring>
 
 #include "flyvo/camera/calibration.h"
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 #include "flyvo/io/euroc_writer.h"
 #include "flyvo/io/text_parse.h"
 #include "flyvo/io/trajectory_io.h"

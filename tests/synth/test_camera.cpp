@@ -8,12 +8,12 @@
 #include "alloc_counter.h"
 #include "flyvo/synth/synth_camera.h"
 
-namespace flyvo::hal {
+namespace flyvo::synth {
 namespace {
 
-synth::SequenceConfig config() {
-  synth::SequenceConfig c;
-  c.scenario = synth::ScenarioKind::kSurvey;
+SequenceConfig config() {
+  SequenceConfig c;
+  c.scenario = ScenarioKind::kSurvey;
   c.duration_s = 0.1;  // 7 ticks
   c.drop_every = 3;    // ticks 2 and 5 are dropped
   c.read_noise_dn = 1.0;
@@ -23,49 +23,49 @@ synth::SequenceConfig config() {
 
 TEST(SynthCamera, AdjustsToTheModelAndStreamsTheSequence) {
   SynthCamera cam(config());
-  StreamConfig sc;
+  hal::StreamConfig sc;
   sc.width = 640;
   sc.height = 480;
   sc.buffer_count = 2;
-  const ConfigResult cr = cam.configure(sc);
-  ASSERT_EQ(cr.status, ConfigStatus::kAdjusted) << cr.message;
+  const hal::ConfigResult cr = cam.configure(sc);
+  ASSERT_EQ(cr.status, hal::ConfigStatus::kAdjusted) << cr.message;
   EXPECT_EQ(sc.width, 752);
   EXPECT_NE(cr.message.find("640x480"), std::string::npos) << cr.message;
   ASSERT_TRUE(cam.start());
 
   // The same frame the offline renderer makes for that tick.
-  synth::SequenceConfig c = config();
+  SequenceConfig c = config();
   c.terrain.seed = c.seed;
-  auto terrain = synth::Terrain::generate(c.terrain);
+  auto terrain = Terrain::generate(c.terrain);
   ASSERT_TRUE(terrain);
-  auto renderer = synth::Renderer::create(**terrain, c.camera);
+  auto renderer = Renderer::create(**terrain, c.camera);
   ASSERT_TRUE(renderer);
-  const auto plan = synth::planFrames(c);
+  const auto plan = planFrames(c);
   Image8 expected(752, 480);
 
   std::vector<std::uint64_t> sequences;
   std::vector<std::uint32_t> dropped;
-  FrameView held;
+  hal::FrameView held;
   bool holding = false;
   for (;;) {
-    FrameView f;
-    const DequeueResult r = cam.dequeue(0, &f);
-    if (r == DequeueResult::kEndOfStream) break;
-    ASSERT_EQ(r, DequeueResult::kFrame);
+    hal::FrameView f;
+    const hal::DequeueResult r = cam.dequeue(0, &f);
+    if (r == hal::DequeueResult::kEndOfStream) break;
+    ASSERT_EQ(r, hal::DequeueResult::kFrame);
     sequences.push_back(f.meta.sequence);
     dropped.push_back(f.meta.dropped_before);
-    const synth::FramePlan& p = plan[f.meta.sequence];
+    const FramePlan& p = plan[f.meta.sequence];
     EXPECT_EQ(f.meta.t_ns, p.t_ns);
-    ASSERT_TRUE((*renderer)->render(cam.groundTruthTwc(f.meta.t_ns), synth::frameParams(c, p), expected.view()));
+    ASSERT_TRUE((*renderer)->render(cam.groundTruthTwc(f.meta.t_ns), frameParams(c, p), expected.view()));
     EXPECT_TRUE(std::equal(expected.data(), expected.data() + 752 * 480, f.gray8.data)) << f.meta.sequence;
     // Hold one buffer: with two buffers, a second held frame would starve the camera.
     if (!holding) {
       held = f;
       holding = true;
-      FrameView g;
-      ASSERT_EQ(cam.dequeue(0, &g), DequeueResult::kFrame);
-      FrameView h;
-      EXPECT_EQ(cam.dequeue(0, &h), DequeueResult::kTimeout);
+      hal::FrameView g;
+      ASSERT_EQ(cam.dequeue(0, &g), hal::DequeueResult::kFrame);
+      hal::FrameView h;
+      EXPECT_EQ(cam.dequeue(0, &h), hal::DequeueResult::kTimeout);
       sequences.push_back(g.meta.sequence);
       dropped.push_back(g.meta.dropped_before);
       cam.requeue(g);
@@ -82,22 +82,22 @@ TEST(SynthCamera, AdjustsToTheModelAndStreamsTheSequence) {
 // into a free buffer, handing it out and taking it back allocate nothing, dropped ticks
 // included.
 TEST(SynthCamera, DequeueRequeueLoopAllocatesNothing) {
-  synth::SequenceConfig c = config();
+  SequenceConfig c = config();
   c.duration_s = 0.2;  // 14 ticks; with drop_every 3, 10 frames
   SynthCamera cam(c);
-  StreamConfig sc;
+  hal::StreamConfig sc;
   sc.buffer_count = 3;
-  ASSERT_NE(cam.configure(sc).status, ConfigStatus::kInvalid);
+  ASSERT_NE(cam.configure(sc).status, hal::ConfigStatus::kInvalid);
   ASSERT_TRUE(cam.start());
-  FrameView f;
-  ASSERT_EQ(cam.dequeue(0, &f), DequeueResult::kFrame);  // warm-up
+  hal::FrameView f;
+  ASSERT_EQ(cam.dequeue(0, &f), hal::DequeueResult::kFrame);  // warm-up
   cam.requeue(f);
   int frames = 0;
   std::uint32_t gaps = 0;
   const testsupport::AllocWatch watch;
   for (int i = 0; i < 8; ++i) {
-    FrameView g;
-    if (cam.dequeue(0, &g) != DequeueResult::kFrame) break;
+    hal::FrameView g;
+    if (cam.dequeue(0, &g) != hal::DequeueResult::kFrame) break;
     ++frames;
     gaps += g.meta.dropped_before;
     cam.requeue(g);
@@ -111,12 +111,12 @@ TEST(SynthCamera, DequeueRequeueLoopAllocatesNothing) {
 TEST(SynthCamera, RejectsBadRateAndStartBeforeConfigure) {
   SynthCamera cam(config());
   EXPECT_FALSE(cam.start());
-  StreamConfig sc;
+  hal::StreamConfig sc;
   sc.fps = -1.0;
-  const ConfigResult cr = cam.configure(sc);
-  EXPECT_EQ(cr.status, ConfigStatus::kInvalid);
+  const hal::ConfigResult cr = cam.configure(sc);
+  EXPECT_EQ(cr.status, hal::ConfigStatus::kInvalid);
   EXPECT_NE(cr.message.find("fps"), std::string::npos);
 }
 
 }  // namespace
-}  // namespace flyvo::hal
+}  // namespace flyvo::synth

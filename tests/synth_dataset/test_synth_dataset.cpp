@@ -12,7 +12,7 @@
 #include <string>
 
 #include "binary_command.h"
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 #include "flyvo/synth/synth.h"
 
 namespace flyvo {

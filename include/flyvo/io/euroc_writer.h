@@ -1,5 +1,5 @@
 #pragma once
-// Writes an EuRoC/ASL dataset folder that the EuRoC reader (flyvo/hal/dataset.h), Kalibr and
+// Writes an EuRoC/ASL dataset folder that the EuRoC reader (flyvo/hal/replay/dataset.h), Kalibr and
 // the usual VO tools read back:
 //   <root>/mav0/cam0/data.csv                 "#timestamp [ns],filename"
 //   <root>/mav0/cam0/data/<t_ns>.png          8-bit grey, fixed PNG compression level

@@ -11,38 +11,38 @@
 #include "flyvo/hal/camera.h"
 #include "flyvo/synth/synth.h"
 
-namespace flyvo::hal {
+namespace flyvo::synth {
 
-class SynthCamera final : public Camera {
+class SynthCamera final : public hal::Camera {
  public:
   // The sequence config gives scenario, seed, duration, noise, blur, drops and exposure steps;
   // its camera model fixes the image size. Nothing is generated until configure().
-  explicit SynthCamera(const synth::SequenceConfig& config);
+  explicit SynthCamera(const SequenceConfig& config);
   ~SynthCamera() override;
 
   const char* backendName() const override { return "synth"; }
   // Adjusts size and format to the camera model's (gray8 only) and takes fps as the frame
   // rate; buffer_count is clamped to [2, 16].
-  ConfigResult configure(StreamConfig& config) override;
+  hal::ConfigResult configure(hal::StreamConfig& config) override;
   Status start() override;
   void stop() override;
-  DequeueResult dequeue(std::int64_t timeout_ns, FrameView* frame) override;
-  void requeue(const FrameView& frame) override;
+  hal::DequeueResult dequeue(std::int64_t timeout_ns, hal::FrameView* frame) override;
+  void requeue(const hal::FrameView& frame) override;
   Status lastError() const override { return last_error_; }
 
   // Exact camera pose of a frame (by its t_ns), and the scenario behind it.
   SE3 groundTruthTwc(std::int64_t t_ns) const;
-  const synth::Scenario& scenario() const { return scenario_; }
-  const synth::SequenceConfig& sequence() const { return config_; }
+  const Scenario& scenario() const { return scenario_; }
+  const SequenceConfig& sequence() const { return config_; }
   // Depth of the frame most recently dequeued (when config.write_depth is set), else empty.
   ImageViewT<const float> lastDepth() const;
 
  private:
-  synth::SequenceConfig config_;
-  synth::Scenario scenario_;
-  std::unique_ptr<synth::Terrain> terrain_;
-  std::unique_ptr<synth::Renderer> renderer_;
-  std::vector<synth::FramePlan> plan_;
+  SequenceConfig config_;
+  Scenario scenario_;
+  std::unique_ptr<Terrain> terrain_;
+  std::unique_ptr<Renderer> renderer_;
+  std::vector<FramePlan> plan_;
   std::vector<Image8> buffers_;
   std::vector<unsigned char> in_use_;
   ImageT<float> depth_;
@@ -54,4 +54,4 @@ class SynthCamera final : public Camera {
   Status last_error_;
 };
 
-}  // namespace flyvo::hal
+}  // namespace flyvo::synth

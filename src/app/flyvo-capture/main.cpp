@@ -23,11 +23,11 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 #include "flyvo/io/euroc_writer.h"
 #include "flyvo/io/text_parse.h"
 #ifdef FLYVO_CAPTURE_WITH_ARAVIS
-#include "flyvo/hal/aravis_camera.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 #endif
 
 namespace {

@@ -25,8 +25,8 @@
 #include "flyvo/core/status.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/frontend/odometry.h"
-#include "flyvo/hal/dataset.h"
-#include "flyvo/hal/replay_camera.h"
+#include "flyvo/hal/replay/dataset.h"
+#include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/reloc/map_relocaliser.h"
 

@@ -19,16 +19,16 @@
 
 #include "config.h"
 #include "flyvo/camera/calibration.h"
-#include "flyvo/hal/dataset.h"
-#include "flyvo/hal/replay_camera.h"
-#include "flyvo/hal/v4l2_camera.h"
+#include "flyvo/hal/replay/dataset.h"
+#include "flyvo/hal/replay/replay_camera.h"
+#include "flyvo/hal/v4l2/v4l2_camera.h"
 #include "flyvo/output/mavlink.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/sinks/pose_sinks.h"
 #include "flyvo/synth/synth_camera.h"
 #include "paced_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
-#include "flyvo/hal/aravis_camera.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 #endif
 
 namespace {
@@ -111,7 +111,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       if (calib) sc.camera = calib->camera;
       if (flyvo::Status s = sc.validate(); !s) return flyvo::Status(s.code(), "camera (synth): " + s.message());
       setup.model = sc.camera;
-      setup.device = std::make_unique<flyvo::hal::SynthCamera>(sc);
+      setup.device = std::make_unique<flyvo::synth::SynthCamera>(sc);
       if (c.paced) setup.paced = std::make_unique<flyvo::app::PacedCamera>(*setup.device, c.speed);
       break;
     }

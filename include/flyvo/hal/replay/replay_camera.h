@@ -20,7 +20,7 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/dataset.h"
+#include "flyvo/hal/replay/dataset.h"
 
 namespace flyvo::hal {
 

@@ -18,8 +18,8 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/common/backoff.h"
-#include "flyvo/hal/common/sequence_tracker.h"
+#include "flyvo/hal/backoff.h"
+#include "flyvo/hal/sequence_tracker.h"
 
 struct pollfd;
 
