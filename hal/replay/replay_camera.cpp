@@ -3,21 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <ctime>
 
 #include "flyvo/core/clock.h"
 
 namespace flyvo::hal {
 
 namespace {
-
-void sleepUntil(std::int64_t t_ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(t_ns / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(t_ns % 1'000'000'000);
-  while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
-  }
-}
 
 std::string sizeText(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
 
@@ -54,10 +45,6 @@ ConfigResult ReplayCamera::configure(StreamConfig& config) {
                      " is past the last frame (" + std::to_string(dataset_.frames.size()) + " frames)";
     return result;
   }
-  if (options_.paced && (!(options_.speed > 0.0) || !std::isfinite(options_.speed))) {
-    result.message = "replay: ReplayOptions.speed must be > 0, got " + std::to_string(options_.speed);
-    return result;
-  }
 
   std::string changes;
   auto note = [&changes](const std::string& what) {
@@ -76,10 +63,9 @@ ConfigResult ReplayCamera::configure(StreamConfig& config) {
     config.format = PixelFormat::kGray8;
     config.deliver_gray8 = true;
   }
-  const double rate = dataset_.rate_hz * (options_.paced ? options_.speed : 1.0);
+  const double rate = dataset_.rate_hz;
   if (rate > 0.0 && std::fabs(config.fps - rate) > 1e-6 * rate) {
-    note("fps " + std::to_string(config.fps) + " -> " + std::to_string(rate) + " (the recorded rate" +
-         std::string(options_.paced ? " times speed" : "") + ")");
+    note("fps " + std::to_string(config.fps) + " -> " + std::to_string(rate) + " (the recorded rate)");
     config.fps = rate;
   }
   const int count = std::clamp(config.buffer_count, kMinBuffers, kMaxBuffers);
@@ -119,24 +105,14 @@ Status ReplayCamera::start() {
   end_index_ = options_.max_frames == 0 ? dataset_.frames.size()
                                         : std::min(dataset_.frames.size(), options_.first_frame + options_.max_frames);
   last_sequence_ = static_cast<std::int64_t>(options_.first_frame) - 1;
-  pending_buffer_ = -1;
   stats_ = {};
   skip_messages_.clear();
   last_error_ = Status::ok();
-  start_data_ns_ = dataset_.frames[options_.first_frame].t_ns;
-  start_wall_ns_ = nowNs();
   started_ = true;
   return Status::ok();
 }
 
-void ReplayCamera::stop() {
-  if (!started_) return;
-  if (pending_buffer_ >= 0) {
-    in_use_[static_cast<std::size_t>(pending_buffer_)].store(false, std::memory_order_release);
-    pending_buffer_ = -1;
-  }
-  started_ = false;
-}
+void ReplayCamera::stop() { started_ = false; }
 
 int ReplayCamera::findFreeBuffer() const {
   for (std::size_t i = 0; i < buffers_.size(); ++i) {
@@ -167,48 +143,32 @@ DequeueResult ReplayCamera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
                                                           : "replay: dequeue() before start()");
     return DequeueResult::kError;
   }
-  const std::int64_t t_call = nowNs();
-  const std::int64_t deadline = timeout_ns < 0 ? INT64_MAX : t_call + timeout_ns;
-  if (pending_buffer_ < 0) {
-    int buffer = findFreeBuffer();
-    // Every buffer is borrowed: wait for a requeue from the consumer, as a driver would.
-    while (buffer < 0) {
-      if (nowNs() >= deadline) {
-        last_error_ = Status(Errc::kTimeout, "replay: all " + std::to_string(buffers_.size()) +
-                                                 " buffers are dequeued; requeue one");
-        return DequeueResult::kTimeout;
-      }
-      sleepUntil(std::min(deadline, nowNs() + 100'000));
-      buffer = findFreeBuffer();
+  const std::int64_t deadline = timeout_ns < 0 ? INT64_MAX : nowNs() + timeout_ns;
+  int free_buffer = findFreeBuffer();
+  // Every buffer is borrowed: wait for a requeue from the consumer, as a driver would.
+  while (free_buffer < 0) {
+    if (nowNs() >= deadline) {
+      last_error_ = Status(Errc::kTimeout, "replay: all " + std::to_string(buffers_.size()) +
+                                               " buffers are dequeued; requeue one");
+      return DequeueResult::kTimeout;
     }
-    std::size_t index = 0;
-    if (!decodeNext(buffer, &index)) {
-      last_error_ = Status(Errc::kEndOfStream, "replay: end of " + dataset_.root + " after " +
-                                                   std::to_string(stats_.delivered) + " frames (" +
-                                                   std::to_string(stats_.skipped) + " skipped)");
-      return DequeueResult::kEndOfStream;
-    }
-    in_use_[static_cast<std::size_t>(buffer)].store(true, std::memory_order_release);
-    pending_buffer_ = buffer;
-    pending_index_ = index;
+    sleepUntilNs(std::min(deadline, nowNs() + 100'000));
+    free_buffer = findFreeBuffer();
   }
-  const DatasetFrame& f = dataset_.frames[pending_index_];
-  if (options_.paced) {
-    const double offset_ns = static_cast<double>(f.t_ns - start_data_ns_) / options_.speed;
-    const std::int64_t due = start_wall_ns_ + std::llround(offset_ns);
-    if (due > deadline) {
-      sleepUntil(deadline);
-      return DequeueResult::kTimeout;  // the decoded frame stays pending for the next call
-    }
-    sleepUntil(due);
+  std::size_t index = 0;
+  if (!decodeNext(free_buffer, &index)) {
+    last_error_ = Status(Errc::kEndOfStream, "replay: end of " + dataset_.root + " after " +
+                                                 std::to_string(stats_.delivered) + " frames (" +
+                                                 std::to_string(stats_.skipped) + " skipped)");
+    return DequeueResult::kEndOfStream;
   }
-  const std::size_t buffer = static_cast<std::size_t>(pending_buffer_);
-  pending_buffer_ = -1;
-  const auto sequence = static_cast<std::int64_t>(pending_index_);
+  const auto buffer = static_cast<std::size_t>(free_buffer);
+  in_use_[buffer].store(true, std::memory_order_release);
+  const auto sequence = static_cast<std::int64_t>(index);
   frame->gray8 = buffers_[buffer].view().asConst();
   frame->gray16 = {};
   frame->meta = {};
-  frame->meta.t_ns = f.t_ns;
+  frame->meta.t_ns = dataset_.frames[index].t_ns;
   frame->meta.t_received_ns = nowNs();
   frame->meta.sequence = static_cast<std::uint64_t>(sequence);
   frame->meta.dropped_before = static_cast<std::uint32_t>(sequence - last_sequence_ - 1);

@@ -1,11 +1,12 @@
-// The replay camera: configure() verdicts, a full free-running pass, buffer recycling and
-// pacing behaviour (what is delivered when, not how fast).
+// The replay camera: configure() verdicts, a full free-running pass, buffer recycling, and
+// replay paced by hal::PacedCamera (what is delivered when, not how fast).
 
 #include <gtest/gtest.h>
 
 #include <cstring>
 
 #include "flyvo/camera/calibration.h"
+#include "flyvo/hal/paced_camera.h"
 #include "flyvo/hal/replay/dataset.h"
 #include "flyvo/hal/replay/replay_camera.h"
 #include "replay_test_util.h"
@@ -182,9 +183,8 @@ TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
   ASSERT_EQ(dataset.frames.size(), 3u);
   EXPECT_EQ(dataset.frames[1].t_ns, 1000000000000);  // "1000.0" is seconds, "2000000000000" ns
   EXPECT_EQ(dataset.frames[2].t_ns, 2000000000000);
-  ReplayOptions options;
-  options.paced = true;
-  ReplayCamera camera(std::move(dataset), options);
+  ReplayCamera replay(std::move(dataset));
+  PacedCamera camera(replay, 1.0);
   StreamConfig config;
   ASSERT_NE(camera.configure(config).status, ConfigStatus::kInvalid);
   ASSERT_TRUE(camera.start().isOk());
@@ -195,13 +195,17 @@ TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
   EXPECT_EQ(camera.dequeue(0, &frame), DequeueResult::kTimeout);
   EXPECT_EQ(camera.dequeue(1'000'000, &frame), DequeueResult::kTimeout);
   camera.stop();
+  // The frame held back is the replay's again: a restart starts from the first frame.
+  ASSERT_TRUE(camera.start().isOk());
+  ASSERT_EQ(camera.dequeue(0, &frame), DequeueResult::kFrame);
+  EXPECT_EQ(frame.meta.sequence, 0u);
+  camera.requeue(frame);
+  camera.stop();
 }
 
 TEST_F(ReplayPaced, FastPacingDeliversEveryFrameInOrder) {
-  ReplayOptions options;
-  options.paced = true;
-  options.speed = 1e9;  // 1000 s of recording per microsecond
-  ReplayCamera camera(openOrDie(makeList().string()), options);
+  ReplayCamera replay(openOrDie(makeList().string()));
+  PacedCamera camera(replay, 1e9);  // 1000 s of recording per microsecond
   StreamConfig config;
   ASSERT_NE(camera.configure(config).status, ConfigStatus::kInvalid);
   ASSERT_TRUE(camera.start().isOk());

@@ -8,7 +8,7 @@ target_link_libraries(flyvo_app_config
 # ${FLYVO_DATA_DIR} in a config falls back to the build's data folder.
 target_compile_definitions(flyvo_app_config PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
 
-add_executable(flyvo main.cpp paced_camera.cpp)
+add_executable(flyvo main.cpp)
 target_link_libraries(flyvo PRIVATE flyvo::app_config flyvo::pipeline flyvo::sinks flyvo::synth flyvo::replay
                                     flyvo::hal_v4l2 flyvo::camera flyvo::output flyvo::options)
 # Checked on the imported package, defined before src/ (hal/ with flyvo::hal_aravis comes after).

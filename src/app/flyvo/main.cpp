@@ -19,6 +19,7 @@
 
 #include "config.h"
 #include "flyvo/camera/calibration.h"
+#include "flyvo/hal/paced_camera.h"
 #include "flyvo/hal/replay/dataset.h"
 #include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/hal/v4l2/v4l2_camera.h"
@@ -26,7 +27,6 @@
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/sinks/pose_sinks.h"
 #include "flyvo/synth/synth_camera.h"
-#include "paced_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
 #include "flyvo/hal/aravis/aravis_camera.h"
 #endif
@@ -65,7 +65,7 @@ int fail(const std::string& message, int code = 2) {
 // The camera, whatever its backend, with the calibration of the frames it delivers.
 struct CameraSetup {
   std::unique_ptr<flyvo::hal::Camera> device;
-  std::unique_ptr<flyvo::app::PacedCamera> paced;  // wraps `device` (synth, paced)
+  std::unique_ptr<flyvo::hal::PacedCamera> paced;  // wraps `device` (synth, replay: paced)
   flyvo::CameraModel model;
   flyvo::hal::Camera& camera() { return paced ? *paced : *device; }
 };
@@ -112,7 +112,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       if (flyvo::Status s = sc.validate(); !s) return flyvo::Status(s.code(), "camera (synth): " + s.message());
       setup.model = sc.camera;
       setup.device = std::make_unique<flyvo::synth::SynthCamera>(sc);
-      if (c.paced) setup.paced = std::make_unique<flyvo::app::PacedCamera>(*setup.device, c.speed);
+      if (c.paced) setup.paced = std::make_unique<flyvo::hal::PacedCamera>(*setup.device, c.speed);
       break;
     }
     case Backend::kReplay: {
@@ -123,11 +123,10 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       for (const std::string& w : ds->warnings) std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
       setup.model = ds->camera;
       flyvo::hal::ReplayOptions ropt;
-      ropt.paced = c.paced;
-      ropt.speed = c.speed;
       ropt.first_frame = static_cast<std::size_t>(c.first_frame);
       ropt.max_frames = static_cast<std::size_t>(c.max_frames);
       setup.device = std::make_unique<flyvo::hal::ReplayCamera>(std::move(*ds), ropt);
+      if (c.paced) setup.paced = std::make_unique<flyvo::hal::PacedCamera>(*setup.device, c.speed);
       break;
     }
     case Backend::kV4l2: {
@@ -282,7 +281,7 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(s.heartbeats), static_cast<unsigned long long>(s.send_failures));
   }
   if (camera->paced && camera->paced->lateFrames() > 0) {
-    std::printf("camera: %llu frames rendered later than their schedule\n",
+    std::printf("camera: %llu frames ready later than their schedule\n",
                 static_cast<unsigned long long>(camera->paced->lateFrames()));
   }
   pipe.printSummary(stdout);

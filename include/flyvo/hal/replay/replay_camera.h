@@ -2,7 +2,8 @@
 // Dataset replay behind the flyvo::hal::Camera interface. configure() checks the stream size
 // against the dataset (Adjusted when it had to change something, Invalid when it cannot
 // replay) and allocates a fixed set of buffers; dequeue() decodes the next frame into a free
-// buffer, free-running or paced by the recorded timestamps. An image that is missing, does not
+// buffer as soon as it is asked (hal::PacedCamera, flyvo/hal/paced_camera.h, delivers them at
+// the recorded rate instead). An image that is missing, does not
 // decode or has the wrong size is counted, its message kept, and skipped: replay goes on, and
 // the next frame shows the gap in `dropped_before` (sequence numbers are frame indices).
 //
@@ -25,8 +26,6 @@
 namespace flyvo::hal {
 
 struct ReplayOptions {
-  bool paced = false;         // deliver at the recorded timestamps' spacing
-  double speed = 1.0;         // paced only: 2.0 replays twice as fast
   std::size_t first_frame = 0;
   std::size_t max_frames = 0; // 0: to the end of the dataset
 };
@@ -80,11 +79,6 @@ class ReplayCamera final : public Camera {
   std::size_t next_index_ = 0;
   std::size_t end_index_ = 0;
   std::int64_t last_sequence_ = -1;
-  // A frame decoded but not yet due (paced mode, timeout shorter than the wait).
-  int pending_buffer_ = -1;
-  std::size_t pending_index_ = 0;
-  std::int64_t start_wall_ns_ = 0;
-  std::int64_t start_data_ns_ = 0;
 
   ReplayStats stats_;
   std::vector<std::string> skip_messages_;
