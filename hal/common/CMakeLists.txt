@@ -1,6 +1,6 @@
 # flyvo::hal_common: the camera interface (flyvo/hal/camera.h) and the helpers the backends
-# share: pixel conversion, sequence unwrapping and drop counting, the reconnect back-off, and
-# the pacer that delivers replayed and rendered frames at their recorded rate.
-add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp backoff.cpp pixel_format.cpp paced_camera.cpp)
+# share: pixel conversion, sequence unwrapping and drop counting, the reconnect back-off, their
+# messages, and the pacer that delivers replayed and rendered frames at their recorded rate.
+add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp backoff.cpp pixel_format.cpp paced_camera.cpp messages.cpp)
 add_library(flyvo::hal_common ALIAS flyvo_hal_common)
 target_link_libraries(flyvo_hal_common PUBLIC flyvo::core PRIVATE flyvo::options)
