@@ -22,6 +22,7 @@
 #include "flyvo/hal/sequence_tracker.h"
 
 struct pollfd;
+struct v4l2_buffer;
 
 namespace flyvo::hal {
 
@@ -120,6 +121,8 @@ class V4l2Camera final : public Camera {
   void closeDevice();
   DequeueResult markDisconnected(const char* call, int err);
   bool tryReconnect(std::int64_t now_ns);
+  // Stamps and fills the frame of a buffer DQBUF returned, which is the user's from then on.
+  void deliver(const v4l2_buffer& b, FrameView* frame);
   void fillFrame(int index, std::size_t bytes_used, FrameView* frame);
   int xioctl(unsigned long request, void* arg);
   Status ioError(const char* call, int err) const;
