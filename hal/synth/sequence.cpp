@@ -183,6 +183,84 @@ Status writeDepthYaml(const fs::path& dir, double rate_hz) {
   return Status::ok();
 }
 
+Status openDepthFolder(const fs::path& depth_dir, double rate_hz, std::ofstream* csv) {
+  std::error_code ec;
+  fs::create_directories(depth_dir / "data", ec);
+  if (ec) return Status(Errc::kIo, (depth_dir / "data").string() + ": cannot create folder: " + ec.message());
+  if (Status s = writeDepthYaml(depth_dir, rate_hz); !s) return s;
+  csv->open(depth_dir / "data.csv", std::ios::binary | std::ios::trunc);
+  if (!*csv) return Status(Errc::kIo, (depth_dir / "data.csv").string() + ": cannot open for writing");
+  *csv << "#timestamp [ns],filename\n";
+  return Status::ok();
+}
+
+// One depth map as a 16-bit PNG in millimetres (0: no depth or beyond 65.5 m), listed in *csv.
+Status writeDepthFrame(const fs::path& depth_dir, std::int64_t t_ns, const ImageT<float>& depth, int png_compression,
+                       std::vector<std::uint16_t>* depth_mm, std::ofstream* csv) {
+  const float* d = depth.data();
+  for (std::size_t i = 0; i < depth_mm->size(); ++i) {
+    const float mm = d[i] * 1000.0f + 0.5f;
+    (*depth_mm)[i] = mm >= 65535.0f ? 0 : static_cast<std::uint16_t>(std::max(0.0f, mm));
+  }
+  const std::string name = std::to_string(t_ns) + ".png";
+  const cv::Mat mat(depth.height(), depth.width(), CV_16UC1, depth_mm->data());
+  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, png_compression};
+  bool ok = false;
+  try {
+    ok = cv::imwrite((depth_dir / "data" / name).string(), mat, params);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok) return Status(Errc::kIo, (depth_dir / "data" / name).string() + ": cannot write depth PNG");
+  *csv << t_ns << ',' << name << '\n';
+  return Status::ok();
+}
+
+io::EurocWriterOptions writerOptions(const SequenceConfig& config, const Scenario& scenario, const std::string& out_dir) {
+  io::EurocWriterOptions wo;
+  wo.root = out_dir;
+  wo.camera = config.camera;
+  wo.T_b_c = scenario.T_b_c();
+  wo.rate_hz = config.rate_hz;
+  wo.png_compression = config.png_compression;
+  wo.comment = std::string("flyvo-synth scenario ") + scenarioName(config.scenario) + " seed " +
+               std::to_string(config.seed);
+  return wo;
+}
+
+// Renders one planned frame into the slot and encodes it.
+Status renderFrame(Renderer& renderer, const SequenceConfig& config, const Scenario& scenario, const FramePlan& f,
+                   Slot* slot) {
+  SE3 poses[Renderer::kMaxBlurSamples];
+  const FrameParams params = frameParams(config, f);
+  const int n = subFramePoses(config, scenario, f.t_ns, poses, Renderer::kMaxBlurSamples);
+  ImageViewT<float> depth = config.write_depth ? slot->depth.view() : ImageViewT<float>{};
+  Status s = n == 1 ? renderer.render(poses[0], params, slot->image.view(), depth)
+                    : renderer.renderBlurred(poses, n, params, slot->image.view(), depth);
+  // PNG compression costs about as much as rendering: do it here, in parallel, rather than in
+  // the single writer loop.
+  if (s) s = io::encodePng(slot->image.view().asConst(), config.png_compression, &slot->png);
+  return s;
+}
+
+std::vector<const FramePlan*> keptFrames(const std::vector<FramePlan>& plan) {
+  std::vector<const FramePlan*> kept;
+  kept.reserve(plan.size());
+  for (const FramePlan& f : plan) {
+    if (!f.dropped) kept.push_back(&f);
+  }
+  return kept;
+}
+
+std::vector<Slot> makeSlots(int count, const CameraModel& camera, bool with_depth) {
+  std::vector<Slot> slots(static_cast<std::size_t>(count));
+  for (Slot& s : slots) {
+    s.image.resize(camera.width, camera.height);
+    if (with_depth) s.depth.resize(camera.width, camera.height);
+  }
+  return slots;
+}
+
 }  // namespace
 
 Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::string& out_dir) {
@@ -195,27 +273,13 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   const std::int64_t t_start_ns = nowNs();
   const Scenario scenario(config.scenario);
 
-  io::EurocWriterOptions wo;
-  wo.root = out_dir;
-  wo.camera = config.camera;
-  wo.T_b_c = scenario.T_b_c();
-  wo.rate_hz = config.rate_hz;
-  wo.png_compression = config.png_compression;
-  wo.comment = std::string("flyvo-synth scenario ") + scenarioName(config.scenario) + " seed " +
-               std::to_string(config.seed);
   io::EurocWriter writer;
-  if (Status s = writer.open(wo); !s) return Status(s.code(), "output folder " + out_dir + ": " + s.message());
+  if (Status s = writer.open(writerOptions(config, scenario, out_dir)); !s) return Status(s.code(), "output folder " + out_dir + ": " + s.message());
 
   fs::path depth_dir = fs::path(out_dir) / "mav0" / "depth0";
   std::ofstream depth_csv;
   if (config.write_depth) {
-    std::error_code ec;
-    fs::create_directories(depth_dir / "data", ec);
-    if (ec) return Status(Errc::kIo, (depth_dir / "data").string() + ": cannot create folder: " + ec.message());
-    if (Status s = writeDepthYaml(depth_dir, config.rate_hz); !s) return s;
-    depth_csv.open(depth_dir / "data.csv", std::ios::binary | std::ios::trunc);
-    if (!depth_csv) return Status(Errc::kIo, (depth_dir / "data.csv").string() + ": cannot open for writing");
-    depth_csv << "#timestamp [ns],filename\n";
+    if (Status s = openDepthFolder(depth_dir, config.rate_hz, &depth_csv); !s) return s;
   }
 
   auto terrain_r = Terrain::generate(config.terrain);
@@ -224,11 +288,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   const std::int64_t t_terrain_ns = nowNs();
 
   const std::vector<FramePlan> plan = planFrames(config);
-  std::vector<const FramePlan*> kept;
-  kept.reserve(plan.size());
-  for (const FramePlan& f : plan) {
-    if (!f.dropped) kept.push_back(&f);
-  }
+  const std::vector<const FramePlan*> kept = keptFrames(plan);
   const auto frames = static_cast<std::int64_t>(kept.size());
 
   int workers = config.threads > 0 ? config.threads : static_cast<int>(std::thread::hardware_concurrency());
@@ -240,11 +300,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
     renderers.push_back(std::move(*r));
   }
   const int slot_count = 2 * workers + 1;
-  std::vector<Slot> slots(static_cast<std::size_t>(slot_count));
-  for (Slot& s : slots) {
-    s.image.resize(config.camera.width, config.camera.height);
-    if (config.write_depth) s.depth.resize(config.camera.width, config.camera.height);
-  }
+  std::vector<Slot> slots = makeSlots(slot_count, config.camera, config.write_depth);
 
   std::mutex mutex;
   std::condition_variable cv;
@@ -254,7 +310,6 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   for (int w = 0; w < workers; ++w) {
     pool.emplace_back([&, w] {
       Renderer& renderer = *renderers[static_cast<std::size_t>(w)];
-      SE3 poses[Renderer::kMaxBlurSamples];
       for (std::int64_t j = w; j < frames; j += workers) {
         Slot& slot = slots[static_cast<std::size_t>(j % slot_count)];
         {
@@ -264,15 +319,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
           cv.wait(lock, [&] { return abort || consumed > j - slot_count; });
           if (abort) return;
         }
-        const FramePlan& f = *kept[static_cast<std::size_t>(j)];
-        const FrameParams params = frameParams(config, f);
-        const int n = subFramePoses(config, scenario, f.t_ns, poses, Renderer::kMaxBlurSamples);
-        ImageViewT<float> depth = config.write_depth ? slot.depth.view() : ImageViewT<float>{};
-        Status s = n == 1 ? renderer.render(poses[0], params, slot.image.view(), depth)
-                          : renderer.renderBlurred(poses, n, params, slot.image.view(), depth);
-        // PNG compression costs about as much as rendering: do it here, in parallel, rather
-        // than in the single writer loop below.
-        if (s) s = io::encodePng(slot.image.view().asConst(), config.png_compression, &slot.png);
+        Status s = renderFrame(renderer, config, scenario, *kept[static_cast<std::size_t>(j)], &slot);
         {
           std::lock_guard<std::mutex> lock(mutex);
           slot.status = std::move(s);
@@ -298,25 +345,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
     } else if (Status s = writer.addEncodedFrame(f.t_ns, slot.png); !s) {
       failure = s;
     } else if (config.write_depth) {
-      const float* d = slot.depth.data();
-      for (std::size_t i = 0; i < depth_mm.size(); ++i) {
-        const float mm = d[i] * 1000.0f + 0.5f;
-        depth_mm[i] = mm >= 65535.0f ? 0 : static_cast<std::uint16_t>(std::max(0.0f, mm));
-      }
-      const std::string name = std::to_string(f.t_ns) + ".png";
-      const cv::Mat mat(config.camera.height, config.camera.width, CV_16UC1, depth_mm.data());
-      const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, config.png_compression};
-      bool ok = false;
-      try {
-        ok = cv::imwrite((depth_dir / "data" / name).string(), mat, params);
-      } catch (const cv::Exception&) {
-        ok = false;
-      }
-      if (!ok) {
-        failure = Status(Errc::kIo, (depth_dir / "data" / name).string() + ": cannot write depth PNG");
-      } else {
-        depth_csv << f.t_ns << ',' << name << '\n';
-      }
+      failure = writeDepthFrame(depth_dir, f.t_ns, slot.depth, config.png_compression, &depth_mm, &depth_csv);
     }
     {
       std::lock_guard<std::mutex> lock(mutex);

@@ -12,6 +12,33 @@
 
 namespace flyvo::synth {
 
+Status TerrainConfig::validate() const {
+  if (size_log2 < 6 || size_log2 > 14) {
+    return Status(Errc::kInvalid, "terrain.size_log2 = " + std::to_string(size_log2) +
+                                      ": must be in [6, 14] (64 to 16384 texels per side)");
+  }
+  if (!(texel_m >= 0.001 && texel_m <= 0.5)) {
+    return Status(Errc::kInvalid, "terrain.texel_m = " + std::to_string(texel_m) + ": must be in [0.001, 0.5] m");
+  }
+  if (height_step_log2 < 0 || height_step_log2 > 4 || height_step_log2 >= size_log2) {
+    return Status(Errc::kInvalid, "terrain.height_step_log2 = " + std::to_string(height_step_log2) +
+                                      ": must be in [0, 4]");
+  }
+  if (!(relief_m >= 0.0 && relief_m <= 50.0)) {
+    return Status(Errc::kInvalid, "terrain.relief_m = " + std::to_string(relief_m) + ": must be in [0, 50] m");
+  }
+  if (!(crater_density >= 0.0 && crater_density <= 100.0)) {
+    return Status(Errc::kInvalid, "terrain.crater_density = " + std::to_string(crater_density) + ": must be in [0, 100]");
+  }
+  if (!(rock_density >= 0.0 && rock_density <= 100.0)) {
+    return Status(Errc::kInvalid, "terrain.rock_density = " + std::to_string(rock_density) + ": must be in [0, 100]");
+  }
+  if (threads < 0 || threads > 256) {
+    return Status(Errc::kInvalid, "terrain.threads = " + std::to_string(threads) + ": must be in [0, 256]");
+  }
+  return Status::ok();
+}
+
 namespace {
 
 using detail::hash;
@@ -261,44 +288,8 @@ std::vector<float> dilatedMax3x3(const std::vector<float>& v, int n) {
   return out;
 }
 
-}  // namespace
-
-Status TerrainConfig::validate() const {
-  if (size_log2 < 6 || size_log2 > 14) {
-    return Status(Errc::kInvalid, "terrain.size_log2 = " + std::to_string(size_log2) +
-                                      ": must be in [6, 14] (64 to 16384 texels per side)");
-  }
-  if (!(texel_m >= 0.001 && texel_m <= 0.5)) {
-    return Status(Errc::kInvalid, "terrain.texel_m = " + std::to_string(texel_m) + ": must be in [0.001, 0.5] m");
-  }
-  if (height_step_log2 < 0 || height_step_log2 > 4 || height_step_log2 >= size_log2) {
-    return Status(Errc::kInvalid, "terrain.height_step_log2 = " + std::to_string(height_step_log2) +
-                                      ": must be in [0, 4]");
-  }
-  if (!(relief_m >= 0.0 && relief_m <= 50.0)) {
-    return Status(Errc::kInvalid, "terrain.relief_m = " + std::to_string(relief_m) + ": must be in [0, 50] m");
-  }
-  if (!(crater_density >= 0.0 && crater_density <= 100.0)) {
-    return Status(Errc::kInvalid, "terrain.crater_density = " + std::to_string(crater_density) + ": must be in [0, 100]");
-  }
-  if (!(rock_density >= 0.0 && rock_density <= 100.0)) {
-    return Status(Errc::kInvalid, "terrain.rock_density = " + std::to_string(rock_density) + ": must be in [0, 100]");
-  }
-  if (threads < 0 || threads > 256) {
-    return Status(Errc::kInvalid, "terrain.threads = " + std::to_string(threads) + ": must be in [0, 256]");
-  }
-  return Status::ok();
-}
-
-Terrain::Terrain(const TerrainConfig& config) : config_(config) {}
-Terrain::~Terrain() = default;
-
-Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) {
-  if (Status s = config.validate(); !s) return s;
-  std::unique_ptr<Terrain> t(new Terrain(config));
-  const TerrainConfig& c = t->config_;
-  const int threads = c.threads > 0 ? c.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-
+// The tile's relief, albedo and grain noise, then its craters.
+Tile noiseTile(const TerrainConfig& c, int threads) {
   Tile tile;
   tile.n_log2 = c.size_log2;
   tile.n = 1 << c.size_log2;
@@ -339,6 +330,113 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
   });
 
   splatCraters(tile, c);
+  return tile;
+}
+
+std::vector<std::uint8_t> shadeTexels(Tile& tile, const TerrainConfig& c, int threads) {
+  // Shading with a fixed sun (elevation 35 deg, azimuth 30 deg), normalised so flat ground is
+  // at its albedo; ambient sky light keeps slopes facing away from the sun textured.
+  constexpr float kSun[3] = {0.7094064f, 0.4095760f, 0.5735764f};
+  constexpr float kAmbient = 0.25f;
+  constexpr float kScale = 255.0f * 0.85f;
+  const int n = tile.n;
+  std::vector<std::uint8_t> texels(tile.h.size(), 0);
+  const float inv_2texel = static_cast<float>(0.5 / c.texel_m);
+  parallelRows(n, threads, [&](int y) {
+    std::uint8_t* out = texels.data() + static_cast<std::size_t>(y) * n;
+    for (int x = 0; x < n; ++x) {
+      const float hx = (tile.H(x + 1, y) - tile.H(x - 1, y)) * inv_2texel;
+      const float hy = (tile.H(x, y + 1) - tile.H(x, y - 1)) * inv_2texel;
+      const float inv_len = 1.0f / std::sqrt(hx * hx + hy * hy + 1.0f);
+      const float lambert = std::max(0.0f, (-hx * kSun[0] - hy * kSun[1] + kSun[2]) * inv_len);
+      const float shade = kAmbient + (1.0f - kAmbient) * lambert / kSun[2];
+      const float v = kScale * tile.A(x, y) * shade;
+      out[x] = static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, v) + 0.5f));
+    }
+  });
+  return texels;
+}
+
+// One mip level down: each texel the rounded mean of a 2x2 block of `src` (size x size).
+std::vector<std::uint8_t> halveTexels(const std::vector<std::uint8_t>& src_texels, int src_size) {
+  const int size = src_size / 2;
+  std::vector<std::uint8_t> texels(static_cast<std::size_t>(size) * size);
+  for (int y = 0; y < size; ++y) {
+    const std::uint8_t* r0 = src_texels.data() + static_cast<std::size_t>(2 * y) * src_size;
+    const std::uint8_t* r1 = r0 + src_size;
+    std::uint8_t* o = texels.data() + static_cast<std::size_t>(y) * size;
+    for (int x = 0; x < size; ++x) {
+      o[x] = static_cast<std::uint8_t>((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
+    }
+  }
+  return texels;
+}
+
+// Per tile of the height field (hs x hs cells, periodic): the steepest slope and the highest
+// point over the 3x3 neighbouring tiles. Returns the steepest slope anywhere.
+float slopeBounds(const std::vector<float>& height, int hs, int tile_cells_log2, double inv_hcell,
+                  std::vector<detail::TileBound>* bounds) {
+  const int hmask = hs - 1;
+  const int tiles = hs / (1 << tile_cells_log2);
+  const int tile_mask = tiles - 1;
+  std::vector<float> tdx(static_cast<std::size_t>(tiles) * tiles, 0.0f), tdy(tdx.size(), 0.0f);
+  for (int y = 0; y < hs; ++y) {
+    for (int x = 0; x < hs; ++x) {
+      const float v = height[static_cast<std::size_t>(y) * hs + x];
+      const float dx = std::abs(height[static_cast<std::size_t>(y) * hs + ((x + 1) & hmask)] - v);
+      const float dy = std::abs(height[static_cast<std::size_t>((y + 1) & hmask) * hs + x] - v);
+      // A cell [x, x+1] x [y, y+1] uses the x-edges at rows y and y+1 and the y-edges at
+      // columns x and x+1; charge each edge to every tile whose cells use it.
+      const std::size_t ti = static_cast<std::size_t>(y >> tile_cells_log2) * tiles + (x >> tile_cells_log2);
+      const std::size_t ti_up = static_cast<std::size_t>(((y - 1) & hmask) >> tile_cells_log2) * tiles +
+                                (x >> tile_cells_log2);
+      const std::size_t ti_left = static_cast<std::size_t>(y >> tile_cells_log2) * tiles +
+                                  (((x - 1) & hmask) >> tile_cells_log2);
+      tdx[ti] = std::max(tdx[ti], dx);
+      tdx[ti_up] = std::max(tdx[ti_up], dx);
+      tdy[ti] = std::max(tdy[ti], dy);
+      tdy[ti_left] = std::max(tdy[ti_left], dy);
+    }
+  }
+  std::vector<float> slope(tdx.size());
+  float global = 0.0f;
+  for (std::size_t i = 0; i < slope.size(); ++i) {
+    slope[i] = std::sqrt(tdx[i] * tdx[i] + tdy[i] * tdy[i]) * static_cast<float>(inv_hcell);
+    global = std::max(global, slope[i]);
+  }
+  const std::vector<float> top = blockMaxima(height, hs, tile_cells_log2);
+  bounds->assign(slope.size(), detail::TileBound{0.0f, 0.0f});
+  for (int ty = 0; ty < tiles; ++ty) {
+    for (int tx = 0; tx < tiles; ++tx) {
+      float m = 0.0f, c_max = -1e30f;
+      for (int oy = -1; oy <= 1; ++oy) {
+        for (int ox = -1; ox <= 1; ++ox) {
+          const std::size_t i = static_cast<std::size_t>((ty + oy) & tile_mask) * tiles + ((tx + ox) & tile_mask);
+          m = std::max(m, slope[i]);
+          c_max = std::max(c_max, top[i]);
+        }
+      }
+      // A hair of margin for the float rounding of the bounds themselves.
+      (*bounds)[static_cast<std::size_t>(ty) * tiles + tx] = detail::TileBound{m * 1.0001f + 1e-6f, c_max + 1e-4f};
+    }
+  }
+  return global;
+}
+
+}  // namespace
+
+Terrain::Terrain(const TerrainConfig& config) : config_(config) {}
+Terrain::~Terrain() = default;
+
+Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) {
+  if (Status s = config.validate(); !s) return s;
+  std::unique_ptr<Terrain> t(new Terrain(config));
+  const TerrainConfig& c = t->config_;
+  const int threads = c.threads > 0 ? c.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+
+  Tile tile = noiseTile(c, threads);
+  const int n = tile.n;
+  const std::size_t count = tile.h.size();
   // Geometry gets the rocks from 6 cm radius up; the pebbles below that are a few mm tall,
   // so they only shade (like a normal map). Left in the geometry they would set the slope
   // bound of every tile and slow every ray for no visible depth.
@@ -369,41 +467,15 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
     for (std::size_t i = 0; i < count; ++i) tile.h[i] += rock[i];
   }
 
-  // Shading with a fixed sun (elevation 35 deg, azimuth 30 deg), normalised so flat ground is
-  // at its albedo; ambient sky light keeps slopes facing away from the sun textured.
-  constexpr float kSun[3] = {0.7094064f, 0.4095760f, 0.5735764f};
-  constexpr float kAmbient = 0.25f;
-  constexpr float kScale = 255.0f * 0.85f;
   Mip level0;
   level0.size = n;
-  level0.texels.assign(count, 0);
-  const float inv_2texel = static_cast<float>(0.5 / c.texel_m);
-  parallelRows(n, threads, [&](int y) {
-    std::uint8_t* out = level0.texels.data() + static_cast<std::size_t>(y) * n;
-    for (int x = 0; x < n; ++x) {
-      const float hx = (tile.H(x + 1, y) - tile.H(x - 1, y)) * inv_2texel;
-      const float hy = (tile.H(x, y + 1) - tile.H(x, y - 1)) * inv_2texel;
-      const float inv_len = 1.0f / std::sqrt(hx * hx + hy * hy + 1.0f);
-      const float lambert = std::max(0.0f, (-hx * kSun[0] - hy * kSun[1] + kSun[2]) * inv_len);
-      const float shade = kAmbient + (1.0f - kAmbient) * lambert / kSun[2];
-      const float v = kScale * tile.A(x, y) * shade;
-      out[x] = static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, v) + 0.5f));
-    }
-  });
+  level0.texels = shadeTexels(tile, c, threads);
   t->mips_.push_back(std::move(level0));
   while (t->mips_.back().size > 8) {
     const Mip& src = t->mips_.back();
     Mip dst;
     dst.size = src.size / 2;
-    dst.texels.resize(static_cast<std::size_t>(dst.size) * dst.size);
-    for (int y = 0; y < dst.size; ++y) {
-      const std::uint8_t* r0 = src.texels.data() + static_cast<std::size_t>(2 * y) * src.size;
-      const std::uint8_t* r1 = r0 + src.size;
-      std::uint8_t* o = dst.texels.data() + static_cast<std::size_t>(y) * dst.size;
-      for (int x = 0; x < dst.size; ++x) {
-        o[x] = static_cast<std::uint8_t>((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
-      }
-    }
+    dst.texels = halveTexels(src.texels, src.size);
     t->mips_.push_back(std::move(dst));
   }
 
@@ -418,48 +490,7 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
   t->tile_mask_ = t->tiles_ - 1;
   t->tile_m_ = t->hcell_m_ * tile_cells;
   t->inv_tile_m_ = 1.0 / t->tile_m_;
-  std::vector<float> tdx(static_cast<std::size_t>(t->tiles_) * t->tiles_, 0.0f), tdy(tdx.size(), 0.0f);
-  for (int y = 0; y < hs; ++y) {
-    for (int x = 0; x < hs; ++x) {
-      const float v = t->height_[static_cast<std::size_t>(y) * hs + x];
-      const float dx = std::abs(t->height_[static_cast<std::size_t>(y) * hs + ((x + 1) & t->hmask_)] - v);
-      const float dy = std::abs(t->height_[static_cast<std::size_t>((y + 1) & t->hmask_) * hs + x] - v);
-      // A cell [x, x+1] x [y, y+1] uses the x-edges at rows y and y+1 and the y-edges at
-      // columns x and x+1; charge each edge to every tile whose cells use it.
-      const std::size_t ti = static_cast<std::size_t>(y >> tile_cells_log2) * t->tiles_ + (x >> tile_cells_log2);
-      const std::size_t ti_up = static_cast<std::size_t>(((y - 1) & t->hmask_) >> tile_cells_log2) * t->tiles_ +
-                                (x >> tile_cells_log2);
-      const std::size_t ti_left = static_cast<std::size_t>(y >> tile_cells_log2) * t->tiles_ +
-                                  (((x - 1) & t->hmask_) >> tile_cells_log2);
-      tdx[ti] = std::max(tdx[ti], dx);
-      tdx[ti_up] = std::max(tdx[ti_up], dx);
-      tdy[ti] = std::max(tdy[ti], dy);
-      tdy[ti_left] = std::max(tdy[ti_left], dy);
-    }
-  }
-  std::vector<float> slope(tdx.size());
-  float global = 0.0f;
-  for (std::size_t i = 0; i < slope.size(); ++i) {
-    slope[i] = std::sqrt(tdx[i] * tdx[i] + tdy[i] * tdy[i]) * static_cast<float>(t->inv_hcell_);
-    global = std::max(global, slope[i]);
-  }
-  const int nt = t->tiles_;
-  const std::vector<float> top = blockMaxima(t->height_, hs, tile_cells_log2);
-  t->tile_bound_.assign(slope.size(), detail::TileBound{0.0f, 0.0f});
-  for (int ty = 0; ty < nt; ++ty) {
-    for (int tx = 0; tx < nt; ++tx) {
-      float m = 0.0f, c_max = -1e30f;
-      for (int oy = -1; oy <= 1; ++oy) {
-        for (int ox = -1; ox <= 1; ++ox) {
-          const std::size_t i = static_cast<std::size_t>((ty + oy) & t->tile_mask_) * nt + ((tx + ox) & t->tile_mask_);
-          m = std::max(m, slope[i]);
-          c_max = std::max(c_max, top[i]);
-        }
-      }
-      // A hair of margin for the float rounding of the bounds themselves.
-      t->tile_bound_[static_cast<std::size_t>(ty) * nt + tx] = detail::TileBound{m * 1.0001f + 1e-6f, c_max + 1e-4f};
-    }
-  }
+  const float global = slopeBounds(t->height_, hs, tile_cells_log2, t->inv_hcell_, &t->tile_bound_);
   // Finer ceilings for the last fall before the height lookups start.
   const int fine_log2 = std::min(kFineBlockLog2, tile_cells_log2);
   t->fine_per_side_ = hs >> fine_log2;
