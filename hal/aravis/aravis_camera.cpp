@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "aravis_device.h"
@@ -71,12 +72,7 @@ struct AravisCamera::Impl {
       return {ConfigStatus::kInvalid, formatText("stream size must be positive, got %dx%d", cfg.width, cfg.height)};
     }
     std::string adjusted;
-    if (cfg.buffer_count < kMinBuffers || cfg.buffer_count > kMaxBuffers) {
-      const int wanted = cfg.buffer_count;
-      cfg.buffer_count = std::clamp(cfg.buffer_count, kMinBuffers, kMaxBuffers);
-      appendNote(&adjusted, formatText("buffer_count %d -> %d (Aravis backend uses %d..%d)", wanted, cfg.buffer_count,
-                                       kMinBuffers, kMaxBuffers));
-    }
+    clampBufferCount(cfg, kMinBuffers, kMaxBuffers, "Aravis", &adjusted);
     if (Status s = open(); !s) return {ConfigStatus::kInvalid, s.toString()};
     destroyStream(true);
     state = State::kOpen;
@@ -88,8 +84,7 @@ struct AravisCamera::Impl {
     config = cfg;
     have_config = true;
     state = State::kConfigured;
-    if (adjusted.empty()) return {ConfigStatus::kValid, ""};
-    return {ConfigStatus::kAdjusted, adjusted};
+    return adjustedOrValid(std::move(adjusted));
   }
 
   Status start() {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <utility>
 
 #include "flyvo/core/clock.h"
 #include "flyvo/hal/messages.h"
@@ -102,12 +103,7 @@ ConfigResult V4l2Camera::configure(StreamConfig& config) {
 
 ConfigResult V4l2Camera::configureOpen(StreamConfig& config) {
   std::string adjusted;
-  if (config.buffer_count < kMinBuffers || config.buffer_count > kMaxBuffers) {
-    const int wanted = config.buffer_count;
-    config.buffer_count = std::clamp(config.buffer_count, kMinBuffers, kMaxBuffers);
-    appendNote(&adjusted, formatText("buffer_count %d -> %d (V4L2 backend uses %d..%d)", wanted, config.buffer_count,
-                               kMinBuffers, kMaxBuffers));
-  }
+  clampBufferCount(config, kMinBuffers, kMaxBuffers, "V4L2", &adjusted);
   if (Status s = open(); !s) return {ConfigStatus::kInvalid, s.toString()};
   releaseBuffers();
   state_ = State::kOpen;
@@ -122,8 +118,7 @@ ConfigResult V4l2Camera::configureOpen(StreamConfig& config) {
   config_ = config;
   have_config_ = true;
   state_ = State::kConfigured;
-  if (adjusted.empty()) return {ConfigStatus::kValid, ""};
-  return {ConfigStatus::kAdjusted, adjusted};
+  return adjustedOrValid(std::move(adjusted));
 }
 
 Status V4l2Camera::start() {

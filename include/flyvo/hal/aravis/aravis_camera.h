@@ -27,6 +27,7 @@
 
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
+#include "flyvo/hal/stream_stats.h"
 
 namespace flyvo::hal {
 
@@ -71,16 +72,10 @@ struct AravisDeviceInfo {
   std::string protocol;  // "GigEVision", "USB3Vision", "Fake"
 };
 
-struct AravisStats {
-  std::uint64_t frames = 0;
-  std::uint64_t dropped = 0;             // from frame-id gaps
+struct AravisStats : LiveStreamStats {
   std::uint64_t incomplete = 0;          // buffers Aravis returned without SUCCESS, requeued
-  std::uint64_t timeouts = 0;
   std::uint64_t stream_failures = 0;     // Aravis's own counters, read at stop() / on demand
   std::uint64_t stream_underruns = 0;
-  std::uint64_t disconnects = 0;
-  std::uint64_t reconnects = 0;
-  std::uint64_t reconnect_attempts = 0;
 };
 
 class AravisCamera final : public Camera {

@@ -20,6 +20,7 @@
 #include "flyvo/hal/camera.h"
 #include "flyvo/hal/backoff.h"
 #include "flyvo/hal/sequence_tracker.h"
+#include "flyvo/hal/stream_stats.h"
 
 struct pollfd;
 struct v4l2_buffer;
@@ -61,16 +62,10 @@ struct V4l2FormatInfo {
   bool supported = false;   // flyvo can convert it
 };
 
-struct V4l2Stats {
-  std::uint64_t frames = 0;
-  std::uint64_t dropped = 0;          // from sequence gaps
+struct V4l2Stats : LiveStreamStats {
   std::uint64_t error_buffers = 0;    // V4L2_BUF_FLAG_ERROR, requeued and skipped
   std::uint64_t eagain = 0;           // DQBUF said EAGAIN after poll said readable
-  std::uint64_t timeouts = 0;
   std::uint64_t non_monotonic_timestamps = 0;  // replaced by the dequeue time
-  std::uint64_t disconnects = 0;
-  std::uint64_t reconnects = 0;
-  std::uint64_t reconnect_attempts = 0;
 };
 
 class V4l2Camera final : public Camera {
