@@ -10,7 +10,6 @@
 #include <sys/stat.h>
 
 #include <atomic>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -20,6 +19,7 @@
 #include <vector>
 
 #include "flyvo/camera/calibration.h"
+#include "flyvo/core/clock.h"
 #include "flyvo/core/image.h"
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/hal/camera.h"
@@ -233,6 +233,7 @@ int record(int argc, char** argv) {
     if (!free_slots.try_push(i)) return 1;
   }
   constexpr std::uint32_t kEnd = UINT32_MAX;
+  constexpr std::int64_t kRingRetryNs = 1'000'000;  // wait before retrying a full or empty ring
   std::atomic<bool> writer_failed{false};
   flyvo::Status writer_status;
 
@@ -240,7 +241,7 @@ int record(int argc, char** argv) {
     for (;;) {
       std::uint32_t index = 0;
       if (!filled.try_pop(index)) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        flyvo::sleepForNs(kRingRetryNs);
         continue;
       }
       if (index == kEnd) return;
@@ -252,7 +253,7 @@ int record(int argc, char** argv) {
           writer_failed.store(true);
         }
       }
-      while (!free_slots.try_push(index)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      while (!free_slots.try_push(index)) flyvo::sleepForNs(kRingRetryNs);
     }
   });
 
@@ -260,7 +261,7 @@ int record(int argc, char** argv) {
   signal(SIGTERM, onSignal);
   if (flyvo::Status s = camera->start(); !s) {
     std::fprintf(stderr, "flyvo-capture: %s\n", s.toString().c_str());
-    while (!filled.try_push(kEnd)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    while (!filled.try_push(kEnd)) flyvo::sleepForNs(kRingRetryNs);
     writer_thread.join();
     return 1;
   }
@@ -299,12 +300,12 @@ int record(int argc, char** argv) {
       if (recorded == 0) first_t = s.t_ns;
       last_t = s.t_ns;
       ++recorded;
-      while (!filled.try_push(index)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      while (!filled.try_push(index)) flyvo::sleepForNs(kRingRetryNs);
     }
     camera->requeue(frame);
   }
   camera->stop();
-  while (!filled.try_push(kEnd)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  while (!filled.try_push(kEnd)) flyvo::sleepForNs(kRingRetryNs);
   writer_thread.join();
   if (writer_failed.load()) {
     std::fprintf(stderr, "flyvo-capture: writing %s failed: %s\n", args.out.c_str(), writer_status.toString().c_str());
