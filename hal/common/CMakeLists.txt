@@ -1,7 +1,7 @@
-# Helpers shared by the live camera backends (V4L2, Aravis): pixel conversion, sequence
-# unwrapping and drop counting, the monotonic clock and reconnect back-off.
-add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp clock.cpp pixel_format.cpp)
+# flyvo::hal_common: the camera interface (flyvo/hal/camera.h) and the helpers the backends
+# share: pixel conversion, sequence unwrapping and drop counting, the reconnect back-off, their
+# messages, and the pacer that delivers replayed and rendered frames at their recorded rate.
+add_library(flyvo_hal_common STATIC pixel_convert.cpp sequence_tracker.cpp backoff.cpp pixel_format.cpp paced_camera.cpp messages.cpp)
 add_library(flyvo::hal_common ALIAS flyvo_hal_common)
 flyvo_module_headers(flyvo_hal_common hal)
-target_include_directories(flyvo_hal_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flyvo_hal_common PUBLIC flyvo::core flyvo::camera flyvo::geometry PRIVATE flyvo::options)

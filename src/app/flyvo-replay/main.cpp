@@ -24,9 +24,9 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
 #include "flyvo/eval/eval.h"
+#include "flyvo/hal/replay/dataset.h"
+#include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/odometry/odometry.h"
-#include "flyvo/hal/dataset.h"
-#include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/reloc/map_relocaliser.h"
 

@@ -18,10 +18,12 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
-#include "flyvo/hal/common/clock.h"
-#include "flyvo/hal/common/sequence_tracker.h"
+#include "flyvo/hal/backoff.h"
+#include "flyvo/hal/sequence_tracker.h"
+#include "flyvo/hal/stream_stats.h"
 
 struct pollfd;
+struct v4l2_buffer;
 
 namespace flyvo::hal {
 
@@ -60,16 +62,10 @@ struct V4l2FormatInfo {
   bool supported = false;   // flyvo can convert it
 };
 
-struct V4l2Stats {
-  std::uint64_t frames = 0;
-  std::uint64_t dropped = 0;          // from sequence gaps
+struct V4l2Stats : LiveStreamStats {
   std::uint64_t error_buffers = 0;    // V4L2_BUF_FLAG_ERROR, requeued and skipped
   std::uint64_t eagain = 0;           // DQBUF said EAGAIN after poll said readable
-  std::uint64_t timeouts = 0;
   std::uint64_t non_monotonic_timestamps = 0;  // replaced by the dequeue time
-  std::uint64_t disconnects = 0;
-  std::uint64_t reconnects = 0;
-  std::uint64_t reconnect_attempts = 0;
 };
 
 class V4l2Camera final : public Camera {
@@ -120,6 +116,8 @@ class V4l2Camera final : public Camera {
   void closeDevice();
   DequeueResult markDisconnected(const char* call, int err);
   bool tryReconnect(std::int64_t now_ns);
+  // Stamps and fills the frame of a buffer DQBUF returned, which is the user's from then on.
+  void deliver(const v4l2_buffer& b, FrameView* frame);
   void fillFrame(int index, std::size_t bytes_used, FrameView* frame);
   int xioctl(unsigned long request, void* arg);
   Status ioError(const char* call, int err) const;
