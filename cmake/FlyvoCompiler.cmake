@@ -41,16 +41,17 @@ endif()
 target_compile_definitions(flyvo_options INTERFACE $<$<CONFIG:Debug>:EIGEN_INITIALIZE_MATRICES_BY_NAN>)
 
 # flyvo_add_test(name [SERIAL] SOURCES a.cpp ... LIBS x y [LABELS l1 l2] [COST seconds])
-# One gtest executable, registered with ctest test by test. FLYVO_DATA_DIR reaches it as an
-# environment variable so a test can be pointed at another copy of the data without a rebuild.
+# One gtest executable, registered with ctest test by test, with tests/support linked in.
+# FLYVO_DATA_DIR reaches it as an environment variable so a test can be pointed at another copy
+# of the data without a rebuild.
 # SERIAL runs its tests with nothing else in parallel (for tests that measure delivery rates).
 # COST (about the seconds a test takes under qemu) makes a parallel ctest start the long tests
 # first, so that one does not run alone at the end; a clean clone has no CTestCostData yet.
 function(flyvo_add_test name)
   cmake_parse_arguments(ARG "SERIAL" "COST" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main flyvo::options)
-  target_compile_definitions(${name} PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} flyvo::test_support GTest::gtest GTest::gtest_main
+                                        flyvo::options)
   # Under qemu a test may use a smaller workload (FLYVO_UNDER_EMULATION=1), never a weaker
   # assertion; each such test says why its property does not depend on the size.
   if(CMAKE_CROSSCOMPILING_EMULATOR)

@@ -25,16 +25,13 @@
 #include "flyvo/reloc/relocaliser.h"
 #include "flyvo/reloc/vocabulary.h"
 #include "reloc_map_util.h"
+#include "data.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 using namespace flyvo::reloc;
-
-std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
-}
+using flyvo::testsupport::dataDir;
 
 // Per image: 300 ORB descriptors (the keyframe budget the benchmark targets are stated for).
 const std::vector<std::vector<OrbDescriptor>>& realDescriptors() {
@@ -43,7 +40,7 @@ const std::vector<std::vector<OrbDescriptor>>& realDescriptors() {
     std::vector<fs::path> files;
     for (const char* sub : {"euroc_v1_01_easy_micro/mav0/cam0/data", "kitti_odometry_07_first160/image_0"}) {
       std::error_code ec;
-      for (const auto& e : fs::directory_iterator(fs::path(dataDir()) / sub, ec))
+      for (const auto& e : fs::directory_iterator(dataDir() / sub, ec))
         if (e.path().extension() == ".png") files.push_back(e.path());
     }
     std::sort(files.begin(), files.end());

@@ -16,13 +16,11 @@
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
+#include "data.h"
 
 namespace {
 
-std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
-}
+using flyvo::testsupport::dataPath;
 
 const char* kSets[] = {"euroc_v1_01_easy_micro", "kitti_odometry_07_first160", "uzh_vamr_ex1_checkerboard_first400"};
 
@@ -50,7 +48,7 @@ void setPercentiles(benchmark::State& state, std::vector<std::int64_t>* latencie
 
 void BM_LoadFrame(benchmark::State& state) {
   pinToCurrentCpu();
-  flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataDir() + "/" + kSets[state.range(0)]);
+  flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
   if (!d) {
     state.SkipWithError(d.status().toString().c_str());
     return;
@@ -78,7 +76,7 @@ BENCHMARK(BM_LoadFrame)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 void BM_OpenDataset(benchmark::State& state) {
   pinToCurrentCpu();
-  const std::string path = dataDir() + "/" + kSets[state.range(0)];
+  const std::string path = dataPath(kSets[state.range(0)]);
   for (auto _ : state) {
     flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(path);
     if (!d) {
@@ -92,7 +90,7 @@ BENCHMARK(BM_OpenDataset)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 void BM_ReadEurocGroundTruth(benchmark::State& state) {
   pinToCurrentCpu();
-  const std::string path = dataDir() + "/euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv";
+  const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   std::size_t poses = 0;
   for (auto _ : state) {
     flyvo::Result<flyvo::Trajectory> t = flyvo::io::readEurocCsv(path);
@@ -109,7 +107,7 @@ BENCHMARK(BM_ReadEurocGroundTruth)->Unit(benchmark::kMillisecond);
 // Free-running replay of the EuRoC excerpt, rewinding at the end: dequeue + requeue per frame.
 void BM_ReplayDequeue(benchmark::State& state) {
   pinToCurrentCpu();
-  flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataDir() + "/" + kSets[state.range(0)]);
+  flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
   if (!d) {
     state.SkipWithError(d.status().toString().c_str());
     return;

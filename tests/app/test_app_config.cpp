@@ -12,16 +12,14 @@
 #include <string>
 
 #include "config.h"
+#include "data.h"
 
 namespace flyvo::app {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && *env != '\0' ? env : FLYVO_DEFAULT_DATA_DIR;
-}
+using testsupport::dataDir;
 
 class AppConfigTest : public ::testing::Test {
  protected:
@@ -191,7 +189,7 @@ outputs:
   ASSERT_TRUE(r) << r.status().toString();
   const AppConfig& c = *r;
   EXPECT_EQ(c.camera.backend, Backend::kReplay);
-  EXPECT_EQ(c.camera.dataset, (fs::path(dataDir()) / "euroc_v1_01_easy_micro").lexically_normal().string());
+  EXPECT_EQ(c.camera.dataset, (dataDir() / "euroc_v1_01_easy_micro").lexically_normal().string());
   EXPECT_EQ(c.camera.calibration, (dir_ / "cam.yaml").string());
   EXPECT_FALSE(c.camera.paced);
   EXPECT_DOUBLE_EQ(c.camera.speed, 2.5);

@@ -9,16 +9,14 @@
 #include <string>
 
 #include "flyvo/camera/calibration.h"
+#include "data.h"
 
 namespace flyvo {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return fs::path(env != nullptr && *env != '\0' ? env : FLYVO_DEFAULT_DATA_DIR);
-}
+using testsupport::dataDir;
 
 std::string readText(const fs::path& path) {
   std::ifstream in(path);

@@ -14,14 +14,12 @@
 #include "flyvo/eval/eval.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/geometry/trajectory.h"
+#include "data.h"
 
 namespace flyvo::eval::testing {
 
-inline std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  if (env != nullptr && env[0] != '\0') return env;
-  return FLYVO_DEFAULT_DATA_DIR;
-}
+using testsupport::dataDir;
+using testsupport::dataPath;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;

@@ -24,7 +24,7 @@ namespace flyvo::eval {
 namespace {
 
 namespace fs = std::filesystem;
-using testing::dataDir;
+using testing::dataPath;
 
 struct RunResult {
   int exit_code = -1;
@@ -66,7 +66,7 @@ class EvalCli : public ::testing::Test {
   // The KITTI 07 excerpt's first 160 poses as a monocular-like estimate: a fifth of the size,
   // turned and moved, with 0.25 m RMS of position noise that no alignment can remove.
   std::string writeKittiEstimate(double sigma, std::int64_t shift_ns = 0, std::size_t count = 160) {
-    const std::string root = dataDir() + "/kitti_odometry_07_first160";
+    const std::string root = dataPath("kitti_odometry_07_first160");
     io::TrajectoryReadOptions read;
     read.kitti_times_path = root + "/times.txt";
     Result<Trajectory> full = io::readKittiPoses(root + "/poses/07.txt", read);
@@ -90,7 +90,7 @@ class EvalCli : public ::testing::Test {
   }
 
   static std::string kittiGroundTruth() {
-    return dataDir() + "/kitti_odometry_07_first160/poses/07.txt";
+    return dataPath("kitti_odometry_07_first160/poses/07.txt");
   }
 
   fs::path dir_;
@@ -170,7 +170,7 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
 TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   // The estimate is the camera trajectory T_w_b * T_BS; only with --body-to-cam does the
   // ground truth describe the same frame, so only then is the error zero.
-  const std::string root = dataDir() + "/euroc_v1_01_easy_micro";
+  const std::string root = dataPath("euroc_v1_01_easy_micro");
   const std::string yaml = root + "/mav0/cam0/sensor.yaml";
   const std::string gt = root + "/groundtruth/V1_01_easy.csv";
   Result<CameraCalibration> calib = loadEurocSensorYaml(yaml);

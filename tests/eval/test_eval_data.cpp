@@ -19,7 +19,7 @@ namespace flyvo::eval {
 namespace {
 
 using testing::applyInverse;
-using testing::dataDir;
+using testing::dataPath;
 using testing::kDeg;
 using testing::makeSim3;
 using testing::rotationAngle;
@@ -54,7 +54,7 @@ Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bo
 }
 
 TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
-  const std::string root = dataDir() + "/kitti_odometry_07_first160";
+  const std::string root = dataPath("kitti_odometry_07_first160");
   io::TrajectoryReadOptions read;
   read.format = io::TrajectoryFormat::kKitti;
   read.kitti_times_path = root + "/times.txt";
@@ -91,7 +91,7 @@ TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
 }
 
 TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
-  const std::string path = dataDir() + "/euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv";
+  const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   Result<Trajectory> gt = io::readEurocCsv(path);
   ASSERT_TRUE(gt.isOk()) << gt.status().toString();
   ASSERT_EQ(gt->size(), 2895u);
@@ -120,7 +120,7 @@ TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
 
 TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {
   // SOURCE.md: 18 of the 95 camera stamps differ from the ground-truth stamps by up to 256 ns.
-  const std::string root = dataDir() + "/euroc_v1_01_easy_micro";
+  const std::string root = dataPath("euroc_v1_01_easy_micro");
   Result<io::TextFile> csv = io::readTextFile(root + "/mav0/cam0/data.csv");
   ASSERT_TRUE(csv.isOk()) << csv.status().toString();
   Trajectory cam;
@@ -157,7 +157,7 @@ TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {
 TEST(EvalData, EurocTumCopyMatchesCsv) {
   // The TUM copy has stamps rounded to 10 us and positions to 1 um: with a tolerance of 10 us
   // every pose matches and, unaligned, the two agree to rounding.
-  const std::string root = dataDir() + "/euroc_v1_01_easy_micro/groundtruth";
+  const std::string root = dataPath("euroc_v1_01_easy_micro/groundtruth");
   Result<Trajectory> tum = io::readTum(root + "/V1_01_easy.txt");
   Result<Trajectory> csv = io::readEurocCsv(root + "/V1_01_easy.csv");
   ASSERT_TRUE(tum.isOk()) << tum.status().toString();

@@ -20,11 +20,13 @@
 
 #include "../mapping/scene.h"
 #include "flyvo/frontend/initializer.h"
+#include "data.h"
 
 namespace flyvo::frontend {
 namespace {
 
 namespace fs = std::filesystem;
+using testsupport::dataDir;
 using mappingtest::downwardPose;
 using mappingtest::pinholeCamera;
 using mappingtest::Scene;
@@ -34,11 +36,6 @@ double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 }
 double rotationErrorDeg(const SE3& a, const SE3& b) {
   return logSO3(a.unitQuaternion().conjugate() * b.unitQuaternion()).norm() * 180.0 / M_PI;
-}
-
-fs::path dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return fs::path(env != nullptr && *env != '\0' ? env : FLYVO_DEFAULT_DATA_DIR);
 }
 
 // ------------------------------------------------------------ synthetic point sets

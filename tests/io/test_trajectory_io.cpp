@@ -12,16 +12,14 @@
 
 #include "flyvo/io/text_parse.h"
 #include "flyvo/io/trajectory_io.h"
+#include "data.h"
 
 namespace flyvo::io {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
-}
+using testsupport::dataPath;
 
 class IoTrajectory : public ::testing::Test {
  protected:
@@ -95,7 +93,7 @@ TEST_F(IoTrajectory, TumRoundTripKeepsNanosecondsAndPoses) {
 }
 
 TEST_F(IoTrajectory, EurocCsvOpenVinsLayoutFromSharedData) {
-  const std::string path = dataDir() + "/euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv";
+  const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   Result<Trajectory> gt = readTrajectoryAuto(path);
   ASSERT_TRUE(gt.isOk()) << gt.status().toString();
   ASSERT_EQ(gt->size(), 2895u);
@@ -108,7 +106,7 @@ TEST_F(IoTrajectory, EurocCsvOpenVinsLayoutFromSharedData) {
   EXPECT_LT(gt->front().T_w_c.unitQuaternion().angularDistance(q.normalized()), 1e-9);
 
   // The TUM copy of the same trajectory agrees (its times are rounded to 10 us).
-  Result<Trajectory> tum = readTrajectoryAuto(dataDir() + "/euroc_v1_01_easy_micro/groundtruth/V1_01_easy.txt");
+  Result<Trajectory> tum = readTrajectoryAuto(dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.txt"));
   ASSERT_TRUE(tum.isOk()) << tum.status().toString();
   ASSERT_EQ(tum->size(), gt->size());
   for (std::size_t i = 0; i < gt->size(); i += 97) {
@@ -138,7 +136,7 @@ TEST_F(IoTrajectory, EurocCsvAslLayoutAndBodyToCamera) {
 }
 
 TEST_F(IoTrajectory, KittiPosesFromSharedData) {
-  const std::string root = dataDir() + "/kitti_odometry_07_first160";
+  const std::string root = dataPath("kitti_odometry_07_first160");
   Result<Trajectory> traj = readTrajectoryAuto(root + "/poses/07.txt");  // finds ../times.txt
   ASSERT_TRUE(traj.isOk()) << traj.status().toString();
   ASSERT_EQ(traj->size(), 1101u);
@@ -152,7 +150,7 @@ TEST_F(IoTrajectory, KittiPosesFromSharedData) {
 }
 
 TEST_F(IoTrajectory, UzhVamrPosesAreInvertedToCameraToWorld) {
-  const std::string path = dataDir() + "/uzh_vamr_ex1_checkerboard_first400/poses.txt";
+  const std::string path = dataPath("uzh_vamr_ex1_checkerboard_first400/poses.txt");
   TrajectoryReadOptions options;
   options.vamr_rate_hz = 20.0;
   Result<Trajectory> traj = readTrajectoryAuto(path, options);

@@ -11,13 +11,11 @@
 #include "flyvo/core/image.h"
 #include "flyvo/reloc/orb.h"
 #include "flyvo/reloc/vocabulary.h"
+#include "data.h"
 
 namespace flyvo::reloc::testing {
 
-inline std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
-}
+using testsupport::dataDir;
 
 // The vocabulary shipped in data/vocab (FLYVO_VOCAB_FILE), loaded once; empty if it fails
 // to load (the failure is reported to the running test).

@@ -12,19 +12,18 @@
 #include <vector>
 
 #include <unistd.h>
+#include "data.h"
 
 namespace flyvo::test {
 
 namespace fs = std::filesystem;
 
-inline std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? std::string(env) : std::string(FLYVO_DEFAULT_DATA_DIR);
-}
+using testsupport::dataDir;
+using testsupport::dataPath;
 
-inline std::string eurocDir() { return dataDir() + "/euroc_v1_01_easy_micro"; }
-inline std::string kittiDir() { return dataDir() + "/kitti_odometry_07_first160"; }
-inline std::string uzhDir() { return dataDir() + "/uzh_vamr_ex1_checkerboard_first400"; }
+inline std::string eurocDir() { return dataPath("euroc_v1_01_easy_micro"); }
+inline std::string kittiDir() { return dataPath("kitti_odometry_07_first160"); }
+inline std::string uzhDir() { return dataPath("uzh_vamr_ex1_checkerboard_first400"); }
 
 inline std::string slurp(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

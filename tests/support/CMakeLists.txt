@@ -1,3 +1,11 @@
+# The support every test and benchmark shares (data folder, scratch folders, file reading,
+# hang guards, thread pinning, the default camera): headers only, linked into every test by
+# flyvo_add_test. The data folder reaches the headers as FLYVO_DEFAULT_DATA_DIR.
+add_library(flyvo_test_support INTERFACE)
+add_library(flyvo::test_support ALIAS flyvo_test_support)
+target_include_directories(flyvo_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(flyvo_test_support INTERFACE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
+
 # Test-only helpers. The allocation counter is an OBJECT library so that its operator new/delete
 # replacements are always linked into a test, never dropped by the linker as an unused archive
 # member.

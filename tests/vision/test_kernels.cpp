@@ -18,11 +18,13 @@
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/kernels.h"
 #include "flyvo/vision/undistort.h"
+#include "data.h"
 
 namespace flyvo::vision {
 namespace {
 
 namespace fs = std::filesystem;
+using testsupport::dataDir;
 
 struct TestImage {
   int width = 0;
@@ -40,11 +42,6 @@ TestImage randomImage(int width, int height, std::uint32_t seed) {
   std::uniform_int_distribution<int> d(0, 255);
   for (std::uint8_t& p : img.pixels) p = static_cast<std::uint8_t>(d(rng));
   return img;
-}
-
-fs::path dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && env[0] != '\0' ? fs::path(env) : fs::path(FLYVO_DEFAULT_DATA_DIR);
 }
 
 // Frame 000000 of the shared KITTI excerpt: 1226 x 370, an odd-ish width that exercises the
