@@ -1,2 +1,2 @@
 add_executable(bench_camera bench_camera.cpp)
-target_link_libraries(bench_camera PRIVATE flyvo::camera benchmark::benchmark flyvo::options)
+target_link_libraries(bench_camera PRIVATE flyvo::camera flyvo::test_support benchmark::benchmark flyvo::options)

@@ -6,22 +6,17 @@
 
 #include <vector>
 
+#include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
 
 namespace flyvo {
 namespace {
 
 CameraModel makeCamera(DistortionModel model) {
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 458.654;
-  cam.fy = 457.296;
-  cam.cx = 367.215;
-  cam.cy = 248.375;
+  CameraModel cam = testsupport::eurocCam0();
   cam.distortion = model;
-  if (model == DistortionModel::kRadTan) {
-    cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};  // EuRoC cam0
+  if (model == DistortionModel::kNone) {
+    cam.d = {};
   } else if (model == DistortionModel::kEquidistant) {
     cam.fx = cam.fy = 300.0;
     cam.d = {0.0034823894, 0.0007150348, -0.0020532361, 0.0002029367};

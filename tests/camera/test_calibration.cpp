@@ -10,6 +10,8 @@
 
 #include "flyvo/camera/calibration.h"
 #include "data.h"
+#include "euroc_camera.h"
+#include "expect_camera.h"
 
 namespace flyvo {
 namespace {
@@ -65,17 +67,7 @@ const fs::path kEuroc = fs::path("euroc_v1_01_easy_micro") / "mav0" / "cam0" / "
 
 void expectEurocCam0(const CameraCalibration& c) {
   // Values from the dataset's SOURCE.md.
-  EXPECT_EQ(c.camera.width, 752);
-  EXPECT_EQ(c.camera.height, 480);
-  EXPECT_DOUBLE_EQ(c.camera.fx, 458.654);
-  EXPECT_DOUBLE_EQ(c.camera.fy, 457.296);
-  EXPECT_DOUBLE_EQ(c.camera.cx, 367.215);
-  EXPECT_DOUBLE_EQ(c.camera.cy, 248.375);
-  EXPECT_EQ(c.camera.distortion, DistortionModel::kRadTan);
-  EXPECT_DOUBLE_EQ(c.camera.d[0], -0.28340811);
-  EXPECT_DOUBLE_EQ(c.camera.d[1], 0.07395907);
-  EXPECT_DOUBLE_EQ(c.camera.d[2], 0.00019359);
-  EXPECT_DOUBLE_EQ(c.camera.d[3], 1.76187114e-05);
+  testsupport::expectSameCamera(c.camera, testsupport::eurocCam0());
   EXPECT_DOUBLE_EQ(c.rate_hz, 20.0);
   ASSERT_TRUE(c.has_T_B_C);
   Eigen::Matrix4d T_BS;

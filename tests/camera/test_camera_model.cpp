@@ -9,24 +9,13 @@
 #include <vector>
 
 #include "alloc_counter.h"
+#include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
 
 namespace flyvo {
 namespace {
 
-// EuRoC V1_01_easy cam0 (mav0/cam0/sensor.yaml): the strong radtan the tracker has to handle.
-CameraModel eurocCam0() {
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 458.654;
-  cam.fy = 457.296;
-  cam.cx = 367.215;
-  cam.cy = 248.375;
-  cam.distortion = DistortionModel::kRadTan;
-  cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
-  return cam;
-}
+using testsupport::eurocCam0;
 
 // UZH VAMR exercise 1, converted to normalised radtan (see its SOURCE.md): even stronger.
 CameraModel uzhCam() {

@@ -21,6 +21,7 @@
 #include "../mapping/scene.h"
 #include "flyvo/frontend/initializer.h"
 #include "data.h"
+#include "euroc_camera.h"
 
 namespace flyvo::frontend {
 namespace {
@@ -399,15 +400,7 @@ std::vector<std::string> readEurocImages(const fs::path& cam_dir) {
 TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
   const fs::path dir = dataDir() / "euroc_v1_01_easy_micro";
   if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 458.654;
-  cam.fy = 457.296;
-  cam.cx = 367.215;
-  cam.cy = 248.375;
-  cam.distortion = DistortionModel::kRadTan;
-  cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+  const CameraModel cam = testsupport::eurocCam0();
   const std::vector<std::string> files = readEurocImages(dir / "mav0" / "cam0");
   ASSERT_EQ(files.size(), 95u);
   for (double gate : {InitializerConfig{}.min_median_disparity_px, 1.0}) {

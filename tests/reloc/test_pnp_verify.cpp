@@ -3,24 +3,13 @@
 #include <cmath>
 #include <vector>
 
+#include "euroc_camera.h"
 #include "flyvo/reloc/pnp_verify.h"
 #include "reloc_test_util.h"
 
 namespace flyvo::reloc {
 namespace {
 
-CameraModel eurocLikeCamera() {
-  CameraModel c;
-  c.width = 752;
-  c.height = 480;
-  c.fx = 458.654;
-  c.fy = 457.296;
-  c.cx = 367.215;
-  c.cy = 248.375;
-  c.distortion = DistortionModel::kRadTan;
-  c.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
-  return c;
-}
 
 double uniform(testing::Rng& rng, double lo, double hi) {
   return lo + (hi - lo) * static_cast<double>(rng.next() >> 11) * 0x1.0p-53;
@@ -68,7 +57,7 @@ Scene makeScene(const CameraModel& cam, int n_points, int n_outliers, std::uint6
 }
 
 TEST(PnpVerify, RecoversPoseWithOutliers) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 150, 60, 5);
   PnpVerifyResult r;
   ASSERT_TRUE(verifyPnp(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, cam, PnpVerifyConfig{}, &r));
@@ -86,7 +75,7 @@ TEST(PnpVerify, RecoversPoseWithOutliers) {
 }
 
 TEST(PnpVerify, P3pSolverToo) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 100, 20, 6);
   PnpVerifyConfig c;
   c.solver = PnpSolver::kP3p;
@@ -97,7 +86,7 @@ TEST(PnpVerify, P3pSolverToo) {
 }
 
 TEST(PnpVerify, UnrelatedCandidateFails) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 150, 0, 7);
   const Scene other = makeScene(cam, 150, 0, 8);  // different descriptors and points
   PnpVerifyResult r;
@@ -115,7 +104,7 @@ TEST(PnpVerify, UnrelatedCandidateFails) {
 }
 
 TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 300, 0, 9);
   std::vector<std::pair<int, int>> m(300);
   const int n = matchDescriptors(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, 64, 0.8f, m);
@@ -140,7 +129,7 @@ TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
 }
 
 TEST(PnpVerify, RejectsMismatchedInput) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 50, 0, 10);
   PnpVerifyResult r;
   std::vector<Eigen::Vector2d> short_uv(s.uv.begin(), s.uv.begin() + 10);

@@ -5,6 +5,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "euroc_camera.h"
+#include "expect_camera.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/io/trajectory_io.h"
 #include "replay_test_util.h"
@@ -30,15 +32,7 @@ TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
   ASSERT_EQ(d->frames.size(), 95u);
   EXPECT_EQ(d->frames.front().t_ns, 1403715273262142976);
   EXPECT_EQ(d->frames.back().t_ns, 1403715277962142976);
-  EXPECT_EQ(d->camera.width, 752);
-  EXPECT_EQ(d->camera.height, 480);
-  EXPECT_DOUBLE_EQ(d->camera.fx, 458.654);
-  EXPECT_DOUBLE_EQ(d->camera.fy, 457.296);
-  EXPECT_DOUBLE_EQ(d->camera.cx, 367.215);
-  EXPECT_DOUBLE_EQ(d->camera.cy, 248.375);
-  EXPECT_EQ(d->camera.distortion, DistortionModel::kRadTan);
-  EXPECT_DOUBLE_EQ(d->camera.d[0], -0.28340811);
-  EXPECT_DOUBLE_EQ(d->camera.d[3], 1.76187114e-05);
+  testsupport::expectSameCamera(d->camera, testsupport::eurocCam0());
   EXPECT_DOUBLE_EQ(d->rate_hz, 20.0);
 
   Eigen::Matrix4d T_BS;
@@ -99,13 +93,13 @@ TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
   ASSERT_EQ(d->frames.size(), 160u);
   EXPECT_EQ(d->frames[0].t_ns, 0);
   EXPECT_EQ(d->frames[159].t_ns, 16533760000);
-  EXPECT_EQ(d->camera.width, 1226);
-  EXPECT_EQ(d->camera.height, 370);
-  EXPECT_DOUBLE_EQ(d->camera.fx, 707.0912);
-  EXPECT_DOUBLE_EQ(d->camera.fy, 707.0912);
-  EXPECT_DOUBLE_EQ(d->camera.cx, 601.8873);
-  EXPECT_DOUBLE_EQ(d->camera.cy, 183.1104);
-  EXPECT_EQ(d->camera.distortion, DistortionModel::kNone);
+  CameraModel kitti_p0;  // P0 of calib.txt, no distortion
+  kitti_p0.width = 1226;
+  kitti_p0.height = 370;
+  kitti_p0.fx = kitti_p0.fy = 707.0912;
+  kitti_p0.cx = 601.8873;
+  kitti_p0.cy = 183.1104;
+  testsupport::expectSameCamera(d->camera, kitti_p0);
   EXPECT_NEAR(d->rate_hz, 9.6, 0.3);
   ASSERT_EQ(d->groundtruth.size(), 160u);
   EXPECT_TRUE(anyWarningContains(*d, "1101")) << ::testing::PrintToString(d->warnings);

@@ -7,6 +7,7 @@
 #include <tuple>
 #include <vector>
 
+#include "euroc_camera.h"
 #include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/interpolate.h"
@@ -126,13 +127,7 @@ TEST(Patch, AffineWarpOfGroundPlane) {
 // The lenses CameraF must project through: EuRoC cam0's radtan, a UZH-like stronger radtan,
 // an equidistant fisheye and an FOV lens, all at 752x480.
 std::vector<CameraModel> lensCameras() {
-  CameraModel radtan = testing::testCamera();
-  radtan.fx = 458.654;
-  radtan.fy = 457.296;
-  radtan.cx = 367.215;
-  radtan.cy = 248.375;
-  radtan.distortion = DistortionModel::kRadTan;
-  radtan.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+  const CameraModel radtan = testsupport::eurocCam0();
   CameraModel uzh = radtan;
   uzh.d = {-0.40, 0.17, -4e-4, 6e-4};
   CameraModel fisheye = radtan;
