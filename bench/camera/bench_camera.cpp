@@ -1,13 +1,12 @@
 // Per-call cost of the camera models on the tracker's hot path: project (with and without the
 // Jacobian) and unproject, for each distortion model, over points spread across the image.
 #include <benchmark/benchmark.h>
-#include <pthread.h>
-#include <sched.h>
 
 #include <vector>
 
 #include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
+#include "thread_pin.h"
 
 namespace flyvo {
 namespace {
@@ -87,18 +86,7 @@ BENCHMARK(BM_Unproject)->Arg(kNone)->Arg(kRadTan)->Arg(kEqui)->ArgName("model");
 }  // namespace flyvo
 
 int main(int argc, char** argv) {
-  // Pin to one core so the numbers do not include migrations between cores.
-  cpu_set_t allowed;
-  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
-    for (int c = 0; c < CPU_SETSIZE; ++c) {
-      if (!CPU_ISSET(c, &allowed)) continue;
-      cpu_set_t one;
-      CPU_ZERO(&one);
-      CPU_SET(c, &one);
-      pthread_setaffinity_np(pthread_self(), sizeof one, &one);
-      break;
-    }
-  }
+  flyvo::testsupport::pinToOneCpu();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -2,8 +2,6 @@
 // (backend overhead only: the fake does not draw pixels here). Runs pinned to one CPU.
 #include <benchmark/benchmark.h>
 #include <linux/videodev2.h>
-#include <pthread.h>
-#include <sched.h>
 
 #include <algorithm>
 #include <cstdint>
@@ -13,6 +11,7 @@
 #include "flyvo/hal/common/clock.h"
 #include "flyvo/hal/common/pixel_convert.h"
 #include "flyvo/hal/v4l2_camera.h"
+#include "thread_pin.h"
 
 namespace flyvo::hal {
 namespace {
@@ -20,16 +19,8 @@ namespace {
 constexpr int kW = 752;
 constexpr int kH = 480;
 
-void pinToLastCpu() {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  const long n = sysconf(_SC_NPROCESSORS_ONLN);
-  CPU_SET(static_cast<int>(std::max(0L, n - 1)), &set);
-  pthread_setaffinity_np(pthread_self(), sizeof set, &set);
-}
-
 void BM_Gray16ToGray8(benchmark::State& state) {
-  pinToLastCpu();
+  testsupport::pinToOneCpu();
   std::vector<std::uint16_t> src(static_cast<std::size_t>(kW * kH));
   for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint16_t>((i * 7) & 0x3FF);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
@@ -44,7 +35,7 @@ void BM_Gray16ToGray8(benchmark::State& state) {
 BENCHMARK(BM_Gray16ToGray8)->Arg(10)->Arg(12)->Arg(16);
 
 void BM_YuyvToGray8(benchmark::State& state) {
-  pinToLastCpu();
+  testsupport::pinToOneCpu();
   std::vector<std::uint8_t> src(static_cast<std::size_t>(kW * kH * 2));
   for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint8_t>(i * 13);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
@@ -61,7 +52,7 @@ BENCHMARK(BM_YuyvToGray8);
 // One frame through the backend: poll, DQBUF, sequence/timestamp bookkeeping, conversion
 // (for Y10), requeue. Reports per-frame latency percentiles besides the mean.
 void BM_V4l2DequeueRequeue(benchmark::State& state) {
-  pinToLastCpu();
+  testsupport::pinToOneCpu();
   const std::uint32_t fourcc = state.range(0) == 0 ? V4L2_PIX_FMT_GREY : V4L2_PIX_FMT_Y10;
   testing::FakeV4l2Config fc;
   fc.formats = {fourcc};

@@ -5,7 +5,6 @@
 
 #include <benchmark/benchmark.h>
 
-#include <sched.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -17,22 +16,13 @@
 #include "flyvo/hal/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
 #include "data.h"
+#include "thread_pin.h"
 
 namespace {
 
 using flyvo::testsupport::dataPath;
 
 const char* kSets[] = {"euroc_v1_01_easy_micro", "kitti_odometry_07_first160", "uzh_vamr_ex1_checkerboard_first400"};
-
-// Keeps the measuring thread on one core so runs compare.
-void pinToCurrentCpu() {
-  const int cpu = sched_getcpu();
-  if (cpu < 0) return;
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  CPU_SET(cpu, &set);
-  (void)sched_setaffinity(0, sizeof(set), &set);
-}
 
 void setPercentiles(benchmark::State& state, std::vector<std::int64_t>* latencies_ns) {
   if (latencies_ns->empty()) return;
@@ -47,7 +37,7 @@ void setPercentiles(benchmark::State& state, std::vector<std::int64_t>* latencie
 }
 
 void BM_LoadFrame(benchmark::State& state) {
-  pinToCurrentCpu();
+  flyvo::testsupport::pinToOneCpu();
   flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
   if (!d) {
     state.SkipWithError(d.status().toString().c_str());
@@ -75,7 +65,7 @@ void BM_LoadFrame(benchmark::State& state) {
 BENCHMARK(BM_LoadFrame)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 void BM_OpenDataset(benchmark::State& state) {
-  pinToCurrentCpu();
+  flyvo::testsupport::pinToOneCpu();
   const std::string path = dataPath(kSets[state.range(0)]);
   for (auto _ : state) {
     flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(path);
@@ -89,7 +79,7 @@ void BM_OpenDataset(benchmark::State& state) {
 BENCHMARK(BM_OpenDataset)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 void BM_ReadEurocGroundTruth(benchmark::State& state) {
-  pinToCurrentCpu();
+  flyvo::testsupport::pinToOneCpu();
   const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   std::size_t poses = 0;
   for (auto _ : state) {
@@ -106,7 +96,7 @@ BENCHMARK(BM_ReadEurocGroundTruth)->Unit(benchmark::kMillisecond);
 
 // Free-running replay of the EuRoC excerpt, rewinding at the end: dequeue + requeue per frame.
 void BM_ReplayDequeue(benchmark::State& state) {
-  pinToCurrentCpu();
+  flyvo::testsupport::pinToOneCpu();
   flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
   if (!d) {
     state.SkipWithError(d.status().toString().c_str());

@@ -23,7 +23,6 @@
 // 500 frames of the sequence, dumping each window on its own ("first500", "last500").
 
 #include <benchmark/benchmark.h>
-#include <sched.h>
 #if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
 #define FLYVO_HAVE_CALLGRIND 1
@@ -42,6 +41,7 @@
 #include "flyvo/frontend/tracker.h"
 #include "flyvo/hal/dataset.h"
 #include "plane_scene.h"
+#include "thread_pin.h"
 
 namespace flyvo::frontend {
 namespace {
@@ -113,18 +113,6 @@ double percentile(std::vector<double> v, double q) {
   return v[i];
 }
 
-void pinToLastCpu() {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  if (sched_getaffinity(0, sizeof(set), &set) != 0) return;
-  int last = -1;
-  for (int i = 0; i < CPU_SETSIZE; ++i) if (CPU_ISSET(i, &set)) last = i;
-  if (last < 0) return;
-  CPU_ZERO(&set);
-  CPU_SET(last, &set);
-  sched_setaffinity(0, sizeof(set), &set);
-}
-
 // CPU time of this thread: unlike the tracker's wall-clock stage stamps it does not count the
 // time the thread waits for a core, which on a shared machine dominates the tail.
 double threadCpuMs() {
@@ -150,7 +138,7 @@ double meanOf(std::vector<double>::const_iterator begin, std::vector<double>::co
 }
 
 void TrackerReplay(benchmark::State& state) {
-  pinToLastCpu();
+  testsupport::pinToOneCpu();
   const Sequence& seq = sequence();
   const GroundTruthDepth depth(seq.cam);
   std::vector<double> track_ms, pyr_ms, align_ms, reproj_ms, pose_ms, struct_ms, kf_ms, cpu_ms_nokf;
@@ -285,7 +273,7 @@ class CallgrindWindows {
 };
 
 void SurveyReplay(benchmark::State& state) {
-  pinToLastCpu();
+  testsupport::pinToOneCpu();
   const char* dir = std::getenv("FLYVO_SURVEY_DIR");
   if (dir == nullptr || dir[0] == '\0') {
     state.SkipWithError("set FLYVO_SURVEY_DIR to a folder from flyvo-synth --scenario survey --seed 1 --out DIR");

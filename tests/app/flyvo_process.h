@@ -22,19 +22,13 @@
 #include <vector>
 
 #include "flyvo_test_emulator.h"
+#include "temp_dir.h"
 
 extern char** environ;
 
 namespace flyvo::testsupport {
 
 using Clock = std::chrono::steady_clock;
-
-inline std::string readAll(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 #ifndef FLYVO_BINARY
 #error "FLYVO_BINARY must name the flyvo executable"
@@ -96,25 +90,11 @@ class FlyvoProcess {
 
 // A temporary folder per test (kept when the test fails) for the config, the run's stdout and
 // stderr and its outputs.
-class FlyvoTest : public ::testing::Test {
+class FlyvoTest : public TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("flyvo_binary_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override {
-    if (!HasFailure()) std::filesystem::remove_all(dir_);
-  }
-  std::string writeConfig(const std::string& text) {
-    const std::filesystem::path p = dir_ / "flyvo.yaml";
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  std::string out() const { return readAll(dir_ / "stdout.txt"); }
-  std::string err() const { return readAll(dir_ / "stderr.txt"); }
+  std::string writeConfig(const std::string& text) { return write("flyvo.yaml", text); }
+  std::string out() const { return readFile(dir_ / "stdout.txt"); }
+  std::string err() const { return readFile(dir_ / "stderr.txt"); }
   bool start(FlyvoProcess& p, const std::string& config) {
     return p.start({"--config", config}, dir_ / "stdout.txt", dir_ / "stderr.txt");
   }
@@ -134,8 +114,6 @@ class FlyvoTest : public ::testing::Test {
     if (pos == std::string::npos) return -1;
     return std::atoll(o.c_str() + pos + label.size());
   }
-
-  std::filesystem::path dir_;
 };
 
 }  // namespace flyvo::testsupport

@@ -13,6 +13,7 @@
 
 #include "config.h"
 #include "data.h"
+#include "temp_dir.h"
 
 namespace flyvo::app {
 namespace {
@@ -21,22 +22,8 @@ namespace fs = std::filesystem;
 
 using testsupport::dataDir;
 
-class AppConfigTest : public ::testing::Test {
+class AppConfigTest : public testsupport::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_app_config_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
   // The one error message for `text`, or a failure when it parses.
   std::string errorOf(const std::string& text) {
     const std::string path = write("bad.yaml", text);
@@ -46,8 +33,6 @@ class AppConfigTest : public ::testing::Test {
     EXPECT_NE(r.status().message().find(path), std::string::npos) << r.status().message();
     return r.status().message();
   }
-
-  fs::path dir_;
 };
 
 TEST_F(AppConfigTest, UnknownKeyNamesKeyLineAndNearestKey) {

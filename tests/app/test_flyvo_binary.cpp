@@ -38,7 +38,7 @@ namespace {
 
 using testsupport::Clock;
 using testsupport::FlyvoProcess;
-using testsupport::readAll;
+using testsupport::readFile;
 namespace fs = std::filesystem;
 
 class FlyvoBinary : public testsupport::FlyvoTest {
@@ -76,7 +76,7 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
 
   // Complete and parseable: whole lines only, each one read by the TUM reader (which refuses
   // a malformed line and time going backwards), and every pose the run logged is there.
-  const std::string text = readAll(traj);
+  const std::string text = readFile(traj);
   ASSERT_FALSE(text.empty());
   EXPECT_EQ(text.back(), '\n');
   auto poses = io::readTum(traj.string());

@@ -12,6 +12,7 @@
 #include "data.h"
 #include "euroc_camera.h"
 #include "expect_camera.h"
+#include "temp_dir.h"
 
 namespace flyvo {
 namespace {
@@ -20,12 +21,6 @@ namespace fs = std::filesystem;
 
 using testsupport::dataDir;
 
-std::string readText(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // Replaces the first occurrence of `from`; fails the test if it is not there, so an edit of
 // the fixture text cannot silently turn a negative test into a positive one.
@@ -40,26 +35,7 @@ bool contains(const std::string& haystack, const std::string& needle) {
   return haystack.find(needle) != std::string::npos;
 }
 
-class CalibFiles : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::path(::testing::TempDir()) /
-           (std::string("flyvo_calib_") + info->test_suite_name() + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  std::string write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  fs::path dir_;
-};
+using CalibFiles = testsupport::TempDirTest;
 
 // ---- EuRoC sensor.yaml -------------------------------------------------------------------
 
@@ -109,7 +85,7 @@ TEST(CalibEuroc, MatchesTheRecordedImageSize) {
 
 class CalibEurocBad : public CalibFiles {
  protected:
-  std::string original() { return readText(dataDir() / kEuroc); }
+  std::string original() { return testsupport::readFile(dataDir() / kEuroc); }
   // Loads a modified copy and checks the failure names the file and the key.
   void expectFailure(const std::string& text, Errc code, const std::string& key,
                      const std::string& detail = "") {
@@ -203,7 +179,7 @@ class CalibEurocVariants : public CalibFiles {};
 
 TEST_F(CalibEurocVariants, LoadsWithoutTheYamlDirective) {
   // cv::FileStorage alone would take such a file (Kalibr writes no %YAML line) for XML.
-  std::string text = readText(dataDir() / kEuroc);
+  std::string text = testsupport::readFile(dataDir() / kEuroc);
   ASSERT_EQ(text.compare(0, 10, "%YAML:1.0\n"), 0);
   const std::string path = write("sensor.yaml", text.substr(10));
   Result<CameraCalibration> c = loadEurocSensorYaml(path);
@@ -473,7 +449,7 @@ TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
     const std::string path = (dir_ / "cam.yaml").string();
     ASSERT_TRUE(saveCameraYaml(path, c).isOk());
     Result<CameraCalibration> back = loadCameraYaml(path);
-    ASSERT_TRUE(back.isOk()) << back.status().toString() << "\n" << readText(path);
+    ASSERT_TRUE(back.isOk()) << back.status().toString() << "\n" << testsupport::readFile(path);
     expectSameCalibration(c, *back);
   }
 }

@@ -19,6 +19,7 @@
 #include "flyvo/camera/calibration.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/io/trajectory_io.h"
+#include "temp_dir.h"
 
 namespace flyvo::eval {
 namespace {
@@ -31,18 +32,8 @@ struct RunResult {
   std::string output;  // stdout and stderr together
 };
 
-class EvalCli : public ::testing::Test {
+class EvalCli : public testsupport::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::path(::testing::TempDir()) /
-           ("flyvo_eval_cli_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    if (!HasFailure()) fs::remove_all(dir_);  // kept for a look when a test fails
-  }
 
   RunResult run(const std::vector<std::string>& args) const {
     std::string cmd = testsupport::binaryCommand(FLYVO_EVAL_EXE);
@@ -52,16 +43,10 @@ class EvalCli : public ::testing::Test {
     RunResult r;
     const int status = std::system(cmd.c_str());
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.output = slurp(log);
+    r.output = testsupport::readFile(log);
     return r;
   }
 
-  static std::string slurp(const fs::path& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
 
   // The KITTI 07 excerpt's first 160 poses as a monocular-like estimate: a fifth of the size,
   // turned and moved, with 0.25 m RMS of position noise that no alignment can remove.
@@ -92,8 +77,6 @@ class EvalCli : public ::testing::Test {
   static std::string kittiGroundTruth() {
     return dataPath("kitti_odometry_07_first160/poses/07.txt");
   }
-
-  fs::path dir_;
 };
 
 // The number after "key": in a JSON text, NaN when the key is missing or not a number.
@@ -118,7 +101,7 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
   EXPECT_NE(r.output.find("ATE RMSE"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("KITTI poses"), std::string::npos) << r.output;
 
-  const std::string json = slurp(out / "metrics.json");
+  const std::string json = testsupport::readFile(out / "metrics.json");
   for (const char* key :
        {"frames", "matched", "scale", "ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_max_m",
         "ate_std_m", "path_length_m", "ate_percent_of_path", "rpe_trans_mean_percent",
@@ -186,7 +169,7 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   const RunResult a = run({"--estimate", est, "--groundtruth", gt, "--align", "se3",
                            "--body-to-cam", yaml, "--max-dt-ms", "0.001", "--out", with.string()});
   ASSERT_EQ(a.exit_code, 0) << a.output;
-  const std::string json_with = slurp(with / "metrics.json");
+  const std::string json_with = testsupport::readFile(with / "metrics.json");
   EXPECT_EQ(jsonNumber(json_with, "matched"), 2895.0);
   EXPECT_LT(jsonNumber(json_with, "ate_max_m"), 1e-6) << json_with;
   EXPECT_LT(jsonNumber(json_with, "ate_rot_max_deg"), 1e-4) << json_with;
@@ -195,7 +178,7 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   const RunResult b = run({"--estimate", est, "--groundtruth", gt, "--align", "se3", "--out",
                            without.string()});
   ASSERT_EQ(b.exit_code, 0) << b.output;
-  const std::string json_without = slurp(without / "metrics.json");
+  const std::string json_without = testsupport::readFile(without / "metrics.json");
   EXPECT_GT(jsonNumber(json_without, "ate_rot_min_deg"), 1.0);  // the camera is turned ~90 deg
 }
 
@@ -206,7 +189,7 @@ TEST_F(EvalCli, AlignFirstNIsReported) {
   const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--align",
                            "sim3", "--align-first", "40", "--out", out.string()});
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const std::string json = slurp(out / "metrics.json");
+  const std::string json = testsupport::readFile(out / "metrics.json");
   EXPECT_EQ(jsonNumber(json, "poses_used"), 40.0);
   EXPECT_NE(r.output.find("the first 40 poses"), std::string::npos) << r.output;
 }

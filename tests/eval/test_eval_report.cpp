@@ -12,20 +12,17 @@
 
 #include "eval_test_util.h"
 #include "flyvo/eval/eval.h"
+#include "temp_dir.h"
 
 namespace flyvo::eval {
 namespace {
 
 namespace fs = std::filesystem;
 
-class EvalReport : public ::testing::Test {
+class EvalReport : public testsupport::TempDirTest {
  protected:
   void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) / ("flyvo_eval_report_" + std::to_string(::getpid()) +
-                                             "_" +
-                                             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     // A helix estimate 0.3 m off in x from pose 100 on: a known error, visible in the top view.
     const Trajectory gt = testing::helix(300);
     Trajectory est = gt;
@@ -36,16 +33,6 @@ class EvalReport : public ::testing::Test {
     ASSERT_TRUE(m.isOk()) << m.status().toString();
     metrics_ = *m;
   }
-  void TearDown() override {
-    if (!HasFailure()) fs::remove_all(dir_);
-  }
-  static std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-  fs::path dir_;
   Metrics metrics_;
 };
 
@@ -54,7 +41,7 @@ TEST_F(EvalReport, JsonHasTheNumbersAndNullForNaN) {
   m.scale_drift_percent = std::nan("");
   const fs::path path = dir_ / "metrics.json";
   ASSERT_TRUE(writeMetricsJson(m, path.string()).isOk());
-  const std::string json = slurp(path);
+  const std::string json = testsupport::readFile(path);
   EXPECT_NE(json.find("\"frames\": 300,"), std::string::npos) << json;
   EXPECT_NE(json.find("\"matched\": 300,"), std::string::npos) << json;
   EXPECT_NE(json.find("\"mode\": \"none\""), std::string::npos) << json;

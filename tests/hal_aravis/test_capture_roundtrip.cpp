@@ -21,6 +21,7 @@
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
 #include "gv_simulator.h"
+#include "temp_dir.h"
 #include "tool_run.h"
 
 namespace flyvo::hal {
@@ -37,14 +38,6 @@ using testsupport::ToolRun;
 
 ToolRun runTool(const std::string& binary, const std::string& args) {
   return testsupport::runCommand("'" + binary + "' " + args);
-}
-
-std::string freshDir(const char* name) {
-  // The process id keeps concurrent runs (other build trees on the same machine) apart.
-  const std::filesystem::path dir =
-      std::filesystem::path(::testing::TempDir()) / (std::string(name) + "_" + std::to_string(getpid()));
-  std::filesystem::remove_all(dir);
-  return dir.string();
 }
 
 // The integer after `"key":` in a flat JSON object, or -1.
@@ -68,7 +61,7 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(std::chrono::seconds(10))) << "the simulator never bound its GVCP port";
 
   constexpr int kFrames = 120;
-  const std::string rec = freshDir("flyvo_roundtrip_rec");
+  const std::string rec = flyvo::testsupport::scratchPath("flyvo_roundtrip_rec").string();
   // The simulator's ramp scales with exposure: a short one gives black frames.
   const std::string capture_args = std::string("record --backend aravis --device ") + flyvo::testsupport::kGvSimulatorAddress +
                                    " --out '" + rec + "' --uncalibrated --frames " + std::to_string(kFrames) +
@@ -119,7 +112,7 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   EXPECT_EQ(calib->camera.height, 480);
 
   // flyvo-replay loads the recording as an EuRoC folder and replays every frame.
-  const std::string out = freshDir("flyvo_roundtrip_replay");
+  const std::string out = flyvo::testsupport::scratchPath("flyvo_roundtrip_replay").string();
   const ToolRun rep = runTool(FLYVO_REPLAY_BIN, "--dataset '" + rec + "' --out '" + out + "'");
   ASSERT_EQ(rep.rc, 0) << rep.output;
   EXPECT_NE(rep.output.find("flyvo-replay: " + std::to_string(kFrames) + " frames"), std::string::npos) << rep.output;

@@ -10,6 +10,7 @@
 #include "binary_command.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
+#include "temp_dir.h"
 #include "tool_run.h"
 
 namespace {
@@ -39,14 +40,8 @@ CaptureRun runCapture(const std::string& args) {
                                              " " + args);
 }
 
-std::string freshDir(const char* name) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
-  std::filesystem::remove_all(dir);
-  return dir.string();
-}
-
 TEST(HalCaptureTool, RecordsAnEurocFolderFromTheAravisFake) {
-  const std::string out = freshDir("flyvo_capture_fake");
+  const std::string out = flyvo::testsupport::scratchPath("flyvo_capture_fake").string();
   const CaptureRun r = runCapture("record --backend aravis-fake --out '" + out +
                            "' --uncalibrated --frames 25 --width 320 --height 240 --fps 100 --exposure-us 3000");
   ASSERT_EQ(r.rc, 0) << r.output;
@@ -73,7 +68,7 @@ TEST(HalCaptureTool, RecordsAnEurocFolderFromTheAravisFake) {
 }
 
 TEST(HalCaptureTool, CalibrationOfAnotherSizeIsRefused) {
-  const std::string dir = freshDir("flyvo_capture_calib");
+  const std::string dir = flyvo::testsupport::scratchPath("flyvo_capture_calib").string();
   std::filesystem::create_directories(dir);
   flyvo::CameraCalibration c;
   c.camera.width = 752;
@@ -91,7 +86,7 @@ TEST(HalCaptureTool, CalibrationOfAnotherSizeIsRefused) {
 
 TEST(HalCaptureTool, MissingV4l2NodeIsNamed) {
   const CaptureRun r = runCapture("record --backend v4l2 --device /dev/video-flyvo-none --out '" +
-                           freshDir("flyvo_capture_none") + "' --uncalibrated --frames 5");
+                           flyvo::testsupport::scratchPath("flyvo_capture_none").string() + "' --uncalibrated --frames 5");
   EXPECT_EQ(r.rc, 1) << r.output;
   EXPECT_NE(r.output.find("/dev/video-flyvo-none"), std::string::npos) << r.output;
 }

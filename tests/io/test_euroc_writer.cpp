@@ -13,24 +13,18 @@
 
 #include "flyvo/io/euroc_writer.h"
 #include "flyvo/io/trajectory_io.h"
+#include "temp_dir.h"
 
 namespace flyvo::io {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 class IoEurocWriter : public ::testing::Test {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_euroc_writer_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
+    dir_ = testsupport::scratchPath();  // the writer creates it
     camera_.width = 64;
     camera_.height = 48;
     camera_.fx = 50.5;
@@ -85,10 +79,10 @@ TEST_F(IoEurocWriter, WritesEurocLayout) {
   const fs::path cam = dir_ / "a" / "mav0" / "cam0";
   EXPECT_TRUE(fs::is_regular_file(cam / "data" / "1000000000.png"));
   EXPECT_TRUE(fs::is_regular_file(cam / "data" / "1080000000.png"));
-  EXPECT_EQ(slurp(cam / "data.csv"),
+  EXPECT_EQ(testsupport::readFile(cam / "data.csv"),
             "#timestamp [ns],filename\n1000000000,1000000000.png\n1040000000,1040000000.png\n"
             "1080000000,1080000000.png\n");
-  const std::string yaml = slurp(cam / "sensor.yaml");
+  const std::string yaml = testsupport::readFile(cam / "sensor.yaml");
   EXPECT_EQ(yaml.rfind("%YAML:1.0\n", 0), 0u);
   EXPECT_NE(yaml.find("resolution: [64, 48]"), std::string::npos) << yaml;
   EXPECT_NE(yaml.find("intrinsics: [50.5, 51.25, 31.5, 23.5]"), std::string::npos) << yaml;
@@ -111,13 +105,13 @@ TEST_F(IoEurocWriter, IdenticalInputGivesIdenticalBytes) {
   for (const char* rel : {"mav0/cam0/data/1000000000.png", "mav0/cam0/data/1040000000.png",
                           "mav0/cam0/data/1080000000.png", "mav0/cam0/data.csv", "mav0/cam0/sensor.yaml",
                           "mav0/state_groundtruth_estimate0/data.csv"}) {
-    const std::string a = slurp(dir_ / "a" / rel);
-    const std::string b = slurp(dir_ / "b" / rel);
+    const std::string a = testsupport::readFile(dir_ / "a" / rel);
+    const std::string b = testsupport::readFile(dir_ / "b" / rel);
     ASSERT_FALSE(a.empty()) << rel;
     EXPECT_EQ(a, b) << rel;
   }
   // Different pixels must give different bytes (the comparison above is not vacuous).
-  EXPECT_NE(slurp(dir_ / "a" / "mav0/cam0/data/1000000000.png"), slurp(dir_ / "a" / "mav0/cam0/data/1040000000.png"));
+  EXPECT_NE(testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1000000000.png"), testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1040000000.png"));
 }
 
 TEST_F(IoEurocWriter, CameraGroundTruthIsStoredAsBodyPose) {

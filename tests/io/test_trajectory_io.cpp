@@ -13,6 +13,7 @@
 #include "flyvo/io/text_parse.h"
 #include "flyvo/io/trajectory_io.h"
 #include "data.h"
+#include "temp_dir.h"
 
 namespace flyvo::io {
 namespace {
@@ -21,26 +22,7 @@ namespace fs = std::filesystem;
 
 using testsupport::dataPath;
 
-class IoTrajectory : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_io_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string writeFile(const std::string& name, const std::string& text) {
-    const fs::path path = dir_ / name;
-    fs::create_directories(path.parent_path());
-    std::ofstream(path, std::ios::binary) << text;
-    return path.string();
-  }
-
-  fs::path dir_;
-};
+using IoTrajectory = testsupport::TempDirTest;
 
 TEST(IoTextParse, SecondsToNsIsExactForLongDecimals) {
   std::int64_t t_ns = 0;
@@ -116,7 +98,7 @@ TEST_F(IoTrajectory, EurocCsvOpenVinsLayoutFromSharedData) {
 }
 
 TEST_F(IoTrajectory, EurocCsvAslLayoutAndBodyToCamera) {
-  const std::string path = writeFile(
+  const std::string path = write(
       "gt.csv",
       "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z [], v\r\n"
       "1000,1,2,3,1,0,0,0,0,0,0\r\n"
@@ -183,7 +165,7 @@ TEST_F(IoTrajectory, MissingFileNamesThePath) {
 
 TEST_F(IoTrajectory, EmptyFileIsAnErrorThatSaysSo) {
   for (const char* text : {"", "# timestamp tx ty tz qx qy qz qw\n\n"}) {
-    const std::string path = writeFile("empty.txt", text);
+    const std::string path = write("empty.txt", text);
     for (TrajectoryFormat f : {TrajectoryFormat::kAuto, TrajectoryFormat::kTum, TrajectoryFormat::kEuroc,
                                TrajectoryFormat::kUzhVamr}) {
       TrajectoryReadOptions options;
@@ -197,7 +179,7 @@ TEST_F(IoTrajectory, EmptyFileIsAnErrorThatSaysSo) {
 }
 
 TEST_F(IoTrajectory, NonMonotonicTimestampsNameTheLine) {
-  const std::string path = writeFile("back.txt",
+  const std::string path = write("back.txt",
                                      "# header\n"
                                      "1.0 0 0 0 0 0 0 1\n"
                                      "2.0 0 0 0 0 0 0 1\n"
@@ -209,31 +191,31 @@ TEST_F(IoTrajectory, NonMonotonicTimestampsNameTheLine) {
   EXPECT_NE(traj.status().message().find(path + ":5"), std::string::npos) << traj.status().message();
   EXPECT_NE(traj.status().message().find("line 3"), std::string::npos) << traj.status().message();
 
-  const std::string csv = writeFile("dup.csv", "#t,x,y,z,qw,qx,qy,qz\n5,0,0,0,1,0,0,0\n5,0,0,0,1,0,0,0\n");
+  const std::string csv = write("dup.csv", "#t,x,y,z,qw,qx,qy,qz\n5,0,0,0,1,0,0,0\n5,0,0,0,1,0,0,0\n");
   Result<Trajectory> dup = readEurocCsv(csv);
   ASSERT_FALSE(dup.isOk());
   EXPECT_NE(dup.status().message().find(csv + ":3"), std::string::npos) << dup.status().message();
 }
 
 TEST_F(IoTrajectory, MalformedLinesNameFileLineAndField) {
-  const std::string path = writeFile("bad.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 zero 0 0 0 1\n");
+  const std::string path = write("bad.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 zero 0 0 0 1\n");
   Result<Trajectory> traj = readTum(path);
   ASSERT_FALSE(traj.isOk());
   EXPECT_EQ(traj.status().code(), Errc::kCorrupt);
   EXPECT_NE(traj.status().message().find(path + ":2"), std::string::npos) << traj.status().message();
   EXPECT_NE(traj.status().message().find("'zero'"), std::string::npos) << traj.status().message();
 
-  const std::string short_line = writeFile("short.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 1\n");
+  const std::string short_line = write("short.txt", "1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 1\n");
   Result<Trajectory> s = readTum(short_line);
   ASSERT_FALSE(s.isOk());
   EXPECT_NE(s.status().message().find(short_line + ":2"), std::string::npos) << s.status().message();
 
-  const std::string bad_q = writeFile("q.txt", "1.0 0 0 0 0 0 0 3\n");
+  const std::string bad_q = write("q.txt", "1.0 0 0 0 0 0 0 3\n");
   Result<Trajectory> q = readTum(bad_q);
   ASSERT_FALSE(q.isOk());
   EXPECT_NE(q.status().message().find(bad_q + ":1"), std::string::npos) << q.status().message();
 
-  const std::string odd = writeFile("odd.txt", "1 2 3\n");
+  const std::string odd = write("odd.txt", "1 2 3\n");
   Result<Trajectory> o = readTrajectoryAuto(odd);
   ASSERT_FALSE(o.isOk());
   EXPECT_EQ(o.status().code(), Errc::kUnsupported);
@@ -241,14 +223,14 @@ TEST_F(IoTrajectory, MalformedLinesNameFileLineAndField) {
 }
 
 TEST_F(IoTrajectory, KittiWithoutTimesSaysWhatIsMissing) {
-  const std::string path = writeFile("alone/poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n");
+  const std::string path = write("alone/poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n");
   Result<Trajectory> traj = readKittiPoses(path);
   ASSERT_FALSE(traj.isOk());
   EXPECT_EQ(traj.status().code(), Errc::kNotFound);
   EXPECT_NE(traj.status().message().find("times.txt"), std::string::npos) << traj.status().message();
 
-  const std::string times = writeFile("alone/times.txt", "0.0\n");
-  const std::string two = writeFile("alone/two.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 0\n");
+  const std::string times = write("alone/times.txt", "0.0\n");
+  const std::string two = write("alone/two.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 0\n");
   Result<Trajectory> short_times = readKittiPoses(two);
   ASSERT_FALSE(short_times.isOk());
   EXPECT_NE(short_times.status().message().find(times), std::string::npos) << short_times.status().message();

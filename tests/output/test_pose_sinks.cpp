@@ -22,6 +22,7 @@
 #include "flyvo/output/mavlink.h"
 #include "flyvo/sinks/pose_sinks.h"
 #include "pose_stream.h"
+#include "temp_dir.h"
 
 namespace flyvo::sinks {
 namespace {
@@ -30,22 +31,8 @@ namespace fs = std::filesystem;
 using testsupport::makePoseStream;
 using testsupport::PoseStreamOptions;
 
-fs::path tempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("flyvo_sinks_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-std::string readAll(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 TEST(TumLogSink, ReadsBackExactlyThroughReadTum) {
-  const fs::path dir = tempDir("tum");
+  const fs::path dir = testsupport::scratchDir("tum");
   const std::string path = (dir / "trajectory.tum").string();
   PoseStreamOptions o;
   o.lost_from = 50;
@@ -74,18 +61,18 @@ TEST(TumLogSink, ReadsBackExactlyThroughReadTum) {
 }
 
 TEST(TumLogSink, FileHoldsWholeLinesUpToTheLastFlushOnly) {
-  const fs::path dir = tempDir("flush");
+  const fs::path dir = testsupport::scratchDir("flush");
   const fs::path path = dir / "t.tum";
   const auto poses = makePoseStream({});
   auto sink = TumLogSink::open(path.string());
   ASSERT_TRUE(sink) << sink.status().toString();
   for (int k = 0; k < 70; ++k) (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
   // Buffered: nothing but the header reached the file yet.
-  EXPECT_EQ(readAll(path), "# timestamp(s) tx ty tz qx qy qz qw\n");
+  EXPECT_EQ(testsupport::readFile(path), "# timestamp(s) tx ty tz qx qy qz qw\n");
   (*sink)->flush();
   for (int k = 70; k < 100; ++k) (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
   // As a crash would leave it: the first second complete, the rest not there at all.
-  const std::string text = readAll(path);
+  const std::string text = testsupport::readFile(path);
   ASSERT_FALSE(text.empty());
   EXPECT_EQ(text.back(), '\n');
   auto traj = io::readTum(path.string());
@@ -96,7 +83,7 @@ TEST(TumLogSink, FileHoldsWholeLinesUpToTheLastFlushOnly) {
 }
 
 TEST(TumLogSink, FullBufferIsWrittenEarlyNotDropped) {
-  const fs::path dir = tempDir("small");
+  const fs::path dir = testsupport::scratchDir("small");
   const std::string path = (dir / "t.tum").string();
   const auto poses = makePoseStream({});
   {
@@ -111,7 +98,7 @@ TEST(TumLogSink, FullBufferIsWrittenEarlyNotDropped) {
 }
 
 TEST(TumLogSink, WorldResetIsMarkedAndTimeMustIncrease) {
-  const fs::path dir = tempDir("reset");
+  const fs::path dir = testsupport::scratchDir("reset");
   const std::string path = (dir / "t.tum").string();
   PoseStreamOptions o;
   o.frames = 40;
@@ -124,14 +111,14 @@ TEST(TumLogSink, WorldResetIsMarkedAndTimeMustIncrease) {
   (*sink)->flush();
   EXPECT_EQ((*sink)->stats().world_resets, 1u);
   EXPECT_EQ((*sink)->stats().skipped_time, 1u);
-  EXPECT_NE(readAll(path).find("# reset_counter 1: new world frame\n"), std::string::npos);
+  EXPECT_NE(testsupport::readFile(path).find("# reset_counter 1: new world frame\n"), std::string::npos);
   auto traj = io::readTum(path);
   ASSERT_TRUE(traj) << traj.status().toString();
   EXPECT_EQ(traj->size(), 39u);
 }
 
 TEST(TumLogSink, NoAllocationPerPose) {
-  const fs::path dir = tempDir("alloc");
+  const fs::path dir = testsupport::scratchDir("alloc");
   auto sink = TumLogSink::open((dir / "t.tum").string());
   ASSERT_TRUE(sink);
   const auto poses = makePoseStream({});

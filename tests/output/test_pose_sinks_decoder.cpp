@@ -19,6 +19,7 @@
 #include "mavlink_decoder_client.h"
 #include "pose_stream.h"
 #include "hang_guard.h"
+#include "temp_dir.h"
 
 namespace flyvo::sinks {
 namespace {
@@ -76,8 +77,7 @@ TEST(PoseSinksDecoder, MavlinkStreamMatchesTumLog) {
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";
 
-  const fs::path dir = fs::temp_directory_path() / ("flyvo_sinks_decoder_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const fs::path dir = testsupport::scratchDir();
   const std::string tum_path = (dir / "trajectory.tum").string();
   auto tum = TumLogSink::open(tum_path);
   ASSERT_TRUE(tum) << tum.status().toString();

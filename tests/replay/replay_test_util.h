@@ -12,7 +12,9 @@
 #include <vector>
 
 #include <unistd.h>
+
 #include "data.h"
+#include "temp_dir.h"
 
 namespace flyvo::test {
 
@@ -25,27 +27,12 @@ inline std::string eurocDir() { return dataPath("euroc_v1_01_easy_micro"); }
 inline std::string kittiDir() { return dataPath("kitti_odometry_07_first160"); }
 inline std::string uzhDir() { return dataPath("uzh_vamr_ex1_checkerboard_first400"); }
 
-inline std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
+using testsupport::readFile;
+using testsupport::writeFile;
 
-inline void spit(const fs::path& path, const std::string& text) {
-  fs::create_directories(path.parent_path());
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
-}
-
-// A fresh folder per test, removed afterwards.
-class TempDirTest : public ::testing::Test {
+// A fresh folder per test, with copies of the shared recordings in it.
+class TempDirTest : public testsupport::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("flyvo_replay_" + std::string(info->test_suite_name()) + "_" +
-                                        std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   // Copies the first `count` frames of the shared EuRoC excerpt (images, data.csv lines and
   // sensor.yaml) into <dir_>/<name>; returns the root and the frame file paths.
@@ -66,11 +53,9 @@ class TempDirTest : public ::testing::Test {
       fs::copy_file(src / "data" / file, cam / "data" / file);
       if (pngs != nullptr) pngs->push_back(cam / "data" / file);
     }
-    spit(cam / "data.csv", csv);
+    writeFile(cam / "data.csv", csv);
     return root;
   }
-
-  fs::path dir_;
 };
 
 }  // namespace flyvo::test

@@ -11,8 +11,8 @@
 namespace flyvo::hal {
 namespace {
 
-using test::slurp;
-using test::spit;
+using test::readFile;
+using test::writeFile;
 namespace fs = std::filesystem;
 
 class ReplayBadInput : public test::TempDirTest {};
@@ -86,15 +86,15 @@ TEST_F(ReplayBadInput, MissingPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
 TEST_F(ReplayBadInput, CorruptPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("corrupt", 5, &pngs);
-  const std::string bytes = slurp(pngs[2]);
-  spit(pngs[2], bytes.substr(0, 60));  // a truncated PNG: valid signature, no image data
+  const std::string bytes = readFile(pngs[2]);
+  writeFile(pngs[2], bytes.substr(0, 60));  // a truncated PNG: valid signature, no image data
   expectFrameTwoSkipped(root, pngs[2], Errc::kCorrupt);
 }
 
 TEST_F(ReplayBadInput, GarbagePngMidSequenceIsReportedSkippedAndReplayGoesOn) {
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("garbage", 5, &pngs);
-  spit(pngs[2], std::string(5000, '\x5a'));
+  writeFile(pngs[2], std::string(5000, '\x5a'));
   expectFrameTwoSkipped(root, pngs[2], Errc::kCorrupt);
 }
 
@@ -109,7 +109,7 @@ TEST_F(ReplayBadInput, WrongSizeImageMidSequenceIsReportedSkippedAndReplayGoesOn
 TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
   const fs::path root = makeEurocCopy("order", 5);
   const fs::path csv = root / "mav0" / "cam0" / "data.csv";
-  std::string text = slurp(csv);
+  std::string text = readFile(csv);
   // Swap data lines 3 and 4 (file lines 4 and 5).
   std::vector<std::string> lines;
   std::size_t start = 0;
@@ -119,7 +119,7 @@ TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
   std::swap(lines[3], lines[4]);
   text.clear();
   for (const std::string& l : lines) text += l + "\n";
-  spit(csv, text);
+  writeFile(csv, text);
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());
   EXPECT_EQ(d.status().code(), Errc::kInvalid);
@@ -129,7 +129,7 @@ TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
 TEST_F(ReplayBadInput, NonMonotonicGroundTruthNamesTheLine) {
   const fs::path root = makeEurocCopy("gt_order", 3);
   const fs::path gt = dir_ / "gt.csv";
-  spit(gt, "#t,x,y,z,qw,qx,qy,qz\n1403715273262142976,0,0,0,1,0,0,0\n1403715273162142976,0,0,0,1,0,0,0\n");
+  writeFile(gt, "#t,x,y,z,qw,qx,qy,qz\n1403715273262142976,0,0,0,1,0,0,0\n1403715273162142976,0,0,0,1,0,0,0\n");
   DatasetOptions options;
   options.groundtruth_path = gt.string();
   Result<Dataset> d = openDataset(root.string(), options);
@@ -141,11 +141,11 @@ TEST_F(ReplayBadInput, CalibrationSizeMismatchNamesCalibrationAndImage) {
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("size", 3, &pngs);
   const fs::path yaml = root / "mav0" / "cam0" / "sensor.yaml";
-  std::string text = slurp(yaml);
+  std::string text = readFile(yaml);
   const std::size_t at = text.find("resolution: [752, 480]");
   ASSERT_NE(at, std::string::npos);
   text.replace(at, 22, "resolution: [640, 480]");
-  spit(yaml, text);
+  writeFile(yaml, text);
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());
   EXPECT_EQ(d.status().code(), Errc::kInvalid);
@@ -157,7 +157,7 @@ TEST_F(ReplayBadInput, CalibrationSizeMismatchNamesCalibrationAndImage) {
 TEST_F(ReplayBadInput, EmptyGroundTruthFileSaysSo) {
   const fs::path root = makeEurocCopy("gt_empty", 3);
   const fs::path gt = dir_ / "empty_gt.csv";
-  spit(gt, "");
+  writeFile(gt, "");
   DatasetOptions options;
   options.groundtruth_path = gt.string();
   Result<Dataset> d = openDataset(root.string(), options);
@@ -166,7 +166,7 @@ TEST_F(ReplayBadInput, EmptyGroundTruthFileSaysSo) {
   EXPECT_TRUE(contains(d.status().message(), "empty")) << d.status().message();
 
   // The same through the auto-found ASL location.
-  spit(root / "mav0" / "state_groundtruth_estimate0" / "data.csv", "#timestamp, p_RS_R_x [m]\n");
+  writeFile(root / "mav0" / "state_groundtruth_estimate0" / "data.csv", "#timestamp, p_RS_R_x [m]\n");
   Result<Dataset> d2 = openDataset(root.string());
   ASSERT_FALSE(d2.isOk());
   EXPECT_TRUE(contains(d2.status().message(), "state_groundtruth_estimate0/data.csv")) << d2.status().message();
@@ -184,7 +184,7 @@ TEST_F(ReplayBadInput, EmptyFrameListSaysSo) {
 TEST_F(ReplayBadInput, MalformedFrameListLineIsNamed) {
   const fs::path root = makeEurocCopy("bad_line", 3);
   const fs::path csv = root / "mav0" / "cam0" / "data.csv";
-  spit(csv, slurp(csv) + "notanumber,x.png\n");
+  writeFile(csv, readFile(csv) + "notanumber,x.png\n");
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());
   EXPECT_EQ(d.status().code(), Errc::kCorrupt);
@@ -192,7 +192,7 @@ TEST_F(ReplayBadInput, MalformedFrameListLineIsNamed) {
 }
 
 TEST_F(ReplayBadInput, TumFolderWithoutCalibrationNamesTheExpectedFile) {
-  spit(dir_ / "tum" / "rgb.txt", "# color images\n1.0 rgb/1.png\n");
+  writeFile(dir_ / "tum" / "rgb.txt", "# color images\n1.0 rgb/1.png\n");
   Result<Dataset> d = openDataset((dir_ / "tum").string());
   ASSERT_FALSE(d.isOk());
   EXPECT_EQ(d.status().code(), Errc::kNotFound);
@@ -202,7 +202,7 @@ TEST_F(ReplayBadInput, TumFolderWithoutCalibrationNamesTheExpectedFile) {
 TEST_F(ReplayBadInput, CorruptSensorYamlNamesTheFile) {
   const fs::path root = makeEurocCopy("yaml", 3);
   const fs::path yaml = root / "mav0" / "cam0" / "sensor.yaml";
-  spit(yaml, "%YAML:1.0\nintrinsics: [1, 2\n");
+  writeFile(yaml, "%YAML:1.0\nintrinsics: [1, 2\n");
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());
   EXPECT_TRUE(contains(d.status().message(), yaml.string())) << d.status().message();

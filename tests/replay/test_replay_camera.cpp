@@ -164,7 +164,7 @@ class ReplayPaced : public test::TempDirTest {
     fs::copy_file(src / "1403715273262142976.png", dir_ / "img" / "a.png");
     fs::copy_file(src / "1403715273312143104.png", dir_ / "img" / "b.png");
     fs::copy_file(src / "1403715273362142976.png", dir_ / "img" / "c.png");
-    test::spit(dir_ / "list.txt", "# t image\n0 img/a.png\n1000.0 img/b.png\n2000000000000 img/c.png\n");
+    test::writeFile(dir_ / "list.txt", "# t image\n0 img/a.png\n1000.0 img/b.png\n2000000000000 img/c.png\n");
     CameraCalibration calib;
     calib.camera.width = 752;
     calib.camera.height = 480;

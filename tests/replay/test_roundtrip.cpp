@@ -110,7 +110,7 @@ TEST_F(ReplayRoundTrip, TumFolderWithCameraYaml) {
     rgb += io::formatNsAsSeconds(t_ns).substr(0, 17) + " " + file + "\n";  // TUM uses 6 decimals
     gt.push_back({t_ns + 1000, bodyPose(i)});
   }
-  test::spit(root / "rgb.txt", rgb);
+  test::writeFile(root / "rgb.txt", rgb);
   ASSERT_TRUE(io::writeTum((root / "groundtruth.txt").string(), gt).isOk());
   CameraCalibration calib;
   calib.camera = source_.camera;
@@ -144,13 +144,13 @@ TEST_F(ReplayRoundTrip, TumMonoFolderWithDsoCameraTxt) {
     times += std::string(id) + " " + io::formatNsAsSeconds(t_ns) + " 16.3\n";
     if (i < 2) gt.push_back({t_ns, bodyPose(i)});  // the release covers only the start and the end
   }
-  test::spit(root / "times.txt", times);
+  test::writeFile(root / "times.txt", times);
   ASSERT_TRUE(io::writeTum((root / "groundtruthSync.txt").string(), gt).isOk());
   const CameraModel& c = source_.camera;
   char camera[256];
   std::snprintf(camera, sizeof(camera), "RadTan %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n%d %d\ncrop\n640 480\n",
                 c.fx, c.fy, c.cx, c.cy, c.d[0], c.d[1], c.d[2], c.d[3], c.width, c.height);
-  test::spit(root / "camera.txt", camera);
+  test::writeFile(root / "camera.txt", camera);
 
   Result<Dataset> d = openDataset(root.string());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
@@ -176,7 +176,7 @@ TEST_F(ReplayRoundTrip, TumMonoFolderWithDsoCameraTxt) {
 
   // As released, the images are still zipped: say what to do.
   fs::rename(root / "images", root / "images_unpacked");
-  test::spit(root / "images.zip", "PK");
+  test::writeFile(root / "images.zip", "PK");
   Result<Dataset> zipped = openDataset(root.string());
   ASSERT_FALSE(zipped.isOk());
   EXPECT_NE(zipped.status().message().find("unzip"), std::string::npos) << zipped.status().message();
@@ -192,7 +192,7 @@ TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {
     list += std::to_string(source_.frames[i].t_ns) + " " + (i % 2 == 0 ? file.string() : "frames/" + file.filename().string()) + "\n";
     gt.push_back({source_.frames[i].t_ns, bodyPose(i)});
   }
-  test::spit(dir_ / "list" / "images.txt", list);
+  test::writeFile(dir_ / "list" / "images.txt", list);
   ASSERT_TRUE(io::writeTum((dir_ / "gt.txt").string(), gt).isOk());
   CameraCalibration calib;
   calib.camera = source_.camera;
@@ -222,7 +222,7 @@ TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {
   EXPECT_DOUBLE_EQ(with_sensor_yaml->rate_hz, 20.0);
 
   // A camera file that is neither reports the flyvo loader's complaint, naming the file.
-  test::spit(dir_ / "bad_cam.yaml", "%YAML:1.0\nfoo: 1\n");
+  test::writeFile(dir_ / "bad_cam.yaml", "%YAML:1.0\nfoo: 1\n");
   options.camera_yaml_path = (dir_ / "bad_cam.yaml").string();
   Result<Dataset> bad = openDataset((dir_ / "list" / "images.txt").string(), options);
   ASSERT_FALSE(bad.isOk());
@@ -237,7 +237,7 @@ TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
   std::string yaml = "%YAML:1.0\nsensor_type: visual-inertial\nT_BS:\n  cols: 4\n  rows: 4\n  data: [";
   for (int k = 0; k < 16; ++k) yaml += (k > 0 ? ", " : "") + std::to_string(M(k / 4, k % 4));
   yaml += "]\n";
-  test::spit(root / "mav0" / "vicon0" / "sensor.yaml", yaml);
+  test::writeFile(root / "mav0" / "vicon0" / "sensor.yaml", yaml);
   std::string csv = "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n";
   for (std::size_t i = 0; i < 4; ++i) {
     const SE3 T_w_s = bodyPose(i);
@@ -248,7 +248,7 @@ TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
                   T_w_s.translation().z(), q.w(), q.x(), q.y(), q.z());
     csv += line;
   }
-  test::spit(root / "mav0" / "vicon0" / "data.csv", csv);
+  test::writeFile(root / "mav0" / "vicon0" / "data.csv", csv);
 
   Result<Dataset> d = openDataset(root.string());
   ASSERT_TRUE(d.isOk()) << d.status().toString();

@@ -15,18 +15,14 @@
 #include <string>
 
 #include "binary_command.h"
+#include "files.h"
 #include "flyvo/synth/synth.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using flyvo::testsupport::readFile;
 
 struct RunResult {
   int rc = -1;

@@ -18,26 +18,18 @@
 
 #include "binary_command.h"
 #include "flyvo/synth/synth.h"
+#include "temp_dir.h"
 
 namespace flyvo::synth {
 namespace {
 
 namespace fs = std::filesystem;
+using testsupport::readFile;
+using testsupport::scratchPath;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr ScenarioKind kAll[] = {ScenarioKind::kHover, ScenarioKind::kSurvey, ScenarioKind::kOrbit,
                                  ScenarioKind::kAggressive, ScenarioKind::kRevisit};
-
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("flyvo_synth_test_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(p);
-  return p;
-}
-
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 std::vector<std::string> dataLines(const fs::path& csv) {
   std::ifstream in(csv);
@@ -180,7 +172,7 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
   SequenceConfig c = shortConfig(ScenarioKind::kSurvey, 0.2);  // 14 ticks
   c.drop_every = 5;                                            // ticks 4 and 9 dropped
   c.write_depth = true;
-  const fs::path out = scratch("euroc");
+  const fs::path out = scratchPath("euroc");
   auto stats = writeSequence(c, out.string());
   ASSERT_TRUE(stats) << stats.status().toString();
   EXPECT_EQ(stats->frames_written, 12);
@@ -245,7 +237,7 @@ TEST(SynthSequence, BytesDoNotDependOnThreadCount) {
   c.read_noise_dn = 2.0;
   c.motion_blur = true;
   c.threads = 1;
-  const fs::path a = scratch("threads1"), b = scratch("threads2");
+  const fs::path a = scratchPath("threads1"), b = scratchPath("threads2");
   ASSERT_TRUE(writeSequence(c, a.string()));
   c.threads = 2;
   ASSERT_TRUE(writeSequence(c, b.string()));
@@ -270,7 +262,7 @@ TEST(SynthSequence, ManyWorkersManyFramesMatchOneWorker) {
   c.camera.cx = 46.5;
   c.camera.cy = 29.5;
   c.camera.distortion = DistortionModel::kNone;
-  const fs::path a = scratch("workers1"), b = scratch("workers3");
+  const fs::path a = scratchPath("workers1"), b = scratchPath("workers3");
   c.threads = 1;
   auto ra = writeSequence(c, a.string());
   ASSERT_TRUE(ra) << ra.status().toString();
@@ -291,7 +283,7 @@ TEST(SynthSequence, ManyWorkersManyFramesMatchOneWorker) {
 TEST(SynthSequence, ExposureStepChangesBrightnessAtTheStep) {
   SequenceConfig c = shortConfig(ScenarioKind::kHover, 0.3);
   c.exposure_steps = {{0.1, 1.4}, {0.2, 0.7}};
-  const fs::path out = scratch("exposure");
+  const fs::path out = scratchPath("exposure");
   ASSERT_TRUE(writeSequence(c, out.string()));
   const auto frames = dataLines(out / "mav0/cam0/data.csv");
   ASSERT_EQ(frames.size(), 21u);
@@ -309,11 +301,11 @@ TEST(SynthSequence, ExposureStepChangesBrightnessAtTheStep) {
 TEST(SynthSequence, BadConfigAndUnwritableFolder) {
   SequenceConfig c = shortConfig(ScenarioKind::kHover, 0.05);
   c.rate_hz = -3.0;
-  auto r = writeSequence(c, scratch("bad").string());
+  auto r = writeSequence(c, scratchPath("bad").string());
   ASSERT_FALSE(r);
   EXPECT_NE(r.status().message().find("rate"), std::string::npos);
   c.rate_hz = 70.0;
-  const fs::path file = scratch("a_file");
+  const fs::path file = scratchPath("a_file");
   std::ofstream(file) << "x";
   r = writeSequence(c, (file / "sub").string());
   ASSERT_FALSE(r);
@@ -325,7 +317,7 @@ TEST(SynthSequence, BadConfigAndUnwritableFolder) {
 // The CLI
 
 int run(const std::string& args, std::string* output) {
-  const fs::path log = scratch("cli_log");
+  const fs::path log = scratchPath("cli_log");
   const std::string cmd = testsupport::binaryCommand(FLYVO_SYNTH_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   if (output != nullptr) *output = readFile(log);
@@ -334,7 +326,7 @@ int run(const std::string& args, std::string* output) {
 }
 
 TEST(SynthCli, TwoRunsGiveIdenticalFiles) {
-  const fs::path a = scratch("cli_a"), b = scratch("cli_b");
+  const fs::path a = scratchPath("cli_a"), b = scratchPath("cli_b");
   std::string out;
   ASSERT_EQ(run("--scenario orbit --seed 3 --duration 0.1 --noise 1.5 --depth --out " + a.string(), &out), 0) << out;
   EXPECT_NE(out.find("7 frames written"), std::string::npos) << out;
@@ -352,7 +344,7 @@ TEST(SynthCli, TwoRunsGiveIdenticalFiles) {
 
 TEST(SynthCli, BadArgumentsGiveClearErrors) {
   std::string out;
-  const std::string unused = scratch("cli_unused").string();  // never created: each run fails first
+  const std::string unused = scratchPath("cli_unused").string();  // never created: each run fails first
   EXPECT_NE(run("--scenario loop --out " + unused, &out), 0);
   EXPECT_NE(out.find("unknown scenario 'loop'"), std::string::npos) << out;
   EXPECT_NE(run("--scenario survey --duration -5 --out " + unused, &out), 0);
@@ -363,7 +355,7 @@ TEST(SynthCli, BadArgumentsGiveClearErrors) {
   EXPECT_NE(out.find("unknown argument '--frobnicate'"), std::string::npos) << out;
   EXPECT_NE(run("--scenario survey", &out), 0);
   EXPECT_NE(out.find("--out is required"), std::string::npos) << out;
-  const fs::path file = scratch("cli_file");
+  const fs::path file = scratchPath("cli_file");
   std::ofstream(file) << "x";
   EXPECT_NE(run("--scenario hover --duration 0.05 --out " + (file / "d").string(), &out), 0);
   EXPECT_NE(out.find((file / "d").string()), std::string::npos) << out;

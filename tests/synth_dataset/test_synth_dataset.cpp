@@ -14,19 +14,12 @@
 #include "binary_command.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/synth/synth.h"
+#include "temp_dir.h"
 
 namespace flyvo {
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path scratch(const std::string& name) {
-  // The process id keeps concurrent runs (other build trees on the same machine) apart.
-  const fs::path p =
-      fs::temp_directory_path() / ("flyvo_synth_dataset_" + std::to_string(getpid()) + "_" + name);
-  fs::remove_all(p);
-  return p;
-}
 
 int runSynth(const std::string& args) {
   const std::string cmd = testsupport::binaryCommand(FLYVO_SYNTH_EXE) + " " + args + " > /dev/null 2>&1";
@@ -45,7 +38,7 @@ std::map<std::string, std::string> snapshot(const fs::path& root) {
 }
 
 TEST(SynthDataset, SurveyLoadsThroughTheEurocReaderWithItsTrajectory) {
-  const fs::path out = scratch("survey");
+  const fs::path out = testsupport::scratchPath("survey");
   ASSERT_EQ(runSynth("--scenario survey --seed 1 --duration 0.5 --out " + out.string()), 0);
 
   auto dataset = hal::openDataset(out.string(), hal::DatasetOptions{});
@@ -82,7 +75,7 @@ TEST(SynthDataset, SurveyLoadsThroughTheEurocReaderWithItsTrajectory) {
 }
 
 TEST(SynthDataset, SameSeedGivesByteIdenticalFolders) {
-  const fs::path a = scratch("a"), b = scratch("b");
+  const fs::path a = testsupport::scratchPath("a"), b = testsupport::scratchPath("b");
   const std::string args = "--scenario survey --seed 1 --duration 0.2 --noise 2 --out ";
   ASSERT_EQ(runSynth(args + a.string()), 0);
   ASSERT_EQ(runSynth(args + b.string() + " --threads 1"), 0);
@@ -95,7 +88,7 @@ TEST(SynthDataset, SameSeedGivesByteIdenticalFolders) {
     EXPECT_TRUE(bytes == it->second) << name << " differs";
   }
   // A different seed is a different world.
-  const fs::path c = scratch("c");
+  const fs::path c = testsupport::scratchPath("c");
   ASSERT_EQ(runSynth("--scenario survey --seed 2 --duration 0.2 --noise 2 --out " + c.string()), 0);
   const auto sc = snapshot(c);
   const std::string first_png = "mav0/cam0/data/" + std::to_string(std::int64_t{1'600'000'000'000'000'000}) + ".png";
