@@ -10,4 +10,13 @@ if(TARGET flyvo::hal_aravis)
   target_include_directories(bench_aravis_gv PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_aravis)
   target_link_libraries(bench_aravis_gv PRIVATE flyvo::hal_aravis flyvo::hal_common flyvo::core benchmark::benchmark
                                                 flyvo::options)
+
+  # The rate flyvo-capture records from the same simulator (the real binary, end to end).
+  if(TARGET flyvo-capture)
+    add_executable(bench_capture_rate bench_capture_rate.cpp)
+    target_include_directories(bench_capture_rate PRIVATE ${PROJECT_SOURCE_DIR}/tests/hal_aravis)
+    target_link_libraries(bench_capture_rate PRIVATE flyvo::io benchmark::benchmark flyvo::options)
+    target_compile_definitions(bench_capture_rate PRIVATE FLYVO_CAPTURE_BIN="$<TARGET_FILE:flyvo-capture>")
+    add_dependencies(bench_capture_rate flyvo-capture)
+  endif()
 endif()

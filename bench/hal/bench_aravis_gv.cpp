@@ -10,10 +10,12 @@
 #include <benchmark/benchmark.h>
 #include <pthread.h>
 #include <sched.h>
+#include <signal.h>
 
 #include <string>
 
 #include "flyvo/core/perf.h"
+#include "flyvo/hal/common/clock.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"
 
@@ -45,24 +47,31 @@ class ConsumerRealtime {
 
 double ms(std::int64_t ns) { return static_cast<double>(ns) * 1e-6; }
 
-void BM_AravisGv70Hz(benchmark::State& state) {
+// Starts the simulator and streams from it into `cam`; false (the benchmark skipped, with the
+// reason) when that cannot be done here.
+bool startStreaming(benchmark::State& state, testsupport::GvSimulator* sim, AravisCamera* cam) {
   if (!g_in_namespace) {
     state.SkipWithError(("no private network namespace: " + g_namespace_error).c_str());
-    return;
+    return false;
   }
+  if (!sim->start()) {
+    state.SkipWithError("cannot start arv-fake-gv-camera-0.8 (package aravis-tools)");
+    return false;
+  }
+  StreamConfig s = testsupport::gvVga70();
+  const ConfigResult r = testsupport::gvConfigureWithRetry(*cam, s);
+  if (r.status == ConfigStatus::kInvalid || !cam->start().isOk()) {
+    state.SkipWithError(("the simulator did not stream: " + r.message + " " + cam->lastError().toString()).c_str());
+    return false;
+  }
+  return true;
+}
+
+void BM_AravisGv70Hz(benchmark::State& state) {
   const auto frames = static_cast<int>(state.range(0));
   testsupport::GvSimulator sim;
-  if (!sim.start()) {
-    state.SkipWithError("cannot start arv-fake-gv-camera-0.8 (package aravis-tools)");
-    return;
-  }
   AravisCamera cam(testsupport::gvByIp());
-  StreamConfig s = testsupport::gvVga70();
-  const ConfigResult r = testsupport::gvConfigureWithRetry(cam, s);
-  if (r.status == ConfigStatus::kInvalid || !cam.start().isOk()) {
-    state.SkipWithError(("the simulator did not stream: " + r.message + " " + cam.lastError().toString()).c_str());
-    return;
-  }
+  if (!startStreaming(state, &sim, &cam)) return;
   ConsumerRealtime consumer;
   PerfCounter inter_frame, latency;
   std::uint64_t dropped = 0;
@@ -108,6 +117,53 @@ void BM_AravisGv70Hz(benchmark::State& state) {
                  (consumer.granted() ? "yes" : "no"));
 }
 BENCHMARK(BM_AravisGv70Hz)->Arg(700)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// How long dequeue(200 ms) takes while the camera is gone (the simulator killed): the backend
+// reopens on its worker thread, so each call should come back near its timeout. Also reports
+// how long the kill took to show as kDisconnected.
+void BM_AravisGvDequeueWhileDisconnected(benchmark::State& state) {
+  testsupport::GvSimulator sim;
+  AravisCamera cam(testsupport::gvByIp());
+  if (!startStreaming(state, &sim, &cam)) return;
+  FrameView f;
+  for (int i = 0; i < 20; ++i) {
+    if (cam.dequeue(1'000'000'000, &f) != DequeueResult::kFrame) {
+      state.SkipWithError(("no frame within 1 s: " + cam.lastError().toString()).c_str());
+      return;
+    }
+    cam.requeue(f);
+  }
+  sim.stop(SIGKILL);
+  const std::int64_t killed_ns = monotonicNowNs();
+  DequeueResult d = DequeueResult::kFrame;
+  for (int calls = 0; calls < 100 && d != DequeueResult::kDisconnected; ++calls) {
+    d = cam.dequeue(200'000'000, &f);
+    if (d == DequeueResult::kFrame) cam.requeue(f);  // frames already in flight
+  }
+  if (d != DequeueResult::kDisconnected) {
+    state.SkipWithError("the kill was never reported as a disconnect");
+    return;
+  }
+  const std::int64_t detect_ns = monotonicNowNs() - killed_ns;
+  PerfCounter call;
+  for (auto _ : state) {
+    const std::int64_t t0 = monotonicNowNs();
+    d = cam.dequeue(200'000'000, &f);
+    const std::int64_t took_ns = monotonicNowNs() - t0;
+    call.record(took_ns);
+    state.SetIterationTime(static_cast<double>(took_ns) * 1e-9);
+    if (d != DequeueResult::kDisconnected) {
+      state.SkipWithError("a dequeue without the camera did not report kDisconnected");
+      return;
+    }
+  }
+  const PerfStats st = call.stats();
+  state.counters["detect_s"] = static_cast<double>(detect_ns) * 1e-9;
+  state.counters["call_p50_ms"] = ms(st.p50_ns);
+  state.counters["call_max_ms"] = ms(st.max_ns);
+  state.SetLabel("dequeue(200 ms) while the simulator is dead");
+}
+BENCHMARK(BM_AravisGvDequeueWhileDisconnected)->Iterations(10)->Unit(benchmark::kMillisecond)->UseManualTime();
 
 }  // namespace
 }  // namespace flyvo::hal

@@ -23,12 +23,14 @@
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo_process.h"
 #include "gv_simulator.h"
+#include "hang_guard.h"
 
 namespace flyvo::app {
 namespace {
 
 using testsupport::Clock;
 using testsupport::FlyvoProcess;
+using testsupport::hangGuard;
 namespace fs = std::filesystem;
 
 std::string g_namespace_error;
@@ -41,8 +43,8 @@ class FlyvoAravis : public testsupport::FlyvoTest {
     FlyvoTest::SetUp();
     ASSERT_TRUE(sim_.start()) << "cannot start " << testsupport::kGvSimulator
                               << " (package aravis-tools, see scripts/setup.sh)";
-    ASSERT_TRUE(testsupport::GvSimulator::waitForGvcpPort(std::chrono::seconds(10)))
-        << testsupport::kGvSimulator << " did not bind the GVCP port within 10 s";
+    ASSERT_TRUE(testsupport::GvSimulator::waitForGvcpPort(hangGuard(std::chrono::seconds(10))))
+        << testsupport::kGvSimulator << " did not bind the GVCP port";
   }
   testsupport::GvSimulator sim_;
 };
@@ -67,10 +69,10 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
   ASSERT_TRUE(start(flyvo, config));
   // The log is opened once the camera is configured, right before the pipeline starts; under
   // the sanitizers that start-up takes longer than the streaming below.
-  const auto up_by = Clock::now() + std::chrono::seconds(120);
+  const auto up_by = Clock::now() + hangGuard(std::chrono::seconds(120));
   while (!fs::exists(dir_ / "trajectory.tum")) {
     ASSERT_TRUE(flyvo.running()) << "flyvo ended during start-up:\n" << out() << err();
-    ASSERT_LT(Clock::now(), up_by) << "flyvo did not open its log within 120 s:\n" << out() << err();
+    ASSERT_LT(Clock::now(), up_by) << "flyvo did not open its log in time:\n" << out() << err();
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   // A few seconds of streaming; flyvo must still be running (a camera failure ends it early).
@@ -80,8 +82,8 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   flyvo.signal(SIGINT);
-  const int status = flyvo.wait(Clock::now() + std::chrono::seconds(30));
-  ASSERT_NE(status, -1) << "flyvo did not stop within 30 s of SIGINT:\n" << out() << err();
+  const int status = flyvo.wait(Clock::now() + hangGuard(std::chrono::seconds(30)));
+  ASSERT_NE(status, -1) << "flyvo did not stop after SIGINT:\n" << out() << err();
   ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0) << "\n"
                                  << out() << err();
   EXPECT_EQ(WEXITSTATUS(status), 0) << out() << err();

@@ -99,7 +99,8 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   if (!node) GTEST_SKIP() << why_not;
   testsupport::DecoderProcess decoder;
   // Exits by itself only after a huge count or 10 minutes; the test stops it when done.
-  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30, 600000));
+  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30,
+                            testsupport::hangGuard(std::chrono::milliseconds(600000))));
   const auto deadline = Clock::now() + testsupport::hangGuard(std::chrono::seconds(240));
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";

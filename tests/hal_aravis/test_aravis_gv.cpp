@@ -18,11 +18,13 @@
 #include "flyvo/hal/common/clock.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"
+#include "hang_guard.h"
 
 namespace flyvo::hal {
 namespace {
 
 using Simulator = testsupport::GvSimulator;
+using flyvo::testsupport::hangGuardNs;
 
 // Set before main(): empty when the process is in its own namespace with loopback up.
 std::string g_namespace_error;
@@ -64,7 +66,7 @@ TEST_F(HalAravisGv, FramesArriveCompleteInOrderWithTheRampAndCountedDrops) {
   int uncounted_gaps = 0, bad_shape = 0, bad_time = 0, not_ramp = 0, black = 0, flat = 0;
   for (int i = 0; i < kFrames; ++i) {
     FrameView f;
-    const DequeueResult d = cam.dequeue(2'000'000'000, &f);
+    const DequeueResult d = cam.dequeue(hangGuardNs(2'000'000'000), &f);
     ASSERT_EQ(d, DequeueResult::kFrame) << "frame " << i << ": " << cam.lastError().toString();
     if (i > 0) {
       uncounted_gaps += f.meta.sequence != prev_sequence + 1 + f.meta.dropped_before;
@@ -135,7 +137,7 @@ TEST_F(HalAravisGv, OpensByDeviceIdAndReleasesControlForTheNextClient) {
     ASSERT_TRUE(cam.start().isOk()) << cam.lastError().toString();
     for (int i = 0; i < 5; ++i) {
       FrameView f;
-      ASSERT_EQ(cam.dequeue(1'000'000'000, &f), DequeueResult::kFrame) << "round " << round << " frame " << i;
+      ASSERT_EQ(cam.dequeue(hangGuardNs(1'000'000'000), &f), DequeueResult::kFrame) << "round " << round << " frame " << i;
       cam.requeue(f);
     }
   }  // the first camera's destructor must give up control, or round 1 cannot take it
@@ -158,7 +160,7 @@ TEST_F(HalAravisGv, SoftwareTriggerDeliversOneFramePerTrigger) {
     for (int attempt = 0; attempt < 3 && d != DequeueResult::kFrame; ++attempt) {
       const std::uint64_t lost_before = cam.stats().incomplete + cam.stats().stream_failures;
       ASSERT_TRUE(cam.softwareTrigger().isOk());
-      d = cam.dequeue(3'000'000'000, &f);
+      d = cam.dequeue(hangGuardNs(3'000'000'000), &f);
       const std::uint64_t lost = cam.stats().incomplete + cam.stats().stream_failures - lost_before;
       if (d != DequeueResult::kFrame) {
         ASSERT_GT(lost, 0u) << "trigger " << i << " gave no frame and none was lost: " << cam.lastError().toString();
@@ -187,7 +189,7 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   ASSERT_TRUE(cam.start().isOk());
   for (int i = 0; i < 20; ++i) {
     FrameView f;
-    ASSERT_EQ(cam.dequeue(1'000'000'000, &f), DequeueResult::kFrame);
+    ASSERT_EQ(cam.dequeue(hangGuardNs(1'000'000'000), &f), DequeueResult::kFrame);
     cam.requeue(f);
   }
   sim_.stop(SIGKILL);
@@ -208,17 +210,10 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   EXPECT_NE(err.message().find(kAddress), std::string::npos) << err.message();
   std::printf("[gv-sim] kill detected after %.2f s: %s\n", detect_s, err.toString().c_str());
 
-  // While it is gone, calls keep returning within their timeout (reopen attempts run on the
-  // backend's worker thread).
+  // While it is gone, calls keep returning (reopen attempts run on the backend's worker
+  // thread); how long each takes is measured by bench/hal/bench_aravis_gv.cpp.
   FrameView f;
-  std::int64_t slowest_ns = 0;
-  for (int i = 0; i < 10; ++i) {
-    const std::int64_t t0 = monotonicNowNs();
-    EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
-    slowest_ns = std::max(slowest_ns, monotonicNowNs() - t0);
-  }
-  std::printf("[gv-sim] slowest dequeue(200 ms) while disconnected: %.1f ms\n", static_cast<double>(slowest_ns) * 1e-6);
-  EXPECT_LT(slowest_ns, 1'000'000'000) << "dequeue() blocked far beyond its timeout while reconnecting";
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
 
   const std::int64_t restarted_ns = monotonicNowNs();
   ASSERT_TRUE(sim_.start());
@@ -233,7 +228,7 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   EXPECT_EQ(cam.stats().reconnects, 1u);
   std::uint32_t dropped = 0;
   for (int i = 0; i < 30; ++i) {
-    ASSERT_EQ(cam.dequeue(1'000'000'000, &f), DequeueResult::kFrame) << cam.lastError().toString();
+    ASSERT_EQ(cam.dequeue(hangGuardNs(1'000'000'000), &f), DequeueResult::kFrame) << cam.lastError().toString();
     dropped += f.meta.dropped_before;
     cam.requeue(f);
   }

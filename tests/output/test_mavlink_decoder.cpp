@@ -159,7 +159,7 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
 
   DecoderProcess decoder;
   const int expect = static_cast<int>(datagrams.size());
-  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), expect, 20000))
+  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), expect, testsupport::hangGuard(std::chrono::seconds(20))))
       << "could not start " << *node;
   const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
 

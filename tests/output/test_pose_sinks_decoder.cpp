@@ -72,7 +72,8 @@ TEST(PoseSinksDecoder, MavlinkStreamMatchesTumLog) {
   }
 
   testsupport::DecoderProcess decoder;
-  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), static_cast<int>(expect), 20000));
+  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), static_cast<int>(expect),
+                            testsupport::hangGuard(std::chrono::seconds(20))));
   const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";

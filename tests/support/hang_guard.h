@@ -6,6 +6,7 @@
 // longer, so every such limit goes through hangGuard().
 
 #include <chrono>
+#include <cstdint>
 
 namespace flyvo::testsupport {
 
@@ -19,5 +20,8 @@ template <class Rep, class Period>
 constexpr std::chrono::duration<Rep, Period> hangGuard(std::chrono::duration<Rep, Period> limit) {
   return limit * kHangGuardScale;
 }
+
+// hangGuard for the nanosecond timeouts of the camera API.
+constexpr std::int64_t hangGuardNs(std::int64_t limit_ns) { return limit_ns * kHangGuardScale; }
 
 }  // namespace flyvo::testsupport

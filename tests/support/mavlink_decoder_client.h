@@ -148,14 +148,15 @@ class DecoderProcess {
     if (fd_ >= 0) ::close(fd_);
   }
 
-  bool start(const std::string& node, const std::string& script, int expect, int timeout_ms) {
+  // The decoder gives up after `timeout` (pass it through hangGuard()).
+  bool start(const std::string& node, const std::string& script, int expect, std::chrono::milliseconds timeout) {
     int pipefd[2];
     if (::pipe2(pipefd, O_CLOEXEC) != 0) return false;
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_adddup2(&actions, pipefd[1], STDOUT_FILENO);
     const std::string expect_s = std::to_string(expect);
-    const std::string timeout_s = std::to_string(timeout_ms);
+    const std::string timeout_s = std::to_string(timeout.count());
     std::vector<char*> argv = {const_cast<char*>(node.c_str()), const_cast<char*>(script.c_str()),
                                const_cast<char*>("--expect"), const_cast<char*>(expect_s.c_str()),
                                const_cast<char*>("--timeout-ms"),
