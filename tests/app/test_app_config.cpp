@@ -130,6 +130,7 @@ TEST_F(AppConfigTest, UnsetVariableAndBadYamlAreNamed) {
 }
 
 TEST_F(AppConfigTest, FullValidConfigSetsEveryField) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   fs::create_directories(dir_ / "out");
   write("cam.yaml", "placeholder: the config only checks that the file exists\n");
   const std::string path = write("full.yaml", R"(
@@ -263,6 +264,7 @@ outputs:
 }
 
 TEST(AppConfigExamples, ShippedConfigsAreValid) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");  // the replay example's dataset must exist
   const fs::path dir = fs::path(FLYVO_APP_CONFIG_DIR);
   int n = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {

@@ -59,6 +59,7 @@ void expectEurocCam0(const CameraCalibration& c) {
 }
 
 TEST(CalibEuroc, LoadsCam0) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path path = dataDir() / kEuroc;
   Result<CameraCalibration> c = loadEurocSensorYaml(path.string());
   ASSERT_TRUE(c.isOk()) << c.status().toString();
@@ -66,6 +67,7 @@ TEST(CalibEuroc, LoadsCam0) {
 }
 
 TEST(CalibEuroc, LoopClosureCopyIsTheSameCalibration) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path path =
       dataDir() / "euroc_v1_01_easy_micro" / "loop_closure_pairs" / "sensorLeft.yaml";
   Result<CameraCalibration> c = loadEurocSensorYaml(path.string());
@@ -74,6 +76,7 @@ TEST(CalibEuroc, LoopClosureCopyIsTheSameCalibration) {
 }
 
 TEST(CalibEuroc, MatchesTheRecordedImageSize) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<CameraCalibration> c = loadEurocSensorYaml((dataDir() / kEuroc).string());
   ASSERT_TRUE(c.isOk()) << c.status().toString();
   const fs::path img =
@@ -110,19 +113,23 @@ TEST_F(CalibEurocBad, MissingFile) {
 }
 
 TEST_F(CalibEurocBad, MissingIntrinsics) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "intrinsics:", "intrinsics_typo:"), Errc::kNotFound,
                 "'intrinsics'");
 }
 
 TEST_F(CalibEurocBad, MissingTransform) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "T_BS:", "T_XX:"), Errc::kNotFound, "'T_BS'");
 }
 
 TEST_F(CalibEurocBad, MissingRate) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "rate_hz: 20", "fps: 20"), Errc::kNotFound, "'rate_hz'");
 }
 
 TEST_F(CalibEurocBad, NonPositiveFocalLength) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "[458.654, 457.296", "[458.654, -457.296"), Errc::kInvalid,
                 "intrinsics", "fy");
   expectFailure(replaced(original(), "[458.654, 457.296", "[0.0, 457.296"), Errc::kInvalid,
@@ -130,16 +137,19 @@ TEST_F(CalibEurocBad, NonPositiveFocalLength) {
 }
 
 TEST_F(CalibEurocBad, UnknownDistortionModel) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "radial-tangential", "double-sphere"), Errc::kUnsupported,
                 "'distortion_model'", "'double-sphere'");
 }
 
 TEST_F(CalibEurocBad, UnsupportedCameraModel) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "camera_model: pinhole", "camera_model: omni"),
                 Errc::kUnsupported, "'camera_model'", "omni");
 }
 
 TEST_F(CalibEurocBad, WrongNumberOfCoefficients) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), ", 1.76187114e-05]", "]"), Errc::kInvalid,
                 "'distortion_coefficients'", "has 3 numbers");
   expectFailure(replaced(original(), ", 1.76187114e-05]", ", 1.76187114e-05, 0.01]"),
@@ -147,22 +157,26 @@ TEST_F(CalibEurocBad, WrongNumberOfCoefficients) {
 }
 
 TEST_F(CalibEurocBad, WrongNumberOfIntrinsics) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), ", 248.375]", "]"), Errc::kInvalid, "'intrinsics'",
                 "has 3 numbers");
 }
 
 TEST_F(CalibEurocBad, NonNumericCoefficient) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "0.07395907", "abc"), Errc::kCorrupt,
                 "'distortion_coefficients'", "element 1");
 }
 
 TEST_F(CalibEurocBad, TransformNotRigid) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "0.999557249008", "0.5"), Errc::kInvalid, "'T_BS'",
                 "orthonormal");
   expectFailure(replaced(original(), "rows: 4", "rows: 3"), Errc::kInvalid, "'T_BS'", "3x4");
 }
 
 TEST_F(CalibEurocBad, PrincipalPointOutsideResolution) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "resolution: [752, 480]", "resolution: [320, 240]"),
                 Errc::kInvalid, "resolution", "cx");
 }
@@ -178,6 +192,7 @@ TEST_F(CalibEurocBad, NotYamlNamesTheLine) {
 class CalibEurocVariants : public CalibFiles {};
 
 TEST_F(CalibEurocVariants, LoadsWithoutTheYamlDirective) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   // cv::FileStorage alone would take such a file (Kalibr writes no %YAML line) for XML.
   std::string text = testsupport::readFile(dataDir() / kEuroc);
   ASSERT_EQ(text.compare(0, 10, "%YAML:1.0\n"), 0);
@@ -192,6 +207,7 @@ TEST_F(CalibEurocVariants, LoadsWithoutTheYamlDirective) {
 const fs::path kKitti = fs::path("kitti_odometry_07_first160") / "calib.txt";
 
 TEST(CalibKitti, LoadsP0) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<CameraModel> cam = loadKittiCalib((dataDir() / kKitti).string(), "P0", 1226, 370);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
   EXPECT_EQ(cam->width, 1226);
@@ -204,6 +220,7 @@ TEST(CalibKitti, LoadsP0) {
 }
 
 TEST(CalibKitti, MatchesTheRecordedImageSize) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<CameraModel> cam = loadKittiCalib((dataDir() / kKitti).string(), "P0", 1226, 370);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
   const fs::path img = dataDir() / "kitti_odometry_07_first160" / "image_0" / "000000.png";
@@ -213,6 +230,7 @@ TEST(CalibKitti, MatchesTheRecordedImageSize) {
 }
 
 TEST(CalibKitti, ChoosesTheLineByName) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   // P2 (left colour camera) has the same intrinsics in this file; CalibKittiBad's
   // DistinguishesLinesByName proves the line choice. Here: another name loads, a missing one
   // is reported with the names that do exist.
@@ -292,6 +310,7 @@ TEST_F(CalibKittiBad, NotARectifiedProjection) {
 const fs::path kUzh = "uzh_vamr_ex1_checkerboard_first400";
 
 TEST(CalibUzh, LoadsAndConvertsToNormalisedRadTan) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   Result<CameraModel> cam = loadUzhCalib((dataDir() / kUzh / "K.txt").string(),
                                          (dataDir() / kUzh / "D.txt").string(), 752, 480);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
@@ -308,6 +327,7 @@ TEST(CalibUzh, LoadsAndConvertsToNormalisedRadTan) {
 }
 
 TEST(CalibUzh, AgreesWithThePixelRadialModel) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   // The course applies p_d = (1 + k1 r^2 + k2 r^4)(p - p0) + p0 with r in pixels. Over the
   // image, the converted model must land within the 0.03 px SOURCE.md quotes (0.05 allowed).
   Result<CameraModel> cam = loadUzhCalib((dataDir() / kUzh / "K.txt").string(),
@@ -336,6 +356,7 @@ TEST(CalibUzh, AgreesWithThePixelRadialModel) {
 class CalibUzhBad : public CalibFiles {};
 
 TEST_F(CalibUzhBad, MissingFile) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const std::string k = (dataDir() / kUzh / "K.txt").string();
   const std::string d = (dir_ / "D.txt").string();
   Result<CameraModel> cam = loadUzhCalib(k, d, 752, 480);
@@ -345,6 +366,7 @@ TEST_F(CalibUzhBad, MissingFile) {
 }
 
 TEST_F(CalibUzhBad, WrongNumberOfCoefficients) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const std::string k = (dataDir() / kUzh / "K.txt").string();
   const std::string d = write("D.txt", "-1.6774e-06 2.5847e-12 1e-18\n");
   Result<CameraModel> cam = loadUzhCalib(k, d, 752, 480);
@@ -355,6 +377,7 @@ TEST_F(CalibUzhBad, WrongNumberOfCoefficients) {
 }
 
 TEST_F(CalibUzhBad, NonPositiveFocalLengthAndSkew) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const std::string d = (dataDir() / kUzh / "D.txt").string();
   const std::string k = write("K.txt", "420.5 0 355.2\n0 -420.6 250.3\n0 0 1\n");
   Result<CameraModel> cam = loadUzhCalib(k, d, 752, 480);
@@ -371,6 +394,7 @@ TEST_F(CalibUzhBad, NonPositiveFocalLengthAndSkew) {
 }
 
 TEST_F(CalibUzhBad, NotANumberNamesTheLine) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const std::string d = (dataDir() / kUzh / "D.txt").string();
   const std::string k = write("K.txt", "420.5 0 355.2\n0 420.6 250.3\n0 0 one\n");
   Result<CameraModel> cam = loadUzhCalib(k, d, 752, 480);
@@ -400,6 +424,7 @@ void expectSameCalibration(const CameraCalibration& a, const CameraCalibration& 
 }
 
 TEST_F(CalibCameraYaml, RoundTripsEuroc) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<CameraCalibration> euroc = loadEurocSensorYaml((dataDir() / kEuroc).string());
   ASSERT_TRUE(euroc.isOk()) << euroc.status().toString();
   const std::string path = (dir_ / "cam.yaml").string();
@@ -596,6 +621,8 @@ TEST(CalibCheckImageSize, NamesTheImageAndBothSizes) {
 }
 
 TEST(CalibCheckImageSize, CatchesKittiCalibrationOnEurocImages) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<CameraModel> kitti = loadKittiCalib((dataDir() / kKitti).string(), "P0", 1226, 370);
   ASSERT_TRUE(kitti.isOk()) << kitti.status().toString();
   const fs::path img =

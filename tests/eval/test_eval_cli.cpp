@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "binary_command.h"
+#include "data.h"
 #include "eval_test_util.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/eval/eval.h"
@@ -90,6 +91,7 @@ double jsonNumber(const std::string& json, const std::string& key) {
 }
 
 TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const double sigma = 0.25;
   const std::string est = writeKittiEstimate(sigma);
   ASSERT_FALSE(est.empty());
@@ -151,6 +153,7 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
 }
 
 TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   // The estimate is the camera trajectory T_w_b * T_BS; only with --body-to-cam does the
   // ground truth describe the same frame, so only then is the error zero.
   const std::string root = dataPath("euroc_v1_01_easy_micro");
@@ -183,6 +186,7 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
 }
 
 TEST_F(EvalCli, AlignFirstNIsReported) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string est = writeKittiEstimate(0.1);
   ASSERT_FALSE(est.empty());
   const fs::path out = dir_ / "out";
@@ -195,6 +199,7 @@ TEST_F(EvalCli, AlignFirstNIsReported) {
 }
 
 TEST_F(EvalCli, MissingFileNamesIt) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string missing = (dir_ / "no_such_estimate.tum").string();
   const RunResult r = run({"--estimate", missing, "--groundtruth", kittiGroundTruth(), "--out",
                            (dir_ / "out").string()});
@@ -204,6 +209,7 @@ TEST_F(EvalCli, MissingFileNamesIt) {
 }
 
 TEST_F(EvalCli, NoTimeOverlapGivesBothRanges) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string est = writeKittiEstimate(0.1, 1000'000'000'000LL);  // 1000 s later
   ASSERT_FALSE(est.empty());
   const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out",
@@ -215,6 +221,7 @@ TEST_F(EvalCli, NoTimeOverlapGivesBothRanges) {
 }
 
 TEST_F(EvalCli, TooFewMatches) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string est = writeKittiEstimate(0.1, 0, 6);
   ASSERT_FALSE(est.empty());
   const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out",

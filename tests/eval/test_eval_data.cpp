@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "data.h"
 #include "eval_test_util.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/io/text_parse.h"
@@ -54,6 +55,7 @@ Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bo
 }
 
 TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string root = dataPath("kitti_odometry_07_first160");
   io::TrajectoryReadOptions read;
   read.format = io::TrajectoryFormat::kKitti;
@@ -91,6 +93,7 @@ TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
 }
 
 TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   Result<Trajectory> gt = io::readEurocCsv(path);
   ASSERT_TRUE(gt.isOk()) << gt.status().toString();
@@ -119,6 +122,7 @@ TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
 }
 
 TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   // SOURCE.md: 18 of the 95 camera stamps differ from the ground-truth stamps by up to 256 ns.
   const std::string root = dataPath("euroc_v1_01_easy_micro");
   Result<io::TextFile> csv = io::readTextFile(root + "/mav0/cam0/data.csv");
@@ -155,6 +159,7 @@ TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {
 }
 
 TEST(EvalData, EurocTumCopyMatchesCsv) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   // The TUM copy has stamps rounded to 10 us and positions to 1 um: with a tolerance of 10 us
   // every pose matches and, unaligned, the two agree to rounding.
   const std::string root = dataPath("euroc_v1_01_easy_micro/groundtruth");

@@ -398,8 +398,8 @@ std::vector<std::string> readEurocImages(const fs::path& cam_dir) {
 // The MAV stands still on the ground for all 95 frames: the initialiser must never pass, with
 // the default configuration nor with the disparity gate opened so the geometry has to refuse.
 TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path dir = dataDir() / "euroc_v1_01_easy_micro";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
   const CameraModel cam = testsupport::eurocCam0();
   const std::vector<std::string> files = readEurocImages(dir / "mav0" / "cam0");
   ASSERT_EQ(files.size(), 95u);
@@ -429,8 +429,8 @@ TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
 
 // A handheld camera over a checkerboard on a table: a plane. Raw distorted images.
 TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const fs::path dir = dataDir() / "uzh_vamr_ex1_checkerboard_first400";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
   CameraModel cam;
   cam.width = 752;
   cam.height = 480;
@@ -484,8 +484,8 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
 
 // A car on a street (rectified, pinhole): general 3-D structure, forward motion.
 TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const fs::path dir = dataDir() / "kitti_odometry_07_first160";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
   CameraModel cam;
   cam.width = 1226;
   cam.height = 370;

@@ -75,6 +75,7 @@ TEST_F(IoTrajectory, TumRoundTripKeepsNanosecondsAndPoses) {
 }
 
 TEST_F(IoTrajectory, EurocCsvOpenVinsLayoutFromSharedData) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const std::string path = dataPath("euroc_v1_01_easy_micro/groundtruth/V1_01_easy.csv");
   Result<Trajectory> gt = readTrajectoryAuto(path);
   ASSERT_TRUE(gt.isOk()) << gt.status().toString();
@@ -118,6 +119,7 @@ TEST_F(IoTrajectory, EurocCsvAslLayoutAndBodyToCamera) {
 }
 
 TEST_F(IoTrajectory, KittiPosesFromSharedData) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string root = dataPath("kitti_odometry_07_first160");
   Result<Trajectory> traj = readTrajectoryAuto(root + "/poses/07.txt");  // finds ../times.txt
   ASSERT_TRUE(traj.isOk()) << traj.status().toString();
@@ -132,6 +134,7 @@ TEST_F(IoTrajectory, KittiPosesFromSharedData) {
 }
 
 TEST_F(IoTrajectory, UzhVamrPosesAreInvertedToCameraToWorld) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const std::string path = dataPath("uzh_vamr_ex1_checkerboard_first400/poses.txt");
   TrajectoryReadOptions options;
   options.vamr_rate_hz = 20.0;
@@ -164,6 +167,8 @@ TEST_F(IoTrajectory, MissingFileNamesThePath) {
 }
 
 TEST_F(IoTrajectory, EmptyFileIsAnErrorThatSaysSo) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   for (const char* text : {"", "# timestamp tx ty tz qx qy qz qw\n\n"}) {
     const std::string path = write("empty.txt", text);
     for (TrajectoryFormat f : {TrajectoryFormat::kAuto, TrajectoryFormat::kTum, TrajectoryFormat::kEuroc,

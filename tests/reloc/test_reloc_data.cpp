@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "data.h"
 #include "flyvo/reloc/keyframe_database.h"
 #include "flyvo/synth/synth.h"
 #include "reloc_data_util.h"
@@ -61,6 +62,7 @@ TEST(RelocData, ShippedVocabularyLoads) {
 // (t = 1403715386.76 s, 98 s later) first among the sequence's other frames: the 95 frames of
 // the excerpt and the other loop images.
 TEST(RelocData, EurocLoopPair1RetrievesItsMatch) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ASSERT_FALSE(shippedVocabulary().empty());
   const fs::path root = fs::path(testing::dataDir()) / "euroc_v1_01_easy_micro";
   const fs::path loop = root / "loop_closure_pairs";

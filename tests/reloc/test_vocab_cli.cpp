@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "binary_command.h"
+#include "data.h"
 #include "reloc_data_util.h"
 
 namespace {
@@ -33,6 +34,7 @@ CliRun run(const std::string& args) {
 }
 
 TEST(VocabCli, TrainThenInfo) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const fs::path images = fs::path(flyvo::reloc::testing::dataDir()) / "kitti_odometry_07_first160" / "image_0";
   ASSERT_TRUE(fs::is_directory(images)) << images << ": set FLYVO_DATA_DIR";
   const std::string out = ::testing::TempDir() + "flyvo_vocab_cli_" + std::to_string(::getpid()) + ".bin";
@@ -48,6 +50,7 @@ TEST(VocabCli, TrainThenInfo) {
 }
 
 TEST(VocabCli, RejectsBadInput) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const fs::path png = fs::path(flyvo::reloc::testing::dataDir()) / "kitti_odometry_07_first160" / "image_0" / "000000.png";
   CliRun r = run("info " + png.string());
   EXPECT_EQ(r.code, 2);

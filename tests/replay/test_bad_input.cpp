@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "data.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
@@ -72,6 +73,7 @@ void expectFrameTwoSkipped(const fs::path& root, const fs::path& bad_png, Errc e
 }
 
 TEST_F(ReplayBadInput, MissingPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("missing", 5, &pngs);
   fs::remove(pngs[2]);
@@ -84,6 +86,7 @@ TEST_F(ReplayBadInput, MissingPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
 }
 
 TEST_F(ReplayBadInput, CorruptPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("corrupt", 5, &pngs);
   const std::string bytes = readFile(pngs[2]);
@@ -92,6 +95,7 @@ TEST_F(ReplayBadInput, CorruptPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
 }
 
 TEST_F(ReplayBadInput, GarbagePngMidSequenceIsReportedSkippedAndReplayGoesOn) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("garbage", 5, &pngs);
   writeFile(pngs[2], std::string(5000, '\x5a'));
@@ -99,6 +103,8 @@ TEST_F(ReplayBadInput, GarbagePngMidSequenceIsReportedSkippedAndReplayGoesOn) {
 }
 
 TEST_F(ReplayBadInput, WrongSizeImageMidSequenceIsReportedSkippedAndReplayGoesOn) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("small", 5, &pngs);
   // A valid 8-bit PNG of another size (taken from the KITTI excerpt).
@@ -107,6 +113,7 @@ TEST_F(ReplayBadInput, WrongSizeImageMidSequenceIsReportedSkippedAndReplayGoesOn
 }
 
 TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("order", 5);
   const fs::path csv = root / "mav0" / "cam0" / "data.csv";
   std::string text = readFile(csv);
@@ -127,6 +134,7 @@ TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
 }
 
 TEST_F(ReplayBadInput, NonMonotonicGroundTruthNamesTheLine) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("gt_order", 3);
   const fs::path gt = dir_ / "gt.csv";
   writeFile(gt, "#t,x,y,z,qw,qx,qy,qz\n1403715273262142976,0,0,0,1,0,0,0\n1403715273162142976,0,0,0,1,0,0,0\n");
@@ -138,6 +146,7 @@ TEST_F(ReplayBadInput, NonMonotonicGroundTruthNamesTheLine) {
 }
 
 TEST_F(ReplayBadInput, CalibrationSizeMismatchNamesCalibrationAndImage) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   std::vector<fs::path> pngs;
   const fs::path root = makeEurocCopy("size", 3, &pngs);
   const fs::path yaml = root / "mav0" / "cam0" / "sensor.yaml";
@@ -155,6 +164,7 @@ TEST_F(ReplayBadInput, CalibrationSizeMismatchNamesCalibrationAndImage) {
 }
 
 TEST_F(ReplayBadInput, EmptyGroundTruthFileSaysSo) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("gt_empty", 3);
   const fs::path gt = dir_ / "empty_gt.csv";
   writeFile(gt, "");
@@ -174,6 +184,7 @@ TEST_F(ReplayBadInput, EmptyGroundTruthFileSaysSo) {
 }
 
 TEST_F(ReplayBadInput, EmptyFrameListSaysSo) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("no_frames", 0);
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());
@@ -182,6 +193,7 @@ TEST_F(ReplayBadInput, EmptyFrameListSaysSo) {
 }
 
 TEST_F(ReplayBadInput, MalformedFrameListLineIsNamed) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("bad_line", 3);
   const fs::path csv = root / "mav0" / "cam0" / "data.csv";
   writeFile(csv, readFile(csv) + "notanumber,x.png\n");
@@ -200,6 +212,7 @@ TEST_F(ReplayBadInput, TumFolderWithoutCalibrationNamesTheExpectedFile) {
 }
 
 TEST_F(ReplayBadInput, CorruptSensorYamlNamesTheFile) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path root = makeEurocCopy("yaml", 3);
   const fs::path yaml = root / "mav0" / "cam0" / "sensor.yaml";
   writeFile(yaml, "%YAML:1.0\nintrinsics: [1, 2\n");

@@ -5,6 +5,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "data.h"
 #include "euroc_camera.h"
 #include "expect_camera.h"
 #include "flyvo/hal/dataset.h"
@@ -26,6 +27,7 @@ bool anyWarningContains(const Dataset& d, const std::string& text) {
 }
 
 TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<Dataset> d = openDataset(eurocDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   EXPECT_EQ(d->format, DatasetFormat::kEuroc);
@@ -59,6 +61,7 @@ TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
 }
 
 TEST(ReplayEurocDataset, ExplicitGroundTruthAndPartialCoverageWarning) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   DatasetOptions options;
   options.groundtruth_path = eurocDir() + "/groundtruth/V1_01_easy_original.txt";  // TUM, body, starts 1.04 s late
   Result<Dataset> d = openDataset(eurocDir() + "/mav0/", options);
@@ -68,6 +71,7 @@ TEST(ReplayEurocDataset, ExplicitGroundTruthAndPartialCoverageWarning) {
 }
 
 TEST(ReplayEurocDataset, LoadFrameMatchesTheImageFile) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<Dataset> d = openDataset(eurocDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   Image8 image;
@@ -87,6 +91,7 @@ TEST(ReplayEurocDataset, LoadFrameMatchesTheImageFile) {
 }
 
 TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<Dataset> d = openDataset(kittiDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   EXPECT_EQ(d->format, DatasetFormat::kKitti);
@@ -116,6 +121,7 @@ TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
 }
 
 TEST(ReplayUzhVamrDataset, LoadsColourJpegsAsGreyWithInvertedPoses) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   DatasetOptions options;  // default 30 Hz
   Result<Dataset> d = openDataset(uzhDir(), options);
   ASSERT_TRUE(d.isOk()) << d.status().toString();

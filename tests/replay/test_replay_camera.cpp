@@ -5,6 +5,7 @@
 
 #include <cstring>
 
+#include "data.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/hal/replay_camera.h"
@@ -22,6 +23,7 @@ Dataset openOrDie(const std::string& path, const DatasetOptions& options = {}) {
 }
 
 TEST(ReplayCameraTest, ConfigureAdjustsToTheDataset) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   ReplayCamera camera(openOrDie(test::kittiDir()));
   StreamConfig config;  // 752x480 at 70 Hz, 4 buffers
   config.buffer_count = 1;
@@ -42,6 +44,7 @@ TEST(ReplayCameraTest, ConfigureAdjustsToTheDataset) {
 }
 
 TEST(ReplayCameraTest, ConfigureRefusesWhatItCannotReplay) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayCamera empty{Dataset{}};
   StreamConfig config;
   const ConfigResult r = empty.configure(config);
@@ -61,6 +64,7 @@ TEST(ReplayCameraTest, ConfigureRefusesWhatItCannotReplay) {
 }
 
 TEST(ReplayCameraTest, FreeRunningReplayDeliversEveryFrameInOrderThenEndOfStream) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Dataset dataset = openOrDie(test::eurocDir());
   const std::vector<DatasetFrame> frames = dataset.frames;
   Image8 expected;
@@ -98,6 +102,7 @@ TEST(ReplayCameraTest, FreeRunningReplayDeliversEveryFrameInOrderThenEndOfStream
 }
 
 TEST(ReplayCameraTest, BuffersAreFixedAndRecycled) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayOptions options;
   options.first_frame = 10;
   options.max_frames = 20;
@@ -137,6 +142,7 @@ TEST(ReplayCameraTest, BuffersAreFixedAndRecycled) {
 }
 
 TEST(ReplayCameraTest, RefusesToReconfigureOrRestartWhileAFrameIsBorrowed) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayCamera camera(openOrDie(test::eurocDir()));
   StreamConfig config;
   ASSERT_NE(camera.configure(config).status, ConfigStatus::kInvalid);
@@ -177,6 +183,7 @@ class ReplayPaced : public test::TempDirTest {
 };
 
 TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Dataset dataset = openOrDie(makeList().string());
   ASSERT_EQ(dataset.format, DatasetFormat::kImageList);
   ASSERT_EQ(dataset.frames.size(), 3u);
@@ -198,6 +205,7 @@ TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
 }
 
 TEST_F(ReplayPaced, FastPacingDeliversEveryFrameInOrder) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayOptions options;
   options.paced = true;
   options.speed = 1e9;  // 1000 s of recording per microsecond

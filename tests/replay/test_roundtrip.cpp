@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "data.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/hal/dataset.h"
 #include "flyvo/io/euroc_writer.h"
@@ -21,6 +22,7 @@ namespace fs = std::filesystem;
 class ReplayRoundTrip : public test::TempDirTest {
  protected:
   void SetUp() override {
+    FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
     TempDirTest::SetUp();
     Result<Dataset> d = openDataset(test::eurocDir());
     ASSERT_TRUE(d.isOk()) << d.status().toString();

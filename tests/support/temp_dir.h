@@ -43,7 +43,7 @@ class TempDirTest : public ::testing::Test {
  protected:
   void SetUp() override { dir_ = scratchDir(); }
   void TearDown() override {
-    if (!HasFailure()) std::filesystem::remove_all(dir_);
+    if (!dir_.empty() && !HasFailure()) std::filesystem::remove_all(dir_);
   }
   // Writes dir_ / name; returns its path.
   std::string write(const std::string& name, const std::string& text) { return writeFile(dir_ / name, text); }

@@ -101,6 +101,7 @@ TEST(SimdKernels, HalfSampleMatchesScalarExactlyOnRandomImages) {
 }
 
 TEST(SimdKernels, HalfSampleMatchesScalarExactlyOnRealImage) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const TestImage img = realImage();
   ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
   expectHalfSampleAgrees(img, "kitti 000000");
@@ -146,6 +147,7 @@ void expectFastPretestAgrees(const TestImage& img, const std::string& what) {
 }
 
 TEST(SimdKernels, FastPretestMatchesScalarExactly) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const int sizes[][2] = {{752, 40}, {47, 30}, {22, 9}, {7, 7}};
   std::uint32_t seed = 21;
   for (const auto& s : sizes) {
@@ -159,6 +161,7 @@ TEST(SimdKernels, FastPretestMatchesScalarExactly) {
 // The pretest may only drop pixels that are not corners: on a real frame, every FAST-9
 // corner passes it, and it drops most other pixels (else it would save nothing).
 TEST(SimdKernels, FastPretestKeepsEveryCornerAndDropsMostPixels) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const TestImage img = realImage();
   ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
   const ImageView8 view{img.pixels.data(), img.width, img.height, img.stride};
@@ -236,6 +239,7 @@ TestImage boundaryImage(int width, int height, std::uint32_t seed) {
 }
 
 TEST(SimdKernels, Fast9SegmentTestMatchesTheDefinitionOnEveryPixel) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   // Uniform noise: corners are rare but exist at low thresholds; a negative threshold takes
   // the scalar fallback, 255 and above admit nothing.
   long corners = 0;
@@ -276,6 +280,7 @@ void expectGradientSumsAgree(const TestImage& img, std::uint32_t seed, int n_pos
 }
 
 TEST(SimdKernels, GradientSumsMatchScalarExactly) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectGradientSumsAgree(randomImage(100, 60, 9), 5, 500, "random");
   const TestImage img = realImage();
   ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -288,6 +293,7 @@ TEST(SimdKernels, GradientSumsMatchScalarExactly) {
 }
 
 TEST(SimdKernels, PatchSumsMatchScalarExactly) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectPatchSumsAgree(randomImage(100, 60, 7), 11, 500, "random");
   const TestImage real = realImage();
   ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -328,6 +334,7 @@ void expectSamplingAgrees(const TestImage& img, std::uint32_t seed, const std::s
 }
 
 TEST(SimdKernels, BilinearSamplingMatchesScalar) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectSamplingAgrees(randomImage(90, 70, 21), 22, "random");
   const TestImage real = realImage();
   ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -376,6 +383,7 @@ void expectMomentsAgree(const TestImage& img, std::uint32_t seed, const std::str
 }
 
 TEST(SimdKernels, AlignMomentsMatchScalar) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectMomentsAgree(randomImage(80, 64, 31), 32, "random");
   const TestImage real = realImage();
   ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -467,6 +475,7 @@ void expectBlockSumsAgree(const TestImage& img, std::uint32_t seed, const std::s
 }
 
 TEST(SimdKernels, BlockSumsMatchScalarAndGiveTheMomentsAtAnyFraction) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectBlockSumsAgree(randomImage(40, 30, 51), 52, "random");
   const TestImage img = realImage();
   ASSERT_FALSE(img.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -483,6 +492,7 @@ TEST(SimdKernels, BlockSumsMatchScalarAndGiveTheMomentsAtAnyFraction) {
 }
 
 TEST(SimdKernels, AlignMoments1DMatchScalar) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectMoments1DAgree(randomImage(80, 64, 41), 42, "random");
   const TestImage real = realImage();
   ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -579,6 +589,7 @@ void expectWarpAgrees(const TestImage& img, std::uint32_t seed, const std::strin
 }
 
 TEST(SimdKernels, AffineWarpMatchesScalar) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectWarpAgrees(randomImage(120, 90, 41), 42, "random");
   const TestImage real = realImage();
   ASSERT_FALSE(real.pixels.empty()) << "KITTI frame missing: set FLYVO_DATA_DIR";
@@ -634,6 +645,7 @@ void expectRemapAgrees(const TestImage& img, std::uint32_t seed, const std::stri
 }
 
 TEST(SimdKernels, RemapBilinearMatchesScalarExactly) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   expectRemapAgrees(randomImage(200, 100, 61), 62, "random");
   TestImage white = randomImage(64, 40, 63);
   std::fill(white.pixels.begin(), white.pixels.end(), std::uint8_t{255});
