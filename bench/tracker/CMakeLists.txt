@@ -1,4 +1,3 @@
 add_executable(bench_tracker bench_tracker.cpp)
-target_include_directories(bench_tracker PRIVATE ${PROJECT_SOURCE_DIR}/tests/vision)
 target_link_libraries(bench_tracker PRIVATE flyvo::frontend flyvo::initializer flyvo::replay flyvo::test_support
                                             benchmark::benchmark flyvo::options)

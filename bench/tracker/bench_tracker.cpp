@@ -40,6 +40,7 @@
 #include "flyvo/frontend/initializer.h"
 #include "flyvo/frontend/tracker.h"
 #include "flyvo/hal/dataset.h"
+#include "ground_truth_depth.h"
 #include "plane_scene.h"
 #include "thread_pin.h"
 
@@ -55,16 +56,9 @@ SE3 truePose(int k) {
   return testing::downwardPose(p, 0.05 * std::sin(0.05 * s), 0.04 * std::cos(0.037 * s), 0.2 * std::sin(0.01 * s));
 }
 
-class GroundTruthDepth : public DepthSource {
+class GroundTruthDepth : public testsupport::GroundPlaneDepth {
  public:
-  explicit GroundTruthDepth(const CameraModel& cam) : cam_(cam) {}
-  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
-    *depth_m = testing::rayToGround(cam_, truePose(static_cast<int>(t_ns / kDtNs)), px.x(), px.y(), nullptr);
-    return *depth_m > 0.0;
-  }
-
- private:
-  CameraModel cam_;
+  explicit GroundTruthDepth(const CameraModel& cam) : GroundPlaneDepth(cam, truePose, kDtNs) {}
 };
 
 struct Sequence {

@@ -10,6 +10,7 @@
 #include "alloc_counter.h"
 #include "frame_cache.h"
 #include "flyvo/frontend/tracker.h"
+#include "ground_truth_depth.h"
 #include "plane_scene.h"
 
 namespace flyvo::frontend {
@@ -26,17 +27,9 @@ SE3 truePose(int k) {
   return testing::downwardPose(p, 0.04 * std::sin(0.07 * s), 0.03 * std::cos(0.05 * s), 0.1 * std::sin(0.02 * s));
 }
 
-class GroundTruthDepth : public DepthSource {
+class GroundTruthDepth : public testsupport::GroundPlaneDepth {
  public:
-  explicit GroundTruthDepth(const CameraModel& cam) : cam_(cam) {}
-  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
-    const int k = static_cast<int>(t_ns / kDtNs);
-    *depth_m = testing::rayToGround(cam_, truePose(k), px.x(), px.y(), nullptr);
-    return *depth_m > 0.0;
-  }
-
- private:
-  CameraModel cam_;
+  explicit GroundTruthDepth(const CameraModel& cam) : GroundPlaneDepth(cam, truePose, kDtNs) {}
 };
 
 class TrackerTest : public ::testing::Test {
@@ -221,17 +214,9 @@ TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
 
 // The same flight seen through an EuRoC-like radtan lens: tracked on the raw image (and, for
 // comparison, resampled to pinhole first), it must keep the pinhole run's accuracy.
-class GroundTruthDepthDistorted : public DepthSource {
+class GroundTruthDepthDistorted : public testsupport::GroundPlaneDepth {
  public:
-  explicit GroundTruthDepthDistorted(const CameraModel& cam) : cam_(cam) {}
-  bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
-    const int k = static_cast<int>(t_ns / kDtNs);
-    *depth_m = testing::rayToGroundDistorted(cam_, truePose(k), px.x(), px.y(), nullptr);
-    return *depth_m > 0.0;
-  }
-
- private:
-  CameraModel cam_;
+  explicit GroundTruthDepthDistorted(const CameraModel& cam) : GroundPlaneDepth(cam, truePose, kDtNs, true) {}
 };
 
 // Under qemu the first 30 frames of the 60: rendering the distorted frames (one process only,

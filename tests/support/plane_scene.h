@@ -1,8 +1,14 @@
 #pragma once
-// A test fixture renderer: a textured ground plane (world z = 0) seen by a pinhole camera,
-// with exact depth. The texture is value noise over several scales plus sharp-edged "rocks"
-// (discs), so it has both smooth gradients and FAST corners. Deterministic, header-only,
-// used by tests/vision, tests/frontend and bench/tracker until flyvo::synth is available.
+// A test fixture renderer: a textured ground plane (world z = 0) seen by a pinhole or a
+// distorted camera, with exact depth. The texture is value noise over several scales plus
+// sharp-edged "rocks" (discs), so it has both smooth gradients and FAST corners. Deterministic
+// and header-only; used by tests/vision, tests/frontend and bench/tracker.
+//
+// It stays beside hal/synth rather than on it: these tests need an exact plane whose depth
+// has a closed form (rayToGround), so that alignment and tracking errors are measured against
+// the analytic answer, and their thresholds are set on this texture. hal/synth's terrain is a
+// relief with craters and rocks whose depth comes from ray marching, its texture is another.
+// ground_truth_depth.h gives the tracker this plane's exact depth.
 
 #include <algorithm>
 #include <cmath>
@@ -73,23 +79,6 @@ inline double rayToGround(const CameraModel& cam, const SE3& T_w_c, double u, do
   return lambda;
 }
 
-// Renders with 2x2 supersampling into img (resized to the camera size).
-inline void renderGround(const CameraModel& cam, const SE3& T_w_c, Image8* img) {
-  img->resize(cam.width, cam.height);
-  for (int v = 0; v < cam.height; ++v) {
-    std::uint8_t* row = img->data() + static_cast<std::ptrdiff_t>(v) * cam.width;
-    for (int u = 0; u < cam.width; ++u) {
-      double sum = 0.0;
-      for (int s = 0; s < 4; ++s) {
-        Eigen::Vector3d p_w;
-        const double su = u - 0.25 + 0.5 * (s & 1), sv = v - 0.25 + 0.5 * (s >> 1);
-        sum += rayToGround(cam, T_w_c, su, sv, &p_w) > 0.0 ? groundTexture(p_w.x(), p_w.y()) : 0.0;
-      }
-      row[u] = static_cast<std::uint8_t>(std::clamp(std::lround(0.25 * sum), 0L, 255L));
-    }
-  }
-}
-
 // Ground point and z-depth through pixel (u, v) of a camera with distortion (the pixel's
 // bearing from cam.unproject); negative when the pixel has no bearing or misses the ground.
 inline double rayToGroundDistorted(const CameraModel& cam, const SE3& T_w_c, double u, double v, Eigen::Vector3d* p_w) {
@@ -103,8 +92,10 @@ inline double rayToGroundDistorted(const CameraModel& cam, const SE3& T_w_c, dou
   return lambda;
 }
 
-// renderGround for a camera with distortion.
-inline void renderGroundDistorted(const CameraModel& cam, const SE3& T_w_c, Image8* img) {
+// Renders the ground through `ray` (rayToGround or rayToGroundDistorted) with 2x2
+// supersampling into img (resized to the camera size).
+template <class Ray>
+inline void renderGroundThrough(const CameraModel& cam, const SE3& T_w_c, Ray ray, Image8* img) {
   img->resize(cam.width, cam.height);
   for (int v = 0; v < cam.height; ++v) {
     std::uint8_t* row = img->data() + static_cast<std::ptrdiff_t>(v) * cam.width;
@@ -113,11 +104,21 @@ inline void renderGroundDistorted(const CameraModel& cam, const SE3& T_w_c, Imag
       for (int s = 0; s < 4; ++s) {
         Eigen::Vector3d p_w;
         const double su = u - 0.25 + 0.5 * (s & 1), sv = v - 0.25 + 0.5 * (s >> 1);
-        sum += rayToGroundDistorted(cam, T_w_c, su, sv, &p_w) > 0.0 ? groundTexture(p_w.x(), p_w.y()) : 0.0;
+        sum += ray(cam, T_w_c, su, sv, &p_w) > 0.0 ? groundTexture(p_w.x(), p_w.y()) : 0.0;
       }
       row[u] = static_cast<std::uint8_t>(std::clamp(std::lround(0.25 * sum), 0L, 255L));
     }
   }
+}
+
+// The ground through a pinhole camera (its distortion ignored).
+inline void renderGround(const CameraModel& cam, const SE3& T_w_c, Image8* img) {
+  renderGroundThrough(cam, T_w_c, rayToGround, img);
+}
+
+// The ground through a camera with distortion.
+inline void renderGroundDistorted(const CameraModel& cam, const SE3& T_w_c, Image8* img) {
+  renderGroundThrough(cam, T_w_c, rayToGroundDistorted, img);
 }
 
 inline CameraModel testCamera(int width = 752, int height = 480) {
