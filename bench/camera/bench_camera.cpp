@@ -1,27 +1,21 @@
 // Per-call cost of the camera models on the tracker's hot path: project (with and without the
 // Jacobian) and unproject, for each distortion model, over points spread across the image.
 #include <benchmark/benchmark.h>
-#include <pthread.h>
-#include <sched.h>
 
 #include <vector>
 
+#include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
+#include "thread_pin.h"
 
 namespace flyvo {
 namespace {
 
 CameraModel makeCamera(DistortionModel model) {
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 458.654;
-  cam.fy = 457.296;
-  cam.cx = 367.215;
-  cam.cy = 248.375;
+  CameraModel cam = testsupport::eurocCam0();
   cam.distortion = model;
-  if (model == DistortionModel::kRadTan) {
-    cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};  // EuRoC cam0
+  if (model == DistortionModel::kNone) {
+    cam.d = {};
   } else if (model == DistortionModel::kEquidistant) {
     cam.fx = cam.fy = 300.0;
     cam.d = {0.0034823894, 0.0007150348, -0.0020532361, 0.0002029367};
@@ -92,18 +86,7 @@ BENCHMARK(BM_Unproject)->Arg(kNone)->Arg(kRadTan)->Arg(kEqui)->ArgName("model");
 }  // namespace flyvo
 
 int main(int argc, char** argv) {
-  // Pin to one core so the numbers do not include migrations between cores.
-  cpu_set_t allowed;
-  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
-    for (int c = 0; c < CPU_SETSIZE; ++c) {
-      if (!CPU_ISSET(c, &allowed)) continue;
-      cpu_set_t one;
-      CPU_ZERO(&one);
-      CPU_SET(c, &one);
-      pthread_setaffinity_np(pthread_self(), sizeof one, &one);
-      break;
-    }
-  }
+  flyvo::testsupport::pinToOneCpu();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

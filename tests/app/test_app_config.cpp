@@ -12,33 +12,18 @@
 #include <string>
 
 #include "config.h"
+#include "data.h"
+#include "temp_dir.h"
 
 namespace flyvo::app {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return env != nullptr && *env != '\0' ? env : FLYVO_DEFAULT_DATA_DIR;
-}
+using testsupport::dataDir;
 
-class AppConfigTest : public ::testing::Test {
+class AppConfigTest : public testsupport::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_app_config_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
   // The one error message for `text`, or a failure when it parses.
   std::string errorOf(const std::string& text) {
     const std::string path = write("bad.yaml", text);
@@ -48,8 +33,6 @@ class AppConfigTest : public ::testing::Test {
     EXPECT_NE(r.status().message().find(path), std::string::npos) << r.status().message();
     return r.status().message();
   }
-
-  fs::path dir_;
 };
 
 TEST_F(AppConfigTest, UnknownKeyNamesKeyLineAndNearestKey) {
@@ -147,6 +130,7 @@ TEST_F(AppConfigTest, UnsetVariableAndBadYamlAreNamed) {
 }
 
 TEST_F(AppConfigTest, FullValidConfigSetsEveryField) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   fs::create_directories(dir_ / "out");
   write("cam.yaml", "placeholder: the config only checks that the file exists\n");
   const std::string path = write("full.yaml", R"(
@@ -191,7 +175,7 @@ outputs:
   ASSERT_TRUE(r) << r.status().toString();
   const AppConfig& c = *r;
   EXPECT_EQ(c.camera.backend, Backend::kReplay);
-  EXPECT_EQ(c.camera.dataset, (fs::path(dataDir()) / "euroc_v1_01_easy_micro").lexically_normal().string());
+  EXPECT_EQ(c.camera.dataset, (dataDir() / "euroc_v1_01_easy_micro").lexically_normal().string());
   EXPECT_EQ(c.camera.calibration, (dir_ / "cam.yaml").string());
   EXPECT_FALSE(c.camera.paced);
   EXPECT_DOUBLE_EQ(c.camera.speed, 2.5);
@@ -280,6 +264,7 @@ outputs:
 }
 
 TEST(AppConfigExamples, ShippedConfigsAreValid) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");  // the replay example's dataset must exist
   const fs::path dir = fs::path(FLYVO_APP_CONFIG_DIR);
   int n = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {

@@ -38,7 +38,7 @@ namespace {
 
 using testsupport::Clock;
 using testsupport::FlyvoProcess;
-using testsupport::readAll;
+using testsupport::readFile;
 namespace fs = std::filesystem;
 
 class FlyvoBinary : public testsupport::FlyvoTest {
@@ -76,7 +76,7 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
 
   // Complete and parseable: whole lines only, each one read by the TUM reader (which refuses
   // a malformed line and time going backwards), and every pose the run logged is there.
-  const std::string text = readAll(traj);
+  const std::string text = readFile(traj);
   ASSERT_FALSE(text.empty());
   EXPECT_EQ(text.back(), '\n');
   auto poses = io::readTum(traj.string());
@@ -99,7 +99,8 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   if (!node) GTEST_SKIP() << why_not;
   testsupport::DecoderProcess decoder;
   // Exits by itself only after a huge count or 10 minutes; the test stops it when done.
-  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30, 600000));
+  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), 1 << 30,
+                            testsupport::hangGuard(std::chrono::milliseconds(600000))));
   const auto deadline = Clock::now() + testsupport::hangGuard(std::chrono::seconds(240));
   const int port = testsupport::waitForDecoderPort(decoder, deadline);
   ASSERT_GT(port, 0) << "decoder did not report its port";

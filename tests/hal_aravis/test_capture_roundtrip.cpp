@@ -2,7 +2,6 @@
 // simulator (over UDP, inside this process's own network namespace) into an EuRoC folder, and
 // flyvo-replay reads that folder back. The simulator's ramp is not trackable terrain, so the
 // replay is checked for loading every frame, not for poses.
-#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <cctype>
@@ -21,6 +20,8 @@
 #include "flyvo/camera/calibration.h"
 #include "flyvo/io/text_parse.h"
 #include "gv_simulator.h"
+#include "hang_guard.h"
+#include "temp_dir.h"
 #include "tool_run.h"
 
 namespace flyvo::hal {
@@ -37,14 +38,6 @@ using testsupport::ToolRun;
 
 ToolRun runTool(const std::string& binary, const std::string& args) {
   return testsupport::runCommand("'" + binary + "' " + args);
-}
-
-std::string freshDir(const char* name) {
-  // The process id keeps concurrent runs (other build trees on the same machine) apart.
-  const std::filesystem::path dir =
-      std::filesystem::path(::testing::TempDir()) / (std::string(name) + "_" + std::to_string(getpid()));
-  std::filesystem::remove_all(dir);
-  return dir.string();
 }
 
 // The integer after `"key":` in a flat JSON object, or -1.
@@ -65,10 +58,10 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   if (!g_namespace_error.empty()) GTEST_SKIP() << "no private network namespace: " << g_namespace_error;
   flyvo::testsupport::GvSimulator sim;
   ASSERT_TRUE(sim.start()) << "cannot start " << flyvo::testsupport::kGvSimulator << " (package aravis-tools)";
-  ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(std::chrono::seconds(10))) << "the simulator never bound its GVCP port";
+  ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(flyvo::testsupport::hangGuard(std::chrono::seconds(10)))) << "the simulator never bound its GVCP port";
 
   constexpr int kFrames = 120;
-  const std::string rec = freshDir("flyvo_roundtrip_rec");
+  const std::string rec = flyvo::testsupport::scratchPath("flyvo_roundtrip_rec").string();
   // The simulator's ramp scales with exposure: a short one gives black frames.
   const std::string capture_args = std::string("record --backend aravis --device ") + flyvo::testsupport::kGvSimulatorAddress +
                                    " --out '" + rec + "' --uncalibrated --frames " + std::to_string(kFrames) +
@@ -85,7 +78,7 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   sim.stop();
 
   // The folder: one row and one 752x480 8-bit PNG per frame, timestamps strictly increasing
-  // at about the 70 Hz asked for.
+  // (the rate they reach is measured by bench/hal/bench_capture_rate.cpp).
   auto csv = io::readTextFile(rec + "/mav0/cam0/data.csv");
   ASSERT_TRUE(csv.isOk()) << csv.status().toString();
   ASSERT_EQ(csv->data.size(), static_cast<std::size_t>(kFrames));
@@ -105,21 +98,13 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
     ASSERT_EQ(im.rows, 480);
     ASSERT_EQ(im.type(), CV_8UC1);
   }
-  // The rate asked for reached the camera (the simulator's default is not 70 Hz). The median
-  // spacing, not the mean: on a loaded machine a frame the recorder missed leaves one double
-  // gap, which would pull the mean off while the camera kept its rate.
-  std::vector<std::int64_t> spacing;
-  for (std::size_t i = 1; i < t_ns.size(); ++i) spacing.push_back(t_ns[i] - t_ns[i - 1]);
-  std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2), spacing.end());
-  const double median_period_s = 1e-9 * static_cast<double>(spacing[spacing.size() / 2]);
-  EXPECT_NEAR(1.0 / median_period_s, 70.0, 7.0);
   auto calib = loadEurocSensorYaml(rec + "/mav0/cam0/sensor.yaml");
   ASSERT_TRUE(calib.isOk()) << calib.status().toString();
   EXPECT_EQ(calib->camera.width, 752);
   EXPECT_EQ(calib->camera.height, 480);
 
   // flyvo-replay loads the recording as an EuRoC folder and replays every frame.
-  const std::string out = freshDir("flyvo_roundtrip_replay");
+  const std::string out = flyvo::testsupport::scratchPath("flyvo_roundtrip_replay").string();
   const ToolRun rep = runTool(FLYVO_REPLAY_BIN, "--dataset '" + rec + "' --out '" + out + "'");
   ASSERT_EQ(rep.rc, 0) << rep.output;
   EXPECT_NE(rep.output.find("flyvo-replay: " + std::to_string(kFrames) + " frames"), std::string::npos) << rep.output;

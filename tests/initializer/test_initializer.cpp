@@ -20,11 +20,14 @@
 
 #include "../mapping/scene.h"
 #include "flyvo/initializer/initializer.h"
+#include "data.h"
+#include "euroc_camera.h"
 
 namespace flyvo::initializer {
 namespace {
 
 namespace fs = std::filesystem;
+using testsupport::dataDir;
 using mappingtest::downwardPose;
 using mappingtest::pinholeCamera;
 using mappingtest::Scene;
@@ -34,11 +37,6 @@ double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 }
 double rotationErrorDeg(const SE3& a, const SE3& b) {
   return logSO3(a.unitQuaternion().conjugate() * b.unitQuaternion()).norm() * 180.0 / M_PI;
-}
-
-fs::path dataDir() {
-  const char* env = std::getenv("FLYVO_DATA_DIR");
-  return fs::path(env != nullptr && *env != '\0' ? env : FLYVO_DEFAULT_DATA_DIR);
 }
 
 // ------------------------------------------------------------ synthetic point sets
@@ -400,17 +398,9 @@ std::vector<std::string> readEurocImages(const fs::path& cam_dir) {
 // The MAV stands still on the ground for all 95 frames: the initialiser must never pass, with
 // the default configuration nor with the disparity gate opened so the geometry has to refuse.
 TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   const fs::path dir = dataDir() / "euroc_v1_01_easy_micro";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 458.654;
-  cam.fy = 457.296;
-  cam.cx = 367.215;
-  cam.cy = 248.375;
-  cam.distortion = DistortionModel::kRadTan;
-  cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
+  const CameraModel cam = testsupport::eurocCam0();
   const std::vector<std::string> files = readEurocImages(dir / "mav0" / "cam0");
   ASSERT_EQ(files.size(), 95u);
   for (double gate : {InitializerConfig{}.min_median_disparity_px, 1.0}) {
@@ -439,8 +429,8 @@ TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
 
 // A handheld camera over a checkerboard on a table: a plane. Raw distorted images.
 TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const fs::path dir = dataDir() / "uzh_vamr_ex1_checkerboard_first400";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
   CameraModel cam;
   cam.width = 752;
   cam.height = 480;
@@ -494,8 +484,8 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
 
 // A car on a street (rectified, pinhole): general 3-D structure, forward motion.
 TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const fs::path dir = dataDir() / "kitti_odometry_07_first160";
-  if (!fs::exists(dir)) GTEST_SKIP() << "dataset not found: " << dir;
   CameraModel cam;
   cam.width = 1226;
   cam.height = 370;

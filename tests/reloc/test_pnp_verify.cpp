@@ -3,6 +3,7 @@
 #include <cmath>
 #include <vector>
 
+#include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/reloc/pnp.h"
 #include "reloc_test_util.h"
@@ -10,18 +11,6 @@
 namespace flyvo::reloc {
 namespace {
 
-CameraModel eurocLikeCamera() {
-  CameraModel c;
-  c.width = 752;
-  c.height = 480;
-  c.fx = 458.654;
-  c.fy = 457.296;
-  c.cx = 367.215;
-  c.cy = 248.375;
-  c.distortion = DistortionModel::kRadTan;
-  c.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
-  return c;
-}
 
 double uniform(testing::Rng& rng, double lo, double hi) {
   return lo + (hi - lo) * static_cast<double>(rng.next() >> 11) * 0x1.0p-53;
@@ -107,7 +96,7 @@ Verified verify(const Scene& s, const std::vector<OrbDescriptor>& map_desc, cons
 }
 
 TEST(PnpVerify, RecoversPoseWithOutliers) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 150, 60, 5);
   const Verified r = verify(s, s.map_desc, s.p_w, cam);
   ASSERT_TRUE(r.success) << "matches " << r.matches << " inliers " << r.inliers;
@@ -124,7 +113,7 @@ TEST(PnpVerify, RecoversPoseWithOutliers) {
 }
 
 TEST(PnpVerify, P3pSolverToo) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 100, 20, 6);
   const Verified r = verify(s, s.map_desc, s.p_w, cam, PnpSolver::kP3p);
   ASSERT_TRUE(r.success);
@@ -132,7 +121,7 @@ TEST(PnpVerify, P3pSolverToo) {
 }
 
 TEST(PnpVerify, UnrelatedCandidateFails) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 150, 0, 7);
   const Scene other = makeScene(cam, 150, 0, 8);  // different descriptors and points
   Verified r = verify(s, other.map_desc, other.p_w, cam);
@@ -148,7 +137,7 @@ TEST(PnpVerify, UnrelatedCandidateFails) {
 }
 
 TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
-  const CameraModel cam = eurocLikeCamera();
+  const CameraModel cam = testsupport::eurocCam0();
   const Scene s = makeScene(cam, 300, 0, 9);
   std::vector<std::pair<int, int>> m(300);
   const int n = matchDescriptors(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, 64, 0.8f, m);

@@ -5,6 +5,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "data.h"
+#include "euroc_camera.h"
+#include "expect_camera.h"
 #include "flyvo/hal/replay/dataset.h"
 #include "flyvo/io/trajectory_io.h"
 #include "replay_test_util.h"
@@ -24,21 +27,14 @@ bool anyWarningContains(const Dataset& d, const std::string& text) {
 }
 
 TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<Dataset> d = openDataset(eurocDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   EXPECT_EQ(d->format, DatasetFormat::kEuroc);
   ASSERT_EQ(d->frames.size(), 95u);
   EXPECT_EQ(d->frames.front().t_ns, 1403715273262142976);
   EXPECT_EQ(d->frames.back().t_ns, 1403715277962142976);
-  EXPECT_EQ(d->camera.width, 752);
-  EXPECT_EQ(d->camera.height, 480);
-  EXPECT_DOUBLE_EQ(d->camera.fx, 458.654);
-  EXPECT_DOUBLE_EQ(d->camera.fy, 457.296);
-  EXPECT_DOUBLE_EQ(d->camera.cx, 367.215);
-  EXPECT_DOUBLE_EQ(d->camera.cy, 248.375);
-  EXPECT_EQ(d->camera.distortion, DistortionModel::kRadTan);
-  EXPECT_DOUBLE_EQ(d->camera.d[0], -0.28340811);
-  EXPECT_DOUBLE_EQ(d->camera.d[3], 1.76187114e-05);
+  testsupport::expectSameCamera(d->camera, testsupport::eurocCam0());
   EXPECT_DOUBLE_EQ(d->rate_hz, 20.0);
 
   Eigen::Matrix4d T_BS;
@@ -65,6 +61,7 @@ TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
 }
 
 TEST(ReplayEurocDataset, ExplicitGroundTruthAndPartialCoverageWarning) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   DatasetOptions options;
   options.groundtruth_path = eurocDir() + "/groundtruth/V1_01_easy_original.txt";  // TUM, body, starts 1.04 s late
   Result<Dataset> d = openDataset(eurocDir() + "/mav0/", options);
@@ -74,6 +71,7 @@ TEST(ReplayEurocDataset, ExplicitGroundTruthAndPartialCoverageWarning) {
 }
 
 TEST(ReplayEurocDataset, LoadFrameMatchesTheImageFile) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<Dataset> d = openDataset(eurocDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   Image8 image;
@@ -93,19 +91,20 @@ TEST(ReplayEurocDataset, LoadFrameMatchesTheImageFile) {
 }
 
 TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<Dataset> d = openDataset(kittiDir());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   EXPECT_EQ(d->format, DatasetFormat::kKitti);
   ASSERT_EQ(d->frames.size(), 160u);
   EXPECT_EQ(d->frames[0].t_ns, 0);
   EXPECT_EQ(d->frames[159].t_ns, 16533760000);
-  EXPECT_EQ(d->camera.width, 1226);
-  EXPECT_EQ(d->camera.height, 370);
-  EXPECT_DOUBLE_EQ(d->camera.fx, 707.0912);
-  EXPECT_DOUBLE_EQ(d->camera.fy, 707.0912);
-  EXPECT_DOUBLE_EQ(d->camera.cx, 601.8873);
-  EXPECT_DOUBLE_EQ(d->camera.cy, 183.1104);
-  EXPECT_EQ(d->camera.distortion, DistortionModel::kNone);
+  CameraModel kitti_p0;  // P0 of calib.txt, no distortion
+  kitti_p0.width = 1226;
+  kitti_p0.height = 370;
+  kitti_p0.fx = kitti_p0.fy = 707.0912;
+  kitti_p0.cx = 601.8873;
+  kitti_p0.cy = 183.1104;
+  testsupport::expectSameCamera(d->camera, kitti_p0);
   EXPECT_NEAR(d->rate_hz, 9.6, 0.3);
   ASSERT_EQ(d->groundtruth.size(), 160u);
   EXPECT_TRUE(anyWarningContains(*d, "1101")) << ::testing::PrintToString(d->warnings);
@@ -122,6 +121,7 @@ TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
 }
 
 TEST(ReplayUzhVamrDataset, LoadsColourJpegsAsGreyWithInvertedPoses) {
+  FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   DatasetOptions options;  // default 30 Hz
   Result<Dataset> d = openDataset(uzhDir(), options);
   ASSERT_TRUE(d.isOk()) << d.status().toString();

@@ -5,6 +5,7 @@
 
 #include <cstring>
 
+#include "data.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/hal/paced_camera.h"
 #include "flyvo/hal/replay/dataset.h"
@@ -23,6 +24,7 @@ Dataset openOrDie(const std::string& path, const DatasetOptions& options = {}) {
 }
 
 TEST(ReplayCameraTest, ConfigureAdjustsToTheDataset) {
+  FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   ReplayCamera camera(openOrDie(test::kittiDir()));
   StreamConfig config;  // 752x480 at 70 Hz, 4 buffers
   config.buffer_count = 1;
@@ -43,6 +45,7 @@ TEST(ReplayCameraTest, ConfigureAdjustsToTheDataset) {
 }
 
 TEST(ReplayCameraTest, ConfigureRefusesWhatItCannotReplay) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayCamera empty{Dataset{}};
   StreamConfig config;
   const ConfigResult r = empty.configure(config);
@@ -62,6 +65,7 @@ TEST(ReplayCameraTest, ConfigureRefusesWhatItCannotReplay) {
 }
 
 TEST(ReplayCameraTest, FreeRunningReplayDeliversEveryFrameInOrderThenEndOfStream) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Dataset dataset = openOrDie(test::eurocDir());
   const std::vector<DatasetFrame> frames = dataset.frames;
   Image8 expected;
@@ -99,6 +103,7 @@ TEST(ReplayCameraTest, FreeRunningReplayDeliversEveryFrameInOrderThenEndOfStream
 }
 
 TEST(ReplayCameraTest, BuffersAreFixedAndRecycled) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayOptions options;
   options.first_frame = 10;
   options.max_frames = 20;
@@ -138,6 +143,7 @@ TEST(ReplayCameraTest, BuffersAreFixedAndRecycled) {
 }
 
 TEST(ReplayCameraTest, RefusesToReconfigureOrRestartWhileAFrameIsBorrowed) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayCamera camera(openOrDie(test::eurocDir()));
   StreamConfig config;
   ASSERT_NE(camera.configure(config).status, ConfigStatus::kInvalid);
@@ -165,7 +171,7 @@ class ReplayPaced : public test::TempDirTest {
     fs::copy_file(src / "1403715273262142976.png", dir_ / "img" / "a.png");
     fs::copy_file(src / "1403715273312143104.png", dir_ / "img" / "b.png");
     fs::copy_file(src / "1403715273362142976.png", dir_ / "img" / "c.png");
-    test::spit(dir_ / "list.txt", "# t image\n0 img/a.png\n1000.0 img/b.png\n2000000000000 img/c.png\n");
+    test::writeFile(dir_ / "list.txt", "# t image\n0 img/a.png\n1000.0 img/b.png\n2000000000000 img/c.png\n");
     CameraCalibration calib;
     calib.camera.width = 752;
     calib.camera.height = 480;
@@ -178,6 +184,7 @@ class ReplayPaced : public test::TempDirTest {
 };
 
 TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Dataset dataset = openOrDie(makeList().string());
   ASSERT_EQ(dataset.format, DatasetFormat::kImageList);
   ASSERT_EQ(dataset.frames.size(), 3u);
@@ -204,6 +211,7 @@ TEST_F(ReplayPaced, HoldsAFrameUntilItIsDue) {
 }
 
 TEST_F(ReplayPaced, FastPacingDeliversEveryFrameInOrder) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   ReplayCamera replay(openOrDie(makeList().string()));
   PacedCamera camera(replay, 1e9);  // 1000 s of recording per microsecond
   StreamConfig config;
