@@ -13,11 +13,13 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "flyvo/core/clock.h"
+#include "flyvo/hal/paced_camera.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth.h"
 #include "memory_camera.h"
@@ -96,8 +98,10 @@ struct RunResult {
 RunResult runFlight(const PipelineConfig& config, std::int64_t frames, double pace_hz) {
   RunResult r;
   const Survey& s = survey();
-  MemoryCamera camera(&s.frames, frames, kRateHz, kT0Ns);
-  camera.paceAt(pace_hz);
+  MemoryCamera memory(&s.frames, frames, kRateHz, kT0Ns);
+  std::optional<flyvo::hal::PacedCamera> paced;
+  if (pace_hz > 0.0) paced.emplace(memory, pace_hz / kRateHz);
+  flyvo::hal::Camera& camera = paced ? static_cast<flyvo::hal::Camera&>(*paced) : memory;
   auto created = Pipeline::create(config, camera, s.cam);
   if (!created) {
     r.status = created.status();

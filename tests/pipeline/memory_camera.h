@@ -3,11 +3,10 @@
 // dequeued) in ping-pong order — forward to the last frame, then back — so a short rendered
 // flight becomes an arbitrarily long continuous one. Timestamps advance at the nominal rate
 // whatever the direction. dequeue() and requeue() allocate nothing. Optionally fails with
-// kDisconnected after a given number of frames (a camera that vanishes).
+// kDisconnected after a given number of frames (a camera that vanishes). To deliver like a live
+// camera, wrap it in hal::PacedCamera.
 
-#include <chrono>
 #include <cstdint>
-#include <thread>
 #include <string>
 #include <vector>
 
@@ -23,8 +22,6 @@ class MemoryCamera final : public hal::Camera {
       : frames_(frames), total_(total_frames), period_ns_(static_cast<std::int64_t>(1e9 / rate_hz)), t0_ns_(t0_ns) {}
 
   void failAfter(std::int64_t frames) { fail_after_ = frames; }
-  // Deliver like a live camera: frame k not before start + k / hz (0: free-running).
-  void paceAt(double hz) { pace_period_ns_ = hz > 0.0 ? static_cast<std::int64_t>(1e9 / hz) : 0; }
   // Index into the rendered frames of the k-th delivered frame.
   static std::size_t pingPong(std::int64_t k, std::size_t n) {
     if (n < 2) return 0;
@@ -43,7 +40,6 @@ class MemoryCamera final : public hal::Camera {
   }
   Status start() override {
     next_ = 0;
-    start_ns_ = nowNs();
     return Status::ok();
   }
   void stop() override {}
@@ -53,12 +49,6 @@ class MemoryCamera final : public hal::Camera {
       return hal::DequeueResult::kDisconnected;
     }
     if (next_ >= total_) return hal::DequeueResult::kEndOfStream;
-    if (pace_period_ns_ > 0) {
-      const std::int64_t due = start_ns_ + next_ * pace_period_ns_;
-      for (std::int64_t now = nowNs(); now < due; now = nowNs()) {
-        std::this_thread::sleep_for(std::chrono::nanoseconds(due - now));
-      }
-    }
     const Image8& img = (*frames_)[pingPong(next_, frames_->size())];
     frame->gray8 = img.view();
     frame->meta = hal::FrameMeta{};
@@ -78,8 +68,6 @@ class MemoryCamera final : public hal::Camera {
   std::int64_t t0_ns_;
   std::int64_t next_ = 0;
   std::int64_t fail_after_ = -1;
-  std::int64_t pace_period_ns_ = 0;
-  std::int64_t start_ns_ = 0;
   Status error_;
 };
 

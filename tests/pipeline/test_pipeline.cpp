@@ -28,6 +28,7 @@
 #include <gtest/gtest.h>
 
 #include "flyvo/eval/eval.h"
+#include "flyvo/hal/paced_camera.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth.h"
 #include "memory_camera.h"
@@ -211,8 +212,8 @@ TEST(Pipeline, ThreadedTracksLikeSequential) {
 TEST(Pipeline, StopMidFlightDrainsEveryFrame) {
   PipelineConfig c = baseConfig(true);
   c.lossless = false;  // live behaviour: the newest frame wins
-  MemoryCamera camera(&flight().frames, 100000, kRateHz, kT0Ns);
-  camera.paceAt(2.0 * kRateHz);
+  MemoryCamera memory(&flight().frames, 100000, kRateHz, kT0Ns);
+  hal::PacedCamera camera(memory, 2.0);
   auto p = Pipeline::create(c, camera, flight().cam);
   ASSERT_TRUE(p) << p.status().toString();
   struct StoppingSink final : PoseSink {
