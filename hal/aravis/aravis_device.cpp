@@ -224,7 +224,7 @@ Status AravisDevice::setRegion(StreamConfig& cfg, std::string* adjusted) {
   if (error != nullptr) return Status(Errc::kIo, formatText("cannot read ROI of camera '%s': %s", label(), takeError(&error).c_str()));
   if (gw != cfg.width || gh != cfg.height || gx != options_.offset_x || gy != options_.offset_y) {
     appendNote(adjusted, formatText("ROI %dx%d+%d+%d -> %dx%d+%d+%d (sensor %dx%d)", cfg.width, cfg.height, options_.offset_x,
-                              options_.offset_y, gw, gh, gx, gy, sensor_w, sensor_h));
+                                    options_.offset_y, gw, gh, gx, gy, sensor_w, sensor_h));
   }
   cfg.width = gw;
   cfg.height = gh;
@@ -241,7 +241,7 @@ Status AravisDevice::setTrigger() {
   arv_camera_set_trigger(camera_, triggerName(options_.trigger), &error);
   if (error != nullptr) {
     return Status(Errc::kUnsupported, formatText("camera '%s' cannot trigger from %s: %s", label(),
-                                           triggerName(options_.trigger), takeError(&error).c_str()));
+                                                 triggerName(options_.trigger), takeError(&error).c_str()));
   }
   return Status::ok();
 }

@@ -19,7 +19,7 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
     const int err = errno;
     if (err == EINVAL) {
       return Status(Errc::kUnsupported, formatText("%s does not support mmap streaming (VIDIOC_REQBUFS: EINVAL)",
-                                             options_.device_path.c_str()));
+                                                   options_.device_path.c_str()));
     }
     return ioError("VIDIOC_REQBUFS", err);
   }
@@ -31,7 +31,7 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
     none.memory = V4L2_MEMORY_MMAP;
     xioctl(VIDIOC_REQBUFS, &none);
     return Status(Errc::kInvalid, formatText("%s granted %d buffers for %d requested (flyvo needs 2..%d)",
-                                       options_.device_path.c_str(), granted, config.buffer_count, kMaxBuffers));
+                                             options_.device_path.c_str(), granted, config.buffer_count, kMaxBuffers));
   }
   if (granted != config.buffer_count) {
     appendNote(adjusted, formatText("buffer_count %d -> %d (driver)", config.buffer_count, granted));
@@ -51,7 +51,7 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
     const std::size_t needed = static_cast<std::size_t>(bytes_per_line_) * static_cast<std::size_t>(config.height);
     if (b.length < needed) {
       return Status(Errc::kInvalid, formatText("%s buffer %d is %u bytes, a frame needs %zu", options_.device_path.c_str(), i,
-                                         b.length, needed));
+                                               b.length, needed));
     }
     void* p = sys_->mmap(nullptr, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, static_cast<long>(b.m.offset));
     if (p == MAP_FAILED) return ioError("mmap of a V4L2 buffer", errno);
@@ -67,7 +67,7 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
   if (timestamp_flags != V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
     timestamps_monotonic_ = false;
     appendNote(adjusted, formatText("%s buffer timestamps are not CLOCK_MONOTONIC (flags 0x%x); frames are stamped at dequeue",
-                              options_.device_path.c_str(), timestamp_flags));
+                                    options_.device_path.c_str(), timestamp_flags));
   }
   return Status::ok();
 }

@@ -54,10 +54,10 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
     if (chosen == nullptr) {
       return Status(Errc::kUnsupported,
                     formatText("%s offers no pixel format flyvo handles (offered: %s; handled: GREY, Y10, Y12, Y16, YUYV, UYVY)",
-                         options_.device_path.c_str(), offered.empty() ? "none" : offered.c_str()));
+                               options_.device_path.c_str(), offered.empty() ? "none" : offered.c_str()));
     }
     appendNote(adjusted, formatText("format %s not offered by %s (offered: %s); using %s", pixelFormatName(config.format),
-                              options_.device_path.c_str(), offered.c_str(), fourccText(chosen->fourcc).c_str()));
+                                    options_.device_path.c_str(), offered.c_str(), fourccText(chosen->fourcc).c_str()));
   }
 
   v4l2_format fmt{};
@@ -73,12 +73,12 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   const V4l2FormatTraits* granted = v4l2FormatTraits(fmt.fmt.pix.pixelformat);
   if (granted == nullptr) {
     return Status(Errc::kUnsupported, formatText("%s replaced %s by %s in VIDIOC_S_FMT, which flyvo does not handle",
-                                           options_.device_path.c_str(), fourccText(chosen->fourcc).c_str(),
-                                           fourccText(fmt.fmt.pix.pixelformat).c_str()));
+                                                 options_.device_path.c_str(), fourccText(chosen->fourcc).c_str(),
+                                                 fourccText(fmt.fmt.pix.pixelformat).c_str()));
   }
   if (granted->fourcc != chosen->fourcc) {
     appendNote(adjusted, formatText("driver replaced %s by %s", fourccText(chosen->fourcc).c_str(),
-                              fourccText(granted->fourcc).c_str()));
+                                    fourccText(granted->fourcc).c_str()));
   }
   const int w = static_cast<int>(fmt.fmt.pix.width);
   const int h = static_cast<int>(fmt.fmt.pix.height);
@@ -92,12 +92,12 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   const int bpl = fmt.fmt.pix.bytesperline == 0 ? min_line : static_cast<int>(fmt.fmt.pix.bytesperline);
   if (bpl < min_line || bpl % granted->bytes_per_pixel != 0) {
     return Status(Errc::kInvalid, formatText("%s reported bytesperline %d for %s width %d (needs >= %d)",
-                                       options_.device_path.c_str(), bpl, fourccText(granted->fourcc).c_str(), w, min_line));
+                                             options_.device_path.c_str(), bpl, fourccText(granted->fourcc).c_str(), w, min_line));
   }
   const std::size_t needed = static_cast<std::size_t>(bpl) * static_cast<std::size_t>(h);
   if (fmt.fmt.pix.sizeimage != 0 && fmt.fmt.pix.sizeimage < needed) {
     return Status(Errc::kInvalid, formatText("%s reported sizeimage %u < bytesperline*height = %zu",
-                                       options_.device_path.c_str(), fmt.fmt.pix.sizeimage, needed));
+                                             options_.device_path.c_str(), fmt.fmt.pix.sizeimage, needed));
   }
   config.width = w;
   config.height = h;
@@ -126,7 +126,7 @@ void V4l2Camera::applyFrameInterval(StreamConfig& config, std::string* adjusted)
   }
   if (!have_parm || !(parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME)) {
     appendNote(adjusted, formatText("%s has no frame-interval control; %.3g Hz left to the driver (%.3g Hz)",
-                              options_.device_path.c_str(), config.fps, granted_fps_));
+                                    options_.device_path.c_str(), config.fps, granted_fps_));
     config.fps = granted_fps_;
     return;
   }
@@ -137,7 +137,7 @@ void V4l2Camera::applyFrameInterval(StreamConfig& config, std::string* adjusted)
   if (xioctl(VIDIOC_S_PARM, &parm) < 0) {
     const int err = errno;
     appendNote(adjusted, formatText("VIDIOC_S_PARM for %.3g Hz failed (%s); frame rate left at %.3g Hz", config.fps,
-                              errnoName(err), granted_fps_));
+                                    errnoName(err), granted_fps_));
     config.fps = granted_fps_;
     return;
   }
