@@ -1,11 +1,16 @@
-// hal/common: pixel conversion, sequence unwrapping and drop counting, back-off.
+// hal/common: pixel conversion, sequence unwrapping and drop counting, back-off, messages, the
+// pacer (what it delivers when, not how fast).
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <string>
+#include <utility>
 #include <vector>
 
-#include "flyvo/hal/camera.h"
 #include "flyvo/hal/backoff.h"
+#include "flyvo/hal/camera.h"
+#include "flyvo/hal/messages.h"
+#include "flyvo/hal/paced_camera.h"
 #include "flyvo/hal/pixel_convert.h"
 #include "flyvo/hal/sequence_tracker.h"
 
@@ -137,6 +142,79 @@ TEST(HalCommonFormat, NamesEveryFormat) {
   EXPECT_STREQ(pixelFormatName(PixelFormat::kGray16), "gray16");
   EXPECT_STREQ(pixelFormatName(PixelFormat::kYuyv), "yuyv");
   EXPECT_STREQ(pixelFormatName(PixelFormat::kUyvy), "uyvy");
+}
+
+TEST(HalCommonMessages, BufferCountClampIsNotedAndVerdictFollowsTheNotes) {
+  StreamConfig config;
+  config.buffer_count = 40;
+  std::string notes;
+  clampBufferCount(config, 4, 16, "test", &notes);
+  EXPECT_EQ(config.buffer_count, 16);
+  EXPECT_EQ(notes, "buffer_count 40 -> 16 (test backend uses 4..16)");
+  clampBufferCount(config, 4, 16, "test", &notes);
+  EXPECT_EQ(notes, "buffer_count 40 -> 16 (test backend uses 4..16)");
+  EXPECT_EQ(adjustedOrValid(notes).status, ConfigStatus::kAdjusted);
+  EXPECT_EQ(adjustedOrValid("").status, ConfigStatus::kValid);
+}
+
+// Frames as fast as they are asked, with given timestamps; counts what is out.
+class ListCamera final : public Camera {
+ public:
+  explicit ListCamera(std::vector<std::int64_t> t_ns) : t_ns_(std::move(t_ns)) {}
+  const char* backendName() const override { return "list"; }
+  ConfigResult configure(StreamConfig&) override { return {ConfigStatus::kValid, ""}; }
+  Status start() override {
+    next_ = 0;
+    return Status::ok();
+  }
+  void stop() override {}
+  DequeueResult dequeue(std::int64_t, FrameView* frame) override {
+    if (next_ >= t_ns_.size()) return DequeueResult::kEndOfStream;
+    *frame = FrameView{};
+    frame->meta.t_ns = t_ns_[next_];
+    frame->meta.sequence = next_++;
+    ++out;
+    return DequeueResult::kFrame;
+  }
+  void requeue(const FrameView&) override { --out; }
+  Status lastError() const override { return Status::ok(); }
+  int out = 0;
+
+ private:
+  std::vector<std::int64_t> t_ns_;
+  std::size_t next_ = 0;
+};
+
+constexpr std::int64_t kFarNs = 1'000'000'000'000;  // 1000 s: never due during a test
+
+TEST(HalCommonPacer, FirstFrameAtOnceALaterOneHeldUntilDue) {
+  ListCamera inner({5, 5 + kFarNs});
+  PacedCamera paced(inner, 1.0);
+  ASSERT_TRUE(paced.start().isOk());
+  FrameView frame;
+  ASSERT_EQ(paced.dequeue(0, &frame), DequeueResult::kFrame);
+  EXPECT_EQ(frame.meta.sequence, 0u);
+  paced.requeue(frame);
+  EXPECT_EQ(paced.dequeue(0, &frame), DequeueResult::kTimeout);
+  EXPECT_EQ(paced.dequeue(1'000'000, &frame), DequeueResult::kTimeout);
+  EXPECT_EQ(inner.out, 1);  // held by the pacer
+  paced.stop();
+  EXPECT_EQ(inner.out, 0);  // handed back
+  EXPECT_EQ(paced.lateFrames(), 0u);
+}
+
+TEST(HalCommonPacer, NegativeTimeoutWaitsForEveryFrameInOrder) {
+  ListCamera inner({0, kFarNs, 2 * kFarNs});
+  PacedCamera paced(inner, 1e12);  // 1000 s of recording per millisecond
+  ASSERT_TRUE(paced.start().isOk());
+  FrameView frame;
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    ASSERT_EQ(paced.dequeue(-1, &frame), DequeueResult::kFrame);
+    EXPECT_EQ(frame.meta.sequence, i);
+    EXPECT_GT(frame.meta.t_received_ns, 0);
+    paced.requeue(frame);
+  }
+  EXPECT_EQ(paced.dequeue(-1, &frame), DequeueResult::kEndOfStream);
 }
 
 }  // namespace
