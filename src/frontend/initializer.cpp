@@ -11,6 +11,8 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/video/tracking.hpp>
 
+#include "flyvo/frontend/initializer_params.h"
+
 namespace flyvo::frontend {
 
 namespace {
@@ -203,29 +205,10 @@ const char* initReasonName(InitReason reason) {
 }
 
 Status InitializerConfig::validate() const {
-  auto bad = [](const std::string& key, const std::string& why) {
-    return Status(Errc::kInvalid, "initializer config: " + key + " " + why);
-  };
-  if (fast_threshold < 1 || fast_threshold > 254) return bad("fast_threshold", "must be in [1, 254]");
-  if (cell_px < 4 || cell_px > 500) return bad("cell_px", "must be in [4, 500] px");
-  if (max_corners < 8 || max_corners > 10000) return bad("max_corners", "must be in [8, 10000]");
-  if (border_px < 0) return bad("border_px", "must be >= 0");
-  if (klt_window_px < 5 || klt_window_px % 2 == 0) return bad("klt_window_px", "must be odd and >= 5");
-  if (klt_levels < 0 || klt_levels > 8) return bad("klt_levels", "must be in [0, 8]");
-  if (klt_iterations < 1) return bad("klt_iterations", "must be >= 1");
-  if (!(klt_forward_backward_px >= 0.0)) return bad("klt_forward_backward_px", "must be >= 0 (0 disables)");
-  if (min_tracks < 8) return bad("min_tracks", "must be >= 8 (the eight-point minimum)");
-  if (!(min_median_disparity_px > 0.0)) return bad("min_median_disparity_px", "must be > 0 px");
-  if (!(ransac_threshold_px > 0.0)) return bad("ransac_threshold_px", "must be > 0 px");
-  if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0)) return bad("ransac_confidence", "must be in (0, 1)");
-  if (ransac_iterations < 1) return bad("ransac_iterations", "must be >= 1");
-  if (!(homography_ratio > 0.0 && homography_ratio < 1.0)) return bad("homography_ratio", "must be in (0, 1)");
-  if (min_inliers < 8) return bad("min_inliers", "must be >= 8");
-  if (!(min_good_ratio > 0.0 && min_good_ratio <= 1.0)) return bad("min_good_ratio", "must be in (0, 1]");
-  if (!(min_median_parallax_deg > 0.0)) return bad("min_median_parallax_deg", "must be > 0 deg");
-  if (!(restart_disparity_factor > 1.0)) return bad("restart_disparity_factor", "must be > 1");
-  if (!(height_above_ground_m >= 0.0)) return bad("height_above_ground_m", "must be >= 0 m (0: no prior)");
-  if (!(map_median_depth > 0.0)) return bad("map_median_depth", "must be > 0");
+  if (Status s = config::checkRanges(*this, "InitializerConfig."); !s) return s;
+  if (klt_window_px % 2 == 0) {
+    return {Errc::kInvalid, "InitializerConfig.klt_window_px = " + std::to_string(klt_window_px) + " must be odd"};
+  }
   return Status::ok();
 }
 

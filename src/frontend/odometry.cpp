@@ -1,5 +1,7 @@
 #include "flyvo/frontend/odometry.h"
 
+#include "flyvo/frontend/odometry_params.h"
+
 #include <string>
 
 namespace flyvo::frontend {
@@ -7,15 +9,7 @@ namespace flyvo::frontend {
 Status OdometryConfig::validate() const {
   if (Status s = tracker.validate(); !s) return s;
   if (Status s = initializer.validate(); !s) return s;
-  if (lost_reinit_frames_with_reloc < 0) {
-    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames_with_reloc = " +
-                                std::to_string(lost_reinit_frames_with_reloc) + ", must be >= 0 (0: never)"};
-  }
-  if (lost_reinit_frames < 0) {
-    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames = " + std::to_string(lost_reinit_frames) +
-                                ", must be >= 0 (0: never re-initialise)"};
-  }
-  return Status::ok();
+  return config::checkRanges(*this, "OdometryConfig.");
 }
 
 Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam) {

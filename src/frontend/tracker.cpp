@@ -5,6 +5,7 @@
 #include <string>
 #include <utility>
 
+#include "flyvo/frontend/tracker_params.h"
 #include "flyvo/vision/camera_f.h"
 
 namespace flyvo::frontend {
@@ -39,29 +40,10 @@ const char* trackingStateName(TrackingState state) {
 }
 
 Status TrackerConfig::validate() const {
-  if (pyramid_levels < 2 || pyramid_levels > vision::ImagePyramid::kMaxLevels) {
-    return {Errc::kInvalid, "TrackerConfig.pyramid_levels = " + std::to_string(pyramid_levels) + ", must be in [2, " +
-                                std::to_string(vision::ImagePyramid::kMaxLevels) + "]"};
-  }
+  if (Status s = config::checkRanges(*this, "TrackerConfig."); !s) return s;
   if (align.max_level >= pyramid_levels) {
     return {Errc::kInvalid, "TrackerConfig.align.max_level = " + std::to_string(align.max_level) +
                                 " must be below pyramid_levels = " + std::to_string(pyramid_levels)};
-  }
-  if (min_inliers < 6) {
-    return {Errc::kInvalid, "TrackerConfig.min_inliers = " + std::to_string(min_inliers) + ", must be >= 6"};
-  }
-  if (!(seed_min_depth_ratio > 0.0) || !(seed_min_depth_ratio <= 1.0)) {
-    return {Errc::kInvalid, "TrackerConfig.seed_min_depth_ratio = " + std::to_string(seed_min_depth_ratio) +
-                                ", must be in (0, 1]"};
-  }
-  if (!(keyframe_distance_ratio > 0.0)) {
-    return {Errc::kInvalid, "TrackerConfig.keyframe_distance_ratio must be > 0"};
-  }
-  if (max_refined_points < 0 || refine_iterations < 0) {
-    return {Errc::kInvalid, "TrackerConfig.max_refined_points and refine_iterations must be >= 0"};
-  }
-  if (max_converged_per_frame < 1) {
-    return {Errc::kInvalid, "TrackerConfig.max_converged_per_frame must be >= 1"};
   }
   return Status::ok();
 }

@@ -6,6 +6,7 @@
 #include <numbers>
 #include <string>
 
+#include "flyvo/mapping/depth_filter_params.h"
 #include "flyvo/vision/interpolate.h"
 #include "flyvo/vision/kernels.h"
 #include "flyvo/vision/patch.h"
@@ -165,25 +166,11 @@ const char* searchResultName(SearchResult r) {
 }
 
 Status DepthFilterConfig::validate() const {
-  auto bad = [](const std::string& key, const std::string& why) {
-    return Status(Errc::kInvalid, "depth filter config: " + key + " " + why);
-  };
-  if (capacity < 1 || capacity > 1000000) return bad("capacity", "must be in [1, 1000000], got " + std::to_string(capacity));
-  if (max_search_level < 0 || max_search_level > 5) return bad("max_search_level", "must be in [0, 5], got " + std::to_string(max_search_level));
-  if (!(pixel_noise > 0.0) || !isFinite(pixel_noise)) return bad("pixel_noise", "must be > 0 px");
-  if (!(convergence_ratio > 0.0) || !isFinite(convergence_ratio)) return bad("convergence_ratio", "must be > 0");
-  if (!(min_inlier_ratio > 0.0 && min_inlier_ratio < 1.0)) return bad("min_inlier_ratio", "must be in (0, 1)");
-  if (!(min_converged_inlier_ratio >= min_inlier_ratio && min_converged_inlier_ratio < 1.0)) {
-    return bad("min_converged_inlier_ratio", "must be in [min_inlier_ratio, 1)");
-  }
-  if (!(zmssd_threshold_per_pixel > 0.0)) return bad("zmssd_threshold_per_pixel", "must be > 0");
-  if (!(epipolar_step_px > 0.0 && epipolar_step_px <= 10.0)) return bad("epipolar_step_px", "must be in (0, 10] px");
-  if (!(max_epipolar_length_px > 0.0)) return bad("max_epipolar_length_px", "must be > 0 px");
-  if (!(min_baseline_ratio >= 0.0) || !isFinite(min_baseline_ratio)) return bad("min_baseline_ratio", "must be >= 0");
-  if (subpixel_iterations < 1 || subpixel_iterations > 100) return bad("subpixel_iterations", "must be in [1, 100]");
-  if (!(subpixel_convergence_px > 0.0)) return bad("subpixel_convergence_px", "must be > 0 px");
-  if (!(template_reuse_tolerance >= 0.0) || !isFinite(template_reuse_tolerance)) {
-    return bad("template_reuse_tolerance", "must be finite and >= 0");
+  if (Status s = config::checkRanges(*this, "DepthFilterConfig."); !s) return s;
+  if (min_converged_inlier_ratio < min_inlier_ratio) {
+    return {Errc::kInvalid, "DepthFilterConfig.min_converged_inlier_ratio = " +
+                                config::numberText(min_converged_inlier_ratio) + " must not be below min_inlier_ratio = " +
+                                config::numberText(min_inlier_ratio)};
   }
   return Status::ok();
 }

@@ -14,6 +14,7 @@
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/mapping/mapper.h"
 #include "flyvo/reloc/map_relocaliser.h"
+#include "flyvo/pipeline/pipeline_params.h"
 
 namespace flyvo::pipeline {
 
@@ -38,24 +39,16 @@ void PoseMsg::setPose(const SE3& T_w_c) {
 
 Status PipelineConfig::validate() const {
   if (Status s = odometry.validate(); !s) return s;
-  if (frame_slots < 2 || frame_slots > 64) {
-    return {Errc::kInvalid, "pipeline.frame_slots = " + std::to_string(frame_slots) + ", must be in [2, 64]"};
-  }
-  if (pose_ring < 2) return {Errc::kInvalid, "pipeline.pose_ring = " + std::to_string(pose_ring) + ", must be >= 2"};
-  if (mapper_slots < 1 || mapper_slots > 16) {
-    return {Errc::kInvalid, "pipeline.mapper_slots = " + std::to_string(mapper_slots) + ", must be in [1, 16]"};
-  }
-  if (!(flush_period_s > 0.0)) return {Errc::kInvalid, "pipeline.flush_period_s must be > 0"};
+  if (Status s = config::checkRanges(*this, "PipelineConfig."); !s) return s;
   if (!vocabulary_path.empty()) {
-    if (Status s = relocaliser.validate(); !s) return {s.code(), "relocalisation: " + s.message()};
+    if (Status s = relocaliser.validate(); !s) return s;
   }
-  for (const ThreadSettings* t : {&camera_thread, &tracker_thread, &mapper_thread, &output_thread}) {
-    if (t->fifo_priority < 0 || t->fifo_priority > 99) {
-      return {Errc::kInvalid, "threads.*.fifo_priority = " + std::to_string(t->fifo_priority) + ", must be in [0, 99]"};
-    }
-    if (t->cpu < -1 || t->cpu >= CPU_SETSIZE) {
-      return {Errc::kInvalid, "threads.*.cpu = " + std::to_string(t->cpu) + ", must be -1 or a CPU index"};
-    }
+  const std::pair<const char*, const ThreadSettings*> threads[] = {{"threads.camera.", &camera_thread},
+                                                                   {"threads.tracker.", &tracker_thread},
+                                                                   {"threads.mapper.", &mapper_thread},
+                                                                   {"threads.output.", &output_thread}};
+  for (const auto& [prefix, t] : threads) {
+    if (Status s = config::checkRanges(*t, prefix); !s) return s;
   }
   return Status::ok();
 }

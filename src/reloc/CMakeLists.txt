@@ -5,7 +5,7 @@ add_library(flyvo_reloc STATIC orb.cpp vocabulary.cpp vocabulary_io.cpp keyframe
                         relocaliser.cpp)
 add_library(flyvo::reloc ALIAS flyvo_reloc)
 target_link_libraries(flyvo_reloc
-  PUBLIC flyvo::core flyvo::camera
+  PUBLIC flyvo::core flyvo::config flyvo::camera
   PRIVATE flyvo::vision flyvo::frontend flyvo::opencv_core flyvo::opencv_calib3d
           flyvo::options)
 

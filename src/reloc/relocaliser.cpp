@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "flyvo/frontend/feature_align.h"
+#include "flyvo/reloc/relocaliser_params.h"
 #include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/patch.h"
 
@@ -50,48 +51,27 @@ std::string num(double v) { return std::to_string(v); }
 }  // namespace
 
 Status RelocaliserConfig::validate() const {
-  const auto in = [](int v, int lo, int hi) { return v >= lo && v <= hi; };
-  if (!in(max_keyframes, 1, 100'000)) return rangeError("max_keyframes", num(max_keyframes), "must be 1..100000");
-  if (!in(max_points_per_keyframe, 4, 10'000))
-    return rangeError("max_points_per_keyframe", num(max_points_per_keyframe), "must be 4..10000");
-  if (!in(descriptors_per_keyframe, max_points_per_keyframe, 20'000))
-    return rangeError("descriptors_per_keyframe", num(descriptors_per_keyframe),
-                      "must be max_points_per_keyframe..20000");
-  if (!in(query_features, 4, 20'000)) return rangeError("query_features", num(query_features), "must be 4..20000");
-  if (!in(min_keyframe_points, 4, max_points_per_keyframe))
-    return rangeError("min_keyframe_points", num(min_keyframe_points), "must be 4..max_points_per_keyframe");
-  if (!(max_keyframe_reprojection_px > 0.0))
-    return rangeError("max_keyframe_reprojection_px", num(max_keyframe_reprojection_px), "must be > 0");
-  if (!in(top_k, 1, 100)) return rangeError("top_k", num(top_k), "must be 1..100");
-  if (!(min_bow_score >= 0.0f && min_bow_score <= 1.0f))
-    return rangeError("min_bow_score", num(static_cast<double>(min_bow_score)), "must be in [0, 1]");
-  if (!(ratio_test > 0.0f && ratio_test <= 1.0f))
-    return rangeError("ratio_test", num(static_cast<double>(ratio_test)), "must be in (0, 1]");
-  if (!in(max_hamming, 0, 256)) return rangeError("max_hamming", num(max_hamming), "must be 0..256");
-  if (!in(direct_index_level, 0, 8)) return rangeError("direct_index_level", num(direct_index_level), "must be 0..8");
-  if (!in(min_matches, 4, query_features))
-    return rangeError("min_matches", num(min_matches), "must be 4..query_features (P3P needs 3 + 1)");
-  if (!in(min_ransac_inliers, 4, min_matches))
-    return rangeError("min_ransac_inliers", num(min_ransac_inliers), "must be 4..min_matches");
-  if (!in(min_inliers, min_ransac_inliers, query_features))
-    return rangeError("min_inliers", num(min_inliers), "must be min_ransac_inliers..query_features");
-  if (!in(guided_keyframes, 0, 1000)) return rangeError("guided_keyframes", num(guided_keyframes), "must be 0..1000");
-  if (!(guided_radius_px > 0.0 && guided_radius_px <= 64.0))
-    return rangeError("guided_radius_px", num(guided_radius_px), "must be in (0, 64] (pixels)");
-  if (!in(guided_max_hamming, 0, 256))
-    return rangeError("guided_max_hamming", num(guided_max_hamming), "must be 0..256");
-  if (!(guided_ratio > 0.0f && guided_ratio <= 1.0f))
-    return rangeError("guided_ratio", num(static_cast<double>(guided_ratio)), "must be in (0, 1]");
-  if (!(min_inlier_ratio >= 0.0f && min_inlier_ratio <= 1.0f))
-    return rangeError("min_inlier_ratio", num(static_cast<double>(min_inlier_ratio)), "must be in [0, 1]");
-  if (!(ransac_px > 0.0)) return rangeError("ransac_px", num(ransac_px), "must be > 0 (pixels)");
-  if (!(max_rms_px > 0.0)) return rangeError("max_rms_px", num(max_rms_px), "must be > 0 (pixels)");
-  if (!(refine_max_move_px > 0.0))
-    return rangeError("refine_max_move_px", num(refine_max_move_px), "must be > 0 (pixels)");
-  if (!in(ransac_iterations, 1, 100'000))
-    return rangeError("ransac_iterations", num(ransac_iterations), "must be 1..100000");
-  if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0))
-    return rangeError("ransac_confidence", num(ransac_confidence), "must be in (0, 1)");
+  if (Status s = config::checkRanges(*this, "relocaliser."); !s) return s;
+  auto below = [](const char* key, int value, const char* other, int limit) {
+    return Status(Errc::kInvalid, std::string("relocaliser.") + key + " = " + std::to_string(value) +
+                                      " must not be " + (value < limit ? "below " : "above ") + other + " = " +
+                                      std::to_string(limit));
+  };
+  if (descriptors_per_keyframe < max_points_per_keyframe) {
+    return below("descriptors_per_keyframe", descriptors_per_keyframe, "max_points_per_keyframe",
+                 max_points_per_keyframe);
+  }
+  if (min_keyframe_points > max_points_per_keyframe) {
+    return below("min_keyframe_points", min_keyframe_points, "max_points_per_keyframe", max_points_per_keyframe);
+  }
+  if (min_matches > query_features) return below("min_matches", min_matches, "query_features", query_features);
+  if (min_ransac_inliers > min_matches) {
+    return below("min_ransac_inliers", min_ransac_inliers, "min_matches", min_matches);
+  }
+  if (min_inliers < min_ransac_inliers) {
+    return below("min_inliers", min_inliers, "min_ransac_inliers", min_ransac_inliers);
+  }
+  if (min_inliers > query_features) return below("min_inliers", min_inliers, "query_features", query_features);
   // The ORB fields are checked by OrbExtractorConfig::validate() in create().
   return Status::ok();
 }

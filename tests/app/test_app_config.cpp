@@ -69,17 +69,27 @@ TEST_F(AppConfigTest, OutOfRangeNamesKeyLineAndRange) {
   EXPECT_NE(port.find(":3:11: outputs.mavlink.port: 70000 is out of range"), std::string::npos) << port;
 }
 
-TEST_F(AppConfigTest, OutOfRangeFromTheStructsOwnValidate) {
-  // The initialiser's ranges live in InitializerConfig::validate(); the message gets the key.
+TEST_F(AppConfigTest, RangesAndRulesOfTheStructs) {
+  // The initialiser's ranges come from its own description (initializer_params.h), checked at
+  // the value as the reader checks every range.
   const std::string m = errorOf("initializer:\n  min_tracks: 10\n  fast_threshold: 0\n");
-  EXPECT_NE(m.find("bad.yaml:3:3: initializer.fast_threshold: "), std::string::npos) << m;
-  EXPECT_NE(m.find("fast_threshold must be in [1, 254]"), std::string::npos) << m;
-  // A rule between two keys, from TrackerConfig::validate().
+  EXPECT_NE(m.find("bad.yaml:3:19: initializer.fast_threshold: 0 is out of range: expected an integer in [1, 254]"),
+            std::string::npos)
+      << m;
+  const std::string d = errorOf("tracker:\n  depth_filter:\n    capacity: 0\n");
+  EXPECT_NE(d.find(":3:15: tracker.depth_filter.capacity: 0 is out of range"), std::string::npos) << d;
+  // A rule between two keys, from TrackerConfig::validate(), points at the key it names.
   const std::string t = errorOf("tracker:\n  pyramid_levels: 3\n  align:\n    max_level: 4\n");
   EXPECT_NE(t.find(":4:5: tracker.align.max_level: "), std::string::npos) << t;
   EXPECT_NE(t.find("must be below pyramid_levels = 3"), std::string::npos) << t;
-  const std::string d = errorOf("tracker:\n  depth_filter:\n    capacity: 0\n");
-  EXPECT_NE(d.find(":3:5: tracker.depth_filter.capacity: "), std::string::npos) << d;
+  const std::string k = errorOf("initializer:\n  klt_window_px: 20\n");
+  EXPECT_NE(k.find(":2:3: initializer.klt_window_px: "), std::string::npos) << k;
+  EXPECT_NE(k.find("must be odd"), std::string::npos) << k;
+  write("voc.bin", "the config only checks that the file exists\n");
+  const std::string r =
+      errorOf("relocalisation:\n  vocabulary: voc.bin\n  min_matches: 20\n  min_ransac_inliers: 30\n");
+  EXPECT_NE(r.find(":4:3: relocalisation.min_ransac_inliers: "), std::string::npos) << r;
+  EXPECT_NE(r.find("must not be above min_matches = 20"), std::string::npos) << r;
 }
 
 TEST_F(AppConfigTest, MissingCalibrationFileIsNamed) {

@@ -4,7 +4,7 @@ add_library(flyvo::app_config ALIAS flyvo_app_config)
 target_include_directories(flyvo_app_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flyvo_app_config
   PUBLIC flyvo::core flyvo::pipeline flyvo::frontend flyvo::odometry flyvo::initializer flyvo::mapping flyvo::opencv_core
-  PRIVATE flyvo::output flyvo::yaml flyvo::options)
+  PRIVATE flyvo::config_yaml flyvo::options)
 # ${FLYVO_DATA_DIR} in a config falls back to the build's data folder.
 target_compile_definitions(flyvo_app_config PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
 

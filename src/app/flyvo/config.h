@@ -1,18 +1,20 @@
 #pragma once
-// The onboard binary's YAML configuration: one file, loaded and validated once at start-up,
-// printed once, then frozen.
+// flyvo's YAML configuration (flyvo-replay reads the same file): one file, loaded and validated
+// once at start-up, printed once, then frozen.
 //
-// Every parameter has a key path (`tracker.min_inliers`), a type, a default and, where the
-// config struct's own validate() does not already check it, a range. A problem gives ONE
-// message naming the file, line and column (yaml-cpp marks), the key path and what was
-// expected: an unknown key (with the nearest known one), a value of the wrong type, a value out
-// of range, a missing input file, a key of another camera backend.
+// The document is made of the config structs' own descriptions (flyvo/config/param.h; each
+// key's type, default, range, unit and help, written once beside its struct) under their
+// sections, and the app's camera and output settings described here. The YAML reader
+// (flyvo/config/yaml.h) gives ONE message naming the file, line and column, the key path and
+// what was expected; on top of it this document refuses a key of another camera backend and a
+// missing input a backend needs, and points each struct's validate() message (its rules
+// between keys) at the key it names.
 //
 // Paths: `${NAME}` expands the environment variable NAME (FLYVO_DATA_DIR falls back to the
 // build's data folder); a relative path is then taken relative to the folder of the config
 // file, so a config and its calibration can travel together.
 //
-// Nothing here throws: yaml-cpp's exceptions are caught and turned into a Status.
+// Nothing here throws.
 
 #include <cstdint>
 #include <map>
@@ -99,6 +101,8 @@ Result<AppConfig> parseConfig(const std::string& text, const std::string& path,
 // Every effective value (defaults included) as YAML that parseConfig() reads back, with each
 // key's range or choices as a comment. Keys of other camera backends are left out.
 std::string formatConfig(const AppConfig& config);
+// The same for the sections flyvo-replay uses (odometry, relocalisation, tracker, initializer).
+std::string formatReplayConfig(const AppConfig& config);
 
 // The default camera mount: optical axis down, image top forward, 3 cm forward of and 5 cm
 // below the body origin (the synthetic flights' camera).

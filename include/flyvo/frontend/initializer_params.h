@@ -1,0 +1,37 @@
+#pragma once
+// InitializerConfig's keys (flyvo/config/param.h).
+
+#include "flyvo/config/param.h"
+#include "flyvo/frontend/initializer.h"
+
+namespace flyvo::frontend {
+
+template <class V, class C>
+  requires config::Describes<C, InitializerConfig>
+void visitParams(V& v, C& c) {
+  constexpr bool open = true;
+  v(c.fast_threshold, {.key = "fast_threshold", .lo = 1, .hi = 254, .unit = "grey levels"});
+  v(c.cell_px, {.key = "cell_px", .lo = 4, .hi = 500, .unit = "px"});
+  v(c.max_corners, {.key = "max_corners", .lo = 8, .hi = 10000});
+  v(c.border_px, {.key = "border_px", .lo = 0, .unit = "px"});
+  v(c.klt_window_px, {.key = "klt_window_px", .lo = 5, .unit = "px", .help = "odd"});
+  v(c.klt_levels, {.key = "klt_levels", .lo = 0, .hi = 8});
+  v(c.klt_iterations, {.key = "klt_iterations", .lo = 1});
+  v(c.klt_forward_backward_px, {.key = "klt_forward_backward_px", .lo = 0.0, .unit = "px", .help = "0 disables"});
+  v(c.min_tracks, {.key = "min_tracks", .lo = 8, .help = "fewer: restart from the current frame"});
+  v(c.min_median_disparity_px, {.key = "min_median_disparity_px", .lo = 0.0, .lo_open = open, .unit = "px"});
+  v(c.ransac_threshold_px, {.key = "ransac_threshold_px", .lo = 0.0, .lo_open = open, .unit = "px"});
+  v(c.ransac_confidence, {.key = "ransac_confidence", .lo = 0.0, .hi = 1.0, .lo_open = open, .hi_open = open});
+  v(c.ransac_iterations, {.key = "ransac_iterations", .lo = 1});
+  v(c.homography_ratio, {.key = "homography_ratio", .lo = 0.0, .hi = 1.0, .lo_open = open, .hi_open = open,
+                         .help = "R_H above this: homography"});
+  v(c.prefer_facing_plane, {.key = "prefer_facing_plane"});
+  v(c.min_inliers, {.key = "min_inliers", .lo = 8});
+  v(c.min_good_ratio, {.key = "min_good_ratio", .lo = 0.0, .hi = 1.0, .lo_open = open});
+  v(c.min_median_parallax_deg, {.key = "min_median_parallax_deg", .lo = 0.0, .lo_open = open, .unit = "deg"});
+  v(c.restart_disparity_factor, {.key = "restart_disparity_factor", .lo = 1.0, .lo_open = open});
+  v(c.height_above_ground_m, {.key = "height_above_ground_m", .lo = 0.0, .unit = "m", .help = "0: unknown"});
+  v(c.map_median_depth, {.key = "map_median_depth", .lo = 0.0, .lo_open = open});
+}
+
+}  // namespace flyvo::frontend

@@ -1,0 +1,31 @@
+#pragma once
+// DepthFilterConfig's keys (flyvo/config/param.h).
+
+#include "flyvo/config/param.h"
+#include "flyvo/mapping/depth_filter.h"
+
+namespace flyvo::mapping {
+
+template <class V, class C>
+  requires config::Describes<C, DepthFilterConfig>
+void visitParams(V& v, C& c) {
+  v(c.capacity, {.key = "capacity", .lo = 1, .hi = 1000000, .help = "seeds held at most"});
+  v(c.max_search_level, {.key = "max_search_level", .lo = 0, .hi = 5});
+  v(c.pixel_noise, {.key = "pixel_noise", .lo = 0.0, .hi = config::kNoLimit, .lo_open = true, .hi_open = true,
+                    .unit = "px"});
+  v(c.convergence_ratio, {.key = "convergence_ratio", .lo = 0.0, .hi = config::kNoLimit, .lo_open = true,
+                          .hi_open = true});
+  v(c.min_converged_inlier_ratio, {.key = "min_converged_inlier_ratio", .lo = 0.0, .hi = 1.0, .hi_open = true,
+                                   .help = "at least min_inlier_ratio"});
+  v(c.min_inlier_ratio, {.key = "min_inlier_ratio", .lo = 0.0, .hi = 1.0, .lo_open = true, .hi_open = true});
+  v(c.zmssd_threshold_per_pixel, {.key = "zmssd_threshold_per_pixel", .lo = 0.0, .lo_open = true});
+  v(c.epipolar_step_px, {.key = "epipolar_step_px", .lo = 0.0, .hi = 10.0, .lo_open = true, .unit = "px"});
+  v(c.max_epipolar_length_px, {.key = "max_epipolar_length_px", .lo = 0.0, .lo_open = true, .unit = "px"});
+  v(c.min_baseline_ratio, {.key = "min_baseline_ratio", .lo = 0.0, .hi = config::kNoLimit, .hi_open = true});
+  v(c.subpixel_iterations, {.key = "subpixel_iterations", .lo = 1, .hi = 100});
+  v(c.subpixel_convergence_px, {.key = "subpixel_convergence_px", .lo = 0.0, .lo_open = true, .unit = "px"});
+  v(c.template_reuse_tolerance, {.key = "template_reuse_tolerance", .lo = 0.0, .hi = config::kNoLimit,
+                                 .hi_open = true});
+}
+
+}  // namespace flyvo::mapping
