@@ -8,8 +8,8 @@
 #       points: tracking only, no depth filter)
 #   scripts/callgrind-stages.sh [--build DIR] replay DATASET [MAX_FRAMES [REPLAY_OPTION...]]
 #       flyvo-replay on a dataset (e.g. a flyvo-synth survey): monocular, with the depth-filter
-#       update (and the undistortion of a distorted camera if a --config sets
-#       resample_to_pinhole 1); MAX_FRAMES defaults to 600
+#       update (and the undistortion of a distorted camera if a --config YAML sets
+#       tracker.resample_to_pinhole: true); MAX_FRAMES defaults to 600
 #   scripts/callgrind-stages.sh [--build DIR] creep SURVEY_DIR
 #       bench_tracker's SurveyReplay over a whole flyvo-synth survey, collected over two
 #       windows only (the first 500 tracking frames, the last 500 frames): one table each,

@@ -122,7 +122,7 @@ class ReplayAppTest : public ::testing::Test {
     return r.isOk();
   }
 
-  // resample: the run resamples the images to pinhole (--config with resample_to_pinhole 1),
+  // resample: the run resamples the images to pinhole (--config with tracker.resample_to_pinhole),
   // else it tracks on the raw images (the default).
   void checkGroundTruthDepthRun(const std::string& name, bool distorted, bool resample = false) {
     ASSERT_TRUE(ensureRendered(name));
@@ -130,8 +130,8 @@ class ReplayAppTest : public ::testing::Test {
     const fs::path out = *root_ / ("out_" + tag);
     std::string config;
     if (resample) {
-      const fs::path cfg = *root_ / "resampled.cfg";
-      std::ofstream(cfg) << "resample_to_pinhole 1\n";
+      const fs::path cfg = *root_ / "resampled.yaml";
+      std::ofstream(cfg) << "tracker:\n  resample_to_pinhole: true\n";
       config = " --config \"" + cfg.string() + "\"";
     }
     const RunResult r = runReplay("--dataset \"" + (*root_ / name).string() + "\" --depth-source groundtruth --out \"" +
@@ -253,12 +253,13 @@ TEST_F(ReplayAppTest, BadOptionsAreNamed) {
   r = runReplay("--dataset x --out y --max-frames -3", *root_ / "log_opt2");
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("--max-frames"), std::string::npos) << r.err;
-  const fs::path cfg = *root_ / "bad.cfg";
+  // The YAML file flyvo reads, with its messages.
+  const fs::path cfg = *root_ / "bad.yaml";
   fs::create_directories(*root_);
-  std::ofstream(cfg) << "# comment\nmin_inliers 40\nno_such_key 3\n";
+  std::ofstream(cfg) << "# comment\ntracker:\n  min_inliers: 40\n  no_such_key: 3\n";
   r = runReplay("--dataset x --out y --config \"" + cfg.string() + "\"", *root_ / "log_opt3");
   EXPECT_EQ(r.rc, 2);
-  EXPECT_NE(r.err.find("bad.cfg:3: key 'no_such_key'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("bad.yaml:4:3: tracker.no_such_key: unknown key"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
-add_executable(flyvo-replay main.cpp)
-target_link_libraries(flyvo-replay PRIVATE flyvo::odometry flyvo::map_relocaliser flyvo::replay flyvo::eval flyvo::io flyvo::camera
+add_executable(flyvo-replay main.cpp args.cpp session.cpp replay_loop.cpp report.cpp depth_source.cpp)
+# flyvo::app_config: the same YAML configuration flyvo reads.
+target_link_libraries(flyvo-replay PRIVATE flyvo::app_config flyvo::odometry flyvo::map_relocaliser flyvo::replay
+                                           flyvo::eval flyvo::io flyvo::camera
                                            flyvo::opencv_core flyvo::opencv_imgcodecs
                                            flyvo::options)
 # The shipped vocabulary, for relocalisation by default in a build tree (--vocabulary overrides).

@@ -1,0 +1,154 @@
+// The replay loop: every frame through the odometry, free-running, counted.
+
+#include <cstdio>
+#include <utility>
+
+#include "flyvo/core/clock.h"
+#include "session.h"
+
+namespace flyvo::app {
+
+namespace {
+
+using frontend::TrackingState;
+
+// Which frames the --blackout trials replace by black ones, and how many real frames have
+// passed since the last one ended.
+class Blackouts {
+ public:
+  explicit Blackouts(const std::vector<Blackout>& trials) : trials_(trials) {}
+
+  // The image to track for the frame at t_ns: the camera's, or a black one.
+  ImageView8 image(const hal::FrameView& fv) {
+    if (t_first_ns_ < 0) t_first_ns_ = fv.meta.t_ns;
+    const double t_rel_s = 1e-9 * static_cast<double>(fv.meta.t_ns - t_first_ns_);
+    int in_blackout = -1;
+    for (std::size_t b = 0; b < trials_.size(); ++b) {
+      if (t_rel_s >= trials_[b].t0_s && t_rel_s < trials_[b].t0_s + trials_[b].duration_s) {
+        in_blackout = static_cast<int>(b);
+      }
+    }
+    if (in_blackout >= 0 && black_.width() != fv.gray8.width) black_ = Image8(fv.gray8.width, fv.gray8.height);
+    if (in_blackout < 0 && last_ >= 0) ++frames_since_;
+    if (in_blackout >= 0) {
+      last_ = in_blackout;
+      frames_since_ = 0;
+    }
+    return in_blackout >= 0 ? std::as_const(black_).view() : fv.gray8;
+  }
+  int last() const { return last_; }
+  long framesSince() const { return frames_since_; }
+
+ private:
+  const std::vector<Blackout>& trials_;
+  std::int64_t t_first_ns_ = -1;
+  Image8 black_;
+  int last_ = -1;
+  long frames_since_ = 0;  // frames of real images since the last blackout ended
+};
+
+void logFrame(const ReplaySession& s, long frame, const frontend::FrameResult& r) {
+  const Eigen::Vector3d p = r.T_w_c.translation();
+  std::fprintf(stderr,
+               "frame %ld t %lld %s%s matches %d inliers %d align it %d rms %.2f patches %d | "
+               "reproj cand %d att %d fail warp/conv/photo %d/%d/%d | p %.4f %.4f %.4f\n",
+               frame, static_cast<long long>(r.t_ns), frontend::trackingStateName(r.state),
+               r.is_keyframe ? " KF" : "", r.n_matches, r.n_inliers, r.align.iterations,
+               static_cast<double>(r.align.rms_residual), r.align.valid_patches, r.reproject.candidates,
+               r.reproject.attempts, r.reproject.fail_warp, r.reproject.fail_converge, r.reproject.fail_photo, p.x(),
+               p.y(), p.z());
+  if (s.relocaliser && r.state == TrackingState::kLost) {
+    const reloc::RelocResult& rr = s.relocaliser->lastResult();
+    std::fprintf(stderr, "  reloc: %s (keyframe %lld, %d matches, %d inliers, rms %.2f px, bow %.3f; %d keyframes indexed)\n",
+                 rr.reason, static_cast<long long>(rr.keyframe_id), rr.matches, rr.inliers, rr.rms_px, rr.bow_score,
+                 s.relocaliser->relocaliser().size());
+  }
+}
+
+// The odometry's answer for one frame, into the counts.
+void count(const ReplaySession& s, const frontend::OdometryResult& o, const Blackouts& blackouts, ReplayStats* st) {
+  const frontend::FrameResult& r = o.frame;
+  const bool first_world = o.reset_counter == 0;
+  if (!s.gt_depth) st->init_last_reason = frontend::initReasonName(s.odometry.lastInitReason());
+  if (o.initialised_now) {
+    ++st->init_attempts;
+    st->init_done = true;
+    // The reference frame's pose (the world origin) is known from now on: count it.
+    if (first_world && o.init_reference) {
+      st->estimate.push_back(*o.init_reference);
+      ++st->tracked;
+    }
+    std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %d points, reference t %lld ns, world %d)\n",
+                 st->frames + 1, frontend::twoViewModelName(o.init_model), o.init_points,
+                 static_cast<long long>(o.init_reference ? o.init_reference->t_ns : 0), int{o.reset_counter});
+  }
+  st->reinits = o.reset_counter;
+  if (o.relocalised_now) {
+    ++st->relocalisations;
+    st->reloc_events.push_back(RelocEvent{r.t_ns, blackouts.last(), blackouts.framesSince()});
+  }
+}
+
+void countPose(const frontend::OdometryResult& o, ReplayStats* st) {
+  const frontend::FrameResult& r = o.frame;
+  if (r.pose_valid && o.reset_counter == 0) {
+    ++st->tracked;
+    st->estimate.push_back(StampedPose{r.t_ns, r.T_w_c});
+  } else if (r.pose_valid) {
+    ++st->later_world_poses;
+  }
+  if (r.is_keyframe) ++st->keyframes;
+  if (r.state == TrackingState::kLost && st->last_state != TrackingState::kLost) ++st->lost_events;
+  st->last_state = r.state;
+}
+
+}  // namespace
+
+ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
+  hal::ReplayCamera& camera = *s.camera;
+  const frontend::Tracker& tracker = s.odometry.tracker();
+  const std::size_t expected = camera.dataset().frames.size();
+  ReplayStats st;
+  st.estimate.reserve(expected + 1);
+  st.track_ms.reserve(expected);
+  Blackouts blackouts(args.blackouts);
+  const std::int64_t wall0 = nowNs();
+  for (;;) {
+    hal::FrameView fv;
+    const hal::DequeueResult dr = camera.dequeue(1'000'000'000, &fv);
+    if (dr == hal::DequeueResult::kEndOfStream) break;
+    if (dr == hal::DequeueResult::kTimeout) continue;
+    if (dr != hal::DequeueResult::kFrame) {
+      std::fprintf(stderr, "flyvo-replay: replay camera: %s\n", camera.lastError().toString().c_str());
+      st.exit_code = 1;
+      break;
+    }
+    const ImageView8 img = blackouts.image(fv);
+    const std::int64_t t0 = nowNs();
+    // Tracking time covers the tracker's frames; the initialiser's (KLT and RANSAC, not the
+    // steady state) are summed apart.
+    const bool ran_tracker = s.gt_depth || tracker.state() == TrackingState::kTracking;
+    const frontend::OdometryResult o = s.odometry.processFrame(img, fv.meta.t_ns);
+    count(s, o, blackouts, &st);
+    const std::int64_t t1 = nowNs();
+    const std::int64_t load_ns = s.gt_depth ? s.depth.takeLoadNs() : 0;
+    camera.requeue(fv);
+    if (ran_tracker) {
+      st.track_ms.push_back(1e-6 * static_cast<double>(t1 - t0 - load_ns));
+    } else {
+      st.init_ms_total += 1e-6 * static_cast<double>(t1 - t0);
+    }
+    ++st.frames;
+    countPose(o, &st);
+    if (args.verbose) logFrame(s, st.frames, o.frame);
+  }
+  camera.stop();
+  st.wall_s = 1e-9 * static_cast<double>(nowNs() - wall0);
+  if (s.gt_depth && !s.depth.lastError().empty()) {
+    std::fprintf(stderr, "flyvo-replay: depth source: %s\n", s.depth.lastError().c_str());
+  }
+  for (const std::string& m : camera.skipMessages()) std::fprintf(stderr, "flyvo-replay: skipped: %s\n", m.c_str());
+  return st;
+}
+
+}  // namespace flyvo::app
