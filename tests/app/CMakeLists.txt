@@ -24,3 +24,8 @@ if(TARGET flyvo::hal_aravis)
   target_compile_definitions(test_app_aravis PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>")
   target_link_libraries(test_app_aravis PRIVATE flyvo::test_binary_command)
 endif()
+
+# flyvo and flyvo-replay on one YAML file: the same effective values for every key both use.
+flyvo_add_test(test_app_config_shared SOURCES test_config_shared.cpp LABELS unit)
+flyvo_test_runs_binary(test_app_config_shared flyvo FLYVO_EXE)
+flyvo_test_runs_binary(test_app_config_shared flyvo-replay FLYVO_REPLAY_EXE)
