@@ -38,15 +38,25 @@ std::string rangeText(const Param& p) {
   return out;
 }
 
+std::string RangeCheck::keyPath(const char* key) const {
+  std::string path = prefix_;
+  for (int i = 0; i < depth_ && i < kMaxDepth; ++i) path += std::string(sections_[i]) + ".";
+  return path + key;
+}
+
 void RangeCheck::fail(const Param& p, double value) {
   failed_ = true;
-  message_ = prefix_;
-  for (int i = 0; i < depth_ && i < kMaxDepth; ++i) message_ += std::string(sections_[i]) + ".";
   const std::string range = rangeText(p);
   const bool interval = !range.empty() && (range.front() == '[' || range.front() == '(');
-  message_ += std::string(p.key) + " = " + numberText(value) + ", must be " +
-              (range.empty() ? "a number" : (interval ? "in " : "") + range) +
-              (*p.unit != '\0' ? std::string(" ") + p.unit : "");
+  message_ = keyPath(p.key) + " = " + numberText(value) + ", must be " +
+             (range.empty() ? "a number" : (interval ? "in " : "") + range) +
+             (*p.unit != '\0' ? std::string(" ") + p.unit : "");
+}
+
+void RangeCheck::fail(const char* key, double value, const char* what, const double* other) {
+  failed_ = true;
+  message_ = keyPath(key) + " = " + numberText(value) + " " + what;
+  if (other != nullptr) message_ += " = " + numberText(*other);
 }
 
 }  // namespace flyvo::config

@@ -204,13 +204,7 @@ const char* initReasonName(InitReason reason) {
   return "unknown";
 }
 
-Status InitializerConfig::validate() const {
-  if (Status s = config::checkRanges(*this, "InitializerConfig."); !s) return s;
-  if (klt_window_px % 2 == 0) {
-    return {Errc::kInvalid, "InitializerConfig.klt_window_px = " + std::to_string(klt_window_px) + " must be odd"};
-  }
-  return Status::ok();
-}
+Status InitializerConfig::validate() const { return config::check(*this, "InitializerConfig."); }
 
 Result<Initializer> Initializer::create(const InitializerConfig& config, const CameraModel& camera) {
   if (Status s = config.validate(); !s) return s;

@@ -9,7 +9,7 @@ namespace flyvo::frontend {
 Status OdometryConfig::validate() const {
   if (Status s = tracker.validate(); !s) return s;
   if (Status s = initializer.validate(); !s) return s;
-  return config::checkRanges(*this, "OdometryConfig.");
+  return config::check(*this, "OdometryConfig.");
 }
 
 Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam) {

@@ -39,14 +39,7 @@ const char* trackingStateName(TrackingState state) {
   return "?";
 }
 
-Status TrackerConfig::validate() const {
-  if (Status s = config::checkRanges(*this, "TrackerConfig."); !s) return s;
-  if (align.max_level >= pyramid_levels) {
-    return {Errc::kInvalid, "TrackerConfig.align.max_level = " + std::to_string(align.max_level) +
-                                " must be below pyramid_levels = " + std::to_string(pyramid_levels)};
-  }
-  return Status::ok();
-}
+Status TrackerConfig::validate() const { return config::check(*this, "TrackerConfig."); }
 
 mapping::MapperConfig TrackerConfig::mapperConfig(const CameraModel& cam) const {
   mapping::MapperConfig mc;

@@ -165,15 +165,7 @@ const char* searchResultName(SearchResult r) {
   return "unknown";
 }
 
-Status DepthFilterConfig::validate() const {
-  if (Status s = config::checkRanges(*this, "DepthFilterConfig."); !s) return s;
-  if (min_converged_inlier_ratio < min_inlier_ratio) {
-    return {Errc::kInvalid, "DepthFilterConfig.min_converged_inlier_ratio = " +
-                                config::numberText(min_converged_inlier_ratio) + " must not be below min_inlier_ratio = " +
-                                config::numberText(min_inlier_ratio)};
-  }
-  return Status::ok();
-}
+Status DepthFilterConfig::validate() const { return config::check(*this, "DepthFilterConfig."); }
 
 Result<DepthFilter> DepthFilter::create(const DepthFilterConfig& config, const CameraModel& camera) {
   if (Status s = config.validate(); !s) return s;

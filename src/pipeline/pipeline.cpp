@@ -39,7 +39,7 @@ void PoseMsg::setPose(const SE3& T_w_c) {
 
 Status PipelineConfig::validate() const {
   if (Status s = odometry.validate(); !s) return s;
-  if (Status s = config::checkRanges(*this, "PipelineConfig."); !s) return s;
+  if (Status s = config::check(*this, "PipelineConfig."); !s) return s;
   if (!vocabulary_path.empty()) {
     if (Status s = relocaliser.validate(); !s) return s;
   }
@@ -48,7 +48,7 @@ Status PipelineConfig::validate() const {
                                                                    {"threads.mapper.", &mapper_thread},
                                                                    {"threads.output.", &output_thread}};
   for (const auto& [prefix, t] : threads) {
-    if (Status s = config::checkRanges(*t, prefix); !s) return s;
+    if (Status s = config::check(*t, prefix); !s) return s;
   }
   return Status::ok();
 }

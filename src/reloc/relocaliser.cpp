@@ -50,31 +50,8 @@ std::string num(double v) { return std::to_string(v); }
 
 }  // namespace
 
-Status RelocaliserConfig::validate() const {
-  if (Status s = config::checkRanges(*this, "relocaliser."); !s) return s;
-  auto below = [](const char* key, int value, const char* other, int limit) {
-    return Status(Errc::kInvalid, std::string("relocaliser.") + key + " = " + std::to_string(value) +
-                                      " must not be " + (value < limit ? "below " : "above ") + other + " = " +
-                                      std::to_string(limit));
-  };
-  if (descriptors_per_keyframe < max_points_per_keyframe) {
-    return below("descriptors_per_keyframe", descriptors_per_keyframe, "max_points_per_keyframe",
-                 max_points_per_keyframe);
-  }
-  if (min_keyframe_points > max_points_per_keyframe) {
-    return below("min_keyframe_points", min_keyframe_points, "max_points_per_keyframe", max_points_per_keyframe);
-  }
-  if (min_matches > query_features) return below("min_matches", min_matches, "query_features", query_features);
-  if (min_ransac_inliers > min_matches) {
-    return below("min_ransac_inliers", min_ransac_inliers, "min_matches", min_matches);
-  }
-  if (min_inliers < min_ransac_inliers) {
-    return below("min_inliers", min_inliers, "min_ransac_inliers", min_ransac_inliers);
-  }
-  if (min_inliers > query_features) return below("min_inliers", min_inliers, "query_features", query_features);
-  // The ORB fields are checked by OrbExtractorConfig::validate() in create().
-  return Status::ok();
-}
+// The ORB fields are checked by OrbExtractorConfig::validate() in create().
+Status RelocaliserConfig::validate() const { return config::check(*this, "relocaliser."); }
 
 OrbExtractorConfig RelocaliserConfig::queryOrbConfig(const CameraModel& camera) const {
   OrbExtractorConfig oc;

@@ -15,8 +15,10 @@
 // for a field of a nested struct that has no description of its own; a nested struct that has
 // one is visited with v.section("name", c.sub), found by argument-dependent lookup.
 //
-// Rules between keys (a level below another key) stay in validate(), after the ranges.
-// Checking allocates nothing unless it fails.
+// A rule between keys goes last, as v.rule(holds, key, value, "must be below pyramid_levels",
+// other): it names the key it is about, so the reader can point at that key's line.
+// validate() is config::check(*this, "TrackerConfig."): the ranges, then the rules; it
+// allocates nothing unless it fails.
 
 #include <concepts>
 #include <cstdint>
@@ -66,11 +68,19 @@ std::string rangeText(const Param& p);
 // The shortest text that reads back to v.
 std::string numberText(double v);
 
-// Checks every number of a description against its range and keeps the first failure,
-// named "<prefix><section.>key = value, must be in <range> <unit>".
+// Checks every number of a description against its range and every rule, and keeps the first
+// failure: "<prefix><section.>key = value, must be in <range> <unit>", or
+// "<prefix><section.>key = value <what>[ = other]" for a rule.
 class RangeCheck {
  public:
   explicit RangeCheck(const char* prefix) : prefix_(prefix) {}
+
+  void rule(bool holds, const char* key, double value, const char* what) {
+    if (!holds && !failed_) fail(key, value, what, nullptr);
+  }
+  void rule(bool holds, const char* key, double value, const char* what, double other) {
+    if (!holds && !failed_) fail(key, value, what, &other);
+  }
 
   template <class T>
   void operator()(const T& value, const Param& p) {
@@ -91,6 +101,8 @@ class RangeCheck {
  private:
   static constexpr int kMaxDepth = 4;
   void fail(const Param& p, double value);
+  void fail(const char* key, double value, const char* what, const double* other);
+  std::string keyPath(const char* key) const;
 
   const char* prefix_;
   const char* sections_[kMaxDepth] = {};
@@ -100,7 +112,7 @@ class RangeCheck {
 };
 
 template <class C>
-Status checkRanges(const C& c, const char* prefix) {
+Status check(const C& c, const char* prefix) {
   RangeCheck check(prefix);
   visitParams(check, c);
   return check.status();

@@ -52,6 +52,9 @@ class Table {
     e.set = [](void* f, int index) { *static_cast<E*>(f) = static_cast<E>(index); };
     add(p, Field(e));
   }
+  // Rules are validate()'s; the table has no use for them.
+  template <class... Args>
+  void rule(bool, const char*, Args...) {}
   template <class C>
   void section(const char* name, C& sub) {
     const std::size_t size = prefix_.size();

@@ -32,6 +32,7 @@ void visitParams(V& v, C& c) {
   v(c.restart_disparity_factor, {.key = "restart_disparity_factor", .lo = 1.0, .lo_open = open});
   v(c.height_above_ground_m, {.key = "height_above_ground_m", .lo = 0.0, .unit = "m", .help = "0: unknown"});
   v(c.map_median_depth, {.key = "map_median_depth", .lo = 0.0, .lo_open = open});
+  v.rule(c.klt_window_px % 2 == 1, "klt_window_px", c.klt_window_px, "must be odd");
 }
 
 }  // namespace flyvo::frontend

@@ -51,6 +51,8 @@ void visitParams(V& v, C& c) {
   v(c.map.max_keyframes, {.key = "map.max_keyframes", .lo = 2, .hi = 10000});
   v(c.map.max_points, {.key = "map.max_points", .lo = 10, .hi = 10000000});
   v(c.map.max_points_per_keyframe, {.key = "map.max_points_per_keyframe", .lo = 10, .hi = 100000});
+  v.rule(c.align.max_level < c.pyramid_levels, "align.max_level", c.align.max_level, "must be below pyramid_levels",
+         c.pyramid_levels);
 }
 
 }  // namespace flyvo::frontend

@@ -26,6 +26,8 @@ void visitParams(V& v, C& c) {
   v(c.subpixel_convergence_px, {.key = "subpixel_convergence_px", .lo = 0.0, .lo_open = true, .unit = "px"});
   v(c.template_reuse_tolerance, {.key = "template_reuse_tolerance", .lo = 0.0, .hi = config::kNoLimit,
                                  .hi_open = true});
+  v.rule(c.min_converged_inlier_ratio >= c.min_inlier_ratio, "min_converged_inlier_ratio",
+         c.min_converged_inlier_ratio, "must not be below min_inlier_ratio", c.min_inlier_ratio);
 }
 
 }  // namespace flyvo::mapping

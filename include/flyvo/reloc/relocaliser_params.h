@@ -41,6 +41,18 @@ void visitParams(V& v, C& c) {
   // Off keeps no patches and leaves the relocalised pose on the ORB corners, less precise.
   v(c.refine_matches, {.key = "refine_matches", .help = "align the final matches photometrically"});
   v(c.refine_max_move_px, {.key = "refine_max_move_px", .lo = 0.0, .lo_open = open, .unit = "px"});
+  v.rule(c.descriptors_per_keyframe >= c.max_points_per_keyframe, "descriptors_per_keyframe",
+         c.descriptors_per_keyframe, "must not be below max_points_per_keyframe", c.max_points_per_keyframe);
+  v.rule(c.min_keyframe_points <= c.max_points_per_keyframe, "min_keyframe_points", c.min_keyframe_points,
+         "must not be above max_points_per_keyframe", c.max_points_per_keyframe);
+  v.rule(c.min_matches <= c.query_features, "min_matches", c.min_matches, "must not be above query_features",
+         c.query_features);
+  v.rule(c.min_ransac_inliers <= c.min_matches, "min_ransac_inliers", c.min_ransac_inliers,
+         "must not be above min_matches", c.min_matches);
+  v.rule(c.min_inliers >= c.min_ransac_inliers, "min_inliers", c.min_inliers, "must not be below min_ransac_inliers",
+         c.min_ransac_inliers);
+  v.rule(c.min_inliers <= c.query_features, "min_inliers", c.min_inliers, "must not be above query_features",
+         c.query_features);
 }
 
 }  // namespace flyvo::reloc
