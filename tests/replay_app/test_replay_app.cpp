@@ -260,6 +260,11 @@ TEST_F(ReplayAppTest, BadOptionsAreNamed) {
   r = runReplay("--dataset x --out y --config \"" + cfg.string() + "\"", *root_ / "log_opt3");
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("bad.yaml:4:3: tracker.no_such_key: unknown key"), std::string::npos) << r.err;
+  const fs::path old = *root_ / "old.cfg";
+  std::ofstream(old) << "min_inliers 40\nmax_features 100\n";
+  r = runReplay("--dataset x --out y --config \"" + old.string() + "\"", *root_ / "log_opt4");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("'key value' lines no longer"), std::string::npos) << r.err;
 }
 
 }  // namespace

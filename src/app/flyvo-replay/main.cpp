@@ -26,6 +26,12 @@ flyvo::Result<flyvo::app::AppConfig> loadSettings(const flyvo::app::ReplayArgs& 
   config.path = "(defaults)";
   if (!args.config_path.empty()) {
     auto loaded = flyvo::app::loadConfig(args.config_path);
+    if (!loaded && loaded.status().message().find("(top level): expected a map") != std::string::npos) {
+      return flyvo::Status(loaded.status().code(),
+                           loaded.status().message() +
+                               " (--config takes flyvo's YAML configuration, 'key value' lines no longer: "
+                               "pyramid_levels 4 is now 'tracker: {pyramid_levels: 4}')");
+    }
     if (!loaded) return loaded.status();
     config = std::move(*loaded);
   }
