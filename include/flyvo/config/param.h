@@ -16,7 +16,7 @@
 // one is visited with v.section("name", c.sub), found by argument-dependent lookup.
 //
 // A rule between keys goes last, as v.rule(holds, key, value, "must be below pyramid_levels",
-// other): it names the key it is about, so the reader can point at that key's line.
+// other): it names the key it is about, so config::locate() can point at that key's line.
 // validate() is config::check(*this, "TrackerConfig."): the ranges, then the rules; it
 // allocates nothing unless it fails.
 
