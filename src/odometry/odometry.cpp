@@ -1,5 +1,7 @@
 #include "flyvo/odometry/odometry.h"
 
+#include "flyvo/odometry/odometry_params.h"
+
 #include <string>
 
 namespace flyvo::odometry {
@@ -15,15 +17,7 @@ using initializer::TwoViewResult;
 Status OdometryConfig::validate() const {
   if (Status s = tracker.validate(); !s) return s;
   if (Status s = initializer.validate(); !s) return s;
-  if (lost_reinit_frames_with_reloc < 0) {
-    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames_with_reloc = " +
-                                std::to_string(lost_reinit_frames_with_reloc) + ", must be >= 0 (0: never)"};
-  }
-  if (lost_reinit_frames < 0) {
-    return {Errc::kInvalid, "OdometryConfig.lost_reinit_frames = " + std::to_string(lost_reinit_frames) +
-                                ", must be >= 0 (0: never re-initialise)"};
-  }
-  return Status::ok();
+  return config::check(*this, "OdometryConfig.");
 }
 
 Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam) {

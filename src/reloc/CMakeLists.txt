@@ -9,5 +9,5 @@ add_library(flyvo_reloc STATIC orb.cpp orb_detect.cpp orb_describe.cpp vocabular
 add_library(flyvo::reloc ALIAS flyvo_reloc)
 flyvo_module_headers(flyvo_reloc reloc)
 target_link_libraries(flyvo_reloc
-  PUBLIC flyvo::core flyvo::camera flyvo::geometry flyvo::mapping
+  PUBLIC flyvo::core flyvo::camera flyvo::config flyvo::geometry flyvo::mapping
   PRIVATE flyvo::vision flyvo::opencv_core flyvo::opencv_calib3d flyvo::options)
