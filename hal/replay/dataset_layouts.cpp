@@ -74,8 +74,8 @@ Status openEuroc(const fs::path& root, const DatasetOptions& options, Dataset* d
     d->warnings.push_back(root.string() + ": no ground truth found");
     return Status::ok();
   }
-  // T_w_c = T_w_s * T_s_b * T_b_c, where s is the tracked frame the file gives.
-  return loadGroundTruth(gt_path, is_body, T_b_s.inverse() * d->T_b_c, d);
+  // T_w_c = T_w_s * T_s_b * T_imu_cam, where s is the tracked frame the file gives.
+  return loadGroundTruth(gt_path, is_body, T_b_s.inverse() * d->T_imu_cam, d);
 }
 
 // ---- TUM RGB-D ----------------------------------------------------------------------------
@@ -94,7 +94,7 @@ Status openTum(const fs::path& root, const DatasetOptions& options, Dataset* d) 
     d->warnings.push_back(root.string() + ": no groundtruth.txt");
     return Status::ok();
   }
-  return loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_b_c, d);
+  return loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_imu_cam, d);
 }
 
 // ---- KITTI odometry -----------------------------------------------------------------------
@@ -159,7 +159,7 @@ Status openKitti(const fs::path& root, const DatasetOptions& options, Dataset* d
   }
   io::TrajectoryReadOptions read;
   read.kitti_times_path = times;
-  if (Status s = loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_b_c, d, read); !s) return s;
+  if (Status s = loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_imu_cam, d, read); !s) return s;
   trimGroundTruth(d);
   return Status::ok();
 }
@@ -217,7 +217,7 @@ Status openUzhVamr(const fs::path& root, const DatasetOptions& options, Dataset*
   }
   io::TrajectoryReadOptions read;
   read.vamr_rate_hz = options.uzh_rate_hz;
-  if (Status s = loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_b_c, d, read); !s) return s;
+  if (Status s = loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_imu_cam, d, read); !s) return s;
   trimGroundTruth(d);
   return Status::ok();
 }
@@ -297,7 +297,7 @@ Status openTumMono(const fs::path& root, const DatasetOptions& options, Dataset*
     d->warnings.push_back(root.string() + ": no groundtruthSync.txt or groundtruth.txt");
     return Status::ok();
   }
-  return loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_b_c, d);
+  return loadGroundTruth(gt_path, groundTruthIsBody(options, false), d->T_imu_cam, d);
 }
 
 // ---- plain image list ---------------------------------------------------------------------
@@ -315,7 +315,7 @@ Status openImageList(const fs::path& list, const DatasetOptions& options, Datase
     d->warnings.push_back(list.string() + ": no ground truth given");
     return Status::ok();
   }
-  return loadGroundTruth(options.groundtruth_path, groundTruthIsBody(options, false), d->T_b_c, d);
+  return loadGroundTruth(options.groundtruth_path, groundTruthIsBody(options, false), d->T_imu_cam, d);
 }
 
 }  // namespace flyvo::hal

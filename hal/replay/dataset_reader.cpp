@@ -94,7 +94,7 @@ Status readFrameList(const std::string& path, const fs::path& base, const FrameL
 
 void useCalibration(const CameraCalibration& calib, const std::string& path, Dataset* d) {
   d->camera = calib.camera;
-  if (calib.has_T_B_C) d->T_b_c = calib.T_B_C;
+  if (calib.has_T_imu_cam) d->T_imu_cam = calib.T_imu_cam;
   if (calib.rate_hz > 0.0) d->rate_hz = calib.rate_hz;
   d->calibration_path = path;
 }
@@ -113,10 +113,10 @@ Status loadFlyvoCameraYaml(const std::string& path, Dataset* d) {
 }
 
 // Reads ground truth with the format detected from the file, converting body poses.
-Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_b_c, Dataset* d,
+Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_imu_cam, Dataset* d,
                        const io::TrajectoryReadOptions& base_options) {
   io::TrajectoryReadOptions options = base_options;
-  if (is_body) options.T_b_c = T_b_c;
+  if (is_body) options.T_imu_cam = T_imu_cam;
   Result<Trajectory> gt = io::readTrajectoryAuto(path, options);
   if (!gt) return prefixed(gt.status(), "ground truth: ");
   d->groundtruth = std::move(*gt);

@@ -48,7 +48,7 @@ void useCalibration(const CameraCalibration& calib, const std::string& path, Dat
 // flyvo's camera YAML, or an EuRoC/Kalibr sensor.yaml.
 Status loadFlyvoCameraYaml(const std::string& path, Dataset* d);
 // Reads ground truth in the format detected from the file; body poses become camera poses.
-Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_b_c, Dataset* d,
+Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_imu_cam, Dataset* d,
                        const io::TrajectoryReadOptions& base_options = {});
 bool groundTruthIsBody(const DatasetOptions& options, bool format_default_is_body);
 // Size of the first image that exists.

@@ -121,7 +121,7 @@ double defaultDurationS(ScenarioKind kind) {
   return 30.0;
 }
 
-SE3 defaultTbc() {
+SE3 defaultT_flu_cam() {
   // Columns: camera x (image right) = body -y, camera y (image down) = body -x, optical axis
   // = body -z.
   Eigen::Matrix3d R_b_c;
@@ -131,13 +131,13 @@ SE3 defaultTbc() {
   return SE3(R_b_c, Eigen::Vector3d(0.03, 0.0, -0.05));
 }
 
-Scenario::Scenario(ScenarioKind kind, SE3 T_b_c) : kind_(kind), T_b_c_(std::move(T_b_c)) {}
+Scenario::Scenario(ScenarioKind kind, SE3 T_flu_cam) : kind_(kind), T_flu_cam_(std::move(T_flu_cam)) {}
 
 SE3 Scenario::T_w_b(double t) const {
   switch (kind_) {
     case ScenarioKind::kHover: return hoverPose(t);
     case ScenarioKind::kSurvey: return surveyPose(t);
-    case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_b_c_.inverse();
+    case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_flu_cam_.inverse();
     case ScenarioKind::kAggressive: return aggressivePose(t);
     case ScenarioKind::kRevisit: return revisitPose(t);
   }

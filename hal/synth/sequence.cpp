@@ -220,7 +220,7 @@ io::EurocWriterOptions writerOptions(const SequenceConfig& config, const Scenari
   io::EurocWriterOptions wo;
   wo.root = out_dir;
   wo.camera = config.camera;
-  wo.T_b_c = scenario.T_b_c();
+  wo.T_imu_cam = scenario.T_flu_cam();
   wo.rate_hz = config.rate_hz;
   wo.png_compression = config.png_compression;
   wo.comment = std::string("flyvo-synth scenario ") + scenarioName(config.scenario) + " seed " +

@@ -302,8 +302,8 @@ Result<CameraCalibration> loadEurocSensorYaml(const std::string& path) {
     calib.camera.width = static_cast<int>(res[0]);
     calib.camera.height = static_cast<int>(res[1]);
     if (Status s = readPinholeCamera(fs, path, &calib.camera); !s) return s;
-    if (Status s = readTransform(fs["T_BS"], path, "T_BS", &calib.T_B_C); !s) return s;
-    calib.has_T_B_C = true;
+    if (Status s = readTransform(fs["T_BS"], path, "T_BS", &calib.T_imu_cam); !s) return s;
+    calib.has_T_imu_cam = true;
     if (Status s = readNumber(fs["rate_hz"], path, "rate_hz", &calib.rate_hz); !s) return s;
     if (!(calib.rate_hz > 0.0)) {
       return Status(Errc::kInvalid,
@@ -496,8 +496,8 @@ Result<CameraCalibration> loadCameraYaml(const std::string& path) {
     if (Status s = readInt(fs["height"], path, "height", &calib.camera.height); !s) return s;
     if (Status s = readPinholeCamera(fs, path, &calib.camera); !s) return s;
     if (!fs["T_B_C"].isNone()) {
-      if (Status s = readTransform(fs["T_B_C"], path, "T_B_C", &calib.T_B_C); !s) return s;
-      calib.has_T_B_C = true;
+      if (Status s = readTransform(fs["T_B_C"], path, "T_B_C", &calib.T_imu_cam); !s) return s;
+      calib.has_T_imu_cam = true;
     }
     if (!fs["rate_hz"].isNone()) {
       if (Status s = readNumber(fs["rate_hz"], path, "rate_hz", &calib.rate_hz); !s) return s;
@@ -539,8 +539,8 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
          << "[:" << cam.d[0] << cam.d[1] << cam.d[2] << cam.d[3] << "]";
     }
     if (calibration.rate_hz > 0.0) fs << "rate_hz" << calibration.rate_hz;
-    if (calibration.has_T_B_C) {
-      const Eigen::Matrix4d T = calibration.T_B_C.matrix();
+    if (calibration.has_T_imu_cam) {
+      const Eigen::Matrix4d T = calibration.T_imu_cam.matrix();
       fs << "T_B_C"
          << "{"
          << "rows" << 4 << "cols" << 4 << "data"

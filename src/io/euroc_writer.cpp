@@ -84,7 +84,7 @@ std::string cameraSensorYaml(const EurocWriterOptions& o) {
     << "comment: " << o.comment << "\n\n"
     << "# Sensor extrinsics wrt. the body-frame.\n"
     << "T_BS:\n"
-    << matrixYaml(o.T_b_c) << "\n"
+    << matrixYaml(o.T_imu_cam) << "\n"
     << "# Camera specific definitions.\n"
     << "rate_hz: " << num(o.rate_hz) << "\n"
     << "resolution: [" << c.width << ", " << c.height << "]\n"
@@ -248,7 +248,7 @@ Status EurocWriter::addGroundTruth(std::int64_t t_ns, const SE3& T_w_b, const Ei
 }
 
 Status EurocWriter::addCameraGroundTruth(std::int64_t t_ns, const SE3& T_w_c, const Eigen::Vector3d& v_w) {
-  return addGroundTruth(t_ns, T_w_c * options_.T_b_c.inverse(), v_w);
+  return addGroundTruth(t_ns, T_w_c * options_.T_imu_cam.inverse(), v_w);
 }
 
 Status EurocWriter::close() {

@@ -42,7 +42,7 @@ class TrajectoryBuilder {
                                         std::to_string(previous_line_) + "): timestamps must increase");
     }
     previous_line_ = line;
-    trajectory_.push_back({t_ns, options_.T_b_c ? T_w_x * *options_.T_b_c : T_w_x});
+    trajectory_.push_back({t_ns, options_.T_imu_cam ? T_w_x * *options_.T_imu_cam : T_w_x});
     return Status::ok();
   }
 

@@ -286,7 +286,7 @@ Eigen::Matrix3d rotationNedFromEnu() noexcept {
 
 SE3 bodyPoseNed(const SE3& T_w_c, const FrameConvention& convention) noexcept {
   const SE3 T_ned_w(convention.R_ned_w, Eigen::Vector3d::Zero());
-  return T_ned_w * T_w_c * convention.T_b_c.inverse();
+  return T_ned_w * T_w_c * convention.T_frd_cam.inverse();
 }
 
 Eigen::Vector3d eulerZyx(const Eigen::Matrix3d& R) noexcept {

@@ -179,7 +179,7 @@ outputs:
     system_id: 42
     vision_position_estimate: true
     world_frame: enu
-    T_body_cam: [1, 0, 0, 0.1,  0, 1, 0, 0.2,  0, 0, 1, 0.3,  0, 0, 0, 1]
+    T_frd_cam: [1, 0, 0, 0.1,  0, 1, 0, 0.2,  0, 0, 1, 0.3,  0, 0, 0, 1]
 )");
   auto r = loadConfig(path);
   ASSERT_TRUE(r) << r.status().toString();
@@ -228,11 +228,11 @@ outputs:
   EXPECT_EQ(m.component_id, 197);
   EXPECT_TRUE(m.vision_position_estimate);
   EXPECT_EQ(m.world_frame, WorldFrame::kEnu);
-  EXPECT_LT((m.T_body_cam.translation() - Eigen::Vector3d(0.1, 0.2, 0.3)).norm(), 1e-15);
+  EXPECT_LT((m.T_frd_cam.translation() - Eigen::Vector3d(0.1, 0.2, 0.3)).norm(), 1e-15);
 }
 
 TEST_F(AppConfigTest, DefaultsAndRpyMount) {
-  const std::string path = write("min.yaml", "outputs:\n  mavlink:\n    T_body_cam: {translation: [0.1, 0, 0], rpy_deg: [0, 90, 0]}\n");
+  const std::string path = write("min.yaml", "outputs:\n  mavlink:\n    T_frd_cam: {translation: [0.1, 0, 0], rpy_deg: [0, 90, 0]}\n");
   auto r = loadConfig(path);
   ASSERT_TRUE(r) << r.status().toString();
   EXPECT_EQ(r->camera.backend, Backend::kSynth);
@@ -240,7 +240,7 @@ TEST_F(AppConfigTest, DefaultsAndRpyMount) {
   EXPECT_TRUE(r->camera.paced);
   EXPECT_EQ(r->pipeline.odometry.tracker.min_inliers, frontend::TrackerConfig{}.min_inliers);
   // Pitch +90 deg turns the camera's optical axis (z) to body forward.
-  const Eigen::Vector3d z = r->outputs.mavlink.T_body_cam.rotationMatrix() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d z = r->outputs.mavlink.T_frd_cam.rotationMatrix() * Eigen::Vector3d::UnitZ();
   EXPECT_LT((z - Eigen::Vector3d(1, 0, 0)).norm(), 1e-12);
 }
 
@@ -250,7 +250,7 @@ TEST_F(AppConfigTest, PrintedConfigReadsBackToTheSameValues) {
 camera: {backend: synth, calibration: cam.yaml, scenario: orbit, seed: 7, duration_s: 3, noise_dn: 1.5}
 tracker: {min_inliers: 40, align: {robust_scale: 2.75}}
 outputs:
-  mavlink: {enabled: true, port: 14600, T_body_cam: {translation: [0.01, 0.02, 0.03], rpy_deg: [10, -20, 30]}}
+  mavlink: {enabled: true, port: 14600, T_frd_cam: {translation: [0.01, 0.02, 0.03], rpy_deg: [10, -20, 30]}}
 )");
   auto a = loadConfig(path);
   ASSERT_TRUE(a) << a.status().toString();
@@ -270,7 +270,7 @@ outputs:
   EXPECT_EQ(printed.substr(printed.find('\n')), reprinted.substr(reprinted.find('\n')));
   EXPECT_EQ(b->camera.seed, 7);
   EXPECT_FLOAT_EQ(b->pipeline.odometry.tracker.align.robust_scale, 2.75f);
-  EXPECT_LT((b->outputs.mavlink.T_body_cam.matrix() - a->outputs.mavlink.T_body_cam.matrix()).norm(), 1e-12);
+  EXPECT_LT((b->outputs.mavlink.T_frd_cam.matrix() - a->outputs.mavlink.T_frd_cam.matrix()).norm(), 1e-12);
 }
 
 TEST(AppConfigExamples, ShippedConfigsAreValid) {

@@ -114,8 +114,8 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   auto parsed = loadConfig(config);  // the convention the binary uses, from the same file
   ASSERT_TRUE(parsed) << parsed.status().toString();
   output::mavlink::FrameConvention conv;
-  conv.T_b_c = parsed->outputs.mavlink.T_body_cam;
-  conv.R_ned_w = conv.T_b_c.rotationMatrix();  // world_frame first_camera
+  conv.T_frd_cam = parsed->outputs.mavlink.T_frd_cam;
+  conv.R_ned_w = conv.T_frd_cam.rotationMatrix();  // world_frame first_camera
 
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));

@@ -45,16 +45,16 @@ void expectEurocCam0(const CameraCalibration& c) {
   // Values from the dataset's SOURCE.md.
   testsupport::expectSameCamera(c.camera, testsupport::eurocCam0());
   EXPECT_DOUBLE_EQ(c.rate_hz, 20.0);
-  ASSERT_TRUE(c.has_T_B_C);
+  ASSERT_TRUE(c.has_T_imu_cam);
   Eigen::Matrix4d T_BS;
   T_BS << 0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975,  //
       0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768,          //
       -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949,      //
       0.0, 0.0, 0.0, 1.0;
   // The rotation goes through a quaternion; Kalibr's 12 digits are orthonormal to ~1e-11.
-  EXPECT_LT((c.T_B_C.matrix() - T_BS).cwiseAbs().maxCoeff(), 1e-9) << c.T_B_C.matrix();
+  EXPECT_LT((c.T_imu_cam.matrix() - T_BS).cwiseAbs().maxCoeff(), 1e-9) << c.T_imu_cam.matrix();
   // T_B_C maps camera points into the body frame: the optical axis is about body +x.
-  const Eigen::Vector3d z_in_body = c.T_B_C.rotationMatrix() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d z_in_body = c.T_imu_cam.rotationMatrix() * Eigen::Vector3d::UnitZ();
   EXPECT_GT(z_in_body.z(), 0.99);
 }
 
@@ -419,8 +419,8 @@ void expectSameCalibration(const CameraCalibration& a, const CameraCalibration& 
   EXPECT_EQ(a.camera.cy, b.camera.cy);
   for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(a.camera.d[i], b.camera.d[i]) << "d[" << i << "]";
   EXPECT_EQ(a.rate_hz, b.rate_hz);
-  EXPECT_EQ(a.has_T_B_C, b.has_T_B_C);
-  EXPECT_LT((a.T_B_C.matrix() - b.T_B_C.matrix()).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_EQ(a.has_T_imu_cam, b.has_T_imu_cam);
+  EXPECT_LT((a.T_imu_cam.matrix() - b.T_imu_cam.matrix()).cwiseAbs().maxCoeff(), 1e-15);
 }
 
 TEST_F(CalibCameraYaml, RoundTripsEuroc) {
@@ -447,10 +447,10 @@ TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
   fisheye.camera.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202,
                       0.00020293673591811182};
   fisheye.rate_hz = 1.0 / 3.0;
-  fisheye.has_T_B_C = true;
+  fisheye.has_T_imu_cam = true;
   Vector6d xi;
   xi << 0.1, -0.2, 0.05, 0.3, -1.2, 2.0;
-  fisheye.T_B_C = SE3::exp(xi);
+  fisheye.T_imu_cam = SE3::exp(xi);
 
   CameraCalibration pinhole;
   pinhole.camera.width = 1226;
@@ -505,7 +505,7 @@ TEST_F(CalibCameraYaml, MissingKeyAndBadValues) {
     ASSERT_TRUE(c.isOk()) << c.status().toString();
     EXPECT_EQ(c->camera.distortion, DistortionModel::kEquidistant);
     EXPECT_EQ(c->camera.d[3], -0.00004);
-    EXPECT_FALSE(c->has_T_B_C);
+    EXPECT_FALSE(c->has_T_imu_cam);
     EXPECT_EQ(c->rate_hz, 0.0);
   }
   struct Case {

@@ -162,7 +162,7 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   Result<CameraCalibration> calib = loadEurocSensorYaml(yaml);
   ASSERT_TRUE(calib.isOk()) << calib.status().toString();
   io::TrajectoryReadOptions read;
-  read.T_b_c = calib->T_B_C;
+  read.T_imu_cam = calib->T_imu_cam;
   Result<Trajectory> cam = io::readEurocCsv(gt, read);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
   const std::string est = (dir_ / "camera.tum").string();

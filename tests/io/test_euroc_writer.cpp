@@ -49,7 +49,7 @@ class IoEurocWriter : public ::testing::Test {
     EurocWriterOptions o;
     o.root = (dir_ / sub).string();
     o.camera = camera_;
-    o.T_b_c = SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+    o.T_imu_cam = SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
                   Eigen::Vector3d(0.01, -0.02, 0.03));
     o.rate_hz = 25.0;
     return o;
@@ -122,7 +122,7 @@ TEST_F(IoEurocWriter, CameraGroundTruthIsStoredAsBodyPose) {
   ASSERT_TRUE(writer.addCameraGroundTruth(5, T_w_c).isOk());
   ASSERT_TRUE(writer.close().isOk());
   TrajectoryReadOptions read;
-  read.T_b_c = o.T_b_c;
+  read.T_imu_cam = o.T_imu_cam;
   Result<Trajectory> gt = readEurocCsv((dir_ / "c/mav0/state_groundtruth_estimate0/data.csv").string(), read);
   ASSERT_TRUE(gt.isOk()) << gt.status().toString();
   EXPECT_LT(((*gt)[0].T_w_c.translation() - T_w_c.translation()).norm(), 1e-12);

@@ -105,10 +105,10 @@ TEST_F(IoTrajectory, EurocCsvAslLayoutAndBodyToCamera) {
       "1000,1,2,3,1,0,0,0,0,0,0\r\n"
       "2000,1,2,4,0.7071067811865476,0,0,0.7071067811865476,0,0,0\r\n");
   // Camera 0.1 m ahead along body x, rotated 90 deg about body z.
-  const SE3 T_b_c(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
+  const SE3 T_imu_cam(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
                   Eigen::Vector3d(0.1, 0.0, 0.0));
   TrajectoryReadOptions options;
-  options.T_b_c = T_b_c;
+  options.T_imu_cam = T_imu_cam;
   Result<Trajectory> traj = readTrajectoryAuto(path, options);
   ASSERT_TRUE(traj.isOk()) << traj.status().toString();
   ASSERT_EQ(traj->size(), 2u);

@@ -349,7 +349,7 @@ SE3 downwardCamera() {
 
 TEST(FrameConvention, HoverFacingNorthInEnuWorld) {
   FrameConvention conv;
-  conv.T_b_c = downwardCamera();
+  conv.T_frd_cam = downwardCamera();
   conv.R_ned_w = rotationNedFromEnu();
   // Worked by hand: vehicle level, nose north, at ENU (east 1, north 2, up 3). The camera looks
   // down (world -z), image right is east (+x), image down is south (-y).
@@ -366,7 +366,7 @@ TEST(FrameConvention, HoverFacingNorthInEnuWorld) {
 
 TEST(FrameConvention, YawEastAndEulerAngles) {
   FrameConvention conv;
-  conv.T_b_c = downwardCamera();
+  conv.T_frd_cam = downwardCamera();
   conv.R_ned_w = rotationNedFromEnu();
   // Nose east: image right is south, image down (body back) is west.
   Eigen::Matrix3d R_w_c;
@@ -385,7 +385,7 @@ TEST(FrameConvention, YawEastAndEulerAngles) {
 
 TEST(FrameConvention, EulerRoundTripsThroughPoses) {
   FrameConvention conv;
-  conv.T_b_c = downwardCamera();
+  conv.T_frd_cam = downwardCamera();
   conv.R_ned_w = rotationNedFromEnu();
   const SE3 T_w_ned(conv.R_ned_w.transpose(), Eigen::Vector3d::Zero());
   for (double yaw : {-2.5, -0.3, 0.0, 1.1, 3.0}) {
@@ -396,7 +396,7 @@ TEST(FrameConvention, EulerRoundTripsThroughPoses) {
                                    Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
                                       .toRotationMatrix();
         const SE3 T_ned_b(R, Eigen::Vector3d(3, -4, -5));
-        const SE3 T_w_c = T_w_ned * T_ned_b * conv.T_b_c;
+        const SE3 T_w_c = T_w_ned * T_ned_b * conv.T_frd_cam;
         const SE3 back = bodyPoseNed(T_w_c, conv);
         EXPECT_LT((back.translation() - T_ned_b.translation()).norm(), 1e-12);
         const Eigen::Vector3d rpy = eulerZyx(back.rotationMatrix());

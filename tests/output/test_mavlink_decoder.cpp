@@ -63,7 +63,7 @@ FrameConvention downwardCameraInEnuWorld() {
   R_b_c.col(0) = Eigen::Vector3d(0, 1, 0);
   R_b_c.col(1) = Eigen::Vector3d(-1, 0, 0);
   R_b_c.col(2) = Eigen::Vector3d(0, 0, 1);
-  conv.T_b_c = SE3(R_b_c, Eigen::Vector3d(0.08, -0.02, 0.04));
+  conv.T_frd_cam = SE3(R_b_c, Eigen::Vector3d(0.08, -0.02, 0.04));
   conv.R_ned_w = rotationNedFromEnu();
   return conv;
 }
@@ -128,7 +128,7 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
       push(s, *n);
     }
     const SE3 truth = truthBodyPoseNed(k);
-    const SE3 T_w_c = T_w_ned * truth * conv.T_b_c;  // what the VO front end would report
+    const SE3 T_w_c = T_w_ned * truth * conv.T_frd_cam;  // what the VO front end would report
     const SE3 T_ned_b = bodyPoseNed(T_w_c, conv);
     const std::int64_t t_ns = t0_ns + k * 14'285'714LL;
     Sent s;

@@ -186,7 +186,7 @@ MavlinkSinkConfig testConfig(std::uint16_t port) {
   c.clock = &fakeClock;
   Eigen::Matrix3d R_b_c;
   R_b_c << 0, -1, 0, 1, 0, 0, 0, 0, 1;  // downward, image top forward
-  c.convention.T_b_c = SE3(R_b_c, Eigen::Vector3d(0.05, 0.0, 0.02));
+  c.convention.T_frd_cam = SE3(R_b_c, Eigen::Vector3d(0.05, 0.0, 0.02));
   c.convention.R_ned_w = R_b_c;  // world = first camera, body level at start
   return c;
 }

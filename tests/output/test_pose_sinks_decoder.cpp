@@ -41,7 +41,7 @@ MavlinkSinkConfig sinkConfig(std::uint16_t port) {
   c.clock = &testClock;
   Eigen::Matrix3d R_b_c;
   R_b_c << 0, -1, 0, 1, 0, 0, 0, 0, 1;
-  c.convention.T_b_c = SE3(R_b_c, Eigen::Vector3d(0.03, 0.0, 0.05));
+  c.convention.T_frd_cam = SE3(R_b_c, Eigen::Vector3d(0.03, 0.0, 0.05));
   c.convention.R_ned_w = R_b_c;
   return c;
 }

@@ -62,12 +62,12 @@ struct PixelError {
   double rms = std::nan("");
 };
 PixelError errorAtGroundTruth(const std::vector<Correspondence>& cs, const eval::Sim3Transform& A,
-                              const CameraModel& cam, const SE3& T_b_c) {
+                              const CameraModel& cam, const SE3& T_imu_cam) {
   PixelError pe;
   double sum2 = 0.0;
   int n = 0;
   for (const Correspondence& c : cs) {
-    const SE3 gt = bodyPose(static_cast<double>(c.t_ns) * 1e-9) * T_b_c;
+    const SE3 gt = bodyPose(static_cast<double>(c.t_ns) * 1e-9) * T_imu_cam;
     const Eigen::Matrix3d R_est = A.R_gt_est.transpose() * gt.rotationMatrix();
     const Eigen::Vector3d p_est = A.R_gt_est.transpose() * (gt.translation() - A.t_gt_est) / A.scale;
     Eigen::Vector2d uv;
@@ -98,7 +98,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   ASSERT_TRUE(reloc) << reloc.status().toString();
   ASSERT_TRUE(odometry.setRelocaliser(reloc->get()));
 
-  const SE3 T_b_c = synth::defaultTbc();
+  const SE3 T_imu_cam = synth::defaultT_flu_cam();
   const double end_s = blackoutStart(kKidnaps - 1) + kBlackoutS + 0.3;
   const int frames = static_cast<int>(end_s * kRateHz);
   Image8 image(cam.width, cam.height);
@@ -116,7 +116,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   for (int i = 0; i < frames; ++i) {
     const double t = i / kRateHz;
     const auto t_ns = static_cast<std::int64_t>(std::llround(t * 1e9));
-    const SE3 T_w_c = bodyPose(t) * T_b_c;
+    const SE3 T_w_c = bodyPose(t) * T_imu_cam;
     groundtruth.push_back(StampedPose{t_ns, T_w_c});
     int kidnap = -1;
     for (int k = 0; k < kKidnaps; ++k)
@@ -171,7 +171,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   std::printf("%d frames, %zu poses in the first world, ATE %.4f m, %d relocalisations\n", frames, estimate.size(),
               ate, relocalisations);
   const CameraModel& track_cam = odometry.tracker().trackingCamera();
-  const PixelError map_err = errorAtGroundTruth(map_obs, m->alignment.T_gt_est, track_cam, T_b_c);
+  const PixelError map_err = errorAtGroundTruth(map_obs, m->alignment.T_gt_est, track_cam, T_imu_cam);
   std::printf("  the window's %zu keyframe observations before the first kidnap: %.3f px RMS (mean %.2f, %.2f) "
               "at the ground-truth poses\n",
               map_obs.size(), map_err.rms, map_err.mean.x(), map_err.mean.y());
@@ -195,7 +195,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
     }
     std::printf("  kidnap %d at %.1f s: recovered after %d frames, position error %.4f m (2 x ATE %.4f m)\n", k,
                 blackoutStart(k), frames_to_recover[ks], err, 2.0 * ate);
-    const PixelError in_err = errorAtGroundTruth(reloc_inliers[ks], m->alignment.T_gt_est, track_cam, T_b_c);
+    const PixelError in_err = errorAtGroundTruth(reloc_inliers[ks], m->alignment.T_gt_est, track_cam, T_imu_cam);
     std::printf("    relocaliser: %d inliers, %.2f px RMS (%.2f px, mean %.2f, %.2f at the ground-truth pose), rotation "
                 "error %.3f deg; tracked before %.4f m, mean over the next 0.3 s %.4f m\n",
                 reloc_result[ks].inliers, reloc_result[ks].rms_px, in_err.rms, in_err.mean.x(), in_err.mean.y(), rot_err,

@@ -38,11 +38,11 @@ class ReplayRoundTrip : public test::TempDirTest {
   }
 
   // Writes kFrames real images with camera `camera` and body poses, returns the root.
-  fs::path writeEuroc(const std::string& name, const CameraModel& camera, const SE3& T_b_c) {
+  fs::path writeEuroc(const std::string& name, const CameraModel& camera, const SE3& T_imu_cam) {
     io::EurocWriterOptions options;
     options.root = (dir_ / name).string();
     options.camera = camera;
-    options.T_b_c = T_b_c;
+    options.T_imu_cam = T_imu_cam;
     options.rate_hz = 20.0;
     io::EurocWriter writer;
     EXPECT_TRUE(writer.open(options).isOk());
@@ -66,8 +66,8 @@ TEST_F(ReplayRoundTrip, EurocWriterOutputReadsBackExactly) {
     camera.distortion = model;
     if (model == DistortionModel::kNone) camera.d = {};
     if (model == DistortionModel::kEquidistant) camera.d = {0.01, -0.002, 3e-4, -4e-5};
-    const SE3 T_b_c = source_.T_b_c;
-    const fs::path root = writeEuroc(std::string("euroc_") + distortionModelName(model), camera, T_b_c);
+    const SE3 T_imu_cam = source_.T_imu_cam;
+    const fs::path root = writeEuroc(std::string("euroc_") + distortionModelName(model), camera, T_imu_cam);
 
     Result<Dataset> d = openDataset(root.string());
     ASSERT_TRUE(d.isOk()) << d.status().toString();
@@ -82,14 +82,14 @@ TEST_F(ReplayRoundTrip, EurocWriterOutputReadsBackExactly) {
     EXPECT_EQ(d->camera.distortion, model);
     EXPECT_EQ(d->camera.d, camera.d);
     EXPECT_EQ(d->rate_hz, 20.0);
-    EXPECT_LT((d->T_b_c.matrix() - T_b_c.matrix()).norm(), 1e-15);
+    EXPECT_LT((d->T_imu_cam.matrix() - T_imu_cam.matrix()).norm(), 1e-15);
     ASSERT_EQ(d->groundtruth.size(), kFrames);
     EXPECT_NE(d->groundtruth_path.find("state_groundtruth_estimate0"), std::string::npos);
     for (std::size_t i = 0; i < kFrames; ++i) {
       EXPECT_EQ(d->frames[i].t_ns, 1403715273262142976 + 50000001LL * static_cast<std::int64_t>(i));
       EXPECT_EQ(d->groundtruth[i].t_ns, d->frames[i].t_ns);
-      // The reader turns the body ground truth into the camera pose T_w_b * T_b_c.
-      const SE3 expected = bodyPose(i) * T_b_c;
+      // The reader turns the body ground truth into the camera pose T_w_b * T_imu_cam.
+      const SE3 expected = bodyPose(i) * T_imu_cam;
       EXPECT_LT((d->groundtruth[i].T_w_c.translation() - expected.translation()).norm(), 1e-12);
       EXPECT_LT(d->groundtruth[i].T_w_c.unitQuaternion().angularDistance(expected.unitQuaternion()), 1e-12);
       Image8 image;
@@ -125,7 +125,7 @@ TEST_F(ReplayRoundTrip, TumFolderWithCameraYaml) {
   EXPECT_EQ(d->frames[1].t_ns, 1305031102208637000);
   EXPECT_EQ(d->camera.fx, source_.camera.fx);
   ASSERT_EQ(d->groundtruth.size(), kFrames);
-  // TUM ground truth is already the camera: no T_b_c applied.
+  // TUM ground truth is already the camera: no T_imu_cam applied.
   EXPECT_LT((d->groundtruth[2].T_w_c.translation() - bodyPose(2).translation()).norm(), 1e-12);
   EXPECT_EQ(groundTruthIndex(*d, 2, 2000), 2);
   Image8 image;
@@ -198,8 +198,8 @@ TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {
   ASSERT_TRUE(io::writeTum((dir_ / "gt.txt").string(), gt).isOk());
   CameraCalibration calib;
   calib.camera = source_.camera;
-  calib.T_B_C = source_.T_b_c;
-  calib.has_T_B_C = true;
+  calib.T_imu_cam = source_.T_imu_cam;
+  calib.has_T_imu_cam = true;
   ASSERT_TRUE(saveCameraYaml((dir_ / "cam.yaml").string(), calib).isOk());
 
   DatasetOptions options;
@@ -211,7 +211,7 @@ TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {
   EXPECT_EQ(d->format, DatasetFormat::kImageList);
   ASSERT_EQ(d->frames.size(), kFrames);
   EXPECT_EQ(d->frames[3].t_ns, source_.frames[3].t_ns);  // integer = ns
-  const SE3 expected = bodyPose(4) * source_.T_b_c;
+  const SE3 expected = bodyPose(4) * source_.T_imu_cam;
   EXPECT_LT((d->groundtruth[4].T_w_c.translation() - expected.translation()).norm(), 1e-9);
   Image8 image;
   ASSERT_TRUE(loadFrame(*d, 5, &image).isOk());  // relative path, resolved from the list's folder
@@ -233,7 +233,7 @@ TEST_F(ReplayRoundTrip, ImageListWithCameraOptionAndBodyGroundTruth) {
 
 TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
   const fs::path root = makeEurocCopy("vicon", 4);
-  // vicon0 tracks a marker frame s with T_BS = T_b_s; the reader must give T_w_s * T_b_s^-1 * T_b_c.
+  // vicon0 tracks a marker frame s with T_BS = T_b_s; the reader must give T_w_s * T_b_s^-1 * T_imu_cam.
   const SE3 T_b_s(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX())), Eigen::Vector3d(0.2, 0, -0.1));
   const Eigen::Matrix4d M = T_b_s.matrix();
   std::string yaml = "%YAML:1.0\nsensor_type: visual-inertial\nT_BS:\n  cols: 4\n  rows: 4\n  data: [";
@@ -259,11 +259,11 @@ TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
   // std::to_string keeps 6 decimals of T_BS, hence the loose tolerance.
   Eigen::Matrix4d M6;
   for (int k = 0; k < 16; ++k) M6(k / 4, k % 4) = std::stod(std::to_string(M(k / 4, k % 4)));
-  const SE3 expected = bodyPose(3) * SE3(M6).inverse() * source_.T_b_c;
+  const SE3 expected = bodyPose(3) * SE3(M6).inverse() * source_.T_imu_cam;
   EXPECT_LT((d->groundtruth[3].T_w_c.translation() - expected.translation()).norm(), 1e-5);
   EXPECT_LT(d->groundtruth[3].T_w_c.unitQuaternion().angularDistance(expected.unitQuaternion()), 1e-5);
   // And it differs from ignoring the marker extrinsics by far more than that.
-  const SE3 naive = bodyPose(3) * source_.T_b_c;
+  const SE3 naive = bodyPose(3) * source_.T_imu_cam;
   EXPECT_GT((d->groundtruth[3].T_w_c.translation() - naive.translation()).norm(), 0.05);
 }
 

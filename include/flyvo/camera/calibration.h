@@ -17,9 +17,10 @@ namespace flyvo {
 
 struct CameraCalibration {
   CameraModel camera;
-  // Camera frame to body (IMU) frame: p_B = T_B_C * p_C. Identity when the file has none.
-  SE3 T_B_C;
-  bool has_T_B_C = false;
+  // Camera frame to the dataset's body (IMU or rig) frame: p_imu = T_imu_cam * p_cam; the file
+  // key T_B_C (Kalibr's T_BS). Identity when the file has none.
+  SE3 T_imu_cam;
+  bool has_T_imu_cam = false;
   double rate_hz = 0.0;  // nominal frame rate; 0 when the file gives none
 };
 

@@ -28,8 +28,8 @@ const char* trajectoryFormatName(TrajectoryFormat format);
 struct TrajectoryReadOptions {
   TrajectoryFormat format = TrajectoryFormat::kAuto;
   // When set, the file holds body poses T_w_b (EuRoC ground truth is the IMU/body frame) and
-  // the reader returns T_w_c = T_w_b * T_b_c. Applies to every format.
-  std::optional<SE3> T_b_c;
+  // the reader returns T_w_c = T_w_b * T_imu_cam. Applies to every format.
+  std::optional<SE3> T_imu_cam;
   // KITTI: times.txt (seconds, one per pose line). Empty: looked for beside the poses file,
   // in its parent folder, and at <parent>/sequences/<stem>/times.txt (the KITTI layout).
   std::string kitti_times_path;

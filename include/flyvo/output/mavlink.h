@@ -170,18 +170,18 @@ bool unpack(const FrameView& frame, VisionPositionEstimate& out) noexcept;
 // ---- frame conventions -------------------------------------------------------------------
 
 // How a VO world frame and the camera sit relative to the vehicle:
-//  - T_b_c: camera pose in the body frame (FRD: x forward, y right, z down), from the mount;
+//  - T_frd_cam: camera pose in the body frame (FRD: x forward, y right, z down), from the mount;
 //  - R_ned_w: rotation taking world-frame vectors into the local NED frame (for a gravity-
 //    aligned, z-up ENU world, rotationNedFromEnu()). Translation between the origins is zero:
 //    the local NED origin is the VO world origin.
 struct FrameConvention {
-  SE3 T_b_c;
+  SE3 T_frd_cam;
   Eigen::Matrix3d R_ned_w = Eigen::Matrix3d::Identity();
 };
 
 Eigen::Matrix3d rotationNedFromEnu() noexcept;
 
-// Body pose in local NED: T_ned_b = [R_ned_w | 0] * T_w_c * T_b_c^-1.
+// Body pose in local NED: T_ned_b = [R_ned_w | 0] * T_w_c * T_frd_cam^-1.
 SE3 bodyPoseNed(const SE3& T_w_c, const FrameConvention& convention) noexcept;
 
 // ODOMETRY for a body pose in local NED, velocities and covariances unknown (NaN) unless

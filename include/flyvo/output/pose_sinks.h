@@ -84,7 +84,7 @@ struct MavlinkSinkConfig {
   std::uint8_t component_id = mavlink::kMavCompIdVisualInertialOdometry;
   bool odometry = true;                  // ODOMETRY (#331) per valid pose
   bool vision_position_estimate = false; // VISION_POSITION_ESTIMATE (#102) per valid pose
-  // Camera mount (T_b_c, body FRD) and the VO world's orientation in local NED.
+  // Camera mount (T_frd_cam, body FRD) and the VO world's orientation in local NED.
   mavlink::FrameConvention convention;
   std::int64_t heartbeat_period_ns = 1'000'000'000;
   // Velocities come from the previous pose when it is valid and at most this old; else NaN.

@@ -10,7 +10,7 @@
 //             camera, distortion included) into a caller-given image and optional z-depth.
 //             Allocates only in create(); render() allocates nothing.
 //   Scenario  smooth (C1 or better) body trajectories T_w_b(t): hover, survey, orbit,
-//             aggressive, revisit. The camera sits at T_w_b * T_b_c and looks down.
+//             aggressive, revisit. The camera sits at T_w_b * T_flu_cam and looks down.
 //   writeSequence  a whole EuRoC/ASL folder (images, ground truth, optional depth) rendered
 //             on several threads, byte-identical for a given config whatever the thread count.
 //
@@ -219,23 +219,23 @@ double defaultDurationS(ScenarioKind kind);
 
 // The camera on the body (EuRoC T_BS): looking straight down, image top = forward, 3 cm
 // forward of and 5 cm below the body origin.
-SE3 defaultTbc();
+SE3 defaultT_flu_cam();
 
 class Scenario {
  public:
-  explicit Scenario(ScenarioKind kind, SE3 T_b_c = defaultTbc());
+  explicit Scenario(ScenarioKind kind, SE3 T_flu_cam = defaultT_flu_cam());
   ScenarioKind kind() const { return kind_; }
-  const SE3& T_b_c() const { return T_b_c_; }
+  const SE3& T_flu_cam() const { return T_flu_cam_; }
   // Body pose at t_s seconds after the start. Smooth in t (C1 at least, C-infinity for all
   // but the survey's lane changes).
   SE3 T_w_b(double t_s) const;
-  SE3 T_w_c(double t_s) const { return T_w_b(t_s) * T_b_c_; }
+  SE3 T_w_c(double t_s) const { return T_w_b(t_s) * T_flu_cam_; }
   // World-frame body velocity by a central difference of T_w_b (h = 1 ms).
   Eigen::Vector3d v_w(double t_s) const;
 
  private:
   ScenarioKind kind_;
-  SE3 T_b_c_;
+  SE3 T_flu_cam_;
 };
 
 // ---------------------------------------------------------------------------------------------

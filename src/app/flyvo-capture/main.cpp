@@ -215,7 +215,7 @@ int record(int argc, char** argv) {
   flyvo::io::EurocWriterOptions wo;
   wo.root = args.out;
   wo.camera = calib.camera;
-  wo.T_b_c = calib.T_B_C;
+  wo.T_imu_cam = calib.T_imu_cam;
   wo.rate_hz = config.fps > 0.0 ? config.fps : 20.0;
   wo.comment = comment;
   if (flyvo::Status s = writer.open(wo); !s) {

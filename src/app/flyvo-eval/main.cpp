@@ -184,10 +184,10 @@ int main(int argc, char** argv) {
   if (!args.body_to_cam.empty()) {
     flyvo::Result<flyvo::CameraCalibration> calib = flyvo::loadEurocSensorYaml(args.body_to_cam);
     if (!calib) return failure(calib.status());
-    if (!calib->has_T_B_C) {
+    if (!calib->has_T_imu_cam) {
       return failure({flyvo::Errc::kInvalid, args.body_to_cam + ": no T_BS (camera in body frame) in the file"});
     }
-    args.gt_read.T_b_c = calib->T_B_C;
+    args.gt_read.T_imu_cam = calib->T_imu_cam;
   }
 
   flyvo::Result<flyvo::Trajectory> est = readTrajectory(args.estimate, args.est_read, "estimate");

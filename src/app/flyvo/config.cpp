@@ -82,7 +82,7 @@ void visitParams(V& v, C& c) {
   v(c.odometry, {.key = "odometry", .help = "send ODOMETRY"});
   v(c.vision_position_estimate, {.key = "vision_position_estimate", .help = "send VISION_POSITION_ESTIMATE"});
   v(c.world_frame, {.key = "world_frame", .kind = Kind::kChoice, .choices = kWorldFrames});
-  v(c.T_body_cam, {.key = "T_body_cam", .help = "camera to body FRD"});
+  v(c.T_frd_cam, {.key = "T_frd_cam", .help = "camera to body FRD"});
 }
 
 template <class V, class C>
@@ -94,7 +94,7 @@ void visitParams(V& v, C& c) {
   v.section("mavlink", c.mavlink);
 }
 
-SE3 defaultBodyCam() {
+SE3 defaultT_frd_cam() {
   // Camera x (image right) = body right, camera y (image down) = body backward, z = down.
   Eigen::Matrix3d R_b_c;
   R_b_c << 0.0, -1.0, 0.0,
@@ -172,7 +172,7 @@ Status finish(AppConfig& c, const config::Table& t, const std::string& path) {
 Result<AppConfig> parseConfig(const std::string& text, const std::string& path, const LoadOptions& options) {
   AppConfig c;
   c.path = path;
-  c.outputs.mavlink.T_body_cam = defaultBodyCam();
+  c.outputs.mavlink.T_frd_cam = defaultT_frd_cam();
   config::Table t = documentTable(c);
   config::yaml::ReadOptions ro;
   ro.env = options.env;

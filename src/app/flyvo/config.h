@@ -71,7 +71,7 @@ struct MavlinkSettings {
   bool odometry = true;
   bool vision_position_estimate = false;
   WorldFrame world_frame = WorldFrame::kFirstCamera;
-  SE3 T_body_cam;  // camera to body FRD; default: looking down, image top forward
+  SE3 T_frd_cam;  // camera to body FRD; default: looking down, image top forward
 };
 
 struct OutputSettings {
@@ -106,6 +106,6 @@ std::string formatReplayConfig(const AppConfig& config);
 
 // The default camera mount: optical axis down, image top forward, 3 cm forward of and 5 cm
 // below the body origin (the synthetic flights' camera).
-SE3 defaultBodyCam();
+SE3 defaultT_frd_cam();
 
 }  // namespace flyvo::app

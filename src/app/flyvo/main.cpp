@@ -188,11 +188,11 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
   c.component_id = static_cast<std::uint8_t>(m.component_id);
   c.odometry = m.odometry;
   c.vision_position_estimate = m.vision_position_estimate;
-  c.convention.T_b_c = m.T_body_cam;
+  c.convention.T_frd_cam = m.T_frd_cam;
   switch (m.world_frame) {
     case flyvo::app::WorldFrame::kFirstCamera:
       // World = the first camera; at that moment the body is taken as level and heading north.
-      c.convention.R_ned_w = m.T_body_cam.rotationMatrix();
+      c.convention.R_ned_w = m.T_frd_cam.rotationMatrix();
       break;
     case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu(); break;
     case flyvo::app::WorldFrame::kNed: c.convention.R_ned_w = Eigen::Matrix3d::Identity(); break;

@@ -8,7 +8,7 @@
 //   kEuroc     <root>/mav0/cam0/{data.csv, data/*.png, sensor.yaml}; ground truth from
 //              options.groundtruth_path, mav0/state_groundtruth_estimate0/data.csv,
 //              mav0/vicon0/data.csv, or <root>/groundtruth/*.csv, in that order. EuRoC ground
-//              truth is the body (IMU) pose: T_w_c = T_w_b * T_b_c with T_b_c = cam0's T_BS.
+//              truth is the body (IMU) pose: T_w_c = T_w_b * T_imu_cam with T_imu_cam = cam0's T_BS.
 //   kTum       <root>/rgb.txt ("t_s path"), groundtruth.txt (TUM, camera poses), and a flyvo
 //              camera YAML (TUM has no standard one): <root>/camera.yaml or options.
 //   kTumMono   <root>/{times.txt ("id t_s [exposure_ms]"), images/<id>.jpg|png, camera.txt (DSO
@@ -48,7 +48,7 @@ const char* datasetFormatName(DatasetFormat format);
 enum class GroundTruthFrame {
   kFormatDefault,  // body for EuRoC, camera for every other layout
   kCamera,
-  kBody,           // converted with T_w_c = T_w_b * T_b_c
+  kBody,           // converted with T_w_c = T_w_b * T_imu_cam
 };
 
 struct DatasetOptions {
@@ -70,7 +70,7 @@ struct Dataset {
   std::string root;
   std::string calibration_path;  // where `camera` came from, for messages
   CameraModel camera;
-  SE3 T_b_c;                     // camera to body; identity when the dataset has no body
+  SE3 T_imu_cam;                     // camera to body; identity when the dataset has no body
   double rate_hz = 0.0;          // nominal frame rate (calibration, else median frame spacing)
   std::vector<DatasetFrame> frames;  // strictly increasing t_ns
   Trajectory groundtruth;        // camera poses T_w_c; empty when the dataset has none

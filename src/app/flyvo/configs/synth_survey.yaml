@@ -33,4 +33,4 @@ outputs:
     address: 127.0.0.1
     port: 14540
     world_frame: first_camera
-    T_body_cam: {translation: [0.03, 0, 0.05], rpy_deg: [0, 0, 90]}
+    T_frd_cam: {translation: [0.03, 0, 0.05], rpy_deg: [0, 0, 90]}

@@ -21,4 +21,4 @@ outputs:
     address: 127.0.0.1
     port: 14540
     system_id: 1
-    T_body_cam: {translation: [0.05, 0, 0.02], rpy_deg: [0, 0, 90]}
+    T_frd_cam: {translation: [0.05, 0, 0.02], rpy_deg: [0, 0, 90]}
