@@ -88,7 +88,7 @@ void BM_UpdateSeed(benchmark::State& state) {
   SeedState s{0.5, 0.01, 10, 10, 2.0};
   double x = 0.55;
   for (auto _ : state) {
-    const SeedState u = DepthFilter::updateSeed(s, x, 0.0025);
+    const SeedState u = updateSeed(s, x, 0.0025);
     benchmark::DoNotOptimize(u);
     x = x > 0.6 ? 0.45 : x + 1e-4;
   }

@@ -1,5 +1,5 @@
 # Mapping back end: the depth filter (seeds, epipolar search, Gaussian x Beta update).
-add_library(flyvo_mapping STATIC depth_filter.cpp mapper.cpp)
+add_library(flyvo_mapping STATIC seed.cpp epipolar_search.cpp depth_filter.cpp mapper.cpp)
 add_library(flyvo::mapping ALIAS flyvo_mapping)
 target_link_libraries(flyvo_mapping PUBLIC flyvo::core flyvo::camera PRIVATE flyvo::vision flyvo::options)
 

@@ -45,7 +45,7 @@ TEST(MappingUpdateSeed, MatchesHandWorkedInlierCase) {
   s.a = 10.0;
   s.b = 10.0;
   s.z_range = 2.0;
-  const SeedState u = DepthFilter::updateSeed(s, 0.55, 0.0025);
+  const SeedState u = updateSeed(s, 0.55, 0.0025);
   EXPECT_NEAR(u.mu, 0.534636, 1e-6);
   EXPECT_NEAR(u.sigma2, 0.003258547, 1e-9);
   EXPECT_NEAR(u.a, 10.619295, 1e-5);
@@ -66,7 +66,7 @@ TEST(MappingUpdateSeed, OutlierOnlyAddsOutlierEvidence) {
   s.a = 12.0;
   s.b = 7.0;
   s.z_range = 10.0;
-  const SeedState u = DepthFilter::updateSeed(s, 5.0, 1e-4);
+  const SeedState u = updateSeed(s, 5.0, 1e-4);
   EXPECT_NEAR(u.mu, 0.5, 1e-12);
   EXPECT_NEAR(u.sigma2, 1e-4, 1e-12);
   EXPECT_NEAR(u.a, 12.0, 1e-9);
@@ -84,7 +84,7 @@ TEST(MappingUpdateSeed, CertainInlierIsGaussianProduct) {
   s.b = 1.0;
   s.z_range = 1e14;  // C2 / C1 ~ 1e-17
   const double x = 1.1, tau2 = 0.01;
-  const SeedState u = DepthFilter::updateSeed(s, x, tau2);
+  const SeedState u = updateSeed(s, x, tau2);
   const double s2 = 1.0 / (1.0 / 0.04 + 1.0 / 0.01);  // 0.008
   const double m = s2 * (1.0 / 0.04 + 1.1 / 0.01);     // 1.08
   EXPECT_NEAR(u.mu, m, 1e-9);
@@ -106,7 +106,7 @@ TEST(MappingUpdateSeed, MatchesNumericalPosteriorMoments) {
                                       {0.8, 0.001, 6, 6, 1.0, 0.9, 0.0005}}};
   for (const Case& c : cases) {
     SeedState s{c.mu, c.sigma2, c.a, c.b, c.z_range};
-    const SeedState u = DepthFilter::updateSeed(s, c.x, c.tau2);
+    const SeedState u = updateSeed(s, c.x, c.tau2);
     const double sd = std::sqrt(c.sigma2);
     const int nr = 6000, np = 3000;
     std::vector<double> prior_pi(np);
@@ -146,12 +146,12 @@ TEST(MappingUpdateSeed, MatchesNumericalPosteriorMoments) {
 TEST(MappingUpdateSeed, UnusableInputLeavesSeedUnchanged) {
   SeedState s{0.5, 0.01, 10, 10, 2.0};
   for (double tau2 : {0.0, -1.0, std::nan("")}) {
-    const SeedState u = DepthFilter::updateSeed(s, 0.6, tau2);
+    const SeedState u = updateSeed(s, 0.6, tau2);
     EXPECT_EQ(u.mu, s.mu);
     EXPECT_EQ(u.sigma2, s.sigma2);
     EXPECT_EQ(u.b, s.b);
   }
-  const SeedState u = DepthFilter::updateSeed(s, std::nan(""), 0.01);
+  const SeedState u = updateSeed(s, std::nan(""), 0.01);
   EXPECT_EQ(u.mu, s.mu);
 }
 
@@ -164,16 +164,16 @@ TEST(MappingComputeTau, MatchesPlaneGeometry) {
   const SE3 T_ref_cur(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.2, 0.0, 0.0));
   const Eigen::Vector3d f(0, 0, 1);
   for (double delta : {0.001, 0.0025, 0.01}) {
-    const double tau = DepthFilter::computeTau(T_ref_cur, f, 2.0, delta);
+    const double tau = computeTau(T_ref_cur, f, 2.0, delta);
     const double expect = 0.2 * std::tan(std::atan(2.0 / 0.2) + delta) - 2.0;
     EXPECT_NEAR(tau, expect, 1e-9 * std::max(1.0, expect));
     EXPECT_GT(tau, 0.0);
   }
   // Larger baseline, smaller uncertainty.
   const SE3 T_wide(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.8, 0.0, 0.0));
-  EXPECT_LT(DepthFilter::computeTau(T_wide, f, 2.0, 0.0025), DepthFilter::computeTau(T_ref_cur, f, 2.0, 0.0025));
+  EXPECT_LT(computeTau(T_wide, f, 2.0, 0.0025), computeTau(T_ref_cur, f, 2.0, 0.0025));
   // No baseline: no information.
-  EXPECT_TRUE(std::isinf(DepthFilter::computeTau(SE3(), f, 2.0, 0.0025)));
+  EXPECT_TRUE(std::isinf(computeTau(SE3(), f, 2.0, 0.0025)));
 }
 
 // Random triangles against SVO's formulation with angles (acos, then the law of sines with
@@ -194,7 +194,7 @@ TEST(MappingComputeTau, AgreesWithTheAngleFormulation) {
     const double alpha = std::acos(std::clamp(f.dot(t) / t.norm(), -1.0, 1.0));
     const double beta = std::acos(std::clamp(a.dot(-t) / (t.norm() * a.norm()), -1.0, 1.0));
     const double gamma_plus = std::numbers::pi - alpha - (beta + err);
-    const double tau = DepthFilter::computeTau(T_ref_cur, f, z, err);
+    const double tau = computeTau(T_ref_cur, f, z, err);
     if (gamma_plus <= 1e-9) {
       EXPECT_TRUE(std::isinf(tau)) << k;
       ++infinite;
@@ -212,12 +212,12 @@ TEST(MappingComputeTau, AgreesWithTheAngleFormulation) {
 }
 
 TEST(MappingComputeTau, InverseDepthVarianceAndPixelAngle) {
-  const double v = DepthFilter::inverseDepthVariance(2.0, 0.1);
+  const double v = inverseDepthVariance(2.0, 0.1);
   const double half = 0.5 * (1.0 / 1.9 - 1.0 / 2.1);
   EXPECT_NEAR(v, half * half, 1e-15);
   const CameraModel cam = pinholeCamera(640, 480, 400.0);
   // One pixel at f = 400 px: 2 atan(1 / 800).
-  EXPECT_NEAR(DepthFilter::pixelErrorAngle(cam, 1.0), 2.0 * std::atan(1.0 / 800.0), 1e-15);
+  EXPECT_NEAR(pixelErrorAngle(cam, 1.0), 2.0 * std::atan(1.0 / 800.0), 1e-15);
 }
 
 // ---------------------------------------------------------------- rendered scenes
@@ -288,7 +288,7 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
     Seed seed;
     // A deliberately wrong prior (true depths are 2.1-3.4 m) with the usual wide variance.
-    if (!df->makeSeed(1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
+    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
     const double z_true = scene.depthAlong(T_w_ref, seed.f_ref);
     Eigen::Vector2d px_true;
     if (!cam.project(T_w_cur.inverse() * (T_w_ref * (seed.f_ref * z_true)), &px_true) ||
@@ -307,7 +307,7 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
     if (edge) continue;
     ++tried;
     EpipolarMatch m;
-    const SearchResult r = df->findEpipolarMatch(seed, pc.span(), T_w_cur, &m);
+    const SearchResult r = df->search().find(seed, pc.span(), T_w_cur, &m);
     if (r != SearchResult::kFound) continue;
     ++found;
     const double e = std::abs(m.depth - z_true) / z_true;
@@ -354,15 +354,15 @@ TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
   int both = 0, reused = 0, agree = 0, reused_far = 0, found_far = 0, reused_never = 0;
   for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
     Seed seed;
-    if (!df->makeSeed(1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
+    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
     seed.state.mu = 1.0 / scene.depthAlong(T_w_ref, seed.f_ref);
     seed.state.sigma2 = 0.01 * seed.state.mu * seed.state.mu;
     SearchTemplate t;
     EpipolarMatch first, next, fresh;
-    if (df->findEpipolarMatch(seed, pc.span(), T_w_cur, &first, &t) != SearchResult::kFound) continue;
+    if (df->search().find(seed, pc.span(), T_w_cur, &first, &t) != SearchResult::kFound) continue;
     EXPECT_FALSE(first.template_reused);
-    const SearchResult r_next = df->findEpipolarMatch(seed, pn.span(), T_w_next, &next, &t);
-    const SearchResult r_fresh = df->findEpipolarMatch(seed, pn.span(), T_w_next, &fresh);
+    const SearchResult r_next = df->search().find(seed, pn.span(), T_w_next, &next, &t);
+    const SearchResult r_fresh = df->search().find(seed, pn.span(), T_w_next, &fresh);
     EXPECT_FALSE(fresh.template_reused);
     if (r_next == SearchResult::kFound && r_fresh == SearchResult::kFound) {
       ++both;
@@ -371,11 +371,11 @@ TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
     }
     SearchTemplate t_never;
     EpipolarMatch m_never;
-    (void)df_never->findEpipolarMatch(seed, pc.span(), T_w_cur, &m_never, &t_never);
-    (void)df_never->findEpipolarMatch(seed, pn.span(), T_w_next, &m_never, &t_never);
+    (void)df_never->search().find(seed, pc.span(), T_w_cur, &m_never, &t_never);
+    (void)df_never->search().find(seed, pn.span(), T_w_next, &m_never, &t_never);
     if (m_never.template_reused) ++reused_never;
     EpipolarMatch far;
-    if (df->findEpipolarMatch(seed, pf.span(), T_w_far, &far, &t) == SearchResult::kFound) {
+    if (df->search().find(seed, pf.span(), T_w_far, &far, &t) == SearchResult::kFound) {
       ++found_far;
       if (far.template_reused) ++reused_far;
     }
@@ -418,15 +418,15 @@ TEST(MappingEpipolarNegative, RejectsWhenTextureDiffers) {
   std::vector<double> score_wrong, score_right;
   for (const SeedPixel& p : gridPixels(cam, 50, 60)) {
     Seed seed;
-    if (!df->makeSeed(1, T_w_ref, pr.span(), p, 3.0, 1.5, &seed)) continue;
+    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 3.0, 1.5, &seed)) continue;
     // A narrow interval around the true depth: little to choose from.
     seed.state.mu = 1.0 / a.depthAlong(T_w_ref, seed.f_ref);
     seed.state.sigma2 = 1e-4;
     EpipolarMatch m;
     ++tried;
-    if (df->findEpipolarMatch(seed, pwrong.span(), T_w_cur, &m) == SearchResult::kFound) ++found_wrong;
+    if (df->search().find(seed, pwrong.span(), T_w_cur, &m) == SearchResult::kFound) ++found_wrong;
     score_wrong.push_back(m.zmssd);
-    if (df->findEpipolarMatch(seed, pright.span(), T_w_cur, &m) == SearchResult::kFound) ++found_right;
+    if (df->search().find(seed, pright.span(), T_w_cur, &m) == SearchResult::kFound) ++found_right;
     score_right.push_back(m.zmssd);
   }
   ASSERT_GT(tried, 40);

@@ -1,8 +1,7 @@
 #pragma once
-// The depth filter of SVO's mapping back end: one seed per new keyframe corner, an
-// inverse-depth Gaussian x Beta inlier/outlier model (Vogiatzis & Hernandez, "Video-based,
-// real-time multi-view stereo", IVC 2011), updated by every later frame through a direct
-// epipolar search (ZMSSD on an affine-warped 8x8 patch, then a 1-D sub-pixel refinement).
+// The depth filter of SVO's mapping back end: the seed store. One seed per new keyframe
+// corner (seed.h: its state and maths), updated by every later frame through a direct
+// epipolar search (epipolar_search.h).
 //
 // Data flow: addKeyframe() starts seeds, update() refines them with a new frame and its pose,
 // converged seeds leave as 3-D points through a caller-provided buffer, outliers are removed
@@ -10,10 +9,8 @@
 // nothing. The filter knows nothing of the front end's map: it takes images as views, poses
 // as SE3 and pixels as arrays, so either thread layout can call it.
 //
-// Pose convention: T_w_c maps camera points into the world; T_cur_ref maps reference-camera
-// points into the current camera.
+// Pose convention: T_w_c maps camera points into the world.
 
-#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -24,101 +21,11 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
-#include "flyvo/vision/camera_f.h"
+#include "flyvo/mapping/depth_filter_config.h"
+#include "flyvo/mapping/epipolar_search.h"
+#include "flyvo/mapping/seed.h"
 
 namespace flyvo::mapping {
-
-// The filter state of one seed. Inverse depth rho ~ N(mu, sigma2) with inlier ratio
-// pi ~ Beta(a, b); z_range is the width (in inverse depth, 1/m) of the uniform outlier
-// density.
-struct SeedState {
-  double mu = 0.0;       // mean inverse depth, 1/m
-  double sigma2 = 0.0;   // variance of the inverse depth, 1/m^2
-  double a = 10.0;       // Beta: inlier evidence
-  double b = 10.0;       // Beta: outlier evidence
-  double z_range = 0.0;  // outlier density support, 1/m
-
-  double inlierRatio() const { return a / (a + b); }
-};
-
-// A seed: its filter state and what is needed to search for it in later frames.
-struct Seed {
-  static constexpr int kRefPatchSize = 24;  // raw pixels kept around the corner, ref level
-
-  SeedState state;
-  std::uint64_t id = 0;             // unique, increasing in creation order
-  std::int64_t ref_keyframe_id = 0;
-  SE3 T_w_ref;                      // reference keyframe pose at seed creation
-  Eigen::Vector3d f_ref = Eigen::Vector3d::UnitZ();  // unit bearing, reference camera
-  Eigen::Vector2d px_ref = Eigen::Vector2d::Zero();  // level-0 pixel in the reference image
-  int level = 0;                    // pyramid level the corner was found at
-  int n_updates = 0;                // successful measurements
-  // A block of the reference keyframe's level-`level` image around the corner, copied
-  // unchanged so the keyframe image need not outlive the seed. patch_center is the corner
-  // position in this block's pixel coordinates.
-  std::array<std::uint8_t, kRefPatchSize * kRefPatchSize> ref_patch{};
-  Eigen::Vector2f patch_center = Eigen::Vector2f::Zero();
-  // The reference rays 4 ref-level pixels right of and below the corner, on the z = 1 plane:
-  // the affine warp of every search projects them, and unprojecting them once here keeps a
-  // distorted camera's iterative unprojection out of the per-frame work.
-  Eigen::Vector3d n_right = Eigen::Vector3d::UnitZ();
-  Eigen::Vector3d n_down = Eigen::Vector3d::UnitZ();
-
-  ImageView8 refPatchView() const { return {ref_patch.data(), kRefPatchSize, kRefPatchSize, kRefPatchSize}; }
-};
-
-// The affinely warped 8x8 template of a seed's last search and what the search derives from
-// it. At 70 Hz the warp of consecutive frames differs by a few thousandths, so the next search
-// reuses it while the warp stays within DepthFilterConfig::template_reuse_tolerance.
-struct SearchTemplate {
-  static constexpr int kArea = 64;
-  int level = -1;  // search level it was warped for; -1: empty
-  Eigen::Matrix2f A_ref_cur = Eigen::Matrix2f::Zero();  // the warp it was made with
-  std::array<float, kArea> tmpl{};  // row-major
-  std::array<float, kArea> gx{};    // central differences of the warped patch
-  std::array<float, kArea> gy{};
-  std::array<std::uint8_t, kArea> tmpl8{};  // rounded, for the integer ZMSSD scan
-  std::int32_t sum_ref = 0;
-  std::int32_t sumsq_ref = 0;
-  // Sums of tmpl, tmpl * gx and tmpl * gy: the template's share of the sub-pixel moments.
-  double sum_tmpl = 0.0;
-  double sum_tmpl_gx = 0.0;
-  double sum_tmpl_gy = 0.0;
-};
-
-struct DepthFilterConfig {
-  int capacity = 2000;                // seeds held at most
-  int max_search_level = 3;           // coarsest pyramid level the epipolar search may use
-  double pixel_noise = 1.0;           // measurement error along the epipolar line, pixels
-  // Converged once sqrt(sigma2) < z_range / convergence_ratio (SVO's seed_convergence_sigma2_thresh).
-  double convergence_ratio = 200.0;
-  // ... and only with a / (a + b) above this (Vogiatzis & Hernandez's eta_inlier). The
-  // search window mu +- 2 sigma makes false matches look like inliers to the mixture once
-  // sigma is small, so the variance alone cannot tell a consistent seed from a lucky one;
-  // the failed searches in between keep the inlier ratio of a bad seed low.
-  double min_converged_inlier_ratio = 0.6;
-  double min_inlier_ratio = 0.2;      // a / (a + b) below this: outlier, removed
-  double zmssd_threshold_per_pixel = 2000.0;  // best ZMSSD / 64 above this: no match
-  double epipolar_step_px = 0.7;      // search step along the line, search-level pixels
-  double max_epipolar_length_px = 1000.0;  // longer segments (level 0) are not searched
-  // No update (and no penalty) while the baseline is below this fraction of the seed's depth:
-  // a hovering camera must not turn every seed into an outlier.
-  double min_baseline_ratio = 0.002;
-  int subpixel_iterations = 10;
-  double subpixel_convergence_px = 0.03;
-  // Largest change of any entry of the template warp (search-level offsets to ref-level
-  // offsets) that still reuses the last search's template; it moves a sample at most
-  // 9 x this many ref-level pixels. 0 warps a fresh template every search.
-  double template_reuse_tolerance = 0.01;
-
-  Status validate() const;
-};
-
-// A pixel to start a seed from, as found by the front end's corner detector.
-struct SeedPixel {
-  Eigen::Vector2d px = Eigen::Vector2d::Zero();  // level 0
-  int level = 0;
-};
 
 // A converged seed, handed out as a map point candidate.
 struct ConvergedPoint {
@@ -157,28 +64,6 @@ struct UpdateSummary {
   int removed = 0;            // outliers and diverged seeds (converged ones are not counted)
 };
 
-// Outcome of one epipolar search.
-enum class SearchResult {
-  kFound,
-  kNotVisible,     // the depth interval does not project into the current image
-  kLowBaseline,
-  kTooLong,        // the epipolar segment exceeds max_epipolar_length_px
-  kWarpFailed,     // affine warp not computable or leaves the stored reference patch
-  kNoMatch,        // best ZMSSD above threshold
-  kRefineFailed,   // sub-pixel refinement left the image or did not converge
-  kTriangulationFailed,
-};
-
-const char* searchResultName(SearchResult r);
-
-struct EpipolarMatch {
-  Eigen::Vector2d px_cur = Eigen::Vector2d::Zero();  // level 0, sub-pixel
-  int search_level = 0;
-  double depth = 0.0;   // along the reference bearing (depth = |p_ref|), m
-  double zmssd = 0.0;   // best integer-position score
-  bool template_reused = false;  // the search matched with the seed's previous template
-};
-
 class DepthFilter {
  public:
   // Checks the configuration and the camera, then allocates every buffer.
@@ -188,45 +73,6 @@ class DepthFilter {
   DepthFilter& operator=(DepthFilter&&) = default;
   DepthFilter(const DepthFilter&) = delete;
   DepthFilter& operator=(const DepthFilter&) = delete;
-
-  // The Vogiatzis-Hernandez update of one seed with an inverse-depth measurement x (1/m)
-  // of variance tau2 (1/m^2): the posterior of a Gaussian x Beta prior under the mixture
-  // likelihood pi N(x | rho, tau2) + (1 - pi) U(x), projected back onto Gaussian x Beta by
-  // moment matching. Pure. Returns `s` unchanged if tau2 or the state is not usable
-  // (non-positive or non-finite variances, zero evidence).
-  [[nodiscard]] static SeedState updateSeed(const SeedState& s, double x, double tau2);
-
-  // Depth uncertainty (m) of a point at depth z (m) along the reference bearing f_ref, from an
-  // angular error of px_error_angle (rad) on the current ray: the depth change that moves the
-  // current ray by that angle (SVO's computeTau). T_ref_cur maps current-camera points into
-  // the reference camera.
-  [[nodiscard]] static double computeTau(const SE3& T_ref_cur, const Eigen::Vector3d& f_ref, double z,
-                                         double px_error_angle);
-
-  // Variance in inverse depth (1/m^2) equivalent to depth +- tau around z.
-  [[nodiscard]] static double inverseDepthVariance(double z, double tau);
-
-  // The angle one pixel of noise subtends for this camera (rad).
-  [[nodiscard]] static double pixelErrorAngle(const CameraModel& camera, double pixel_noise);
-
-  // Initial state for a new seed (SVO): mu = 1 / depth_mean, z_range = 1 / depth_min,
-  // sigma2 = z_range^2 / 36, a = b = 10.
-  [[nodiscard]] static SeedState initialState(double depth_mean, double depth_min);
-
-  // Builds a seed for a corner of a keyframe. `pyramid` holds the keyframe's levels (level i
-  // half the size of level i-1, as vision::ImagePyramid makes them). Fails when the corner is
-  // too close to the border for the reference patch or cannot be unprojected.
-  [[nodiscard]] bool makeSeed(std::int64_t keyframe_id, const SE3& T_w_ref,
-                              std::span<const ImageView8> pyramid, const SeedPixel& pixel,
-                              double depth_mean, double depth_min, Seed* seed) const;
-
-  // Searches the seed's inverse-depth interval mu +- 2 sigma along its epipolar segment in the
-  // current frame. Does not modify the seed. `reuse` is the seed's template from its last
-  // search: used when the warp is within template_reuse_tolerance of the one it was made with,
-  // rebuilt otherwise. Without it the template is built for this search only.
-  [[nodiscard]] SearchResult findEpipolarMatch(const Seed& seed, std::span<const ImageView8> pyramid,
-                                               const SE3& T_w_cur, EpipolarMatch* match,
-                                               SearchTemplate* reuse = nullptr) const;
 
   // Starts seeds at `pixels` of keyframe `keyframe_id` (pose T_w_kf). depth_mean and
   // depth_min (m) describe the scene the keyframe sees. When the store is full, the oldest
@@ -258,6 +104,8 @@ class DepthFilter {
   int capacity() const { return config_.capacity; }
   const DepthFilterConfig& config() const { return config_; }
   const DepthFilterStats& stats() const { return stats_; }
+  // The search update() measures with (for tests and tools that search single seeds).
+  const EpipolarSearch& search() const { return search_; }
   // The i-th live seed, oldest first (0 <= i < size()).
   const Seed& seed(int i) const { return slots_[static_cast<std::size_t>(order_[static_cast<std::size_t>(i)])]; }
 
@@ -272,9 +120,7 @@ class DepthFilter {
 
   DepthFilterConfig config_;
   CameraModel camera_;
-  // The same camera in float, for the projections of every search (the segment ends, the
-  // warp's three points): level-0 pixels to ~1e-4 px, far below the search step.
-  vision::CameraF camera_f_;
+  EpipolarSearch search_;
   double px_error_angle_ = 0.0;
   std::vector<Seed> slots_;             // capacity entries, never resized after create()
   std::vector<SearchTemplate> templates_;  // one per slot
