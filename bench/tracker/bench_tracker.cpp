@@ -312,6 +312,12 @@ void SurveyReplay(benchmark::State& state) {
       state.SkipWithError(s.toString().c_str());
       return;
     }
+    auto mapper = mapping::SyncMapperLink::create(TrackerConfig{}.mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
+    if (!mapper) {
+      state.SkipWithError(mapper.status().toString().c_str());
+      return;
+    }
+    tracker.setMapperLink(mapper->get());
     Result<Initializer> init = Initializer::create(InitializerConfig{}, cam);
     if (!init) {
       state.SkipWithError(init.status().toString().c_str());

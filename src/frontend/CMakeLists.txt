@@ -1,6 +1,6 @@
 # The SVO front end. initializer.cpp in this folder belongs to flyvo_initializer (mapping room).
 add_library(flyvo_frontend STATIC sparse_image_align.cpp feature_align.cpp pose_optimizer.cpp reprojector.cpp
-                                  tracker.cpp)
+                                  tracker.cpp tracker_mapper.cpp)
 add_library(flyvo::frontend ALIAS flyvo_frontend)
 target_link_libraries(flyvo_frontend PUBLIC flyvo::core flyvo::vision flyvo::map flyvo::mapping PRIVATE flyvo::options)
 

@@ -1,6 +1,7 @@
 #include "flyvo/frontend/odometry.h"
 
 #include <string>
+#include <utility>
 
 namespace flyvo::frontend {
 
@@ -18,9 +19,18 @@ Status OdometryConfig::validate() const {
   return Status::ok();
 }
 
-Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam) {
+Status Odometry::configure(const OdometryConfig& config, const CameraModel& cam, mapping::MapperLink* mapper) {
   if (Status s = config.validate(); !s) return s;
   if (Status s = tracker_.configure(config.tracker, cam); !s) return s;
+  inline_mapper_.reset();
+  if (mapper == nullptr && config.tracker.use_depth_filter) {
+    const CameraModel& tracking = tracker_.trackingCamera();
+    auto link = mapping::SyncMapperLink::create(config.tracker.mapperConfig(tracking), tracking);
+    if (!link) return {link.status().code(), "Tracker mapper: " + link.status().message()};
+    inline_mapper_ = std::move(*link);
+    mapper = inline_mapper_.get();
+  }
+  tracker_.setMapperLink(mapper);
   auto init = Initializer::create(config.initializer, cam);
   if (!init) return {init.status().code(), "initialiser: " + init.status().message()};
   initializer_.emplace(std::move(*init));

@@ -1,19 +1,29 @@
 #include "flyvo/frontend/tracker.h"
 
 #include <algorithm>
-#include <chrono>
+#include <array>
 #include <string>
 #include <utility>
 
+#include "flyvo/core/clock.h"
 #include "flyvo/vision/camera_f.h"
 
 namespace flyvo::frontend {
 namespace {
 
-std::int64_t nowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
+// Stage times of one frame: each lap() is the time since the previous one (or construction).
+class StageTimer {
+ public:
+  std::int64_t lap() {
+    const std::int64_t t = nowNs();
+    const std::int64_t d = t - last_;
+    last_ = t;
+    return d;
+  }
+
+ private:
+  std::int64_t last_ = nowNs();
+};
 
 // Median and minimum of depths[0, n), reordering them; both 0 when n == 0.
 void medianAndMinDepth(std::vector<double>& depths, std::size_t n, double* median, double* min) {
@@ -30,12 +40,11 @@ void medianAndMinDepth(std::vector<double>& depths, std::size_t n, double* media
 }  // namespace
 
 const char* trackingStateName(TrackingState state) {
-  switch (state) {
-    case TrackingState::kInitialising: return "initialising";
-    case TrackingState::kTracking: return "tracking";
-    case TrackingState::kLost: return "lost";
-  }
-  return "?";
+  // In the order of the enumerators.
+  static constexpr std::array<const char*, 3> kNames = {"initialising", "tracking", "lost"};
+  static_assert(static_cast<std::size_t>(TrackingState::kLost) + 1 == kNames.size());
+  const auto i = static_cast<std::size_t>(state);
+  return i < kNames.size() ? kNames[i] : "?";
 }
 
 Status TrackerConfig::validate() const {
@@ -66,6 +75,14 @@ Status TrackerConfig::validate() const {
   return Status::ok();
 }
 
+CameraModel TrackerConfig::trackingCamera(const CameraModel& cam) const {
+  if (!resample_to_pinhole || cam.distortion == DistortionModel::kNone) return cam;
+  CameraModel pinhole = cam;
+  pinhole.distortion = DistortionModel::kNone;
+  pinhole.d = {};
+  return pinhole;
+}
+
 mapping::MapperConfig TrackerConfig::mapperConfig(const CameraModel& cam) const {
   mapping::MapperConfig mc;
   mc.depth_filter = depth_filter;
@@ -90,7 +107,7 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   lens_removed.d = {};
   if (Status s = undistort_.configure(config.resample_to_pinhole ? cam : lens_removed); !s) return s;
   config_ = config;
-  cam_ = undistort_.active() ? undistort_.pinhole() : cam;
+  cam_ = config.trackingCamera(cam);
   undistorted_ = undistort_.active() ? Image8(cam.width, cam.height) : Image8();
   for (auto& p : pyramids_) {
     if (Status s = p.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
@@ -125,15 +142,8 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   boot_px_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_pw_.resize(static_cast<std::size_t>(dc.max_corners));
   boot_level_.resize(static_cast<std::size_t>(dc.max_corners));
-  own_mapper_.reset();
   mapper_ = nullptr;
-  if (config.use_depth_filter) {
-    auto link = mapping::SyncMapperLink::create(config.mapperConfig(cam_), cam_);
-    if (!link) return {link.status().code(), "Tracker mapper: " + link.status().message()};
-    own_mapper_ = std::move(*link);
-    mapper_ = own_mapper_.get();
-    converged_.resize(static_cast<std::size_t>(std::max(1, config.max_converged_per_frame)));
-  }
+  converged_.resize(static_cast<std::size_t>(std::max(1, config.max_converged_per_frame)));
   mapper_jobs_dropped_ = 0;
   keyframes_unseeded_ = 0;
   if (Status s = reloc_pyr_.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
@@ -158,6 +168,183 @@ void Tracker::reset() {
   T_last_w_ = SE3();
   T_cur_last_ = SE3();
 }
+
+// ------------------------------------------------------------------ the state machine
+
+FrameResult Tracker::processFrame(const ImageView8& img, std::int64_t t_ns) {
+  FrameResult result;
+  const std::int64_t t_start = nowNs();
+  result.frame_id = ++frame_counter_;
+  result.t_ns = t_ns;
+  t_ns_ = t_ns;
+  if (!pyramids_[cur_].build(toPinhole(img))) {
+    result.state = state_;
+    return result;
+  }
+  result.times.pyramid = nowNs() - t_start;
+  if (state_ == TrackingState::kTracking) {
+    track(&result);
+  } else if (depth_source_ != nullptr && reinitialiseFromDepth(img, t_ns, &result)) {
+    result.times.total = nowNs() - t_start;
+    return result;  // initialiseFromDepth already advanced to the next buffer
+  }
+  result.state = state_;
+  result.T_w_c = T_c_w_.inverse();
+  if (result.pose_valid) T_last_w_ = T_c_w_;
+  cur_ = 1 - cur_;
+  result.times.total = nowNs() - t_start;
+  return result;
+}
+
+void Tracker::track(FrameResult* result) {
+  StageTimer timer;
+  insertConverged();
+  alignToLastFrame(result);
+  result->times.sparse_align = timer.lap();
+  const std::size_t n_matches = reprojectMap(result);
+  result->times.reproject = timer.lap();
+  std::size_t n_inliers = 0;
+  const bool tracked = refinePose(n_matches, result, &n_inliers);
+  result->times.pose = timer.lap();
+  if (!tracked) {
+    state_ = TrackingState::kLost;
+    result->pose_valid = false;
+    return;
+  }
+  refineStructure(n_inliers);
+  result->times.structure = timer.lap();
+  keepInliers(n_inliers);
+  if (needKeyframe()) addKeyframe(result);
+  submitToMapper(result->is_keyframe, frame_counter_);
+  result->times.keyframe = timer.lap();
+  result->pose_valid = true;
+}
+
+bool Tracker::reinitialiseFromDepth(const ImageView8& img, std::int64_t t_ns, FrameResult* result) {
+  // (Re-)initialise where the camera was last believed to be, so the trajectory continues.
+  const SE3 T_w_c = have_last_ ? T_c_w_.inverse() : SE3();
+  --frame_counter_;  // initialiseFromDepth counts the frame itself
+  if (!initialiseFromDepth(img, t_ns, T_w_c, *depth_source_)) return false;
+  result->pose_valid = true;
+  result->is_keyframe = true;
+  result->state = state_;
+  result->T_w_c = T_w_c;
+  return true;
+}
+
+// ------------------------------------------------------------------ the tracking stages
+
+void Tracker::alignToLastFrame(FrameResult* result) {
+  std::size_t n_ref = 0;
+  for (int i = 0; i < n_last_; ++i) {
+    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+    if (!map_.isPoint(m.point)) continue;
+    p_ref_[n_ref++] = (T_last_w_ * map_.point(m.point).p_w).cast<float>();
+  }
+  SE3 T_cur_last = config_.constant_velocity_prior ? T_cur_last_ : SE3();
+  result->align = aligner_.align(pyramids_[1 - cur_], pyramids_[cur_],
+                                 std::span<const Eigen::Vector3f>(p_ref_.data(), n_ref), &T_cur_last);
+  T_c_w_ = T_cur_last * T_last_w_;
+}
+
+std::size_t Tracker::reprojectMap(FrameResult* result) {
+  const ReprojectStats rs = reprojector_.reproject(map_, pyramids_[cur_], T_c_w_, frame_counter_, matches_);
+  result->n_matches = rs.matches;
+  result->reproject = rs;
+  return static_cast<std::size_t>(rs.matches);
+}
+
+PoseRefineStats Tracker::optimizeAgainstMatches(std::size_t nm, SE3* T_c_w) {
+  for (std::size_t i = 0; i < nm; ++i) {
+    const FeatureMatch& m = matches_[i];
+    pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
+  }
+  return optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
+                      std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, T_c_w);
+}
+
+bool Tracker::refinePose(std::size_t nm, FrameResult* result, std::size_t* n_inliers) {
+  SE3 T_c_w = T_c_w_;
+  const PoseRefineStats ps = optimizeAgainstMatches(nm, &T_c_w);
+  result->n_inliers = ps.inliers;
+  result->n_outliers = ps.outliers;
+  result->quality = std::min(1.0f, static_cast<float>(ps.inliers) / static_cast<float>(config_.reproject.max_features));
+  if (ps.inliers < config_.min_inliers) return false;
+  T_c_w_ = T_c_w;
+  std::size_t n_in = 0;
+  for (std::size_t i = 0; i < nm; ++i) {
+    if (inlier_[i]) matches_[n_in++] = matches_[i];
+  }
+  *n_inliers = n_in;
+  return true;
+}
+
+void Tracker::refineStructure(std::size_t n_in) {
+  // A rotating window over the inliers, so every point is refined now and then.
+  const std::size_t n_refine = std::min(n_in, static_cast<std::size_t>(config_.max_refined_points));
+  const std::size_t offset = n_in > 0 ? static_cast<std::size_t>(frame_counter_ * n_refine % n_in) : 0;
+  for (std::size_t j = 0; j < n_refine; ++j) {
+    const FeatureMatch& m = matches_[(offset + j) % n_in];
+    map::MapPoint& p = map_.point(m.point);
+    std::size_t k = 0;
+    for (int o = 0; o < p.n_obs; ++o) {
+      const map::Observation& ob = p.obs[static_cast<std::size_t>(o)];
+      if (!map_.isKeyframe(ob.keyframe)) continue;
+      point_obs_[k++] = PointObservation{map_.keyframe(ob.keyframe).T_w_c.inverse(), ob.px.cast<double>()};
+    }
+    // Keyframe observations only, as SVO does. Adding the current frame's would pull the point
+    // onto a pose that was itself just fitted to it: over the short baselines between
+    // keyframes, points and poses then drift together (on a 7 m survey the translation came
+    // out 4x too short, with the motion absorbed into rotation).
+    if (k >= 2) {
+      Eigen::Vector3d p_w = p.p_w;
+      if (refinePoint(cam_, std::span<const PointObservation>(point_obs_.data(), k), config_.refine_iterations, &p_w)) {
+        p.p_w = p_w;
+      }
+    }
+    p.last_refined_frame = frame_counter_;
+  }
+}
+
+void Tracker::keepInliers(std::size_t n_in) {
+  T_cur_last_ = T_c_w_ * T_last_w_.inverse();
+  n_last_ = 0;
+  for (std::size_t i = 0; i < n_in; ++i) {
+    last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
+    depth_scratch_[i] = (T_c_w_ * map_.point(matches_[i].point).p_w).z();
+  }
+  // The scene depth is the median (as in SVO), not the mean: a forward-moving camera keeps
+  // points near the focus of expansion at many times the typical depth, and their mean
+  // spaced the keyframes so far apart that the map ran out before the next one.
+  medianAndMinDepth(depth_scratch_, n_in, &last_median_depth_, &last_min_depth_);
+}
+
+bool Tracker::needKeyframe() const {
+  const Eigen::Vector3d center = T_c_w_.inverse().translation();
+  const map::KeyframeId nearest = map_.nearestKeyframe(center);
+  return nearest == map::kInvalidId ||
+         (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * last_median_depth_;
+}
+
+void Tracker::addKeyframe(FrameResult* result) {
+  const SE3 T_w_c = T_c_w_.inverse();
+  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
+  if (kf == map::kInvalidId) return;
+  detector_.resetOccupancy();
+  int k = 0;
+  for (int i = 0; i < n_last_; ++i) {
+    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
+    if (!map_.isPoint(m.point)) continue;  // freed with the keyframe that was dropped
+    map_.addObservation(m.point, kf, m.px, m.level);
+    detector_.setOccupied(m.px.x(), m.px.y());
+    last_matches_[static_cast<std::size_t>(k++)] = m;
+  }
+  n_last_ = k;
+  if (depth_source_ != nullptr) seedNewPoints(kf, t_ns_, T_w_c);
+  result->is_keyframe = true;
+}
+
+// ------------------------------------------------------------------ bootstrapping
 
 ImageView8 Tracker::toPinhole(const ImageView8& img) {
   if (!undistort_.active() || img.width != cam_.width || img.height != cam_.height || img.data == nullptr) return img;
@@ -191,14 +378,9 @@ bool Tracker::backProject(const Eigen::Vector2f& px, double depth, Eigen::Vector
   return true;
 }
 
-Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
-                          std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w,
-                          std::span<const int> level, int min_points) {
-  if (px.size() != p_w.size() || px.size() != level.size()) {
-    return {Errc::kInvalid, "Tracker bootstrap: pixel and point counts differ"};
-  }
-  if (static_cast<int>(px.size()) < min_points) {
-    return {Errc::kInvalid, "Tracker bootstrap: " + std::to_string(px.size()) + " points, need at least " +
+Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::size_t n, int min_points) {
+  if (static_cast<int>(n) < min_points) {
+    return {Errc::kInvalid, "Tracker bootstrap: " + std::to_string(n) + " points, need at least " +
                                 std::to_string(min_points)};
   }
   map_.clear();
@@ -206,11 +388,11 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
   const map::KeyframeId kf = map_.addKeyframe(frame_id, t_ns, T_w_c, pyramids_[cur_]);
   if (kf == map::kInvalidId) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
   n_last_ = 0;
-  for (std::size_t i = 0; i < px.size(); ++i) {
-    const map::PointId id = map_.addPoint(p_w[i], kf, px[i], level[i]);
+  for (std::size_t i = 0; i < n; ++i) {
+    const map::PointId id = map_.addPoint(boot_pw_[i], kf, boot_px_[i], boot_level_[i]);
     if (id == map::kInvalidId) break;
     if (n_last_ < static_cast<int>(last_matches_.size())) {
-      last_matches_[static_cast<std::size_t>(n_last_++)] = FeatureMatch{id, px[i], level[i]};
+      last_matches_[static_cast<std::size_t>(n_last_++)] = FeatureMatch{id, boot_px_[i], boot_level_[i]};
     }
   }
   T_c_w_ = T_w_c.inverse();
@@ -223,15 +405,16 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
     // frame to it): without this the first new points wait for the second keyframe, and a
     // forward-moving camera loses the initial map before they converge.
     detector_.resetOccupancy();
-    std::size_t n = 0;
+    std::size_t n_depths = 0;
     for (int i = 0; i < n_last_; ++i) {
       const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
       detector_.setOccupied(m.px.x(), m.px.y());
-      if (n < depth_scratch_.size()) depth_scratch_[n++] = (T_c_w_ * map_.point(m.point).p_w).z();
+      if (n_depths < depth_scratch_.size()) depth_scratch_[n_depths++] = (T_c_w_ * map_.point(m.point).p_w).z();
     }
-    medianAndMinDepth(depth_scratch_, n, &last_median_depth_, &last_min_depth_);
+    medianAndMinDepth(depth_scratch_, n_depths, &last_median_depth_, &last_min_depth_);
     submitToMapper(true, frame_id);
   }
+  cur_ = 1 - cur_;
   return Status::ok();
 }
 
@@ -253,11 +436,7 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
     boot_pw_[m] = p_w[i];
     ++m;
   }
-  Status s = bootstrap(frame_counter_, t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
-                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m),
-                       config_.min_init_points);
-  if (s) cur_ = 1 - cur_;
-  return s;
+  return bootstrap(frame_counter_, t_ns, T_w_c, m, config_.min_init_points);
 }
 
 Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
@@ -278,11 +457,7 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
     boot_level_[m] = c.level;
     ++m;
   }
-  Status s = bootstrap(frame_counter_, t_ns, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), m),
-                       std::span<const Eigen::Vector3d>(boot_pw_.data(), m), std::span<const int>(boot_level_.data(), m),
-                       config_.min_init_points);
-  if (s) cur_ = 1 - cur_;
-  return s;
+  return bootstrap(frame_counter_, t_ns, T_w_c, m, config_.min_init_points);
 }
 
 int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c) {
@@ -303,345 +478,6 @@ int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w
     }
   }
   return added;
-}
-
-void Tracker::startSeeds(mapping::MapperJob* job) {
-  job->n_seeds = 0;
-  if (!(last_median_depth_ > 0.0)) return;
-  // Corners in cells not taken by tracked points (the occupancy was set by the caller).
-  const int n = detector_.detect(pyramids_[cur_], corners_);
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < static_cast<std::size_t>(n) && k < job->seed_px.size(); ++i) {
-    const vision::Corner& c = corners_[i];
-    if (!inTrackedField(Eigen::Vector2f(c.u, c.v))) continue;
-    job->seed_px[k++] = mapping::SeedPixel{Eigen::Vector2d(c.u, c.v), c.level};
-  }
-  job->n_seeds = static_cast<int>(k);
-  job->depth_mean = last_median_depth_;
-  job->depth_min = std::max(0.1 * last_median_depth_, config_.seed_min_depth_ratio * last_min_depth_);
-}
-
-// Seeds are keyed by the keyframe's frame id: map slots are recycled, frame ids are not.
-void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
-  if (mapper_ == nullptr || depth_source_ != nullptr) return;
-  if (!is_keyframe && mapper_->activeSeeds() == 0) return;  // nothing to update
-  mapping::MapperJob* job = mapper_->acquire();
-  if (job == nullptr) {
-    ++mapper_jobs_dropped_;
-    if (is_keyframe) ++keyframes_unseeded_;
-    return;
-  }
-  job->frame_id = static_cast<std::int64_t>(frame_id);
-  job->min_keyframe_id = map_first_frame_id_;
-  job->T_w_c = T_c_w_.inverse();
-  // A copy of the frame (0.47 M instructions at 752x480) only when another thread runs the job.
-  if (mapper_->runsInSubmit()) {
-    job->borrowed_pyramid = &pyramids_[cur_];
-  } else {
-    job->borrowed_pyramid = nullptr;
-    (void)job->pyramid.copyFrom(pyramids_[cur_]);
-  }
-  job->world = world_;
-  job->relocalise = false;
-  job->is_keyframe = is_keyframe;
-  job->n_seeds = 0;
-  job->n_kf_points = 0;
-  job->n_keyframe_ids = -1;
-  if (is_keyframe) {
-    startSeeds(job);
-    // The window as it is now: the mapper stops updating seeds whose keyframe left it.
-    job->n_keyframe_ids = 0;
-    for (int k = 0; k < map_.maxKeyframes() && job->n_keyframe_ids < static_cast<int>(job->keyframe_ids.size()); ++k) {
-      if (map_.isKeyframe(k)) job->keyframe_ids[static_cast<std::size_t>(job->n_keyframe_ids++)] = static_cast<std::int64_t>(map_.keyframe(k).frame_id);
-    }
-    // The keyframe's tracked points (observed in it by addKeyframe): the relocaliser's 3-D.
-    const auto cap = static_cast<int>(job->kf_px.size());
-    for (int i = 0; i < n_last_ && job->n_kf_points < cap; ++i) {
-      const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
-      if (!map_.isPoint(m.point)) continue;
-      job->kf_px[static_cast<std::size_t>(job->n_kf_points)] = m.px;
-      job->kf_pw[static_cast<std::size_t>(job->n_kf_points)] = map_.point(m.point).p_w;
-      ++job->n_kf_points;
-    }
-  }
-  mapper_->submit(job);
-}
-
-bool Tracker::setRelocaliser(mapping::RelocaliserPort* reloc) {
-  if (mapper_ == nullptr) return false;
-  mapper_->setRelocaliser(reloc);
-  have_relocaliser_ = reloc != nullptr;
-  return true;
-}
-
-bool Tracker::requestRelocalisation(const ImageView8& img, std::int64_t t_ns) {
-  if (!have_relocaliser_ || mapper_ == nullptr || reloc_pending_) return false;
-  ++frame_counter_;
-  if (!reloc_pyr_.build(toPinhole(img))) return false;
-  mapping::MapperJob* job = mapper_->acquire();
-  if (job == nullptr) {
-    ++mapper_jobs_dropped_;
-    return false;
-  }
-  reloc_frame_id_ = frame_counter_;
-  reloc_t_ns_ = t_ns;
-  job->frame_id = static_cast<std::int64_t>(frame_counter_);
-  job->world = world_;
-  job->min_keyframe_id = map_first_frame_id_;
-  job->relocalise = true;
-  job->is_keyframe = false;
-  job->n_seeds = 0;
-  job->n_kf_points = 0;
-  job->borrowed_pyramid = nullptr;
-  (void)job->pyramid.copyFrom(reloc_pyr_);
-  reloc_pending_ = true;
-  mapper_->submit(job);
-  return true;
-}
-
-Tracker::RelocOutcome Tracker::pollRelocalisation() {
-  if (!reloc_pending_) return RelocOutcome::kNone;
-  mapping::RelocMsg& m = *reloc_msg_;
-  if (!mapper_->pollReloc(&m)) return RelocOutcome::kPending;
-  reloc_pending_ = false;
-  if (!m.success || m.frame_id != static_cast<std::int64_t>(reloc_frame_id_)) return RelocOutcome::kFailed;
-  const SE3 T_w_c(Eigen::Quaterniond(m.q_w_c[0], m.q_w_c[1], m.q_w_c[2], m.q_w_c[3]).normalized(),
-                  Eigen::Vector3d(m.p_w_c[0], m.p_w_c[1], m.p_w_c[2]));
-  const auto n = static_cast<std::size_t>(std::clamp(m.n_points, 0, mapping::kMaxRelocPoints));
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < n && k < boot_px_.size(); ++i) {
-    const Eigen::Vector2f px(m.px[i][0], m.px[i][1]);
-    // The relocaliser matches corners over the whole raw image; the map it rebuilds keeps to
-    // the field every other bootstrap keeps to (use_lens_rim).
-    if (!inTrackedField(px)) continue;
-    boot_px_[k] = px;
-    boot_pw_[k] = Eigen::Vector3d(m.p_w[i][0], m.p_w[i][1], m.p_w[i][2]);
-    boot_level_[k] = 0;
-    ++k;
-  }
-  (void)pyramids_[cur_].copyFrom(reloc_pyr_);
-  // The map is rebuilt around the request frame from the relocaliser's inliers: points of
-  // the keyframes it indexed (the map where the camera is now), in the same world and at the
-  // same scale. The window still held was built where tracking was lost, possibly far away
-  // and after the drift since the place was first mapped; refining the recovered pose against
-  // it pulls the pose onto that drift (on the revisit kidnaps the error grew from 1-3 cm to
-  // 0.1-0.2 m that way), so it is only the fallback when the inliers are too few to track.
-  // (The count is checked here so that a refusal builds no error message on this thread.)
-  if (static_cast<int>(k) >= config_.min_inliers &&
-      bootstrap(reloc_frame_id_, reloc_t_ns_, T_w_c, std::span<const Eigen::Vector2f>(boot_px_.data(), k),
-                std::span<const Eigen::Vector3d>(boot_pw_.data(), k), std::span<const int>(boot_level_.data(), k),
-                config_.min_inliers)) {
-    cur_ = 1 - cur_;
-    reloc_pose_ = StampedPose{reloc_t_ns_, T_w_c};
-    return RelocOutcome::kResumed;
-  }
-  if (map_.numKeyframes() > 0 && refineAgainstMap(T_w_c.inverse())) {
-    cur_ = 1 - cur_;
-    state_ = TrackingState::kTracking;
-    reloc_pose_ = StampedPose{reloc_t_ns_, T_c_w_.inverse()};
-    return RelocOutcome::kResumed;
-  }
-  return RelocOutcome::kFailed;
-}
-
-bool Tracker::refineAgainstMap(const SE3& T_c_w_guess) {
-  const ReprojectStats rs = reprojector_.reproject(map_, pyramids_[cur_], T_c_w_guess, reloc_frame_id_, matches_);
-  const auto nm = static_cast<std::size_t>(rs.matches);
-  for (std::size_t i = 0; i < nm; ++i) {
-    const FeatureMatch& m = matches_[i];
-    pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
-  }
-  SE3 T_c_w = T_c_w_guess;
-  const PoseRefineStats ps = optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
-                                          std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, &T_c_w);
-  if (ps.inliers < config_.min_inliers) return false;
-  T_c_w_ = T_c_w;
-  n_last_ = 0;
-  for (std::size_t i = 0; i < nm; ++i) {
-    if (inlier_[i] && n_last_ < static_cast<int>(last_matches_.size())) {
-      last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
-    }
-  }
-  T_last_w_ = T_c_w_;
-  T_cur_last_ = SE3();
-  have_last_ = true;
-  return true;
-}
-
-int Tracker::insertConverged() {
-  if (mapper_ == nullptr) return 0;
-  const int n = mapper_->poll(std::span<mapping::ConvergedMsg>(converged_));
-  int added = 0;
-  for (int i = 0; i < n; ++i) {
-    const mapping::ConvergedMsg& c = converged_[static_cast<std::size_t>(i)];
-    map::KeyframeId kf = map::kInvalidId;
-    for (int k = 0; k < config_.map.max_keyframes; ++k) {
-      if (map_.isKeyframe(k) && static_cast<std::int64_t>(map_.keyframe(k).frame_id) == c.ref_keyframe_id) {
-        kf = k;
-        break;
-      }
-    }
-    if (kf == map::kInvalidId) continue;  // its keyframe left the window, or an old world's
-    if (map_.addPoint(Eigen::Vector3d(c.p_w[0], c.p_w[1], c.p_w[2]), kf, Eigen::Vector2f(c.px_ref[0], c.px_ref[1]),
-                      c.level) == map::kInvalidId) {
-      break;
-    }
-    ++added;
-  }
-  converged_points_ += added;
-  return added;
-}
-
-void Tracker::addKeyframe(FrameResult* result) {
-  const SE3 T_w_c = T_c_w_.inverse();
-  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
-  if (kf == map::kInvalidId) return;
-  detector_.resetOccupancy();
-  int k = 0;
-  for (int i = 0; i < n_last_; ++i) {
-    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
-    if (!map_.isPoint(m.point)) continue;  // freed with the keyframe that was dropped
-    map_.addObservation(m.point, kf, m.px, m.level);
-    detector_.setOccupied(m.px.x(), m.px.y());
-    last_matches_[static_cast<std::size_t>(k++)] = m;
-  }
-  n_last_ = k;
-  if (depth_source_ != nullptr) seedNewPoints(kf, t_ns_, T_w_c);
-  result->is_keyframe = true;
-}
-
-void Tracker::track(FrameResult* result) {
-  const vision::ImagePyramid& cur = pyramids_[cur_];
-  const vision::ImagePyramid& last = pyramids_[1 - cur_];
-
-  std::int64_t t0 = nowNs();
-  insertConverged();
-  std::size_t n_ref = 0;
-  for (int i = 0; i < n_last_; ++i) {
-    const FeatureMatch& m = last_matches_[static_cast<std::size_t>(i)];
-    if (!map_.isPoint(m.point)) continue;
-    p_ref_[n_ref++] = (T_last_w_ * map_.point(m.point).p_w).cast<float>();
-  }
-  SE3 T_cur_last = config_.constant_velocity_prior ? T_cur_last_ : SE3();
-  result->align = aligner_.align(last, cur, std::span<const Eigen::Vector3f>(p_ref_.data(), n_ref), &T_cur_last);
-  T_c_w_ = T_cur_last * T_last_w_;
-  std::int64_t t1 = nowNs();
-  result->times.sparse_align = t1 - t0;
-
-  const ReprojectStats rs = reprojector_.reproject(map_, cur, T_c_w_, frame_counter_, matches_);
-  const auto nm = static_cast<std::size_t>(rs.matches);
-  result->n_matches = rs.matches;
-  result->reproject = rs;
-  t0 = nowNs();
-  result->times.reproject = t0 - t1;
-
-  for (std::size_t i = 0; i < nm; ++i) {
-    const FeatureMatch& m = matches_[i];
-    pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
-  }
-  SE3 T_c_w = T_c_w_;
-  const PoseRefineStats ps = optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
-                                          std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, &T_c_w);
-  result->n_inliers = ps.inliers;
-  result->n_outliers = ps.outliers;
-  result->quality = std::min(1.0f, static_cast<float>(ps.inliers) / static_cast<float>(config_.reproject.max_features));
-  t1 = nowNs();
-  result->times.pose = t1 - t0;
-  if (ps.inliers < config_.min_inliers) {
-    state_ = TrackingState::kLost;
-    result->pose_valid = false;
-    return;
-  }
-  T_c_w_ = T_c_w;
-  std::size_t n_in = 0;
-  for (std::size_t i = 0; i < nm; ++i) {
-    if (inlier_[i]) matches_[n_in++] = matches_[i];
-  }
-
-  // Structure: a rotating window over the inliers, so every point is refined now and then.
-  const std::size_t n_refine = std::min(n_in, static_cast<std::size_t>(config_.max_refined_points));
-  const std::size_t offset = n_in > 0 ? static_cast<std::size_t>(frame_counter_ * n_refine % n_in) : 0;
-  for (std::size_t j = 0; j < n_refine; ++j) {
-    const FeatureMatch& m = matches_[(offset + j) % n_in];
-    map::MapPoint& p = map_.point(m.point);
-    std::size_t k = 0;
-    for (int o = 0; o < p.n_obs; ++o) {
-      const map::Observation& ob = p.obs[static_cast<std::size_t>(o)];
-      if (!map_.isKeyframe(ob.keyframe)) continue;
-      point_obs_[k++] = PointObservation{map_.keyframe(ob.keyframe).T_w_c.inverse(), ob.px.cast<double>()};
-    }
-    // Keyframe observations only, as SVO does. Adding the current frame's would pull the point
-    // onto a pose that was itself just fitted to it: over the short baselines between
-    // keyframes, points and poses then drift together (on a 7 m survey the translation came
-    // out 4x too short, with the motion absorbed into rotation).
-    if (k >= 2) {
-      Eigen::Vector3d p_w = p.p_w;
-      if (refinePoint(cam_, std::span<const PointObservation>(point_obs_.data(), k), config_.refine_iterations, &p_w)) {
-        p.p_w = p_w;
-      }
-    }
-    p.last_refined_frame = frame_counter_;
-  }
-  t0 = nowNs();
-  result->times.structure = t0 - t1;
-
-  T_cur_last_ = T_c_w_ * T_last_w_.inverse();
-  n_last_ = 0;
-  for (std::size_t i = 0; i < n_in; ++i) {
-    last_matches_[static_cast<std::size_t>(n_last_++)] = matches_[i];
-    depth_scratch_[i] = (T_c_w_ * map_.point(matches_[i].point).p_w).z();
-  }
-  // The scene depth is the median (as in SVO), not the mean: a forward-moving camera keeps
-  // points near the focus of expansion at many times the typical depth, and their mean
-  // spaced the keyframes so far apart that the map ran out before the next one.
-  double median_depth = 0.0;
-  double min_depth = 0.0;
-  medianAndMinDepth(depth_scratch_, n_in, &median_depth, &min_depth);
-  last_median_depth_ = median_depth;
-  last_min_depth_ = min_depth;
-  const Eigen::Vector3d center = T_c_w_.inverse().translation();
-  const map::KeyframeId nearest = map_.nearestKeyframe(center);
-  if (nearest == map::kInvalidId ||
-      (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * median_depth) {
-    addKeyframe(result);
-  }
-  submitToMapper(result->is_keyframe, frame_counter_);
-  result->times.keyframe = nowNs() - t0;
-  result->pose_valid = true;
-}
-
-FrameResult Tracker::processFrame(const ImageView8& img, std::int64_t t_ns) {
-  FrameResult result;
-  const std::int64_t t_start = nowNs();
-  result.frame_id = ++frame_counter_;
-  result.t_ns = t_ns;
-  t_ns_ = t_ns;
-  if (!pyramids_[cur_].build(toPinhole(img))) {
-    result.state = state_;
-    return result;
-  }
-  result.times.pyramid = nowNs() - t_start;
-  if (state_ == TrackingState::kTracking) {
-    track(&result);
-  } else if (depth_source_ != nullptr) {
-    // (Re-)initialise where the camera was last believed to be, so the trajectory continues.
-    const SE3 T_w_c = have_last_ ? T_c_w_.inverse() : SE3();
-    --frame_counter_;  // initialiseFromDepth counts the frame itself
-    if (initialiseFromDepth(img, t_ns, T_w_c, *depth_source_)) {
-      result.pose_valid = true;
-      result.is_keyframe = true;
-      result.state = state_;
-      result.T_w_c = T_w_c;
-      result.times.total = nowNs() - t_start;
-      return result;  // initialiseFromDepth already advanced to the next buffer
-    }
-  }
-  result.state = state_;
-  result.T_w_c = T_c_w_.inverse();
-  if (result.pose_valid) T_last_w_ = T_c_w_;
-  cur_ = 1 - cur_;
-  result.times.total = nowNs() - t_start;
-  return result;
 }
 
 }  // namespace flyvo::frontend

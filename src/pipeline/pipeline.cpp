@@ -138,9 +138,11 @@ struct Pipeline::Impl {
   hal::Camera& camera;
   CameraModel cam;
   PipelineCounters& counters;
-  frontend::Odometry odometry;
-  std::unique_ptr<mapping::ThreadedMapperLink> mapper;
+  // Declared in borrowing order: the mapper thread consults the relocaliser, the odometry
+  // borrows the mapper link.
   std::unique_ptr<reloc::MapRelocaliser> relocaliser;
+  std::unique_ptr<mapping::ThreadedMapperLink> mapper;  // threaded run only
+  frontend::Odometry odometry;
 
   std::vector<FrameSlot> slots;
   DynamicSpscRing<std::int32_t> frames;      // camera -> tracker
@@ -177,7 +179,17 @@ struct Pipeline::Impl {
 };
 
 Status Pipeline::Impl::setUp() {
-  if (Status s = odometry.configure(config.odometry, cam); !s) return s;
+  // The threaded run's one depth filter, on the mapper thread; sequentially the odometry
+  // composes an inline one.
+  if (config.threaded && config.odometry.tracker.use_depth_filter) {
+    const CameraModel tracking = config.odometry.tracker.trackingCamera(cam);
+    mapping::MapperConfig mc = config.odometry.tracker.mapperConfig(tracking);
+    mc.job_slots = config.mapper_slots;
+    auto link = mapping::ThreadedMapperLink::create(mc, tracking);
+    if (!link) return {link.status().code(), "mapper: " + link.status().message()};
+    mapper = std::move(*link);
+  }
+  if (Status s = odometry.configure(config.odometry, cam, mapper.get()); !s) return s;
   for (FrameSlot& slot : slots) slot.img = Image8(cam.width, cam.height);
   for (std::size_t i = 0; i < slots.size(); ++i) (void)free_slots.try_push(static_cast<std::int32_t>(i));
   struct Named {
@@ -194,14 +206,6 @@ Status Pipeline::Impl::setUp() {
     *n.counter = *r;
   }
   perf.freeze();
-  if (config.threaded && config.odometry.tracker.use_depth_filter) {
-    mapping::MapperConfig mc = config.odometry.tracker.mapperConfig(cam);
-    mc.job_slots = config.mapper_slots;
-    auto link = mapping::ThreadedMapperLink::create(mc, odometry.tracker().trackingCamera());
-    if (!link) return {link.status().code(), "mapper: " + link.status().message()};
-    mapper = std::move(*link);
-    odometry.tracker().setMapperLink(mapper.get());
-  }
   if (!config.vocabulary_path.empty()) {
     if (!config.odometry.tracker.use_depth_filter) {
       return {Errc::kInvalid, "relocalisation needs the mapper: tracker.use_depth_filter must be on"};

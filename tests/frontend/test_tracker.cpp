@@ -169,6 +169,9 @@ TEST_F(TrackerTest, WithoutDepthSourceStaysInitialising) {
 TEST_F(TrackerTest, DepthFilterAddsPointsWithoutDepthSource) {
   Tracker tracker;
   ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
+  auto mapper = mapping::SyncMapperLink::create(config().mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
+  ASSERT_TRUE(mapper.isOk()) << mapper.status().toString();
+  tracker.setMapperLink(mapper->get());
   const SE3 T_w0 = truePose(0);
   std::vector<Eigen::Vector2f> px;
   std::vector<Eigen::Vector3d> p_w;

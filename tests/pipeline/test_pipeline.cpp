@@ -28,6 +28,7 @@
 #include <gtest/gtest.h>
 
 #include "flyvo/eval/eval.h"
+#include "flyvo/mapping/mapper.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth.h"
 #include "memory_camera.h"
@@ -278,6 +279,29 @@ TEST(Pipeline, BadConfigurationIsRefusedWithTheKey) {
   p = Pipeline::create(c, camera, flight().cam);
   ASSERT_FALSE(p);
   EXPECT_NE(p.status().message().find("fifo_priority"), std::string::npos) << p.status().toString();
+}
+
+// Whoever builds the pipeline composes the mapper link: the places that can own a depth filter
+// are the pipeline's threaded link and the odometry's inline one, and a run holds exactly one
+// of them (the tracker only borrows the link).
+TEST(Pipeline, OneDepthFilterPerRun) {
+  const std::vector<Image8> no_frames;
+  MemoryCamera camera(&no_frames, 0, kRateHz, kT0Ns);
+  for (const bool threaded : {true, false}) {
+    SCOPED_TRACE(threaded ? "threaded" : "sequential");
+    auto p = Pipeline::create(baseConfig(threaded), camera, synth::defaultCamera());
+    ASSERT_TRUE(p) << p.status().toString();
+    const frontend::Odometry& odometry = (*p)->odometry();
+    const mapping::MapperLink* link = odometry.tracker().mapperLink();
+    ASSERT_NE(link, nullptr);
+    const bool pipeline_owns = dynamic_cast<const mapping::ThreadedMapperLink*>(link) != nullptr;
+    const bool odometry_owns = odometry.inlineMapper() != nullptr;
+    EXPECT_EQ(static_cast<int>(pipeline_owns) + static_cast<int>(odometry_owns), 1);
+    EXPECT_EQ(pipeline_owns, threaded);
+    if (odometry_owns) {
+      EXPECT_EQ(link, odometry.inlineMapper());
+    }
+  }
 }
 
 // The mapper thread runs inside the mapping library, yet takes its real-time settings like the

@@ -14,6 +14,7 @@
 // (the tracker bootstraps from it).
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,6 +26,7 @@
 #include "flyvo/frontend/tracker.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/geometry/trajectory.h"
+#include "flyvo/mapping/mapper.h"
 
 namespace flyvo::frontend {
 
@@ -55,7 +57,11 @@ struct OdometryResult {
 
 class Odometry {
  public:
-  Status configure(const OdometryConfig& config, const CameraModel& cam);
+  // `mapper` is the depth filter's link (the pipeline's threaded one), built for
+  // config.tracker.trackingCamera(cam) and borrowed for the odometry's lifetime. Without one
+  // and with tracker.use_depth_filter, the odometry composes an inline mapping::SyncMapperLink
+  // of its own (the sequential run).
+  Status configure(const OdometryConfig& config, const CameraModel& cam, mapping::MapperLink* mapper = nullptr);
   const OdometryConfig& config() const { return config_; }
 
   OdometryResult processFrame(const ImageView8& img, std::int64_t t_ns);
@@ -72,10 +78,14 @@ class Odometry {
   // of a two-view map (empty if none).
   InitReason lastInitReason() const { return last_init_reason_; }
   const std::string& lastRefusal() const { return last_refusal_; }
+  // The inline link configure() composed (nullptr when it was given one, or without
+  // use_depth_filter).
+  const mapping::SyncMapperLink* inlineMapper() const { return inline_mapper_.get(); }
 
  private:
   OdometryConfig config_;
   CameraModel cam_;
+  std::unique_ptr<mapping::SyncMapperLink> inline_mapper_;  // outlives tracker_, which borrows it
   Tracker tracker_;
   std::optional<Initializer> initializer_;
   std::uint8_t reset_counter_ = 0;

@@ -15,8 +15,9 @@
 // every tracked frame goes to the mapper as a job (pyramid copy and pose), a new keyframe's
 // job carries the corners of its free cells to seed, and converged seeds come back as points
 // of their reference keyframe, inserted by the tracker (the map's only writer) at the start
-// of the next tracked frame. By default the link runs the mapper inline (SyncMapperLink,
-// deterministic); the pipeline passes a ThreadedMapperLink.
+// of the next tracked frame. The tracker only borrows the link: whoever composes the run
+// builds it (frontend::Odometry an inline SyncMapperLink, deterministic; the pipeline a
+// ThreadedMapperLink), so a run holds exactly the depth filter its composer made.
 //
 // Cameras with distortion (radtan, equidistant, FOV) are handled in one of two ways.
 // TrackerConfig::resample_to_pinhole resamples each frame once to a pinhole image of the same
@@ -108,7 +109,11 @@ struct TrackerConfig {
   // two-coefficient radial calibration extrapolates there); on the survey it is no better.
   bool use_lens_rim = false;
 
-  // The mapper this tracker feeds (frame size, levels, seed capacity filled in).
+  // The camera of the images the front end will work on for the configured camera `cam`:
+  // `cam`, or its pinhole version with resample_to_pinhole (Tracker::trackingCamera()).
+  CameraModel trackingCamera(const CameraModel& cam) const;
+  // The mapper this tracker feeds (frame size, levels, seed capacity filled in), for the
+  // tracking camera `cam`.
   mapping::MapperConfig mapperConfig(const CameraModel& cam) const;
 
   Status validate() const;
@@ -151,10 +156,12 @@ class Tracker {
   // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
   void setDepthSource(const DepthSource* source) { depth_source_ = source; }
   const DepthSource* depthSource() const { return depth_source_; }
-  // The mapper to feed instead of the inline one configure() made (use_depth_filter), e.g. a
-  // ThreadedMapperLink built from config().mapperConfig(). Borrowed; set it before the first
-  // frame. nullptr: back to the inline mapper.
-  void setMapperLink(mapping::MapperLink* link) { mapper_ = link != nullptr ? link : own_mapper_.get(); }
+  // The depth filter's link, built from config().mapperConfig(trackingCamera()) for
+  // trackingCamera(). Borrowed until replaced, configure() or the tracker's destruction; set
+  // it after configure() and before the first frame. nullptr (configure()'s default): no depth
+  // filter, new points come only from a DepthSource.
+  void setMapperLink(mapping::MapperLink* link) { mapper_ = link; }
+  const mapping::MapperLink* mapperLink() const { return mapper_; }
   // The relocaliser the current mapper consults (borrowed; after setMapperLink). False
   // without a mapper (use_depth_filter off).
   bool setRelocaliser(mapping::RelocaliserPort* reloc);
@@ -189,17 +196,41 @@ class Tracker {
   const map::Map& map() const { return map_; }
   void reset();
 
+  // Map points that came from the depth filter since configure().
+  int convergedPoints() const { return converged_points_; }
+  int activeSeeds() const { return mapper_ != nullptr ? mapper_->activeSeeds() : 0; }
+  // Frames the mapper had no free slot for, and keyframes among them (seeds not started).
+  std::uint64_t mapperJobsDropped() const { return mapper_jobs_dropped_; }
+  std::uint64_t keyframesUnseeded() const { return keyframes_unseeded_; }
+
  private:
-  Status bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
-                   std::span<const Eigen::Vector3d> p_w, std::span<const int> level, int min_points);
+  // A tracking frame's stages, in the order track() runs them.
   void track(FrameResult* result);
+  void alignToLastFrame(FrameResult* result);
+  std::size_t reprojectMap(FrameResult* result);  // returns the matches in matches_
+  // False: too few inliers (lost). True: the inliers lead matches_, *n_inliers of them.
+  bool refinePose(std::size_t n_matches, FrameResult* result, std::size_t* n_inliers);
+  void refineStructure(std::size_t n_inliers);
+  // The inliers become the next frame's reference; their depths give the scene depth.
+  void keepInliers(std::size_t n_inliers);
+  bool needKeyframe() const;
   void addKeyframe(FrameResult* result);
+  // The frame (pyramids_[cur_]) to the depth filter; a keyframe's job carries its seeds.
+  void submitToMapper(bool is_keyframe, std::uint64_t frame_id);
+
+  // Initialising or lost with a depth source: bootstraps from it; false if it refused.
+  bool reinitialiseFromDepth(const ImageView8& img, std::int64_t t_ns, FrameResult* result);
+  // A new map of one keyframe (pyramids_[cur_]) from boot_px_/boot_pw_/boot_level_[0, n);
+  // advances cur_ on success.
+  Status bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::size_t n, int min_points);
   int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
   void startSeeds(mapping::MapperJob* job);
+  void describeKeyframe(mapping::MapperJob* job);
+  int insertConverged();
+  // Motion-only refinement of T_c_w against matches_[0, n); inlier_ marks the inliers.
+  PoseRefineStats optimizeAgainstMatches(std::size_t n, SE3* T_c_w);
   // Relocalisation: the request frame (pyramids_[cur_]) against the map held, from a pose guess.
   bool refineAgainstMap(const SE3& T_c_w_guess);
-  void submitToMapper(bool is_keyframe, std::uint64_t frame_id);
-  int insertConverged();
   // The frame as the front end sees it: img itself, or its pinhole resampling.
   ImageView8 toPinhole(const ImageView8& img);
   bool depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px, double* d) const;
@@ -240,8 +271,7 @@ class Tracker {
   std::vector<vision::Corner> corners_;
   std::vector<PointObservation> point_obs_;
   // Depth filter (monocular path), behind the mapper link.
-  std::unique_ptr<mapping::SyncMapperLink> own_mapper_;
-  mapping::MapperLink* mapper_ = nullptr;
+  mapping::MapperLink* mapper_ = nullptr;  // borrowed (setMapperLink)
   std::vector<mapping::ConvergedMsg> converged_;
   std::int64_t map_first_frame_id_ = 0;  // the current map's first keyframe (a new world after reset)
   double last_median_depth_ = 0.0;
@@ -257,18 +287,6 @@ class Tracker {
   std::unique_ptr<mapping::RelocMsg> reloc_msg_;
   std::uint64_t mapper_jobs_dropped_ = 0;
   std::uint64_t keyframes_unseeded_ = 0;
-
- public:
-  // Map points that came from the depth filter since configure().
-  int convergedPoints() const { return converged_points_; }
-  int activeSeeds() const { return mapper_ != nullptr ? mapper_->activeSeeds() : 0; }
-  // Frames the mapper had no free slot for, and keyframes among them (seeds not started).
-  std::uint64_t mapperJobsDropped() const { return mapper_jobs_dropped_; }
-  std::uint64_t keyframesUnseeded() const { return keyframes_unseeded_; }
-  // The inline mapper (nullptr when use_depth_filter is off).
-  const mapping::SyncMapperLink* inlineMapper() const { return own_mapper_.get(); }
-
- private:
   // Bootstrap scratch.
   std::vector<Eigen::Vector2f> boot_px_;
   std::vector<Eigen::Vector3d> boot_pw_;
