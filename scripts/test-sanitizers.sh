@@ -13,7 +13,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 
 jobs=${JOBS:-2}
-tsan_tests=${FLYVO_TSAN_TESTS:-'SpscRing|LatestWins|SlotPool|Perf|AllocCounter|Pipeline|FlyvoBinary|FlyvoAravis|Aravis'}
+tsan_tests=${FLYVO_TSAN_TESTS:-'SpscRing|LatestWins|Perf|AllocCounter|Pipeline|FlyvoBinary|FlyvoAravis|Aravis'}
 # What the tsan filter runs, so the tsan build compiles only those (the rest of the suite is
 # single-threaded and runs under ASan/UBSan).
 tsan_targets=${FLYVO_TSAN_TARGETS:-'test_core_rt test_pipeline test_app_binary test_app_aravis test_hal_aravis test_hal_aravis_gv flyvo'}
