@@ -125,8 +125,9 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
   // Pinhole keeps its closed form (the results of the resampled path, bit for bit).
   const bool pinhole = cam_.distortion == DistortionModel::kNone;
   for (int k = 0; k < map.maxKeyframes(); ++k) {
-    if (!map.isKeyframe(k)) continue;
-    for (const map::PointId pid : map.keyframe(k).points) {
+    const map::KeyframeSlot slot(k);
+    if (!map.isKeyframe(slot)) continue;
+    for (const map::PointId pid : map.keyframe(slot).points) {
       map::MapPoint& p = map.point(pid);
       if (p.last_projected_frame == frame_id) continue;
       p.last_projected_frame = frame_id;

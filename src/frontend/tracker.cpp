@@ -321,15 +321,15 @@ void Tracker::keepInliers(std::size_t n_in) {
 
 bool Tracker::needKeyframe() const {
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
-  const map::KeyframeId nearest = map_.nearestKeyframe(center);
-  return nearest == map::kInvalidId ||
+  const map::KeyframeSlot nearest = map_.nearestKeyframe(center);
+  return !nearest.valid() ||
          (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * last_median_depth_;
 }
 
 void Tracker::addKeyframe(FrameResult* result) {
   const SE3 T_w_c = T_c_w_.inverse();
-  const map::KeyframeId kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
-  if (kf == map::kInvalidId) return;
+  const map::KeyframeSlot kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
+  if (!kf.valid()) return;
   detector_.resetOccupancy();
   int k = 0;
   for (int i = 0; i < n_last_; ++i) {
@@ -385,8 +385,8 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
   }
   map_.clear();
   map_first_frame_id_ = static_cast<std::int64_t>(frame_id);
-  const map::KeyframeId kf = map_.addKeyframe(frame_id, t_ns, T_w_c, pyramids_[cur_]);
-  if (kf == map::kInvalidId) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
+  const map::KeyframeSlot kf = map_.addKeyframe(frame_id, t_ns, T_w_c, pyramids_[cur_]);
+  if (!kf.valid()) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
   n_last_ = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const map::PointId id = map_.addPoint(boot_pw_[i], kf, boot_px_[i], boot_level_[i]);
@@ -460,7 +460,7 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
   return bootstrap(frame_counter_, t_ns, T_w_c, m, config_.min_init_points);
 }
 
-int Tracker::seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c) {
+int Tracker::seedNewPoints(map::KeyframeSlot kf, std::int64_t t_ns, const SE3& T_w_c) {
   if (!depth_source_) return 0;
   const int n = detector_.detect(pyramids_[cur_], corners_);
   int added = 0;

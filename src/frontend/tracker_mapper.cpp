@@ -29,9 +29,10 @@ void Tracker::describeKeyframe(mapping::MapperJob* job) {
   // The window as it is now: the mapper stops updating seeds whose keyframe left it.
   job->n_keyframe_ids = 0;
   for (int k = 0; k < map_.maxKeyframes() && job->n_keyframe_ids < static_cast<int>(job->keyframe_ids.size()); ++k) {
-    if (map_.isKeyframe(k)) {
+    const map::KeyframeSlot slot(k);
+    if (map_.isKeyframe(slot)) {
       job->keyframe_ids[static_cast<std::size_t>(job->n_keyframe_ids++)] =
-          static_cast<std::int64_t>(map_.keyframe(k).frame_id);
+          static_cast<std::int64_t>(map_.keyframe(slot).frame_id);
     }
   }
   // The keyframe's tracked points (observed in it by addKeyframe): the relocaliser's 3-D.
@@ -81,14 +82,8 @@ int Tracker::insertConverged() {
   int added = 0;
   for (int i = 0; i < n; ++i) {
     const mapping::ConvergedMsg& c = converged_[static_cast<std::size_t>(i)];
-    map::KeyframeId kf = map::kInvalidId;
-    for (int k = 0; k < config_.map.max_keyframes; ++k) {
-      if (map_.isKeyframe(k) && static_cast<std::int64_t>(map_.keyframe(k).frame_id) == c.ref_keyframe_id) {
-        kf = k;
-        break;
-      }
-    }
-    if (kf == map::kInvalidId) continue;  // its keyframe left the window, or an old world's
+    const map::KeyframeSlot kf = map_.findKeyframe(static_cast<std::uint64_t>(c.ref_keyframe_id));
+    if (!kf.valid()) continue;  // its keyframe left the window, or an old world's
     if (map_.addPoint(Eigen::Vector3d(c.p_w[0], c.p_w[1], c.p_w[2]), kf, Eigen::Vector2f(c.px_ref[0], c.px_ref[1]),
                       c.level) == map::kInvalidId) {
       break;

@@ -39,62 +39,70 @@ void Map::clear() {
   n_keyframes_ = 0;
 }
 
-KeyframeId Map::nearestKeyframe(const Eigen::Vector3d& center) const {
-  KeyframeId best = kInvalidId;
+KeyframeSlot Map::nearestKeyframe(const Eigen::Vector3d& center) const {
+  KeyframeSlot best;
   double best_d = 0.0;
   for (int i = 0; i < config_.max_keyframes; ++i) {
     const Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
     if (!kf.used) continue;
     const double d = (kf.center() - center).squaredNorm();
-    if (best == kInvalidId || d < best_d) {
-      best = i;
+    if (!best.valid() || d < best_d) {
+      best = KeyframeSlot(i);
       best_d = d;
     }
   }
   return best;
 }
 
-KeyframeId Map::farthestKeyframe(const Eigen::Vector3d& center) const {
-  KeyframeId best = kInvalidId;
+KeyframeSlot Map::farthestKeyframe(const Eigen::Vector3d& center) const {
+  KeyframeSlot best;
   double best_d = -1.0;
   for (int i = 0; i < config_.max_keyframes; ++i) {
     const Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
     if (!kf.used) continue;
     const double d = (kf.center() - center).squaredNorm();
     if (d > best_d) {
-      best = i;
+      best = KeyframeSlot(i);
       best_d = d;
     }
   }
   return best;
 }
 
-KeyframeId Map::addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
+KeyframeSlot Map::findKeyframe(std::uint64_t frame_id) const {
+  for (int i = 0; i < config_.max_keyframes; ++i) {
+    const Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
+    if (kf.used && kf.frame_id == frame_id) return KeyframeSlot(i);
+  }
+  return KeyframeSlot();
+}
+
+KeyframeSlot Map::addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
                             const vision::ImagePyramid& pyramid) {
   if (n_keyframes_ == config_.max_keyframes) removeKeyframe(farthestKeyframe(T_w_c.translation()));
   for (int i = 0; i < config_.max_keyframes; ++i) {
     Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
     if (kf.used) continue;
-    if (!kf.pyramid.copyFrom(pyramid)) return kInvalidId;
+    if (!kf.pyramid.copyFrom(pyramid)) return KeyframeSlot();
     kf.frame_id = frame_id;
     kf.t_ns = t_ns;
     kf.T_w_c = T_w_c;
     kf.points.clear();
     kf.used = true;
     ++n_keyframes_;
-    return i;
+    return KeyframeSlot(i);
   }
-  return kInvalidId;
+  return KeyframeSlot();
 }
 
-void Map::removeKeyframe(KeyframeId id) {
-  if (!isKeyframe(id)) return;
-  Keyframe& kf = keyframe(id);
+void Map::removeKeyframe(KeyframeSlot slot) {
+  if (!isKeyframe(slot)) return;
+  Keyframe& kf = keyframe(slot);
   for (PointId pid : kf.points) {
     MapPoint& p = point(pid);
     int k = 0;
     for (int i = 0; i < p.n_obs; ++i) {
-      if (p.obs[static_cast<std::size_t>(i)].keyframe != id) p.obs[static_cast<std::size_t>(k++)] = p.obs[static_cast<std::size_t>(i)];
+      if (p.obs[static_cast<std::size_t>(i)].keyframe != slot) p.obs[static_cast<std::size_t>(k++)] = p.obs[static_cast<std::size_t>(i)];
     }
     p.n_obs = k;
   }
@@ -111,7 +119,7 @@ void Map::removeKeyframe(KeyframeId id) {
   --n_keyframes_;
 }
 
-PointId Map::addPoint(const Eigen::Vector3d& p_w, KeyframeId kf, const Eigen::Vector2f& px, int level) {
+PointId Map::addPoint(const Eigen::Vector3d& p_w, KeyframeSlot kf, const Eigen::Vector2f& px, int level) {
   if (free_points_.empty() || !isKeyframe(kf)) return kInvalidId;
   Keyframe& k = keyframe(kf);
   if (static_cast<int>(k.points.size()) >= config_.max_points_per_keyframe) return kInvalidId;
@@ -127,7 +135,7 @@ PointId Map::addPoint(const Eigen::Vector3d& p_w, KeyframeId kf, const Eigen::Ve
   return id;
 }
 
-bool Map::addObservation(PointId id, KeyframeId kf, const Eigen::Vector2f& px, int level) {
+bool Map::addObservation(PointId id, KeyframeSlot kf, const Eigen::Vector2f& px, int level) {
   if (!isPoint(id) || !isKeyframe(kf)) return false;
   MapPoint& p = point(id);
   Keyframe& k = keyframe(kf);
@@ -145,7 +153,7 @@ bool Map::addObservation(PointId id, KeyframeId kf, const Eigen::Vector2f& px, i
   return true;
 }
 
-void Map::detachObservation(PointId id, KeyframeId kf) {
+void Map::detachObservation(PointId id, KeyframeSlot kf) {
   if (!isKeyframe(kf)) return;
   auto& list = keyframe(kf).points;
   const auto it = std::find(list.begin(), list.end(), id);

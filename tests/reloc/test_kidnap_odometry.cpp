@@ -130,7 +130,7 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
     }
     if (kidnap == 0 && map_obs.empty()) {
       const map::Map& mp = odometry.tracker().map();
-      for (int kf = 0; kf < mp.maxKeyframes(); ++kf) {
+      for (map::KeyframeSlot kf(0); kf.index < mp.maxKeyframes(); ++kf.index) {
         if (!mp.isKeyframe(kf)) continue;
         for (const map::PointId id : mp.keyframe(kf).points) {
           if (!mp.isPoint(id)) continue;

@@ -223,7 +223,7 @@ class Tracker {
   // A new map of one keyframe (pyramids_[cur_]) from boot_px_/boot_pw_/boot_level_[0, n);
   // advances cur_ on success.
   Status bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::size_t n, int min_points);
-  int seedNewPoints(map::KeyframeId kf, std::int64_t t_ns, const SE3& T_w_c);
+  int seedNewPoints(map::KeyframeSlot kf, std::int64_t t_ns, const SE3& T_w_c);
   void startSeeds(mapping::MapperJob* job);
   void describeKeyframe(mapping::MapperJob* job);
   int insertConverged();

@@ -1,7 +1,8 @@
 #pragma once
-// The tracker's map: a fixed-capacity window of keyframes (each with its own image pyramid)
-// and a fixed pool of 3-D points addressed by index handles. Every point records where it
-// was observed: which keyframe, at which level-0 pixel and pyramid level. All storage is
+// The tracker's map: a fixed-capacity window of keyframes (each with its own image pyramid),
+// addressed by KeyframeSlot, and a fixed pool of 3-D points addressed by index handles. Every
+// point records where it was observed: which keyframe, at which level-0 pixel and pyramid
+// level. All storage is
 // sized by configure(); adding and removing keyframes, points and observations afterwards
 // allocates nothing. Single writer (the tracker); not thread-safe.
 
@@ -19,12 +20,24 @@
 namespace flyvo::map {
 
 using PointId = std::int32_t;
-using KeyframeId = std::int32_t;  // a slot in the keyframe window
-inline constexpr std::int32_t kInvalidId = -1;
+inline constexpr PointId kInvalidId = -1;
 inline constexpr int kMaxObservations = 8;
 
+// A slot of the keyframe window. Slots are recycled as keyframes come and go, so a slot names
+// a keyframe only while the map holds it; across time and modules (the depth filter's seeds,
+// the relocaliser's database) a keyframe is named by the id of the frame it was made from,
+// Keyframe::frame_id. The two cannot be mixed up: a slot is not an integer.
+struct KeyframeSlot {
+  std::int32_t index = -1;  // -1: none
+
+  constexpr KeyframeSlot() = default;
+  constexpr explicit KeyframeSlot(std::int32_t i) : index(i) {}
+  constexpr bool valid() const { return index >= 0; }
+  friend constexpr bool operator==(KeyframeSlot, KeyframeSlot) = default;
+};
+
 struct Observation {
-  KeyframeId keyframe = kInvalidId;
+  KeyframeSlot keyframe;
   Eigen::Vector2f px = Eigen::Vector2f::Zero();  // level-0 pixel in that keyframe
   std::int8_t level = 0;                          // pyramid level it was found at
 };
@@ -71,24 +84,24 @@ class Map {
 
   // Stores a copy of `pyramid` in a free slot. When the window is full, the keyframe
   // farthest from T_w_c is dropped first (with its observations; points left without any
-  // are freed). Returns the new slot.
-  KeyframeId addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
+  // are freed). Returns the new slot (invalid if the pyramid could not be copied).
+  KeyframeSlot addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
                          const vision::ImagePyramid& pyramid);
-  void removeKeyframe(KeyframeId kf);
+  void removeKeyframe(KeyframeSlot kf);
 
   // A new point observed in keyframe kf. kInvalidId when the pool or the keyframe's list is full.
-  PointId addPoint(const Eigen::Vector3d& p_w, KeyframeId kf, const Eigen::Vector2f& px, int level);
+  PointId addPoint(const Eigen::Vector3d& p_w, KeyframeSlot kf, const Eigen::Vector2f& px, int level);
   // Adds an observation; when the point already holds kMaxObservations, the oldest goes.
   // False if the keyframe's point list is full or the point is already observed there.
-  bool addObservation(PointId id, KeyframeId kf, const Eigen::Vector2f& px, int level);
+  bool addObservation(PointId id, KeyframeSlot kf, const Eigen::Vector2f& px, int level);
   void removePoint(PointId id);
 
   MapPoint& point(PointId id) { return points_[static_cast<std::size_t>(id)]; }
   const MapPoint& point(PointId id) const { return points_[static_cast<std::size_t>(id)]; }
-  Keyframe& keyframe(KeyframeId id) { return keyframes_[static_cast<std::size_t>(id)]; }
-  const Keyframe& keyframe(KeyframeId id) const { return keyframes_[static_cast<std::size_t>(id)]; }
-  bool isKeyframe(KeyframeId id) const {
-    return id >= 0 && id < config_.max_keyframes && keyframes_[static_cast<std::size_t>(id)].used;
+  Keyframe& keyframe(KeyframeSlot kf) { return keyframes_[static_cast<std::size_t>(kf.index)]; }
+  const Keyframe& keyframe(KeyframeSlot kf) const { return keyframes_[static_cast<std::size_t>(kf.index)]; }
+  bool isKeyframe(KeyframeSlot kf) const {
+    return kf.index >= 0 && kf.index < config_.max_keyframes && keyframes_[static_cast<std::size_t>(kf.index)].used;
   }
   bool isPoint(PointId id) const {
     return id >= 0 && id < config_.max_points && points_[static_cast<std::size_t>(id)].used;
@@ -98,12 +111,15 @@ class Map {
   int numPoints() const { return config_.max_points - static_cast<int>(free_points_.size()); }
   int maxKeyframes() const { return config_.max_keyframes; }
 
-  // Slot of the used keyframe whose centre is nearest to / farthest from `center`, or kInvalidId.
-  KeyframeId nearestKeyframe(const Eigen::Vector3d& center) const;
-  KeyframeId farthestKeyframe(const Eigen::Vector3d& center) const;
+  // Slot of the held keyframe whose centre is nearest to / farthest from `center` (invalid
+  // when there is none).
+  KeyframeSlot nearestKeyframe(const Eigen::Vector3d& center) const;
+  KeyframeSlot farthestKeyframe(const Eigen::Vector3d& center) const;
+  // Slot of the held keyframe made from frame `frame_id` (invalid when it is not held).
+  KeyframeSlot findKeyframe(std::uint64_t frame_id) const;
 
  private:
-  void detachObservation(PointId id, KeyframeId kf);
+  void detachObservation(PointId id, KeyframeSlot kf);
 
   MapConfig config_;
   std::vector<Keyframe> keyframes_;
