@@ -112,8 +112,8 @@ void BM_DepthFilterUpdate(benchmark::State& state) {
   long measured = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    df->removeKeyframe(1);
-    if (!df->addKeyframe(1, f.T_w_ref, f.level(0), px, 3.0, 1.5).isOk()) std::abort();
+    df->removeKeyframe(FrameId(1));
+    if (!df->addKeyframe(FrameId(1), f.T_w_ref, f.level(0), px, 3.0, 1.5).isOk()) std::abort();
     for (int k = 1; k <= 2; ++k) {
       if (!df->update(f.level(k), f.poses[static_cast<std::size_t>(k - 1)], out).isOk()) std::abort();
     }

@@ -159,7 +159,7 @@ void Tracker::reset() {
   map_.clear();
   // Seeds of the old map would converge into the new one at the wrong scale: every later
   // mapper job says the world starts after this frame.
-  map_first_frame_id_ = static_cast<std::int64_t>(frame_counter_) + 1;
+  map_first_frame_id_ = frameId(frame_counter_ + 1);
   reloc_frame_id_ = 0;  // an answer still in flight belongs to the old map: it will not match
   state_ = TrackingState::kInitialising;
   n_last_ = 0;
@@ -328,7 +328,7 @@ bool Tracker::needKeyframe() const {
 
 void Tracker::addKeyframe(FrameResult* result) {
   const SE3 T_w_c = T_c_w_.inverse();
-  const map::KeyframeSlot kf = map_.addKeyframe(frame_counter_, t_ns_, T_w_c, pyramids_[cur_]);
+  const map::KeyframeSlot kf = map_.addKeyframe(frameId(frame_counter_), t_ns_, T_w_c, pyramids_[cur_]);
   if (!kf.valid()) return;
   detector_.resetOccupancy();
   int k = 0;
@@ -384,8 +384,8 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
                                 std::to_string(min_points)};
   }
   map_.clear();
-  map_first_frame_id_ = static_cast<std::int64_t>(frame_id);
-  const map::KeyframeSlot kf = map_.addKeyframe(frame_id, t_ns, T_w_c, pyramids_[cur_]);
+  map_first_frame_id_ = frameId(frame_id);
+  const map::KeyframeSlot kf = map_.addKeyframe(frameId(frame_id), t_ns, T_w_c, pyramids_[cur_]);
   if (!kf.valid()) return {Errc::kFull, "Tracker bootstrap: no keyframe slot"};
   n_last_ = 0;
   for (std::size_t i = 0; i < n; ++i) {

@@ -31,8 +31,7 @@ void Tracker::describeKeyframe(mapping::MapperJob* job) {
   for (int k = 0; k < map_.maxKeyframes() && job->n_keyframe_ids < static_cast<int>(job->keyframe_ids.size()); ++k) {
     const map::KeyframeSlot slot(k);
     if (map_.isKeyframe(slot)) {
-      job->keyframe_ids[static_cast<std::size_t>(job->n_keyframe_ids++)] =
-          static_cast<std::int64_t>(map_.keyframe(slot).frame_id);
+      job->keyframe_ids[static_cast<std::size_t>(job->n_keyframe_ids++)] = map_.keyframe(slot).frame_id;
     }
   }
   // The keyframe's tracked points (observed in it by addKeyframe): the relocaliser's 3-D.
@@ -56,7 +55,7 @@ void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
     if (is_keyframe) ++keyframes_unseeded_;
     return;
   }
-  job->frame_id = static_cast<std::int64_t>(frame_id);
+  job->frame_id = frameId(frame_id);
   job->min_keyframe_id = map_first_frame_id_;
   job->T_w_c = T_c_w_.inverse();
   // A copy of the frame only when another thread runs the job.
@@ -82,7 +81,7 @@ int Tracker::insertConverged() {
   int added = 0;
   for (int i = 0; i < n; ++i) {
     const mapping::ConvergedMsg& c = converged_[static_cast<std::size_t>(i)];
-    const map::KeyframeSlot kf = map_.findKeyframe(static_cast<std::uint64_t>(c.ref_keyframe_id));
+    const map::KeyframeSlot kf = map_.findKeyframe(c.ref_keyframe_id);
     if (!kf.valid()) continue;  // its keyframe left the window, or an old world's
     if (map_.addPoint(Eigen::Vector3d(c.p_w[0], c.p_w[1], c.p_w[2]), kf, Eigen::Vector2f(c.px_ref[0], c.px_ref[1]),
                       c.level) == map::kInvalidId) {
@@ -114,7 +113,7 @@ bool Tracker::requestRelocalisation(const ImageView8& img, std::int64_t t_ns) {
   }
   reloc_frame_id_ = frame_counter_;
   reloc_t_ns_ = t_ns;
-  job->frame_id = static_cast<std::int64_t>(frame_counter_);
+  job->frame_id = frameId(frame_counter_);
   job->world = world_;
   job->min_keyframe_id = map_first_frame_id_;
   job->relocalise = true;
@@ -133,7 +132,7 @@ Tracker::RelocOutcome Tracker::pollRelocalisation() {
   mapping::RelocMsg& m = *reloc_msg_;
   if (!mapper_->pollReloc(&m)) return RelocOutcome::kPending;
   reloc_pending_ = false;
-  if (!m.success || m.frame_id != static_cast<std::int64_t>(reloc_frame_id_)) return RelocOutcome::kFailed;
+  if (!m.success || m.frame_id != frameId(reloc_frame_id_)) return RelocOutcome::kFailed;
   const SE3 T_w_c(Eigen::Quaterniond(m.q_w_c[0], m.q_w_c[1], m.q_w_c[2], m.q_w_c[3]).normalized(),
                   Eigen::Vector3d(m.p_w_c[0], m.p_w_c[1], m.p_w_c[2]));
   const auto n = static_cast<std::size_t>(std::clamp(m.n_points, 0, mapping::kMaxRelocPoints));

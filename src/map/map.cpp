@@ -69,7 +69,7 @@ KeyframeSlot Map::farthestKeyframe(const Eigen::Vector3d& center) const {
   return best;
 }
 
-KeyframeSlot Map::findKeyframe(std::uint64_t frame_id) const {
+KeyframeSlot Map::findKeyframe(FrameId frame_id) const {
   for (int i = 0; i < config_.max_keyframes; ++i) {
     const Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
     if (kf.used && kf.frame_id == frame_id) return KeyframeSlot(i);
@@ -77,7 +77,7 @@ KeyframeSlot Map::findKeyframe(std::uint64_t frame_id) const {
   return KeyframeSlot();
 }
 
-KeyframeSlot Map::addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
+KeyframeSlot Map::addKeyframe(FrameId frame_id, std::int64_t t_ns, const SE3& T_w_c,
                             const vision::ImagePyramid& pyramid) {
   if (n_keyframes_ == config_.max_keyframes) removeKeyframe(farthestKeyframe(T_w_c.translation()));
   for (int i = 0; i < config_.max_keyframes; ++i) {

@@ -69,13 +69,13 @@ void DepthFilter::dropOldest(int count) {
   stats_.dropped_full += static_cast<std::uint64_t>(count);
 }
 
-Result<int> DepthFilter::addKeyframe(std::int64_t keyframe_id, const SE3& T_w_kf, std::span<const ImageView8> pyramid,
+Result<int> DepthFilter::addKeyframe(FrameId keyframe_id, const SE3& T_w_kf, std::span<const ImageView8> pyramid,
                                      std::span<const SeedPixel> pixels, double depth_mean, double depth_min) {
   if (pyramid.empty() || pyramid[0].empty()) {
-    return Status(Errc::kInvalid, "depth filter addKeyframe(" + std::to_string(keyframe_id) + "): empty pyramid");
+    return Status(Errc::kInvalid, "depth filter addKeyframe(" + std::to_string(keyframe_id.value) + "): empty pyramid");
   }
   if (!(depth_mean > 0.0) || !(depth_min > 0.0) || !isFinite(depth_mean) || !isFinite(depth_min)) {
-    return Status(Errc::kInvalid, "depth filter addKeyframe(" + std::to_string(keyframe_id) +
+    return Status(Errc::kInvalid, "depth filter addKeyframe(" + std::to_string(keyframe_id.value) +
                                       "): depth_mean and depth_min must be finite and > 0, got " +
                                       std::to_string(depth_mean) + ", " + std::to_string(depth_min));
   }
@@ -195,17 +195,17 @@ int DepthFilter::removeSeedsIf(Pred&& drop) {
   return removed;
 }
 
-int DepthFilter::removeKeyframe(std::int64_t keyframe_id) {
+int DepthFilter::removeKeyframe(FrameId keyframe_id) {
   return removeSeedsIf([&](const Seed& seed) { return seed.ref_keyframe_id == keyframe_id; });
 }
 
-int DepthFilter::retainKeyframes(std::span<const std::int64_t> keyframe_ids) {
+int DepthFilter::retainKeyframes(std::span<const FrameId> keyframe_ids) {
   return removeSeedsIf([&](const Seed& seed) {
     return std::find(keyframe_ids.begin(), keyframe_ids.end(), seed.ref_keyframe_id) == keyframe_ids.end();
   });
 }
 
-int DepthFilter::setKeyframePose(std::int64_t keyframe_id, const SE3& T_w_kf) {
+int DepthFilter::setKeyframePose(FrameId keyframe_id, const SE3& T_w_kf) {
   int moved = 0;
   for (const std::int32_t slot : order_) {
     Seed& seed = slots_[static_cast<std::size_t>(slot)];

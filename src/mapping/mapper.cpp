@@ -58,7 +58,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
     reloc->n_points = 0;
     reloc->inliers = 0;
     reloc->frame_id = job.frame_id;
-    reloc->keyframe_id = -1;
+    reloc->keyframe_id = FrameId();
     if (reloc_ != nullptr) reloc_->relocalise(job.frame().level(0), reloc);
     reloc->frame_id = job.frame_id;
     return 0;
@@ -76,7 +76,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   const std::span<const ImageView8> pyramid(levels_.data(), static_cast<std::size_t>(levels));
   if (job.is_keyframe && job.n_keyframe_ids >= 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_keyframe_ids), job.keyframe_ids.size());
-    (void)filter_.retainKeyframes(std::span<const std::int64_t>(job.keyframe_ids.data(), n));
+    (void)filter_.retainKeyframes(std::span<const FrameId>(job.keyframe_ids.data(), n));
   }
   int written = 0;
   if (filter_.size() > 0) {

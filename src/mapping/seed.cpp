@@ -95,7 +95,7 @@ SeedState initialSeedState(double depth_mean, double depth_min) {
   return s;
 }
 
-bool makeSeed(const CameraModel& camera, std::int64_t keyframe_id, const SE3& T_w_ref,
+bool makeSeed(const CameraModel& camera, FrameId keyframe_id, const SE3& T_w_ref,
               std::span<const ImageView8> pyramid, const SeedPixel& pixel, double depth_mean, double depth_min,
               Seed* seed) {
   if (pixel.level < 0 || pixel.level >= static_cast<int>(pyramid.size())) return false;

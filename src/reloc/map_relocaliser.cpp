@@ -19,9 +19,9 @@ Result<std::unique_ptr<MapRelocaliser>> MapRelocaliser::create(const Relocaliser
   return m;
 }
 
-void MapRelocaliser::addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+void MapRelocaliser::addKeyframe(FrameId keyframe_id, const ImageView8& img, const SE3& T_w_c,
                                  std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) {
-  if (reloc_->addKeyframe(keyframe_id, img, T_w_c, px, p_w)) {
+  if (reloc_->addKeyframe(keyframe_id.value, img, T_w_c, px, p_w)) {
     ++stats_.keyframes_added;
   } else {
     ++stats_.keyframes_refused;  // e.g. too few points to describe: the keyframe is not indexed
@@ -34,7 +34,7 @@ void MapRelocaliser::relocalise(const ImageView8& img, mapping::RelocMsg* out) {
   ++stats_.queries;
   last_ = reloc_->relocalise(img);
   out->success = last_.success;
-  out->keyframe_id = last_.keyframe_id;
+  out->keyframe_id = FrameId(last_.keyframe_id);
   out->inliers = last_.inliers;
   out->n_points = 0;
   if (!last_.success) return;

@@ -82,13 +82,13 @@ class MapTest : public ::testing::Test {
 };
 
 TEST_F(MapTest, CapacitiesAndHandles) {
-  const map::KeyframeSlot k0 = map_.addKeyframe(1, 10, at(0.0), pyr_);
+  const map::KeyframeSlot k0 = map_.addKeyframe(FrameId(1), 10, at(0.0), pyr_);
   ASSERT_TRUE(k0.valid());
   std::vector<map::PointId> ids;
   for (int i = 0; i < 4; ++i) ids.push_back(map_.addPoint({double(i), 0, 1}, k0, {1.0f, 2.0f}, 0));
   EXPECT_EQ(ids, (std::vector<map::PointId>{0, 1, 2, 3}));
   EXPECT_EQ(map_.addPoint({0, 0, 1}, k0, {1, 1}, 0), map::kInvalidId) << "keyframe list is full";
-  const map::KeyframeSlot k1 = map_.addKeyframe(2, 20, at(1.0), pyr_);
+  const map::KeyframeSlot k1 = map_.addKeyframe(FrameId(2), 20, at(1.0), pyr_);
   EXPECT_EQ(map_.addPoint({9, 0, 1}, k1, {1, 1}, 0), 4);
   EXPECT_EQ(map_.addPoint({9, 0, 1}, k1, {1, 1}, 0), map::kInvalidId) << "pool is full";
   EXPECT_TRUE(map_.addObservation(0, k1, {3, 3}, 1));
@@ -101,18 +101,18 @@ TEST_F(MapTest, CapacitiesAndHandles) {
 }
 
 TEST_F(MapTest, FullWindowDropsFarthestKeyframeAndItsOrphans) {
-  const map::KeyframeSlot k0 = map_.addKeyframe(1, 10, at(0.0), pyr_);
-  const map::KeyframeSlot k1 = map_.addKeyframe(2, 20, at(1.0), pyr_);
-  const map::KeyframeSlot k2 = map_.addKeyframe(3, 30, at(2.0), pyr_);
+  const map::KeyframeSlot k0 = map_.addKeyframe(FrameId(1), 10, at(0.0), pyr_);
+  const map::KeyframeSlot k1 = map_.addKeyframe(FrameId(2), 20, at(1.0), pyr_);
+  const map::KeyframeSlot k2 = map_.addKeyframe(FrameId(3), 30, at(2.0), pyr_);
   const map::PointId shared = map_.addPoint({0, 0, 1}, k0, {1, 1}, 0);
   const map::PointId orphan = map_.addPoint({0, 1, 1}, k0, {1, 1}, 0);
   ASSERT_TRUE(map_.addObservation(shared, k2, {2, 2}, 0));
   EXPECT_EQ(map_.numKeyframes(), 3);
   // A new keyframe at x = 3 makes k0 (x = 0) the farthest.
-  const map::KeyframeSlot k3 = map_.addKeyframe(4, 40, at(3.0), pyr_);
+  const map::KeyframeSlot k3 = map_.addKeyframe(FrameId(4), 40, at(3.0), pyr_);
   EXPECT_EQ(k3, k0) << "k0's slot is reused";
   EXPECT_EQ(map_.numKeyframes(), 3);
-  EXPECT_EQ(map_.keyframe(k3).frame_id, 4u);
+  EXPECT_EQ(map_.keyframe(k3).frame_id, FrameId(4));
   EXPECT_FALSE(map_.isPoint(orphan));
   ASSERT_TRUE(map_.isPoint(shared));
   EXPECT_EQ(map_.point(shared).n_obs, 1);
@@ -125,7 +125,7 @@ TEST_F(MapTest, OldestObservationGoesWhenFull) {
   c.max_keyframes = map::kMaxObservations + 2;
   ASSERT_TRUE(map_.configure(c).isOk());
   std::vector<map::KeyframeSlot> kfs;
-  for (int i = 0; i < map::kMaxObservations + 1; ++i) kfs.push_back(map_.addKeyframe(i, i, at(i), pyr_));
+  for (int i = 0; i < map::kMaxObservations + 1; ++i) kfs.push_back(map_.addKeyframe(FrameId(i), i, at(i), pyr_));
   const map::PointId p = map_.addPoint({0, 0, 1}, kfs[0], {1, 1}, 0);
   for (int i = 1; i <= map::kMaxObservations; ++i) ASSERT_TRUE(map_.addObservation(p, kfs[static_cast<std::size_t>(i)], {1, 1}, 0));
   EXPECT_EQ(map_.point(p).n_obs, map::kMaxObservations);

@@ -288,7 +288,7 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
     Seed seed;
     // A deliberately wrong prior (true depths are 2.1-3.4 m) with the usual wide variance.
-    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
+    if (!makeSeed(cam, FrameId(1), T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
     const double z_true = scene.depthAlong(T_w_ref, seed.f_ref);
     Eigen::Vector2d px_true;
     if (!cam.project(T_w_cur.inverse() * (T_w_ref * (seed.f_ref * z_true)), &px_true) ||
@@ -354,7 +354,7 @@ TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
   int both = 0, reused = 0, agree = 0, reused_far = 0, found_far = 0, reused_never = 0;
   for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
     Seed seed;
-    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
+    if (!makeSeed(cam, FrameId(1), T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
     seed.state.mu = 1.0 / scene.depthAlong(T_w_ref, seed.f_ref);
     seed.state.sigma2 = 0.01 * seed.state.mu * seed.state.mu;
     SearchTemplate t;
@@ -418,7 +418,7 @@ TEST(MappingEpipolarNegative, RejectsWhenTextureDiffers) {
   std::vector<double> score_wrong, score_right;
   for (const SeedPixel& p : gridPixels(cam, 50, 60)) {
     Seed seed;
-    if (!makeSeed(cam, 1, T_w_ref, pr.span(), p, 3.0, 1.5, &seed)) continue;
+    if (!makeSeed(cam, FrameId(1), T_w_ref, pr.span(), p, 3.0, 1.5, &seed)) continue;
     // A narrow interval around the true depth: little to choose from.
     seed.state.mu = 1.0 / a.depthAlong(T_w_ref, seed.f_ref);
     seed.state.sigma2 = 1e-4;
@@ -492,7 +492,7 @@ TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
   auto df = DepthFilter::create(cfg, cam_);
   ASSERT_TRUE(df.isOk());
   const std::vector<SeedPixel> px = gridPixels(cam_, 30, 40);
-  auto added = df->addKeyframe(7, T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
+  auto added = df->addKeyframe(FrameId(7), T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   ASSERT_GT(*added, 150);
   std::vector<ConvergedPoint> out(600);
@@ -506,7 +506,7 @@ TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
   EXPECT_GE(static_cast<int>(all.size()), *added / 2) << "converged " << all.size() << " of " << *added;
   int good = 0;
   for (const ConvergedPoint& p : all) {
-    EXPECT_EQ(p.ref_keyframe_id, 7);
+    EXPECT_EQ(p.ref_keyframe_id, FrameId(7));
     const double z_true = scene_.depthAlong(T_w_ref_, p.f_ref);
     const Eigen::Vector3d p_true = T_w_ref_ * (p.f_ref * z_true);
     if ((p.p_w - p_true).norm() < 0.01 * z_true) ++good;
@@ -531,7 +531,7 @@ TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
   cfg.zmssd_threshold_per_pixel = 300.0;
   auto df = DepthFilter::create(cfg, cam);
   ASSERT_TRUE(df.isOk());
-  auto added = df->addKeyframe(1, T_w_ref, pyr_ref.span(), gridPixels(cam, 20, 20), 2.8, 1.0);
+  auto added = df->addKeyframe(FrameId(1), T_w_ref, pyr_ref.span(), gridPixels(cam, 20, 20), 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   ASSERT_GT(*added, 100);
   std::vector<ConvergedPoint> out(100);
@@ -564,7 +564,7 @@ TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
 TEST_F(MappingSeedStore, StandingStillChangesNothing) {
   auto df = DepthFilter::create(DepthFilterConfig{}, cam_);
   ASSERT_TRUE(df.isOk());
-  auto added = df->addKeyframe(1, T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 40, 40), 2.8, 1.0);
+  auto added = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 40, 40), 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   std::vector<ConvergedPoint> out(10);
   for (int k = 0; k < 50; ++k) ASSERT_TRUE(df->update(pyr_ref_.span(), T_w_ref_, out).isOk());
@@ -583,10 +583,10 @@ TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
   const std::vector<SeedPixel> px = gridPixels(cam_, 20, 40);  // 28 x 17 = 476 pixels
   ASSERT_GT(px.size(), 200u);
   const std::span<const SeedPixel> all(px);
-  auto r1 = df->addKeyframe(1, T_w_ref_, pyr_ref_.span(), all.first(80), 2.8, 1.0);
+  auto r1 = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), all.first(80), 2.8, 1.0);
   ASSERT_TRUE(r1.isOk());
   EXPECT_EQ(*r1, 80);
-  auto r2 = df->addKeyframe(2, T_w_ref_, pyr_ref_.span(), all.subspan(80, 50), 2.8, 1.0);
+  auto r2 = df->addKeyframe(FrameId(2), T_w_ref_, pyr_ref_.span(), all.subspan(80, 50), 2.8, 1.0);
   ASSERT_TRUE(r2.isOk());
   EXPECT_EQ(*r2, 50);
   EXPECT_EQ(df->size(), 100);
@@ -594,19 +594,19 @@ TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
   // The 30 oldest (ids 0..29, keyframe 1) went; order is oldest first.
   EXPECT_EQ(df->seed(0).id, 30u);
   EXPECT_EQ(df->seed(99).id, 129u);
-  EXPECT_EQ(df->seed(99).ref_keyframe_id, 2);
+  EXPECT_EQ(df->seed(99).ref_keyframe_id, FrameId(2));
   // A batch larger than the store keeps its first `capacity` pixels.
-  auto r3 = df->addKeyframe(3, T_w_ref_, pyr_ref_.span(), all.subspan(130, 150), 2.8, 1.0);
+  auto r3 = df->addKeyframe(FrameId(3), T_w_ref_, pyr_ref_.span(), all.subspan(130, 150), 2.8, 1.0);
   ASSERT_TRUE(r3.isOk());
   EXPECT_EQ(*r3, 100);
   EXPECT_EQ(df->size(), 100);
   EXPECT_EQ(df->stats().dropped_full, 30u + 100u + 50u);
-  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).ref_keyframe_id, 3);
+  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).ref_keyframe_id, FrameId(3));
   const SE3 moved = downwardPose(0.1, 0.0, 3.0);
-  EXPECT_EQ(df->setKeyframePose(3, moved), 100);
-  EXPECT_EQ(df->setKeyframePose(99, moved), 0);
+  EXPECT_EQ(df->setKeyframePose(FrameId(3), moved), 100);
+  EXPECT_EQ(df->setKeyframePose(FrameId(99), moved), 0);
   EXPECT_NEAR((df->seed(0).T_w_ref.translation() - moved.translation()).norm(), 0.0, 1e-15);
-  EXPECT_EQ(df->removeKeyframe(3), 100);
+  EXPECT_EQ(df->removeKeyframe(FrameId(3)), 100);
   EXPECT_EQ(df->size(), 0);
   EXPECT_EQ(df->stats().removed_keyframe, 100u);
 }
@@ -620,12 +620,12 @@ TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
   const std::span<const SeedPixel> all(px);
   ASSERT_GT(px.size(), 90u);
   for (int kf = 1; kf <= 3; ++kf) {
-    auto r = df->addKeyframe(kf * 10, T_w_ref_, pyr_ref_.span(), all.subspan(static_cast<std::size_t>(30 * (kf - 1)), 30),
+    auto r = df->addKeyframe(FrameId(kf * 10), T_w_ref_, pyr_ref_.span(), all.subspan(static_cast<std::size_t>(30 * (kf - 1)), 30),
                              2.8, 1.0);
     ASSERT_TRUE(r.isOk());
     ASSERT_EQ(*r, 30);
   }
-  const std::int64_t held[] = {30, 10, 99};  // keyframe 20 left the window; 99 has no seeds
+  const FrameId held[] = {FrameId(30), FrameId(10), FrameId(99)};  // keyframe 20 left the window; 99 has no seeds
   int removed = -1;
   std::uint64_t allocs = 0;
   {
@@ -637,11 +637,11 @@ TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
   EXPECT_EQ(removed, 30);
   EXPECT_EQ(df->size(), 60);
   EXPECT_EQ(df->stats().removed_keyframe, 30u);
-  for (int i = 0; i < df->size(); ++i) EXPECT_NE(df->seed(i).ref_keyframe_id, 20) << i;
-  EXPECT_EQ(df->seed(0).ref_keyframe_id, 10);   // oldest first, as before
-  EXPECT_EQ(df->seed(59).ref_keyframe_id, 30);
+  for (int i = 0; i < df->size(); ++i) EXPECT_NE(df->seed(i).ref_keyframe_id, FrameId(20)) << i;
+  EXPECT_EQ(df->seed(0).ref_keyframe_id, FrameId(10));   // oldest first, as before
+  EXPECT_EQ(df->seed(59).ref_keyframe_id, FrameId(30));
   // Freed slots are reused.
-  auto again = df->addKeyframe(40, T_w_ref_, pyr_ref_.span(), all.first(30), 2.8, 1.0);
+  auto again = df->addKeyframe(FrameId(40), T_w_ref_, pyr_ref_.span(), all.first(30), 2.8, 1.0);
   ASSERT_TRUE(again.isOk());
   EXPECT_EQ(df->size(), 90);
   EXPECT_EQ(df->retainKeyframes({}), 90);  // an empty window drops everything
@@ -656,11 +656,11 @@ TEST_F(MappingSeedStore, BorderPixelsAreRejectedAndCounted) {
   px[1].px = Eigen::Vector2d(300.0, 200.0);  // fine
   px[2].px = Eigen::Vector2d(300.0, 200.0);
   px[2].level = 9;                           // no such level
-  auto r = df->addKeyframe(1, T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
+  auto r = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
   ASSERT_TRUE(r.isOk());
   EXPECT_EQ(*r, 1);
   EXPECT_EQ(df->stats().rejected_pixels, 2u);
-  auto bad = df->addKeyframe(1, T_w_ref_, pyr_ref_.span(), px, -1.0, 1.0);
+  auto bad = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), px, -1.0, 1.0);
   ASSERT_FALSE(bad.isOk());
   EXPECT_NE(bad.status().message().find("depth_mean"), std::string::npos);
 }
@@ -670,7 +670,7 @@ TEST_F(MappingSeedStore, HandoutRespectsBufferSize) {
   DepthFilterConfig cfg;
   auto df = DepthFilter::create(cfg, cam_);
   ASSERT_TRUE(df.isOk());
-  auto added = df->addKeyframe(1, T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 30, 40), 2.8, 1.0);
+  auto added = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 30, 40), 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   std::array<ConvergedPoint, 3> out{};
   std::uint64_t total = 0;
@@ -706,7 +706,7 @@ TEST_F(MappingSeedStore, NoAllocationAfterCreate) {
     const testsupport::AllocWatch watch;
     for (int k = 0; k < kFrames; ++k) {
       if (k % 4 == 0) {
-        auto r = df->addKeyframe(k, k == 0 ? T_w_ref_ : poses_[static_cast<std::size_t>(k - 1)],
+        auto r = df->addKeyframe(FrameId(k), k == 0 ? T_w_ref_ : poses_[static_cast<std::size_t>(k - 1)],
                                  k == 0 ? pyr_ref_.span() : pyrs_[static_cast<std::size_t>(k - 1)].span(), px, 2.8, 1.0);
         if (!r.isOk()) break;
       }

@@ -238,6 +238,8 @@ class Tracker {
   bool backProject(const Eigen::Vector2f& px, double depth, Eigen::Vector3d* p_c) const;
   // Pixel px of cam_ lies in the field the tracker uses (see TrackerConfig::use_lens_rim).
   bool inTrackedField(const Eigen::Vector2f& px) const;
+  // The id of the frame counted `n` (frame_counter_ counts from 1).
+  static FrameId frameId(std::uint64_t n) { return FrameId(static_cast<std::int64_t>(n)); }
 
   TrackerConfig config_;
   CameraModel cam_;  // trackingCamera()
@@ -273,7 +275,7 @@ class Tracker {
   // Depth filter (monocular path), behind the mapper link.
   mapping::MapperLink* mapper_ = nullptr;  // borrowed (setMapperLink)
   std::vector<mapping::ConvergedMsg> converged_;
-  std::int64_t map_first_frame_id_ = 0;  // the current map's first keyframe (a new world after reset)
+  FrameId map_first_frame_id_{0};  // the current map's first keyframe (a new world after reset)
   double last_median_depth_ = 0.0;
   double last_min_depth_ = 0.0;
   int converged_points_ = 0;  // since configure, for tests and logs

@@ -13,6 +13,7 @@
 
 #include <Eigen/Core>
 
+#include "flyvo/core/frame_id.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/vision/pyramid.h"
@@ -55,7 +56,7 @@ struct MapPoint {
 };
 
 struct Keyframe {
-  std::uint64_t frame_id = 0;
+  FrameId frame_id;  // the frame it was made from
   std::int64_t t_ns = 0;
   SE3 T_w_c;
   vision::ImagePyramid pyramid;
@@ -85,7 +86,7 @@ class Map {
   // Stores a copy of `pyramid` in a free slot. When the window is full, the keyframe
   // farthest from T_w_c is dropped first (with its observations; points left without any
   // are freed). Returns the new slot (invalid if the pyramid could not be copied).
-  KeyframeSlot addKeyframe(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c,
+  KeyframeSlot addKeyframe(FrameId frame_id, std::int64_t t_ns, const SE3& T_w_c,
                          const vision::ImagePyramid& pyramid);
   void removeKeyframe(KeyframeSlot kf);
 
@@ -116,7 +117,7 @@ class Map {
   KeyframeSlot nearestKeyframe(const Eigen::Vector3d& center) const;
   KeyframeSlot farthestKeyframe(const Eigen::Vector3d& center) const;
   // Slot of the held keyframe made from frame `frame_id` (invalid when it is not held).
-  KeyframeSlot findKeyframe(std::uint64_t frame_id) const;
+  KeyframeSlot findKeyframe(FrameId frame_id) const;
 
  private:
   void detachObservation(PointId id, KeyframeSlot kf);

@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 
 #include "flyvo/camera/camera_model.h"
+#include "flyvo/core/frame_id.h"
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
@@ -30,7 +31,7 @@ namespace flyvo::mapping {
 // A converged seed, handed out as a map point candidate.
 struct ConvergedPoint {
   Eigen::Vector3d p_w = Eigen::Vector3d::Zero();  // world point, m
-  std::int64_t ref_keyframe_id = 0;
+  FrameId ref_keyframe_id;
   Eigen::Vector2d px_ref = Eigen::Vector2d::Zero();  // where the reference keyframe saw it
   Eigen::Vector3d f_ref = Eigen::Vector3d::UnitZ();
   int level = 0;
@@ -79,7 +80,7 @@ class DepthFilter {
   // seeds are dropped (stats().dropped_full); if `pixels` alone exceeds the capacity, only
   // the first `capacity` are used and the rest count as dropped. Returns the number added;
   // kInvalid for a bad pyramid or depths.
-  Result<int> addKeyframe(std::int64_t keyframe_id, const SE3& T_w_kf, std::span<const ImageView8> pyramid,
+  Result<int> addKeyframe(FrameId keyframe_id, const SE3& T_w_kf, std::span<const ImageView8> pyramid,
                           std::span<const SeedPixel> pixels, double depth_mean, double depth_min);
 
   // Updates every seed with a new frame. Converged seeds are written to `converged` (as many
@@ -89,16 +90,16 @@ class DepthFilter {
                                std::span<ConvergedPoint> converged);
 
   // Drops every seed of a keyframe (the map removed it). Returns how many.
-  int removeKeyframe(std::int64_t keyframe_id);
+  int removeKeyframe(FrameId keyframe_id);
   // Drops every seed whose keyframe is not in `keyframe_ids` (the keyframes the map still
   // holds): a converged seed of a dropped keyframe has nowhere to go, so updating it is wasted
   // work, and without this such seeds pile up to the capacity. Counted in
   // stats().removed_keyframe; returns how many. No allocation.
-  int retainKeyframes(std::span<const std::int64_t> keyframe_ids);
+  int retainKeyframes(std::span<const FrameId> keyframe_ids);
 
   // The front end refined a keyframe's pose: its seeds search from the new one. Returns how
   // many seeds were moved. No allocation.
-  int setKeyframePose(std::int64_t keyframe_id, const SE3& T_w_kf);
+  int setKeyframePose(FrameId keyframe_id, const SE3& T_w_kf);
 
   int size() const { return static_cast<int>(order_.size()); }
   int capacity() const { return config_.capacity; }

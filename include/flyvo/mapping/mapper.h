@@ -1,7 +1,8 @@
 #pragma once
 // The mapper stage: the depth filter behind a link the tracker talks to, so the same tracker
-// runs with the filter on its own thread (ThreadedMapperLink, the pipeline) or inline
-// (SyncMapperLink, deterministic, the default).
+// runs with the filter on its own thread (ThreadedMapperLink, the pipeline's threaded run) or
+// inline (SyncMapperLink, deterministic, the sequential run). Whoever composes the run builds
+// the one link, and with it the run's one depth filter; the tracker borrows it.
 //
 //   tracker --MapperJob (slot index)--> mapper --ConvergedMsg--> tracker
 //           <--------- free slots ---------
@@ -28,6 +29,7 @@
 #include <vector>
 
 #include "flyvo/camera/camera_model.h"
+#include "flyvo/core/frame_id.h"
 #include "flyvo/core/perf.h"
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/core/status.h"
@@ -42,8 +44,8 @@ namespace flyvo::mapping {
 inline constexpr int kMaxRelocPoints = 160;
 
 struct RelocMsg {
-  std::int64_t frame_id;      // the frame the request was made with
-  std::int64_t keyframe_id;   // the keyframe it matched
+  FrameId frame_id;      // the frame the request was made with
+  FrameId keyframe_id;   // the keyframe it matched (none on failure)
   double q_w_c[4];            // w, x, y, z
   double p_w_c[3];
   std::int32_t n_points;
@@ -59,7 +61,7 @@ class RelocaliserPort {
  public:
   virtual ~RelocaliserPort() = default;
   // A keyframe of the map: its level-0 image (the tracker's camera), pose and the map points it observes.
-  virtual void addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+  virtual void addKeyframe(FrameId keyframe_id, const ImageView8& img, const SE3& T_w_c,
                            std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) = 0;
   // The world changed (re-initialisation): every keyframe so far is of no use.
   virtual void clear() = 0;
@@ -68,10 +70,10 @@ class RelocaliserPort {
 };
 
 struct MapperJob {
-  std::int64_t frame_id = 0;
+  FrameId frame_id{0};
   std::uint32_t world = 0;           // the tracker's world frame (raised by re-initialisation)
   bool relocalise = false;           // lost: look this frame up in the keyframe database
-  std::int64_t min_keyframe_id = 0;  // seeds of keyframes before this one belong to an old map
+  FrameId min_keyframe_id{0};  // seeds of keyframes before this one belong to an old map
   SE3 T_w_c;
   vision::ImagePyramid pyramid;      // the frame as the tracker sees it; copied in by the tracker
   // Instead of the copy, a borrow of the tracker's pyramid, for links whose submit() runs the
@@ -88,7 +90,7 @@ struct MapperJob {
   // Keyframe only: the frame ids of the keyframes the tracker's map holds, this one included
   // (the window changes only when a keyframe is added); the mapper drops the seeds of the
   // others. -1: not given, nothing is dropped.
-  std::vector<std::int64_t> keyframe_ids;  // capacity fixed at configure (max_keyframes)
+  std::vector<FrameId> keyframe_ids;  // capacity fixed at configure (max_keyframes)
   int n_keyframe_ids = -1;
   // Keyframe only: the map points it observes (for the relocaliser's database).
   std::vector<Eigen::Vector2f> kf_px;   // capacity fixed at configure
@@ -99,7 +101,7 @@ struct MapperJob {
 // Mapper -> tracker: a converged seed as a map point of its reference keyframe.
 struct ConvergedMsg {
   double p_w[3];
-  std::int64_t ref_keyframe_id;
+  FrameId ref_keyframe_id;
   float px_ref[2];
   std::int32_t level;
 };
@@ -137,7 +139,7 @@ class Mapper {
 
   DepthFilter filter_;
   MapperConfig config_;
-  std::int64_t min_keyframe_id_ = 0;
+  FrameId min_keyframe_id_{0};
   std::uint32_t world_ = 0;
   RelocaliserPort* reloc_ = nullptr;
   std::vector<ConvergedPoint> converged_;

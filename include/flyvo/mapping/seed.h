@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 
 #include "flyvo/camera/camera_model.h"
+#include "flyvo/core/frame_id.h"
 #include "flyvo/core/image.h"
 #include "flyvo/geometry/se3.h"
 
@@ -41,7 +42,7 @@ struct Seed {
 
   SeedState state;
   std::uint64_t id = 0;             // unique, increasing in creation order
-  std::int64_t ref_keyframe_id = 0;
+  FrameId ref_keyframe_id;
   SE3 T_w_ref;                      // reference keyframe pose at seed creation
   Eigen::Vector3d f_ref = Eigen::Vector3d::UnitZ();  // unit bearing, reference camera
   Eigen::Vector2d px_ref = Eigen::Vector2d::Zero();  // level-0 pixel in the reference image
@@ -93,7 +94,7 @@ struct SeedPixel {
 // levels (level i half the size of level i-1, as vision::ImagePyramid makes them). Fails when
 // the corner is too close to the border for the reference patch or cannot be unprojected.
 // Leaves seed->id to the caller.
-[[nodiscard]] bool makeSeed(const CameraModel& camera, std::int64_t keyframe_id, const SE3& T_w_ref,
+[[nodiscard]] bool makeSeed(const CameraModel& camera, FrameId keyframe_id, const SE3& T_w_ref,
                             std::span<const ImageView8> pyramid, const SeedPixel& pixel, double depth_mean,
                             double depth_min, Seed* seed);
 

@@ -30,7 +30,7 @@ class MapRelocaliser final : public mapping::RelocaliserPort {
   static Result<std::unique_ptr<MapRelocaliser>> create(const RelocaliserConfig& config, const std::string& vocabulary_path,
                                                         const CameraModel& camera);
 
-  void addKeyframe(std::int64_t keyframe_id, const ImageView8& img, const SE3& T_w_c,
+  void addKeyframe(FrameId keyframe_id, const ImageView8& img, const SE3& T_w_c,
                    std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) override;
   void clear() override;
   void relocalise(const ImageView8& img, mapping::RelocMsg* out) override;
