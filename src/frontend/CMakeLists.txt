@@ -1,4 +1,4 @@
-# The SVO front end. initializer.cpp in this folder belongs to flyvo_initializer (mapping room).
+# The SVO front end. initializer.cpp in this folder belongs to flyvo_initializer (defined in src/mapping/).
 add_library(flyvo_frontend STATIC sparse_image_align.cpp feature_align.cpp pose_optimizer.cpp reprojector.cpp
                                   tracker.cpp tracker_mapper.cpp)
 add_library(flyvo::frontend ALIAS flyvo_frontend)

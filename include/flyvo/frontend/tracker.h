@@ -87,7 +87,8 @@ struct TrackerConfig {
   double keyframe_distance_ratio = 0.05;
   // Start sparse alignment from the last frame-to-frame motion instead of zero motion.
   bool constant_velocity_prior = true;
-  // Without a DepthSource: seed new keyframes into the depth filter.
+  // Without a DepthSource: seed new keyframes into the depth filter. Read by whoever composes
+  // the run (Odometry, the pipeline), which builds the mapper link only with this on.
   bool use_depth_filter = true;
   mapping::DepthFilterConfig depth_filter;
   // A new keyframe's seeds search inverse depths out to 1 / (this x the nearest tracked point's
