@@ -294,6 +294,12 @@ void SurveyReplay(benchmark::State& state) {
       state.SkipWithError(s.toString().c_str());
       return;
     }
+    auto mapper = mapping::SyncMapperLink::create(TrackerConfig{}.mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
+    if (!mapper) {
+      state.SkipWithError(mapper.status().toString().c_str());
+      return;
+    }
+    tracker.setMapperLink(mapper->get());
     Result<initializer::Initializer> init = initializer::Initializer::create(initializer::InitializerConfig{}, cam);
     if (!init) {
       state.SkipWithError(init.status().toString().c_str());
