@@ -21,10 +21,8 @@ Trajectory spiral(int n, std::uint32_t seed, double noise_m) {
   Trajectory traj(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
     const double a = 0.01 * i;
-    const Eigen::Vector3d p(4.0 * std::cos(a) + normal(rng), 4.0 * std::sin(a) + normal(rng),
-                            0.001 * i + normal(rng));
-    traj[static_cast<std::size_t>(i)] = {50'000'000LL * i,
-                                         SE3(flyvo::expSO3(Eigen::Vector3d(0.0, 0.0, a)), p)};
+    const Eigen::Vector3d p(4.0 * std::cos(a) + normal(rng), 4.0 * std::sin(a) + normal(rng), 0.001 * i + normal(rng));
+    traj[static_cast<std::size_t>(i)] = {50'000'000LL * i, SE3(flyvo::expSO3(Eigen::Vector3d(0.0, 0.0, a)), p)};
   }
   return traj;
 }
@@ -33,7 +31,8 @@ void BM_Associate(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const Trajectory gt = spiral(n, 1, 0.0);
   Trajectory est = spiral(n, 2, 0.02);
-  for (std::size_t i = 0; i < est.size(); ++i) est[i].t_ns += 256;  // EuRoC-style offsets
+  for (std::size_t i = 0; i < est.size(); ++i)
+    est[i].t_ns += 256;  // EuRoC-style offsets
   for (auto _ : state) {
     auto a = flyvo::eval::associate(est, gt, {});
     benchmark::DoNotOptimize(a);

@@ -14,8 +14,8 @@
 
 #include <string>
 
-#include "flyvo/core/perf.h"
 #include "flyvo/core/clock.h"
+#include "flyvo/core/perf.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"
 

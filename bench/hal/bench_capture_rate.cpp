@@ -44,8 +44,8 @@ void BM_CaptureToolRate70Hz(benchmark::State& state) {
     state.SkipWithError("cannot start arv-fake-gv-camera-0.8 (package aravis-tools)");
     return;
   }
-  const std::string rec = (std::filesystem::temp_directory_path() /
-                           ("flyvo_bench_capture_" + std::to_string(::getpid()))).string();
+  const std::string rec =
+      (std::filesystem::temp_directory_path() / ("flyvo_bench_capture_" + std::to_string(::getpid()))).string();
   std::vector<std::int64_t> t_ns;
   for (auto _ : state) {
     std::filesystem::remove_all(rec);
@@ -68,12 +68,14 @@ void BM_CaptureToolRate70Hz(benchmark::State& state) {
     return;
   }
   std::vector<std::int64_t> spacing;
-  for (std::size_t i = 1; i < t_ns.size(); ++i) spacing.push_back(t_ns[i] - t_ns[i - 1]);
+  for (std::size_t i = 1; i < t_ns.size(); ++i)
+    spacing.push_back(t_ns[i] - t_ns[i - 1]);
   const auto mid = spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2);
   std::nth_element(spacing.begin(), mid, spacing.end());
   state.counters["frames"] = static_cast<double>(t_ns.size());
   state.counters["median_hz"] = 1e9 / static_cast<double>(*mid);
-  state.counters["mean_hz"] = 1e9 * static_cast<double>(t_ns.size() - 1) / static_cast<double>(t_ns.back() - t_ns.front());
+  state.counters["mean_hz"] =
+      1e9 * static_cast<double>(t_ns.size() - 1) / static_cast<double>(t_ns.back() - t_ns.front());
   state.counters["max_gap_ms"] = static_cast<double>(*std::max_element(spacing.begin(), spacing.end())) * 1e-6;
   state.SetLabel("flyvo-capture record, 752x480 Mono8 asked for at 70 Hz");
 }

@@ -22,7 +22,8 @@ constexpr int kH = 480;
 void BM_Gray16ToGray8(benchmark::State& state) {
   testsupport::pinToOneCpu();
   std::vector<std::uint16_t> src(static_cast<std::size_t>(kW * kH));
-  for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint16_t>((i * 7) & 0x3FF);
+  for (std::size_t i = 0; i < src.size(); ++i)
+    src[i] = static_cast<std::uint16_t>((i * 7) & 0x3FF);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
   for (auto _ : state) {
     gray16ToGray8(src.data(), kW, kW, kH, static_cast<int>(state.range(0)), dst.data(), kW);
@@ -37,7 +38,8 @@ BENCHMARK(BM_Gray16ToGray8)->Arg(10)->Arg(12)->Arg(16);
 void BM_YuyvToGray8(benchmark::State& state) {
   testsupport::pinToOneCpu();
   std::vector<std::uint8_t> src(static_cast<std::size_t>(kW * kH * 2));
-  for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint8_t>(i * 13);
+  for (std::size_t i = 0; i < src.size(); ++i)
+    src[i] = static_cast<std::uint8_t>(i * 13);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
   for (auto _ : state) {
     yuyvToGray8(src.data(), kW * 2, kW, kH, dst.data(), kW);
@@ -85,7 +87,9 @@ void BM_V4l2DequeueRequeue(benchmark::State& state) {
   }
   if (!lat.empty()) {
     std::sort(lat.begin(), lat.end());
-    auto pct = [&](double p) { return static_cast<double>(lat[static_cast<std::size_t>(p * static_cast<double>(lat.size() - 1))]); };
+    auto pct = [&](double p) {
+      return static_cast<double>(lat[static_cast<std::size_t>(p * static_cast<double>(lat.size() - 1))]);
+    };
     state.counters["p50_ns"] = pct(0.5);
     state.counters["p99_ns"] = pct(0.99);
     state.counters["max_ns"] = static_cast<double>(lat.back());

@@ -51,7 +51,8 @@ struct Frames {
       scene.render(cam, T, &img);
       auto& p = pyr[static_cast<std::size_t>(k)];
       if (!p.configure(img.width(), img.height(), 4).isOk() || !p.build(img.view().asConst()).isOk()) std::abort();
-      for (int l = 0; l < 4; ++l) views[static_cast<std::size_t>(k)][static_cast<std::size_t>(l)] = p.level(l);
+      for (int l = 0; l < 4; ++l)
+        views[static_cast<std::size_t>(k)][static_cast<std::size_t>(l)] = p.level(l);
     }
   }
   std::span<const ImageView8> level(int k) const { return views[static_cast<std::size_t>(k)]; }
@@ -71,7 +72,8 @@ std::vector<SeedPixel> pixels(const CameraModel& cam, int n) {
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < cols && static_cast<int>(px.size()) < n; ++c) {
       SeedPixel p;
-      p.px = Eigen::Vector2d(40.0 + (cam.width - 80.0) * (c + 0.5) / cols, 40.0 + (cam.height - 80.0) * (r + 0.5) / rows);
+      p.px =
+          Eigen::Vector2d(40.0 + (cam.width - 80.0) * (c + 0.5) / cols, 40.0 + (cam.height - 80.0) * (r + 0.5) / rows);
       px.push_back(p);
     }
   }
@@ -79,8 +81,10 @@ std::vector<SeedPixel> pixels(const CameraModel& cam, int n) {
 }
 
 // The timed call on its own, so callgrind can count just it (--toggle-collect='*timedUpdate*').
-[[gnu::noinline]] flyvo::Result<flyvo::mapping::UpdateSummary> timedUpdate(DepthFilter& df, std::span<const ImageView8> pyr,
-                                                                          const SE3& T_w_cur, std::span<ConvergedPoint> out) {
+[[gnu::noinline]] flyvo::Result<flyvo::mapping::UpdateSummary> timedUpdate(DepthFilter& df,
+                                                                           std::span<const ImageView8> pyr,
+                                                                           const SE3& T_w_cur,
+                                                                           std::span<ConvergedPoint> out) {
   return df.update(pyr, T_w_cur, out);
 }
 

@@ -26,9 +26,9 @@
 
 namespace {
 
+using flyvo::output::PoseMsg;
 using flyvo::pipeline::Pipeline;
 using flyvo::pipeline::PipelineConfig;
-using flyvo::output::PoseMsg;
 using flyvo::testsupport::MemoryCamera;
 
 constexpr double kRateHz = 70.0;
@@ -36,9 +36,9 @@ constexpr std::int64_t kT0Ns = 1'000'000'000;
 // Initialisation takes about 80 frames; the rest is tracking. Rendering is most of the
 // start-up time (about 0.1 s a frame on a loaded 2-core machine), hence not more.
 constexpr int kRenderedFrames = 240;
-constexpr std::int64_t kLiveFrames = 1050;    // 15 s at 70 Hz
-constexpr std::int64_t kReplayFrames = 420;   // per run
-constexpr int kReplayRounds = 3;              // sequential + threaded, interleaved
+constexpr std::int64_t kLiveFrames = 1050;   // 15 s at 70 Hz
+constexpr std::int64_t kReplayFrames = 420;  // per run
+constexpr int kReplayRounds = 3;             // sequential + threaded, interleaved
 
 struct Survey {
   flyvo::CameraModel cam;

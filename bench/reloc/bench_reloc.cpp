@@ -10,22 +10,22 @@
 
 #include <algorithm>
 #include <array>
-#include <ctime>
-#include <memory>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "data.h"
 #include "flyvo/reloc/keyframe_database.h"
 #include "flyvo/reloc/orb.h"
 #include "flyvo/reloc/relocaliser.h"
 #include "flyvo/reloc/vocabulary.h"
 #include "reloc_map_util.h"
-#include "data.h"
 
 namespace {
 
@@ -122,7 +122,8 @@ void BM_Query1000(benchmark::State& state) {
     state.SkipWithError("database");
     return;
   }
-  for (int k = 0; k < keyframes; ++k) (void)(*db)->add(static_cast<KeyframeId>(k), k, bows[static_cast<std::size_t>(k) % n_db]);
+  for (int k = 0; k < keyframes; ++k)
+    (void)(*db)->add(static_cast<KeyframeId>(k), k, bows[static_cast<std::size_t>(k) % n_db]);
   std::array<QueryResult, 10> out{};
   std::size_t q = 0;
   for (auto _ : state) {
@@ -231,7 +232,8 @@ void BM_Relocalise50(benchmark::State& state) {
   if (!reloc) return;
   for (std::size_t i = 0; i < scene->keyframes.size(); ++i) {
     const auto& kf = scene->keyframes[i];
-    if (const flyvo::Status s = reloc->addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
+    if (const flyvo::Status s =
+            reloc->addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
         !s) {
       state.SkipWithError(s.message().c_str());
       return;

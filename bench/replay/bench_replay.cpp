@@ -5,17 +5,16 @@
 
 #include <benchmark/benchmark.h>
 
-
 #include <algorithm>
 #include <cstdlib>
 #include <string>
 #include <vector>
 
+#include "data.h"
 #include "flyvo/core/clock.h"
 #include "flyvo/hal/replay/dataset.h"
 #include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/io/trajectory_io.h"
-#include "data.h"
 #include "thread_pin.h"
 
 namespace {
@@ -28,7 +27,8 @@ void setPercentiles(benchmark::State& state, std::vector<std::int64_t>* latencie
   if (latencies_ns->empty()) return;
   std::sort(latencies_ns->begin(), latencies_ns->end());
   auto at = [&](double q) {
-    const std::size_t k = std::min(latencies_ns->size() - 1, static_cast<std::size_t>(q * static_cast<double>(latencies_ns->size())));
+    const std::size_t k =
+        std::min(latencies_ns->size() - 1, static_cast<std::size_t>(q * static_cast<double>(latencies_ns->size())));
     return static_cast<double>((*latencies_ns)[k]) * 1e-6;
   };
   state.counters["p50_ms"] = at(0.50);

@@ -37,9 +37,9 @@
 #include <utility>
 #include <vector>
 
-#include "flyvo/initializer/initializer.h"
 #include "flyvo/frontend/tracker.h"
 #include "flyvo/hal/replay/dataset.h"
+#include "flyvo/initializer/initializer.h"
 #include "ground_truth_depth.h"
 #include "plane_scene.h"
 #include "thread_pin.h"
@@ -84,9 +84,11 @@ const Sequence& sequence() {
     }
     if (!loaded) {
       std::fprintf(stderr, "bench_tracker: rendering %d frames (cached in %s)\n", kFrames, path.c_str());
-      for (int k = 0; k < kFrames; ++k) testing::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
+      for (int k = 0; k < kFrames; ++k)
+        testing::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
       if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
-        for (const Image8& img : s->frames) std::fwrite(img.data(), 1, frame_bytes, f);
+        for (const Image8& img : s->frames)
+          std::fwrite(img.data(), 1, frame_bytes, f);
         std::fclose(f);
       }
     }
@@ -103,7 +105,8 @@ TrackerConfig benchConfig() {
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
-  const auto i = static_cast<std::size_t>(std::min<double>(static_cast<double>(v.size() - 1), std::floor(q * static_cast<double>(v.size()))));
+  const auto i = static_cast<std::size_t>(
+      std::min<double>(static_cast<double>(v.size() - 1), std::floor(q * static_cast<double>(v.size()))));
   return v[i];
 }
 
@@ -118,7 +121,8 @@ double threadCpuMs() {
 // Mean, p50, p99 and max of per-frame times, as benchmark counters named prefix_*.
 void reportTimes(benchmark::State& state, const std::string& prefix, const std::vector<double>& ms) {
   double sum = 0.0;
-  for (double x : ms) sum += x;
+  for (double x : ms)
+    sum += x;
   state.counters[prefix + "_mean_ms"] = ms.empty() ? 0.0 : sum / static_cast<double>(ms.size());
   state.counters[prefix + "_p50_ms"] = percentile(ms, 0.5);
   state.counters[prefix + "_p99_ms"] = percentile(ms, 0.99);
@@ -127,7 +131,8 @@ void reportTimes(benchmark::State& state, const std::string& prefix, const std::
 
 double meanOf(std::vector<double>::const_iterator begin, std::vector<double>::const_iterator end) {
   double s = 0.0;
-  for (auto it = begin; it != end; ++it) s += *it;
+  for (auto it = begin; it != end; ++it)
+    s += *it;
   return begin == end ? 0.0 : s / static_cast<double>(end - begin);
 }
 
@@ -149,7 +154,13 @@ void TrackerReplay(benchmark::State& state) {
     }
     tracker.setDepthSource(&depth);
     cpu_ms_nokf.clear();
-    track_ms.clear(); pyr_ms.clear(); align_ms.clear(); reproj_ms.clear(); pose_ms.clear(); struct_ms.clear(); kf_ms.clear();
+    track_ms.clear();
+    pyr_ms.clear();
+    align_ms.clear();
+    reproj_ms.clear();
+    pose_ms.clear();
+    struct_ms.clear();
+    kf_ms.clear();
     features = attempts = candidates = align_iters = 0.0;
     fail_warp = fail_conv = fail_photo = fa_iters = 0.0;
     tracked = frames = keyframes = 0;
@@ -158,7 +169,8 @@ void TrackerReplay(benchmark::State& state) {
     const SE3 T_w0_inv = truePose(0).inverse();
     for (int k = 0; k < kFrames; ++k) {
       const double cpu0 = threadCpuMs();
-      const FrameResult r = tracker.processFrame(std::as_const(seq.frames[static_cast<std::size_t>(k)]).view(), k * kDtNs);
+      const FrameResult r =
+          tracker.processFrame(std::as_const(seq.frames[static_cast<std::size_t>(k)]).view(), k * kDtNs);
       const double cpu_ms = threadCpuMs() - cpu0;
       ++frames;
       if (k == 0) continue;  // the bootstrap frame is not a tracking frame
@@ -188,7 +200,8 @@ void TrackerReplay(benchmark::State& state) {
   }
   auto mean = [](const std::vector<double>& v) {
     double s = 0.0;
-    for (double x : v) s += x;
+    for (double x : v)
+      s += x;
     return v.empty() ? 0.0 : s / static_cast<double>(v.size());
   };
   const double n = static_cast<double>(track_ms.size());
@@ -294,7 +307,8 @@ void SurveyReplay(benchmark::State& state) {
       state.SkipWithError(s.toString().c_str());
       return;
     }
-    auto mapper = mapping::SyncMapperLink::create(TrackerConfig{}.mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
+    auto mapper = mapping::SyncMapperLink::create(TrackerConfig{}.mapperConfig(tracker.trackingCamera()),
+                                                  tracker.trackingCamera());
     if (!mapper) {
       state.SkipWithError(mapper.status().toString().c_str());
       return;
@@ -355,7 +369,8 @@ void SurveyReplay(benchmark::State& state) {
         n_keyframes.push_back(tracker.map().numKeyframes());
         n_seeds.push_back(tracker.activeSeeds());
         const StageTimesNs& t = r.times;
-        const double track = 1e-6 * static_cast<double>(t.pyramid + t.sparse_align + t.reproject + t.pose + t.structure);
+        const double track =
+            1e-6 * static_cast<double>(t.pyramid + t.sparse_align + t.reproject + t.pose + t.structure);
         tracked += r.pose_valid ? 1 : 0;
         lost += r.state == TrackingState::kLost ? 1 : 0;
         features += r.n_inliers;
@@ -392,9 +407,11 @@ void SurveyReplay(benchmark::State& state) {
     state.counters["last500_frame_ms"] = meanOf(total_ms.end() - first, total_ms.end());
     state.counters["first500_cpu_track_df_ms"] = meanOf(cpu_df_ms.begin(), cpu_df_ms.begin() + first);
     state.counters["last500_cpu_track_df_ms"] = meanOf(cpu_df_ms.end() - first, cpu_df_ms.end());
-    const std::pair<const char*, const std::vector<double>*> counts[] = {
-        {"candidates", &n_candidates}, {"attempts", &n_attempts}, {"map_points", &n_points},
-        {"keyframes_held", &n_keyframes}, {"seeds", &n_seeds}};
+    const std::pair<const char*, const std::vector<double>*> counts[] = {{"candidates", &n_candidates},
+                                                                         {"attempts", &n_attempts},
+                                                                         {"map_points", &n_points},
+                                                                         {"keyframes_held", &n_keyframes},
+                                                                         {"seeds", &n_seeds}};
     for (const auto& [name, v] : counts) {
       state.counters[std::string("first500_") + name] = meanOf(v->begin(), v->begin() + first);
       state.counters[std::string("last500_") + name] = meanOf(v->end() - first, v->end());

@@ -62,11 +62,13 @@ struct AravisCamera::Impl {
 
   ConfigResult configure(StreamConfig& cfg) {
     if (state == State::kStreaming) {
-      return {ConfigStatus::kInvalid, formatText("configure() while camera '%s' is streaming; call stop() first", label())};
+      return {ConfigStatus::kInvalid,
+              formatText("configure() while camera '%s' is streaming; call stop() first", label())};
     }
     if (stream.borrowedCount() > 0) {
-      return {ConfigStatus::kInvalid, formatText("%d frame(s) from '%s' are still borrowed; requeue them before configure()",
-                                                 stream.borrowedCount(), label())};
+      return {ConfigStatus::kInvalid,
+              formatText("%d frame(s) from '%s' are still borrowed; requeue them before configure()",
+                         stream.borrowedCount(), label())};
     }
     if (cfg.width <= 0 || cfg.height <= 0) {
       return {ConfigStatus::kInvalid, formatText("stream size must be positive, got %dx%d", cfg.width, cfg.height)};
@@ -127,10 +129,10 @@ struct AravisCamera::Impl {
 
   DequeueResult markDisconnected(const std::string& reason) {
     ++stats.disconnects;
-    last_error = Status(Errc::kDisconnected,
-                        formatText("Aravis camera '%s' disconnected after %llu frames: %s%s", label(),
-                                   static_cast<unsigned long long>(stats.frames), reason.c_str(),
-                                   options.auto_reconnect ? "; reopening on a back-off" : ""));
+    last_error =
+        Status(Errc::kDisconnected, formatText("Aravis camera '%s' disconnected after %llu frames: %s%s", label(),
+                                               static_cast<unsigned long long>(stats.frames), reason.c_str(),
+                                               options.auto_reconnect ? "; reopening on a back-off" : ""));
     state = State::kDisconnected;
     return DequeueResult::kDisconnected;
   }
@@ -183,8 +185,8 @@ struct AravisCamera::Impl {
     worker.waitUntil(deadline_ns);
     if (worker.running()) return false;
     if (!joinWorker()) {
-      last_error = Status(Errc::kDisconnected, formatText("Aravis camera '%s' is disconnected; reopen failed: %s", label(),
-                                                          worker.lastFailure().c_str()));
+      last_error = Status(Errc::kDisconnected, formatText("Aravis camera '%s' is disconnected; reopen failed: %s",
+                                                          label(), worker.lastFailure().c_str()));
       return false;
     }
     return true;
@@ -218,7 +220,8 @@ struct AravisCamera::Impl {
           ++stats.incomplete;
           continue;
         case AravisStream::Pop::kForeign:
-          last_error = Status(Errc::kIo, formatText("camera '%s' stream returned a buffer flyvo did not queue", label()));
+          last_error =
+              Status(Errc::kIo, formatText("camera '%s' stream returned a buffer flyvo did not queue", label()));
           return DequeueResult::kError;
         case AravisStream::Pop::kNothing:
           break;
@@ -260,7 +263,8 @@ struct AravisCamera::Impl {
 
   void requeue(const FrameView& frame) {
     if (worker.active()) {
-      last_error = Status(Errc::kInvalid, formatText("requeue() on camera '%s' while it reconnects: no frame is out", label()));
+      last_error =
+          Status(Errc::kInvalid, formatText("requeue() on camera '%s' while it reconnects: no frame is out", label()));
       return;
     }
     const int index = frame.meta.buffer_index;
@@ -299,7 +303,9 @@ Status AravisCamera::start() {
   return s;
 }
 void AravisCamera::stop() { impl_->stop(); }
-DequeueResult AravisCamera::dequeue(std::int64_t timeout_ns, FrameView* frame) { return impl_->dequeue(timeout_ns, frame); }
+DequeueResult AravisCamera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
+  return impl_->dequeue(timeout_ns, frame);
+}
 void AravisCamera::requeue(const FrameView& frame) { impl_->requeue(frame); }
 Status AravisCamera::lastError() const { return impl_->last_error; }
 

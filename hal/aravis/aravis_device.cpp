@@ -39,11 +39,18 @@ struct ManualFeature {
   void (*set)(ArvCamera*, double, GError**);
   double (*get)(ArvCamera*, GError**);
 };
-constexpr ManualFeature kExposure{"exposure", arv_camera_is_exposure_auto_available, arv_camera_set_exposure_time_auto,
-                                  arv_camera_get_exposure_time_bounds, arv_camera_set_exposure_time,
+constexpr ManualFeature kExposure{"exposure",
+                                  arv_camera_is_exposure_auto_available,
+                                  arv_camera_set_exposure_time_auto,
+                                  arv_camera_get_exposure_time_bounds,
+                                  arv_camera_set_exposure_time,
                                   arv_camera_get_exposure_time};
-constexpr ManualFeature kGain{"gain", arv_camera_is_gain_auto_available, arv_camera_set_gain_auto,
-                              arv_camera_get_gain_bounds, arv_camera_set_gain, arv_camera_get_gain};
+constexpr ManualFeature kGain{"gain",
+                              arv_camera_is_gain_auto_available,
+                              arv_camera_set_gain_auto,
+                              arv_camera_get_gain_bounds,
+                              arv_camera_set_gain,
+                              arv_camera_get_gain};
 
 // Switches the feature's auto mode off, writes `wanted` clamped to its bounds and returns what
 // the camera granted.
@@ -68,7 +75,9 @@ AravisDevice::AravisDevice(const AravisOptions& options) : options_(options) { u
 AravisDevice::~AravisDevice() { close(); }
 
 void AravisDevice::updateLabel() {
-  const std::string wanted = options_.in_process_fake ? "in-process fake" : options_.device.empty() ? "first found" : options_.device;
+  const std::string wanted = options_.in_process_fake  ? "in-process fake"
+                             : options_.device.empty() ? "first found"
+                                                       : options_.device;
   label_ = device_id_.empty() || device_id_ == wanted ? wanted : wanted + " (DeviceID " + device_id_ + ")";
 }
 
@@ -104,15 +113,15 @@ Status AravisDevice::open() {
   if (is_gv_) {
     // As root, Aravis would pick an AF_PACKET socket, which sees nothing on loopback or in
     // a namespace; the plain UDP socket works everywhere.
-    arv_camera_gv_set_stream_options(camera_, options_.use_packet_socket ? ARV_GV_STREAM_OPTION_NONE
-                                                                         : ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+    arv_camera_gv_set_stream_options(
+        camera_, options_.use_packet_socket ? ARV_GV_STREAM_OPTION_NONE : ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
     if (options_.packet_size > 0) {
       arv_camera_gv_set_packet_size(camera_, options_.packet_size, &error);
       if (error != nullptr) {
         const std::string why = takeError(&error);
         close();
-        return Status(Errc::kInvalid, formatText("camera '%s' refused packet size %d: %s", label(), options_.packet_size,
-                                                 why.c_str()));
+        return Status(Errc::kInvalid,
+                      formatText("camera '%s' refused packet size %d: %s", label(), options_.packet_size, why.c_str()));
       }
     }
   }
@@ -140,7 +149,8 @@ std::vector<std::string> AravisDevice::pixelFormats() const {
   GError* error = nullptr;
   const char** list = arv_camera_dup_available_pixel_formats_as_strings(camera_, &n, &error);
   g_clear_error(&error);
-  for (guint i = 0; list != nullptr && i < n; ++i) names.emplace_back(list[i]);
+  for (guint i = 0; list != nullptr && i < n; ++i)
+    names.emplace_back(list[i]);
   g_free(list);
   return names;
 }
@@ -158,7 +168,8 @@ Status AravisDevice::applyConfig(StreamConfig& config, std::string* adjusted) {
 Status AravisDevice::setPixelFormat(StreamConfig& cfg, std::string* adjusted) {
   const std::vector<std::string> offered = pixelFormats();
   std::string offered_text;
-  for (const auto& f : offered) offered_text += (offered_text.empty() ? "" : ", ") + f;
+  for (const auto& f : offered)
+    offered_text += (offered_text.empty() ? "" : ", ") + f;
   auto has = [&](const char* name) { return std::find(offered.begin(), offered.end(), name) != offered.end(); };
   const MonoFormat* chosen = nullptr;
   if (cfg.format == PixelFormat::kGray8 && has("Mono8")) chosen = &kMonoFormats[0];
@@ -171,9 +182,10 @@ Status AravisDevice::setPixelFormat(StreamConfig& cfg, std::string* adjusted) {
     const auto any = std::find_if(std::begin(kMonoFormats), std::end(kMonoFormats),
                                   [&](const MonoFormat& f) { return has(f.name); });
     if (any == std::end(kMonoFormats)) {
-      return Status(Errc::kUnsupported, formatText("camera '%s' offers no mono pixel format (offered: %s; handled: Mono8, "
-                                                   "Mono10, Mono12, Mono16)",
-                                                   label(), offered_text.empty() ? "none" : offered_text.c_str()));
+      return Status(Errc::kUnsupported,
+                    formatText("camera '%s' offers no mono pixel format (offered: %s; handled: Mono8, "
+                               "Mono10, Mono12, Mono16)",
+                               label(), offered_text.empty() ? "none" : offered_text.c_str()));
     }
     chosen = &*any;
     appendNote(adjusted, formatText("format %s not offered by camera '%s' (offered: %s); using %s",
@@ -182,7 +194,8 @@ Status AravisDevice::setPixelFormat(StreamConfig& cfg, std::string* adjusted) {
   GError* error = nullptr;
   arv_camera_set_pixel_format_from_string(camera_, chosen->name, &error);
   if (error != nullptr) {
-    return Status(Errc::kIo, formatText("camera '%s' refused PixelFormat %s: %s", label(), chosen->name, takeError(&error).c_str()));
+    return Status(Errc::kIo, formatText("camera '%s' refused PixelFormat %s: %s", label(), chosen->name,
+                                        takeError(&error).c_str()));
   }
   pixel_format_ = arv_camera_get_pixel_format(camera_, &error);
   g_clear_error(&error);
@@ -217,14 +230,16 @@ Status AravisDevice::setRegion(StreamConfig& cfg, std::string* adjusted) {
   h -= (h - hmin) % hinc;
   arv_camera_set_region(camera_, x, y, w, h, &error);
   if (error != nullptr) {
-    return Status(Errc::kInvalid, formatText("camera '%s' refused ROI %dx%d+%d+%d: %s", label(), w, h, x, y, takeError(&error).c_str()));
+    return Status(Errc::kInvalid, formatText("camera '%s' refused ROI %dx%d+%d+%d: %s", label(), w, h, x, y,
+                                             takeError(&error).c_str()));
   }
   gint gx = 0, gy = 0, gw = 0, gh = 0;
   arv_camera_get_region(camera_, &gx, &gy, &gw, &gh, &error);
-  if (error != nullptr) return Status(Errc::kIo, formatText("cannot read ROI of camera '%s': %s", label(), takeError(&error).c_str()));
+  if (error != nullptr)
+    return Status(Errc::kIo, formatText("cannot read ROI of camera '%s': %s", label(), takeError(&error).c_str()));
   if (gw != cfg.width || gh != cfg.height || gx != options_.offset_x || gy != options_.offset_y) {
-    appendNote(adjusted, formatText("ROI %dx%d+%d+%d -> %dx%d+%d+%d (sensor %dx%d)", cfg.width, cfg.height, options_.offset_x,
-                                    options_.offset_y, gw, gh, gx, gy, sensor_w, sensor_h));
+    appendNote(adjusted, formatText("ROI %dx%d+%d+%d -> %dx%d+%d+%d (sensor %dx%d)", cfg.width, cfg.height,
+                                    options_.offset_x, options_.offset_y, gw, gh, gx, gy, sensor_w, sensor_h));
   }
   cfg.width = gw;
   cfg.height = gh;

@@ -81,7 +81,8 @@ Status AravisStream::create(const AravisDevice& device, const StreamConfig& cfg)
     Slot& s = slots_[static_cast<std::size_t>(i)];
     s.memory.resize(payload);
     exemptAravisFilledMemory(s.memory);
-    s.buffer = arv_buffer_new_full(payload, s.memory.data(), reinterpret_cast<gpointer>(static_cast<std::intptr_t>(i)), nullptr);
+    s.buffer = arv_buffer_new_full(payload, s.memory.data(), reinterpret_cast<gpointer>(static_cast<std::intptr_t>(i)),
+                                   nullptr);
     s.in_stream = false;
     s.with_user = false;
     if (convert) s.gray8.resize(cfg.width, cfg.height);
@@ -137,9 +138,10 @@ AravisStream::Pop AravisStream::pop(std::int64_t wait_ns, Popped* out) {
   Slot& slot = slots_[static_cast<std::size_t>(i)];
   slot.in_stream = false;
   size_t size = 0;
-  const void* pixels = arv_buffer_get_status(b) == ARV_BUFFER_STATUS_SUCCESS ? arv_buffer_get_image_data(b, &size) : nullptr;
-  const std::size_t needed = static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) *
-                             static_cast<std::size_t>(bytes_per_pixel_);
+  const void* pixels =
+      arv_buffer_get_status(b) == ARV_BUFFER_STATUS_SUCCESS ? arv_buffer_get_image_data(b, &size) : nullptr;
+  const std::size_t needed =
+      static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) * static_cast<std::size_t>(bytes_per_pixel_);
   if (pixels == nullptr || size < needed || arv_buffer_get_image_width(b) != width_ ||
       arv_buffer_get_image_height(b) != height_ || arv_buffer_get_image_pixel_format(b) != pixel_format_) {
     // Missing packets, a timeout inside Aravis, or a frame of another shape: hand the buffer

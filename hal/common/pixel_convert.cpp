@@ -5,8 +5,8 @@
 
 namespace flyvo::hal {
 
-void copyGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height,
-               std::uint8_t* dst, std::ptrdiff_t dst_stride) {
+void copyGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height, std::uint8_t* dst,
+               std::ptrdiff_t dst_stride) {
   if (src_stride == width && dst_stride == width) {
     std::memcpy(dst, src, static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
     return;
@@ -16,8 +16,8 @@ void copyGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, in
   }
 }
 
-void gray16ToGray8(const std::uint16_t* src, std::ptrdiff_t src_stride, int width, int height,
-                   int bits, std::uint8_t* dst, std::ptrdiff_t dst_stride) {
+void gray16ToGray8(const std::uint16_t* src, std::ptrdiff_t src_stride, int width, int height, int bits,
+                   std::uint8_t* dst, std::ptrdiff_t dst_stride) {
   const int shift = std::clamp(bits, 8, 16) - 8;
   for (int y = 0; y < height; ++y) {
     const std::uint16_t* s = src + y * src_stride;
@@ -30,23 +30,24 @@ void gray16ToGray8(const std::uint16_t* src, std::ptrdiff_t src_stride, int widt
 }
 
 namespace {
-void lumaOf422(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height,
-               int luma_offset, std::uint8_t* dst, std::ptrdiff_t dst_stride) {
+void lumaOf422(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height, int luma_offset,
+               std::uint8_t* dst, std::ptrdiff_t dst_stride) {
   for (int y = 0; y < height; ++y) {
     const std::uint8_t* s = src + y * src_stride + luma_offset;
     std::uint8_t* d = dst + y * dst_stride;
-    for (int x = 0; x < width; ++x) d[x] = s[2 * x];
+    for (int x = 0; x < width; ++x)
+      d[x] = s[2 * x];
   }
 }
 }  // namespace
 
-void yuyvToGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height,
-                 std::uint8_t* dst, std::ptrdiff_t dst_stride) {
+void yuyvToGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height, std::uint8_t* dst,
+                 std::ptrdiff_t dst_stride) {
   lumaOf422(src, src_stride, width, height, 0, dst, dst_stride);
 }
 
-void uyvyToGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height,
-                 std::uint8_t* dst, std::ptrdiff_t dst_stride) {
+void uyvyToGray8(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, int height, std::uint8_t* dst,
+                 std::ptrdiff_t dst_stride) {
   lumaOf422(src, src_stride, width, height, 1, dst, dst_stride);
 }
 

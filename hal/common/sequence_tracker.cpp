@@ -4,9 +4,7 @@
 
 namespace flyvo::hal {
 
-SequenceTracker::SequenceTracker(int counter_bits, bool zero_reserved) {
-  setCounter(counter_bits, zero_reserved);
-}
+SequenceTracker::SequenceTracker(int counter_bits, bool zero_reserved) { setCounter(counter_bits, zero_reserved); }
 
 void SequenceTracker::setCounter(int counter_bits, bool zero_reserved) {
   bits_ = std::clamp(counter_bits, 1, 64);

@@ -25,7 +25,8 @@ double medianRate(const std::vector<DatasetFrame>& frames) {
   if (frames.size() < 2) return 0.0;
   std::vector<std::int64_t> dt;
   dt.reserve(frames.size() - 1);
-  for (std::size_t i = 1; i < frames.size(); ++i) dt.push_back(frames[i].t_ns - frames[i - 1].t_ns);
+  for (std::size_t i = 1; i < frames.size(); ++i)
+    dt.push_back(frames[i].t_ns - frames[i - 1].t_ns);
   std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
   const std::int64_t median = dt[dt.size() / 2];
   return median > 0 ? 1e9 / static_cast<double>(median) : 0.0;
@@ -74,7 +75,8 @@ Result<Dataset> openDataset(const std::string& path, const DatasetOptions& optio
   if (path.empty()) return Status(Errc::kInvalid, "openDataset: empty path");
   if (!fs::exists(path, ec)) return Status(Errc::kNotFound, path + ": no such dataset folder or file");
   fs::path root(path);
-  while (root.has_relative_path() && root.filename().empty()) root = root.parent_path();  // trailing '/'
+  while (root.has_relative_path() && root.filename().empty())
+    root = root.parent_path();  // trailing '/'
   Dataset d;
   Status status;
   if (isFile(root)) {
@@ -100,10 +102,9 @@ Result<Dataset> openDataset(const std::string& path, const DatasetOptions& optio
       d.format = DatasetFormat::kUzhVamr;
       status = openUzhVamr(root, options, &d);
     } else {
-      return Status(Errc::kUnsupported,
-                    path + ": not a dataset flyvo knows (looked for mav0/" + options.euroc_camera +
-                        "/data.csv, rgb.txt, times.txt + camera.txt, times.txt + " + options.kitti_image_folder +
-                        "/, images/ + K.txt)");
+      return Status(Errc::kUnsupported, path + ": not a dataset flyvo knows (looked for mav0/" + options.euroc_camera +
+                                            "/data.csv, rgb.txt, times.txt + camera.txt, times.txt + " +
+                                            options.kitti_image_folder + "/, images/ + K.txt)");
     }
   }
   if (!status) return status;
@@ -122,8 +123,8 @@ Status loadFrame(const Dataset& dataset, std::size_t index, MutableImageView8 ou
   if (Status s = checkImageSize(dataset.camera, image.cols, image.rows, path); !s) return s;
   if (out.empty() || out.width != image.cols || out.height != image.rows || out.stride < out.width) {
     return Status(Errc::kInvalid, path + ": destination is " + std::to_string(out.width) + "x" +
-                                      std::to_string(out.height) + ", the image is " + std::to_string(image.cols) + "x" +
-                                      std::to_string(image.rows));
+                                      std::to_string(out.height) + ", the image is " + std::to_string(image.cols) +
+                                      "x" + std::to_string(image.rows));
   }
   for (int y = 0; y < image.rows; ++y) {
     std::memcpy(out.row(y), image.ptr<std::uint8_t>(y), static_cast<std::size_t>(image.cols));

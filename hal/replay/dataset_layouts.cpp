@@ -82,10 +82,12 @@ Status openEuroc(const fs::path& root, const DatasetOptions& options, Dataset* d
 
 Status openTum(const fs::path& root, const DatasetOptions& options, Dataset* d) {
   if (Status s = readFrameList((root / "rgb.txt").string(), root, kSecondsList, d); !s) return s;
-  const std::string yaml = options.camera_yaml_path.empty() ? (root / "camera.yaml").string() : options.camera_yaml_path;
+  const std::string yaml =
+      options.camera_yaml_path.empty() ? (root / "camera.yaml").string() : options.camera_yaml_path;
   if (!isFile(yaml)) {
-    return Status(Errc::kNotFound, yaml + ": TUM folders have no standard calibration; put a flyvo camera.yaml "
-                                          "there or set DatasetOptions.camera_yaml_path");
+    return Status(Errc::kNotFound, yaml +
+                                       ": TUM folders have no standard calibration; put a flyvo camera.yaml "
+                                       "there or set DatasetOptions.camera_yaml_path");
   }
   if (Status s = loadFlyvoCameraYaml(yaml, d); !s) return s;
   std::string gt_path = options.groundtruth_path;
@@ -168,7 +170,8 @@ Status openKitti(const fs::path& root, const DatasetOptions& options, Dataset* d
 
 Status openUzhVamr(const fs::path& root, const DatasetOptions& options, Dataset* d) {
   if (!(options.uzh_rate_hz > 0.0) || !std::isfinite(options.uzh_rate_hz)) {
-    return Status(Errc::kInvalid, "DatasetOptions.uzh_rate_hz: must be > 0, got " + std::to_string(options.uzh_rate_hz));
+    return Status(Errc::kInvalid,
+                  "DatasetOptions.uzh_rate_hz: must be > 0, got " + std::to_string(options.uzh_rate_hz));
   }
   const fs::path images = root / "images";
   // The highest img_NNNN.jpg present sets the length; gaps below it are kept and reported.
@@ -200,8 +203,7 @@ Status openUzhVamr(const fs::path& root, const DatasetOptions& options, Dataset*
     int height = 0;
     std::string which;
     if (Status s = firstImageSize(*d, &width, &height, &which); !s) return s;
-    Result<CameraModel> camera =
-        loadUzhCalib((root / "K.txt").string(), (root / "D.txt").string(), width, height);
+    Result<CameraModel> camera = loadUzhCalib((root / "K.txt").string(), (root / "D.txt").string(), width, height);
     if (!camera) return camera.status();
     d->camera = *camera;
     d->calibration_path = (root / "K.txt").string();
@@ -228,8 +230,9 @@ Status openTumMono(const fs::path& root, const DatasetOptions& options, Dataset*
   const fs::path images = root / "images";
   if (!isDir(images)) {
     if (isFile(root / "images.zip")) {
-      return Status(Errc::kNotFound, images.string() + ": missing; the sequence ships its images in images.zip: "
-                                                       "unzip it into images/ first");
+      return Status(Errc::kNotFound, images.string() +
+                                         ": missing; the sequence ships its images in images.zip: "
+                                         "unzip it into images/ first");
     }
     return Status(Errc::kNotFound, images.string() + ": missing (TUM monoVO keeps its frames in images/)");
   }
@@ -243,8 +246,9 @@ Status openTumMono(const fs::path& root, const DatasetOptions& options, Dataset*
   for (const io::TextLine& line : file->data) {
     io::splitFields(line.text, &fields);
     if (fields.size() < 2) {
-      return Status(Errc::kCorrupt, io::where(times, line.number) + ": expected '<image id> <timestamp s> "
-                                                                    "[<exposure ms>]', found " +
+      return Status(Errc::kCorrupt, io::where(times, line.number) +
+                                        ": expected '<image id> <timestamp s> "
+                                        "[<exposure ms>]', found " +
                                         std::to_string(fields.size()) + " field(s)");
     }
     std::int64_t t_ns = 0;
@@ -305,10 +309,12 @@ Status openTumMono(const fs::path& root, const DatasetOptions& options, Dataset*
 Status openImageList(const fs::path& list, const DatasetOptions& options, Dataset* d) {
   const fs::path base = list.parent_path();
   if (Status s = readFrameList(list.string(), base, kTimeList, d); !s) return s;
-  const std::string yaml = options.camera_yaml_path.empty() ? (base / "camera.yaml").string() : options.camera_yaml_path;
+  const std::string yaml =
+      options.camera_yaml_path.empty() ? (base / "camera.yaml").string() : options.camera_yaml_path;
   if (!isFile(yaml)) {
-    return Status(Errc::kNotFound, yaml + ": an image list needs a flyvo camera YAML beside it (camera.yaml) "
-                                          "or DatasetOptions.camera_yaml_path");
+    return Status(Errc::kNotFound, yaml +
+                                       ": an image list needs a flyvo camera YAML beside it (camera.yaml) "
+                                       "or DatasetOptions.camera_yaml_path");
   }
   if (Status s = loadFlyvoCameraYaml(yaml, d); !s) return s;
   if (options.groundtruth_path.empty()) {

@@ -44,7 +44,8 @@ Result<SE3> readSensorTbs(const std::string& path) {
       return Status(Errc::kCorrupt, path + ": key 'T_BS' must hold 16 numbers (data: [...])");
     }
     Eigen::Matrix4d T;
-    for (int k = 0; k < 16; ++k) T(k / 4, k % 4) = data[k].real();
+    for (int k = 0; k < 16; ++k)
+      T(k / 4, k % 4) = data[k].real();
     const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
     if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-3) {
       return Status(Errc::kInvalid, path + ": key 'T_BS' is not a rigid transform");
@@ -82,8 +83,8 @@ Status readFrameList(const std::string& path, const fs::path& base, const FrameL
     const bool as_ns = format.time == FrameListTime::kNs || (format.time == FrameListTime::kNsOrSeconds && is_integer);
     const bool ok = as_ns ? io::parseInt64(fields[0], &t_ns) : io::parseSecondsToNs(fields[0], &t_ns);
     if (!ok) {
-      return Status(Errc::kCorrupt, io::where(path, line.number) + ": timestamp '" + std::string(fields[0]) + "' " +
-                                        format.bad_time);
+      return Status(Errc::kCorrupt,
+                    io::where(path, line.number) + ": timestamp '" + std::string(fields[0]) + "' " + format.bad_time);
     }
     const fs::path image{std::string(fields[1])};
     const std::string image_path = image.is_absolute() ? image.string() : (base / image).string();
@@ -126,9 +127,12 @@ Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_imu_c
 
 bool groundTruthIsBody(const DatasetOptions& options, bool format_default_is_body) {
   switch (options.groundtruth_frame) {
-    case GroundTruthFrame::kBody: return true;
-    case GroundTruthFrame::kCamera: return false;
-    case GroundTruthFrame::kFormatDefault: break;
+    case GroundTruthFrame::kBody:
+      return true;
+    case GroundTruthFrame::kCamera:
+      return false;
+    case GroundTruthFrame::kFormatDefault:
+      break;
   }
   return format_default_is_body;
 }
@@ -150,7 +154,8 @@ Status firstImageSize(const Dataset& d, int* width, int* height, std::string* wh
 // Drops frames after the last image that exists (a sequence excerpt), keeping gaps inside.
 void trimToExistingImages(Dataset* d, const std::string& list_name) {
   std::size_t last = d->frames.size();
-  while (last > 0 && !isFile(d->frames[last - 1].image_path)) --last;
+  while (last > 0 && !isFile(d->frames[last - 1].image_path))
+    --last;
   if (last < d->frames.size() && last > 0) {
     d->warnings.push_back(list_name + " lists " + std::to_string(d->frames.size()) + " frames, images exist up to " +
                           std::to_string(last) + ": using the first " + std::to_string(last));

@@ -14,8 +14,7 @@ std::string sizeText(int w, int h) { return std::to_string(w) + "x" + std::to_st
 
 }  // namespace
 
-ReplayCamera::ReplayCamera(Dataset dataset, ReplayOptions options)
-    : dataset_(std::move(dataset)), options_(options) {}
+ReplayCamera::ReplayCamera(Dataset dataset, ReplayOptions options) : dataset_(std::move(dataset)), options_(options) {}
 
 ReplayCamera::~ReplayCamera() = default;
 
@@ -82,7 +81,8 @@ ConfigResult ReplayCamera::configure(StreamConfig& config) {
   // The one allocation of the stream: every buffer at the dataset's size.
   buffers_.assign(static_cast<std::size_t>(count), Image8(width, height));
   in_use_ = std::make_unique<std::atomic<bool>[]>(static_cast<std::size_t>(count));
-  for (int i = 0; i < count; ++i) in_use_[static_cast<std::size_t>(i)].store(false, std::memory_order_relaxed);
+  for (int i = 0; i < count; ++i)
+    in_use_[static_cast<std::size_t>(i)].store(false, std::memory_order_relaxed);
   skip_messages_.reserve(16);
   config_ = config;
   configured_ = true;
@@ -148,8 +148,8 @@ DequeueResult ReplayCamera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
   // Every buffer is borrowed: wait for a requeue from the consumer, as a driver would.
   while (free_buffer < 0) {
     if (nowNs() >= deadline) {
-      last_error_ = Status(Errc::kTimeout, "replay: all " + std::to_string(buffers_.size()) +
-                                               " buffers are dequeued; requeue one");
+      last_error_ = Status(Errc::kTimeout,
+                           "replay: all " + std::to_string(buffers_.size()) + " buffers are dequeued; requeue one");
       return DequeueResult::kTimeout;
     }
     sleepUntilNs(std::min(deadline, nowNs() + 100'000));
@@ -157,9 +157,9 @@ DequeueResult ReplayCamera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
   }
   std::size_t index = 0;
   if (!decodeNext(free_buffer, &index)) {
-    last_error_ = Status(Errc::kEndOfStream, "replay: end of " + dataset_.root + " after " +
-                                                 std::to_string(stats_.delivered) + " frames (" +
-                                                 std::to_string(stats_.skipped) + " skipped)");
+    last_error_ =
+        Status(Errc::kEndOfStream, "replay: end of " + dataset_.root + " after " + std::to_string(stats_.delivered) +
+                                       " frames (" + std::to_string(stats_.skipped) + " skipped)");
     return DequeueResult::kEndOfStream;
   }
   const auto buffer = static_cast<std::size_t>(free_buffer);

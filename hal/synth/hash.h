@@ -17,9 +17,7 @@ inline std::uint64_t mix64(std::uint64_t x) {
   return x;
 }
 
-inline std::uint64_t hash(std::uint64_t seed, std::uint64_t a) {
-  return mix64(seed + 0x9e3779b97f4a7c15ULL * (a + 1));
-}
+inline std::uint64_t hash(std::uint64_t seed, std::uint64_t a) { return mix64(seed + 0x9e3779b97f4a7c15ULL * (a + 1)); }
 inline std::uint64_t hash(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
   return mix64(hash(seed, a) + 0xd1b54a32d192ed03ULL * (b + 1));
 }

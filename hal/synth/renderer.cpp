@@ -44,14 +44,12 @@ inline float fastLog2(float v) {
   return e + (-0.34655f * m + 2.03965f) * m - 1.6931f;
 }
 
-inline std::uint8_t quantise(float v) {
-  return static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, v) + 0.5f));
-}
+inline std::uint8_t quantise(float v) { return static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, v) + 0.5f)); }
 
 inline float addNoise(float v, const FrameParams& p, std::size_t pixel) {
   if (p.read_noise_dn <= 0.0 && p.shot_dn_per_e <= 0.0) return v;
-  const float var = static_cast<float>(p.read_noise_dn * p.read_noise_dn) +
-                    static_cast<float>(p.shot_dn_per_e) * std::max(0.0f, v);
+  const float var =
+      static_cast<float>(p.read_noise_dn * p.read_noise_dn) + static_cast<float>(p.shot_dn_per_e) * std::max(0.0f, v);
   return v + std::sqrt(var) * detail::gaussianish(detail::hash(p.noise_key, pixel));
 }
 
@@ -115,8 +113,8 @@ Result<std::unique_ptr<Renderer>> Renderer::create(const Terrain& terrain, const
       Eigen::Vector3d b;
       if (!camera.unproject(Eigen::Vector2d(x, y), &b) || !(b.z() > 0.0)) {
         return Status(Errc::kInvalid, "synth renderer: pixel (" + std::to_string(x) + ", " + std::to_string(y) +
-                                          ") cannot be unprojected with the " +
-                                          distortionModelName(camera.distortion) + " model");
+                                          ") cannot be unprojected with the " + distortionModelName(camera.distortion) +
+                                          " model");
       }
       float* o = r->bearings_.data() + 3 * (static_cast<std::size_t>(y) * w + x);
       o[0] = static_cast<float>(b.x());
@@ -151,8 +149,8 @@ inline int floorToIntF(float v) {
 
 inline const detail::TileBound& tileAt(const detail::MarchGrid& g, int iu, int iv) {
   const int tx = (iu >> g.tile_cells_log2) & g.tile_mask, ty = (iv >> g.tile_cells_log2) & g.tile_mask;
-  return g.tiles[static_cast<std::size_t>(ty) * static_cast<std::size_t>(g.tiles_per_side) +
-                 static_cast<std::size_t>(tx)];
+  return g
+      .tiles[static_cast<std::size_t>(ty) * static_cast<std::size_t>(g.tiles_per_side) + static_cast<std::size_t>(tx)];
 }
 
 inline float fineCeilingAt(const detail::MarchGrid& g, int iu, int iv) {
@@ -171,30 +169,30 @@ struct FrameRays {
 FrameRays frameRays(const detail::MarchGrid& g, const SE3& T_w_c) {
   FrameRays f;
   const Eigen::Vector3d& o = T_w_c.translation();
-  const auto wrap = [&](double x) {
-    return x - g.period_m * static_cast<double>(detail::floorToInt(x / g.period_m));
-  };
+  const auto wrap = [&](double x) { return x - g.period_m * static_cast<double>(detail::floorToInt(x / g.period_m)); };
   f.u = static_cast<float>(wrap(o.x()) * g.inv_hcell);
   f.v = static_cast<float>(wrap(o.y()) * g.inv_hcell);
   f.z = static_cast<float>(o.z());
   const Eigen::Matrix3d R = T_w_c.rotationMatrix();
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) f.R[3 * i + j] = static_cast<float>(R(i, j));
+    for (int j = 0; j < 3; ++j)
+      f.R[3 * i + j] = static_cast<float>(R(i, j));
   }
   return f;
 }
 
 inline void rotate(const FrameRays& f, const float* b, float* d) {
-  for (int i = 0; i < 3; ++i) d[i] = f.R[3 * i] * b[0] + f.R[3 * i + 1] * b[1] + f.R[3 * i + 2] * b[2];
+  for (int i = 0; i < 3; ++i)
+    d[i] = f.R[3 * i] * b[0] + f.R[3 * i + 1] * b[1] + f.R[3 * i + 2] * b[2];
 }
 
 // One ray's set-up, before it goes into a SIMD lane.
 struct Ray {
-  float du, dv, dz;        // per metre along the ray: cells, cells, metres
-  float inv_du, inv_dv;    // 0 where du (dv) is 0
-  float dxy;               // horizontal metres per metre along the ray
-  float max_step;          // keeps a step within one slope tile sideways
-  float max_fine_step;     // keeps a fall within one fine block sideways
+  float du, dv, dz;      // per metre along the ray: cells, cells, metres
+  float inv_du, inv_dv;  // 0 where du (dv) is 0
+  float dxy;             // horizontal metres per metre along the ray
+  float max_step;        // keeps a step within one slope tile sideways
+  float max_fine_step;   // keeps a fall within one fine block sideways
   float t;
   bool done;
 };
@@ -284,7 +282,8 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
   for (int i = 0; i < 8 && anyV(falling); ++i) {
     const v4i ti = tileIndex(g, floorV(fu + t * du), floorV(fv + t * dv));
     v4f ceiling;
-    for (int l = 0; l < kLanes; ++l) ceiling[l] = g.tiles[ti[l]].ceiling;
+    for (int l = 0; l < kLanes; ++l)
+      ceiling[l] = g.tiles[ti[l]].ceiling;
     const v4f z = fz0 + t * dz;
     const v4i fall = falling & (z > ceiling);
     const v4f drop = minV((z - ceiling) / neg_dz, max_step);
@@ -337,7 +336,8 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
     // 2 fz / (-p + sqrt(disc)) is the smallest positive root whenever the denominator is
     // positive (q of either sign, or 0), and there is none otherwise.
     v4f root = zero;
-    for (int l = 0; l < kLanes; ++l) root[l] = disc[l] >= 0.0f ? std::sqrt(disc[l]) : 0.0f;
+    for (int l = 0; l < kLanes; ++l)
+      root[l] = disc[l] >= 0.0f ? std::sqrt(disc[l]) : 0.0f;
     const v4f den = root - p;
     const v4f s = 2.0f * fz / den;
     const v4i solved = active & (disc >= zero) & (den > zero) & (s <= s_exit);
@@ -362,7 +362,8 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
     t = active ? t + step : t;
     active &= ~(t > splat(kMaxRangeM));
   }
-  for (int l = 0; l < n; ++l) t_out[l] = result[l];
+  for (int l = 0; l < n; ++l)
+    t_out[l] = result[l];
 }
 
 inline float bilinearTexel(const detail::MarchGrid& g, int level, float xt, float yt) {
@@ -427,8 +428,8 @@ Status Renderer::checkViews(MutableImageView8 image, ImageViewT<float> depth) co
 }
 
 template <bool kAccumulate>
-void Renderer::renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image,
-                          ImageViewT<float> depth, int row_begin, int row_end) {
+void Renderer::renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth,
+                          int row_begin, int row_end) {
   const FrameRays f = frameRays(grid_, T_w_c);
   const int w = camera_.width;
   const float gain = static_cast<float>(params.gain);
@@ -470,21 +471,20 @@ void Renderer::renderRows(const SE3& T_w_c, const FrameParams& params, MutableIm
   }
 }
 
-Status Renderer::render(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image,
-                        ImageViewT<float> depth, int row_begin, int row_end) {
+Status Renderer::render(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth,
+                        int row_begin, int row_end) {
   if (Status s = checkViews(image, depth); !s) return s;
   if (row_end < 0) row_end = camera_.height;
   if (row_begin < 0 || row_begin > row_end || row_end > camera_.height) {
-    return Status(Errc::kInvalid, "synth render: rows [" + std::to_string(row_begin) + ", " +
-                                      std::to_string(row_end) + ") are outside [0, " +
-                                      std::to_string(camera_.height) + ")");
+    return Status(Errc::kInvalid, "synth render: rows [" + std::to_string(row_begin) + ", " + std::to_string(row_end) +
+                                      ") are outside [0, " + std::to_string(camera_.height) + ")");
   }
   renderRows<false>(T_w_c, params, image, depth, row_begin, row_end);
   return Status::ok();
 }
 
-Status Renderer::renderBlurred(const SE3* T_w_c, int count, const FrameParams& params,
-                               MutableImageView8 image, ImageViewT<float> depth) {
+Status Renderer::renderBlurred(const SE3* T_w_c, int count, const FrameParams& params, MutableImageView8 image,
+                               ImageViewT<float> depth) {
   if (Status s = checkViews(image, depth); !s) return s;
   if (T_w_c == nullptr || count < 1 || count > kMaxBlurSamples) {
     return Status(Errc::kInvalid, "synth renderBlurred: " + std::to_string(count) + " poses, need 1 to " +
@@ -492,8 +492,7 @@ Status Renderer::renderBlurred(const SE3* T_w_c, int count, const FrameParams& p
   }
   std::fill(accum_.begin(), accum_.end(), 0.0f);
   for (int i = 0; i < count; ++i) {
-    renderRows<true>(T_w_c[i], params, image, i == count / 2 ? depth : ImageViewT<float>{}, 0,
-                     camera_.height);
+    renderRows<true>(T_w_c[i], params, image, i == count / 2 ? depth : ImageViewT<float>{}, 0, camera_.height);
   }
   const float inv = 1.0f / static_cast<float>(count);
   const int w = camera_.width;

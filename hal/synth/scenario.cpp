@@ -30,8 +30,8 @@ double smootherStep(double s) {
 constexpr double kLegM = 30.0;
 constexpr double kLaneM = 8.0;
 constexpr double kLegS = 16.0;
-constexpr double kTurnSharpness = 0.95;  // < 1; closer to 1 = straighter legs, tighter turns
-constexpr double kLaneChangeHalf = 0.15; // lane change spans +-0.15 leg around each turn
+constexpr double kTurnSharpness = 0.95;   // < 1; closer to 1 = straighter legs, tighter turns
+constexpr double kLaneChangeHalf = 0.15;  // lane change spans +-0.15 leg around each turn
 
 int laneOf(long long leg) {
   const long long p = leg % 6;
@@ -41,8 +41,7 @@ int laneOf(long long leg) {
 SE3 surveyPose(double t) {
   const double u = t / kLegS;
   // Smoothed triangle wave: -1 at even turns, +1 at odd ones, nearly linear in between.
-  const double x = 0.5 * kLegM * std::asin(kTurnSharpness * std::sin(kPi * (u - 0.5))) /
-                   std::asin(kTurnSharpness);
+  const double x = 0.5 * kLegM * std::asin(kTurnSharpness * std::sin(kPi * (u - 0.5))) / std::asin(kTurnSharpness);
   const long long k = std::llround(u);
   double lane = 0.0;
   if (k >= 1) {
@@ -65,8 +64,7 @@ SE3 hoverPose(double t) {
 
 SE3 aggressivePose(double t) {
   const Eigen::Vector3d p(6.0 * std::sin(0.5 * t) + 2.0 * std::sin(1.3 * t),
-                          5.0 * std::sin(0.37 * t + 1.0) + 1.5 * std::sin(1.7 * t),
-                          6.5 + 1.0 * std::sin(0.8 * t));
+                          5.0 * std::sin(0.37 * t + 1.0) + 1.5 * std::sin(1.7 * t), 6.5 + 1.0 * std::sin(0.8 * t));
   const double yaw = 1.5 * std::sin(0.6 * t) + 0.5 * std::sin(1.9 * t);
   const double pitch = 0.3 * std::sin(1.4 * t + 0.7);
   const double roll = 0.35 * std::sin(1.1 * t);
@@ -106,17 +104,21 @@ Result<ScenarioKind> parseScenario(std::string_view name) {
   for (std::size_t i = 0; i < kNames.size(); ++i) {
     if (name == kNames[i]) return static_cast<ScenarioKind>(i);
   }
-  return Status(Errc::kInvalid, "unknown scenario '" + std::string(name) +
-                                    "' (expected hover, survey, orbit, aggressive or revisit)");
+  return Status(Errc::kInvalid,
+                "unknown scenario '" + std::string(name) + "' (expected hover, survey, orbit, aggressive or revisit)");
 }
 
 double defaultDurationS(ScenarioKind kind) {
   switch (kind) {
-    case ScenarioKind::kSurvey: return 4.0 * kLegS;  // four legs: 64 s
-    case ScenarioKind::kOrbit: return 40.0;          // one full circle
-    case ScenarioKind::kRevisit: return 60.0;        // two returns to the start
+    case ScenarioKind::kSurvey:
+      return 4.0 * kLegS;  // four legs: 64 s
+    case ScenarioKind::kOrbit:
+      return 40.0;  // one full circle
+    case ScenarioKind::kRevisit:
+      return 60.0;  // two returns to the start
     case ScenarioKind::kHover:
-    case ScenarioKind::kAggressive: return 30.0;
+    case ScenarioKind::kAggressive:
+      return 30.0;
   }
   return 30.0;
 }
@@ -135,11 +137,16 @@ Scenario::Scenario(ScenarioKind kind, SE3 T_flu_cam) : kind_(kind), T_flu_cam_(s
 
 SE3 Scenario::T_w_b(double t) const {
   switch (kind_) {
-    case ScenarioKind::kHover: return hoverPose(t);
-    case ScenarioKind::kSurvey: return surveyPose(t);
-    case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_flu_cam_.inverse();
-    case ScenarioKind::kAggressive: return aggressivePose(t);
-    case ScenarioKind::kRevisit: return revisitPose(t);
+    case ScenarioKind::kHover:
+      return hoverPose(t);
+    case ScenarioKind::kSurvey:
+      return surveyPose(t);
+    case ScenarioKind::kOrbit:
+      return orbitCameraPose(t) * T_flu_cam_.inverse();
+    case ScenarioKind::kAggressive:
+      return aggressivePose(t);
+    case ScenarioKind::kRevisit:
+      return revisitPose(t);
   }
   return SE3();
 }

@@ -40,7 +40,8 @@ Result<std::vector<ExposureStep>> parseExposureSteps(std::string_view text) {
   int item = 0;
   while (pos <= text.size() && !text.empty()) {
     const std::size_t comma = text.find(',', pos);
-    const std::string_view part = text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
+    const std::string_view part =
+        text.substr(pos, comma == std::string_view::npos ? std::string_view::npos : comma - pos);
     ++item;
     const std::size_t colon = part.find(':');
     const auto bad = [&](const std::string& why) {
@@ -64,9 +65,7 @@ Result<std::vector<ExposureStep>> parseExposureSteps(std::string_view text) {
   return steps;
 }
 
-double SequenceConfig::effectiveDurationS() const {
-  return duration_s < 0.0 ? defaultDurationS(scenario) : duration_s;
-}
+double SequenceConfig::effectiveDurationS() const { return duration_s < 0.0 ? defaultDurationS(scenario) : duration_s; }
 
 Status SequenceConfig::validate() const {
   if (!std::isfinite(duration_s)) return Status(Errc::kInvalid, "duration: not a number");
@@ -99,8 +98,8 @@ Status SequenceConfig::validate() const {
   for (std::size_t i = 0; i < exposure_steps.size(); ++i) {
     if (!(exposure_steps[i].gain > 0.0) || exposure_steps[i].t_s < 0.0 ||
         (i > 0 && exposure_steps[i].t_s <= exposure_steps[i - 1].t_s)) {
-      return Status(Errc::kInvalid, "exposure step " + std::to_string(i + 1) +
-                                        ": times must be >= 0 and increasing, gains > 0");
+      return Status(Errc::kInvalid,
+                    "exposure step " + std::to_string(i + 1) + ": times must be >= 0 and increasing, gains > 0");
     }
   }
   if (png_compression < 0 || png_compression > 9) {
@@ -216,15 +215,16 @@ Status writeDepthFrame(const fs::path& depth_dir, std::int64_t t_ns, const Image
   return Status::ok();
 }
 
-io::EurocWriterOptions writerOptions(const SequenceConfig& config, const Scenario& scenario, const std::string& out_dir) {
+io::EurocWriterOptions writerOptions(const SequenceConfig& config, const Scenario& scenario,
+                                     const std::string& out_dir) {
   io::EurocWriterOptions wo;
   wo.root = out_dir;
   wo.camera = config.camera;
   wo.T_imu_cam = scenario.T_flu_cam();
   wo.rate_hz = config.rate_hz;
   wo.png_compression = config.png_compression;
-  wo.comment = std::string("flyvo-synth scenario ") + scenarioName(config.scenario) + " seed " +
-               std::to_string(config.seed);
+  wo.comment =
+      std::string("flyvo-synth scenario ") + scenarioName(config.scenario) + " seed " + std::to_string(config.seed);
   return wo;
 }
 
@@ -274,7 +274,8 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   const Scenario scenario(config.scenario);
 
   io::EurocWriter writer;
-  if (Status s = writer.open(writerOptions(config, scenario, out_dir)); !s) return Status(s.code(), "output folder " + out_dir + ": " + s.message());
+  if (Status s = writer.open(writerOptions(config, scenario, out_dir)); !s)
+    return Status(s.code(), "output folder " + out_dir + ": " + s.message());
 
   fs::path depth_dir = fs::path(out_dir) / "mav0" / "depth0";
   std::ofstream depth_csv;
@@ -355,7 +356,8 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
     }
     cv.notify_all();
   }
-  for (auto& th : pool) th.join();
+  for (auto& th : pool)
+    th.join();
   if (!failure) return failure;
 
   for (const FramePlan& f : plan) {

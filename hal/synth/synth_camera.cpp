@@ -83,7 +83,8 @@ hal::DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, hal::FrameV
     last_error_ = Status(Errc::kInvalid, "synth camera: dequeue() when not started or without a frame");
     return hal::DequeueResult::kError;
   }
-  while (next_tick_ < plan_.size() && plan_[next_tick_].dropped) ++next_tick_;
+  while (next_tick_ < plan_.size() && plan_[next_tick_].dropped)
+    ++next_tick_;
   if (next_tick_ >= plan_.size()) return hal::DequeueResult::kEndOfStream;
   int slot = -1;
   for (std::size_t i = 0; i < in_use_.size(); ++i) {
@@ -114,8 +115,8 @@ hal::DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, hal::FrameV
   out.meta.t_exposure_mid_ns = f.t_ns;
   out.meta.t_received_ns = nowNs();
   out.meta.sequence = sequence;
-  out.meta.dropped_before = have_last_ ? static_cast<std::uint32_t>(sequence - last_sequence_ - 1)
-                                       : static_cast<std::uint32_t>(sequence);
+  out.meta.dropped_before =
+      have_last_ ? static_cast<std::uint32_t>(sequence - last_sequence_ - 1) : static_cast<std::uint32_t>(sequence);
   out.meta.exposure_us = config_.motion_blur ? static_cast<float>(config_.exposure_s * 1e6) : -1.0f;
   out.meta.gain_db = -1.0f;
   out.meta.buffer_index = slot;

@@ -21,14 +21,15 @@ Status TerrainConfig::validate() const {
     return Status(Errc::kInvalid, "terrain.texel_m = " + std::to_string(texel_m) + ": must be in [0.001, 0.5] m");
   }
   if (height_step_log2 < 0 || height_step_log2 > 4 || height_step_log2 >= size_log2) {
-    return Status(Errc::kInvalid, "terrain.height_step_log2 = " + std::to_string(height_step_log2) +
-                                      ": must be in [0, 4]");
+    return Status(Errc::kInvalid,
+                  "terrain.height_step_log2 = " + std::to_string(height_step_log2) + ": must be in [0, 4]");
   }
   if (!(relief_m >= 0.0 && relief_m <= 50.0)) {
     return Status(Errc::kInvalid, "terrain.relief_m = " + std::to_string(relief_m) + ": must be in [0, 50] m");
   }
   if (!(crater_density >= 0.0 && crater_density <= 100.0)) {
-    return Status(Errc::kInvalid, "terrain.crater_density = " + std::to_string(crater_density) + ": must be in [0, 100]");
+    return Status(Errc::kInvalid,
+                  "terrain.crater_density = " + std::to_string(crater_density) + ": must be in [0, 100]");
   }
   if (!(rock_density >= 0.0 && rock_density <= 100.0)) {
     return Status(Errc::kInvalid, "terrain.rock_density = " + std::to_string(rock_density) + ": must be in [0, 100]");
@@ -46,12 +47,10 @@ using detail::unitFloat;
 
 // 16 unit gradients (angles k * 22.5 deg), written out so no libm call is involved.
 constexpr float kGrad[16][2] = {
-    {1.0f, 0.0f},          {0.9238795f, 0.3826834f},   {0.7071068f, 0.7071068f},
-    {0.3826834f, 0.9238795f}, {0.0f, 1.0f},            {-0.3826834f, 0.9238795f},
-    {-0.7071068f, 0.7071068f}, {-0.9238795f, 0.3826834f}, {-1.0f, 0.0f},
-    {-0.9238795f, -0.3826834f}, {-0.7071068f, -0.7071068f}, {-0.3826834f, -0.9238795f},
-    {0.0f, -1.0f},         {0.3826834f, -0.9238795f},  {0.7071068f, -0.7071068f},
-    {0.9238795f, -0.3826834f}};
+    {1.0f, 0.0f},  {0.9238795f, 0.3826834f},   {0.7071068f, 0.7071068f},   {0.3826834f, 0.9238795f},
+    {0.0f, 1.0f},  {-0.3826834f, 0.9238795f},  {-0.7071068f, 0.7071068f},  {-0.9238795f, 0.3826834f},
+    {-1.0f, 0.0f}, {-0.9238795f, -0.3826834f}, {-0.7071068f, -0.7071068f}, {-0.3826834f, -0.9238795f},
+    {0.0f, -1.0f}, {0.3826834f, -0.9238795f},  {0.7071068f, -0.7071068f},  {0.9238795f, -0.3826834f}};
 
 inline float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
 
@@ -89,17 +88,20 @@ void addGradientOctave(float* row, int y, int n_log2, int k, float amp, std::uin
 template <typename Fn>
 void parallelRows(int rows, int threads, Fn&& fn) {
   if (threads <= 1) {
-    for (int y = 0; y < rows; ++y) fn(y);
+    for (int y = 0; y < rows; ++y)
+      fn(y);
     return;
   }
   std::vector<std::thread> pool;
   pool.reserve(static_cast<std::size_t>(threads));
   for (int t = 0; t < threads; ++t) {
     pool.emplace_back([&, t] {
-      for (int y = t; y < rows; y += threads) fn(y);
+      for (int y = t; y < rows; y += threads)
+        fn(y);
     });
   }
-  for (auto& th : pool) th.join();
+  for (auto& th : pool)
+    th.join();
 }
 
 // Salts that separate the independent random streams of one seed.
@@ -131,9 +133,8 @@ constexpr CraterClass kCraterClasses[] = {
 struct RockClass {
   float r_min, r_max, coverage;
 };
-constexpr RockClass kRockClasses[] = {{0.015f, 0.03f, 0.03f}, {0.03f, 0.06f, 0.03f},
-                                      {0.06f, 0.12f, 0.025f}, {0.12f, 0.25f, 0.02f},
-                                      {0.25f, 0.5f, 0.012f},  {0.5f, 1.0f, 0.006f}};
+constexpr RockClass kRockClasses[] = {{0.015f, 0.03f, 0.03f}, {0.03f, 0.06f, 0.03f}, {0.06f, 0.12f, 0.025f},
+                                      {0.12f, 0.25f, 0.02f},  {0.25f, 0.5f, 0.012f}, {0.5f, 1.0f, 0.006f}};
 
 // Log-uniform in [lo, hi) without libm: piecewise-linear in log2 through powers of two is
 // close enough for a size distribution and exact across platforms.
@@ -153,8 +154,8 @@ void splatCraters(Tile& tile, const TerrainConfig& c) {
     const auto count =
         static_cast<std::int64_t>(static_cast<double>(cc.per_1000m2) * c.crater_density * area / 1000.0 + 0.5);
     for (std::int64_t i = 0; i < count; ++i) {
-      const std::uint64_t key = hash(c.seed, kCraters, static_cast<std::uint64_t>(class_index),
-                                     static_cast<std::uint64_t>(i));
+      const std::uint64_t key =
+          hash(c.seed, kCraters, static_cast<std::uint64_t>(class_index), static_cast<std::uint64_t>(i));
       const float cx = unitFloat(hash(key, 0)) * static_cast<float>(tile.n);
       const float cy = unitFloat(hash(key, 1)) * static_cast<float>(tile.n);
       const float r_m = logUniform(cc.r_min, cc.r_max, unitFloat(hash(key, 2)));
@@ -203,8 +204,8 @@ void splatRocks(Tile& tile, std::vector<float>& rock, const TerrainConfig& c, in
     const auto count = static_cast<std::int64_t>(
         static_cast<double>(rc.coverage) * c.rock_density * area / (3.14159265358979 * r_mean * r_mean) + 0.5);
     for (std::int64_t i = 0; i < count; ++i) {
-      const std::uint64_t key = hash(c.seed, kRocks, static_cast<std::uint64_t>(class_index),
-                                     static_cast<std::uint64_t>(i));
+      const std::uint64_t key =
+          hash(c.seed, kRocks, static_cast<std::uint64_t>(class_index), static_cast<std::uint64_t>(i));
       const float cx = unitFloat(hash(key, 0)) * static_cast<float>(n);
       const float cy = unitFloat(hash(key, 1)) * static_cast<float>(n);
       const float r_m = logUniform(rc.r_min, rc.r_max, unitFloat(hash(key, 2)));
@@ -261,7 +262,8 @@ std::vector<float> blockMaxima(const std::vector<float>& height, int hs, int blo
       float m = -1e30f;
       for (int y = by * cells; y <= (by + 1) * cells; ++y) {
         const float* row = height.data() + static_cast<std::size_t>(y & mask) * hs;
-        for (int x = bx * cells; x <= (bx + 1) * cells; ++x) m = std::max(m, row[x & mask]);
+        for (int x = bx * cells; x <= (bx + 1) * cells; ++x)
+          m = std::max(m, row[x & mask]);
       }
       out[static_cast<std::size_t>(by) * blocks + bx] = m;
     }
@@ -301,10 +303,11 @@ Tile noiseTile(const TerrainConfig& c, int threads) {
   // Octave lattice spacings are powers of two in texels; find the one nearest a length.
   const auto octaveFor = [&](double length_m) {
     int k = 1;
-    while (k < c.size_log2 - 1 && static_cast<double>(1 << (k + 1)) * c.texel_m <= length_m) ++k;
+    while (k < c.size_log2 - 1 && static_cast<double>(1 << (k + 1)) * c.texel_m <= length_m)
+      ++k;
     return k;
   };
-  const int h_top = c.size_log2 - 1;           // half the tile
+  const int h_top = c.size_log2 - 1;  // half the tile
   const int h_bottom = std::min(h_top, octaveFor(0.16));
   const int a_top = std::min(h_top, octaveFor(5.0));
 
@@ -324,8 +327,8 @@ Tile noiseTile(const TerrainConfig& c, int threads) {
     }
     // Grain: white per texel (the mip chain filters it when it is smaller than a pixel).
     for (int x = 0; x < n; ++x) {
-      arow[x] += 0.07f * (unitFloat(hash(c.seed, kGrain, static_cast<std::uint64_t>(y),
-                                         static_cast<std::uint64_t>(x))) - 0.5f);
+      arow[x] += 0.07f *
+                 (unitFloat(hash(c.seed, kGrain, static_cast<std::uint64_t>(y), static_cast<std::uint64_t>(x))) - 0.5f);
     }
   });
 
@@ -388,10 +391,10 @@ float slopeBounds(const std::vector<float>& height, int hs, int tile_cells_log2,
       // A cell [x, x+1] x [y, y+1] uses the x-edges at rows y and y+1 and the y-edges at
       // columns x and x+1; charge each edge to every tile whose cells use it.
       const std::size_t ti = static_cast<std::size_t>(y >> tile_cells_log2) * tiles + (x >> tile_cells_log2);
-      const std::size_t ti_up = static_cast<std::size_t>(((y - 1) & hmask) >> tile_cells_log2) * tiles +
-                                (x >> tile_cells_log2);
-      const std::size_t ti_left = static_cast<std::size_t>(y >> tile_cells_log2) * tiles +
-                                  (((x - 1) & hmask) >> tile_cells_log2);
+      const std::size_t ti_up =
+          static_cast<std::size_t>(((y - 1) & hmask) >> tile_cells_log2) * tiles + (x >> tile_cells_log2);
+      const std::size_t ti_left =
+          static_cast<std::size_t>(y >> tile_cells_log2) * tiles + (((x - 1) & hmask) >> tile_cells_log2);
       tdx[ti] = std::max(tdx[ti], dx);
       tdx[ti_up] = std::max(tdx[ti_up], dx);
       tdy[ti] = std::max(tdy[ti], dy);
@@ -464,7 +467,8 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
       }
     }
     splatRocks(tile, rock, c, 0, kFirstGeometryRockClass);
-    for (std::size_t i = 0; i < count; ++i) tile.h[i] += rock[i];
+    for (std::size_t i = 0; i < count; ++i)
+      tile.h[i] += rock[i];
   }
 
   Mip level0;
@@ -496,7 +500,8 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
   t->fine_per_side_ = hs >> fine_log2;
   t->fine_log2_ = fine_log2;
   t->fine_ceiling_ = dilatedMax3x3(blockMaxima(t->height_, hs, fine_log2), t->fine_per_side_);
-  for (float& v : t->fine_ceiling_) v += 1e-4f;
+  for (float& v : t->fine_ceiling_)
+    v += 1e-4f;
   t->max_slope_ = static_cast<double>(global) * 1.0001 + 1e-6;
   t->min_h_ = hmin;
   t->max_h_ = hmax;

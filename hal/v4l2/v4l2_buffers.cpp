@@ -50,8 +50,8 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
     if (xioctl(VIDIOC_QUERYBUF, &b) < 0) return ioError("VIDIOC_QUERYBUF", errno);
     const std::size_t needed = static_cast<std::size_t>(bytes_per_line_) * static_cast<std::size_t>(config.height);
     if (b.length < needed) {
-      return Status(Errc::kInvalid, formatText("%s buffer %d is %u bytes, a frame needs %zu", options_.device_path.c_str(), i,
-                                               b.length, needed));
+      return Status(Errc::kInvalid, formatText("%s buffer %d is %u bytes, a frame needs %zu",
+                                               options_.device_path.c_str(), i, b.length, needed));
     }
     void* p = sys_->mmap(nullptr, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, static_cast<long>(b.m.offset));
     if (p == MAP_FAILED) return ioError("mmap of a V4L2 buffer", errno);
@@ -66,8 +66,9 @@ Status V4l2Camera::allocateBuffers(StreamConfig& config, std::string* adjusted) 
   }
   if (timestamp_flags != V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
     timestamps_monotonic_ = false;
-    appendNote(adjusted, formatText("%s buffer timestamps are not CLOCK_MONOTONIC (flags 0x%x); frames are stamped at dequeue",
-                                    options_.device_path.c_str(), timestamp_flags));
+    appendNote(adjusted,
+               formatText("%s buffer timestamps are not CLOCK_MONOTONIC (flags 0x%x); frames are stamped at dequeue",
+                          options_.device_path.c_str(), timestamp_flags));
   }
   return Status::ok();
 }

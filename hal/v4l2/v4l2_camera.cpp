@@ -42,8 +42,8 @@ int V4l2Camera::xioctl(unsigned long request, void* arg) {
 }
 
 Status V4l2Camera::ioError(const char* call, int err) const {
-  return Status(Errc::kIo, formatText("%s failed on %s: %s (%s)", call, options_.device_path.c_str(),
-                                      errnoName(err), std::strerror(err)));
+  return Status(Errc::kIo, formatText("%s failed on %s: %s (%s)", call, options_.device_path.c_str(), errnoName(err),
+                                      std::strerror(err)));
 }
 
 Status V4l2Camera::open() {
@@ -52,8 +52,8 @@ Status V4l2Camera::open() {
   if (fd < 0) {
     const int err = errno;
     const Errc code = (err == ENOENT || err == ENODEV || err == ENXIO) ? Errc::kNotFound : Errc::kIo;
-    return Status(code, formatText("cannot open V4L2 device %s: %s (%s)", options_.device_path.c_str(),
-                                   errnoName(err), std::strerror(err)));
+    return Status(code, formatText("cannot open V4L2 device %s: %s (%s)", options_.device_path.c_str(), errnoName(err),
+                                   std::strerror(err)));
   }
   fd_ = fd;
   v4l2_capability cap{};
@@ -66,17 +66,18 @@ Status V4l2Camera::open() {
   const std::uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
   if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) {
     closeDevice();
-    return Status(Errc::kUnsupported,
-                  formatText("%s is not a single-planar video capture device (device caps 0x%08x)",
-                             options_.device_path.c_str(), caps));
+    return Status(Errc::kUnsupported, formatText("%s is not a single-planar video capture device (device caps 0x%08x)",
+                                                 options_.device_path.c_str(), caps));
   }
   if (!(caps & V4L2_CAP_STREAMING)) {
     closeDevice();
     return Status(Errc::kUnsupported, formatText("%s does not support streaming I/O (device caps 0x%08x)",
                                                  options_.device_path.c_str(), caps));
   }
-  driver_.assign(reinterpret_cast<const char*>(cap.driver), strnlen(reinterpret_cast<const char*>(cap.driver), sizeof cap.driver));
-  card_.assign(reinterpret_cast<const char*>(cap.card), strnlen(reinterpret_cast<const char*>(cap.card), sizeof cap.card));
+  driver_.assign(reinterpret_cast<const char*>(cap.driver),
+                 strnlen(reinterpret_cast<const char*>(cap.driver), sizeof cap.driver));
+  card_.assign(reinterpret_cast<const char*>(cap.card),
+               strnlen(reinterpret_cast<const char*>(cap.card), sizeof cap.card));
   state_ = State::kOpen;
   return Status::ok();
 }
@@ -92,8 +93,9 @@ ConfigResult V4l2Camera::configure(StreamConfig& config) {
     return {ConfigStatus::kInvalid, "configure() while streaming on " + options_.device_path + "; call stop() first"};
   }
   if (with_user_count_ > 0) {
-    return {ConfigStatus::kInvalid, formatText("%d frame(s) from %s are still borrowed; requeue them before configure()",
-                                               with_user_count_, options_.device_path.c_str())};
+    return {ConfigStatus::kInvalid,
+            formatText("%d frame(s) from %s are still borrowed; requeue them before configure()", with_user_count_,
+                       options_.device_path.c_str())};
   }
   if (config.width <= 0 || config.height <= 0) {
     return {ConfigStatus::kInvalid, formatText("stream size must be positive, got %dx%d", config.width, config.height)};
@@ -153,11 +155,11 @@ void V4l2Camera::stop() {
 
 DequeueResult V4l2Camera::markDisconnected(const char* call, int err) {
   ++stats_.disconnects;
-  last_error_ = Status(Errc::kDisconnected,
-                       formatText("V4L2 device %s went away mid-stream (%s from %s) after %llu frames%s",
-                                  options_.device_path.c_str(), errnoName(err), call,
-                                  static_cast<unsigned long long>(stats_.frames),
-                                  options_.auto_reconnect ? "; reopening on a back-off" : ""));
+  last_error_ =
+      Status(Errc::kDisconnected, formatText("V4L2 device %s went away mid-stream (%s from %s) after %llu frames%s",
+                                             options_.device_path.c_str(), errnoName(err), call,
+                                             static_cast<unsigned long long>(stats_.frames),
+                                             options_.auto_reconnect ? "; reopening on a back-off" : ""));
   state_ = State::kDisconnected;
   backoff_.reset();
   backoff_.failed(nowNs());
@@ -169,7 +171,8 @@ bool V4l2Camera::tryReconnect(std::int64_t now_ns) {
   releaseBuffers();
   closeDevice();
   StreamConfig config = config_;
-  const ConfigResult r = have_config_ ? configureOpen(config) : ConfigResult{ConfigStatus::kInvalid, "never configured"};
+  const ConfigResult r =
+      have_config_ ? configureOpen(config) : ConfigResult{ConfigStatus::kInvalid, "never configured"};
   Status started = r.status == ConfigStatus::kInvalid ? Status(Errc::kDisconnected, r.message) : Status::ok();
   if (started) {
     sequence_.rebase();  // the driver restarts its counter with the new stream
@@ -181,8 +184,8 @@ bool V4l2Camera::tryReconnect(std::int64_t now_ns) {
     state_ = State::kDisconnected;
     backoff_.failed(now_ns);
     last_error_ = Status(Errc::kDisconnected,
-                         formatText("V4L2 device %s is disconnected; reopen attempt %d failed: %s", options_.device_path.c_str(),
-                                    backoff_.attempts(), started.message().c_str()));
+                         formatText("V4L2 device %s is disconnected; reopen attempt %d failed: %s",
+                                    options_.device_path.c_str(), backoff_.attempts(), started.message().c_str()));
     return false;
   }
   ++stats_.reconnects;
@@ -255,8 +258,9 @@ DequeueResult V4l2Camera::dequeue(std::int64_t timeout_ns, FrameView* frame) {
     }
     const int index = static_cast<int>(b.index);
     if (index < 0 || index >= buffer_count_ || buffers_[static_cast<std::size_t>(index)].with_user) {
-      last_error_ = Status(Errc::kIo, formatText("VIDIOC_DQBUF on %s returned buffer %d, which was not queued (%d buffers)",
-                                                 options_.device_path.c_str(), index, buffer_count_));
+      last_error_ =
+          Status(Errc::kIo, formatText("VIDIOC_DQBUF on %s returned buffer %d, which was not queued (%d buffers)",
+                                       options_.device_path.c_str(), index, buffer_count_));
       return DequeueResult::kError;
     }
     const std::size_t needed = static_cast<std::size_t>(bytes_per_line_) * static_cast<std::size_t>(config_.height);

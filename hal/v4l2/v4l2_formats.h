@@ -19,9 +19,9 @@ struct V4l2FormatTraits {
 
 // In order of preference for a requested PixelFormat.
 inline constexpr V4l2FormatTraits kV4l2Formats[] = {
-    {V4L2_PIX_FMT_GREY, PixelFormat::kGray8, 8, 1},   {V4L2_PIX_FMT_Y16, PixelFormat::kGray16, 16, 2},
-    {V4L2_PIX_FMT_Y12, PixelFormat::kGray16, 12, 2},  {V4L2_PIX_FMT_Y10, PixelFormat::kGray16, 10, 2},
-    {V4L2_PIX_FMT_YUYV, PixelFormat::kYuyv, 8, 2},    {V4L2_PIX_FMT_UYVY, PixelFormat::kUyvy, 8, 2},
+    {V4L2_PIX_FMT_GREY, PixelFormat::kGray8, 8, 1},  {V4L2_PIX_FMT_Y16, PixelFormat::kGray16, 16, 2},
+    {V4L2_PIX_FMT_Y12, PixelFormat::kGray16, 12, 2}, {V4L2_PIX_FMT_Y10, PixelFormat::kGray16, 10, 2},
+    {V4L2_PIX_FMT_YUYV, PixelFormat::kYuyv, 8, 2},   {V4L2_PIX_FMT_UYVY, PixelFormat::kUyvy, 8, 2},
 };
 
 // nullptr for a fourcc flyvo cannot convert.

@@ -37,7 +37,8 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   auto listed = listFormats();
   if (!listed) return listed.status();
   std::string offered;
-  for (const auto& f : *listed) offered += (offered.empty() ? "" : ", ") + f.fourcc_text;
+  for (const auto& f : *listed)
+    offered += (offered.empty() ? "" : ", ") + f.fourcc_text;
 
   auto offeredHas = [&](std::uint32_t fourcc) {
     return std::any_of(listed->begin(), listed->end(), [&](const V4l2FormatInfo& f) { return f.fourcc == fourcc; });
@@ -52,12 +53,14 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   if (chosen == nullptr) {
     chosen = first([&](const V4l2FormatTraits& t) { return offeredHas(t.fourcc); });
     if (chosen == nullptr) {
-      return Status(Errc::kUnsupported,
-                    formatText("%s offers no pixel format flyvo handles (offered: %s; handled: GREY, Y10, Y12, Y16, YUYV, UYVY)",
-                               options_.device_path.c_str(), offered.empty() ? "none" : offered.c_str()));
+      return Status(
+          Errc::kUnsupported,
+          formatText("%s offers no pixel format flyvo handles (offered: %s; handled: GREY, Y10, Y12, Y16, YUYV, UYVY)",
+                     options_.device_path.c_str(), offered.empty() ? "none" : offered.c_str()));
     }
-    appendNote(adjusted, formatText("format %s not offered by %s (offered: %s); using %s", pixelFormatName(config.format),
-                                    options_.device_path.c_str(), offered.c_str(), fourccText(chosen->fourcc).c_str()));
+    appendNote(adjusted,
+               formatText("format %s not offered by %s (offered: %s); using %s", pixelFormatName(config.format),
+                          options_.device_path.c_str(), offered.c_str(), fourccText(chosen->fourcc).c_str()));
   }
 
   v4l2_format fmt{};
@@ -91,8 +94,9 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   const int min_line = w * granted->bytes_per_pixel;
   const int bpl = fmt.fmt.pix.bytesperline == 0 ? min_line : static_cast<int>(fmt.fmt.pix.bytesperline);
   if (bpl < min_line || bpl % granted->bytes_per_pixel != 0) {
-    return Status(Errc::kInvalid, formatText("%s reported bytesperline %d for %s width %d (needs >= %d)",
-                                             options_.device_path.c_str(), bpl, fourccText(granted->fourcc).c_str(), w, min_line));
+    return Status(Errc::kInvalid,
+                  formatText("%s reported bytesperline %d for %s width %d (needs >= %d)", options_.device_path.c_str(),
+                             bpl, fourccText(granted->fourcc).c_str(), w, min_line));
   }
   const std::size_t needed = static_cast<std::size_t>(bpl) * static_cast<std::size_t>(h);
   if (fmt.fmt.pix.sizeimage != 0 && fmt.fmt.pix.sizeimage < needed) {
@@ -171,7 +175,8 @@ void V4l2Camera::applyControls(StreamConfig& config, std::string* adjusted) {
   const bool have_exposure = query(V4L2_CID_EXPOSURE_ABSOLUTE, &q);
   if (config.exposure_us > 0.0) {
     if (!have_exposure) {
-      appendNote(adjusted, formatText("%s has no V4L2_CID_EXPOSURE_ABSOLUTE; exposure left as is", options_.device_path.c_str()));
+      appendNote(adjusted,
+                 formatText("%s has no V4L2_CID_EXPOSURE_ABSOLUTE; exposure left as is", options_.device_path.c_str()));
       config.exposure_us = 0.0;
     } else {
       v4l2_queryctrl qa{};

@@ -66,8 +66,7 @@ Status openYaml(const std::string& path, cv::FileStorage* fs) {
   const bool has_directive = yaml.compare(0, 5, "%YAML") == 0;
   if (!has_directive) yaml.insert(0, "%YAML:1.0\n");
   try {
-    if (!fs->open(yaml,
-                  cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML)) {
+    if (!fs->open(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML)) {
       return {Errc::kCorrupt, path + ": not valid YAML"};
     }
   } catch (const cv::Exception& e) {
@@ -77,15 +76,11 @@ Status openYaml(const std::string& path, cv::FileStorage* fs) {
   return Status::ok();
 }
 
-std::string where(const std::string& path, std::string_view key) {
-  return path + ": key '" + std::string(key) + "'";
-}
+std::string where(const std::string& path, std::string_view key) { return path + ": key '" + std::string(key) + "'"; }
 
-Status readNumber(const cv::FileNode& node, const std::string& path, std::string_view key,
-                  double* out) {
+Status readNumber(const cv::FileNode& node, const std::string& path, std::string_view key, double* out) {
   if (node.isNone()) return {Errc::kNotFound, where(path, key) + " is missing"};
-  if (!node.isInt() && !node.isReal())
-    return {Errc::kCorrupt, where(path, key) + " is not a number"};
+  if (!node.isInt() && !node.isReal()) return {Errc::kCorrupt, where(path, key) + " is not a number"};
   *out = node.real();
   if (!std::isfinite(*out)) return {Errc::kInvalid, where(path, key) + " is not finite"};
   return Status::ok();
@@ -98,8 +93,7 @@ Status readInt(const cv::FileNode& node, const std::string& path, std::string_vi
   return Status::ok();
 }
 
-Status readString(const cv::FileNode& node, const std::string& path, std::string_view key,
-                  std::string* out) {
+Status readString(const cv::FileNode& node, const std::string& path, std::string_view key, std::string* out) {
   if (node.isNone()) return {Errc::kNotFound, where(path, key) + " is missing"};
   if (!node.isString()) return {Errc::kCorrupt, where(path, key) + " is not a string"};
   *out = node.string();
@@ -107,8 +101,8 @@ Status readString(const cv::FileNode& node, const std::string& path, std::string
 }
 
 // A flat sequence of numbers. expected < 0 accepts any length.
-Status readNumbers(const cv::FileNode& node, const std::string& path, std::string_view key,
-                   int expected, std::vector<double>* out) {
+Status readNumbers(const cv::FileNode& node, const std::string& path, std::string_view key, int expected,
+                   std::vector<double>* out) {
   if (node.isNone()) return {Errc::kNotFound, where(path, key) + " is missing"};
   if (!node.isSeq()) return {Errc::kCorrupt, where(path, key) + " is not a list"};
   out->clear();
@@ -116,26 +110,23 @@ Status readNumbers(const cv::FileNode& node, const std::string& path, std::strin
   for (auto it = node.begin(); it != node.end(); ++it, ++i) {
     const cv::FileNode item = *it;
     if (!item.isInt() && !item.isReal()) {
-      return {Errc::kCorrupt,
-              where(path, key) + ": element " + std::to_string(i) + " is not a number"};
+      return {Errc::kCorrupt, where(path, key) + ": element " + std::to_string(i) + " is not a number"};
     }
     const double v = item.real();
     if (!std::isfinite(v)) {
-      return {Errc::kInvalid,
-              where(path, key) + ": element " + std::to_string(i) + " is not finite"};
+      return {Errc::kInvalid, where(path, key) + ": element " + std::to_string(i) + " is not finite"};
     }
     out->push_back(v);
   }
   if (expected >= 0 && static_cast<int>(out->size()) != expected) {
-    return {Errc::kInvalid, where(path, key) + " has " + std::to_string(out->size()) +
-                                " numbers, expected " + std::to_string(expected)};
+    return {Errc::kInvalid, where(path, key) + " has " + std::to_string(out->size()) + " numbers, expected " +
+                                std::to_string(expected)};
   }
   return Status::ok();
 }
 
 // {rows: 4, cols: 4, data: [16 row-major]}: a rigid transform with the last row 0 0 0 1.
-Status readTransform(const cv::FileNode& node, const std::string& path, std::string_view key,
-                     SE3* out) {
+Status readTransform(const cv::FileNode& node, const std::string& path, std::string_view key, SE3* out) {
   if (node.isNone()) return {Errc::kNotFound, where(path, key) + " is missing"};
   if (!node.isMap()) return {Errc::kCorrupt, where(path, key) + " is not a {rows, cols, data} map"};
   const std::string k(key);
@@ -143,14 +134,15 @@ Status readTransform(const cv::FileNode& node, const std::string& path, std::str
   if (Status s = readInt(node["rows"], path, k + ".rows", &rows); !s) return s;
   if (Status s = readInt(node["cols"], path, k + ".cols", &cols); !s) return s;
   if (rows != 4 || cols != 4) {
-    return {Errc::kInvalid, where(path, key) + " is " + std::to_string(rows) + "x" +
-                                std::to_string(cols) + ", expected 4x4"};
+    return {Errc::kInvalid,
+            where(path, key) + " is " + std::to_string(rows) + "x" + std::to_string(cols) + ", expected 4x4"};
   }
   std::vector<double> data;
   if (Status s = readNumbers(node["data"], path, k + ".data", 16, &data); !s) return s;
   Eigen::Matrix4d T;
   for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) T(r, c) = data[static_cast<std::size_t>(4 * r + c)];
+    for (int c = 0; c < 4; ++c)
+      T(r, c) = data[static_cast<std::size_t>(4 * r + c)];
   }
   const Eigen::Vector4d last(0.0, 0.0, 0.0, 1.0);
   if ((T.row(3).transpose() - last).cwiseAbs().maxCoeff() > 1e-9) {
@@ -160,8 +152,7 @@ Status readTransform(const cv::FileNode& node, const std::string& path, std::str
   const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   // Kalibr writes about 12 digits; 1e-6 catches a transposed or hand-typo'd rotation.
   if (ortho > 1e-6) {
-    return {Errc::kInvalid, where(path, key) + ": rotation is not orthonormal (max |R^T R - I| = " +
-                                num(ortho) + ")"};
+    return {Errc::kInvalid, where(path, key) + ": rotation is not orthonormal (max |R^T R - I| = " + num(ortho) + ")"};
   }
   const double det = R(0, 0) * (R(1, 1) * R(2, 2) - R(1, 2) * R(2, 1)) -
                      R(0, 1) * (R(1, 0) * R(2, 2) - R(1, 2) * R(2, 0)) +
@@ -177,8 +168,8 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
   std::string camera_model;
   if (Status s = readString(fs["camera_model"], path, "camera_model", &camera_model); !s) return s;
   if (camera_model != "pinhole") {
-    return {Errc::kUnsupported, where(path, "camera_model") + ": '" + camera_model +
-                                    "' is not supported (only pinhole)"};
+    return {Errc::kUnsupported,
+            where(path, "camera_model") + ": '" + camera_model + "' is not supported (only pinhole)"};
   }
   std::vector<double> k;
   if (Status s = readNumbers(fs["intrinsics"], path, "intrinsics", 4, &k); !s) return s;
@@ -192,9 +183,7 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
     return s;
   }
   Result<DistortionModel> model = parseDistortionModel(model_name);
-  if (!model)
-    return {model.status().code(),
-            where(path, "distortion_model") + ": " + model.status().message()};
+  if (!model) return {model.status().code(), where(path, "distortion_model") + ": " + model.status().message()};
   cam->distortion = *model;
   cam->d = {};
 
@@ -205,8 +194,8 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
     if (Status s = readNumbers(dnode, path, "distortion_coefficients", -1, &d); !s) return s;
     for (double v : d) {
       if (v != 0.0) {
-        return {Errc::kInvalid, where(path, "distortion_coefficients") +
-                                    " has non-zero values but distortion_model is none"};
+        return {Errc::kInvalid,
+                where(path, "distortion_coefficients") + " has non-zero values but distortion_model is none"};
       }
     }
     return Status::ok();
@@ -220,17 +209,15 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
     cam->d[0] = d[0];
     return Status::ok();
   }
-  const char* expected =
-      cam->distortion == DistortionModel::kRadTan ? "k1 k2 p1 p2" : "k1 k2 k3 k4";
+  const char* expected = cam->distortion == DistortionModel::kRadTan ? "k1 k2 p1 p2" : "k1 k2 k3 k4";
   // OpenCV calibrations often carry a fifth radtan term k3 fixed at zero: harmless.
   const bool zero_k3 = cam->distortion == DistortionModel::kRadTan && d.size() == 5 && d[4] == 0.0;
   if (d.size() != 4 && !zero_k3) {
-    return {Errc::kInvalid, where(path, "distortion_coefficients") + " has " +
-                                std::to_string(d.size()) + " numbers, " +
-                                distortionModelName(cam->distortion) + " expects 4 (" + expected +
-                                ")"};
+    return {Errc::kInvalid, where(path, "distortion_coefficients") + " has " + std::to_string(d.size()) + " numbers, " +
+                                distortionModelName(cam->distortion) + " expects 4 (" + expected + ")"};
   }
-  for (std::size_t i = 0; i < 4; ++i) cam->d[i] = d[i];
+  for (std::size_t i = 0; i < 4; ++i)
+    cam->d[i] = d[i];
   return Status::ok();
 }
 
@@ -259,8 +246,7 @@ Status parseNumbers(const std::string& text, const std::string& context, std::ve
 }
 
 // All numbers of a small text file, remembering the line each came from.
-Status readNumberFile(const std::string& path, std::vector<double>* values,
-                      std::vector<int>* lines) {
+Status readNumberFile(const std::string& path, std::vector<double>* values, std::vector<int>* lines) {
   if (Status s = checkReadableFile(path); !s) return s;
   std::ifstream in(path);
   if (!in) return {Errc::kIo, path + ": cannot open for reading"};
@@ -284,9 +270,8 @@ Result<DistortionModel> parseDistortionModel(std::string_view name) {
   }
   if (name == "equidistant" || name == "equi") return DistortionModel::kEquidistant;
   if (name == "fov") return DistortionModel::kFov;
-  return Status(Errc::kUnsupported,
-                "distortion model '" + std::string(name) +
-                    "' is unknown (expected none, radtan/radial-tangential, equidistant or fov)");
+  return Status(Errc::kUnsupported, "distortion model '" + std::string(name) +
+                                        "' is unknown (expected none, radtan/radial-tangential, equidistant or fov)");
 }
 
 Result<CameraCalibration> loadEurocSensorYaml(const std::string& path) {
@@ -306,19 +291,16 @@ Result<CameraCalibration> loadEurocSensorYaml(const std::string& path) {
     calib.has_T_imu_cam = true;
     if (Status s = readNumber(fs["rate_hz"], path, "rate_hz", &calib.rate_hz); !s) return s;
     if (!(calib.rate_hz > 0.0)) {
-      return Status(Errc::kInvalid,
-                    where(path, "rate_hz") + " = " + num(calib.rate_hz) + " must be positive");
+      return Status(Errc::kInvalid, where(path, "rate_hz") + " = " + num(calib.rate_hz) + " must be positive");
     }
   } catch (const cv::Exception& e) {
     return Status(Errc::kCorrupt, path + ": " + cvError(e));
   }
-  if (Status s = validateNamed(calib.camera, path + ": keys 'resolution'/'intrinsics'"); !s)
-    return s;
+  if (Status s = validateNamed(calib.camera, path + ": keys 'resolution'/'intrinsics'"); !s) return s;
   return calib;
 }
 
-Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view name, int width,
-                                   int height) {
+Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view name, int width, int height) {
   if (Status s = checkReadableFile(path); !s) return s;
   std::ifstream in(path);
   if (!in) return Status(Errc::kIo, path + ": cannot open for reading");
@@ -335,8 +317,8 @@ Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view nam
     std::vector<double> P;
     if (Status s = parseNumbers(line.substr(prefix.size()), context, &P); !s) return s;
     if (P.size() != 12) {
-      return Status(Errc::kInvalid, context + " has " + std::to_string(P.size()) +
-                                        " numbers, expected 12 (3x4 row-major)");
+      return Status(Errc::kInvalid,
+                    context + " has " + std::to_string(P.size()) + " numbers, expected 12 (3x4 row-major)");
     }
     // A rectified projection matrix is K [I | t]: no skew, last row (0 0 1 tz).
     if (P[1] != 0.0 || P[4] != 0.0 || P[8] != 0.0 || P[9] != 0.0 || P[10] != 1.0) {
@@ -356,31 +338,28 @@ Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view nam
     return cam;
   }
   if (in.bad()) return Status(Errc::kIo, path + ": read error");
-  return Status(Errc::kNotFound, path + ": no line '" + prefix + "' (found: " +
-                                     (found.empty() ? std::string("none") : found) + ")");
+  return Status(Errc::kNotFound,
+                path + ": no line '" + prefix + "' (found: " + (found.empty() ? std::string("none") : found) + ")");
 }
 
-Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d_path, int width,
-                                 int height) {
+Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d_path, int width, int height) {
   std::vector<double> K, D;
   std::vector<int> k_lines, d_lines;
   if (Status s = readNumberFile(k_path, &K, &k_lines); !s) return s;
   if (K.size() != 9) {
-    return Status(Errc::kInvalid, k_path + ": has " + std::to_string(K.size()) +
-                                      " numbers, expected 9 (3x3 camera matrix K)");
+    return Status(Errc::kInvalid,
+                  k_path + ": has " + std::to_string(K.size()) + " numbers, expected 9 (3x3 camera matrix K)");
   }
   // K = [fx s cx; 0 fy cy; 0 0 1]; the course model has no skew.
   const int bad[] = {1, 3, 6, 7};
   for (int i : bad) {
     if (K[static_cast<std::size_t>(i)] != 0.0) {
-      return Status(Errc::kInvalid,
-                    k_path + ":" + std::to_string(k_lines[static_cast<std::size_t>(i)]) + ": K[" +
-                        std::to_string(i / 3) + "][" + std::to_string(i % 3) + "] must be 0");
+      return Status(Errc::kInvalid, k_path + ":" + std::to_string(k_lines[static_cast<std::size_t>(i)]) + ": K[" +
+                                        std::to_string(i / 3) + "][" + std::to_string(i % 3) + "] must be 0");
     }
   }
   if (K[8] != 1.0) {
-    return Status(Errc::kInvalid,
-                  k_path + ":" + std::to_string(k_lines[8]) + ": K[2][2] must be 1");
+    return Status(Errc::kInvalid, k_path + ":" + std::to_string(k_lines[8]) + ": K[2][2] must be 1");
   }
   if (Status s = readNumberFile(d_path, &D, &d_lines); !s) return s;
   if (D.size() != 2) {
@@ -408,8 +387,10 @@ Result<CameraModel> loadTumMonoCamera(const std::string& path) {
   std::ifstream in(path);
   if (!in) return Status(Errc::kIo, path + ": cannot open for reading");
   std::string model_line, size_line;
-  if (!std::getline(in, model_line)) return Status(Errc::kInvalid, path + ": empty file (expected the camera model on line 1)");
-  if (!std::getline(in, size_line)) return Status(Errc::kInvalid, path + ":2: missing the image size line ('<width> <height>')");
+  if (!std::getline(in, model_line))
+    return Status(Errc::kInvalid, path + ": empty file (expected the camera model on line 1)");
+  if (!std::getline(in, size_line))
+    return Status(Errc::kInvalid, path + ":2: missing the image size line ('<width> <height>')");
   const std::string at1 = path + ":1";
   std::istringstream first(model_line);
   std::string name;
@@ -476,12 +457,16 @@ Result<CameraModel> loadTumMonoCamera(const std::string& path) {
     cam.cy = cam.cy * cam.height - 0.5;
   }
   switch (cam.distortion) {
-    case DistortionModel::kFov: cam.d = {v[4], 0.0, 0.0, 0.0}; break;
+    case DistortionModel::kFov:
+      cam.d = {v[4], 0.0, 0.0, 0.0};
+      break;
     case DistortionModel::kNone:
       if (v[4] != 0.0) return Status(Errc::kInvalid, at1 + ": Pinhole's fifth number must be 0");
       break;
     case DistortionModel::kRadTan:
-    case DistortionModel::kEquidistant: cam.d = {v[4], v[5], v[6], v[7]}; break;
+    case DistortionModel::kEquidistant:
+      cam.d = {v[4], v[5], v[6], v[7]};
+      break;
   }
   if (Status s = validateNamed(cam, at1); !s) return s;
   return cam;
@@ -502,8 +487,7 @@ Result<CameraCalibration> loadCameraYaml(const std::string& path) {
     if (!fs["rate_hz"].isNone()) {
       if (Status s = readNumber(fs["rate_hz"], path, "rate_hz", &calib.rate_hz); !s) return s;
       if (calib.rate_hz < 0.0) {
-        return Status(Errc::kInvalid, where(path, "rate_hz") + " = " + num(calib.rate_hz) +
-                                          " must not be negative");
+        return Status(Errc::kInvalid, where(path, "rate_hz") + " = " + num(calib.rate_hz) + " must not be negative");
       }
     }
   } catch (const cv::Exception& e) {
@@ -523,8 +507,7 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
     if (!fs.open(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML)) {
       return {Errc::kIo, path + ": cannot open for writing"};
     }
-    fs.writeComment(
-        "flyvo camera calibration. T_B_C maps camera-frame points into the body frame.");
+    fs.writeComment("flyvo camera calibration. T_B_C maps camera-frame points into the body frame.");
     fs << "width" << cam.width << "height" << cam.height;
     fs << "camera_model"
        << "pinhole";
@@ -546,7 +529,8 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
          << "rows" << 4 << "cols" << 4 << "data"
          << "[:";
       for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) fs << T(r, c);
+        for (int c = 0; c < 4; ++c)
+          fs << T(r, c);
       }
       fs << "]"
          << "}";
@@ -558,15 +542,12 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
   return Status::ok();
 }
 
-Status checkImageSize(const CameraModel& camera, int width, int height,
-                      std::string_view where_img) {
+Status checkImageSize(const CameraModel& camera, int width, int height, std::string_view where_img) {
   if (width == camera.width && height == camera.height) return Status::ok();
-  std::string msg = std::string(where_img) + ": image is " + std::to_string(width) + "x" +
-                    std::to_string(height) + " but the calibration is for " +
-                    std::to_string(camera.width) + "x" + std::to_string(camera.height);
+  std::string msg = std::string(where_img) + ": image is " + std::to_string(width) + "x" + std::to_string(height) +
+                    " but the calibration is for " + std::to_string(camera.width) + "x" + std::to_string(camera.height);
   if (width > 0 && camera.width > 0 &&
-      static_cast<long long>(width) * camera.height ==
-          static_cast<long long>(height) * camera.width) {
+      static_cast<long long>(width) * camera.height == static_cast<long long>(height) * camera.width) {
     msg += " (same aspect ratio: scale the calibration with CameraModel::scaled)";
   }
   return {Errc::kInvalid, msg};

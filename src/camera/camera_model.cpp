@@ -19,8 +19,7 @@ constexpr int kMaxUndistortIterations = 50;
 // Distorted normalised coordinates and d(xd, yd)/d(x, y) for radial-tangential. Returns false
 // where the map folds over (radial factor or Jacobian determinant not positive): beyond that
 // radius several 3-D directions share a pixel, so neither projection nor inversion is unique.
-bool distortRadTan(const std::array<double, 4>& d, double x, double y, double* xd, double* yd,
-                   Eigen::Matrix2d* J) {
+bool distortRadTan(const std::array<double, 4>& d, double x, double y, double* xd, double* yd, Eigen::Matrix2d* J) {
   const double k1 = d[0], k2 = d[1], p1 = d[2], p2 = d[3];
   const double x2 = x * x, y2 = y * y, xy = x * y;
   const double r2 = x2 + y2;
@@ -39,19 +38,16 @@ bool distortRadTan(const std::array<double, 4>& d, double x, double y, double* x
 }
 
 // theta_d(theta) of the equidistant model and its derivative.
-void equidistantPoly(const std::array<double, 4>& d, double theta, double* theta_d,
-                     double* dtheta_d) {
+void equidistantPoly(const std::array<double, 4>& d, double theta, double* theta_d, double* dtheta_d) {
   const double t2 = theta * theta;
   const double poly = 1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])));
-  const double dpoly =
-      1.0 + t2 * (3.0 * d[0] + t2 * (5.0 * d[1] + t2 * (7.0 * d[2] + t2 * 9.0 * d[3])));
+  const double dpoly = 1.0 + t2 * (3.0 * d[0] + t2 * (5.0 * d[1] + t2 * (7.0 * d[2] + t2 * 9.0 * d[3])));
   *theta_d = theta * poly;
   *dtheta_d = dpoly;
 }
 
 // A radial model (xd, yd) = s(r) (x, y) and its Jacobian s I + (s'(r) / r) [x y]^T [x y].
-void applyRadialScale(double s, double ds_over_r, double x, double y, double* xd, double* yd,
-                      Eigen::Matrix2d* J) {
+void applyRadialScale(double s, double ds_over_r, double x, double y, double* xd, double* yd, Eigen::Matrix2d* J) {
   *xd = s * x;
   *yd = s * y;
   if (J != nullptr) {
@@ -119,18 +115,21 @@ std::string num(double v) {
 
 const char* distortionModelName(DistortionModel model) {
   switch (model) {
-    case DistortionModel::kNone: return "none";
-    case DistortionModel::kRadTan: return "radial-tangential";
-    case DistortionModel::kEquidistant: return "equidistant";
-    case DistortionModel::kFov: return "fov";
+    case DistortionModel::kNone:
+      return "none";
+    case DistortionModel::kRadTan:
+      return "radial-tangential";
+    case DistortionModel::kEquidistant:
+      return "equidistant";
+    case DistortionModel::kFov:
+      return "fov";
   }
   return "unknown";
 }
 
 Status CameraModel::validate() const {
   if (width <= 0 || height <= 0) {
-    return {Errc::kInvalid, "image size " + std::to_string(width) + "x" + std::to_string(height) +
-                                " must be positive"};
+    return {Errc::kInvalid, "image size " + std::to_string(width) + "x" + std::to_string(height) + " must be positive"};
   }
   if (!finite(fx) || fx <= 0.0) {
     return {Errc::kInvalid, "fx = " + num(fx) + " must be a positive focal length"};
@@ -141,29 +140,26 @@ Status CameraModel::validate() const {
   // A principal point outside the image is almost always a unit or ordering mistake
   // (e.g. cx and cy swapped, or intrinsics of another resolution).
   if (!finite(cx) || cx < 0.0 || cx > width) {
-    return {Errc::kInvalid,
-            "cx = " + num(cx) + " is outside the image width " + std::to_string(width)};
+    return {Errc::kInvalid, "cx = " + num(cx) + " is outside the image width " + std::to_string(width)};
   }
   if (!finite(cy) || cy < 0.0 || cy > height) {
-    return {Errc::kInvalid,
-            "cy = " + num(cy) + " is outside the image height " + std::to_string(height)};
+    return {Errc::kInvalid, "cy = " + num(cy) + " is outside the image height " + std::to_string(height)};
   }
   switch (distortion) {
     case DistortionModel::kNone:
     case DistortionModel::kRadTan:
-    case DistortionModel::kEquidistant: break;
+    case DistortionModel::kEquidistant:
+      break;
     case DistortionModel::kFov:
       if (!finite(d[0]) || !(d[0] > 0.0) || !(d[0] < 2.0 * kHalfPi)) {
-        return {Errc::kInvalid, "fov distortion omega = " + num(d[0]) +
-                                    " must be in (0, pi) radians"};
+        return {Errc::kInvalid, "fov distortion omega = " + num(d[0]) + " must be in (0, pi) radians"};
       }
       if (d[1] != 0.0 || d[2] != 0.0 || d[3] != 0.0) {
         return {Errc::kInvalid, "fov distortion takes one coefficient (omega); coefficients 1..3 must be 0"};
       }
       break;
     default:
-      return {Errc::kUnsupported,
-              "distortion model " + std::to_string(static_cast<int>(distortion)) + " is unknown"};
+      return {Errc::kUnsupported, "distortion model " + std::to_string(static_cast<int>(distortion)) + " is unknown"};
   }
   for (std::size_t i = 0; i < d.size(); ++i) {
     if (!finite(d[i])) {
@@ -173,8 +169,7 @@ Status CameraModel::validate() const {
   return Status::ok();
 }
 
-bool CameraModel::project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv,
-                          Eigen::Matrix<double, 2, 3>* J_uv_p) const {
+bool CameraModel::project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv, Eigen::Matrix<double, 2, 3>* J_uv_p) const {
   const double z = p_c.z();
   if (!(z > 0.0)) return false;
   const double inv_z = 1.0 / z;
@@ -185,14 +180,17 @@ bool CameraModel::project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv,
   Eigen::Matrix2d J_d = Eigen::Matrix2d::Identity();
   Eigen::Matrix2d* J_d_ptr = J_uv_p != nullptr ? &J_d : nullptr;
   switch (distortion) {
-    case DistortionModel::kNone: break;
+    case DistortionModel::kNone:
+      break;
     case DistortionModel::kRadTan:
       if (!distortRadTan(d, x, y, &xd, &yd, J_d_ptr)) return false;
       break;
     case DistortionModel::kEquidistant:
       if (!distortEquidistant(d, x, y, &xd, &yd, J_d_ptr)) return false;
       break;
-    case DistortionModel::kFov: distortFov(d[0], x, y, &xd, &yd, J_d_ptr); break;
+    case DistortionModel::kFov:
+      distortFov(d[0], x, y, &xd, &yd, J_d_ptr);
+      break;
   }
   if (uv != nullptr) *uv = Eigen::Vector2d(fx * xd + cx, fy * yd + cy);
   if (J_uv_p != nullptr) {

@@ -30,9 +30,8 @@ std::uint64_t PerfCounter::bucketWidth(std::size_t bucket) noexcept {
   return std::uint64_t{1} << (bucket / kSubBuckets - 1);
 }
 
-std::int64_t PerfCounter::percentileFrom(const std::array<std::uint64_t, kBucketCount>& snap,
-                                         std::uint64_t total, double p, std::uint64_t lo,
-                                         std::uint64_t hi) const noexcept {
+std::int64_t PerfCounter::percentileFrom(const std::array<std::uint64_t, kBucketCount>& snap, std::uint64_t total,
+                                         double p, std::uint64_t lo, std::uint64_t hi) const noexcept {
   if (total == 0) return 0;
   p = std::clamp(p, 0.0, 100.0);
   auto rank = static_cast<std::uint64_t>(std::ceil(p / 100.0 * static_cast<double>(total)));
@@ -62,8 +61,7 @@ PerfStats PerfCounter::stats() const noexcept {
   if (s.count == 0 || total == 0) return s;
   const std::uint64_t lo = min_ns_.load(std::memory_order_relaxed);
   const std::uint64_t hi = max_ns_.load(std::memory_order_relaxed);
-  s.mean_ns = static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) /
-              static_cast<double>(s.count);
+  s.mean_ns = static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) / static_cast<double>(s.count);
   s.min_ns = static_cast<std::int64_t>(lo);
   s.max_ns = static_cast<std::int64_t>(hi);
   s.p50_ns = percentileFrom(snap, total, 50.0, lo, hi);
@@ -87,7 +85,8 @@ void PerfCounter::reset() noexcept {
   sum_ns_.store(0, std::memory_order_relaxed);
   max_ns_.store(0, std::memory_order_relaxed);
   min_ns_.store(UINT64_MAX, std::memory_order_relaxed);
-  for (auto& b : buckets_) b.store(0, std::memory_order_relaxed);
+  for (auto& b : buckets_)
+    b.store(0, std::memory_order_relaxed);
 }
 
 PerfRegistry::PerfRegistry(std::size_t max_counters)
@@ -124,18 +123,18 @@ PerfCounter* PerfRegistry::find(std::string_view name) noexcept {
 
 std::string PerfRegistry::summaryTable() const {
   std::size_t width = 7;
-  for (std::size_t i = 0; i < size_; ++i) width = std::max(width, counters_[i].name_.size());
+  for (std::size_t i = 0; i < size_; ++i)
+    width = std::max(width, counters_[i].name_.size());
   const int w = static_cast<int>(width);
   std::string out;
   char line[256];
-  std::snprintf(line, sizeof line, "%-*s %10s %10s %10s %10s %10s\n", w, "counter", "count",
-                "mean_us", "p50_us", "p99_us", "max_us");
+  std::snprintf(line, sizeof line, "%-*s %10s %10s %10s %10s %10s\n", w, "counter", "count", "mean_us", "p50_us",
+                "p99_us", "max_us");
   out += line;
   for (std::size_t i = 0; i < size_; ++i) {
     const PerfStats s = counters_[i].stats();
-    std::snprintf(line, sizeof line, "%-*s %10llu %10.1f %10.1f %10.1f %10.1f\n", w,
-                  counters_[i].name_.c_str(), static_cast<unsigned long long>(s.count),
-                  s.mean_ns * 1e-3, static_cast<double>(s.p50_ns) * 1e-3,
+    std::snprintf(line, sizeof line, "%-*s %10llu %10.1f %10.1f %10.1f %10.1f\n", w, counters_[i].name_.c_str(),
+                  static_cast<unsigned long long>(s.count), s.mean_ns * 1e-3, static_cast<double>(s.p50_ns) * 1e-3,
                   static_cast<double>(s.p99_ns) * 1e-3, static_cast<double>(s.max_ns) * 1e-3);
     out += line;
   }
@@ -152,9 +151,8 @@ std::string PerfRegistry::csv() const {
   char line[96];
   for (std::size_t i = 0; i < size_; ++i) {
     const PerfStats s = counters_[i].stats();
-    std::snprintf(line, sizeof line, ",%llu,%.1f,%lld,%lld,%lld,%lld\n",
-                  static_cast<unsigned long long>(s.count), s.mean_ns,
-                  static_cast<long long>(s.min_ns), static_cast<long long>(s.p50_ns),
+    std::snprintf(line, sizeof line, ",%llu,%.1f,%lld,%lld,%lld,%lld\n", static_cast<unsigned long long>(s.count),
+                  s.mean_ns, static_cast<long long>(s.min_ns), static_cast<long long>(s.p50_ns),
                   static_cast<long long>(s.p99_ns), static_cast<long long>(s.max_ns));
     out += counters_[i].name_;
     out += line;

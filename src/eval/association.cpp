@@ -27,9 +27,9 @@ std::string range(const Trajectory& traj) {
 Status checkIncreasing(const Trajectory& traj, const char* what) {
   for (std::size_t i = 1; i < traj.size(); ++i) {
     if (traj[i].t_ns <= traj[i - 1].t_ns) {
-      return {Errc::kInvalid, std::string(what) + ": timestamps not strictly increasing at pose " +
-                                  std::to_string(i) + " (" + std::to_string(traj[i - 1].t_ns) +
-                                  " ns then " + std::to_string(traj[i].t_ns) + " ns)"};
+      return {Errc::kInvalid, std::string(what) + ": timestamps not strictly increasing at pose " + std::to_string(i) +
+                                  " (" + std::to_string(traj[i - 1].t_ns) + " ns then " + std::to_string(traj[i].t_ns) +
+                                  " ns)"};
     }
   }
   return Status::ok();
@@ -42,18 +42,15 @@ Result<Association> associate(const Trajectory& estimate, const Trajectory& grou
   if (estimate.empty()) return Status(Errc::kInvalid, "estimate: trajectory is empty");
   if (groundtruth.empty()) return Status(Errc::kInvalid, "ground truth: trajectory is empty");
   if (options.max_dt_ns < 0) {
-    return Status(Errc::kInvalid, "association: max_dt_ns must be >= 0, got " +
-                                      std::to_string(options.max_dt_ns));
+    return Status(Errc::kInvalid, "association: max_dt_ns must be >= 0, got " + std::to_string(options.max_dt_ns));
   }
   if (Status s = checkIncreasing(estimate, "estimate"); !s) return s;
   if (Status s = checkIncreasing(groundtruth, "ground truth"); !s) return s;
 
   const std::int64_t tol = options.max_dt_ns;
-  if (estimate.back().t_ns + tol < groundtruth.front().t_ns ||
-      groundtruth.back().t_ns + tol < estimate.front().t_ns) {
-    return Status(Errc::kInvalid, "no time overlap: estimate covers " + range(estimate) +
-                                      ", ground truth covers " + range(groundtruth) +
-                                      " (same clock and units?)");
+  if (estimate.back().t_ns + tol < groundtruth.front().t_ns || groundtruth.back().t_ns + tol < estimate.front().t_ns) {
+    return Status(Errc::kInvalid, "no time overlap: estimate covers " + range(estimate) + ", ground truth covers " +
+                                      range(groundtruth) + " (same clock and units?)");
   }
 
   Association out;
@@ -61,10 +58,10 @@ Result<Association> associate(const Trajectory& estimate, const Trajectory& grou
   std::size_t g = 0;  // both are sorted, so the nearest gt index never moves backwards
   for (std::size_t e = 0; e < estimate.size(); ++e) {
     const std::int64_t t = estimate[e].t_ns;
-    while (g + 1 < groundtruth.size() && groundtruth[g + 1].t_ns <= t) ++g;
+    while (g + 1 < groundtruth.size() && groundtruth[g + 1].t_ns <= t)
+      ++g;
     std::size_t best = g;
-    if (g + 1 < groundtruth.size() &&
-        std::llabs(groundtruth[g + 1].t_ns - t) < std::llabs(groundtruth[g].t_ns - t)) {
+    if (g + 1 < groundtruth.size() && std::llabs(groundtruth[g + 1].t_ns - t) < std::llabs(groundtruth[g].t_ns - t)) {
       best = g + 1;
     }
     const std::int64_t dt = t - groundtruth[best].t_ns;
@@ -80,9 +77,8 @@ Result<Association> associate(const Trajectory& estimate, const Trajectory& grou
 
   if (out.pairs.empty()) {
     return Status(Errc::kInvalid, "no estimate pose within " + std::to_string(tol) +
-                                      " ns of a ground-truth pose: estimate covers " +
-                                      range(estimate) + ", ground truth covers " +
-                                      range(groundtruth));
+                                      " ns of a ground-truth pose: estimate covers " + range(estimate) +
+                                      ", ground truth covers " + range(groundtruth));
   }
   for (const MatchedPair& p : out.pairs) {
     out.max_abs_dt_ns = std::max<std::int64_t>(out.max_abs_dt_ns, std::llabs(p.dt_ns));

@@ -56,7 +56,8 @@ ErrorStats computeStats(std::vector<double> values) {
   s.mean = sum / n;
   s.rmse = std::sqrt(sum_sq / n);
   double var = 0.0;
-  for (double v : values) var += (v - s.mean) * (v - s.mean);
+  for (double v : values)
+    var += (v - s.mean) * (v - s.mean);
   s.std = std::sqrt(var / n);
   const std::size_t mid = values.size() / 2;
   s.median = values.size() % 2 == 1 ? values[mid] : 0.5 * (values[mid - 1] + values[mid]);
@@ -65,11 +66,9 @@ ErrorStats computeStats(std::vector<double> values) {
   return s;
 }
 
-Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtruth,
-                         const EvalOptions& options) {
+Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtruth, const EvalOptions& options) {
   if (options.min_matches < 2) {
-    return Status(Errc::kInvalid,
-                  "min_matches must be >= 2, got " + std::to_string(options.min_matches));
+    return Status(Errc::kInvalid, "min_matches must be >= 2, got " + std::to_string(options.min_matches));
   }
   if (options.rpe_step < 1) {
     return Status(Errc::kInvalid, "rpe_step must be >= 1, got " + std::to_string(options.rpe_step));
@@ -80,8 +79,7 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
     }
   }
   if (!(options.scale_segment_m >= 0.0) || !std::isfinite(options.scale_segment_m)) {
-    return Status(Errc::kInvalid, "scale_segment_m must be >= 0, got " +
-                                      std::to_string(options.scale_segment_m));
+    return Status(Errc::kInvalid, "scale_segment_m must be >= 0, got " + std::to_string(options.scale_segment_m));
   }
 
   Result<Association> assoc = associate(estimate, groundtruth, options.association);
@@ -89,11 +87,11 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   const std::vector<MatchedPair>& pairs = assoc->pairs;
   const int n = static_cast<int>(pairs.size());
   if (n < options.min_matches) {
-    return Status(Errc::kInvalid,
-                  "too few matches: " + std::to_string(n) + " of " +
-                      std::to_string(estimate.size()) + " estimate poses have a ground-truth pose "
-                      "within " + std::to_string(options.association.max_dt_ns) +
-                      " ns (need " + std::to_string(options.min_matches) + ")");
+    return Status(Errc::kInvalid, "too few matches: " + std::to_string(n) + " of " + std::to_string(estimate.size()) +
+                                      " estimate poses have a ground-truth pose "
+                                      "within " +
+                                      std::to_string(options.association.max_dt_ns) + " ns (need " +
+                                      std::to_string(options.min_matches) + ")");
   }
 
   Metrics m;
@@ -118,7 +116,8 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   const Sim3Transform& S = m.alignment.T_gt_est;
 
   std::vector<SE3> aligned(static_cast<std::size_t>(n));
-  for (std::size_t k = 0; k < aligned.size(); ++k) aligned[k] = S.apply(est[k]);
+  for (std::size_t k = 0; k < aligned.size(); ++k)
+    aligned[k] = S.apply(est[k]);
 
   // Absolute errors and the distance travelled along the ground truth.
   std::vector<double> dist(aligned.size(), 0.0);
@@ -144,7 +143,8 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   // Relative error over path lengths.
   std::vector<double> lengths = options.rpe_lengths_m;
   if (lengths.empty() && m.path_length_m > 0.0) {
-    for (double f : {0.1, 0.2, 0.3, 0.4, 0.5}) lengths.push_back(roundTwoDigits(f * m.path_length_m));
+    for (double f : {0.1, 0.2, 0.3, 0.4, 0.5})
+      lengths.push_back(roundTwoDigits(f * m.path_length_m));
     lengths.erase(std::unique(lengths.begin(), lengths.end()), lengths.end());
   }
   std::vector<double> all_trans;
@@ -155,7 +155,8 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
     std::size_t j = 0;
     for (std::size_t i = 0; i < aligned.size(); i += static_cast<std::size_t>(options.rpe_step)) {
       j = std::max(j, i);
-      while (j < aligned.size() && dist[j] - dist[i] < len) ++j;
+      while (j < aligned.size() && dist[j] - dist[i] < len)
+        ++j;
       if (j >= aligned.size()) break;  // later starts cannot reach the length either
       const SE3 err = (gt[i].inverse() * gt[j]).inverse() * (aligned[i].inverse() * aligned[j]);
       trans.push_back(100.0 * err.translation().norm() / len);
@@ -173,8 +174,7 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   std::vector<double> frame_trans;
   std::vector<double> frame_rot;
   for (std::size_t k = 1; k < aligned.size(); ++k) {
-    const SE3 err =
-        (gt[k - 1].inverse() * gt[k]).inverse() * (aligned[k - 1].inverse() * aligned[k]);
+    const SE3 err = (gt[k - 1].inverse() * gt[k]).inverse() * (aligned[k - 1].inverse() * aligned[k]);
     frame_trans.push_back(err.translation().norm());
     frame_rot.push_back(angleDeg(err.unitQuaternion()));
   }
@@ -194,8 +194,7 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   m.scale_drift_percent = kNaN;
   m.scale_segment_std_percent = kNaN;
   if (m.path_length_m > 0.0) {
-    const double wanted = options.scale_segment_m > 0.0 ? options.scale_segment_m
-                                                        : 0.25 * m.path_length_m;
+    const double wanted = options.scale_segment_m > 0.0 ? options.scale_segment_m : 0.25 * m.path_length_m;
     // Equal stretches, so the last one is not a short leftover with a noisy scale.
     const int count = std::max(1, static_cast<int>(std::lround(m.path_length_m / wanted)));
     const double seg = m.path_length_m / count;
@@ -220,12 +219,12 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
       m.scale_segments.push_back({start, end, static_cast<int>(idx.size()), scale});
     }
     if (m.scale_segments.size() >= 2) {
-      m.scale_drift_percent =
-          100.0 * (m.scale_segments.front().scale / m.scale_segments.back().scale - 1.0);
+      m.scale_drift_percent = 100.0 * (m.scale_segments.front().scale / m.scale_segments.back().scale - 1.0);
     }
     if (!m.scale_segments.empty()) {
       std::vector<double> scales;
-      for (const ScaleSegment& s : m.scale_segments) scales.push_back(s.scale);
+      for (const ScaleSegment& s : m.scale_segments)
+        scales.push_back(s.scale);
       const ErrorStats st = computeStats(scales);
       m.scale_segment_std_percent = 100.0 * st.std / st.mean;
     }

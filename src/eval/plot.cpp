@@ -20,10 +20,10 @@ namespace {
 const cv::Scalar kWhite(255, 255, 255);
 const cv::Scalar kBlack(0, 0, 0);
 const cv::Scalar kGrid(225, 225, 225);
-const cv::Scalar kGtColour(40, 40, 40);        // BGR: near black
-const cv::Scalar kEstColour(30, 110, 230);     // orange
-const cv::Scalar kPosErrColour(200, 90, 20);   // blue
-const cv::Scalar kRotErrColour(40, 150, 40);   // green
+const cv::Scalar kGtColour(40, 40, 40);       // BGR: near black
+const cv::Scalar kEstColour(30, 110, 230);    // orange
+const cv::Scalar kPosErrColour(200, 90, 20);  // blue
+const cv::Scalar kRotErrColour(40, 150, 40);  // green
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 constexpr double kTickFont = 0.45;
 constexpr double kLabelFont = 0.55;
@@ -44,8 +44,7 @@ double niceStep(double span, int target) {
   return 10.0 * p;
 }
 
-void text(cv::Mat& img, const std::string& s, cv::Point at, double size, const cv::Scalar& colour,
-          int thickness = 1) {
+void text(cv::Mat& img, const std::string& s, cv::Point at, double size, const cv::Scalar& colour, int thickness = 1) {
   cv::putText(img, s, at, kFont, size, colour, thickness, cv::LINE_AA);
 }
 
@@ -60,8 +59,7 @@ struct Axes {
   double x0 = 0.0, x1 = 1.0, y0 = 0.0, y1 = 1.0;
 
   cv::Point2d map(double x, double y) const {
-    return {area.x + (x - x0) / (x1 - x0) * area.width,
-            area.y + area.height - (y - y0) / (y1 - y0) * area.height};
+    return {area.x + (x - x0) / (x1 - x0) * area.width, area.y + area.height - (y - y0) / (y1 - y0) * area.height};
   }
   // cv::polylines takes integer points; 4 fractional bits keep anti-aliased lines smooth.
   cv::Point mapFixed(double x, double y) const {
@@ -115,8 +113,7 @@ void drawAxes(cv::Mat& img, const Axes& ax, const std::string& x_label, const st
   cv::rectangle(img, ax.area, kBlack, 1);
 
   const cv::Size xs = textSize(x_label, kLabelFont);
-  text(img, x_label, {ax.area.x + (ax.area.width - xs.width) / 2, bottom + 22 + 2 * xs.height},
-       kLabelFont, kBlack);
+  text(img, x_label, {ax.area.x + (ax.area.width - xs.width) / 2, bottom + 22 + 2 * xs.height}, kLabelFont, kBlack);
   // The y label goes above the tick labels, left-aligned: OpenCV cannot draw rotated text.
   text(img, y_label, {ax.area.x - 8 - widest, ax.area.y - 8}, kLabelFont, kBlack);
   const cv::Size tts = textSize(title, 0.65, 2);
@@ -130,7 +127,8 @@ struct LegendEntry {
 
 void drawLegend(cv::Mat& img, const Axes& ax, const std::vector<LegendEntry>& entries) {
   int w = 0;
-  for (const LegendEntry& e : entries) w = std::max(w, textSize(e.label, kTickFont).width);
+  for (const LegendEntry& e : entries)
+    w = std::max(w, textSize(e.label, kTickFont).width);
   const int row = 20;
   const cv::Rect box(ax.area.x + ax.area.width - w - 52, ax.area.y + 8, w + 44,
                      row * static_cast<int>(entries.size()) + 8);
@@ -143,10 +141,11 @@ void drawLegend(cv::Mat& img, const Axes& ax, const std::vector<LegendEntry>& en
   }
 }
 
-void drawSeries(cv::Mat& img, const Axes& ax, const std::vector<double>& x,
-                const std::vector<double>& y, const cv::Scalar& colour, int thickness) {
+void drawSeries(cv::Mat& img, const Axes& ax, const std::vector<double>& x, const std::vector<double>& y,
+                const cv::Scalar& colour, int thickness) {
   std::vector<cv::Point> pts(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) pts[i] = ax.mapFixed(x[i], y[i]);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    pts[i] = ax.mapFixed(x[i], y[i]);
   cv::polylines(img, pts, false, colour, thickness, cv::LINE_AA, 4);
 }
 
@@ -217,20 +216,18 @@ void drawErrorOverTime(cv::Mat& img, const cv::Rect& area, const Metrics& m, boo
   ax.y1 *= 1.3;  // headroom so the legend does not hide the top of the curve
   const ErrorStats& st = rotation ? m.ate_rotation_deg : m.ate_position_m;
   const cv::Scalar colour = rotation ? kRotErrColour : kPosErrColour;
-  drawAxes(img, ax, "time since first match [s]",
-           rotation ? "rotation error [deg]" : "position error [m]",
+  drawAxes(img, ax, "time since first match [s]", rotation ? "rotation error [deg]" : "position error [m]",
            rotation ? "Rotation error" : "Position error (ATE)");
   // RMSE as a dashed reference line.
   const double py = ax.map(0.0, st.rmse).y;
   for (int x = area.x; x < area.x + area.width; x += 12) {
-    cv::line(img, cv::Point2d(x, py), cv::Point2d(std::min(x + 6, area.x + area.width), py), kBlack,
-             1, cv::LINE_AA);
+    cv::line(img, cv::Point2d(x, py), cv::Point2d(std::min(x + 6, area.x + area.width), py), kBlack, 1, cv::LINE_AA);
   }
   drawSeries(img, ax, t, v, colour, 2);
   const std::string unit = rotation ? " deg" : " m";
   const char* f = rotation ? "%.3f" : "%.4f";
-  drawLegend(img, ax, {{rotation ? "rotation error" : "position error", colour},
-                       {"RMSE " + fmt(f, st.rmse) + unit, kBlack}});
+  drawLegend(img, ax,
+             {{rotation ? "rotation error" : "position error", colour}, {"RMSE " + fmt(f, st.rmse) + unit, kBlack}});
 }
 
 }  // namespace
@@ -242,11 +239,10 @@ Status writePlotPng(const Metrics& m, const std::string& path) {
     drawTopView(img, cv::Rect(110, 90, 720, 720), m);
     drawErrorOverTime(img, cv::Rect(1010, 90, 640, 300), m, false);
     drawErrorOverTime(img, cv::Rect(1010, 520, 640, 290), m, true);
-    const std::string caption =
-        "ATE RMSE " + fmt("%.4f", m.ate_position_m.rmse) + " m over " +
-        fmt("%.2f", m.path_length_m) + " m path (" + fmt("%.3f", m.ate_percent_of_path) +
-        " %), " + std::to_string(m.matched) + " poses, scale " +
-        fmt("%.4f", m.alignment.T_gt_est.scale);
+    const std::string caption = "ATE RMSE " + fmt("%.4f", m.ate_position_m.rmse) + " m over " +
+                                fmt("%.2f", m.path_length_m) + " m path (" + fmt("%.3f", m.ate_percent_of_path) +
+                                " %), " + std::to_string(m.matched) + " poses, scale " +
+                                fmt("%.4f", m.alignment.T_gt_est.scale);
     text(img, caption, {110, 920}, kLabelFont, kBlack);
     if (!cv::imwrite(path, img)) {
       return {Errc::kIo, path + ": OpenCV could not write the PNG (folder missing or not writable?)"};

@@ -67,9 +67,8 @@ void writeStats(std::FILE* f, const char* prefix, const char* suffix, const Erro
 
 std::string summary(const Metrics& m) {
   const Alignment& a = m.alignment;
-  std::string s = "Matched " + std::to_string(m.matched) + " of " +
-                  std::to_string(m.estimate_frames) + " estimate poses to " +
-                  std::to_string(m.groundtruth_frames) + " ground-truth poses (worst |dt| " +
+  std::string s = "Matched " + std::to_string(m.matched) + " of " + std::to_string(m.estimate_frames) +
+                  " estimate poses to " + std::to_string(m.groundtruth_frames) + " ground-truth poses (worst |dt| " +
                   std::to_string(m.max_abs_dt_ns) + " ns). ";
   if (a.mode == AlignMode::kNone) {
     s += "No alignment. ";
@@ -77,29 +76,25 @@ std::string summary(const Metrics& m) {
     s += std::string(alignModeName(a.mode)) + " alignment on " +
          (a.poses_used == m.matched ? "all " + std::to_string(a.poses_used)
                                     : "the first " + std::to_string(a.poses_used)) +
-         " poses: rotation " + fmt("%.3f", rotationAngleDeg(a.T_gt_est.R_gt_est)) +
-         " deg, translation " + fmt("%.3f", a.T_gt_est.t_gt_est.norm()) + " m, scale " +
-         fmt("%.5f", a.T_gt_est.scale) + ". ";
+         " poses: rotation " + fmt("%.3f", rotationAngleDeg(a.T_gt_est.R_gt_est)) + " deg, translation " +
+         fmt("%.3f", a.T_gt_est.t_gt_est.norm()) + " m, scale " + fmt("%.5f", a.T_gt_est.scale) + ". ";
   }
-  s += "ATE RMSE " + fmt("%.4f", m.ate_position_m.rmse) + " m (mean " +
-       fmt("%.4f", m.ate_position_m.mean) + ", median " + fmt("%.4f", m.ate_position_m.median) +
-       ", max " + fmt("%.4f", m.ate_position_m.max) + "), " +
-       fmt("%.3f", m.ate_percent_of_path) + " % of the " + fmt("%.2f", m.path_length_m) +
-       " m path; rotation RMSE " + fmt("%.3f", m.ate_rotation_deg.rmse) + " deg. ";
+  s += "ATE RMSE " + fmt("%.4f", m.ate_position_m.rmse) + " m (mean " + fmt("%.4f", m.ate_position_m.mean) +
+       ", median " + fmt("%.4f", m.ate_position_m.median) + ", max " + fmt("%.4f", m.ate_position_m.max) + "), " +
+       fmt("%.3f", m.ate_percent_of_path) + " % of the " + fmt("%.2f", m.path_length_m) + " m path; rotation RMSE " +
+       fmt("%.3f", m.ate_rotation_deg.rmse) + " deg. ";
   if (m.rpe.empty()) {
     s += "RPE: the path is too short for any segment. ";
   } else {
-    s += "RPE over " + std::to_string(m.rpe.size()) + " lengths (" +
-         fmt("%.3g", m.rpe.front().length_m) + " to " + fmt("%.3g", m.rpe.back().length_m) +
-         " m, " + std::to_string(m.rpe_trans_percent.count) + " segments): translation " +
-         fmt("%.3f", m.rpe_trans_percent.mean) + " % and rotation " +
+    s += "RPE over " + std::to_string(m.rpe.size()) + " lengths (" + fmt("%.3g", m.rpe.front().length_m) + " to " +
+         fmt("%.3g", m.rpe.back().length_m) + " m, " + std::to_string(m.rpe_trans_percent.count) +
+         " segments): translation " + fmt("%.3f", m.rpe_trans_percent.mean) + " % and rotation " +
          fmt("%.4f", m.rpe_rot_deg_per_m.mean) + " deg/m (means). ";
   }
-  s += "Per frame: " + fmt("%.4f", m.rpe_frame_trans_m.rmse) + " m and " +
-       fmt("%.4f", m.rpe_frame_rot_deg.rmse) + " deg RMSE. ";
-  s += "Sim(3) scale " + fmt("%.5f", m.sim3_scale) + " (estimate " +
-       fmt("%+.2f", m.scale_error_percent) + " % vs truth); scale drift " +
-       fmt("%+.2f", m.scale_drift_percent) + " % across " +
+  s += "Per frame: " + fmt("%.4f", m.rpe_frame_trans_m.rmse) + " m and " + fmt("%.4f", m.rpe_frame_rot_deg.rmse) +
+       " deg RMSE. ";
+  s += "Sim(3) scale " + fmt("%.5f", m.sim3_scale) + " (estimate " + fmt("%+.2f", m.scale_error_percent) +
+       " % vs truth); scale drift " + fmt("%+.2f", m.scale_drift_percent) + " % across " +
        std::to_string(m.scale_segments.size()) + " stretches.";
   return s;
 }
@@ -119,8 +114,8 @@ Status writeMetricsJson(const Metrics& m, const std::string& path) {
   std::fprintf(f, "    \"poses_used\": %d,\n", m.alignment.poses_used);
   std::fprintf(f, "    \"rotation_gt_est\": [");
   for (int r = 0; r < 3; ++r) {
-    std::fprintf(f, "%s[%s, %s, %s]", r ? ", " : "", num(T.R_gt_est(r, 0)).c_str(),
-                 num(T.R_gt_est(r, 1)).c_str(), num(T.R_gt_est(r, 2)).c_str());
+    std::fprintf(f, "%s[%s, %s, %s]", r ? ", " : "", num(T.R_gt_est(r, 0)).c_str(), num(T.R_gt_est(r, 1)).c_str(),
+                 num(T.R_gt_est(r, 2)).c_str());
   }
   std::fprintf(f, "],\n");
   std::fprintf(f, "    \"rotation_deg\": %s,\n", num(rotationAngleDeg(T.R_gt_est)).c_str());
@@ -135,9 +130,8 @@ Status writeMetricsJson(const Metrics& m, const std::string& path) {
   std::fprintf(f, "  \"scale_segments\": [");
   for (std::size_t i = 0; i < m.scale_segments.size(); ++i) {
     const ScaleSegment& s = m.scale_segments[i];
-    std::fprintf(f, "%s\n    {\"start_m\": %s, \"end_m\": %s, \"poses\": %d, \"scale\": %s}",
-                 i ? "," : "", num(s.start_m).c_str(), num(s.end_m).c_str(), s.poses,
-                 num(s.scale).c_str());
+    std::fprintf(f, "%s\n    {\"start_m\": %s, \"end_m\": %s, \"poses\": %d, \"scale\": %s}", i ? "," : "",
+                 num(s.start_m).c_str(), num(s.end_m).c_str(), s.poses, num(s.scale).c_str());
   }
   std::fprintf(f, "%s],\n", m.scale_segments.empty() ? "" : "\n  ");
   writeStats(f, "ate", "_m", m.ate_position_m);
@@ -157,9 +151,8 @@ Status writeMetricsJson(const Metrics& m, const std::string& path) {
                  "\"trans_rmse_percent\": %s, \"trans_max_percent\": %s, "
                  "\"rot_mean_deg_per_m\": %s, \"rot_rmse_deg_per_m\": %s, "
                  "\"rot_max_deg_per_m\": %s}",
-                 i ? "," : "", num(r.length_m).c_str(), r.trans_percent.count,
-                 num(r.trans_percent.mean).c_str(), num(r.trans_percent.rmse).c_str(),
-                 num(r.trans_percent.max).c_str(), num(r.rot_deg_per_m.mean).c_str(),
+                 i ? "," : "", num(r.length_m).c_str(), r.trans_percent.count, num(r.trans_percent.mean).c_str(),
+                 num(r.trans_percent.rmse).c_str(), num(r.trans_percent.max).c_str(), num(r.rot_deg_per_m.mean).c_str(),
                  num(r.rot_deg_per_m.rmse).c_str(), num(r.rot_deg_per_m.max).c_str());
   }
   std::fprintf(f, "%s]\n", m.rpe.empty() ? "" : "\n  ");
@@ -175,9 +168,8 @@ Status writeErrorsCsv(const Metrics& m, const std::string& path) {
                "t_ns,t_s,position_error_m,rotation_error_deg,est_x_m,est_y_m,est_z_m,gt_x_m,"
                "gt_y_m,gt_z_m\n");
   for (const PoseError& e : m.errors) {
-    std::fprintf(f, "%lld,%.9f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n",
-                 static_cast<long long>(e.t_ns), static_cast<double>(e.t_ns) * 1e-9,
-                 e.position_error_m, e.rotation_error_deg, e.p_est_aligned.x(),
+    std::fprintf(f, "%lld,%.9f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", static_cast<long long>(e.t_ns),
+                 static_cast<double>(e.t_ns) * 1e-9, e.position_error_m, e.rotation_error_deg, e.p_est_aligned.x(),
                  e.p_est_aligned.y(), e.p_est_aligned.z(), e.p_gt.x(), e.p_gt.y(), e.p_gt.z());
   }
   return finish(std::move(file).value(), path);

@@ -76,8 +76,7 @@ PoseRefineStats optimizePose(const CameraModel& cam, std::span<const PoseObserva
   return stats;
 }
 
-bool refinePoint(const CameraModel& cam, std::span<const PointObservation> obs, int iterations,
-                 Eigen::Vector3d* p_w) {
+bool refinePoint(const CameraModel& cam, std::span<const PointObservation> obs, int iterations, Eigen::Vector3d* p_w) {
   Eigen::Vector3d p = *p_w;
   for (int it = 0; it < iterations; ++it) {
     Eigen::Matrix3d H = Eigen::Matrix3d::Zero();

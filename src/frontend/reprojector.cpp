@@ -33,7 +33,8 @@ Status Reprojector::configure(const ReprojectorConfig& config, const CameraModel
   const int n_cells = cols_ * rows_;
   cell_start_.assign(static_cast<std::size_t>(n_cells) + 1, 0);
   cell_order_.resize(static_cast<std::size_t>(n_cells));
-  for (int i = 0; i < n_cells; ++i) cell_order_[static_cast<std::size_t>(i)] = i;
+  for (int i = 0; i < n_cells; ++i)
+    cell_order_[static_cast<std::size_t>(i)] = i;
   // A fixed Fisher-Yates shuffle with a small LCG: the same order on every run and platform.
   std::uint32_t state = 12345u;
   for (int i = n_cells - 1; i > 0; --i) {
@@ -76,7 +77,8 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
   const double half_px = static_cast<double>((kPatch / 2 + 1) << ref_level);
   Eigen::Matrix2d A_cur_ref;
   if (cam_.distortion == DistortionModel::kNone) {
-    if (!vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref)) return false;
+    if (!vision::affineWarpPinhole(cam_, obs.px.cast<double>(), depth_ref, T_cur_ref, half_px, &A_cur_ref))
+      return false;
   } else {
     Eigen::Matrix2f A_f;
     if (!vision::affineWarpCamera(cam_f_, (T_ref_w * point.p_w).cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
@@ -111,8 +113,8 @@ bool Reprojector::matchPoint(const map::Map& map, const map::MapPoint& point, co
     ++st.fail_photo;
     return false;
   }
-  *px_cur = Eigen::Vector2f(vision::baseFromLevel(px_l.x(), search_level),
-                            vision::baseFromLevel(px_l.y(), search_level));
+  *px_cur =
+      Eigen::Vector2f(vision::baseFromLevel(px_l.x(), search_level), vision::baseFromLevel(px_l.y(), search_level));
   *level = search_level;
   return true;
 }
@@ -147,16 +149,18 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
       }
       if (!cam_.isInFrame(uv, border) || n == candidates_.size()) continue;
       candidates_[n] = Candidate{pid, uv.cast<float>()};
-      cell_of_candidate_[n] = static_cast<int>(uv.y()) / config_.cell_px * cols_ +
-                              static_cast<int>(uv.x()) / config_.cell_px;
+      cell_of_candidate_[n] =
+          static_cast<int>(uv.y()) / config_.cell_px * cols_ + static_cast<int>(uv.x()) / config_.cell_px;
       ++n;
     }
   }
   stats.candidates = static_cast<int>(n);
   // Counting sort by cell, stable, so the result depends only on the map's contents.
   std::fill(cell_start_.begin(), cell_start_.end(), 0);
-  for (std::size_t i = 0; i < n; ++i) ++cell_start_[static_cast<std::size_t>(cell_of_candidate_[i]) + 1];
-  for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
+  for (std::size_t i = 0; i < n; ++i)
+    ++cell_start_[static_cast<std::size_t>(cell_of_candidate_[i]) + 1];
+  for (std::size_t c = 1; c < cell_start_.size(); ++c)
+    cell_start_[c] += cell_start_[c - 1];
   for (std::size_t i = 0; i < n; ++i) {
     sorted_[static_cast<std::size_t>(cell_start_[static_cast<std::size_t>(cell_of_candidate_[i])]++)] = candidates_[i];
   }

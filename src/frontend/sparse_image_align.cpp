@@ -49,7 +49,8 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
   }
   config_ = config;
   const vision::CameraF base = vision::CameraF::fromModel(cam);
-  for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l) cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
+  for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l)
+    cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
   const auto n = static_cast<std::size_t>(config.max_points);
   jac_proj_.resize(n);
   grad_.resize(n * 2 * kPatchArea);
@@ -100,7 +101,8 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     if (w == 8) {
       vision::sampleBilinear(ref.data + y0 * ref.stride + x0, ref.stride, bw, 8, 6, &vals[0][0]);
     } else {
-      for (int r = 0; r < 6; ++r) vision::sampleBilinear(ref.data + (y0 + r) * ref.stride + x0, ref.stride, bw, 6, 1, vals[r]);
+      for (int r = 0; r < 6; ++r)
+        vision::sampleBilinear(ref.data + (y0 + r) * ref.stride + x0, ref.stride, bw, 6, 1, vals[r]);
     }
     float* patch = &ref_patch_[i * kPatchArea];
     float* gx = &grad_[i * 2 * kPatchArea];
@@ -122,7 +124,8 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     // J_proj^T G_J by hand (Eigen's 6x2 by 2x6 product is an out-of-line loop here).
     Matrix6f& H = hessian_[i];
     for (int c = 0; c < 6; ++c) {
-      for (int a = 0; a < 6; ++a) H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
+      for (int a = 0; a < 6; ++a)
+        H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
     }
     visible_[i] = 1;
   }
@@ -134,8 +137,7 @@ namespace {
 inline bool samplePatch4(const ImageView8& img, const Eigen::Vector2f& px, float* out) {
   const float u0 = px.x() - 1.5f;
   const float v0 = px.y() - 1.5f;
-  if (!vision::isInsideForInterpolation(img, u0, v0) ||
-      !vision::isInsideForInterpolation(img, u0 + 3.0f, v0 + 3.0f)) {
+  if (!vision::isInsideForInterpolation(img, u0, v0) || !vision::isInsideForInterpolation(img, u0 + 3.0f, v0 + 3.0f)) {
     return false;
   }
   const int x0 = static_cast<int>(u0);
@@ -199,7 +201,8 @@ float SparseImageAlign::accumulate(int m, float robust_c, Matrix6f* H, Eigen::Ma
     sq_sum += rms * rms;
     if (w == 0.0f) continue;
     const auto i = static_cast<std::size_t>(kept_[static_cast<std::size_t>(j)]);
-    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> res(&residual_[static_cast<std::size_t>(j) * kPatchArea]);
+    const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> res(
+        &residual_[static_cast<std::size_t>(j) * kPatchArea]);
     const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gx(&grad_[i * 2 * kPatchArea]);
     const Eigen::Map<const Eigen::Matrix<float, kPatchArea, 1>> gy(&grad_[i * 2 * kPatchArea + kPatchArea]);
     const Eigen::Vector2f g_r(gx.dot(res), gy.dot(res));

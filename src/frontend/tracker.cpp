@@ -327,8 +327,7 @@ ImageView8 Tracker::toPinhole(const ImageView8& img) {
   return std::as_const(undistorted_).view();
 }
 
-bool Tracker::depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px,
-                             double* d) const {
+bool Tracker::depthAtPinhole(const DepthSource& depth, std::int64_t t_ns, const Eigen::Vector2f& px, double* d) const {
   Eigen::Vector2f src;
   if (!undistort_.distortedPixel(px, &src)) return false;
   return depth.depthAt(t_ns, src, d) && *d > 0.0;
@@ -355,8 +354,8 @@ bool Tracker::backProject(const Eigen::Vector2f& px, double depth, Eigen::Vector
 
 Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& T_w_c, std::size_t n, int min_points) {
   if (static_cast<int>(n) < min_points) {
-    return {Errc::kInvalid, "Tracker bootstrap: " + std::to_string(n) + " points, need at least " +
-                                std::to_string(min_points)};
+    return {Errc::kInvalid,
+            "Tracker bootstrap: " + std::to_string(n) + " points, need at least " + std::to_string(min_points)};
   }
   map_.clear();
   map_first_frame_id_ = frameId(frame_id);

@@ -19,8 +19,7 @@ namespace {
 
 cv::Mat wrap(const ImageView8& v) {
   // cv::Mat wants a mutable pointer; the wrapped image is only read.
-  return cv::Mat(v.height, v.width, CV_8UC1, const_cast<std::uint8_t*>(v.data),
-                 static_cast<std::size_t>(v.stride));
+  return cv::Mat(v.height, v.width, CV_8UC1, const_cast<std::uint8_t*>(v.data), static_cast<std::size_t>(v.stride));
 }
 
 double median(std::vector<double> v) {
@@ -38,8 +37,8 @@ struct Candidate {
 
 struct Evaluation {
   int n_good = 0;
-  std::vector<int> good;                 // indices into the matches
-  std::vector<Eigen::Vector3d> p_ref;    // triangulated, parallel to `good`
+  std::vector<int> good;               // indices into the matches
+  std::vector<Eigen::Vector3d> p_ref;  // triangulated, parallel to `good`
   double median_parallax_deg = 0.0;
 };
 
@@ -52,7 +51,8 @@ Evaluation evaluate(const Candidate& c, const std::vector<cv::Point2d>& x_ref, c
   cv::Mat P1 = cv::Mat::eye(3, 4, CV_64F);
   cv::Mat P2(3, 4, CV_64F);
   for (int r = 0; r < 3; ++r) {
-    for (int k = 0; k < 3; ++k) P2.at<double>(r, k) = c.R(r, k);
+    for (int k = 0; k < 3; ++k)
+      P2.at<double>(r, k) = c.R(r, k);
     P2.at<double>(r, 3) = c.t[r];
   }
   cv::Mat a(2, static_cast<int>(inliers.size()), CV_64F);
@@ -173,33 +173,48 @@ Eigen::Matrix3d toEigen3(const cv::Mat& m) {
 
 const char* twoViewModelName(TwoViewModel model) {
   switch (model) {
-    case TwoViewModel::kNone: return "none";
-    case TwoViewModel::kHomography: return "homography";
-    case TwoViewModel::kEssential: return "essential";
+    case TwoViewModel::kNone:
+      return "none";
+    case TwoViewModel::kHomography:
+      return "homography";
+    case TwoViewModel::kEssential:
+      return "essential";
   }
   return "unknown";
 }
 
 const char* initStateName(InitState state) {
   switch (state) {
-    case InitState::kNoReference: return "no reference";
-    case InitState::kTracking: return "tracking";
-    case InitState::kInitialised: return "initialised";
+    case InitState::kNoReference:
+      return "no reference";
+    case InitState::kTracking:
+      return "tracking";
+    case InitState::kInitialised:
+      return "initialised";
   }
   return "unknown";
 }
 
 const char* initReasonName(InitReason reason) {
   switch (reason) {
-    case InitReason::kNone: return "none";
-    case InitReason::kTooFewCorners: return "too few corners";
-    case InitReason::kTooFewTracks: return "too few tracks";
-    case InitReason::kSmallDisparity: return "small disparity";
-    case InitReason::kModelFitFailed: return "model fit failed";
-    case InitReason::kTooFewInliers: return "too few inliers";
-    case InitReason::kLowParallax: return "low parallax";
-    case InitReason::kAmbiguous: return "ambiguous motion";
-    case InitReason::kBadImage: return "bad image";
+    case InitReason::kNone:
+      return "none";
+    case InitReason::kTooFewCorners:
+      return "too few corners";
+    case InitReason::kTooFewTracks:
+      return "too few tracks";
+    case InitReason::kSmallDisparity:
+      return "small disparity";
+    case InitReason::kModelFitFailed:
+      return "model fit failed";
+    case InitReason::kTooFewInliers:
+      return "too few inliers";
+    case InitReason::kLowParallax:
+      return "low parallax";
+    case InitReason::kAmbiguous:
+      return "ambiguous motion";
+    case InitReason::kBadImage:
+      return "bad image";
   }
   return "unknown";
 }
@@ -262,7 +277,8 @@ InitStep Initializer::setReference(const ImageView8& view, std::int64_t t_ns) {
     const float ry = kps[static_cast<std::size_t>(y)].response;
     return rx != ry ? rx > ry : x < y;
   });
-  if (static_cast<int>(chosen.size()) > config_.max_corners) chosen.resize(static_cast<std::size_t>(config_.max_corners));
+  if (static_cast<int>(chosen.size()) > config_.max_corners)
+    chosen.resize(static_cast<std::size_t>(config_.max_corners));
 
   klt_->ref_px.clear();
   klt_->ref_f.clear();
@@ -379,8 +395,8 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
   diag = TwoViewDiagnostics{};
   auto refuse = [&](InitReason why, const std::string& detail) -> Status {
     diag.reason = why;
-    return Status(Errc::kInvalid, std::string("two-view initialisation refused (") + initReasonName(why) +
-                                      "): " + detail);
+    return Status(Errc::kInvalid,
+                  std::string("two-view initialisation refused (") + initReasonName(why) + "): " + detail);
   };
   if (!(focal_px > 0.0)) return refuse(InitReason::kModelFitFailed, "focal_px must be > 0");
   std::vector<cv::Point2d> x_ref, x_cur;
@@ -400,8 +416,8 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
   const double f2 = focal_px * focal_px;
 
   std::vector<uchar> mask_h, mask_e;
-  const cv::Mat H = cv::findHomography(x_ref, x_cur, cv::RANSAC, thr, mask_h, config.ransac_iterations,
-                                       config.ransac_confidence);
+  const cv::Mat H =
+      cv::findHomography(x_ref, x_cur, cv::RANSAC, thr, mask_h, config.ransac_iterations, config.ransac_confidence);
   // USAC_ACCURATE adds local optimisation and a final fit on all inliers; plain RANSAC returns
   // the minimal 5-point sample's E, about a degree off at half a pixel of noise.
   const cv::Mat E_all = cv::findEssentialMat(x_ref, x_cur, cv::Mat::eye(3, 3, CV_64F), cv::USAC_ACCURATE,
@@ -475,12 +491,13 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
   // Cheirality: the hypothesis with the most points in front of both cameras wins.
   const double max_err2 = 4.0 * thr * thr;
   std::vector<Evaluation> evals;
-  for (const Candidate& c : cands) evals.push_back(evaluate(c, x_ref, x_cur, inliers, max_err2));
+  for (const Candidate& c : cands)
+    evals.push_back(evaluate(c, x_ref, x_cur, inliers, max_err2));
   std::vector<std::size_t> order(cands.size());
-  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return evals[a].n_good > evals[b].n_good;
-  });
+  for (std::size_t k = 0; k < order.size(); ++k)
+    order[k] = k;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return evals[a].n_good > evals[b].n_good; });
   if (order.empty() || evals[order[0]].n_good == 0) {
     return refuse(InitReason::kTooFewInliers, "no point lies in front of both cameras");
   }
@@ -513,10 +530,9 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
       // A truly planar view (a board on a table, flat ground): fall back on the prior.
       pick = za > zb ? a : b;
     } else {
-      return refuse(InitReason::kAmbiguous, std::to_string(evals[a].n_good) + " vs " +
-                                                std::to_string(evals[b].n_good) + " points in front, " +
-                                                std::to_string(na) + " vs " + std::to_string(nb) +
-                                                " off-plane matches explained");
+      return refuse(InitReason::kAmbiguous, std::to_string(evals[a].n_good) + " vs " + std::to_string(evals[b].n_good) +
+                                                " points in front, " + std::to_string(na) + " vs " +
+                                                std::to_string(nb) + " off-plane matches explained");
     }
   }
   const Evaluation& ev = evals[pick];
@@ -529,17 +545,19 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
                                                 " deg, need " + std::to_string(config.min_median_parallax_deg));
   }
   if (ev.n_good < config.min_inliers || ev.n_good < config.min_good_ratio * out.model_inliers) {
-    return refuse(InitReason::kTooFewInliers, std::to_string(ev.n_good) + " good points of " +
-                                                  std::to_string(out.model_inliers) + " inliers");
+    return refuse(InitReason::kTooFewInliers,
+                  std::to_string(ev.n_good) + " good points of " + std::to_string(out.model_inliers) + " inliers");
   }
 
   // Scale: metric from the height prior (distance to the best-fit plane), else median depth.
   if (config.height_above_ground_m > 0.0) {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (const Eigen::Vector3d& p : ev.p_ref) centroid += p;
+    for (const Eigen::Vector3d& p : ev.p_ref)
+      centroid += p;
     centroid /= static_cast<double>(ev.p_ref.size());
     Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const Eigen::Vector3d& p : ev.p_ref) cov += (p - centroid) * (p - centroid).transpose();
+    for (const Eigen::Vector3d& p : ev.p_ref)
+      cov += (p - centroid) * (p - centroid).transpose();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
     const Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue
     const double dist = std::abs(normal.dot(centroid));
@@ -551,7 +569,8 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
     // farther than the rest and would set the scale (on KITTI 07 the map came out ~50x small).
     std::vector<double> z;
     z.reserve(ev.p_ref.size());
-    for (const Eigen::Vector3d& p : ev.p_ref) z.push_back(p.z());
+    for (const Eigen::Vector3d& p : ev.p_ref)
+      z.push_back(p.z());
     out.scale = config.map_median_depth / median(std::move(z));
   }
   out.T_cur_ref = SE3(c.R, c.t * out.scale);

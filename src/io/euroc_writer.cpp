@@ -26,10 +26,14 @@ std::string num(double value) {
 // EuRoC's own spelling; "none" is Kalibr's, and flyvo's reader maps it back to kNone.
 const char* eurocDistortionName(DistortionModel model) {
   switch (model) {
-    case DistortionModel::kNone: return "none";
-    case DistortionModel::kRadTan: return "radial-tangential";
-    case DistortionModel::kEquidistant: return "equidistant";
-    case DistortionModel::kFov: return "fov";
+    case DistortionModel::kNone:
+      return "none";
+    case DistortionModel::kRadTan:
+      return "radial-tangential";
+    case DistortionModel::kEquidistant:
+      return "equidistant";
+    case DistortionModel::kFov:
+      return "fov";
   }
   return "none";
 }
@@ -38,12 +42,11 @@ const char* eurocDistortionName(DistortionModel model) {
 // depend on the camera library.
 Status checkCamera(const CameraModel& c) {
   if (c.width <= 0 || c.height <= 0) {
-    return Status(Errc::kInvalid, "camera: resolution " + std::to_string(c.width) + "x" +
-                                      std::to_string(c.height) + " must be positive");
+    return Status(Errc::kInvalid, "camera: resolution " + std::to_string(c.width) + "x" + std::to_string(c.height) +
+                                      " must be positive");
   }
   const bool finite = std::isfinite(c.fx) && std::isfinite(c.fy) && std::isfinite(c.cx) && std::isfinite(c.cy) &&
-                      std::isfinite(c.d[0]) && std::isfinite(c.d[1]) && std::isfinite(c.d[2]) &&
-                      std::isfinite(c.d[3]);
+                      std::isfinite(c.d[0]) && std::isfinite(c.d[1]) && std::isfinite(c.d[2]) && std::isfinite(c.d[3]);
   if (!finite) return Status(Errc::kInvalid, "camera: intrinsics or distortion are not finite");
   if (!(c.fx > 0.0) || !(c.fy > 0.0)) {
     return Status(Errc::kInvalid, "camera: focal lengths fx=" + num(c.fx) + " fy=" + num(c.fy) + " must be > 0");
@@ -126,8 +129,8 @@ Status EurocWriter::open(const EurocWriterOptions& options) {
     return Status(Errc::kInvalid, "EurocWriterOptions.rate_hz: must be > 0, got " + num(options.rate_hz));
   }
   if (options.png_compression < 0 || options.png_compression > 9) {
-    return Status(Errc::kInvalid, "EurocWriterOptions.png_compression: must be 0..9, got " +
-                                      std::to_string(options.png_compression));
+    return Status(Errc::kInvalid,
+                  "EurocWriterOptions.png_compression: must be 0..9, got " + std::to_string(options.png_compression));
   }
   if (options.comment.find_first_of("\r\n") != std::string::npos) {
     return Status(Errc::kInvalid, "EurocWriterOptions.comment: must be a single line");

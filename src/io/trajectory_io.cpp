@@ -16,11 +16,16 @@ namespace fs = std::filesystem;
 
 const char* trajectoryFormatName(TrajectoryFormat format) {
   switch (format) {
-    case TrajectoryFormat::kAuto: return "auto";
-    case TrajectoryFormat::kTum: return "TUM";
-    case TrajectoryFormat::kEuroc: return "EuRoC csv";
-    case TrajectoryFormat::kKitti: return "KITTI poses";
-    case TrajectoryFormat::kUzhVamr: return "UZH VAMR poses";
+    case TrajectoryFormat::kAuto:
+      return "auto";
+    case TrajectoryFormat::kTum:
+      return "TUM";
+    case TrajectoryFormat::kEuroc:
+      return "EuRoC csv";
+    case TrajectoryFormat::kKitti:
+      return "KITTI poses";
+    case TrajectoryFormat::kUzhVamr:
+      return "UZH VAMR poses";
   }
   return "unknown";
 }
@@ -31,8 +36,7 @@ namespace {
 // names both offending lines.
 class TrajectoryBuilder {
  public:
-  TrajectoryBuilder(const std::string& path, const TrajectoryReadOptions& options)
-      : path_(path), options_(options) {}
+  TrajectoryBuilder(const std::string& path, const TrajectoryReadOptions& options) : path_(path), options_(options) {}
 
   Status add(int line, std::int64_t t_ns, const SE3& T_w_x) {
     if (!trajectory_.empty() && t_ns <= trajectory_.back().t_ns) {
@@ -168,8 +172,9 @@ Result<Trajectory> readKittiPoses(const std::string& path, const TrajectoryReadO
   if (!file) return file.status();
   const std::string times_path = options.kitti_times_path.empty() ? findKittiTimes(path) : options.kitti_times_path;
   if (times_path.empty()) {
-    return Status(Errc::kNotFound, path + ": KITTI poses need times.txt; none beside the file, in its parent, "
-                                          "or in sequences/<stem>/ (set kitti_times_path)");
+    return Status(Errc::kNotFound, path +
+                                       ": KITTI poses need times.txt; none beside the file, in its parent, "
+                                       "or in sequences/<stem>/ (set kitti_times_path)");
   }
   Result<TextFile> times = readTextFile(times_path);
   if (!times) return times.status();
@@ -184,8 +189,8 @@ Result<Trajectory> readKittiPoses(const std::string& path, const TrajectoryReadO
     const TextLine& time_line = times->data[i];
     std::int64_t t_ns = 0;
     if (!parseSecondsToNs(time_line.text, &t_ns)) {
-      return Status(Errc::kCorrupt, where(times_path, time_line.number) + ": '" + time_line.text +
-                                        "' is not a number of seconds");
+      return Status(Errc::kCorrupt,
+                    where(times_path, time_line.number) + ": '" + time_line.text + "' is not a number of seconds");
     }
     splitFields(line.text, &fields);
     if (Status s = checkFieldCount(fields, 12, true, path, line.number, "row-major 3x4 [R|t]"); !s) return s;
@@ -217,8 +222,7 @@ Result<Trajectory> readUzhVamrPoses(const std::string& path, const TrajectoryRea
     if (Status s = parseNumbers(fields, 0, 6, path, line.number, v); !s) return s;
     // The file gives cam_T_w (P_C = R(w) P_W + t); flyvo keeps T_w_c.
     const SE3 T_c_w(expSO3(Eigen::Vector3d(v[0], v[1], v[2])), Eigen::Vector3d(v[3], v[4], v[5]));
-    const std::int64_t t_ns =
-        options.vamr_t0_ns + std::llround(static_cast<double>(line.number - 1) * period_ns);
+    const std::int64_t t_ns = options.vamr_t0_ns + std::llround(static_cast<double>(line.number - 1) * period_ns);
     if (Status s = builder.add(line.number, t_ns, T_c_w.inverse()); !s) return s;
   }
   return builder.finish("UZH VAMR poses");
@@ -237,13 +241,16 @@ Result<TrajectoryFormat> detectTrajectoryFormat(const std::string& path) {
     if (text.find(',') != std::string::npos) return TrajectoryFormat::kEuroc;
     splitFields(text, &fields);
     switch (fields.size()) {
-      case 8: return TrajectoryFormat::kTum;
-      case 12: return TrajectoryFormat::kKitti;
-      case 6: return TrajectoryFormat::kUzhVamr;
+      case 8:
+        return TrajectoryFormat::kTum;
+      case 12:
+        return TrajectoryFormat::kKitti;
+      case 6:
+        return TrajectoryFormat::kUzhVamr;
       default:
-        return Status(Errc::kUnsupported,
-                      where(path, number) + ": cannot tell the trajectory format from " + std::to_string(fields.size()) +
-                          " fields (TUM has 8, KITTI 12, UZH VAMR 6, EuRoC is comma-separated)");
+        return Status(Errc::kUnsupported, where(path, number) + ": cannot tell the trajectory format from " +
+                                              std::to_string(fields.size()) +
+                                              " fields (TUM has 8, KITTI 12, UZH VAMR 6, EuRoC is comma-separated)");
     }
   }
   return Status(Errc::kInvalid, path + ": empty trajectory file (no poses)");
@@ -257,11 +264,16 @@ Result<Trajectory> readTrajectoryAuto(const std::string& path, const TrajectoryR
     format = *detected;
   }
   switch (format) {
-    case TrajectoryFormat::kTum: return readTum(path, options);
-    case TrajectoryFormat::kEuroc: return readEurocCsv(path, options);
-    case TrajectoryFormat::kKitti: return readKittiPoses(path, options);
-    case TrajectoryFormat::kUzhVamr: return readUzhVamrPoses(path, options);
-    case TrajectoryFormat::kAuto: break;
+    case TrajectoryFormat::kTum:
+      return readTum(path, options);
+    case TrajectoryFormat::kEuroc:
+      return readEurocCsv(path, options);
+    case TrajectoryFormat::kKitti:
+      return readKittiPoses(path, options);
+    case TrajectoryFormat::kUzhVamr:
+      return readUzhVamrPoses(path, options);
+    case TrajectoryFormat::kAuto:
+      break;
   }
   return Status(Errc::kUnsupported, path + ": unknown trajectory format");
 }

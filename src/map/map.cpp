@@ -32,10 +32,12 @@ void Map::clear() {
     kf.used = false;
     kf.points.clear();
   }
-  for (MapPoint& p : points_) p = MapPoint{};
+  for (MapPoint& p : points_)
+    p = MapPoint{};
   free_points_.clear();
   // Highest index at the bottom so ids are handed out 0, 1, 2, ... deterministically.
-  for (int i = config_.max_points - 1; i >= 0; --i) free_points_.push_back(i);
+  for (int i = config_.max_points - 1; i >= 0; --i)
+    free_points_.push_back(i);
   n_keyframes_ = 0;
 }
 
@@ -78,7 +80,7 @@ KeyframeSlot Map::findKeyframe(FrameId frame_id) const {
 }
 
 KeyframeSlot Map::addKeyframe(FrameId frame_id, std::int64_t t_ns, const SE3& T_w_c,
-                            const vision::ImagePyramid& pyramid) {
+                              const vision::ImagePyramid& pyramid) {
   if (n_keyframes_ == config_.max_keyframes) removeKeyframe(farthestKeyframe(T_w_c.translation()));
   for (int i = 0; i < config_.max_keyframes; ++i) {
     Keyframe& kf = keyframes_[static_cast<std::size_t>(i)];
@@ -102,7 +104,8 @@ void Map::removeKeyframe(KeyframeSlot slot) {
     MapPoint& p = point(pid);
     int k = 0;
     for (int i = 0; i < p.n_obs; ++i) {
-      if (p.obs[static_cast<std::size_t>(i)].keyframe != slot) p.obs[static_cast<std::size_t>(k++)] = p.obs[static_cast<std::size_t>(i)];
+      if (p.obs[static_cast<std::size_t>(i)].keyframe != slot)
+        p.obs[static_cast<std::size_t>(k++)] = p.obs[static_cast<std::size_t>(i)];
     }
     p.n_obs = k;
   }
@@ -166,7 +169,8 @@ void Map::detachObservation(PointId id, KeyframeSlot kf) {
 void Map::removePoint(PointId id) {
   if (!isPoint(id)) return;
   MapPoint& p = point(id);
-  for (int i = 0; i < p.n_obs; ++i) detachObservation(id, p.obs[static_cast<std::size_t>(i)].keyframe);
+  for (int i = 0; i < p.n_obs; ++i)
+    detachObservation(id, p.obs[static_cast<std::size_t>(i)].keyframe);
   p = MapPoint{};
   free_points_.push_back(id);
 }

@@ -14,7 +14,7 @@ namespace flyvo::mapping {
 
 namespace {
 
-constexpr int kPatch = 8;                // ZMSSD / refinement patch edge
+constexpr int kPatch = 8;  // ZMSSD / refinement patch edge
 constexpr int kPatchArea = kPatch * kPatch;
 constexpr int kBorderPatch = kPatch + 2;  // one extra ring for the template gradients
 static_assert(kPatch == 8 && kPatchArea == SearchTemplate::kArea,
@@ -139,9 +139,14 @@ bool triangulateDepth(const SE3& T_cur_ref, const Eigen::Vector3d& f_ref, const 
 
 const char* searchResultName(SearchResult r) {
   // In the order of the enumerators.
-  static constexpr std::array<const char*, 8> kNames = {
-      "found",    "not visible", "low baseline", "epipolar segment too long", "affine warp failed",
-      "no match", "sub-pixel refinement failed", "triangulation failed"};
+  static constexpr std::array<const char*, 8> kNames = {"found",
+                                                        "not visible",
+                                                        "low baseline",
+                                                        "epipolar segment too long",
+                                                        "affine warp failed",
+                                                        "no match",
+                                                        "sub-pixel refinement failed",
+                                                        "triangulation failed"};
   static_assert(static_cast<std::size_t>(SearchResult::kTriangulationFailed) + 1 == kNames.size());
   const auto i = static_cast<std::size_t>(r);
   return i < kNames.size() ? kNames[i] : "unknown";

@@ -13,8 +13,8 @@ Status MapperConfig::validate() const {
   }
   if (max_keyframes < 1) return {Errc::kInvalid, "MapperConfig: max_keyframes must be >= 1"};
   if (job_slots < 1 || converged_ring < 1) {
-    return {Errc::kInvalid, "MapperConfig: job_slots = " + std::to_string(job_slots) + " and converged_ring = " +
-                                std::to_string(converged_ring) + " must be >= 1"};
+    return {Errc::kInvalid, "MapperConfig: job_slots = " + std::to_string(job_slots) +
+                                " and converged_ring = " + std::to_string(converged_ring) + " must be >= 1"};
   }
   if (width <= 0 || height <= 0 || pyramid_levels < 1) {
     return {Errc::kInvalid, "MapperConfig: frame size and pyramid levels must be positive"};
@@ -72,7 +72,8 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   }
   const vision::ImagePyramid& frame = job.frame();
   const int levels = frame.levels();
-  for (int l = 0; l < levels; ++l) levels_[static_cast<std::size_t>(l)] = frame.level(l);
+  for (int l = 0; l < levels; ++l)
+    levels_[static_cast<std::size_t>(l)] = frame.level(l);
   const std::span<const ImageView8> pyramid(levels_.data(), static_cast<std::size_t>(levels));
   if (job.is_keyframe && job.n_keyframe_ids >= 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_keyframe_ids), job.keyframe_ids.size());
@@ -100,8 +101,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   }
   if (job.is_keyframe && reloc_ != nullptr && job.n_kf_points > 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_kf_points), job.kf_px.size());
-    reloc_->addKeyframe(job.frame_id, frame.level(0), job.T_w_c,
-                        std::span<const Eigen::Vector2f>(job.kf_px.data(), n),
+    reloc_->addKeyframe(job.frame_id, frame.level(0), job.T_w_c, std::span<const Eigen::Vector2f>(job.kf_px.data(), n),
                         std::span<const Eigen::Vector3d>(job.kf_pw.data(), n));
   }
   return written;
@@ -121,8 +121,7 @@ bool SyncMapperLink::pollReloc(RelocMsg* out) {
   return true;
 }
 
-Result<std::unique_ptr<SyncMapperLink>> SyncMapperLink::create(const MapperConfig& config,
-                                                               const CameraModel& camera) {
+Result<std::unique_ptr<SyncMapperLink>> SyncMapperLink::create(const MapperConfig& config, const CameraModel& camera) {
   auto m = Mapper::create(config, camera);
   if (!m) return m.status();
   std::unique_ptr<SyncMapperLink> link(new SyncMapperLink(std::move(*m), config));
@@ -215,7 +214,8 @@ void ThreadedMapperLink::submit(MapperJob* job) {
 
 int ThreadedMapperLink::poll(std::span<ConvergedMsg> out) {
   int n = 0;
-  while (static_cast<std::size_t>(n) < out.size() && converged_.try_pop(out[static_cast<std::size_t>(n)])) ++n;
+  while (static_cast<std::size_t>(n) < out.size() && converged_.try_pop(out[static_cast<std::size_t>(n)]))
+    ++n;
   return n;
 }
 

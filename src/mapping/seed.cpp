@@ -14,8 +14,8 @@ bool isFinite(double v) { return std::isfinite(v); }
 }  // namespace
 
 SeedState updateSeed(const SeedState& s, double x, double tau2) {
-  if (!(tau2 > 0.0) || !isFinite(tau2) || !isFinite(x) || !(s.sigma2 > 0.0) || !isFinite(s.sigma2) ||
-      !isFinite(s.mu) || !(s.a > 0.0) || !(s.b > 0.0) || !(s.z_range > 0.0)) {
+  if (!(tau2 > 0.0) || !isFinite(tau2) || !isFinite(x) || !(s.sigma2 > 0.0) || !isFinite(s.sigma2) || !isFinite(s.mu) ||
+      !(s.a > 0.0) || !(s.b > 0.0) || !(s.z_range > 0.0)) {
     return s;
   }
   const double norm_var = s.sigma2 + tau2;
@@ -37,8 +37,8 @@ SeedState updateSeed(const SeedState& s, double x, double tau2) {
 
   // First and second moments of the inlier ratio under the posterior.
   const double f = c1 * (s.a + 1.0) / (ab + 1.0) + c2 * s.a / (ab + 1.0);
-  const double e = c1 * (s.a + 1.0) * (s.a + 2.0) / ((ab + 1.0) * (ab + 2.0)) +
-                   c2 * s.a * (s.a + 1.0) / ((ab + 1.0) * (ab + 2.0));
+  const double e =
+      c1 * (s.a + 1.0) * (s.a + 2.0) / ((ab + 1.0) * (ab + 2.0)) + c2 * s.a * (s.a + 1.0) / ((ab + 1.0) * (ab + 2.0));
 
   SeedState out = s;
   const double mu_new = c1 * m + c2 * s.mu;
@@ -95,9 +95,8 @@ SeedState initialSeedState(double depth_mean, double depth_min) {
   return s;
 }
 
-bool makeSeed(const CameraModel& camera, FrameId keyframe_id, const SE3& T_w_ref,
-              std::span<const ImageView8> pyramid, const SeedPixel& pixel, double depth_mean, double depth_min,
-              Seed* seed) {
+bool makeSeed(const CameraModel& camera, FrameId keyframe_id, const SE3& T_w_ref, std::span<const ImageView8> pyramid,
+              const SeedPixel& pixel, double depth_mean, double depth_min, Seed* seed) {
   if (pixel.level < 0 || pixel.level >= static_cast<int>(pyramid.size())) return false;
   const ImageView8& img = pyramid[static_cast<std::size_t>(pixel.level)];
   if (img.empty()) return false;

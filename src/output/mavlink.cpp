@@ -14,35 +14,37 @@ namespace {
 // Little-endian field access, independent of the host's byte order.
 void putU8(std::uint8_t* p, std::size_t off, std::uint8_t v) noexcept { p[off] = v; }
 void putU32(std::uint8_t* p, std::size_t off, std::uint32_t v) noexcept {
-  for (int i = 0; i < 4; ++i) p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+  for (int i = 0; i < 4; ++i)
+    p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
 }
 void putU64(std::uint8_t* p, std::size_t off, std::uint64_t v) noexcept {
-  for (int i = 0; i < 8; ++i) p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+  for (int i = 0; i < 8; ++i)
+    p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
 }
-void putF32(std::uint8_t* p, std::size_t off, float v) noexcept {
-  putU32(p, off, std::bit_cast<std::uint32_t>(v));
-}
+void putF32(std::uint8_t* p, std::size_t off, float v) noexcept { putU32(p, off, std::bit_cast<std::uint32_t>(v)); }
 template <std::size_t N>
 void putF32s(std::uint8_t* p, std::size_t off, const std::array<float, N>& v) noexcept {
-  for (std::size_t i = 0; i < N; ++i) putF32(p, off + 4 * i, v[i]);
+  for (std::size_t i = 0; i < N; ++i)
+    putF32(p, off + 4 * i, v[i]);
 }
 
 std::uint32_t getU32(const std::uint8_t* p, std::size_t off) noexcept {
   std::uint32_t v = 0;
-  for (int i = 3; i >= 0; --i) v = (v << 8) | p[off + static_cast<std::size_t>(i)];
+  for (int i = 3; i >= 0; --i)
+    v = (v << 8) | p[off + static_cast<std::size_t>(i)];
   return v;
 }
 std::uint64_t getU64(const std::uint8_t* p, std::size_t off) noexcept {
   std::uint64_t v = 0;
-  for (int i = 7; i >= 0; --i) v = (v << 8) | p[off + static_cast<std::size_t>(i)];
+  for (int i = 7; i >= 0; --i)
+    v = (v << 8) | p[off + static_cast<std::size_t>(i)];
   return v;
 }
-float getF32(const std::uint8_t* p, std::size_t off) noexcept {
-  return std::bit_cast<float>(getU32(p, off));
-}
+float getF32(const std::uint8_t* p, std::size_t off) noexcept { return std::bit_cast<float>(getU32(p, off)); }
 template <std::size_t N>
 void getF32s(const std::uint8_t* p, std::size_t off, std::array<float, N>& v) noexcept {
-  for (std::size_t i = 0; i < N; ++i) v[i] = getF32(p, off + 4 * i);
+  for (std::size_t i = 0; i < N; ++i)
+    v[i] = getF32(p, off + 4 * i);
 }
 
 // Copies a possibly truncated payload into a zeroed, full-length buffer.
@@ -66,15 +68,20 @@ std::string hex4(unsigned v) {
 
 const MessageInfo* findMessage(std::uint32_t msgid) noexcept {
   switch (msgid) {
-    case kHeartbeatInfo.id: return &kHeartbeatInfo;
-    case kVisionPositionEstimateInfo.id: return &kVisionPositionEstimateInfo;
-    case kOdometryInfo.id: return &kOdometryInfo;
-    default: return nullptr;
+    case kHeartbeatInfo.id:
+      return &kHeartbeatInfo;
+    case kVisionPositionEstimateInfo.id:
+      return &kVisionPositionEstimateInfo;
+    case kOdometryInfo.id:
+      return &kOdometryInfo;
+    default:
+      return nullptr;
   }
 }
 
 std::uint16_t crcX25(std::span<const std::uint8_t> bytes, std::uint16_t crc) noexcept {
-  for (std::uint8_t b : bytes) crc = crcAccumulate(b, crc);
+  for (std::uint8_t b : bytes)
+    crc = crcAccumulate(b, crc);
   return crc;
 }
 
@@ -125,18 +132,17 @@ std::size_t packPayload(const VisionPositionEstimate& m, std::uint8_t* p) noexce
 }
 
 template <typename Message>
-Result<std::size_t> Encoder::encodeMessage(const MessageInfo& info, const Message& msg,
-                                           std::span<std::uint8_t> out) {
+Result<std::size_t> Encoder::encodeMessage(const MessageInfo& info, const Message& msg, std::span<std::uint8_t> out) {
   const std::size_t needed = kHeaderLen + info.max_len + kChecksumLen;
   if (out.size() < needed) {
     return Status(Errc::kInvalid, std::string("mavlink ") + info.name + ": output buffer of " +
-                                      std::to_string(out.size()) + " bytes, need " +
-                                      std::to_string(needed));
+                                      std::to_string(out.size()) + " bytes, need " + std::to_string(needed));
   }
   std::uint8_t* f = out.data();
   std::size_t len = packPayload(msg, f + kHeaderLen);
   // MAVLink 2 drops trailing zero bytes but always sends at least one payload byte.
-  while (len > 1 && f[kHeaderLen + len - 1] == 0) --len;
+  while (len > 1 && f[kHeaderLen + len - 1] == 0)
+    --len;
   f[0] = kStxV2;
   f[1] = static_cast<std::uint8_t>(len);
   f[2] = 0;  // incompat flags: unsigned
@@ -161,20 +167,17 @@ Result<std::size_t> Encoder::encode(const Heartbeat& msg, std::span<std::uint8_t
 Result<std::size_t> Encoder::encode(const Odometry& msg, std::span<std::uint8_t> out) {
   return encodeMessage(kOdometryInfo, msg, out);
 }
-Result<std::size_t> Encoder::encode(const VisionPositionEstimate& msg,
-                                    std::span<std::uint8_t> out) {
+Result<std::size_t> Encoder::encode(const VisionPositionEstimate& msg, std::span<std::uint8_t> out) {
   return encodeMessage(kVisionPositionEstimateInfo, msg, out);
 }
 
 Result<FrameView> parseFrame(std::span<const std::uint8_t> bytes) {
   if (bytes.empty()) return Status(Errc::kCorrupt, "mavlink: empty input");
   if (bytes[0] != kStxV2) {
-    return Status(Errc::kCorrupt, "mavlink: byte 0 is " + hex2(bytes[0]) +
-                                      ", not the v2 start marker 0xFD");
+    return Status(Errc::kCorrupt, "mavlink: byte 0 is " + hex2(bytes[0]) + ", not the v2 start marker 0xFD");
   }
   if (bytes.size() < kHeaderLen + kChecksumLen) {
-    return Status(Errc::kCorrupt, "mavlink: truncated header (" + std::to_string(bytes.size()) +
-                                      " bytes)");
+    return Status(Errc::kCorrupt, "mavlink: truncated header (" + std::to_string(bytes.size()) + " bytes)");
   }
   FrameView v;
   const std::size_t len = bytes[1];
@@ -186,34 +189,29 @@ Result<FrameView> parseFrame(std::span<const std::uint8_t> bytes) {
   v.msgid = static_cast<std::uint32_t>(bytes[7]) | (static_cast<std::uint32_t>(bytes[8]) << 8) |
             (static_cast<std::uint32_t>(bytes[9]) << 16);
   if ((v.incompat_flags & ~kIncompatFlagSigned) != 0) {
-    return Status(Errc::kUnsupported, "mavlink: unknown incompat flags " + hex2(v.incompat_flags) +
-                                          " (msgid " + std::to_string(v.msgid) + ")");
+    return Status(Errc::kUnsupported, "mavlink: unknown incompat flags " + hex2(v.incompat_flags) + " (msgid " +
+                                          std::to_string(v.msgid) + ")");
   }
   const bool is_signed = (v.incompat_flags & kIncompatFlagSigned) != 0;
   v.frame_len = kHeaderLen + len + kChecksumLen + (is_signed ? kSignatureLen : 0);
   if (bytes.size() < v.frame_len) {
-    return Status(Errc::kCorrupt, "mavlink: frame of " + std::to_string(v.frame_len) +
-                                      " bytes truncated to " + std::to_string(bytes.size()) +
-                                      " (msgid " + std::to_string(v.msgid) + ")");
+    return Status(Errc::kCorrupt, "mavlink: frame of " + std::to_string(v.frame_len) + " bytes truncated to " +
+                                      std::to_string(bytes.size()) + " (msgid " + std::to_string(v.msgid) + ")");
   }
   const MessageInfo* info = findMessage(v.msgid);
   if (info == nullptr) {
-    return Status(Errc::kUnsupported,
-                  "mavlink: unknown msgid " + std::to_string(v.msgid) + " (no CRC_EXTRA)");
+    return Status(Errc::kUnsupported, "mavlink: unknown msgid " + std::to_string(v.msgid) + " (no CRC_EXTRA)");
   }
   if (len > info->max_len || len == 0) {
-    return Status(Errc::kCorrupt, std::string("mavlink ") + info->name + ": payload length " +
-                                      std::to_string(len) + " outside 1.." +
-                                      std::to_string(info->max_len));
+    return Status(Errc::kCorrupt, std::string("mavlink ") + info->name + ": payload length " + std::to_string(len) +
+                                      " outside 1.." + std::to_string(info->max_len));
   }
   std::uint16_t crc = crcX25(bytes.subspan(1, kHeaderLen - 1 + len));
   crc = crcAccumulate(info->crc_extra, crc);
-  const std::uint16_t got = static_cast<std::uint16_t>(bytes[kHeaderLen + len] |
-                                                       (bytes[kHeaderLen + len + 1] << 8));
+  const std::uint16_t got = static_cast<std::uint16_t>(bytes[kHeaderLen + len] | (bytes[kHeaderLen + len + 1] << 8));
   if (crc != got) {
-    return Status(Errc::kCorrupt, std::string("mavlink ") + info->name + " seq " +
-                                      std::to_string(v.sequence) + ": CRC " + hex4(got) +
-                                      ", expected " + hex4(crc));
+    return Status(Errc::kCorrupt, std::string("mavlink ") + info->name + " seq " + std::to_string(v.sequence) +
+                                      ": CRC " + hex4(got) + ", expected " + hex4(crc));
   }
   v.payload = bytes.subspan(kHeaderLen, len);
   return v;
@@ -278,9 +276,7 @@ bool unpack(const FrameView& frame, VisionPositionEstimate& m) noexcept {
 Eigen::Matrix3d rotationNedFromEnu() noexcept {
   Eigen::Matrix3d R;
   // north = y_enu, east = x_enu, down = -z_enu
-  R << 0.0, 1.0, 0.0,
-       1.0, 0.0, 0.0,
-       0.0, 0.0, -1.0;
+  R << 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0;
   return R;
 }
 
@@ -297,9 +293,7 @@ Eigen::Vector3d eulerZyx(const Eigen::Matrix3d& R) noexcept {
 }
 
 namespace {
-std::uint64_t usecFromNs(std::int64_t t_ns) noexcept {
-  return t_ns > 0 ? static_cast<std::uint64_t>(t_ns / 1000) : 0;
-}
+std::uint64_t usecFromNs(std::int64_t t_ns) noexcept { return t_ns > 0 ? static_cast<std::uint64_t>(t_ns / 1000) : 0; }
 }  // namespace
 
 Odometry makeOdometry(std::int64_t t_ns, const SE3& T_ned_b, std::uint8_t reset_counter,
@@ -314,8 +308,7 @@ Odometry makeOdometry(std::int64_t t_ns, const SE3& T_ned_b, std::uint8_t reset_
   m.y = static_cast<float>(t.y());
   m.z = static_cast<float>(t.z());
   const Eigen::Quaterniond& q = T_ned_b.unitQuaternion();
-  m.q = {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
-         static_cast<float>(q.z())};
+  m.q = {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())};
   m.vx = m.vy = m.vz = kNaN;
   m.rollspeed = m.pitchspeed = m.yawspeed = kNaN;
   m.pose_covariance.fill(0.0f);

@@ -208,8 +208,7 @@ mavlink::Odometry MavlinkSink::makeOdometry(const output::PoseMsg& pose, const o
   // ODOMETRY with child_frame_id BODY_FRD wants the twist in the body frame.
   const Eigen::Matrix3d R_b_ned = T_ned_b.rotationMatrix().transpose();
   const Eigen::Vector3d v_b = R_b_ned * ((T_ned_b.translation() - T_ned_b0.translation()) / dt);
-  const Eigen::Vector3d w_b =
-      logSO3(T_ned_b0.unitQuaternion().conjugate() * T_ned_b.unitQuaternion()) / dt;
+  const Eigen::Vector3d w_b = logSO3(T_ned_b0.unitQuaternion().conjugate() * T_ned_b.unitQuaternion()) / dt;
   m.vx = static_cast<float>(v_b.x());
   m.vy = static_cast<float>(v_b.y());
   m.vz = static_cast<float>(v_b.z());
@@ -222,7 +221,7 @@ mavlink::Odometry MavlinkSink::makeOdometry(const output::PoseMsg& pose, const o
 void MavlinkSink::onPose(const output::PoseMsg& pose) {
   system_status_ = pose.pose_valid || pose.state == kTrackingStateTracking ? mavlink::kMavStateActive
                    : pose.state == kTrackingStateLost                      ? kMavStateCritical
-                                                                          : kMavStateStandby;
+                                                                           : kMavStateStandby;
   maybeHeartbeat();
   if (!pose.pose_valid) {
     // A pose after a lost stretch may have jumped (relocalisation): no velocity across it.

@@ -19,9 +19,7 @@ bool parseIpv4(const std::string& text, std::uint32_t& be) {
   return true;
 }
 
-Status osError(const std::string& what) {
-  return Status(Errc::kIo, what + ": " + std::strerror(errno));
-}
+Status osError(const std::string& what) { return Status(Errc::kIo, what + ": " + std::strerror(errno)); }
 
 }  // namespace
 

@@ -13,16 +13,16 @@
 
 #include "flyvo/core/spsc_ring.h"
 #include "flyvo/mapping/mapper.h"
-#include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/pipeline/pipeline_params.h"
+#include "flyvo/reloc/map_relocaliser.h"
 
 namespace flyvo::pipeline {
 
 static_assert(RingMessage<output::PoseMsg>, "PoseMsg travels through a ring");
+using frontend::TrackingState;
 using output::PoseMsg;
 using output::PoseSink;
 using output::PoseState;
-using frontend::TrackingState;
 static_assert(static_cast<int>(PoseState::kInitialising) == static_cast<int>(TrackingState::kInitialising) &&
                   static_cast<int>(PoseState::kTracking) == static_cast<int>(TrackingState::kTracking) &&
                   static_cast<int>(PoseState::kLost) == static_cast<int>(TrackingState::kLost),
@@ -68,16 +68,16 @@ std::string applyThreadSettings(pthread_t t, const char* name, const ThreadSetti
     CPU_ZERO(&set);
     CPU_SET(s.cpu, &set);
     if (int e = pthread_setaffinity_np(t, sizeof(set), &set); e != 0) {
-      report += std::string(name) + " thread: CPU affinity " + std::to_string(s.cpu) + " refused (" +
-                std::strerror(e) + "), running unpinned\n";
+      report += std::string(name) + " thread: CPU affinity " + std::to_string(s.cpu) + " refused (" + std::strerror(e) +
+                "), running unpinned\n";
     }
   }
   if (s.fifo_priority > 0) {
     sched_param sp{};
     sp.sched_priority = s.fifo_priority;
     if (int e = pthread_setschedparam(t, SCHED_FIFO, &sp); e != 0) {
-      report += std::string(name) + " thread: SCHED_FIFO priority " + std::to_string(s.fifo_priority) +
-                " refused (" + std::strerror(e) + "), running on the default scheduler\n";
+      report += std::string(name) + " thread: SCHED_FIFO priority " + std::to_string(s.fifo_priority) + " refused (" +
+                std::strerror(e) + "), running on the default scheduler\n";
     }
   }
   return report;
@@ -132,7 +132,7 @@ struct Pipeline::Impl {
   DynamicSpscRing<std::int32_t> frames;      // camera -> tracker
   DynamicSpscRing<std::int32_t> free_slots;  // tracker -> camera
   LatestWins<std::int32_t> latest;
-  DynamicSpscRing<PoseMsg> poses;            // tracker -> output
+  DynamicSpscRing<PoseMsg> poses;  // tracker -> output
   std::counting_semaphore<> frame_sem{0};
   std::counting_semaphore<> slot_sem{0};  // lossless only: a slot came back
   std::counting_semaphore<> pose_sem{0};
@@ -174,8 +174,10 @@ Status Pipeline::Impl::setUp() {
     mapper = std::move(*link);
   }
   if (Status s = odometry.configure(config.odometry, cam, mapper.get()); !s) return s;
-  for (FrameSlot& slot : slots) slot.img = Image8(cam.width, cam.height);
-  for (std::size_t i = 0; i < slots.size(); ++i) (void)free_slots.try_push(static_cast<std::int32_t>(i));
+  for (FrameSlot& slot : slots)
+    slot.img = Image8(cam.width, cam.height);
+  for (std::size_t i = 0; i < slots.size(); ++i)
+    (void)free_slots.try_push(static_cast<std::int32_t>(i));
   struct Named {
     const char* name;
     PerfCounter** counter;
@@ -183,8 +185,7 @@ Status Pipeline::Impl::setUp() {
   for (const Named& n : {Named{"capture", &c_capture}, Named{"track", &c_track}, Named{"pyramid", &c_pyramid},
                          Named{"sparse_align", &c_align}, Named{"reproject", &c_reproject}, Named{"pose", &c_pose},
                          Named{"structure", &c_structure}, Named{"keyframe", &c_keyframe},
-                         Named{"mapper_update", &c_mapper}, Named{"output", &c_output},
-                         Named{"latency", &c_latency}}) {
+                         Named{"mapper_update", &c_mapper}, Named{"output", &c_output}, Named{"latency", &c_latency}}) {
     auto r = perf.add(n.name);
     if (!r) return r.status();
     *n.counter = *r;
@@ -194,8 +195,8 @@ Status Pipeline::Impl::setUp() {
     if (!config.odometry.tracker.use_depth_filter) {
       return {Errc::kInvalid, "relocalisation needs the mapper: tracker.use_depth_filter must be on"};
     }
-    auto r = reloc::MapRelocaliser::create(config.relocaliser, config.vocabulary_path,
-                                           odometry.tracker().trackingCamera());
+    auto r =
+        reloc::MapRelocaliser::create(config.relocaliser, config.vocabulary_path, odometry.tracker().trackingCamera());
     if (!r) return r.status();
     relocaliser = std::move(*r);
     (void)odometry.setRelocaliser(relocaliser.get());
@@ -210,7 +211,8 @@ hal::DequeueResult Pipeline::Impl::nextFrame(hal::FrameView* fv) {
     if (r == hal::DequeueResult::kEndOfStream) return r;
     if (r != hal::DequeueResult::kFrame) {
       camera_status = camera.lastError();
-      if (camera_status) camera_status = Status(Errc::kDisconnected, std::string(camera.backendName()) + ": camera failed");
+      if (camera_status)
+        camera_status = Status(Errc::kDisconnected, std::string(camera.backendName()) + ": camera failed");
       bump(counters.camera_errors);
       return hal::DequeueResult::kError;
     }
@@ -309,7 +311,8 @@ void Pipeline::Impl::track(std::int32_t slot) {
 void Pipeline::Impl::deliver(const PoseMsg& pose) {
   if (!config.threaded) {
     const std::int64_t t0 = nowNs();
-    for (PoseSink* s : sinks) s->onPose(pose);
+    for (PoseSink* s : sinks)
+      s->onPose(pose);
     c_output->record(nowNs() - t0);
     return;
   }
@@ -321,7 +324,8 @@ void Pipeline::Impl::deliver(const PoseMsg& pose) {
 }
 
 void Pipeline::Impl::flushSinks() {
-  for (PoseSink* s : sinks) s->flush();
+  for (PoseSink* s : sinks)
+    s->flush();
   last_flush_ns = nowNs();
 }
 
@@ -360,7 +364,8 @@ void Pipeline::Impl::outputLoop() {
     PoseMsg m;
     if (poses.try_pop(m)) {
       const std::int64_t t0 = nowNs();
-      for (PoseSink* s : sinks) s->onPose(m);
+      for (PoseSink* s : sinks)
+        s->onPose(m);
       c_output->record(nowNs() - t0);
     } else if (tracker_done.load(std::memory_order_acquire)) {
       if (poses.empty()) break;

@@ -6,7 +6,9 @@
 namespace flyvo::reloc {
 
 Status KeyframeDatabaseConfig::validate() const {
-  if (word_count < 1) return {Errc::kInvalid, "keyframe database word_count = " + std::to_string(word_count) + ": must be >= 1 (the vocabulary's words())"};
+  if (word_count < 1)
+    return {Errc::kInvalid, "keyframe database word_count = " + std::to_string(word_count) +
+                                ": must be >= 1 (the vocabulary's words())"};
   if (max_keyframes < 1 || max_keyframes > 10'000'000)
     return {Errc::kInvalid, "keyframe database max_keyframes = " + std::to_string(max_keyframes) + ": must be 1..1e7"};
   if (max_postings < 1 || max_postings > 200'000'000)
@@ -36,10 +38,12 @@ Result<std::unique_ptr<KeyframeDatabase>> KeyframeDatabase::create(const Keyfram
 void KeyframeDatabase::clear() {
   std::fill(word_head_.begin(), word_head_.end(), -1);
   const auto n = static_cast<std::int32_t>(postings_.size());
-  for (std::int32_t i = 0; i < n; ++i) postings_[static_cast<std::size_t>(i)] = Posting{-1, 0.0f, -1, -1, i + 1 < n ? i + 1 : -1, 0};
+  for (std::int32_t i = 0; i < n; ++i)
+    postings_[static_cast<std::size_t>(i)] = Posting{-1, 0.0f, -1, -1, i + 1 < n ? i + 1 : -1, 0};
   free_head_ = n > 0 ? 0 : -1;
   free_postings_ = n;
-  for (Slot& s : slots_) s = Slot{};
+  for (Slot& s : slots_)
+    s = Slot{};
   live_ = 0;
 }
 
@@ -85,8 +89,8 @@ Status KeyframeDatabase::add(KeyframeId id, std::int64_t t_ns, const BowVector& 
   if (evicted_count != nullptr) *evicted_count = 0;
   if (bow.size() > config_.max_postings)
     return {Errc::kInvalid, "KeyframeDatabase::add: keyframe " + std::to_string(id) + " has " +
-                                std::to_string(bow.size()) + " words, more than max_postings = " +
-                                std::to_string(config_.max_postings)};
+                                std::to_string(bow.size()) +
+                                " words, more than max_postings = " + std::to_string(config_.max_postings)};
   for (const BowEntry& e : bow) {
     if (e.word >= static_cast<WordId>(config_.word_count))
       return {Errc::kInvalid, "KeyframeDatabase::add: keyframe " + std::to_string(id) + " has word " +
@@ -101,7 +105,8 @@ Status KeyframeDatabase::add(KeyframeId id, std::int64_t t_ns, const BowVector& 
       return {Errc::kFull, "KeyframeDatabase::add: full (" + std::to_string(live_) + " keyframes, " +
                                std::to_string(free_postings_) + " free postings) and eviction is off"};
     const int old = oldestSlot();
-    if (static_cast<std::size_t>(n_evicted) < evicted.size()) evicted[static_cast<std::size_t>(n_evicted)] = slots_[static_cast<std::size_t>(old)].id;
+    if (static_cast<std::size_t>(n_evicted) < evicted.size())
+      evicted[static_cast<std::size_t>(n_evicted)] = slots_[static_cast<std::size_t>(old)].id;
     ++n_evicted;
     releaseSlot(old);
   }

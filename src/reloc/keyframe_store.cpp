@@ -31,7 +31,8 @@ Result<std::unique_ptr<KeyframeStore>> KeyframeStore::create(const RelocaliserCo
   }
   if (config.direct_index_level > 0) {
     s->direct_.reserve(kfs);
-    for (std::size_t i = 0; i < kfs; ++i) s->direct_.emplace_back(config.max_points_per_keyframe);
+    for (std::size_t i = 0; i < kfs; ++i)
+      s->direct_.emplace_back(config.max_points_per_keyframe);
   }
   return s;
 }
@@ -56,7 +57,8 @@ void KeyframeStore::remove(std::int64_t id) {
 }
 
 void KeyframeStore::clear() {
-  for (Slot& s : slots_) s = Slot{};
+  for (Slot& s : slots_)
+    s = Slot{};
   db_->clear();
   live_ = 0;
 }
@@ -74,8 +76,7 @@ int KeyframeStore::acquireSlot(std::int64_t* evicted) {
 }
 
 Status KeyframeStore::commit(int s, std::int64_t id, const SE3& T_w_c, int points, const BowVector& bow) {
-  if (Status st = db_->add(static_cast<KeyframeId>(id), static_cast<std::int64_t>(next_sequence_), bow); !st)
-    return st;
+  if (Status st = db_->add(static_cast<KeyframeId>(id), static_cast<std::int64_t>(next_sequence_), bow); !st) return st;
   Slot& sl = slots_[static_cast<std::size_t>(s)];
   sl.id = id;
   sl.sequence = next_sequence_++;

@@ -10,7 +10,8 @@ Result<std::unique_ptr<MapRelocaliser>> MapRelocaliser::create(const Relocaliser
                                                                const std::string& vocabulary_path,
                                                                const CameraModel& camera) {
   auto voc = Vocabulary::load(vocabulary_path);
-  if (!voc) return Status(voc.status().code(), "relocaliser vocabulary " + vocabulary_path + ": " + voc.status().message());
+  if (!voc)
+    return Status(voc.status().code(), "relocaliser vocabulary " + vocabulary_path + ": " + voc.status().message());
   std::unique_ptr<MapRelocaliser> m(new MapRelocaliser());
   m->vocabulary_ = std::make_unique<Vocabulary>(std::move(*voc));
   auto r = Relocaliser::create(config, *m->vocabulary_, camera);
@@ -44,14 +45,16 @@ void MapRelocaliser::relocalise(const ImageView8& img, mapping::RelocMsg* out) {
   out->q_w_c[1] = q.x();
   out->q_w_c[2] = q.y();
   out->q_w_c[3] = q.z();
-  for (int i = 0; i < 3; ++i) out->p_w_c[i] = last_.T_w_c.translation()[i];
+  for (int i = 0; i < 3; ++i)
+    out->p_w_c[i] = last_.T_w_c.translation()[i];
   const auto px = reloc_->inlierPixels();
   const auto pw = reloc_->inlierPoints();
   const std::size_t n = std::min({px.size(), pw.size(), static_cast<std::size_t>(mapping::kMaxRelocPoints)});
   for (std::size_t i = 0; i < n; ++i) {
     out->px[i][0] = static_cast<float>(px[i].x());
     out->px[i][1] = static_cast<float>(px[i].y());
-    for (int j = 0; j < 3; ++j) out->p_w[i][j] = pw[i][j];
+    for (int j = 0; j < 3; ++j)
+      out->p_w[i][j] = pw[i][j];
   }
   out->n_points = static_cast<std::int32_t>(n);
 }

@@ -11,8 +11,7 @@ namespace flyvo::reloc {
 Status OrbExtractorConfig::validate() const {
   if (max_features < 1 || max_features > 100000)
     return {Errc::kInvalid, "orb.max_features = " + std::to_string(max_features) + ": must be 1..100000"};
-  if (levels < 1 || levels > 16)
-    return {Errc::kInvalid, "orb.levels = " + std::to_string(levels) + ": must be 1..16"};
+  if (levels < 1 || levels > 16) return {Errc::kInvalid, "orb.levels = " + std::to_string(levels) + ": must be 1..16"};
   if (!(scale_factor > 1.0f) || scale_factor > 2.0f)
     return {Errc::kInvalid, "orb.scale_factor = " + std::to_string(scale_factor) + ": must be in (1, 2]"};
   if (fast_threshold < 1 || fast_threshold > 255)
@@ -48,7 +47,8 @@ Result<std::unique_ptr<OrbExtractor>> OrbExtractor::create(const OrbExtractorCon
     im.ring_xs[static_cast<std::size_t>(r)].assign(static_cast<std::size_t>(config.width), 0);
   }
   int max_budget = 0;
-  for (const Impl::Level& lv : im.levels) max_budget = std::max(max_budget, lv.budget);
+  for (const Impl::Level& lv : im.levels)
+    max_budget = std::max(max_budget, lv.budget);
   im.level_dets.reserve(static_cast<std::size_t>(4 * max_budget + 64));
   im.detected.reserve(static_cast<std::size_t>(config.max_features));
   im.feature_px.reserve(static_cast<std::size_t>(config.max_features));
@@ -65,8 +65,8 @@ Status OrbExtractor::extract(ImageView8 image, std::span<const Corner> given, Or
   if (image.empty()) return {Errc::kInvalid, "OrbExtractor::extract: empty image"};
   if (image.width != config_.width || image.height != config_.height)
     return {Errc::kInvalid, "OrbExtractor::extract: image is " + std::to_string(image.width) + "x" +
-                                std::to_string(image.height) + ", configured for " +
-                                std::to_string(config_.width) + "x" + std::to_string(config_.height)};
+                                std::to_string(image.height) + ", configured for " + std::to_string(config_.width) +
+                                "x" + std::to_string(config_.height)};
   const int cap = config_.max_features;
   if (static_cast<int>(out->features.capacity()) < cap || static_cast<int>(out->descriptors.capacity()) < cap)
     return {Errc::kFull, "OrbExtractor::extract: output capacity below max_features = " + std::to_string(cap)};

@@ -15,9 +15,9 @@ namespace flyvo::reloc {
 struct QueryFrame {
   OrbFeatures feats;
   BowVector bow;
-  FeatureVector direct;                // used when direct_index_level > 0
-  std::vector<Eigen::Vector2d> uv;     // query pixels
-  std::vector<Eigen::Vector2d> norm;   // unprojected to the z = 1 plane
+  FeatureVector direct;               // used when direct_index_level > 0
+  std::vector<Eigen::Vector2d> uv;    // query pixels
+  std::vector<Eigen::Vector2d> norm;  // unprojected to the z = 1 plane
   std::vector<std::uint8_t> norm_ok;
 
   int size() const { return feats.size(); }

@@ -4,11 +4,11 @@
 #include <cmath>
 #include <string>
 
+#include "flyvo/reloc/relocaliser_params.h"
 #include "guided_matcher.h"
 #include "keyframe_store.h"
 #include "query_frame.h"
 #include "verifier.h"
-#include "flyvo/reloc/relocaliser_params.h"
 
 namespace flyvo::reloc {
 namespace {
@@ -81,13 +81,12 @@ struct Relocaliser::Impl {
 Relocaliser::Relocaliser(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Relocaliser::~Relocaliser() = default;
 
-Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig& config,
-                                                         const Vocabulary& vocabulary, const CameraModel& camera) {
+Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig& config, const Vocabulary& vocabulary,
+                                                         const CameraModel& camera) {
   if (Status s = config.validate(); !s) return s;
   if (vocabulary.empty()) return Status(Errc::kInvalid, "Relocaliser::create: the vocabulary is empty");
   if (config.direct_index_level > vocabulary.levels())
-    return rangeError("direct_index_level", num(config.direct_index_level),
-                      "must not exceed the vocabulary's levels");
+    return rangeError("direct_index_level", num(config.direct_index_level), "must not exceed the vocabulary's levels");
   if (Status s = camera.validate(); !s) return Status(s.code(), "Relocaliser::create: camera: " + s.message());
 
   auto r = std::make_unique<Impl>(config, vocabulary, camera);
@@ -169,8 +168,8 @@ Status Relocaliser::Impl::addKeyframe(std::int64_t keyframe_id, const ImageView8
                                 ", the camera model is " + std::to_string(camera.width) + "x" +
                                 std::to_string(camera.height)};
   if (px.size() != p_w.size())
-    return {Errc::kInvalid, who() + ": " + std::to_string(px.size()) + " pixels but " + std::to_string(p_w.size()) +
-                                " world points"};
+    return {Errc::kInvalid,
+            who() + ": " + std::to_string(px.size()) + " pixels but " + std::to_string(p_w.size()) + " world points"};
   if (px.empty()) return {Errc::kInvalid, who() + " has no map points"};
 
   // Only consistent points are described: a point behind the keyframe or far from its pixel
@@ -202,7 +201,7 @@ Status Relocaliser::Impl::addKeyframe(std::int64_t keyframe_id, const ImageView8
   // index of the map points' (the first `described`).
   const bool direct = config.direct_index_level > 0;
   if (Status s = voc.transform(kf_feats.descriptors, &kf_bow, direct ? &kf_points_fv : nullptr,
-                                direct ? config.direct_index_level : 2, described);
+                               direct ? config.direct_index_level : 2, described);
       !s)
     return {s.code(), who() + ": " + s.message()};
 
@@ -210,7 +209,8 @@ Status Relocaliser::Impl::addKeyframe(std::int64_t keyframe_id, const ImageView8
   const std::size_t base = store->firstEntry(slot);
   for (int i = 0; i < described; ++i) {
     const auto fi = static_cast<std::size_t>(i);
-    const auto point = static_cast<std::size_t>(kf_corner_point[static_cast<std::size_t>(kf_feats.features[fi].given_index)]);
+    const auto point =
+        static_cast<std::size_t>(kf_corner_point[static_cast<std::size_t>(kf_feats.features[fi].given_index)]);
     store->setPoint(base + fi, kf_feats.descriptors[fi], p_w[point]);
     if (config.refine_matches) store->storePatch(img, px[point], base + fi);
   }
@@ -276,8 +276,8 @@ RelocResult Relocaliser::Impl::relocalise(const ImageView8& img) {
     ++result.candidates;
     const int stage = verifier->verify(slot, static_cast<double>(cand.score), query, img, &attempt);
     // Successes compete on inliers; failures only provide the reason.
-    const bool better = stage == kStageOk ? (best_stage < kStageOk || attempt.inliers > result.inliers)
-                                          : stage > best_stage;
+    const bool better =
+        stage == kStageOk ? (best_stage < kStageOk || attempt.inliers > result.inliers) : stage > best_stage;
     if (better) {
       const int tried = result.candidates;
       result = attempt;

@@ -76,7 +76,7 @@ class Verifier {
   const KeyframeStore& store_;
   GuidedMatcher& matcher_;
   std::vector<std::pair<int, int>> matches_;
-  Correspondences pnp_;     // the putative pairs
+  Correspondences pnp_;  // the putative pairs
   std::vector<int> pnp_inliers_;
   Correspondences refine_;  // the pairs a refinement runs on
   std::vector<Eigen::Vector2d> attempt_uv_;

@@ -14,14 +14,14 @@ namespace {
 using detail::SplitMix64;
 
 // Bitwise majority of a set of descriptors (ties -> 0, as DBoW2).
-OrbDescriptor majority(const OrbDescriptor* const* members, std::size_t n,
-                       std::array<std::uint32_t, 256>& counts) {
+OrbDescriptor majority(const OrbDescriptor* const* members, std::size_t n, std::array<std::uint32_t, 256>& counts) {
   counts.fill(0);
   for (std::size_t m = 0; m < n; ++m) {
     const OrbDescriptor& d = *members[m];
     for (int w = 0; w < 4; ++w) {
       const std::uint64_t bits = d[static_cast<std::size_t>(w)];
-      for (int b = 0; b < 64; ++b) counts[static_cast<std::size_t>(w * 64 + b)] += static_cast<std::uint32_t>((bits >> b) & 1u);
+      for (int b = 0; b < 64; ++b)
+        counts[static_cast<std::size_t>(w * 64 + b)] += static_cast<std::uint32_t>((bits >> b) & 1u);
     }
   }
   OrbDescriptor out{};
@@ -76,7 +76,8 @@ struct VocabularyBuilder {
       std::uint32_t begin, end;
     };
     std::vector<std::uint32_t> perm(n), scratch(n), assign(n);
-    for (std::size_t i = 0; i < n; ++i) perm[i] = static_cast<std::uint32_t>(i);
+    for (std::size_t i = 0; i < n; ++i)
+      perm[i] = static_cast<std::uint32_t>(i);
 
     Vocabulary v;
     v.k_ = config.k;
@@ -111,7 +112,8 @@ struct VocabularyBuilder {
         for (std::uint32_t i = r.begin; i < r.end; ++i) {
           const OrbDescriptor& d = descs[perm[i]];
           bool seen = false;
-          for (int c = 0; c < n_centres && !seen; ++c) seen = centres[static_cast<std::size_t>(c)] == d;
+          for (int c = 0; c < n_centres && !seen; ++c)
+            seen = centres[static_cast<std::size_t>(c)] == d;
           if (!seen) centres[static_cast<std::size_t>(n_centres++)] = d;
         }
       } else {
@@ -126,7 +128,8 @@ struct VocabularyBuilder {
         }
         while (n_centres < k) {
           double total = 0.0;
-          for (double x : d2) total += x;
+          for (double x : d2)
+            total += x;
           if (total <= 0.0) break;  // all remaining descriptors coincide with a centre
           double pick = rng.unit() * total;
           std::uint32_t chosen = size - 1;
@@ -137,7 +140,8 @@ struct VocabularyBuilder {
               break;
             }
           }
-          while (d2[chosen] <= 0.0 && chosen > 0) --chosen;  // guard against rounding at the end
+          while (d2[chosen] <= 0.0 && chosen > 0)
+            --chosen;  // guard against rounding at the end
           const OrbDescriptor c = descs[perm[r.begin + chosen]];
           centres[static_cast<std::size_t>(n_centres++)] = c;
           for (std::uint32_t i = 0; i < size; ++i) {
@@ -146,7 +150,8 @@ struct VocabularyBuilder {
           }
         }
         // k-majority iterations.
-        for (std::uint32_t i = r.begin; i < r.end; ++i) assign[i] = std::numeric_limits<std::uint32_t>::max();
+        for (std::uint32_t i = r.begin; i < r.end; ++i)
+          assign[i] = std::numeric_limits<std::uint32_t>::max();
         for (int it = 0; it < config.max_iterations; ++it) {
           bool changed = false;
           for (std::uint32_t i = r.begin; i < r.end; ++i) {
@@ -171,7 +176,8 @@ struct VocabularyBuilder {
             members.clear();
             for (std::uint32_t i = r.begin; i < r.end; ++i)
               if (assign[i] == static_cast<std::uint32_t>(c)) members.push_back(&descs[perm[i]]);
-            if (!members.empty()) centres[static_cast<std::size_t>(c)] = majority(members.data(), members.size(), counts);
+            if (!members.empty())
+              centres[static_cast<std::size_t>(c)] = majority(members.data(), members.size(), counts);
           }
         }
       }
@@ -199,7 +205,8 @@ struct VocabularyBuilder {
         pos += cluster_size[static_cast<std::size_t>(c)];
       }
       std::vector<std::uint32_t> cursor(cluster_start.begin(), cluster_start.begin() + n_centres);
-      for (std::uint32_t i = r.begin; i < r.end; ++i) scratch[cursor[assign[i]]++] = perm[i];
+      for (std::uint32_t i = r.begin; i < r.end; ++i)
+        scratch[cursor[assign[i]]++] = perm[i];
       std::copy(scratch.begin() + r.begin, scratch.begin() + r.end, perm.begin() + r.begin);
 
       int children = 0;
@@ -269,18 +276,19 @@ Status Vocabulary::rebuildIndex(const std::string& origin) {
       return {Errc::kInvalid, origin + ": node " + std::to_string(i) + " has " + std::to_string(c) +
                                   " children, more than k = " + std::to_string(k_)};
     if (next + c > n)
-      return {Errc::kInvalid, origin + ": node " + std::to_string(i) + "'s children run past the node count " +
-                                  std::to_string(n)};
+      return {Errc::kInvalid,
+              origin + ": node " + std::to_string(i) + "'s children run past the node count " + std::to_string(n)};
     if (node_level_[i] >= levels_)
-      return {Errc::kInvalid, origin + ": node " + std::to_string(i) + " at level " +
-                                  std::to_string(node_level_[i]) + " has children; depth L = " + std::to_string(levels_)};
+      return {Errc::kInvalid, origin + ": node " + std::to_string(i) + " at level " + std::to_string(node_level_[i]) +
+                                  " has children; depth L = " + std::to_string(levels_)};
     first_child_[i] = static_cast<std::uint32_t>(next);
-    for (std::size_t j = 0; j < c; ++j) node_level_[next + j] = static_cast<std::uint8_t>(node_level_[i] + 1);
+    for (std::size_t j = 0; j < c; ++j)
+      node_level_[next + j] = static_cast<std::uint8_t>(node_level_[i] + 1);
     next += c;
   }
   if (next != n)
-    return {Errc::kInvalid, origin + ": the tree reaches " + std::to_string(next) + " nodes, header says " +
-                                std::to_string(n)};
+    return {Errc::kInvalid,
+            origin + ": the tree reaches " + std::to_string(next) + " nodes, header says " + std::to_string(n)};
   return Status::ok();
 }
 
@@ -341,8 +349,8 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
       return {Errc::kFull, "Vocabulary::transform: " + std::to_string(n_fv) + " descriptors, FeatureVector capacity " +
                                std::to_string(fv->capacity())};
     if (direct_level < 1 || direct_level > levels_)
-      return {Errc::kInvalid, "Vocabulary::transform: direct_level " + std::to_string(direct_level) +
-                                  " outside 1.." + std::to_string(levels_)};
+      return {Errc::kInvalid, "Vocabulary::transform: direct_level " + std::to_string(direct_level) + " outside 1.." +
+                                  std::to_string(levels_)};
     fv->level_ = direct_level;
   }
   BowEntry* e = bow->entries_.data();
@@ -360,7 +368,8 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   for (int i = 0; i < n;) {
     const WordId w = e[i].word;
     float sum = 0.0f;
-    for (; i < n && e[i].word == w; ++i) sum += e[i].weight;
+    for (; i < n && e[i].word == w; ++i)
+      sum += e[i].weight;
     if (sum > 0.0f) {
       e[out++] = BowEntry{w, sum};
       total += static_cast<double>(sum);
@@ -369,7 +378,8 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   bow->size_ = out;
   if (total > 0.0) {
     const float inv = static_cast<float>(1.0 / total);
-    for (int i = 0; i < out; ++i) e[i].weight *= inv;
+    for (int i = 0; i < out; ++i)
+      e[i].weight *= inv;
   }
   if (fv != nullptr) {
     FeatureNodeEntry* f = fv->entries_.data();

@@ -48,19 +48,23 @@ std::uint64_t fnv1a64(const std::uint8_t* p, std::size_t n) {
 }
 
 void putU32(std::vector<std::uint8_t>& b, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  for (int i = 0; i < 4; ++i)
+    b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
 }
 void putU64(std::vector<std::uint8_t>& b, std::uint64_t v) {
-  for (int i = 0; i < 8; ++i) b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  for (int i = 0; i < 8; ++i)
+    b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
 }
 std::uint32_t getU32(const std::uint8_t* p) {
   std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(p[i]) << (8 * i);
+  for (int i = 0; i < 4; ++i)
+    v |= static_cast<std::uint32_t>(p[i]) << (8 * i);
   return v;
 }
 std::uint64_t getU64(const std::uint8_t* p) {
   std::uint64_t v = 0;
-  for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(p[i]) << (8 * i);
+  for (int i = 0; i < 8; ++i)
+    v |= static_cast<std::uint64_t>(p[i]) << (8 * i);
   return v;
 }
 
@@ -76,7 +80,8 @@ std::vector<std::uint8_t> Vocabulary::toBytes() const {
   const std::uint64_t w = word_weight_.size();
   if (n == 0) return b;
   b.reserve(static_cast<std::size_t>(expectedSize(n, w)));
-  for (char c : kMagic) b.push_back(static_cast<std::uint8_t>(c));
+  for (char c : kMagic)
+    b.push_back(static_cast<std::uint8_t>(c));
   putU32(b, kVersion);
   putU32(b, static_cast<std::uint32_t>(k_));
   putU32(b, static_cast<std::uint32_t>(levels_));
@@ -86,10 +91,13 @@ std::vector<std::uint8_t> Vocabulary::toBytes() const {
   putU32(b, kWeightingTfIdf);
   putU32(b, static_cast<std::uint32_t>(training_images_));
   putU64(b, static_cast<std::uint64_t>(training_descriptors_));
-  for (std::uint8_t c : child_count_) b.push_back(c);
+  for (std::uint8_t c : child_count_)
+    b.push_back(c);
   for (std::size_t i = 1; i < n; ++i)
-    for (std::uint64_t word : node_desc_[i]) putU64(b, word);
-  for (float f : word_weight_) putU32(b, std::bit_cast<std::uint32_t>(f));
+    for (std::uint64_t word : node_desc_[i])
+      putU64(b, word);
+  for (float f : word_weight_)
+    putU32(b, std::bit_cast<std::uint32_t>(f));
   putU64(b, fnv1a64(b.data(), b.size()));
   return b;
 }
@@ -117,7 +125,8 @@ Result<Vocabulary> Vocabulary::fromBytes(std::span<const std::uint8_t> bytes, co
   const std::size_t size = bytes.size();
   const std::uint8_t* p = bytes.data();
   if (size < sizeof(kMagic) || std::memcmp(p, kMagic, sizeof(kMagic)) != 0)
-    return Status(Errc::kUnsupported, origin + ": magic check failed: not a flyvo vocabulary file (expected \"FLYVOVOC\")");
+    return Status(Errc::kUnsupported,
+                  origin + ": magic check failed: not a flyvo vocabulary file (expected \"FLYVOVOC\")");
   if (size < kHeaderSize)
     return Status(Errc::kCorrupt, origin + ": size check failed: truncated header (" + std::to_string(size) +
                                       " bytes, header is " + std::to_string(kHeaderSize) + ")");
@@ -128,26 +137,28 @@ Result<Vocabulary> Vocabulary::fromBytes(std::span<const std::uint8_t> bytes, co
   const std::uint32_t k = getU32(p + 12), levels = getU32(p + 16), n = getU32(p + 20), w = getU32(p + 24);
   const std::uint32_t bits = getU32(p + 28), weighting = getU32(p + 32);
   if (bits != kDescriptorBits)
-    return Status(Errc::kUnsupported, origin + ": header check failed: descriptor bits " + std::to_string(bits) +
-                                          ", expected 256");
+    return Status(Errc::kUnsupported,
+                  origin + ": header check failed: descriptor bits " + std::to_string(bits) + ", expected 256");
   if (weighting != kWeightingTfIdf)
-    return Status(Errc::kUnsupported, origin + ": header check failed: weighting " + std::to_string(weighting) +
-                                          ", expected 1 (tf-idf)");
+    return Status(Errc::kUnsupported,
+                  origin + ": header check failed: weighting " + std::to_string(weighting) + ", expected 1 (tf-idf)");
   if (k < 2 || k > 64 || levels < 1 || levels > 8)
-    return Status(Errc::kCorrupt, origin + ": header check failed: k = " + std::to_string(k) + ", L = " +
-                                      std::to_string(levels) + " (need k 2..64, L 1..8)");
+    return Status(Errc::kCorrupt, origin + ": header check failed: k = " + std::to_string(k) +
+                                      ", L = " + std::to_string(levels) + " (need k 2..64, L 1..8)");
   if (n < 1 || w < 1 || w > n)
-    return Status(Errc::kCorrupt, origin + ": header check failed: " + std::to_string(n) + " nodes, " +
-                                      std::to_string(w) + " words");
+    return Status(Errc::kCorrupt,
+                  origin + ": header check failed: " + std::to_string(n) + " nodes, " + std::to_string(w) + " words");
   const std::uint64_t expected = expectedSize(n, w);
   if (size != expected)
     return Status(Errc::kCorrupt, origin + ": size check failed: " + std::to_string(size) + " bytes, the header (" +
                                       std::to_string(n) + " nodes, " + std::to_string(w) + " words) needs " +
-                                      std::to_string(expected) + (size < expected ? " (truncated)" : " (trailing bytes)"));
+                                      std::to_string(expected) +
+                                      (size < expected ? " (truncated)" : " (trailing bytes)"));
   const std::uint64_t stored = getU64(p + size - kChecksumSize);
   const std::uint64_t actual = fnv1a64(p, size - kChecksumSize);
   if (stored != actual)
-    return Status(Errc::kCorrupt, origin + ": checksum check failed: FNV-1a-64 of the content does not match the "
+    return Status(Errc::kCorrupt, origin +
+                                      ": checksum check failed: FNV-1a-64 of the content does not match the "
                                       "stored checksum (corrupt file)");
 
   Vocabulary v;
@@ -160,7 +171,8 @@ Result<Vocabulary> Vocabulary::fromBytes(std::span<const std::uint8_t> bytes, co
   q += n;
   v.node_desc_.assign(n, OrbDescriptor{});
   for (std::uint32_t i = 1; i < n; ++i) {
-    for (int j = 0; j < 4; ++j, q += 8) v.node_desc_[i][static_cast<std::size_t>(j)] = getU64(q);
+    for (int j = 0; j < 4; ++j, q += 8)
+      v.node_desc_[i][static_cast<std::size_t>(j)] = getU64(q);
   }
   if (Status s = v.rebuildIndex(origin + ": structure check failed"); !s) return s;
   if (v.word_node_.size() != w)
@@ -171,8 +183,8 @@ Result<Vocabulary> Vocabulary::fromBytes(std::span<const std::uint8_t> bytes, co
   for (std::uint32_t i = 0; i < w; ++i, q += 4) {
     const float f = std::bit_cast<float>(getU32(q));
     if (!std::isfinite(f) || f < 0.0f)
-      return Status(Errc::kCorrupt, origin + ": weight check failed: word " + std::to_string(i) + " has weight " +
-                                        std::to_string(f));
+      return Status(Errc::kCorrupt,
+                    origin + ": weight check failed: word " + std::to_string(i) + " has weight " + std::to_string(f));
     v.word_weight_[i] = f;
   }
   return v;

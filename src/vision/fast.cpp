@@ -19,7 +19,8 @@ constexpr int kBorder = 8;
 bool isFast9Corner(const ImageView8& img, int x, int y, int threshold) {
   const std::uint8_t* c = img.data + y * img.stride + x;
   // The vector test reads one pixel beyond the circle on the right.
-  return x + 4 < img.width ? fast9SegmentTest(c, img.stride, threshold) : scalar::fast9SegmentTest(c, img.stride, threshold);
+  return x + 4 < img.width ? fast9SegmentTest(c, img.stride, threshold)
+                           : scalar::fast9SegmentTest(c, img.stride, threshold);
 }
 
 float shiTomasiScore(const ImageView8& img, int x, int y) {
@@ -42,12 +43,10 @@ Status FastGridDetector::configure(const FastGridConfig& config) {
     return {Errc::kInvalid, "FastGridConfig.cell_px = " + std::to_string(config.cell_px) + ", must be >= 4"};
   }
   if (config.max_corners < 1) {
-    return {Errc::kInvalid, "FastGridConfig.max_corners = " + std::to_string(config.max_corners) +
-                                ", must be >= 1"};
+    return {Errc::kInvalid, "FastGridConfig.max_corners = " + std::to_string(config.max_corners) + ", must be >= 1"};
   }
   if (config.threshold < 1 || config.threshold > 254) {
-    return {Errc::kInvalid, "FastGridConfig.threshold = " + std::to_string(config.threshold) +
-                                ", must be in [1, 254]"};
+    return {Errc::kInvalid, "FastGridConfig.threshold = " + std::to_string(config.threshold) + ", must be in [1, 254]"};
   }
   if (config.levels < 1 || config.levels > ImagePyramid::kMaxLevels) {
     return {Errc::kInvalid, "FastGridConfig.levels = " + std::to_string(config.levels) + " out of range"};
@@ -85,9 +84,8 @@ int FastGridDetector::detect(const ImagePyramid& pyramid, std::span<Corner> out)
       // The vector pretest rejects most pixels; the full segment test and the score run on
       // the few left, in the same order as a plain scan, so the corners are the same.
       for (int x_begin = kBorder; x_begin < img.width - kBorder; x_begin += chunk) {
-        const int n_cand = fastPretest(img.row(y) + x_begin, img.stride,
-                                       std::min(chunk, img.width - kBorder - x_begin), config_.threshold,
-                                       candidates_.data());
+        const int n_cand = fastPretest(img.row(y) + x_begin, img.stride, std::min(chunk, img.width - kBorder - x_begin),
+                                       config_.threshold, candidates_.data());
         for (int k = 0; k < n_cand; ++k) {
           const int x = x_begin + candidates_[static_cast<std::size_t>(k)];
           const float u0 = baseFromLevel(static_cast<float>(x), level);

@@ -62,7 +62,8 @@ inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const s
 }
 }  // namespace
 
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h) {
   for (int y = 0; y < h; ++y) {
     const std::uint8_t* r0 = src + 2 * y * src_stride;
     const std::uint8_t* r1 = r0 + src_stride;
@@ -110,7 +111,7 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
   const uint16x8_t one = vdupq_n_u16(kRemapOne);
   const int16x4_t vstride = vdup_n_s16(static_cast<std::int16_t>(stride));
   for (int i0 = 0; i0 < n; i0 += 8) {
-    const int i = i0 + 8 <= n ? i0 : n - 8;  // the last step overlaps the previous one
+    const int i = i0 + 8 <= n ? i0 : n - 8;       // the last step overlaps the previous one
     const int16x8x2_t q = vld2q_s16(xy + 2 * i);  // val[0] = x0, val[1] = y0
     alignas(16) std::int32_t off[8];
     vst1q_s32(off, vmlal_s16(vmovl_s16(vget_low_s16(q.val[0])), vget_low_s16(q.val[1]), vstride));
@@ -196,7 +197,8 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
   }
   if (i < n) {
     const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
-    for (int j = 0; j < m; ++j) out[k + j] += i;
+    for (int j = 0; j < m; ++j)
+      out[k + j] += i;
     k += m;
   }
   return k;

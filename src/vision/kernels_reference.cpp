@@ -20,8 +20,8 @@ namespace scalar {
 
 namespace {
 inline float bilinearTap(const std::uint8_t* p, const std::uint8_t* q, int c, const BilinearWeights& w) {
-  return w.w00 * static_cast<float>(p[c]) + w.w01 * static_cast<float>(p[c + 1]) +
-         w.w10 * static_cast<float>(q[c]) + w.w11 * static_cast<float>(q[c + 1]);
+  return w.w00 * static_cast<float>(p[c]) + w.w01 * static_cast<float>(p[c + 1]) + w.w10 * static_cast<float>(q[c]) +
+         w.w11 * static_cast<float>(q[c + 1]);
 }
 // Samples c_begin..c_end-1 of a warped row starting at (ur, vr).
 void warpRow(const std::uint8_t* data, std::ptrdiff_t stride, float ur, float vr, float du_x, float du_y, int c_begin,
@@ -41,7 +41,8 @@ void warpRow(const std::uint8_t* data, std::ptrdiff_t stride, float ur, float vr
 }
 }  // namespace
 
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h) {
   for (int y = 0; y < h; ++y) {
     const std::uint8_t* r0 = src + 2 * y * src_stride;
     halfSampleRow(r0, r0 + src_stride, dst + y * dst_stride, 0, w);
@@ -74,12 +75,13 @@ PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const st
   return s;
 }
 
-void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
-                    float* out) {
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width,
+                    int height, float* out) {
   for (int r = 0; r < height; ++r) {
     const std::uint8_t* p = top_left + r * stride;
     const std::uint8_t* q = p + stride;
-    for (int c = 0; c < width; ++c) *out++ = bilinearTap(p, q, c, w);
+    for (int c = 0; c < width; ++c)
+      *out++ = bilinearTap(p, q, c, w);
   }
 }
 

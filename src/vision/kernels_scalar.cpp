@@ -14,14 +14,15 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
   scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
 }
 
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h) {
   scalar::halfSample(src, src_stride, dst, dst_stride, w, h);
 }
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
   return scalar::patchSums8x8(img, stride, tmpl);
 }
-void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
-                    float* out) {
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width,
+                    int height, float* out) {
   scalar::sampleBilinear(top_left, stride, w, width, height, out);
 }
 AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,

@@ -13,10 +13,10 @@ inline constexpr int kFastCircleY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1,
 // True when the 16-bit circle mask (bit i = circle pixel i) holds 9 contiguous set bits.
 constexpr bool hasNineContiguous(std::uint32_t mask16) {
   const std::uint32_t m = mask16 | (mask16 << 16);  // unroll the circle so arcs may wrap
-  std::uint32_t run = m & (m >> 1);  // runs of 2 start here
-  run &= run >> 2;                   // of 4
-  run &= run >> 4;                   // of 8
-  return (run & (m >> 8)) != 0;      // of 9
+  std::uint32_t run = m & (m >> 1);                 // runs of 2 start here
+  run &= run >> 2;                                  // of 4
+  run &= run >> 4;                                  // of 8
+  return (run & (m >> 8)) != 0;                     // of 9
 }
 
 // 2x2 means, rounded, of output pixels x_begin..x_end-1 from source rows r0 and r1.

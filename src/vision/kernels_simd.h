@@ -25,7 +25,8 @@ constexpr NineArcTable makeNineArcTable() {
   NineArcTable t;
   for (std::uint32_t m = 0; m < 65536; ++m) {
     std::uint32_t circle = 0;
-    for (int k = 0; k < 16; ++k) circle |= ((m >> k) & 1u) << kFastLaneCircle[k];
+    for (int k = 0; k < 16; ++k)
+      circle |= ((m >> k) & 1u) << kFastLaneCircle[k];
     if (hasNineContiguous(circle)) t.bits[m >> 6] |= std::uint64_t{1} << (m & 63u);
   }
   return t;

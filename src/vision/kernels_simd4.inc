@@ -13,15 +13,16 @@ inline F4 bilinear4(const std::uint8_t* p, const std::uint8_t* q, F4 w00, F4 w01
 }
 }  // namespace
 
-void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
-                    float* out) {
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width,
+                    int height, float* out) {
   const F4 w00 = splat(w.w00), w01 = splat(w.w01), w10 = splat(w.w10), w11 = splat(w.w11);
   const int w4 = width & ~3;
   for (int r = 0; r < height; ++r) {
     const std::uint8_t* p = top_left + r * stride;
     const std::uint8_t* q = p + stride;
     int c = 0;
-    for (; c < w4; c += 4) storeF(out + c, bilinear4(p + c, q + c, w00, w01, w10, w11));
+    for (; c < w4; c += 4)
+      storeF(out + c, bilinear4(p + c, q + c, w00, w01, w10, w11));
     if (c < width) scalar::sampleBilinear(p + c, stride, w, width - c, 1, out + c);
     out += width;
   }
@@ -82,11 +83,11 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
       const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(vb1, vb0))));
       storeF(row_out + c, add(top, mul(fy, sub(bot, top))));
     };
-    for (int c = 0; c + 4 <= size; c += 4) block(c);
+    for (int c = 0; c + 4 <= size; c += 4)
+      block(c);
     if ((size & 3) != 0) block(size - 4);
   }
 }
-
 
 AlignMoments1D alignMoments1D8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, float fx, float fy,
                                  const float* tmpl, const float* grad, float bias) {
@@ -132,8 +133,8 @@ BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, con
   const F4 zero = splat(0.0f);
   F4 s00 = zero, s01 = zero, s10 = zero, s11 = zero;
   F4 w_prev0 = zero, w_prev1 = zero;
-  int first = 0, middle = 0, last = 0;        // row sums of columns 0..7
-  int first1 = 0, middle1 = 0, last1 = 0;     // of columns 1..8
+  int first = 0, middle = 0, last = 0;     // row sums of columns 0..7
+  int first1 = 0, middle1 = 0, last1 = 0;  // of columns 1..8
   for (int j = 0; j <= 8; ++j) {
     const std::uint8_t* q = top_left + j * stride;
     F4 a0, a1, b0, b1;

@@ -76,7 +76,8 @@ inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const s
 }
 }  // namespace
 
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h) {
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h) {
   const __m128i low_bytes = _mm_set1_epi16(0x00ff);
   const __m128i two = _mm_set1_epi16(2);
   for (int y = 0; y < h; ++y) {
@@ -198,7 +199,8 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
     scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
     return;
   }
-  for (int i0 = 0; i0 < n; i0 += 8) remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
+  for (int i0 = 0; i0 < n; i0 += 8)
+    remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
 }
 
 GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
@@ -247,7 +249,8 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
   }
   if (i < n) {
     const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
-    for (int j = 0; j < m; ++j) out[k + j] += i;
+    for (int j = 0; j < m; ++j)
+      out[k + j] += i;
     k += m;
   }
   return k;
@@ -273,7 +276,8 @@ bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int thr
   const __m128i hi = _mm_adds_epu8(c, t);
   const __m128i lo = _mm_subs_epu8(c, t);
   const __m128i zero = _mm_setzero_si128();
-  const auto bright = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(circle, hi), zero))) ^ 0xffffu;
+  const auto bright =
+      static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(circle, hi), zero))) ^ 0xffffu;
   const auto dark = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(lo, circle), zero))) ^ 0xffffu;
   return kNineArc.has(bright) || kNineArc.has(dark);
 }

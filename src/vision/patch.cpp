@@ -25,8 +25,8 @@ bool extractPatch(const ImageView8& img, float u, float v, int size, float* out)
   return true;
 }
 
-bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst,
-                     const Eigen::Vector2f& px, int size, float* out) {
+bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst, const Eigen::Vector2f& px, int size,
+                     float* out) {
   const float half = 0.5f * static_cast<float>(size - 1);
   // The patch is convex in its samples, so checking the four corners bounds every sample.
   for (int corner = 0; corner < 4; ++corner) {
@@ -41,11 +41,10 @@ bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst,
   return true;
 }
 
-bool affineWarpPinhole(const CameraModel& cam, const Eigen::Vector2d& px_ref, double depth_ref,
-                       const SE3& T_cur_ref, double half_patch_px, Eigen::Matrix2d* A_cur_ref) {
+bool affineWarpPinhole(const CameraModel& cam, const Eigen::Vector2d& px_ref, double depth_ref, const SE3& T_cur_ref,
+                       double half_patch_px, Eigen::Matrix2d* A_cur_ref) {
   auto backProject = [&](const Eigen::Vector2d& uv) {
-    return Eigen::Vector3d((uv.x() - cam.cx) / cam.fx * depth_ref, (uv.y() - cam.cy) / cam.fy * depth_ref,
-                           depth_ref);
+    return Eigen::Vector3d((uv.x() - cam.cx) / cam.fx * depth_ref, (uv.y() - cam.cy) / cam.fy * depth_ref, depth_ref);
   };
   auto projectCur = [&](const Eigen::Vector3d& p_ref, Eigen::Vector2d* uv) {
     const Eigen::Vector3d p = T_cur_ref * p_ref;

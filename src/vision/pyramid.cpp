@@ -15,8 +15,7 @@ Status ImagePyramid::configure(int width, int height, int levels) {
   }
   if ((width >> (levels - 1)) < 8 || (height >> (levels - 1)) < 8) {
     return {Errc::kInvalid, "ImagePyramid: " + std::to_string(width) + "x" + std::to_string(height) +
-                                " is too small for " + std::to_string(levels) +
-                                " levels (coarsest must be >= 8x8)"};
+                                " is too small for " + std::to_string(levels) + " levels (coarsest must be >= 8x8)"};
   }
   int w = width;
   int h = height;
@@ -38,8 +37,8 @@ Status ImagePyramid::build(const ImageView8& img) {
   Image8& base = images_[0];
   if (img.empty() || img.width != base.width() || img.height != base.height()) {
     return {Errc::kInvalid, "ImagePyramid::build: image is " + std::to_string(img.width) + "x" +
-                                std::to_string(img.height) + ", configured for " +
-                                std::to_string(base.width()) + "x" + std::to_string(base.height())};
+                                std::to_string(img.height) + ", configured for " + std::to_string(base.width()) + "x" +
+                                std::to_string(base.height())};
   }
   for (int y = 0; y < img.height; ++y) {
     std::memcpy(base.data() + static_cast<std::ptrdiff_t>(y) * base.width(), img.row(y),

@@ -41,7 +41,8 @@ Status Undistorter::configure(const CameraModel& cam) {
           uv.y() > cam.height - 1.0) {
         continue;
       }
-      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(u);
+      const std::size_t i =
+          static_cast<std::size_t>(v) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(u);
       map_u_[i] = static_cast<float>(uv.x());
       map_v_[i] = static_cast<float>(uv.y());
       ++valid;
@@ -55,7 +56,8 @@ Status Undistorter::configure(const CameraModel& cam) {
   zero_runs_.clear();
   for (int v = 0; v < cam.height; ++v) {
     for (int u = 0; u < cam.width; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(u);
+      const std::size_t i =
+          static_cast<std::size_t>(v) * static_cast<std::size_t>(cam.width) + static_cast<std::size_t>(u);
       if (map_u_[i] < 0.0f) {
         if (!zero_runs_.empty() && zero_runs_.back().v == v && zero_runs_.back().u_end == u) {
           ++zero_runs_.back().u_end;
@@ -97,7 +99,8 @@ void Undistorter::apply(const ImageView8& in, const MutableImageView8& out) cons
     remapBilinear10(in.data, in.stride, tap_xy_.data() + 2 * row, tap_fx_.data() + row, tap_fy_.data() + row, w,
                     out.row(v));
   }
-  for (const ZeroRun& z : zero_runs_) std::fill(out.row(z.v) + z.u_begin, out.row(z.v) + z.u_end, std::uint8_t{0});
+  for (const ZeroRun& z : zero_runs_)
+    std::fill(out.row(z.v) + z.u_begin, out.row(z.v) + z.u_end, std::uint8_t{0});
 }
 
 bool Undistorter::distortedPixel(const Eigen::Vector2f& px, Eigen::Vector2f* src) const {
@@ -108,7 +111,8 @@ bool Undistorter::distortedPixel(const Eigen::Vector2f& px, Eigen::Vector2f* src
   const int u = static_cast<int>(std::lround(px.x()));
   const int v = static_cast<int>(std::lround(px.y()));
   if (u < 0 || v < 0 || u >= distorted_.width || v >= distorted_.height) return false;
-  const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(distorted_.width) + static_cast<std::size_t>(u);
+  const std::size_t i =
+      static_cast<std::size_t>(v) * static_cast<std::size_t>(distorted_.width) + static_cast<std::size_t>(u);
   if (map_u_[i] < 0.0f) return false;
   *src = Eigen::Vector2f(map_u_[i], map_v_[i]);
   return true;

@@ -104,8 +104,7 @@ TEST_F(AppConfigTest, WrongTypeSaysWhatWasExpected) {
   const std::string b = errorOf("pipeline:\n  threaded: 3\n");
   EXPECT_NE(b.find(":2:13: pipeline.threaded: expected true or false, got '3'"), std::string::npos) << b;
   const std::string q = errorOf("tracker:\n  min_inliers: \"30\"\n");
-  EXPECT_NE(q.find("tracker.min_inliers: expected an integer in [6, 10000], got the string \"30\""),
-            std::string::npos)
+  EXPECT_NE(q.find("tracker.min_inliers: expected an integer in [6, 10000], got the string \"30\""), std::string::npos)
       << q;
   const std::string f = errorOf("tracker:\n  min_inliers: 30.5\n");
   EXPECT_NE(f.find("tracker.min_inliers: expected an integer"), std::string::npos) << f;
@@ -232,7 +231,8 @@ outputs:
 }
 
 TEST_F(AppConfigTest, DefaultsAndRpyMount) {
-  const std::string path = write("min.yaml", "outputs:\n  mavlink:\n    T_frd_cam: {translation: [0.1, 0, 0], rpy_deg: [0, 90, 0]}\n");
+  const std::string path =
+      write("min.yaml", "outputs:\n  mavlink:\n    T_frd_cam: {translation: [0.1, 0, 0], rpy_deg: [0, 90, 0]}\n");
   auto r = loadConfig(path);
   ASSERT_TRUE(r) << r.status().toString();
   EXPECT_EQ(r->camera.backend, Backend::kSynth);

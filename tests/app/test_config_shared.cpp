@@ -58,7 +58,8 @@ std::map<std::string, std::string> flatten(const std::string& yaml) {
       continue;
     }
     std::string key;
-    for (const std::string& s : sections) key += s + ".";
+    for (const std::string& s : sections)
+      key += s + ".";
     keys[key + name] = value;
   }
   return keys;
@@ -96,12 +97,16 @@ outputs:
 
   // The replay prints the sections it uses, every key of them: far more than the file sets.
   EXPECT_GT(b.size(), 90u) << replay.out;
-  for (const auto& [key, value] : std::map<std::string, std::string>{
-           {"odometry.lost_reinit_frames", "12"},    {"relocalisation.top_k", "7"},
-           {"relocalisation.refine_matches", "false"}, {"relocalisation.ratio_test", "0.75"},
-           {"tracker.min_inliers", "41"},             {"tracker.resample_to_pinhole", "true"},
-           {"tracker.align.robust_scale", "2.75"},    {"tracker.depth_filter.capacity", "1500"},
-           {"initializer.min_tracks", "60"},          {"initializer.prefer_facing_plane", "false"}}) {
+  for (const auto& [key, value] : std::map<std::string, std::string>{{"odometry.lost_reinit_frames", "12"},
+                                                                     {"relocalisation.top_k", "7"},
+                                                                     {"relocalisation.refine_matches", "false"},
+                                                                     {"relocalisation.ratio_test", "0.75"},
+                                                                     {"tracker.min_inliers", "41"},
+                                                                     {"tracker.resample_to_pinhole", "true"},
+                                                                     {"tracker.align.robust_scale", "2.75"},
+                                                                     {"tracker.depth_filter.capacity", "1500"},
+                                                                     {"initializer.min_tracks", "60"},
+                                                                     {"initializer.prefer_facing_plane", "false"}}) {
     ASSERT_TRUE(b.count(key)) << key << "\n" << replay.out;
     EXPECT_EQ(b.at(key), value) << key;
   }

@@ -57,7 +57,9 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
   const std::string config = writeConfig(
       "camera:\n"
       "  backend: aravis\n"
-      "  device: " + std::string(testsupport::kGvSimulatorAddress) + "\n"
+      "  device: " +
+      std::string(testsupport::kGvSimulatorAddress) +
+      "\n"
       "  calibration: camera.yaml\n"
       "  pixel_format: gray8\n"
       "  fps: 70\n"

@@ -27,10 +27,10 @@
 #include <vector>
 
 #include "config.h"
-#include "flyvo_process.h"
-#include "hang_guard.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/mavlink.h"
+#include "flyvo_process.h"
+#include "hang_guard.h"
 #include "mavlink_decoder_client.h"
 
 namespace flyvo::app {
@@ -51,7 +51,9 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   const fs::path traj = dir_ / "trajectory.tum";
   const std::string config = writeConfig(
       "camera: {backend: synth, scenario: survey, duration_s: 60, paced: true}\n"
-      "pipeline: {threaded: " + std::string(threaded ? "true" : "false") + ", flush_period_s: 0.5}\n"
+      "pipeline: {threaded: " +
+      std::string(threaded ? "true" : "false") +
+      ", flush_period_s: 0.5}\n"
       "outputs: {trajectory: trajectory.tum}\n");
   FlyvoProcess flyvo;
   ASSERT_TRUE(start(flyvo, config));
@@ -82,7 +84,8 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   auto poses = io::readTum(traj.string());
   ASSERT_TRUE(poses) << poses.status().toString();
   ASSERT_GT(poses->size(), 20u);
-  for (std::size_t i = 1; i < poses->size(); ++i) EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
+  for (std::size_t i = 1; i < poses->size(); ++i)
+    EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
   EXPECT_EQ(static_cast<long long>(poses->size()), reported("trajectory log: ")) << out();
   // Stopped mid-flight: far fewer poses than the 60 s flight has frames.
   EXPECT_LT(poses->size(), 60u * 70u / 2);
@@ -127,9 +130,10 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   unsigned long long odo = 0, vpe = 0, hb = 0, failures = 0;
   const auto at = o.find("mavlink sent: ");
   ASSERT_NE(at, std::string::npos) << o;
-  ASSERT_EQ(std::sscanf(o.c_str() + at, "mavlink sent: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu",
-                        &odo, &vpe, &hb, &failures),
-            4)
+  ASSERT_EQ(
+      std::sscanf(o.c_str() + at, "mavlink sent: %llu ODOMETRY, %llu VISION_POSITION_ESTIMATE, %llu HEARTBEAT, %llu",
+                  &odo, &vpe, &hb, &failures),
+      4)
       << o;
   EXPECT_EQ(failures, 0u);
   ASSERT_GT(odo, 50u) << "the flight produced few poses:\n" << o << err();
@@ -150,7 +154,8 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   ASSERT_TRUE(traj) << traj.status().toString();
   ASSERT_EQ(traj->size(), odo);
   std::map<std::uint64_t, std::size_t> by_usec;
-  for (std::size_t i = 0; i < traj->size(); ++i) by_usec[static_cast<std::uint64_t>((*traj)[i].t_ns / 1000)] = i;
+  for (std::size_t i = 0; i < traj->size(); ++i)
+    by_usec[static_cast<std::uint64_t>((*traj)[i].t_ns / 1000)] = i;
 
   unsigned long long seen_odo = 0, with_velocity = 0;
   int expected_seq = -1;

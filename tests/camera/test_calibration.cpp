@@ -8,10 +8,10 @@
 #include <sstream>
 #include <string>
 
-#include "flyvo/camera/calibration.h"
 #include "data.h"
 #include "euroc_camera.h"
 #include "expect_camera.h"
+#include "flyvo/camera/calibration.h"
 #include "temp_dir.h"
 
 namespace flyvo {
@@ -20,7 +20,6 @@ namespace {
 namespace fs = std::filesystem;
 
 using testsupport::dataDir;
-
 
 // Replaces the first occurrence of `from`; fails the test if it is not there, so an edit of
 // the fixture text cannot silently turn a negative test into a positive one.
@@ -68,8 +67,7 @@ TEST(CalibEuroc, LoadsCam0) {
 
 TEST(CalibEuroc, LoopClosureCopyIsTheSameCalibration) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  const fs::path path =
-      dataDir() / "euroc_v1_01_easy_micro" / "loop_closure_pairs" / "sensorLeft.yaml";
+  const fs::path path = dataDir() / "euroc_v1_01_easy_micro" / "loop_closure_pairs" / "sensorLeft.yaml";
   Result<CameraCalibration> c = loadEurocSensorYaml(path.string());
   ASSERT_TRUE(c.isOk()) << c.status().toString();
   expectEurocCam0(*c);
@@ -79,8 +77,7 @@ TEST(CalibEuroc, MatchesTheRecordedImageSize) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   Result<CameraCalibration> c = loadEurocSensorYaml((dataDir() / kEuroc).string());
   ASSERT_TRUE(c.isOk()) << c.status().toString();
-  const fs::path img =
-      dataDir() / "euroc_v1_01_easy_micro" / "mav0" / "cam0" / "data" / "1403715273262142976.png";
+  const fs::path img = dataDir() / "euroc_v1_01_easy_micro" / "mav0" / "cam0" / "data" / "1403715273262142976.png";
   const cv::Mat m = cv::imread(img.string(), cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(m.empty()) << img;
   EXPECT_TRUE(checkImageSize(c->camera, m.cols, m.rows, img.string()).isOk());
@@ -90,8 +87,7 @@ class CalibEurocBad : public CalibFiles {
  protected:
   std::string original() { return testsupport::readFile(dataDir() / kEuroc); }
   // Loads a modified copy and checks the failure names the file and the key.
-  void expectFailure(const std::string& text, Errc code, const std::string& key,
-                     const std::string& detail = "") {
+  void expectFailure(const std::string& text, Errc code, const std::string& key, const std::string& detail = "") {
     const std::string path = write("sensor.yaml", text);
     Result<CameraCalibration> c = loadEurocSensorYaml(path);
     ASSERT_FALSE(c.isOk());
@@ -114,8 +110,7 @@ TEST_F(CalibEurocBad, MissingFile) {
 
 TEST_F(CalibEurocBad, MissingIntrinsics) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "intrinsics:", "intrinsics_typo:"), Errc::kNotFound,
-                "'intrinsics'");
+  expectFailure(replaced(original(), "intrinsics:", "intrinsics_typo:"), Errc::kNotFound, "'intrinsics'");
 }
 
 TEST_F(CalibEurocBad, MissingTransform) {
@@ -130,55 +125,50 @@ TEST_F(CalibEurocBad, MissingRate) {
 
 TEST_F(CalibEurocBad, NonPositiveFocalLength) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "[458.654, 457.296", "[458.654, -457.296"), Errc::kInvalid,
-                "intrinsics", "fy");
-  expectFailure(replaced(original(), "[458.654, 457.296", "[0.0, 457.296"), Errc::kInvalid,
-                "intrinsics", "fx");
+  expectFailure(replaced(original(), "[458.654, 457.296", "[458.654, -457.296"), Errc::kInvalid, "intrinsics", "fy");
+  expectFailure(replaced(original(), "[458.654, 457.296", "[0.0, 457.296"), Errc::kInvalid, "intrinsics", "fx");
 }
 
 TEST_F(CalibEurocBad, UnknownDistortionModel) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "radial-tangential", "double-sphere"), Errc::kUnsupported,
-                "'distortion_model'", "'double-sphere'");
+  expectFailure(replaced(original(), "radial-tangential", "double-sphere"), Errc::kUnsupported, "'distortion_model'",
+                "'double-sphere'");
 }
 
 TEST_F(CalibEurocBad, UnsupportedCameraModel) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "camera_model: pinhole", "camera_model: omni"),
-                Errc::kUnsupported, "'camera_model'", "omni");
+  expectFailure(replaced(original(), "camera_model: pinhole", "camera_model: omni"), Errc::kUnsupported,
+                "'camera_model'", "omni");
 }
 
 TEST_F(CalibEurocBad, WrongNumberOfCoefficients) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), ", 1.76187114e-05]", "]"), Errc::kInvalid,
-                "'distortion_coefficients'", "has 3 numbers");
-  expectFailure(replaced(original(), ", 1.76187114e-05]", ", 1.76187114e-05, 0.01]"),
-                Errc::kInvalid, "'distortion_coefficients'", "has 5 numbers");
+  expectFailure(replaced(original(), ", 1.76187114e-05]", "]"), Errc::kInvalid, "'distortion_coefficients'",
+                "has 3 numbers");
+  expectFailure(replaced(original(), ", 1.76187114e-05]", ", 1.76187114e-05, 0.01]"), Errc::kInvalid,
+                "'distortion_coefficients'", "has 5 numbers");
 }
 
 TEST_F(CalibEurocBad, WrongNumberOfIntrinsics) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), ", 248.375]", "]"), Errc::kInvalid, "'intrinsics'",
-                "has 3 numbers");
+  expectFailure(replaced(original(), ", 248.375]", "]"), Errc::kInvalid, "'intrinsics'", "has 3 numbers");
 }
 
 TEST_F(CalibEurocBad, NonNumericCoefficient) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "0.07395907", "abc"), Errc::kCorrupt,
-                "'distortion_coefficients'", "element 1");
+  expectFailure(replaced(original(), "0.07395907", "abc"), Errc::kCorrupt, "'distortion_coefficients'", "element 1");
 }
 
 TEST_F(CalibEurocBad, TransformNotRigid) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "0.999557249008", "0.5"), Errc::kInvalid, "'T_BS'",
-                "orthonormal");
+  expectFailure(replaced(original(), "0.999557249008", "0.5"), Errc::kInvalid, "'T_BS'", "orthonormal");
   expectFailure(replaced(original(), "rows: 4", "rows: 3"), Errc::kInvalid, "'T_BS'", "3x4");
 }
 
 TEST_F(CalibEurocBad, PrincipalPointOutsideResolution) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
-  expectFailure(replaced(original(), "resolution: [752, 480]", "resolution: [320, 240]"),
-                Errc::kInvalid, "resolution", "cx");
+  expectFailure(replaced(original(), "resolution: [752, 480]", "resolution: [320, 240]"), Errc::kInvalid, "resolution",
+                "cx");
 }
 
 TEST_F(CalibEurocBad, NotYamlNamesTheLine) {
@@ -311,8 +301,8 @@ const fs::path kUzh = "uzh_vamr_ex1_checkerboard_first400";
 
 TEST(CalibUzh, LoadsAndConvertsToNormalisedRadTan) {
   FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
-  Result<CameraModel> cam = loadUzhCalib((dataDir() / kUzh / "K.txt").string(),
-                                         (dataDir() / kUzh / "D.txt").string(), 752, 480);
+  Result<CameraModel> cam =
+      loadUzhCalib((dataDir() / kUzh / "K.txt").string(), (dataDir() / kUzh / "D.txt").string(), 752, 480);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
   EXPECT_DOUBLE_EQ(cam->fx, 420.506712);
   EXPECT_DOUBLE_EQ(cam->fy, 420.610940);
@@ -330,8 +320,8 @@ TEST(CalibUzh, AgreesWithThePixelRadialModel) {
   FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   // The course applies p_d = (1 + k1 r^2 + k2 r^4)(p - p0) + p0 with r in pixels. Over the
   // image, the converted model must land within the 0.03 px SOURCE.md quotes (0.05 allowed).
-  Result<CameraModel> cam = loadUzhCalib((dataDir() / kUzh / "K.txt").string(),
-                                         (dataDir() / kUzh / "D.txt").string(), 752, 480);
+  Result<CameraModel> cam =
+      loadUzhCalib((dataDir() / kUzh / "K.txt").string(), (dataDir() / kUzh / "D.txt").string(), 752, 480);
   ASSERT_TRUE(cam.isOk()) << cam.status().toString();
   const double k1 = -1.6774e-06, k2 = 2.5847e-12;
   double worst = 0.0;
@@ -417,7 +407,8 @@ void expectSameCalibration(const CameraCalibration& a, const CameraCalibration& 
   EXPECT_EQ(a.camera.fy, b.camera.fy);
   EXPECT_EQ(a.camera.cx, b.camera.cx);
   EXPECT_EQ(a.camera.cy, b.camera.cy);
-  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(a.camera.d[i], b.camera.d[i]) << "d[" << i << "]";
+  for (std::size_t i = 0; i < 4; ++i)
+    EXPECT_EQ(a.camera.d[i], b.camera.d[i]) << "d[" << i << "]";
   EXPECT_EQ(a.rate_hz, b.rate_hz);
   EXPECT_EQ(a.has_T_imu_cam, b.has_T_imu_cam);
   EXPECT_LT((a.T_imu_cam.matrix() - b.T_imu_cam.matrix()).cwiseAbs().maxCoeff(), 1e-15);
@@ -444,8 +435,7 @@ TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
   fisheye.camera.cx = 254.93170605935475;
   fisheye.camera.cy = 256.8974428996504;
   fisheye.camera.distortion = DistortionModel::kEquidistant;
-  fisheye.camera.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202,
-                      0.00020293673591811182};
+  fisheye.camera.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202, 0.00020293673591811182};
   fisheye.rate_hz = 1.0 / 3.0;
   fisheye.has_T_imu_cam = true;
   Vector6d xi;
@@ -519,8 +509,7 @@ TEST_F(CalibCameraYaml, MissingKeyAndBadValues) {
       {"[300.0,", "[-300.0,", Errc::kInvalid, "fx"},
       {"equidistant", "kannala", Errc::kUnsupported, "'distortion_model'"},
       {", -0.00004]", "]", Errc::kInvalid, "'distortion_coefficients'"},
-      {"distortion_coefficients: [0.01, -0.002, 0.0003, -0.00004]\n", "", Errc::kNotFound,
-       "'distortion_coefficients'"},
+      {"distortion_coefficients: [0.01, -0.002, 0.0003, -0.00004]\n", "", Errc::kNotFound, "'distortion_coefficients'"},
   };
   for (const Case& k : cases) {
     const std::string path = write("bad.yaml", replaced(good, k.from, k.to));
@@ -556,9 +545,9 @@ TEST_F(CalibTumMono, ReadsTheReleaseFormatWithRelativeIntrinsics) {
 }
 
 TEST_F(CalibTumMono, ReadsNamedModelsInPixels) {
-  Result<CameraModel> radtan =
-      loadTumMonoCamera(write("radtan.txt", "RadTan 458.654 457.296 367.215 248.375 -0.28340811 0.07395907 "
-                                            "0.00019359 1.76187114e-05\n752 480\nnone\n752 480\n"));
+  Result<CameraModel> radtan = loadTumMonoCamera(write("radtan.txt",
+                                                       "RadTan 458.654 457.296 367.215 248.375 -0.28340811 0.07395907 "
+                                                       "0.00019359 1.76187114e-05\n752 480\nnone\n752 480\n"));
   ASSERT_TRUE(radtan.isOk()) << radtan.status().toString();
   EXPECT_EQ(radtan->distortion, DistortionModel::kRadTan);
   EXPECT_DOUBLE_EQ(radtan->fx, 458.654);
@@ -569,7 +558,8 @@ TEST_F(CalibTumMono, ReadsNamedModelsInPixels) {
   ASSERT_TRUE(equi.isOk()) << equi.status().toString();
   EXPECT_EQ(equi->distortion, DistortionModel::kEquidistant);
   EXPECT_DOUBLE_EQ(equi->d[2], -0.0020);
-  Result<CameraModel> pinhole = loadTumMonoCamera(write("pin.txt", "Pinhole 707.09 707.09 601.88 183.11 0\n1226 370\n"));
+  Result<CameraModel> pinhole =
+      loadTumMonoCamera(write("pin.txt", "Pinhole 707.09 707.09 601.88 183.11 0\n1226 370\n"));
   ASSERT_TRUE(pinhole.isOk()) << pinhole.status().toString();
   EXPECT_EQ(pinhole->distortion, DistortionModel::kNone);
 }
@@ -625,8 +615,7 @@ TEST(CalibCheckImageSize, CatchesKittiCalibrationOnEurocImages) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   Result<CameraModel> kitti = loadKittiCalib((dataDir() / kKitti).string(), "P0", 1226, 370);
   ASSERT_TRUE(kitti.isOk()) << kitti.status().toString();
-  const fs::path img =
-      dataDir() / "euroc_v1_01_easy_micro" / "mav0" / "cam0" / "data" / "1403715273262142976.png";
+  const fs::path img = dataDir() / "euroc_v1_01_easy_micro" / "mav0" / "cam0" / "data" / "1403715273262142976.png";
   const cv::Mat m = cv::imread(img.string(), cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(m.empty()) << img;
   const Status s = checkImageSize(*kitti, m.cols, m.rows, img.string());
@@ -646,8 +635,8 @@ TEST(CalibDistortionNames, ParsesKalibrAndRosNames) {
   EXPECT_EQ(bad.status().code(), Errc::kUnsupported);
   EXPECT_TRUE(contains(bad.status().message(), "'double-sphere'"));
   // Every name the writer uses must parse back.
-  for (DistortionModel m : {DistortionModel::kNone, DistortionModel::kRadTan, DistortionModel::kEquidistant,
-                            DistortionModel::kFov}) {
+  for (DistortionModel m :
+       {DistortionModel::kNone, DistortionModel::kRadTan, DistortionModel::kEquidistant, DistortionModel::kFov}) {
     Result<DistortionModel> r = parseDistortionModel(distortionModelName(m));
     ASSERT_TRUE(r.isOk());
     EXPECT_EQ(*r, m);

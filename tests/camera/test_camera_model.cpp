@@ -41,8 +41,7 @@ CameraModel fisheyeCam() {
   cam.cx = 254.93170605935475;
   cam.cy = 256.8974428996504;
   cam.distortion = DistortionModel::kEquidistant;
-  cam.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202,
-           0.00020293673591811182};
+  cam.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202, 0.00020293673591811182};
   return cam;
 }
 
@@ -93,9 +92,7 @@ std::string sci(double v) {
   return buf;
 }
 
-cv::Matx33d cvK(const CameraModel& cam) {
-  return {cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0};
-}
+cv::Matx33d cvK(const CameraModel& cam) { return {cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0}; }
 cv::Vec4d cvD(const CameraModel& cam) { return {cam.d[0], cam.d[1], cam.d[2], cam.d[3]}; }
 
 // Random points in front of the camera whose undistorted normalised radius is below r_max.
@@ -121,8 +118,7 @@ void expectProjectMatches(const CameraModel& cam, const std::vector<cv::Point3d>
     ASSERT_TRUE(cam.project({pts[i].x, pts[i].y, pts[i].z}, &uv)) << "point " << i;
     const double err = std::hypot(uv.x() - expected[i].x, uv.y() - expected[i].y);
     worst = std::max(worst, err);
-    ASSERT_LT(err, tol_px) << "point " << i << " (" << pts[i].x << ", " << pts[i].y << ", "
-                           << pts[i].z << ")";
+    ASSERT_LT(err, tol_px) << "point " << i << " (" << pts[i].x << ", " << pts[i].y << ", " << pts[i].z << ")";
   }
   ::testing::Test::RecordProperty("worst_px", sci(worst));
 }
@@ -144,8 +140,7 @@ TEST(CameraProject, EquidistantMatchesOpenCvFisheye) {
     // r = tan(80 deg): nearly the whole forward hemisphere.
     const std::vector<cv::Point3d> pts = randomPoints(rng, std::tan(80.0 * M_PI / 180.0), 2000);
     std::vector<cv::Point2d> cv_uv;
-    cv::fisheye::projectPoints(pts, cv_uv, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), cvK(cam),
-                               cvD(cam));
+    cv::fisheye::projectPoints(pts, cv_uv, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), cvK(cam), cvD(cam));
     expectProjectMatches(cam, pts, cv_uv, 1e-9);
   }
 }
@@ -200,7 +195,8 @@ TEST(CameraUnproject, RadTanMatchesOpenCvUndistortPoints) {
   for (const CameraModel& cam : {eurocCam0(), uzhCam()}) {
     std::vector<cv::Point2d> px;
     for (int v = 0; v <= cam.height; v += 8) {
-      for (int u = 0; u <= cam.width; u += 8) px.emplace_back(u, v);
+      for (int u = 0; u <= cam.width; u += 8)
+        px.emplace_back(u, v);
     }
     std::vector<cv::Point2d> cv_xy;
     cv::undistortPoints(px, cv_xy, cvK(cam), cvD(cam), cv::noArray(), cv::noArray(),
@@ -228,9 +224,8 @@ TEST(CameraUnproject, EquidistantMatchesOpenCvFisheyeUndistortPoints) {
     }
     ASSERT_GT(px.size(), 1000u);
     std::vector<cv::Point2d> cv_xy;
-    cv::fisheye::undistortPoints(
-        px, cv_xy, cvK(cam), cvD(cam), cv::noArray(), cv::noArray(),
-        cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 100, 1e-15));
+    cv::fisheye::undistortPoints(px, cv_xy, cvK(cam), cvD(cam), cv::noArray(), cv::noArray(),
+                                 cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 100, 1e-15));
     for (std::size_t i = 0; i < px.size(); ++i) {
       Eigen::Vector3d f;
       ASSERT_TRUE(cam.unproject({px[i].x, px[i].y}, &f)) << px[i];
@@ -266,9 +261,7 @@ void expectRoundTripOverImage(const CameraModel& cam, double step) {
 TEST(CameraRoundTrip, EurocRadTanWholeImage) { expectRoundTripOverImage(eurocCam0(), 1.0); }
 TEST(CameraRoundTrip, UzhRadTanWholeImage) { expectRoundTripOverImage(uzhCam(), 1.0); }
 TEST(CameraRoundTrip, PinholeWholeImage) { expectRoundTripOverImage(pinholeCam(), 2.0); }
-TEST(CameraRoundTrip, StrongFisheyeWholeImage) {
-  expectRoundTripOverImage(strongFisheyeCam(), 1.0);
-}
+TEST(CameraRoundTrip, StrongFisheyeWholeImage) { expectRoundTripOverImage(strongFisheyeCam(), 1.0); }
 
 TEST(CameraRoundTrip, FovWholeImageCircle) {
   // TUM monoVO's wide lens: the image corners lie beyond omega r_d = pi/2 (rays past 90 deg,
@@ -303,8 +296,7 @@ TEST(CameraRoundTrip, FisheyeWholeImageCircle) {
   // z-forward model cannot represent: those pixels must be refused, all others round-trip.
   const CameraModel cam = fisheyeCam();
   const double t = M_PI / 2.0, t2 = t * t;
-  const double theta_d_max =
-      t * (1.0 + t2 * (cam.d[0] + t2 * (cam.d[1] + t2 * (cam.d[2] + t2 * cam.d[3]))));
+  const double theta_d_max = t * (1.0 + t2 * (cam.d[0] + t2 * (cam.d[1] + t2 * (cam.d[2] + t2 * cam.d[3]))));
   int inside = 0, refused = 0;
   for (int v = 0; v < cam.height; ++v) {
     for (int u = 0; u < cam.width; ++u) {
@@ -356,9 +348,7 @@ void expectJacobianMatchesNumeric(const CameraModel& cam, double r_max, unsigned
   }
 }
 
-TEST(CameraJacobian, NoneMatchesCentralDifferences) {
-  expectJacobianMatchesNumeric(pinholeCam(), 1.0, 3);
-}
+TEST(CameraJacobian, NoneMatchesCentralDifferences) { expectJacobianMatchesNumeric(pinholeCam(), 1.0, 3); }
 TEST(CameraJacobian, RadTanMatchesCentralDifferences) {
   expectJacobianMatchesNumeric(eurocCam0(), 1.4, 4);
   // Tangential terms large enough that a wrong p1/p2 derivative cannot hide.
@@ -385,9 +375,7 @@ void expectOnAxisJacobian(const CameraModel& cam, double s0) {
 
 TEST(CameraJacobian, EquidistantOnTheOpticalAxis) { expectOnAxisJacobian(strongFisheyeCam(), 1.0); }
 
-TEST(CameraJacobian, FovMatchesCentralDifferences) {
-  expectJacobianMatchesNumeric(fovCam(), 2.5, 8);
-}
+TEST(CameraJacobian, FovMatchesCentralDifferences) { expectJacobianMatchesNumeric(fovCam(), 2.5, 8); }
 TEST(CameraJacobian, FovOnTheOpticalAxis) {
   const CameraModel cam = fovCam();
   expectOnAxisJacobian(cam, 2.0 * std::tan(0.5 * cam.d[0]) / cam.d[0]);

@@ -11,10 +11,10 @@
 
 #include <Eigen/Dense>
 
+#include "data.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/geometry/trajectory.h"
-#include "data.h"
 
 namespace flyvo::eval::testing {
 
@@ -39,8 +39,7 @@ inline Trajectory helix(int n, std::int64_t t0_ns = 1'000'000'000) {
   return traj;
 }
 
-inline Sim3Transform makeSim3(const Eigen::Vector3d& axis_angle, const Eigen::Vector3d& t,
-                              double scale) {
+inline Sim3Transform makeSim3(const Eigen::Vector3d& axis_angle, const Eigen::Vector3d& t, double scale) {
   Sim3Transform S;
   S.R_gt_est = expSO3(axis_angle).toRotationMatrix();
   S.t_gt_est = t;
@@ -60,12 +59,12 @@ inline SE3 applyInverse(const Sim3Transform& S, const SE3& T_wgt_c) {
 // translation, rotation and (with_scale) scaling. To first order the best alignment of
 // p + noise onto p is then the identity and the ATE RMSE equals `rmse`; the second-order
 // remainder is of relative size rmse^2 / spread^2.
-inline std::vector<Eigen::Vector3d> alignmentFreeNoise(const std::vector<Eigen::Vector3d>& p,
-                                                       double rmse, bool with_scale,
-                                                       std::uint32_t seed) {
+inline std::vector<Eigen::Vector3d> alignmentFreeNoise(const std::vector<Eigen::Vector3d>& p, double rmse,
+                                                       bool with_scale, std::uint32_t seed) {
   const int n = static_cast<int>(p.size());
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& q : p) mean += q;
+  for (const auto& q : p)
+    mean += q;
   mean /= n;
   const int k = with_scale ? 7 : 6;
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(3 * n, k);
@@ -78,11 +77,13 @@ inline std::vector<Eigen::Vector3d> alignmentFreeNoise(const std::vector<Eigen::
   std::mt19937 rng(seed);
   std::normal_distribution<double> normal(0.0, 1.0);
   Eigen::VectorXd v(3 * n);
-  for (int i = 0; i < 3 * n; ++i) v[i] = normal(rng);
+  for (int i = 0; i < 3 * n; ++i)
+    v[i] = normal(rng);
   v -= B * B.colPivHouseholderQr().solve(v);
   v *= rmse / std::sqrt(v.squaredNorm() / n);
   std::vector<Eigen::Vector3d> out(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = v.segment<3>(3 * i);
+  for (int i = 0; i < n; ++i)
+    out[static_cast<std::size_t>(i)] = v.segment<3>(3 * i);
   return out;
 }
 

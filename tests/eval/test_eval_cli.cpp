@@ -35,10 +35,10 @@ struct RunResult {
 
 class EvalCli : public testsupport::TempDirTest {
  protected:
-
   RunResult run(const std::vector<std::string>& args) const {
     std::string cmd = testsupport::binaryCommand(FLYVO_EVAL_EXE);
-    for (const std::string& a : args) cmd += " '" + a + "'";
+    for (const std::string& a : args)
+      cmd += " '" + a + "'";
     const fs::path log = dir_ / "output.txt";
     cmd += " > '" + log.string() + "' 2>&1";
     RunResult r;
@@ -47,7 +47,6 @@ class EvalCli : public testsupport::TempDirTest {
     r.output = testsupport::readFile(log);
     return r;
   }
-
 
   // The KITTI 07 excerpt's first 160 poses as a monocular-like estimate: a fifth of the size,
   // turned and moved, with 0.25 m RMS of position noise that no alignment can remove.
@@ -60,7 +59,8 @@ class EvalCli : public testsupport::TempDirTest {
     if (!full) return "";
     const Trajectory gt(full->begin(), full->begin() + 160);
     std::vector<Eigen::Vector3d> p;
-    for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
+    for (const StampedPose& s : gt)
+      p.push_back(s.T_w_c.translation());
     const auto noise = testing::alignmentFreeNoise(p, sigma, true, 5);
     const Sim3Transform S = testing::makeSim3({0.1, 0.7, -0.2}, {2.0, 1.0, -4.0}, 5.0);
     Trajectory est;
@@ -75,9 +75,7 @@ class EvalCli : public testsupport::TempDirTest {
     return path;
   }
 
-  static std::string kittiGroundTruth() {
-    return dataPath("kitti_odometry_07_first160/poses/07.txt");
-  }
+  static std::string kittiGroundTruth() { return dataPath("kitti_odometry_07_first160/poses/07.txt"); }
 };
 
 // The number after "key": in a JSON text, NaN when the key is missing or not a number.
@@ -97,20 +95,18 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
   ASSERT_FALSE(est.empty());
   const fs::path out = dir_ / "out";
   // times.txt is found beside the poses folder, as the KITTI layout has it.
-  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--align",
-                           "sim3", "--out", out.string()});
+  const RunResult r =
+      run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--align", "sim3", "--out", out.string()});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("ATE RMSE"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("KITTI poses"), std::string::npos) << r.output;
 
   const std::string json = testsupport::readFile(out / "metrics.json");
   for (const char* key :
-       {"frames", "matched", "scale", "ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_max_m",
-        "ate_std_m", "path_length_m", "ate_percent_of_path", "rpe_trans_mean_percent",
-        "rpe_rot_mean_deg_per_m", "rpe_frame_trans_rmse_m", "rpe_frame_rot_rmse_deg",
-        "scale_drift_percent", "ate_rot_rmse_deg"}) {
-    EXPECT_FALSE(std::isnan(jsonNumber(json, key))) << key << " missing or not a number in\n"
-                                                    << json;
+       {"frames", "matched", "scale", "ate_rmse_m", "ate_mean_m", "ate_median_m", "ate_max_m", "ate_std_m",
+        "path_length_m", "ate_percent_of_path", "rpe_trans_mean_percent", "rpe_rot_mean_deg_per_m",
+        "rpe_frame_trans_rmse_m", "rpe_frame_rot_rmse_deg", "scale_drift_percent", "ate_rot_rmse_deg"}) {
+    EXPECT_FALSE(std::isnan(jsonNumber(json, key))) << key << " missing or not a number in\n" << json;
   }
   EXPECT_NE(json.find("\"alignment\": {"), std::string::npos) << json;
   EXPECT_NE(json.find("\"mode\": \"sim3\""), std::string::npos) << json;
@@ -121,7 +117,8 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
   EXPECT_NEAR(jsonNumber(json, "scale"), 5.0, 5e-3);
   // Brackets and braces balance (the file is hand-written).
   int depth = 0;
-  for (char c : json) depth += (c == '{' || c == '[') ? 1 : (c == '}' || c == ']') ? -1 : 0;
+  for (char c : json)
+    depth += (c == '{' || c == '[') ? 1 : (c == '}' || c == ']') ? -1 : 0;
   EXPECT_EQ(depth, 0);
 
   std::ifstream csv(out / "errors.csv");
@@ -137,7 +134,8 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
     std::stringstream ss(line);
     std::string field;
     std::vector<double> v;
-    while (std::getline(ss, field, ',')) v.push_back(std::strtod(field.c_str(), nullptr));
+    while (std::getline(ss, field, ','))
+      v.push_back(std::strtod(field.c_str(), nullptr));
     ASSERT_EQ(v.size(), 10u) << line;
     sum_sq += v[2] * v[2];
     // The position error column is the distance between the two xyz triples.
@@ -169,8 +167,8 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   ASSERT_TRUE(io::writeTum(est, *cam).isOk());
 
   const fs::path with = dir_ / "with";
-  const RunResult a = run({"--estimate", est, "--groundtruth", gt, "--align", "se3",
-                           "--body-to-cam", yaml, "--max-dt-ms", "0.001", "--out", with.string()});
+  const RunResult a = run({"--estimate", est, "--groundtruth", gt, "--align", "se3", "--body-to-cam", yaml,
+                           "--max-dt-ms", "0.001", "--out", with.string()});
   ASSERT_EQ(a.exit_code, 0) << a.output;
   const std::string json_with = testsupport::readFile(with / "metrics.json");
   EXPECT_EQ(jsonNumber(json_with, "matched"), 2895.0);
@@ -178,8 +176,7 @@ TEST_F(EvalCli, EurocBodyToCamConvertsTheGroundTruth) {
   EXPECT_LT(jsonNumber(json_with, "ate_rot_max_deg"), 1e-4) << json_with;
 
   const fs::path without = dir_ / "without";
-  const RunResult b = run({"--estimate", est, "--groundtruth", gt, "--align", "se3", "--out",
-                           without.string()});
+  const RunResult b = run({"--estimate", est, "--groundtruth", gt, "--align", "se3", "--out", without.string()});
   ASSERT_EQ(b.exit_code, 0) << b.output;
   const std::string json_without = testsupport::readFile(without / "metrics.json");
   EXPECT_GT(jsonNumber(json_without, "ate_rot_min_deg"), 1.0);  // the camera is turned ~90 deg
@@ -190,8 +187,8 @@ TEST_F(EvalCli, AlignFirstNIsReported) {
   const std::string est = writeKittiEstimate(0.1);
   ASSERT_FALSE(est.empty());
   const fs::path out = dir_ / "out";
-  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--align",
-                           "sim3", "--align-first", "40", "--out", out.string()});
+  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--align", "sim3", "--align-first",
+                           "40", "--out", out.string()});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string json = testsupport::readFile(out / "metrics.json");
   EXPECT_EQ(jsonNumber(json, "poses_used"), 40.0);
@@ -201,8 +198,8 @@ TEST_F(EvalCli, AlignFirstNIsReported) {
 TEST_F(EvalCli, MissingFileNamesIt) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string missing = (dir_ / "no_such_estimate.tum").string();
-  const RunResult r = run({"--estimate", missing, "--groundtruth", kittiGroundTruth(), "--out",
-                           (dir_ / "out").string()});
+  const RunResult r =
+      run({"--estimate", missing, "--groundtruth", kittiGroundTruth(), "--out", (dir_ / "out").string()});
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find(missing), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir_ / "out" / "metrics.json"));
@@ -212,8 +209,7 @@ TEST_F(EvalCli, NoTimeOverlapGivesBothRanges) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string est = writeKittiEstimate(0.1, 1000'000'000'000LL);  // 1000 s later
   ASSERT_FALSE(est.empty());
-  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out",
-                           (dir_ / "out").string()});
+  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out", (dir_ / "out").string()});
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("no time overlap"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("estimate covers [1000.000000 s, 1016.5"), std::string::npos) << r.output;
@@ -224,8 +220,7 @@ TEST_F(EvalCli, TooFewMatches) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string est = writeKittiEstimate(0.1, 0, 6);
   ASSERT_FALSE(est.empty());
-  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out",
-                           (dir_ / "out").string()});
+  const RunResult r = run({"--estimate", est, "--groundtruth", kittiGroundTruth(), "--out", (dir_ / "out").string()});
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("too few matches: 6"), std::string::npos) << r.output;
 }

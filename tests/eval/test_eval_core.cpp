@@ -19,13 +19,15 @@ using testing::rotationAngle;
 
 Trajectory stamps(const std::vector<std::int64_t>& t_ns) {
   Trajectory out;
-  for (std::int64_t t : t_ns) out.push_back({t, SE3()});
+  for (std::int64_t t : t_ns)
+    out.push_back({t, SE3()});
   return out;
 }
 
 std::vector<SE3> poses(const Trajectory& traj) {
   std::vector<SE3> out;
-  for (const StampedPose& p : traj) out.push_back(p.T_w_c);
+  for (const StampedPose& p : traj)
+    out.push_back(p.T_w_c);
   return out;
 }
 
@@ -33,8 +35,8 @@ std::vector<SE3> poses(const Trajectory& traj) {
 Trajectory line(int n) {
   Trajectory out;
   for (int i = 0; i < n; ++i) {
-    out.push_back({1'000'000'000LL + 100'000'000LL * i, SE3(Eigen::Matrix3d::Identity(),
-                                                            Eigen::Vector3d(i, 0.0, 0.0))});
+    out.push_back(
+        {1'000'000'000LL + 100'000'000LL * i, SE3(Eigen::Matrix3d::Identity(), Eigen::Vector3d(i, 0.0, 0.0))});
   }
   return out;
 }
@@ -46,11 +48,11 @@ TEST(EvalAssociate, NearestWithinTolerance) {
   // Ground truth every 10 ms; estimates at assorted offsets from it, tolerance 2 ms.
   const std::int64_t ms = 1'000'000;
   const Trajectory gt = stamps({100 * ms, 110 * ms, 120 * ms, 130 * ms, 140 * ms, 150 * ms});
-  const Trajectory est = stamps({100 * ms + 256,   // EuRoC-style float rounding: matches gt 0
-                                 110 * ms - 256,   // gt 1
-                                 121 * ms + ms / 2,  // 1.5 ms after gt 2: matches
-                                 132 * ms + 100,   // 2.0001 ms after gt 3: rejected
-                                 136 * ms,         // 4 ms before gt 4: rejected
+  const Trajectory est = stamps({100 * ms + 256,       // EuRoC-style float rounding: matches gt 0
+                                 110 * ms - 256,       // gt 1
+                                 121 * ms + ms / 2,    // 1.5 ms after gt 2: matches
+                                 132 * ms + 100,       // 2.0001 ms after gt 3: rejected
+                                 136 * ms,             // 4 ms before gt 4: rejected
                                  150 * ms - 2 * ms});  // exactly at the tolerance: matches gt 5
   AssociationOptions opt;
   opt.max_dt_ns = 2 * ms;
@@ -100,16 +102,14 @@ TEST(EvalAssociate, OverlapButNothingWithinTolerance) {
   const Trajectory est = stamps({50 * ms, 150 * ms});
   Result<Association> a = associate(est, gt, {});  // default 10 ms
   ASSERT_FALSE(a.isOk());
-  EXPECT_NE(a.status().message().find("within 10000000 ns"), std::string::npos)
-      << a.status().message();
+  EXPECT_NE(a.status().message().find("within 10000000 ns"), std::string::npos) << a.status().message();
 }
 
 TEST(EvalAssociate, RejectsUnsortedAndEmpty) {
   const Trajectory gt = stamps({0, 10, 20, 30});
   Result<Association> a = associate(stamps({0, 10, 20, 20}), gt, {});
   ASSERT_FALSE(a.isOk());
-  EXPECT_NE(a.status().message().find("estimate: timestamps not strictly increasing at pose 3"),
-            std::string::npos)
+  EXPECT_NE(a.status().message().find("estimate: timestamps not strictly increasing at pose 3"), std::string::npos)
       << a.status().message();
   EXPECT_FALSE(associate({}, gt, {}).isOk());
   EXPECT_FALSE(associate(gt, {}, {}).isOk());
@@ -124,7 +124,8 @@ TEST(EvalAlign, Sim3AndSe3RecoverAnExactTransform) {
     const double scale = mode == AlignMode::kSim3 ? 2.7 : 1.0;
     const Sim3Transform S = makeSim3({0.3, -1.1, 0.7}, {4.0, -2.0, 1.5}, scale);
     std::vector<SE3> est;
-    for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
+    for (const StampedPose& p : gt)
+      est.push_back(applyInverse(S, p.T_w_c));
     Result<Alignment> a = align(est, poses(gt), {mode, 0});
     ASSERT_TRUE(a.isOk()) << a.status().toString();
     EXPECT_EQ(a->poses_used, 200);
@@ -139,14 +140,15 @@ TEST(EvalAlign, Se3DoesNotInventScale) {
   const Trajectory gt = helix(200);
   const Sim3Transform S = makeSim3({0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 2.0);
   Trajectory est = gt;
-  for (StampedPose& p : est) p.T_w_c = applyInverse(S, p.T_w_c);
+  for (StampedPose& p : est)
+    p.T_w_c = applyInverse(S, p.T_w_c);
   EvalOptions opt;
   opt.alignment.mode = AlignMode::kSE3;
   Result<Metrics> m = evaluate(est, gt, opt);
   ASSERT_TRUE(m.isOk()) << m.status().toString();
   EXPECT_EQ(m->alignment.T_gt_est.scale, 1.0);
   EXPECT_GT(m->ate_position_m.rmse, 1.0);
-  EXPECT_NEAR(m->sim3_scale, 2.0, 1e-9);            // still reported
+  EXPECT_NEAR(m->sim3_scale, 2.0, 1e-9);             // still reported
   EXPECT_NEAR(m->scale_error_percent, -50.0, 1e-7);  // the estimate is half the size
 }
 
@@ -154,7 +156,8 @@ TEST(EvalAlign, PosYawRecoversYawAndTranslation) {
   const Trajectory gt = helix(200);
   const Sim3Transform S = makeSim3({0.0, 0.0, 0.8}, {1.0, 2.0, -3.0}, 1.0);
   std::vector<SE3> est;
-  for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
+  for (const StampedPose& p : gt)
+    est.push_back(applyInverse(S, p.T_w_c));
   Result<Alignment> a = align(est, poses(gt), {AlignMode::kPosYaw, 0});
   ASSERT_TRUE(a.isOk()) << a.status().toString();
   EXPECT_LT(rotationAngle(a->T_gt_est.R_gt_est.transpose() * S.R_gt_est), 1e-9);
@@ -164,7 +167,8 @@ TEST(EvalAlign, PosYawRecoversYawAndTranslation) {
   // A tilt (rotation about x) is not a yaw: posyaw must not absorb it, so errors remain.
   const Sim3Transform tilt = makeSim3({0.2, 0.0, 0.0}, {0.0, 0.0, 0.0}, 1.0);
   Trajectory tilted = gt;
-  for (StampedPose& p : tilted) p.T_w_c = applyInverse(tilt, p.T_w_c);
+  for (StampedPose& p : tilted)
+    p.T_w_c = applyInverse(tilt, p.T_w_c);
   EvalOptions opt;
   opt.alignment.mode = AlignMode::kPosYaw;
   Result<Metrics> m = evaluate(tilted, gt, opt);
@@ -205,7 +209,8 @@ TEST(EvalAlign, FirstPoseAlignmentUsesOrientation) {
   const Trajectory gt = helix(50);
   const Sim3Transform S = makeSim3({0.5, 0.4, -0.2}, {1.0, 1.0, 1.0}, 1.0);
   std::vector<SE3> est;
-  for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
+  for (const StampedPose& p : gt)
+    est.push_back(applyInverse(S, p.T_w_c));
   Result<Alignment> a = align(est, poses(gt), {AlignMode::kSE3, 1});
   ASSERT_TRUE(a.isOk()) << a.status().toString();
   EXPECT_EQ(a->poses_used, 1);
@@ -217,8 +222,7 @@ TEST(EvalAlign, FirstPoseAlignmentUsesOrientation) {
   EXPECT_NE(sim.status().message().find("scale"), std::string::npos);
   Result<Alignment> too_many = align(est, poses(gt), {AlignMode::kSE3, 51});
   ASSERT_FALSE(too_many.isOk());
-  EXPECT_NE(too_many.status().message().find("only 50"), std::string::npos)
-      << too_many.status().message();
+  EXPECT_NE(too_many.status().message().find("only 50"), std::string::npos) << too_many.status().message();
 }
 
 TEST(EvalAlign, RejectsDegeneratePositions) {
@@ -256,7 +260,8 @@ TEST(EvalStats, KnownValues) {
 TEST(EvalAte, NoiseOfKnownRmseAfterSim3) {
   const Trajectory gt = helix(400);
   std::vector<Eigen::Vector3d> p;
-  for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
+  for (const StampedPose& s : gt)
+    p.push_back(s.T_w_c.translation());
   const double sigma = 0.07;
   const auto noise = testing::alignmentFreeNoise(p, sigma, true, 11);
   const Sim3Transform S = makeSim3({-0.4, 0.9, 0.3}, {10.0, -5.0, 2.0}, 0.35);
@@ -305,7 +310,8 @@ TEST(EvalRpe, ConstantYawDrift) {
   const Trajectory gt = line(101);
   Trajectory est = gt;
   const SE3 step(expSO3(Eigen::Vector3d(0.0, 0.0, 0.5 * kDeg)), Eigen::Vector3d(1.0, 0.0, 0.0));
-  for (std::size_t i = 1; i < est.size(); ++i) est[i].T_w_c = est[i - 1].T_w_c * step;
+  for (std::size_t i = 1; i < est.size(); ++i)
+    est[i].T_w_c = est[i - 1].T_w_c * step;
   EvalOptions opt;
   opt.alignment.mode = AlignMode::kNone;
   opt.rpe_lengths_m = {5.0, 20.0};
@@ -361,7 +367,8 @@ TEST(EvalScale, SimScaleAbsorbsUniformScaleButNotDrift) {
 
   // A uniformly scaled estimate has no drift and a sim3 scale of exactly 1/k.
   Trajectory big = gt;
-  for (StampedPose& p : big) p.T_w_c.translation() *= 3.0;
+  for (StampedPose& p : big)
+    p.T_w_c.translation() *= 3.0;
   Result<Metrics> u = evaluate(big, gt, {});
   ASSERT_TRUE(u.isOk());
   EXPECT_NEAR(u->sim3_scale, 1.0 / 3.0, 1e-12);
@@ -376,8 +383,7 @@ TEST(EvalEvaluate, TooFewMatchesIsAnError) {
   Trajectory est(gt.begin(), gt.begin() + 5);
   Result<Metrics> m = evaluate(est, gt, {});
   ASSERT_FALSE(m.isOk());
-  EXPECT_NE(m.status().message().find("too few matches: 5"), std::string::npos)
-      << m.status().message();
+  EXPECT_NE(m.status().message().find("too few matches: 5"), std::string::npos) << m.status().message();
 }
 
 }  // namespace

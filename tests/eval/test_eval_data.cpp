@@ -32,10 +32,10 @@ struct Disturbed {
 
 // estimate = S^-1 (gt + position noise of RMSE sigma), with each orientation turned by a
 // random rotation of 0.5..1.5 deg about a random axis.
-Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bool with_scale,
-                  std::uint32_t seed) {
+Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bool with_scale, std::uint32_t seed) {
   std::vector<Eigen::Vector3d> p;
-  for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
+  for (const StampedPose& s : gt)
+    p.push_back(s.T_w_c.translation());
   const auto noise = testing::alignmentFreeNoise(p, sigma, with_scale, seed);
   std::mt19937 rng(seed + 1);
   std::normal_distribution<double> normal(0.0, 1.0);
@@ -81,11 +81,11 @@ TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
   EXPECT_LT((A.t_gt_est - S.t_gt_est).norm(), 0.01);
   EXPECT_NEAR(m->ate_position_m.rmse, sigma, 0.01 * sigma);
   EXPECT_NEAR(m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, 0.01 * d.rot_noise_rms_deg);
-  std::printf("ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
-              "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
-              m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg,
-              A.scale, rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg,
-              (A.t_gt_est - S.t_gt_est).norm());
+  std::printf(
+      "ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
+      "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
+      m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, A.scale,
+      rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, (A.t_gt_est - S.t_gt_est).norm());
   EXPECT_NEAR(m->path_length_m, 90.6, 0.1);  // SOURCE.md: 90.6 m over frames 0..159
   EXPECT_NEAR(m->sim3_scale, 10.0, 1e-2);
   // Noise of 0.3 m barely moves the stretch scales on a 90 m drive.
@@ -114,11 +114,11 @@ TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
   EXPECT_LT((A.t_gt_est - S.t_gt_est).norm(), 1e-3);
   EXPECT_NEAR(m->ate_position_m.rmse, sigma, 0.01 * sigma);
   EXPECT_NEAR(m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, 0.01 * d.rot_noise_rms_deg);
-  std::printf("ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
-              "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
-              m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg,
-              A.scale, rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg,
-              (A.t_gt_est - S.t_gt_est).norm());
+  std::printf(
+      "ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
+      "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
+      m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, A.scale,
+      rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, (A.t_gt_est - S.t_gt_est).norm());
 }
 
 TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {

@@ -51,7 +51,8 @@ TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
   lens.d = {-0.28, 0.07, 2e-4, 2e-5};
   Image8 img(120, 100);
   for (int y = 0; y < 100; ++y)
-    for (int x = 0; x < 120; ++x) img.data()[y * 120 + x] = static_cast<std::uint8_t>(x + y + 3);
+    for (int x = 0; x < 120; ++x)
+      img.data()[y * 120 + x] = static_cast<std::uint8_t>(x + y + 3);
   vision::ImagePyramid pyr;
   ASSERT_TRUE(pyr.configure(120, 100, 2).isOk());
   ASSERT_TRUE(pyr.build(std::as_const(img).view()).isOk());
@@ -73,7 +74,8 @@ TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
             Vector6d xi = Vector6d::Zero();
             xi[j] = eps;
             auto intensity = [&](const Vector6d& x) {
-              const Eigen::Vector3f q = (SE3::exp(x) * points[static_cast<std::size_t>(i)].cast<double>()).cast<float>();
+              const Eigen::Vector3f q =
+                  (SE3::exp(x) * points[static_cast<std::size_t>(i)].cast<double>()).cast<float>();
               Eigen::Vector2f uv;
               EXPECT_TRUE(cl.project(q, &uv));
               uv += offset;
@@ -99,7 +101,7 @@ class SparseAlignScene : public ::testing::Test {
     T_w_ref_ = testing::downwardPose({0.2, 0.1, 2.5}, 0.02, -0.01, 0.1);
     // About one frame at 70 Hz of brisk flight: 4 cm and 1.5 degrees.
     T_w_cur_ = T_w_ref_ * SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.026, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
-                               Eigen::Vector3d(0.035, -0.02, 0.015));
+                              Eigen::Vector3d(0.035, -0.02, 0.015));
     const auto render = lens ? testing::renderGroundDistorted : testing::renderGround;
     render(cam_, T_w_ref_, &ref_img_);
     render(cam_, T_w_cur_, &cur_img_);
@@ -172,7 +174,8 @@ TEST_F(SparseAlignScene, ConvergesFromPerturbedPose) { expectConvergesFromPertur
 // inside every patch's basin, and they bias the estimate by ~3 cm (measured); the tracker's
 // feature alignment and pose refinement then remove them by reprojection error.
 TEST_F(SparseAlignScene, RobustToWrongDepths) {
-  for (std::size_t i = 0; i < p_ref_.size(); i += 5) p_ref_[i] *= 0.6f;  // 20% outliers
+  for (std::size_t i = 0; i < p_ref_.size(); i += 5)
+    p_ref_[i] *= 0.6f;  // 20% outliers
   SE3 T;
   SparseAlignConfig cfg;
   cfg.min_level = 1;

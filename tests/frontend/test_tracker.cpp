@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "alloc_counter.h"
-#include "frame_cache.h"
 #include "flyvo/frontend/tracker.h"
+#include "frame_cache.h"
 #include "ground_truth_depth.h"
 #include "plane_scene.h"
 
@@ -38,7 +38,8 @@ class TrackerTest : public ::testing::Test {
     cam_ = new CameraModel(testing::testCamera(376, 240));
     images_ = new std::vector<Image8>(kFrames, Image8(cam_->width, cam_->height));
     const auto render = [] {
-      for (int k = 0; k < kFrames; ++k) testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
+      for (int k = 0; k < kFrames; ++k)
+        testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
     };
 #ifdef FLYVO_UNDER_EMULATION
     // The render is most of each case's time under qemu: the cases share it.
@@ -86,8 +87,8 @@ TEST_F(TrackerTest, TracksRenderedSurveyWithGroundTruthDepth) {
     const auto before = testsupport::processAllocs().allocations;
     const FrameResult r = tracker.processFrame(frame(k), stamp(k));
     if (k >= 5) news_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
-    ASSERT_TRUE(r.pose_valid) << "frame " << k << " state " << trackingStateName(r.state) << " inliers "
-                              << r.n_inliers << " matches " << r.n_matches;
+    ASSERT_TRUE(r.pose_valid) << "frame " << k << " state " << trackingStateName(r.state) << " inliers " << r.n_inliers
+                              << " matches " << r.n_matches;
     EXPECT_EQ(r.state, TrackingState::kTracking);
     ++tracked;
     keyframes += r.is_keyframe ? 1 : 0;
@@ -103,9 +104,10 @@ TEST_F(TrackerTest, TracksRenderedSurveyWithGroundTruthDepth) {
   }
   const double path = 0.012 * (kFrames - 1);
   const double rmse = std::sqrt(sq_err / kFrames);
-  std::printf("tracked %d/%d, keyframes %d, position RMSE %.4f m (%.2f%% of %.2f m, no alignment), max %.4f m, "
-              "max rotation error %.3f deg\n",
-              tracked, kFrames, keyframes, rmse, 100.0 * rmse / path, path, max_err, max_rot_deg);
+  std::printf(
+      "tracked %d/%d, keyframes %d, position RMSE %.4f m (%.2f%% of %.2f m, no alignment), max %.4f m, "
+      "max rotation error %.3f deg\n",
+      tracked, kFrames, keyframes, rmse, 100.0 * rmse / path, path, max_err, max_rot_deg);
   // The bar is ATE RMSE after Sim(3) alignment <= 0.5% of the path; the error before
   // any alignment (the first pose is anchored to the truth) can only be larger.
   EXPECT_LT(rmse, 0.005 * path);
@@ -122,7 +124,8 @@ TEST_F(TrackerTest, SameInputSameOutputBitForBit) {
     ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
     const GroundTruthDepth depth(*cam_);
     tracker.setDepthSource(&depth);
-    for (int k = 0; k < 40; ++k) out->push_back(tracker.processFrame(frame(k), stamp(k)).T_w_c);
+    for (int k = 0; k < 40; ++k)
+      out->push_back(tracker.processFrame(frame(k), stamp(k)).T_w_c);
   }
   for (std::size_t k = 0; k < a.size(); ++k) {
     ASSERT_EQ(a[k].translation(), b[k].translation()) << k;
@@ -135,7 +138,8 @@ TEST_F(TrackerTest, BlankFrameIsLostThenReinitialises) {
   ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
   const GroundTruthDepth depth(*cam_);
   tracker.setDepthSource(&depth);
-  for (int k = 0; k < 10; ++k) ASSERT_TRUE(tracker.processFrame(frame(k), stamp(k)).pose_valid);
+  for (int k = 0; k < 10; ++k)
+    ASSERT_TRUE(tracker.processFrame(frame(k), stamp(k)).pose_valid);
   Image8 blank(cam_->width, cam_->height);
   std::fill(blank.data(), blank.data() + cam_->width * cam_->height, std::uint8_t{90});
   const FrameResult lost = tracker.processFrame(std::as_const(blank).view(), stamp(10));
@@ -162,7 +166,8 @@ TEST_F(TrackerTest, WithoutDepthSourceStaysInitialising) {
 TEST_F(TrackerTest, DepthFilterAddsPointsWithoutDepthSource) {
   Tracker tracker;
   ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
-  auto mapper = mapping::SyncMapperLink::create(config().mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
+  auto mapper =
+      mapping::SyncMapperLink::create(config().mapperConfig(tracker.trackingCamera()), tracker.trackingCamera());
   ASSERT_TRUE(mapper.isOk()) << mapper.status().toString();
   tracker.setMapperLink(mapper->get());
   const SE3 T_w0 = truePose(0);
@@ -235,7 +240,8 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   constexpr int kN = 60;
 #endif
   std::vector<Image8> images(kN);
-  for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < kN; ++k)
+    testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
   const GroundTruthDepthDistorted depth(cam);
   for (const bool resample : {false, true}) {
     SCOPED_TRACE(resample ? "resampled to pinhole" : "raw image");

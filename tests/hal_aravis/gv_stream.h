@@ -2,8 +2,8 @@
 // The stream the GigE Vision simulator tests and bench_aravis_gv ask for: the onboard camera's
 // 752x480 Mono8 at 70 Hz, opened by IP with a real-time stream thread.
 
-#include "flyvo/hal/aravis/aravis_camera.h"
 #include "flyvo/core/clock.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 #include "gv_simulator.h"
 
 namespace flyvo::testsupport {

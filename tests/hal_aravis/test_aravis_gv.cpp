@@ -14,8 +14,8 @@
 #include <string>
 #include <thread>
 
-#include "flyvo/hal/aravis/aravis_camera.h"
 #include "flyvo/core/clock.h"
+#include "flyvo/hal/aravis/aravis_camera.h"
 #include "gv_simulator.h"
 #include "gv_stream.h"
 #include "hang_guard.h"
@@ -137,7 +137,8 @@ TEST_F(HalAravisGv, OpensByDeviceIdAndReleasesControlForTheNextClient) {
     ASSERT_TRUE(cam.start().isOk()) << cam.lastError().toString();
     for (int i = 0; i < 5; ++i) {
       FrameView f;
-      ASSERT_EQ(cam.dequeue(hangGuardNs(1'000'000'000), &f), DequeueResult::kFrame) << "round " << round << " frame " << i;
+      ASSERT_EQ(cam.dequeue(hangGuardNs(1'000'000'000), &f), DequeueResult::kFrame)
+          << "round " << round << " frame " << i;
       cam.requeue(f);
     }
   }  // the first camera's destructor must give up control, or round 1 cannot take it
@@ -213,12 +214,14 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   // While it is gone, calls keep returning (reopen attempts run on the backend's worker
   // thread); how long each takes is measured by bench/hal/bench_aravis_gv.cpp.
   FrameView f;
-  for (int i = 0; i < 10; ++i) EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
+  for (int i = 0; i < 10; ++i)
+    EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
 
   const std::int64_t restarted_ns = nowNs();
   ASSERT_TRUE(sim_.start());
   d = DequeueResult::kDisconnected;
-  for (int i = 0; i < 150 && d != DequeueResult::kFrame; ++i) d = cam.dequeue(200'000'000, &f);
+  for (int i = 0; i < 150 && d != DequeueResult::kFrame; ++i)
+    d = cam.dequeue(200'000'000, &f);
   ASSERT_EQ(d, DequeueResult::kFrame) << cam.lastError().toString();
   std::printf("[gv-sim] reconnected %.2f s after restarting the simulator (%llu attempts)\n",
               static_cast<double>(nowNs() - restarted_ns) * 1e-9,

@@ -46,9 +46,11 @@ long long jsonInt(const std::string& json, const std::string& key) {
   const auto pos = json.find(k);
   if (pos == std::string::npos) return -1;
   std::size_t begin = pos + k.size();
-  while (begin < json.size() && json[begin] == ' ') ++begin;
+  while (begin < json.size() && json[begin] == ' ')
+    ++begin;
   std::size_t end = begin;
-  while (end < json.size() && (std::isdigit(static_cast<unsigned char>(json[end])) || json[end] == '-')) ++end;
+  while (end < json.size() && (std::isdigit(static_cast<unsigned char>(json[end])) || json[end] == '-'))
+    ++end;
   std::int64_t v = -1;
   if (!io::parseInt64(json.substr(begin, end - begin), &v)) return -1;
   return v;
@@ -58,14 +60,15 @@ TEST(HalCaptureRoundTrip, CaptureFromTheGigESimulatorThenReplayReadsEveryFrame) 
   if (!g_namespace_error.empty()) GTEST_SKIP() << "no private network namespace: " << g_namespace_error;
   flyvo::testsupport::GvSimulator sim;
   ASSERT_TRUE(sim.start()) << "cannot start " << flyvo::testsupport::kGvSimulator << " (package aravis-tools)";
-  ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(flyvo::testsupport::hangGuard(std::chrono::seconds(10)))) << "the simulator never bound its GVCP port";
+  ASSERT_TRUE(flyvo::testsupport::GvSimulator::waitForGvcpPort(flyvo::testsupport::hangGuard(std::chrono::seconds(10))))
+      << "the simulator never bound its GVCP port";
 
   constexpr int kFrames = 120;
   const std::string rec = flyvo::testsupport::scratchPath("flyvo_roundtrip_rec").string();
   // The simulator's ramp scales with exposure: a short one gives black frames.
-  const std::string capture_args = std::string("record --backend aravis --device ") + flyvo::testsupport::kGvSimulatorAddress +
-                                   " --out '" + rec + "' --uncalibrated --frames " + std::to_string(kFrames) +
-                                   " --width 752 --height 480 --fps 70 --exposure-us 8000";
+  const std::string capture_args =
+      std::string("record --backend aravis --device ") + flyvo::testsupport::kGvSimulatorAddress + " --out '" + rec +
+      "' --uncalibrated --frames " + std::to_string(kFrames) + " --width 752 --height 480 --fps 70 --exposure-us 8000";
   // The simulator may take a moment to answer discovery after its start.
   ToolRun cap;
   for (int attempt = 0; attempt < 5; ++attempt) {

@@ -43,7 +43,7 @@ CaptureRun runCapture(const std::string& args) {
 TEST(HalCaptureTool, RecordsAnEurocFolderFromTheAravisFake) {
   const std::string out = flyvo::testsupport::scratchPath("flyvo_capture_fake").string();
   const CaptureRun r = runCapture("record --backend aravis-fake --out '" + out +
-                           "' --uncalibrated --frames 25 --width 320 --height 240 --fps 100 --exposure-us 3000");
+                                  "' --uncalibrated --frames 25 --width 320 --height 240 --fps 100 --exposure-us 3000");
   ASSERT_EQ(r.rc, 0) << r.output;
   EXPECT_NE(r.output.find("recorded 25 frames"), std::string::npos) << r.output;
 
@@ -78,15 +78,16 @@ TEST(HalCaptureTool, CalibrationOfAnotherSizeIsRefused) {
   c.camera.cy = 240.0;
   ASSERT_TRUE(flyvo::saveCameraYaml(dir + "/cam.yaml", c).isOk());
   const CaptureRun r = runCapture("record --backend aravis-fake --out '" + dir + "/out' --calib '" + dir +
-                           "/cam.yaml' --frames 5 --width 320 --height 240");
+                                  "/cam.yaml' --frames 5 --width 320 --height 240");
   EXPECT_EQ(r.rc, 1) << r.output;
   EXPECT_NE(r.output.find("cam.yaml"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("752"), std::string::npos) << r.output;
 }
 
 TEST(HalCaptureTool, MissingV4l2NodeIsNamed) {
-  const CaptureRun r = runCapture("record --backend v4l2 --device /dev/video-flyvo-none --out '" +
-                           flyvo::testsupport::scratchPath("flyvo_capture_none").string() + "' --uncalibrated --frames 5");
+  const CaptureRun r =
+      runCapture("record --backend v4l2 --device /dev/video-flyvo-none --out '" +
+                 flyvo::testsupport::scratchPath("flyvo_capture_none").string() + "' --uncalibrated --frames 5");
   EXPECT_EQ(r.rc, 1) << r.output;
   EXPECT_NE(r.output.find("/dev/video-flyvo-none"), std::string::npos) << r.output;
 }

@@ -36,7 +36,7 @@ struct FakeV4l2Config {
   std::uint32_t timestamp_flags = 0x2000;  // V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC
   std::uint32_t first_sequence = 0;
   std::int64_t frame_period_ns = 14'285'714;  // spacing of the fake timestamps (70 Hz)
-  bool fill_pixels = true;  // false: leave buffer contents alone (benchmarks of the backend itself)
+  bool fill_pixels = true;                    // false: leave buffer contents alone (benchmarks of the backend itself)
 };
 
 class FakeV4l2Device final : public V4l2Syscalls {

@@ -23,13 +23,15 @@ TEST(HalCommonConvert, Gray16DropsLowBitsForEachDepth) {
     std::vector<std::uint16_t> src(static_cast<std::size_t>(stride * h), 0xFFFF);
     const unsigned max = (1u << bits) - 1u;
     for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) src[static_cast<std::size_t>(y * stride + x)] = static_cast<std::uint16_t>((x * 97u + y * 1031u) % (max + 1));
+      for (int x = 0; x < w; ++x)
+        src[static_cast<std::size_t>(y * stride + x)] = static_cast<std::uint16_t>((x * 97u + y * 1031u) % (max + 1));
     std::vector<std::uint8_t> dst(static_cast<std::size_t>(w * h), 0);
     gray16ToGray8(src.data(), stride, w, h, bits, dst.data(), w);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         const unsigned v = src[static_cast<std::size_t>(y * stride + x)];
-        EXPECT_EQ(dst[static_cast<std::size_t>(y * w + x)], v >> (bits - 8)) << "bits " << bits << " at " << x << "," << y;
+        EXPECT_EQ(dst[static_cast<std::size_t>(y * w + x)], v >> (bits - 8))
+            << "bits " << bits << " at " << x << "," << y;
       }
   }
 }
@@ -68,7 +70,8 @@ TEST(HalCommonConvert, CopyGray8HonoursStrides) {
   std::uint8_t dst[6] = {};
   copyGray8(src, 4, 3, 2, dst, 3);
   const std::uint8_t want[] = {1, 2, 3, 4, 5, 6};
-  for (int i = 0; i < 6; ++i) EXPECT_EQ(dst[i], want[i]);
+  for (int i = 0; i < 6; ++i)
+    EXPECT_EQ(dst[i], want[i]);
 }
 
 TEST(HalCommonSequence, CountsGapsAndUnwraps32Bit) {

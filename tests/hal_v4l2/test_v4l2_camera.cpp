@@ -232,7 +232,8 @@ TEST_P(HalV4l2Formats, DeliversTheRightPixels) {
       ASSERT_EQ(f.gray8.height, 24);
       int bad = 0;
       for (int y = 0; y < 24; ++y)
-        for (int x = 0; x < 64; ++x) bad += f.gray8.at(x, y) != expected8(x, y, n, fc.bits);
+        for (int x = 0; x < 64; ++x)
+          bad += f.gray8.at(x, y) != expected8(x, y, n, fc.bits);
       EXPECT_EQ(bad, 0) << "frame " << n;
     } else {
       EXPECT_TRUE(f.gray8.empty());
@@ -241,7 +242,8 @@ TEST_P(HalV4l2Formats, DeliversTheRightPixels) {
       ASSERT_FALSE(f.gray16.empty());
       int bad = 0;
       for (int y = 0; y < 24; ++y)
-        for (int x = 0; x < 64; ++x) bad += f.gray16.at(x, y) != FakeV4l2Device::sample(x, y, n, fc.bits);
+        for (int x = 0; x < 64; ++x)
+          bad += f.gray16.at(x, y) != FakeV4l2Device::sample(x, y, n, fc.bits);
       EXPECT_EQ(bad, 0) << "frame " << n;
     } else {
       EXPECT_TRUE(f.gray16.empty());
@@ -250,23 +252,22 @@ TEST_P(HalV4l2Formats, DeliversTheRightPixels) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    HalV4l2, HalV4l2Formats,
-    ::testing::Values(FormatCase{V4L2_PIX_FMT_GREY, PixelFormat::kGray8, true, 8},
-                      FormatCase{V4L2_PIX_FMT_Y10, PixelFormat::kGray16, true, 10},
-                      FormatCase{V4L2_PIX_FMT_Y10, PixelFormat::kGray16, false, 10},
-                      FormatCase{V4L2_PIX_FMT_Y12, PixelFormat::kGray16, true, 12},
-                      FormatCase{V4L2_PIX_FMT_Y16, PixelFormat::kGray16, true, 16},
-                      FormatCase{V4L2_PIX_FMT_YUYV, PixelFormat::kYuyv, true, 8},
-                      FormatCase{V4L2_PIX_FMT_UYVY, PixelFormat::kUyvy, true, 8}),
-    [](const ::testing::TestParamInfo<FormatCase>& param_info) {
-      std::string name;
-      for (int i = 0; i < 4; ++i) {
-        const char c = static_cast<char>((param_info.param.fourcc >> (8 * i)) & 0xFF);
-        if (c != ' ') name += c;
-      }
-      return name + (param_info.param.deliver_gray8 ? "_as_gray8" : "_kept_16bit");
-    });
+INSTANTIATE_TEST_SUITE_P(HalV4l2, HalV4l2Formats,
+                         ::testing::Values(FormatCase{V4L2_PIX_FMT_GREY, PixelFormat::kGray8, true, 8},
+                                           FormatCase{V4L2_PIX_FMT_Y10, PixelFormat::kGray16, true, 10},
+                                           FormatCase{V4L2_PIX_FMT_Y10, PixelFormat::kGray16, false, 10},
+                                           FormatCase{V4L2_PIX_FMT_Y12, PixelFormat::kGray16, true, 12},
+                                           FormatCase{V4L2_PIX_FMT_Y16, PixelFormat::kGray16, true, 16},
+                                           FormatCase{V4L2_PIX_FMT_YUYV, PixelFormat::kYuyv, true, 8},
+                                           FormatCase{V4L2_PIX_FMT_UYVY, PixelFormat::kUyvy, true, 8}),
+                         [](const ::testing::TestParamInfo<FormatCase>& param_info) {
+                           std::string name;
+                           for (int i = 0; i < 4; ++i) {
+                             const char c = static_cast<char>((param_info.param.fourcc >> (8 * i)) & 0xFF);
+                             if (c != ' ') name += c;
+                           }
+                           return name + (param_info.param.deliver_gray8 ? "_as_gray8" : "_kept_16bit");
+                         });
 
 class HalV4l2Stream : public ::testing::Test {
  protected:
@@ -312,7 +313,8 @@ TEST_F(HalV4l2Stream, RecyclesFixedBuffersWithoutAllocating) {
   EXPECT_EQ(allocations, 0) << "the frame loop allocated";
   EXPECT_EQ(bad_index, 0);
   EXPECT_EQ(out_of_order, 0);
-  for (int i = 0; i < 4; ++i) EXPECT_EQ(seen_index[i], kFrames / 4) << "buffer " << i;
+  for (int i = 0; i < 4; ++i)
+    EXPECT_EQ(seen_index[i], kFrames / 4) << "buffer " << i;
   EXPECT_EQ(cam_->stats().frames, static_cast<std::uint64_t>(kFrames));
   EXPECT_EQ(cam_->stats().dropped, 0u);
 }
@@ -332,7 +334,8 @@ TEST_F(HalV4l2Stream, TimestampIsTheDriversMonotonicStamp) {
 TEST_F(HalV4l2Stream, HoldingEveryBufferTimesOutThenRecovers) {
   startCamera();
   FrameView held[4];
-  for (auto& f : held) ASSERT_EQ(cam_->dequeue(kTimeoutNs, &f), DequeueResult::kFrame);
+  for (auto& f : held)
+    ASSERT_EQ(cam_->dequeue(kTimeoutNs, &f), DequeueResult::kFrame);
   FrameView extra;
   EXPECT_EQ(cam_->dequeue(kTimeoutNs, &extra), DequeueResult::kTimeout);
   EXPECT_EQ(cam_->stats().timeouts, 1u);
@@ -453,7 +456,8 @@ TEST_F(HalV4l2Stream, EnodevMidStreamDisconnectsThenReconnects) {
   fake_->replug();
   FrameView f;
   r = DequeueResult::kDisconnected;
-  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i) r = cam_->dequeue(kTimeoutNs, &f);
+  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i)
+    r = cam_->dequeue(kTimeoutNs, &f);
   ASSERT_EQ(r, DequeueResult::kFrame) << cam_->lastError().toString();
   EXPECT_EQ(cam_->stats().reconnects, 1u);
   EXPECT_EQ(f.meta.sequence, 5u) << "sequence continues across the reconnect";
@@ -477,7 +481,8 @@ TEST_F(HalV4l2Stream, NoReconnectWhileAFrameIsStillBorrowed) {
   EXPECT_EQ(held.gray8.at(1, 1), expected8(1, 1, 0, 8));
   cam_->requeue(held);
   DequeueResult r = DequeueResult::kDisconnected;
-  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i) r = cam_->dequeue(kTimeoutNs, &f);
+  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i)
+    r = cam_->dequeue(kTimeoutNs, &f);
   ASSERT_EQ(r, DequeueResult::kFrame);
   cam_->requeue(f);
 }
@@ -529,7 +534,8 @@ TEST(HalV4l2RealDevice, CapturesFramesWhenPresent) {
   V4l2Camera cam(o);
   StreamConfig s;
   const ConfigResult r = cam.configure(s);
-  if (r.status == ConfigStatus::kInvalid) GTEST_SKIP() << path << " cannot stream a format flyvo handles: " << r.message;
+  if (r.status == ConfigStatus::kInvalid)
+    GTEST_SKIP() << path << " cannot stream a format flyvo handles: " << r.message;
   ASSERT_TRUE(cam.start().isOk()) << cam.lastError().toString();
   int frames = 0;
   for (int i = 0; i < 30; ++i) {

@@ -19,18 +19,18 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "../mapping/scene.h"
-#include "flyvo/initializer/initializer.h"
 #include "data.h"
 #include "euroc_camera.h"
+#include "flyvo/initializer/initializer.h"
 
 namespace flyvo::initializer {
 namespace {
 
 namespace fs = std::filesystem;
-using testsupport::dataDir;
 using mappingtest::downwardPose;
 using mappingtest::pinholeCamera;
 using mappingtest::Scene;
+using testsupport::dataDir;
 
 double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
@@ -47,8 +47,8 @@ struct PointSet {
 };
 
 // Projects world points into two cameras with Gaussian pixel noise.
-PointSet makeMatches(const CameraModel& cam, const SE3& T_w_ref, const SE3& T_w_cur, const std::vector<Eigen::Vector3d>& p_w,
-                     double noise_px, unsigned seed) {
+PointSet makeMatches(const CameraModel& cam, const SE3& T_w_ref, const SE3& T_w_cur,
+                     const std::vector<Eigen::Vector3d>& p_w, double noise_px, unsigned seed) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> n(0.0, noise_px);
   PointSet s;
@@ -70,7 +70,8 @@ std::vector<Eigen::Vector3d> groundPoints(int n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-2.5, 2.5);
   std::vector<Eigen::Vector3d> p;
-  for (int i = 0; i < n; ++i) p.emplace_back(u(rng), u(rng), 0.0);
+  for (int i = 0; i < n; ++i)
+    p.emplace_back(u(rng), u(rng), 0.0);
   return p;
 }
 
@@ -79,7 +80,8 @@ std::vector<Eigen::Vector3d> volumePoints(int n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.3, 1.3), h(0.0, 2.2);
   std::vector<Eigen::Vector3d> p;
-  for (int i = 0; i < n; ++i) p.emplace_back(u(rng), u(rng), h(rng));
+  for (int i = 0; i < n; ++i)
+    p.emplace_back(u(rng), u(rng), h(rng));
   return p;
 }
 
@@ -111,7 +113,8 @@ void expectMatchesTruth(const TwoViewResult& r, const PointSet& s, const SE3& T_
   }
   const double k = num / den;
   std::vector<double> rel;
-  for (std::size_t i = 0; i < truth.size(); ++i) rel.push_back((k * r.points[i].p_ref - truth[i]).norm() / truth[i].norm());
+  for (std::size_t i = 0; i < truth.size(); ++i)
+    rel.push_back((k * r.points[i].p_ref - truth[i]).norm() / truth[i].norm());
   std::sort(rel.begin(), rel.end());
   EXPECT_LT(rel[rel.size() / 2], max_struct_rel);
 }
@@ -119,7 +122,8 @@ void expectMatchesTruth(const TwoViewResult& r, const PointSet& s, const SE3& T_
 TEST(InitializerTwoView, PicksHomographyOnPlanarGround) {
   const CameraModel cam = pinholeCamera();
   const SE3 T_w_ref = downwardPose(0, 0, 3.0);
-  const SE3 T_w_cur = downwardPose(0.45, 0.15, 2.95) * SE3(expSO3(Eigen::Vector3d(0.03, -0.02, 0.06)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur =
+      downwardPose(0.45, 0.15, 2.95) * SE3(expSO3(Eigen::Vector3d(0.03, -0.02, 0.06)), Eigen::Vector3d::Zero());
   const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, groundPoints(600, 1), 0.5, 2);
   ASSERT_GT(s.matches.size(), 150u);
   InitializerConfig cfg;
@@ -131,7 +135,8 @@ TEST(InitializerTwoView, PicksHomographyOnPlanarGround) {
   expectMatchesTruth(*r, s, T_cur_ref, 3.0, 0.02);
   // Scale: the median depth of the points is the configured 1.
   std::vector<double> z;
-  for (const InitPoint& p : r->points) z.push_back(p.p_ref.z());
+  for (const InitPoint& p : r->points)
+    z.push_back(p.p_ref.z());
   std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
   EXPECT_NEAR(z[z.size() / 2], 1.0, 1e-9);
   // The chosen plane normal is the ground's, seen from the reference camera (along its z).
@@ -141,7 +146,8 @@ TEST(InitializerTwoView, PicksHomographyOnPlanarGround) {
 TEST(InitializerTwoView, PicksEssentialOnGeneralScene) {
   const CameraModel cam = pinholeCamera();
   const SE3 T_w_ref = downwardPose(0, 0, 3.0);
-  const SE3 T_w_cur = downwardPose(0.4, -0.2, 2.9) * SE3(expSO3(Eigen::Vector3d(-0.02, 0.04, 0.03)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur =
+      downwardPose(0.4, -0.2, 2.9) * SE3(expSO3(Eigen::Vector3d(-0.02, 0.04, 0.03)), Eigen::Vector3d::Zero());
   const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, volumePoints(600, 3), 0.5, 4);
   ASSERT_GT(s.matches.size(), 150u);
   InitializerConfig cfg;
@@ -158,13 +164,15 @@ TEST(InitializerTwoView, PicksEssentialOnGeneralScene) {
 TEST(InitializerTwoView, FarPointsDoNotSetTheScale) {
   const CameraModel cam = pinholeCamera();
   const SE3 T_w_ref = downwardPose(0, 0, 3.0);
-  const SE3 T_w_cur = downwardPose(0.4, -0.2, 2.9) * SE3(expSO3(Eigen::Vector3d(-0.02, 0.04, 0.03)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur =
+      downwardPose(0.4, -0.2, 2.9) * SE3(expSO3(Eigen::Vector3d(-0.02, 0.04, 0.03)), Eigen::Vector3d::Zero());
   const std::vector<Eigen::Vector3d> near = volumePoints(600, 3);
   std::vector<Eigen::Vector3d> with_far = near;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   // 300 m below the camera, inside its view cone.
-  for (int i = 0; i < 36; ++i) with_far.emplace_back(u(rng) * 300.0, u(rng) * 300.0, 3.0 - 300.0);
+  for (int i = 0; i < 36; ++i)
+    with_far.emplace_back(u(rng) * 300.0, u(rng) * 300.0, 3.0 - 300.0);
   InitializerConfig cfg;
   const PointSet s_near = makeMatches(cam, T_w_ref, T_w_cur, near, 0.5, 4);
   const PointSet s_far = makeMatches(cam, T_w_ref, T_w_cur, with_far, 0.5, 4);
@@ -184,7 +192,8 @@ TEST(InitializerTwoView, HomographyOnObliqueGroundWithDistortion) {
   cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
   const SE3 tilt(expSO3(Eigen::Vector3d(0.35, 0.0, 0.0)), Eigen::Vector3d::Zero());
   const SE3 T_w_ref = downwardPose(0, 0, 2.5) * tilt;
-  const SE3 T_w_cur = downwardPose(0.3, 0.25, 2.5) * tilt * SE3(expSO3(Eigen::Vector3d(0.0, 0.03, 0.0)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur =
+      downwardPose(0.3, 0.25, 2.5) * tilt * SE3(expSO3(Eigen::Vector3d(0.0, 0.03, 0.0)), Eigen::Vector3d::Zero());
   const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, groundPoints(400, 5), 0.5, 6);
   ASSERT_GT(s.matches.size(), 150u);
   auto r = Initializer::solveTwoView(s.matches, InitializerConfig{}, cam.fx);
@@ -207,7 +216,8 @@ TEST(InitializerTwoView, ForwardOverRoadNeverReturnsTheFalseMotion) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> ux(3.0, 30.0), uy(-8.0, 8.0);
   std::vector<Eigen::Vector3d> road;
-  for (int i = 0; i < 800; ++i) road.emplace_back(ux(rng), uy(rng), 0.0);
+  for (int i = 0; i < 800; ++i)
+    road.emplace_back(ux(rng), uy(rng), 0.0);
   const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, road, 0.5, 12);
   ASSERT_GT(s.matches.size(), 150u);
   InitializerConfig cfg;
@@ -250,7 +260,8 @@ TEST(InitializerTwoView, RefusesPureRotation) {
   const SE3 T_w_ref = downwardPose(0, 0, 3.0);
   const SE3 T_w_cur = T_w_ref * SE3(expSO3(Eigen::Vector3d(0.05, -0.08, 0.1)), Eigen::Vector3d::Zero());
   for (bool planar : {true, false}) {
-    const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, planar ? groundPoints(600, 9) : volumePoints(600, 9), 0.5, 10);
+    const PointSet s =
+        makeMatches(cam, T_w_ref, T_w_cur, planar ? groundPoints(600, 9) : volumePoints(600, 9), 0.5, 10);
     ASSERT_GT(s.matches.size(), 100u);
     TwoViewDiagnostics diag;
     auto r = Initializer::solveTwoView(s.matches, InitializerConfig{}, cam.fx, &diag);
@@ -319,7 +330,9 @@ TEST(InitializerImages, InitialisesWithHomographyOverRenderedGround) {
   const CameraModel cam = pinholeCamera();
   Scene scene;
   std::vector<SE3> poses;
-  for (int k = 0; k < 20; ++k) poses.push_back(downwardPose(0.04 * k, 0.015 * k, 3.0) * SE3(expSO3(Eigen::Vector3d(0, 0, 0.004 * k)), Eigen::Vector3d::Zero()));
+  for (int k = 0; k < 20; ++k)
+    poses.push_back(downwardPose(0.04 * k, 0.015 * k, 3.0) *
+                    SE3(expSO3(Eigen::Vector3d(0, 0, 0.004 * k)), Eigen::Vector3d::Zero()));
   const RenderedRun run = runRendered(scene, cam, poses);
   ASSERT_TRUE(run.initialised);
   EXPECT_EQ(run.result.model, TwoViewModel::kHomography);
@@ -348,7 +361,8 @@ TEST(InitializerImages, InitialisesWithEssentialOverRenderedBoxes) {
     }
   }
   std::vector<SE3> poses;
-  for (int k = 0; k < 20; ++k) poses.push_back(downwardPose(0.04 * k, -0.02 * k, 3.5));
+  for (int k = 0; k < 20; ++k)
+    poses.push_back(downwardPose(0.04 * k, -0.02 * k, 3.5));
   const RenderedRun run = runRendered(scene, cam, poses);
   ASSERT_TRUE(run.initialised);
   EXPECT_EQ(run.result.model, TwoViewModel::kEssential);
@@ -389,7 +403,8 @@ std::vector<std::string> readEurocImages(const fs::path& cam_dir) {
     const auto comma = line.find(',');
     if (comma == std::string::npos) continue;
     std::string name = line.substr(comma + 1);
-    while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
+    while (!name.empty() && (name.back() == '\r' || name.back() == ' '))
+      name.pop_back();
     files.push_back((cam_dir / "data" / name).string());
   }
   return files;
@@ -444,7 +459,8 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
   {
     std::ifstream in(dir / "poses.txt");
     double wx, wy, wz, tx, ty, tz;
-    while (in >> wx >> wy >> wz >> tx >> ty >> tz) T_c_w.emplace_back(expSO3(Eigen::Vector3d(wx, wy, wz)), Eigen::Vector3d(tx, ty, tz));
+    while (in >> wx >> wy >> wz >> tx >> ty >> tz)
+      T_c_w.emplace_back(expSO3(Eigen::Vector3d(wx, wy, wz)), Eigen::Vector3d(tx, ty, tz));
   }
   ASSERT_GE(T_c_w.size(), 400u);
   auto init = Initializer::create(InitializerConfig{}, cam);
@@ -458,8 +474,8 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
     const InitState before = init->state();
     const InitStep step = init->addFrame({img.data, img.cols, img.rows, static_cast<std::ptrdiff_t>(img.step)}, k);
     if (std::getenv("FLYVO_TEST_VERBOSE") != nullptr) {
-      std::printf("frame %d: %s, %s, %d tracks, disparity %.1f px, %s R_H %.2f inl %d good %d/%d off %d/%d par %.2f\n", k,
-                  initStateName(step.state), initReasonName(step.reason), step.n_tracks, step.median_disparity_px,
+      std::printf("frame %d: %s, %s, %d tracks, disparity %.1f px, %s R_H %.2f inl %d good %d/%d off %d/%d par %.2f\n",
+                  k, initStateName(step.state), initReasonName(step.reason), step.n_tracks, step.median_disparity_px,
                   twoViewModelName(step.two_view.model), step.two_view.score_ratio_h, step.two_view.model_inliers,
                   step.two_view.good_points, step.two_view.second_good_points, step.two_view.off_plane_support,
                   step.two_view.off_plane_support_second, step.two_view.median_parallax_deg);
@@ -477,8 +493,8 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
   const SE3 T_cur_ref = T_c_w[static_cast<std::size_t>(cur)] * T_c_w[static_cast<std::size_t>(ref)].inverse();
   EXPECT_LT(angleDeg(r.T_cur_ref.translation(), T_cur_ref.translation()), 10.0);
   EXPECT_LT(rotationErrorDeg(r.T_cur_ref, T_cur_ref), 1.0);
-  std::printf("UZH: reference %d, initialised at %d, %zu points, R_H %.2f, parallax %.2f deg, dir err %.2f deg\n", ref, cur,
-              r.points.size(), r.score_ratio_h, r.median_parallax_deg,
+  std::printf("UZH: reference %d, initialised at %d, %zu points, R_H %.2f, parallax %.2f deg, dir err %.2f deg\n", ref,
+              cur, r.points.size(), r.score_ratio_h, r.median_parallax_deg,
               angleDeg(r.T_cur_ref.translation(), T_cur_ref.translation()));
 }
 
@@ -500,7 +516,8 @@ TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
       std::istringstream ss(line);
       Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
       for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 4; ++c) ss >> T(r, c);
+        for (int c = 0; c < 4; ++c)
+          ss >> T(r, c);
       }
       T_w_c.emplace_back(T);
     }
@@ -517,8 +534,8 @@ TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
     const InitState before = init->state();
     const InitStep step = init->addFrame({img.data, img.cols, img.rows, static_cast<std::ptrdiff_t>(img.step)}, k);
     if (std::getenv("FLYVO_TEST_VERBOSE") != nullptr) {
-      std::printf("frame %d: %s, %s, %d tracks, disparity %.1f px, %s R_H %.2f inl %d good %d/%d off %d/%d par %.2f\n", k,
-                  initStateName(step.state), initReasonName(step.reason), step.n_tracks, step.median_disparity_px,
+      std::printf("frame %d: %s, %s, %d tracks, disparity %.1f px, %s R_H %.2f inl %d good %d/%d off %d/%d par %.2f\n",
+                  k, initStateName(step.state), initReasonName(step.reason), step.n_tracks, step.median_disparity_px,
                   twoViewModelName(step.two_view.model), step.two_view.score_ratio_h, step.two_view.model_inliers,
                   step.two_view.good_points, step.two_view.second_good_points, step.two_view.off_plane_support,
                   step.two_view.off_plane_support_second, step.two_view.median_parallax_deg);
@@ -536,8 +553,8 @@ TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
   EXPECT_EQ(r.model, TwoViewModel::kEssential);
   EXPECT_LT(angleDeg(r.T_cur_ref.translation(), T_cur_ref.translation()), 5.0);
   EXPECT_LT(rotationErrorDeg(r.T_cur_ref, T_cur_ref), 1.0);
-  std::printf("KITTI: reference %d, initialised at %d, %zu points, R_H %.2f, parallax %.2f deg, dir err %.2f deg\n", ref, cur,
-              r.points.size(), r.score_ratio_h, r.median_parallax_deg,
+  std::printf("KITTI: reference %d, initialised at %d, %zu points, R_H %.2f, parallax %.2f deg, dir err %.2f deg\n",
+              ref, cur, r.points.size(), r.score_ratio_h, r.median_parallax_deg,
               angleDeg(r.T_cur_ref.translation(), T_cur_ref.translation()));
 }
 

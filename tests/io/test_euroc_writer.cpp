@@ -20,7 +20,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-
 class IoEurocWriter : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -50,7 +49,7 @@ class IoEurocWriter : public ::testing::Test {
     o.root = (dir_ / sub).string();
     o.camera = camera_;
     o.T_imu_cam = SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
-                  Eigen::Vector3d(0.01, -0.02, 0.03));
+                      Eigen::Vector3d(0.01, -0.02, 0.03));
     o.rate_hz = 25.0;
     return o;
   }
@@ -102,16 +101,17 @@ TEST_F(IoEurocWriter, WritesEurocLayout) {
 TEST_F(IoEurocWriter, IdenticalInputGivesIdenticalBytes) {
   writeSequence("a");
   writeSequence("b");
-  for (const char* rel : {"mav0/cam0/data/1000000000.png", "mav0/cam0/data/1040000000.png",
-                          "mav0/cam0/data/1080000000.png", "mav0/cam0/data.csv", "mav0/cam0/sensor.yaml",
-                          "mav0/state_groundtruth_estimate0/data.csv"}) {
+  for (const char* rel :
+       {"mav0/cam0/data/1000000000.png", "mav0/cam0/data/1040000000.png", "mav0/cam0/data/1080000000.png",
+        "mav0/cam0/data.csv", "mav0/cam0/sensor.yaml", "mav0/state_groundtruth_estimate0/data.csv"}) {
     const std::string a = testsupport::readFile(dir_ / "a" / rel);
     const std::string b = testsupport::readFile(dir_ / "b" / rel);
     ASSERT_FALSE(a.empty()) << rel;
     EXPECT_EQ(a, b) << rel;
   }
   // Different pixels must give different bytes (the comparison above is not vacuous).
-  EXPECT_NE(testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1000000000.png"), testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1040000000.png"));
+  EXPECT_NE(testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1000000000.png"),
+            testsupport::readFile(dir_ / "a" / "mav0/cam0/data/1040000000.png"));
 }
 
 TEST_F(IoEurocWriter, CameraGroundTruthIsStoredAsBodyPose) {

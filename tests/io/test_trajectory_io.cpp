@@ -10,9 +10,9 @@
 
 #include <unistd.h>
 
+#include "data.h"
 #include "flyvo/io/text_parse.h"
 #include "flyvo/io/trajectory_io.h"
-#include "data.h"
 #include "temp_dir.h"
 
 namespace flyvo::io {
@@ -99,14 +99,14 @@ TEST_F(IoTrajectory, EurocCsvOpenVinsLayoutFromSharedData) {
 }
 
 TEST_F(IoTrajectory, EurocCsvAslLayoutAndBodyToCamera) {
-  const std::string path = write(
-      "gt.csv",
-      "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z [], v\r\n"
-      "1000,1,2,3,1,0,0,0,0,0,0\r\n"
-      "2000,1,2,4,0.7071067811865476,0,0,0.7071067811865476,0,0,0\r\n");
+  const std::string path =
+      write("gt.csv",
+            "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z [], v\r\n"
+            "1000,1,2,3,1,0,0,0,0,0,0\r\n"
+            "2000,1,2,4,0.7071067811865476,0,0,0.7071067811865476,0,0,0\r\n");
   // Camera 0.1 m ahead along body x, rotated 90 deg about body z.
   const SE3 T_imu_cam(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())),
-                  Eigen::Vector3d(0.1, 0.0, 0.0));
+                      Eigen::Vector3d(0.1, 0.0, 0.0));
   TrajectoryReadOptions options;
   options.T_imu_cam = T_imu_cam;
   Result<Trajectory> traj = readTrajectoryAuto(path, options);
@@ -171,8 +171,8 @@ TEST_F(IoTrajectory, EmptyFileIsAnErrorThatSaysSo) {
   FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   for (const char* text : {"", "# timestamp tx ty tz qx qy qz qw\n\n"}) {
     const std::string path = write("empty.txt", text);
-    for (TrajectoryFormat f : {TrajectoryFormat::kAuto, TrajectoryFormat::kTum, TrajectoryFormat::kEuroc,
-                               TrajectoryFormat::kUzhVamr}) {
+    for (TrajectoryFormat f :
+         {TrajectoryFormat::kAuto, TrajectoryFormat::kTum, TrajectoryFormat::kEuroc, TrajectoryFormat::kUzhVamr}) {
       TrajectoryReadOptions options;
       options.format = f;
       Result<Trajectory> traj = readTrajectoryAuto(path, options);
@@ -185,11 +185,11 @@ TEST_F(IoTrajectory, EmptyFileIsAnErrorThatSaysSo) {
 
 TEST_F(IoTrajectory, NonMonotonicTimestampsNameTheLine) {
   const std::string path = write("back.txt",
-                                     "# header\n"
-                                     "1.0 0 0 0 0 0 0 1\n"
-                                     "2.0 0 0 0 0 0 0 1\n"
-                                     "\n"
-                                     "1.5 0 0 0 0 0 0 1\n");
+                                 "# header\n"
+                                 "1.0 0 0 0 0 0 0 1\n"
+                                 "2.0 0 0 0 0 0 0 1\n"
+                                 "\n"
+                                 "1.5 0 0 0 0 0 0 1\n");
   Result<Trajectory> traj = readTum(path);
   ASSERT_FALSE(traj.isOk());
   EXPECT_EQ(traj.status().code(), Errc::kInvalid);
@@ -243,7 +243,8 @@ TEST_F(IoTrajectory, KittiWithoutTimesSaysWhatIsMissing) {
 
 TEST(IoNearestPose, FindsNearestWithinTolerance) {
   Trajectory traj;
-  for (std::int64_t t : {100, 200, 300}) traj.push_back({t, SE3()});
+  for (std::int64_t t : {100, 200, 300})
+    traj.push_back({t, SE3()});
   EXPECT_EQ(nearestPoseIndex(traj, 100, 0), 0);
   EXPECT_EQ(nearestPoseIndex(traj, 240, 50), 1);
   EXPECT_EQ(nearestPoseIndex(traj, 260, 50), 2);

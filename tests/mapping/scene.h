@@ -92,7 +92,9 @@ struct Scene {
       best = tmin;
       const Eigen::Vector3d X = o + tmin * d;
       const std::uint64_t s = salt + 100 * (k + 1);
-      g = axis_hit == 2 ? texture(X.x(), X.y(), s) : axis_hit == 0 ? texture(X.y(), X.z(), s + 7) : texture(X.x(), X.z(), s + 13);
+      g = axis_hit == 2   ? texture(X.x(), X.y(), s)
+          : axis_hit == 0 ? texture(X.y(), X.z(), s + 7)
+                          : texture(X.x(), X.z(), s + 13);
     }
     if (best >= 1e29) return false;
     *s_hit = best;

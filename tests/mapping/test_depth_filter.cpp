@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "alloc_counter.h"
-#include "frame_cache.h"
 #include "flyvo/mapping/depth_filter.h"
 #include "flyvo/vision/pyramid.h"
+#include "frame_cache.h"
 #include "scene.h"
 
 namespace flyvo::mapping {
@@ -86,7 +86,7 @@ TEST(MappingUpdateSeed, CertainInlierIsGaussianProduct) {
   const double x = 1.1, tau2 = 0.01;
   const SeedState u = updateSeed(s, x, tau2);
   const double s2 = 1.0 / (1.0 / 0.04 + 1.0 / 0.01);  // 0.008
-  const double m = s2 * (1.0 / 0.04 + 1.1 / 0.01);     // 1.08
+  const double m = s2 * (1.0 / 0.04 + 1.1 / 0.01);    // 1.08
   EXPECT_NEAR(u.mu, m, 1e-9);
   EXPECT_NEAR(u.sigma2, s2, 1e-9);
   EXPECT_NEAR(u.a, 201.0, 1e-6);
@@ -231,7 +231,8 @@ struct Pyr {
 void buildPyramid(const Image8& img, Pyr* p) {
   ASSERT_TRUE(p->pyr.configure(img.width(), img.height(), 4).isOk());
   ASSERT_TRUE(p->pyr.build(img.view()).isOk());
-  for (int l = 0; l < p->pyr.levels(); ++l) p->views[static_cast<std::size_t>(l)] = p->pyr.level(l);
+  for (int l = 0; l < p->pyr.levels(); ++l)
+    p->views[static_cast<std::size_t>(l)] = p->pyr.level(l);
 }
 
 std::vector<SeedPixel> gridPixels(const CameraModel& cam, int step, int margin, int level = 0) {
@@ -272,7 +273,8 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   const CameraModel cam = epipolarCamera(GetParam());
   const Scene scene = epipolarScene();
   const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
-  const SE3 T_w_cur = downwardPose(0.35, 0.1, 2.9) * SE3(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
+  const SE3 T_w_cur =
+      downwardPose(0.35, 0.1, 2.9) * SE3(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
   Image8 img_ref, img_cur;
   scene.render(cam, T_w_ref, &img_ref);
   scene.render(cam, T_w_cur, &img_cur);
@@ -332,7 +334,8 @@ TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
   const SE3 tilt(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
   const SE3 T_w_cur = downwardPose(0.35, 0.1, 2.9) * tilt;
   const SE3 T_w_next = downwardPose(0.35 + 2.0 / 70.0, 0.1, 2.9) * tilt;
-  const SE3 T_w_far = downwardPose(0.9, 0.1, 2.2) * SE3(expSO3(Eigen::Vector3d(0.0, 0.0, 0.4)), Eigen::Vector3d::Zero());
+  const SE3 T_w_far =
+      downwardPose(0.9, 0.1, 2.2) * SE3(expSO3(Eigen::Vector3d(0.0, 0.0, 0.4)), Eigen::Vector3d::Zero());
   Image8 img_ref, img_cur, img_next, img_far;
   scene.render(cam, T_w_ref, &img_ref);
   scene.render(cam, T_w_cur, &img_cur);
@@ -367,7 +370,8 @@ TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
     if (r_next == SearchResult::kFound && r_fresh == SearchResult::kFound) {
       ++both;
       if (next.template_reused) ++reused;
-      if ((next.px_cur - fresh.px_cur).norm() < 0.05 && std::abs(next.depth - fresh.depth) < 0.002 * fresh.depth) ++agree;
+      if ((next.px_cur - fresh.px_cur).norm() < 0.05 && std::abs(next.depth - fresh.depth) < 0.002 * fresh.depth)
+        ++agree;
     }
     SearchTemplate t_never;
     EpipolarMatch m_never;
@@ -471,7 +475,8 @@ class MappingSeedStore : public ::testing::Test {
     frames_.assign(std::make_move_iterator(images.begin() + 1), std::make_move_iterator(images.end()));
     buildPyramid(img_ref_, &pyr_ref_);
     pyrs_.resize(frames_.size());
-    for (std::size_t i = 0; i < frames_.size(); ++i) buildPyramid(frames_[i], &pyrs_[i]);
+    for (std::size_t i = 0; i < frames_.size(); ++i)
+      buildPyramid(frames_[i], &pyrs_[i]);
   }
 
   static constexpr int kFrames = 12;
@@ -513,8 +518,8 @@ TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
   }
   // Seeds on depth edges may converge to the wrong side; nearly all must be right.
   EXPECT_GE(good, 0.95 * static_cast<double>(all.size())) << good << " of " << all.size();
-  EXPECT_EQ(df->size() + static_cast<int>(all.size()) + static_cast<int>(df->stats().removed_outlier +
-                                                                          df->stats().removed_diverged),
+  EXPECT_EQ(df->size() + static_cast<int>(all.size()) +
+                static_cast<int>(df->stats().removed_outlier + df->stats().removed_diverged),
             *added);
 }
 
@@ -556,7 +561,8 @@ TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
   // it. Such seeds leave through the full policy or removeKeyframe().
   EXPECT_LE(converged, *added / 20);
   EXPECT_GT(df->stats().removed_outlier, 0u);
-  for (int i = 0; i < df->size(); ++i) EXPECT_LT(df->seed(i).state.inlierRatio(), cfg.min_converged_inlier_ratio);
+  for (int i = 0; i < df->size(); ++i)
+    EXPECT_LT(df->seed(i).state.inlierRatio(), cfg.min_converged_inlier_ratio);
   EXPECT_GT(df->stats().search_failures, 0u);
 }
 
@@ -567,12 +573,14 @@ TEST_F(MappingSeedStore, StandingStillChangesNothing) {
   auto added = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 40, 40), 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   std::vector<ConvergedPoint> out(10);
-  for (int k = 0; k < 50; ++k) ASSERT_TRUE(df->update(pyr_ref_.span(), T_w_ref_, out).isOk());
+  for (int k = 0; k < 50; ++k)
+    ASSERT_TRUE(df->update(pyr_ref_.span(), T_w_ref_, out).isOk());
   EXPECT_EQ(df->size(), *added);
   EXPECT_EQ(df->stats().measurements, 0u);
   EXPECT_EQ(df->stats().search_failures, 0u);
   EXPECT_EQ(df->stats().skipped_low_baseline, static_cast<std::uint64_t>(50 * *added));
-  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).state.b, 10.0);
+  for (int i = 0; i < df->size(); ++i)
+    EXPECT_EQ(df->seed(i).state.b, 10.0);
 }
 
 TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
@@ -601,7 +609,8 @@ TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
   EXPECT_EQ(*r3, 100);
   EXPECT_EQ(df->size(), 100);
   EXPECT_EQ(df->stats().dropped_full, 30u + 100u + 50u);
-  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).ref_keyframe_id, FrameId(3));
+  for (int i = 0; i < df->size(); ++i)
+    EXPECT_EQ(df->seed(i).ref_keyframe_id, FrameId(3));
   const SE3 moved = downwardPose(0.1, 0.0, 3.0);
   EXPECT_EQ(df->setKeyframePose(FrameId(3), moved), 100);
   EXPECT_EQ(df->setKeyframePose(FrameId(99), moved), 0);
@@ -620,8 +629,8 @@ TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
   const std::span<const SeedPixel> all(px);
   ASSERT_GT(px.size(), 90u);
   for (int kf = 1; kf <= 3; ++kf) {
-    auto r = df->addKeyframe(FrameId(kf * 10), T_w_ref_, pyr_ref_.span(), all.subspan(static_cast<std::size_t>(30 * (kf - 1)), 30),
-                             2.8, 1.0);
+    auto r = df->addKeyframe(FrameId(kf * 10), T_w_ref_, pyr_ref_.span(),
+                             all.subspan(static_cast<std::size_t>(30 * (kf - 1)), 30), 2.8, 1.0);
     ASSERT_TRUE(r.isOk());
     ASSERT_EQ(*r, 30);
   }
@@ -637,8 +646,9 @@ TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
   EXPECT_EQ(removed, 30);
   EXPECT_EQ(df->size(), 60);
   EXPECT_EQ(df->stats().removed_keyframe, 30u);
-  for (int i = 0; i < df->size(); ++i) EXPECT_NE(df->seed(i).ref_keyframe_id, FrameId(20)) << i;
-  EXPECT_EQ(df->seed(0).ref_keyframe_id, FrameId(10));   // oldest first, as before
+  for (int i = 0; i < df->size(); ++i)
+    EXPECT_NE(df->seed(i).ref_keyframe_id, FrameId(20)) << i;
+  EXPECT_EQ(df->seed(0).ref_keyframe_id, FrameId(10));  // oldest first, as before
   EXPECT_EQ(df->seed(59).ref_keyframe_id, FrameId(30));
   // Freed slots are reused.
   auto again = df->addKeyframe(FrameId(40), T_w_ref_, pyr_ref_.span(), all.first(30), 2.8, 1.0);
@@ -655,7 +665,7 @@ TEST_F(MappingSeedStore, BorderPixelsAreRejectedAndCounted) {
   px[0].px = Eigen::Vector2d(3.0, 200.0);    // reference patch leaves the image
   px[1].px = Eigen::Vector2d(300.0, 200.0);  // fine
   px[2].px = Eigen::Vector2d(300.0, 200.0);
-  px[2].level = 9;                           // no such level
+  px[2].level = 9;  // no such level
   auto r = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
   ASSERT_TRUE(r.isOk());
   EXPECT_EQ(*r, 1);
@@ -706,8 +716,9 @@ TEST_F(MappingSeedStore, NoAllocationAfterCreate) {
     const testsupport::AllocWatch watch;
     for (int k = 0; k < kFrames; ++k) {
       if (k % 4 == 0) {
-        auto r = df->addKeyframe(FrameId(k), k == 0 ? T_w_ref_ : poses_[static_cast<std::size_t>(k - 1)],
-                                 k == 0 ? pyr_ref_.span() : pyrs_[static_cast<std::size_t>(k - 1)].span(), px, 2.8, 1.0);
+        auto r =
+            df->addKeyframe(FrameId(k), k == 0 ? T_w_ref_ : poses_[static_cast<std::size_t>(k - 1)],
+                            k == 0 ? pyr_ref_.span() : pyrs_[static_cast<std::size_t>(k - 1)].span(), px, 2.8, 1.0);
         if (!r.isOk()) break;
       }
       auto r = df->update(pyrs_[static_cast<std::size_t>(k)].span(), poses_[static_cast<std::size_t>(k)], out);
@@ -717,7 +728,7 @@ TEST_F(MappingSeedStore, NoAllocationAfterCreate) {
     allocs = watch.allocations();
   }
   EXPECT_EQ(allocs, 0u);
-  EXPECT_GT(measured, 100u);            // the loop really did the work
+  EXPECT_GT(measured, 100u);                // the loop really did the work
   EXPECT_GT(df->stats().dropped_full, 0u);  // and exercised the full policy
 }
 

@@ -17,9 +17,9 @@ inline constexpr std::int64_t kStreamDtNs = 14'285'714;  // 70 Hz
 
 struct PoseStreamOptions {
   int frames = 210;
-  int lost_from = -1;   // frames [lost_from, lost_to) have no pose
+  int lost_from = -1;  // frames [lost_from, lost_to) have no pose
   int lost_to = -1;
-  int reset_at = -1;    // from this frame on, reset_counter is 1
+  int reset_at = -1;  // from this frame on, reset_counter is 1
 };
 
 inline SE3 streamPose(int k) {
@@ -53,7 +53,8 @@ inline std::vector<output::PoseMsg> makePoseStream(const PoseStreamOptions& o) {
       m.q_w_c[1] = q.x();
       m.q_w_c[2] = q.y();
       m.q_w_c[3] = q.z();
-      for (int i = 0; i < 3; ++i) m.p_w_c[i] = T.translation()[i];
+      for (int i = 0; i < 3; ++i)
+        m.p_w_c[i] = T.translation()[i];
     }
     out.push_back(m);
   }

@@ -34,7 +34,8 @@ struct FieldDef {
 std::uint8_t crcExtra(const char* msg_name, const std::vector<FieldDef>& wire_order_base_fields) {
   std::uint16_t crc = 0xFFFF;
   auto add = [&](const char* s) {
-    for (const char* c = s; *c != '\0'; ++c) crc = crcAccumulate(static_cast<std::uint8_t>(*c), crc);
+    for (const char* c = s; *c != '\0'; ++c)
+      crc = crcAccumulate(static_cast<std::uint8_t>(*c), crc);
     crc = crcAccumulate(' ', crc);
   };
   add(msg_name);
@@ -48,8 +49,7 @@ std::uint8_t crcExtra(const char* msg_name, const std::vector<FieldDef>& wire_or
 
 TEST(Mavlink, CrcMatchesMcrf4xxCheckValue) {
   const char* check = "123456789";
-  const std::uint16_t crc =
-      crcX25(std::span(reinterpret_cast<const std::uint8_t*>(check), std::strlen(check)));
+  const std::uint16_t crc = crcX25(std::span(reinterpret_cast<const std::uint8_t*>(check), std::strlen(check)));
   EXPECT_EQ(crc, 0x6F91) << "CRC-16/MCRF4XX check value";
 }
 
@@ -112,9 +112,10 @@ TEST(Mavlink, HeartbeatFrameBytes) {
   ASSERT_TRUE(n) << n.status().toString();
   ASSERT_EQ(*n, kHeaderLen + 9 + kChecksumLen);
   const std::uint8_t header[] = {0xFD, 9, 0, 0, 0, 42, 197, 0, 0, 0};
-  for (std::size_t i = 0; i < sizeof header; ++i) EXPECT_EQ(out[i], header[i]) << "header byte " << i;
-  const std::uint8_t payload[] = {0x04, 0x03, 0x02, 0x01, kMavTypeOnboardController,
-                                  kMavAutopilotInvalid, 0, kMavStateActive, 3};
+  for (std::size_t i = 0; i < sizeof header; ++i)
+    EXPECT_EQ(out[i], header[i]) << "header byte " << i;
+  const std::uint8_t payload[] = {
+      0x04, 0x03, 0x02, 0x01, kMavTypeOnboardController, kMavAutopilotInvalid, 0, kMavStateActive, 3};
   for (std::size_t i = 0; i < sizeof payload; ++i) {
     EXPECT_EQ(out[kHeaderLen + i], payload[i]) << "payload byte " << i;
   }
@@ -122,12 +123,14 @@ TEST(Mavlink, HeartbeatFrameBytes) {
   std::uint16_t crc = 0xFFFF;
   for (std::size_t i = 1; i < kHeaderLen + 9; ++i) {
     std::uint16_t x = static_cast<std::uint16_t>(crc ^ out[i]);
-    for (int b = 0; b < 8; ++b) x = (x & 1) ? static_cast<std::uint16_t>((x >> 1) ^ 0x8408) : static_cast<std::uint16_t>(x >> 1);
+    for (int b = 0; b < 8; ++b)
+      x = (x & 1) ? static_cast<std::uint16_t>((x >> 1) ^ 0x8408) : static_cast<std::uint16_t>(x >> 1);
     crc = x;
   }
   {
     std::uint16_t x = static_cast<std::uint16_t>(crc ^ 50);
-    for (int b = 0; b < 8; ++b) x = (x & 1) ? static_cast<std::uint16_t>((x >> 1) ^ 0x8408) : static_cast<std::uint16_t>(x >> 1);
+    for (int b = 0; b < 8; ++b)
+      x = (x & 1) ? static_cast<std::uint16_t>((x >> 1) ^ 0x8408) : static_cast<std::uint16_t>(x >> 1);
     crc = x;
   }
   EXPECT_EQ(out[kHeaderLen + 9], crc & 0xFF);
@@ -203,7 +206,8 @@ TEST(Mavlink, RoundTripAllMessages) {
   Encoder enc(7, 197);
   std::array<std::uint8_t, kMaxFrameLen> out{};
 
-  Odometry odo = makeOdometry(1'234'567'891'000, SE3(Eigen::Quaterniond(0.9, 0.1, -0.3, 0.2), Eigen::Vector3d(1, -2, 3)), 4, 87);
+  Odometry odo =
+      makeOdometry(1'234'567'891'000, SE3(Eigen::Quaterniond(0.9, 0.1, -0.3, 0.2), Eigen::Vector3d(1, -2, 3)), 4, 87);
   auto n = enc.encode(odo, out);
   ASSERT_TRUE(n);
   auto f = parseFrame(std::span<const std::uint8_t>(out.data(), *n));
@@ -300,7 +304,8 @@ TEST(Mavlink, ParserNamesWhatIsWrong) {
 TEST(Mavlink, SequenceWrapsAndSmallBufferIsRefused) {
   Encoder enc(1, 197);
   std::array<std::uint8_t, kMaxFrameLen> out{};
-  for (int i = 0; i < 255; ++i) ASSERT_TRUE(enc.encode(Heartbeat{}, out));
+  for (int i = 0; i < 255; ++i)
+    ASSERT_TRUE(enc.encode(Heartbeat{}, out));
   EXPECT_EQ(enc.nextSequence(), 255);
   ASSERT_TRUE(enc.encode(Heartbeat{}, out));
   EXPECT_EQ(out[4], 255);
@@ -391,10 +396,10 @@ TEST(FrameConvention, EulerRoundTripsThroughPoses) {
   for (double yaw : {-2.5, -0.3, 0.0, 1.1, 3.0}) {
     for (double pitch : {-0.6, 0.0, 0.4}) {
       for (double roll : {-0.5, 0.2}) {
-        const Eigen::Matrix3d R = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-                                   Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
-                                   Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
-                                      .toRotationMatrix();
+        const Eigen::Matrix3d R =
+            (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+             Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+                .toRotationMatrix();
         const SE3 T_ned_b(R, Eigen::Vector3d(3, -4, -5));
         const SE3 T_w_c = T_w_ned * T_ned_b * conv.T_frd_cam;
         const SE3 back = bodyPoseNed(T_w_c, conv);
@@ -427,8 +432,7 @@ TEST(UdpSender, DeliversFramesOnLoopback) {
   std::array<std::uint8_t, kMaxFrameLen> out{};
   auto n = enc.encode(Heartbeat{}, out);
   ASSERT_TRUE(n);
-  ASSERT_TRUE(sender->send(std::span<const std::uint8_t>(out.data(), *n)))
-      << sender->lastError().toString();
+  ASSERT_TRUE(sender->send(std::span<const std::uint8_t>(out.data(), *n))) << sender->lastError().toString();
   EXPECT_EQ(sender->sent(), 1u);
 
   pollfd pfd{rx, POLLIN, 0};

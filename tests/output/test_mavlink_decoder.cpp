@@ -18,8 +18,8 @@
 
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/udp_sender.h"
-#include "mavlink_decoder_client.h"
 #include "hang_guard.h"
+#include "mavlink_decoder_client.h"
 
 namespace flyvo::output::mavlink {
 namespace {
@@ -49,10 +49,10 @@ SE3 truthBodyPoseNed(int k) {
   const double yaw = 0.8 * t - 1.0;
   const double pitch = 0.1 * std::sin(2.0 * t);
   const double roll = -0.08 * std::cos(3.0 * t);
-  const Eigen::Matrix3d R = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-                             Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
-                             Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
-                                .toRotationMatrix();
+  const Eigen::Matrix3d R =
+      (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   const Eigen::Vector3d p(5.0 * std::cos(0.5 * t), 5.0 * std::sin(0.5 * t), -2.0 - 0.3 * t);
   return SE3(R, p);
 }
@@ -81,8 +81,7 @@ void expectFloat(const JsonObject& o, const std::string& key, float sent, int in
 }
 
 template <std::size_t N>
-void expectFloats(const JsonObject& o, const std::string& key, const std::array<float, N>& sent,
-                  int index) {
+void expectFloats(const JsonObject& o, const std::string& key, const std::array<float, N>& sent, int index) {
   auto it = o.find(key);
   ASSERT_NE(it, o.end()) << "datagram " << index << ": no field " << key;
   ASSERT_EQ(it->second.kind, JsonValue::Kind::kArray);
@@ -135,8 +134,7 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
     s.msgid = kOdometryInfo.id;
     s.seq = enc.nextSequence();
     s.truth_T_ned_b = truth;
-    s.odometry = makeOdometry(t_ns, T_ned_b, static_cast<std::uint8_t>(k / 20),
-                              static_cast<std::int8_t>(50 + k % 50));
+    s.odometry = makeOdometry(t_ns, T_ned_b, static_cast<std::uint8_t>(k / 20), static_cast<std::int8_t>(50 + k % 50));
     s.odometry.vx = static_cast<float>(0.01 * k);  // a known velocity for a few fields
     auto n = enc.encode(s.odometry, buf);
     ASSERT_TRUE(n);
@@ -159,7 +157,8 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
 
   DecoderProcess decoder;
   const int expect = static_cast<int>(datagrams.size());
-  ASSERT_TRUE(decoder.start(*node, testsupport::decoderScript(), expect, testsupport::hangGuard(std::chrono::seconds(20))))
+  ASSERT_TRUE(
+      decoder.start(*node, testsupport::decoderScript(), expect, testsupport::hangGuard(std::chrono::seconds(20))))
       << "could not start " << *node;
   const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
 
@@ -169,8 +168,7 @@ TEST(MavlinkDecoder, IndependentDecoderAgreesOnTrajectoryStream) {
   auto sender = UdpSender::open({"127.0.0.1", static_cast<std::uint16_t>(port), "127.0.0.1", 0});
   ASSERT_TRUE(sender) << sender.status().toString();
   for (const auto& d : datagrams) {
-    ASSERT_TRUE(sender->send(std::span<const std::uint8_t>(d.data(), d.size())))
-        << sender->lastError().toString();
+    ASSERT_TRUE(sender->send(std::span<const std::uint8_t>(d.data(), d.size()))) << sender->lastError().toString();
     ::usleep(200);  // pace like a 5 kHz link; loopback would take it all at once anyway
   }
 

@@ -16,9 +16,9 @@
 
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/pose_sinks.h"
+#include "hang_guard.h"
 #include "mavlink_decoder_client.h"
 #include "pose_stream.h"
-#include "hang_guard.h"
 #include "temp_dir.h"
 
 namespace flyvo::output {
@@ -175,8 +175,8 @@ TEST(PoseSinksDecoder, MavlinkStreamMatchesTumLog) {
     EXPECT_GE(quality, 1);
     EXPECT_LE(quality, 100);
     // Velocity: from the previous TUM line, when it is the previous frame of the same world.
-    const bool have_prev = k > 0 && t_ns - (*traj)[k - 1].t_ns <= testsupport::kStreamDtNs + 1 &&
-                           !(t_ns == poses[150].t_ns);
+    const bool have_prev =
+        k > 0 && t_ns - (*traj)[k - 1].t_ns <= testsupport::kStreamDtNs + 1 && !(t_ns == poses[150].t_ns);
     if (!have_prev) {
       EXPECT_EQ(d.at("vx").kind, testsupport::JsonValue::Kind::kNull) << "datagram " << i;
       continue;

@@ -27,14 +27,14 @@
 
 #include <gtest/gtest.h>
 
+#include "alloc_counter.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/hal/paced_camera.h"
 #include "flyvo/mapping/mapper.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth.h"
-#include "memory_camera.h"
-#include "alloc_counter.h"
 #include "frame_cache.h"
+#include "memory_camera.h"
 
 namespace flyvo::pipeline {
 namespace {
@@ -177,8 +177,10 @@ TEST(Pipeline, SequentialIsDeterministic) {
   ASSERT_GT(a.size(), 300u);
   for (std::size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].pose_valid, b[i].pose_valid) << i;
-    for (int j = 0; j < 3; ++j) ASSERT_EQ(a[i].p_w_c[j], b[i].p_w_c[j]) << "pose " << i;
-    for (int j = 0; j < 4; ++j) ASSERT_EQ(a[i].q_w_c[j], b[i].q_w_c[j]) << "pose " << i;
+    for (int j = 0; j < 3; ++j)
+      ASSERT_EQ(a[i].p_w_c[j], b[i].p_w_c[j]) << "pose " << i;
+    for (int j = 0; j < 4; ++j)
+      ASSERT_EQ(a[i].q_w_c[j], b[i].q_w_c[j]) << "pose " << i;
   }
 }
 
@@ -369,12 +371,14 @@ TEST(Pipeline, RefusedFifoIsOneLinePerThreadAndTheRunGoesOn) {
   const std::string report = (*p)->threadReport();
   std::istringstream lines(report);
   std::vector<std::string> got;
-  for (std::string line; std::getline(lines, line);) got.push_back(line);
+  for (std::string line; std::getline(lines, line);)
+    got.push_back(line);
   ASSERT_EQ(got.size(), 4u) << report;
   for (const char* name : {"camera", "tracker", "mapper", "output"}) {
     const std::string want = std::string(name) + " thread: SCHED_FIFO priority 10 refused";
     EXPECT_EQ(std::count_if(got.begin(), got.end(), [&](const std::string& l) { return l.rfind(want, 0) == 0; }), 1)
-        << want << " in\n" << report;
+        << want << " in\n"
+        << report;
   }
 }
 
@@ -387,7 +391,7 @@ std::int64_t residentBytes() {
   ::close(fd);
   if (n <= 0) return -1;
   char* end = nullptr;
-  (void)std::strtoll(buf, &end, 10);                  // size
+  (void)std::strtoll(buf, &end, 10);                       // size
   const long long pages = std::strtoll(end, nullptr, 10);  // resident
   return pages * ::sysconf(_SC_PAGESIZE);
 }
@@ -424,7 +428,8 @@ std::int64_t anonResidentBytes() {
       for (std::uintptr_t a = begin; a < end;) {
         const std::uintptr_t chunk = std::min<std::uintptr_t>(end - a, sizeof(vec) * page);
         if (::mincore(reinterpret_cast<void*>(a), chunk, vec) != 0) break;
-        for (std::uintptr_t i = 0; i < chunk / page; ++i) pages += vec[i] & 1;
+        for (std::uintptr_t i = 0; i < chunk / page; ++i)
+          pages += vec[i] & 1;
         a += chunk;
       }
     }
@@ -478,7 +483,7 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   struct WatchSink final : PoseSink {
     std::uint64_t count = 0, valid = 0, resets = 0;
     testsupport::AllocCounts at_warm_up[3]{};
-    std::uint64_t last = 0;                 // the pose count of the last frame
+    std::uint64_t last = 0;  // the pose count of the last frame
     bool warm = false;
     std::int64_t rss_from = -1, rss_end = -1, anon_from = -1, anon_end = -1;
     const char* const* names = nullptr;
@@ -487,10 +492,12 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
       if (m.pose_valid) ++valid;
       resets = m.reset_counter;
       if (count == kWarmUp) {
-        for (int i = 0; i < 3; ++i) at_warm_up[i] = testsupport::registeredThreadAllocs(names[i]).value_or(testsupport::AllocCounts{});
+        for (int i = 0; i < 3; ++i)
+          at_warm_up[i] = testsupport::registeredThreadAllocs(names[i]).value_or(testsupport::AllocCounts{});
         warm = true;
         // FLYVO_ALLOC_TRAP=N: print where the next N allocations come from.
-        if (const char* trap = std::getenv("FLYVO_ALLOC_TRAP")) testsupport::reportRegisteredAllocations(std::atoi(trap));
+        if (const char* trap = std::getenv("FLYVO_ALLOC_TRAP"))
+          testsupport::reportRegisteredAllocations(std::atoi(trap));
       }
       if (count == kRssFrom) {
         rss_from = residentBytes();
@@ -526,7 +533,8 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   std::printf("resident (statm): %.1f MiB at frame %llu, %.1f MiB at frame %llu (+%.3f MiB); peak %.1f MiB\n",
               static_cast<double>(sink.rss_from) / kMiB, static_cast<unsigned long long>(kRssFrom),
               static_cast<double>(sink.rss_end) / kMiB, static_cast<unsigned long long>(sink.count),
-              static_cast<double>(sink.rss_end - sink.rss_from) / kMiB, static_cast<double>(peakResidentBytes()) / kMiB);
+              static_cast<double>(sink.rss_end - sink.rss_from) / kMiB,
+              static_cast<double>(peakResidentBytes()) / kMiB);
   std::printf("anonymous resident (mincore): %.1f MiB at frame %llu, %.1f MiB at the end (+%.3f MiB)\n",
               static_cast<double>(sink.anon_from) / kMiB, static_cast<unsigned long long>(kRssFrom),
               static_cast<double>(sink.anon_end) / kMiB, static_cast<double>(sink.anon_end - sink.anon_from) / kMiB);

@@ -8,10 +8,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "data.h"
 #include "flyvo/core/image.h"
 #include "flyvo/reloc/orb.h"
 #include "flyvo/reloc/vocabulary.h"
-#include "data.h"
 
 namespace flyvo::reloc::testing {
 

@@ -55,8 +55,8 @@ class World {
 
   // Renders the view from T_w_c; the returned view stays valid until the next render.
   bool render(const SE3& T_w_c, ImageView8* out, bool with_depth = false) {
-    const Status s = renderer_->render(T_w_c, synth::FrameParams{}, image_.view(),
-                                       with_depth ? depth_.view() : ImageViewT<float>{});
+    const Status s =
+        renderer_->render(T_w_c, synth::FrameParams{}, image_.view(), with_depth ? depth_.view() : ImageViewT<float>{});
     *out = image_.view().asConst();
     return s.isOk();
   }

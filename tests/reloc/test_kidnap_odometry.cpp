@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "flyvo/eval/eval.h"
-#include "flyvo/odometry/odometry.h"
 #include "flyvo/map/map.h"
+#include "flyvo/odometry/odometry.h"
 #include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/synth/synth.h"
 
@@ -137,7 +137,8 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
           const map::MapPoint& p = mp.point(id);
           for (int j = 0; j < p.n_obs; ++j)
             if (p.obs[static_cast<std::size_t>(j)].keyframe == kf)
-              map_obs.push_back(Correspondence{mp.keyframe(kf).t_ns, p.obs[static_cast<std::size_t>(j)].px.cast<double>(), p.p_w});
+              map_obs.push_back(
+                  Correspondence{mp.keyframe(kf).t_ns, p.obs[static_cast<std::size_t>(j)].px.cast<double>(), p.p_w});
         }
       }
     }
@@ -168,13 +169,14 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
   auto m = eval::evaluate(estimate, groundtruth, eo);
   ASSERT_TRUE(m) << m.status().toString();
   const double ate = m->ate_position_m.rmse;
-  std::printf("%d frames, %zu poses in the first world, ATE %.4f m, %d relocalisations\n", frames, estimate.size(),
-              ate, relocalisations);
+  std::printf("%d frames, %zu poses in the first world, ATE %.4f m, %d relocalisations\n", frames, estimate.size(), ate,
+              relocalisations);
   const CameraModel& track_cam = odometry.tracker().trackingCamera();
   const PixelError map_err = errorAtGroundTruth(map_obs, m->alignment.T_gt_est, track_cam, T_imu_cam);
-  std::printf("  the window's %zu keyframe observations before the first kidnap: %.3f px RMS (mean %.2f, %.2f) "
-              "at the ground-truth poses\n",
-              map_obs.size(), map_err.rms, map_err.mean.x(), map_err.mean.y());
+  std::printf(
+      "  the window's %zu keyframe observations before the first kidnap: %.3f px RMS (mean %.2f, %.2f) "
+      "at the ground-truth poses\n",
+      map_obs.size(), map_err.rms, map_err.mean.x(), map_err.mean.y());
   int ok = 0;
   for (int k = 0; k < kKidnaps; ++k) {
     const auto ks = static_cast<std::size_t>(k);
@@ -196,10 +198,11 @@ TEST(KidnapOdometry, SecondLapKidnapsRelocaliseInTheFirstWorld) {
     std::printf("  kidnap %d at %.1f s: recovered after %d frames, position error %.4f m (2 x ATE %.4f m)\n", k,
                 blackoutStart(k), frames_to_recover[ks], err, 2.0 * ate);
     const PixelError in_err = errorAtGroundTruth(reloc_inliers[ks], m->alignment.T_gt_est, track_cam, T_imu_cam);
-    std::printf("    relocaliser: %d inliers, %.2f px RMS (%.2f px, mean %.2f, %.2f at the ground-truth pose), rotation "
-                "error %.3f deg; tracked before %.4f m, mean over the next 0.3 s %.4f m\n",
-                reloc_result[ks].inliers, reloc_result[ks].rms_px, in_err.rms, in_err.mean.x(), in_err.mean.y(), rot_err,
-                before, n_after > 0 ? after / n_after : std::nan(""));
+    std::printf(
+        "    relocaliser: %d inliers, %.2f px RMS (%.2f px, mean %.2f, %.2f at the ground-truth pose), rotation "
+        "error %.3f deg; tracked before %.4f m, mean over the next 0.3 s %.4f m\n",
+        reloc_result[ks].inliers, reloc_result[ks].rms_px, in_err.rms, in_err.mean.x(), in_err.mean.y(), rot_err,
+        before, n_after > 0 ? after / n_after : std::nan(""));
     EXPECT_GE(frames_to_recover[ks], 0) << "kidnap " << k << " not recovered";
     EXPECT_LE(frames_to_recover[ks], 5) << "kidnap " << k;
     EXPECT_LE(err, 2.0 * ate) << "kidnap " << k;  // NaN (no pose at the relocalised frame) fails too

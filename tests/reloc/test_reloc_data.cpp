@@ -128,7 +128,8 @@ TEST(RelocData, EurocLoopPair1RetrievesItsMatch) {
   for (int i = 0; i < n; ++i) {
     std::printf("  rank %d: %s score %.4f (%d words)\n", i + 1,
                 db_images[out[static_cast<std::size_t>(i)].id].path.filename().c_str(),
-                static_cast<double>(out[static_cast<std::size_t>(i)].score), out[static_cast<std::size_t>(i)].common_words);
+                static_cast<double>(out[static_cast<std::size_t>(i)].score),
+                out[static_cast<std::size_t>(i)].common_words);
   }
   EXPECT_EQ(out[0].id, match_id) << "top: " << db_images[out[0].id].path.filename();
   EXPECT_EQ(out[0].t_ns, match_it->t_ns);
@@ -187,7 +188,8 @@ TEST(RelocData, UnmappedTerrainScoresLow) {
     const double altitude = q_w.z() - (*mapped)->heightAt(q_w.x(), q_w.y());
     const double half_footprint = 0.5 * altitude * cam.height / cam.fy;  // the short side
     const double period = (*mapped)->periodM();
-    const double apart = std::hypot(std::remainder(q_w.x() - k_w.x(), period), std::remainder(q_w.y() - k_w.y(), period));
+    const double apart =
+        std::hypot(std::remainder(q_w.x() - k_w.x(), period), std::remainder(q_w.y() - k_w.y(), period));
     std::printf("  t %.2f s -> keyframe %llu (t %.1f s), %.2f m apart, half footprint %.2f m, score %.4f\n", t,
                 static_cast<unsigned long long>(out[0].id), 0.5 * static_cast<double>(out[0].id), apart, half_footprint,
                 static_cast<double>(out[0].score));
@@ -215,9 +217,10 @@ TEST(RelocData, UnmappedTerrainScoresLow) {
       if ((*db)->query(bow, QueryParams{}, out) > 0) best_unmapped = std::max(best_unmapped, out[0].score);
     }
   }
-  std::printf("  revisits: %d/20 retrieve a keyframe over the same ground, worst score %.4f; "
-              "unmapped terrain: best score %.4f over %d queries\n",
-              revisits_right, static_cast<double>(worst_revisit), static_cast<double>(best_unmapped), queries);
+  std::printf(
+      "  revisits: %d/20 retrieve a keyframe over the same ground, worst score %.4f; "
+      "unmapped terrain: best score %.4f over %d queries\n",
+      revisits_right, static_cast<double>(worst_revisit), static_cast<double>(best_unmapped), queries);
   EXPECT_EQ(queries, 200 / kUnmappedQueryStride);
   EXPECT_EQ(revisits_right, 20);
   EXPECT_LT(best_unmapped, kUnmappedScoreLimit);

@@ -9,11 +9,11 @@
 #include <string>
 #include <vector>
 
+#include "alloc_counter.h"
 #include "flyvo/reloc/relocaliser.h"
+#include "frame_cache.h"
 #include "reloc_data_util.h"
 #include "reloc_map_util.h"
-#include "alloc_counter.h"
-#include "frame_cache.h"
 
 namespace flyvo::reloc {
 namespace {
@@ -125,10 +125,11 @@ TEST_F(RelocaliserMap, KidnappedQueriesRelocaliseInTheMapFrame) {
       nearest_m = std::min(nearest_m, (kf.T_w_c.translation() - T_w_c.translation()).norm());
     const double pos_m = (r.T_w_c.translation() - T_w_c.translation()).norm();
     const double rot_deg = rotationErrorDeg(r.T_w_c, T_w_c);
-    std::printf("  t %6.2f s  nearest kf %.2f m  %-4s kf %2lld  score %.3f  matches %3d  inliers %3d  rms %.2f px  "
-                "err %.4f m %.3f deg  (%s)\n",
-                t, nearest_m, r.success ? "ok" : "FAIL", static_cast<long long>(r.keyframe_id), r.bow_score,
-                r.matches, r.inliers, r.rms_px, pos_m, rot_deg, r.reason);
+    std::printf(
+        "  t %6.2f s  nearest kf %.2f m  %-4s kf %2lld  score %.3f  matches %3d  inliers %3d  rms %.2f px  "
+        "err %.4f m %.3f deg  (%s)\n",
+        t, nearest_m, r.success ? "ok" : "FAIL", static_cast<long long>(r.keyframe_id), r.bow_score, r.matches,
+        r.inliers, r.rms_px, pos_m, rot_deg, r.reason);
     EXPECT_GT(nearest_m, 0.3);
     if (!r.success) continue;
     ++ok;
@@ -185,20 +186,23 @@ TEST_F(RelocaliserMap, UnmappedTerrainNeverRelocalises) {
     most_inliers = std::max(most_inliers, r.inliers);
     most_matches = std::max(most_matches, r.matches);
     best_score = std::max(best_score, r.bow_score);
-    if (r.success) std::printf("  FALSE relocalisation at t %.1f s: kf %lld, %d inliers\n", 0.3 * i,
-                               static_cast<long long>(r.keyframe_id), r.inliers);
+    if (r.success)
+      std::printf("  FALSE relocalisation at t %.1f s: kf %lld, %d inliers\n", 0.3 * i,
+                  static_cast<long long>(r.keyframe_id), r.inliers);
     const RelocResult l = reloc_loose->relocalise(img);
     loose_successes += l.success;
     // Failing after the RANSAC stage means the query went through guided matching.
     loose_guided += std::string(l.reason) == "too few inliers after refinement" ||
                     std::string(l.reason) == "reprojection RMS too high";
     loose_most_inliers = std::max(loose_most_inliers, l.inliers);
-    if (l.success) std::printf("  FALSE relocalisation (loose first stage) at t %.1f s: kf %lld, %d inliers\n",
-                               0.3 * i, static_cast<long long>(l.keyframe_id), l.inliers);
+    if (l.success)
+      std::printf("  FALSE relocalisation (loose first stage) at t %.1f s: kf %lld, %d inliers\n", 0.3 * i,
+                  static_cast<long long>(l.keyframe_id), l.inliers);
   }
-  std::printf("unmapped terrain: %d/%d relocalised; most matches %d, most inliers %d (min_inliers %d), best BoW "
-              "score %.3f\n",
-              successes, queries, most_matches, most_inliers, RelocaliserConfig{}.min_inliers, best_score);
+  std::printf(
+      "unmapped terrain: %d/%d relocalised; most matches %d, most inliers %d (min_inliers %d), best BoW "
+      "score %.3f\n",
+      successes, queries, most_matches, most_inliers, RelocaliserConfig{}.min_inliers, best_score);
   std::printf("loose first stage: %d/%d relocalised, %d went through guided matching, most inliers %d\n",
               loose_successes, queries, loose_guided, loose_most_inliers);
   EXPECT_EQ(successes, 0);
@@ -230,7 +234,8 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesNothing) {
     ASSERT_TRUE(reloc.addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w));
     EXPECT_EQ(w.allocations(), 0u) << "keyframe " << i;
     corners.clear();
-    for (const auto& p : kf.px) corners.push_back(Corner{p.x(), p.y()});
+    for (const auto& p : kf.px)
+      corners.push_back(Corner{p.x(), p.y()});
     testsupport::AllocWatch w_orb;
     ASSERT_TRUE((*orb)->extract(kf.image.view(), corners, &feats));
     EXPECT_EQ(w_orb.allocations(), 0u) << "keyframe " << i;
@@ -255,7 +260,8 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesNothing) {
     EXPECT_TRUE(res.success) << res.reason;
   }
   std::printf("operator new calls per relocalise:");
-  for (auto a : query_allocs) std::printf(" %llu", static_cast<unsigned long long>(a));
+  for (auto a : query_allocs)
+    std::printf(" %llu", static_cast<unsigned long long>(a));
   std::printf("\n");
   cv::setNumThreads(cv_threads);
 }
@@ -356,7 +362,8 @@ TEST_F(RelocaliserInput, KeyframeWithoutUsablePointsIsRefused) {
   px.clear();
   p_w.clear();
   gridPoints(cam_, 40, &px, &p_w);
-  for (auto& p : p_w) p.x() += 1.0;  // 1 m sideways at 5 m: ~90 px off
+  for (auto& p : p_w)
+    p.x() += 1.0;  // 1 m sideways at 5 m: ~90 px off
   s = reloc_->addKeyframe(4, img.view(), SE3(), px, p_w);
   EXPECT_EQ(s.code(), Errc::kInvalid);
   EXPECT_NE(s.message().find("0 reproject within"), std::string::npos) << s.message();
@@ -429,7 +436,8 @@ TEST(RelocaliserMatching, KeyframeImageRelocalisesOntoItsPoseAtEveryLevel) {
   std::vector<Eigen::Vector3d> p_w;
   cornerPoints(cam, img, &px, &p_w);
   const SE3 T_w_c(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(1, 2, 3));
-  for (auto& p : p_w) p = T_w_c * p;
+  for (auto& p : p_w)
+    p = T_w_c * p;
   for (int level : {0, 2}) {
     RelocaliserConfig c;
     c.direct_index_level = level;

@@ -2,11 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <string>
-#include <unistd.h>
 
 #include "binary_command.h"
 #include "data.h"
@@ -27,7 +27,8 @@ CliRun run(const std::string& args) {
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;
   std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) r.output += buf.data();
+  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr)
+    r.output += buf.data();
   const int status = ::pclose(p);
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
@@ -51,7 +52,8 @@ TEST(VocabCli, TrainThenInfo) {
 
 TEST(VocabCli, RejectsBadInput) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
-  const fs::path png = fs::path(flyvo::reloc::testing::dataDir()) / "kitti_odometry_07_first160" / "image_0" / "000000.png";
+  const fs::path png =
+      fs::path(flyvo::reloc::testing::dataDir()) / "kitti_odometry_07_first160" / "image_0" / "000000.png";
   CliRun r = run("info " + png.string());
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("magic check failed"), std::string::npos) << r.output;

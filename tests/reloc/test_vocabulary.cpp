@@ -1,11 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <bitset>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 #include "alloc_counter.h"
 #include "flyvo/reloc/vocabulary.h"
@@ -18,7 +18,8 @@ using testing::makeClusteredSet;
 
 int slowHamming(const OrbDescriptor& a, const OrbDescriptor& b) {
   int n = 0;
-  for (int w = 0; w < 4; ++w) n += static_cast<int>(std::bitset<64>(a[static_cast<std::size_t>(w)] ^ b[static_cast<std::size_t>(w)]).count());
+  for (int w = 0; w < 4; ++w)
+    n += static_cast<int>(std::bitset<64>(a[static_cast<std::size_t>(w)] ^ b[static_cast<std::size_t>(w)]).count());
   return n;
 }
 
@@ -111,7 +112,8 @@ TEST_F(VocabularyTest, ClusterMembersShareWords) {
   int same = 0, total = 0, collisions = 0, pairs = 0;
   for (std::size_t c = 0; c < set_->centres.size(); c += 7) {
     const WordId w = voc_->wordOf(set_->centres[c]);
-    for (int j = 0; j < 10; ++j, ++total) same += voc_->wordOf(testing::flipBits(set_->centres[c], 12, rng)) == w;
+    for (int j = 0; j < 10; ++j, ++total)
+      same += voc_->wordOf(testing::flipBits(set_->centres[c], 12, rng)) == w;
     const std::size_t other = (c + 1 + static_cast<std::size_t>(rng.below(500))) % set_->centres.size();
     collisions += voc_->wordOf(set_->centres[other]) == w;
     ++pairs;
@@ -241,15 +243,16 @@ TEST_F(VocabularyTest, RejectsForeignAndNewerFiles) {
   EXPECT_EQ(v.status().code(), Errc::kUnsupported);
   EXPECT_NE(v.status().message().find("magic check failed"), std::string::npos) << v.status().message();
   const std::string text = "# ORBvoc.txt\n10 6 0 0\n";
-  v = Vocabulary::fromBytes(std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()),
-                            "ORBvoc.txt");
+  v = Vocabulary::fromBytes(
+      std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), "ORBvoc.txt");
   ASSERT_FALSE(v);
   EXPECT_NE(v.status().message().find("not a flyvo vocabulary"), std::string::npos);
   std::vector<std::uint8_t> bytes = voc_->toBytes();
   bytes[8] = 2;  // version 2
   v = Vocabulary::fromBytes(bytes, "future.bin");
   ASSERT_FALSE(v);
-  EXPECT_NE(v.status().message().find("version check failed: file version 2"), std::string::npos) << v.status().message();
+  EXPECT_NE(v.status().message().find("version check failed: file version 2"), std::string::npos)
+      << v.status().message();
   auto missing = Vocabulary::load(tempPath("does_not_exist.bin"));
   ASSERT_FALSE(missing);
   EXPECT_EQ(missing.status().code(), Errc::kNotFound);

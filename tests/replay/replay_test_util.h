@@ -33,7 +33,6 @@ using testsupport::writeFile;
 // A fresh folder per test, with copies of the shared recordings in it.
 class TempDirTest : public testsupport::TempDirTest {
  protected:
-
   // Copies the first `count` frames of the shared EuRoC excerpt (images, data.csv lines and
   // sensor.yaml) into <dir_>/<name>; returns the root and the frame file paths.
   fs::path makeEurocCopy(const std::string& name, int count, std::vector<fs::path>* pngs = nullptr) {

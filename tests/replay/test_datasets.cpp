@@ -39,8 +39,7 @@ TEST(ReplayEurocDataset, LoadsFramesCalibrationAndCameraGroundTruth) {
 
   Eigen::Matrix4d T_BS;
   T_BS << 0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975, 0.999557249008, 0.0149672133247,
-      0.025715529948, -0.064676986768, -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949, 0, 0,
-      0, 1;
+      0.025715529948, -0.064676986768, -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949, 0, 0, 0, 1;
   EXPECT_LT((d->T_imu_cam.matrix() - T_BS).norm(), 1e-9);
 
   // Ground truth auto-found in groundtruth/V1_01_easy.csv (body poses), returned as camera poses.

@@ -1,13 +1,13 @@
 // End-to-end tests of the flyvo-replay binary on short synthetic renders made here.
 #include <gtest/gtest.h>
 
-#include <cstdio>
-#include <cstdlib>
-#include <cmath>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -34,8 +34,8 @@ RunResult runReplay(const std::string& args, const fs::path& log_dir) {
   fs::create_directories(log_dir);
   const fs::path out = log_dir / "stdout.txt";
   const fs::path err = log_dir / "stderr.txt";
-  const std::string cmd = flyvo::testsupport::binaryCommand(FLYVO_REPLAY_EXE) + " " + args + " >\"" + out.string() + "\" 2>\"" +
-                          err.string() + "\"";
+  const std::string cmd = flyvo::testsupport::binaryCommand(FLYVO_REPLAY_EXE) + " " + args + " >\"" + out.string() +
+                          "\" 2>\"" + err.string() + "\"";
   const int status = std::system(cmd.c_str());
   RunResult r;
   r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -131,8 +131,8 @@ class ReplayAppTest : public ::testing::Test {
       config = " --config \"" + cfg.string() + "\"";
     }
     const RunResult r = runReplay("--dataset \"" + (*root_ / name).string() + "\" --depth-source groundtruth --out \"" +
-                                out.string() + "\"" + config,
-                            *root_ / ("log_" + tag));
+                                      out.string() + "\"" + config,
+                                  *root_ / ("log_" + tag));
     ASSERT_EQ(r.rc, 0) << r.out << r.err;
     EXPECT_NE(r.out.find("NOT monocular"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("ATE RMSE"), std::string::npos) << r.out;
@@ -152,7 +152,8 @@ class ReplayAppTest : public ::testing::Test {
     EXPECT_EQ(frames, 70.0);
     EXPECT_EQ(tracked, frames) << "every frame should track with ground-truth depth";
     EXPECT_EQ(countPoseLines(out / "trajectory.tum"), static_cast<int>(tracked));
-    for (const char* k : {"tracking_ms_p50", "tracking_ms_p99", "fps"}) EXPECT_GT(jsonNumber(json, k), 0.0) << k;
+    for (const char* k : {"tracking_ms_p50", "tracking_ms_p99", "fps"})
+      EXPECT_GT(jsonNumber(json, k), 0.0) << k;
     EXPECT_LE(jsonNumber(json, "tracking_ms_p50"), jsonNumber(json, "tracking_ms_p99"));
     const double ate_pct = jsonNumber(json, "ate_percent_of_path");
     const double scale = jsonNumber(json, "scale");
@@ -200,8 +201,9 @@ TEST_F(ReplayAppTest, MonocularShortRunSaysNotInitialisedAndFakesNothing) {
 TEST_F(ReplayAppTest, MonocularInitialisesAndTracksRadtan) {
   ASSERT_TRUE(ensureRendered("radtan_long"));
   const fs::path out = *root_ / "out_mono_long";
-  const RunResult r = runReplay(
-      "--dataset \"" + (*root_ / "radtan_long").string() + "\" --out \"" + out.string() + "\"", *root_ / "log_mono_long");
+  const RunResult r =
+      runReplay("--dataset \"" + (*root_ / "radtan_long").string() + "\" --out \"" + out.string() + "\"",
+                *root_ / "log_mono_long");
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.err.find("initialised at frame"), std::string::npos) << r.err;
   const std::string json = readFile(out / "metrics.json");
@@ -221,8 +223,9 @@ TEST_F(ReplayAppTest, MonocularInitialisesAndTracksRadtan) {
 
 TEST_F(ReplayAppTest, MissingDatasetIsAClearError) {
   const fs::path missing = *root_ / "no_such_dataset";
-  const RunResult r = runReplay("--dataset \"" + missing.string() + "\" --out \"" + (*root_ / "out_missing").string() + "\"",
-                          *root_ / "log_missing");
+  const RunResult r =
+      runReplay("--dataset \"" + missing.string() + "\" --out \"" + (*root_ / "out_missing").string() + "\"",
+                *root_ / "log_missing");
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find(missing.string()), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(*root_ / "out_missing" / "trajectory.tum"));
@@ -235,9 +238,9 @@ TEST_F(ReplayAppTest, GroundTruthDepthWithoutDepthMapsNamesTheFile) {
   fs::remove_all(bare);
   fs::create_directories(bare / "mav0");
   fs::create_directory_symlink(*root_ / "pinhole" / "mav0" / "cam0", bare / "mav0" / "cam0");
-  const RunResult r = runReplay("--dataset \"" + bare.string() + "\" --depth-source groundtruth --out \"" +
-                              (*root_ / "out_bare").string() + "\"",
-                          *root_ / "log_bare");
+  const RunResult r = runReplay(
+      "--dataset \"" + bare.string() + "\" --depth-source groundtruth --out \"" + (*root_ / "out_bare").string() + "\"",
+      *root_ / "log_bare");
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("depth0"), std::string::npos) << r.err;
 }

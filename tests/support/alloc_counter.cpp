@@ -19,8 +19,8 @@ struct AtomicCounts {
   std::atomic<std::uint64_t> bytes{0};
 
   AllocCounts load() const noexcept {
-    return {allocations.load(std::memory_order_relaxed),
-            deallocations.load(std::memory_order_relaxed), bytes.load(std::memory_order_relaxed)};
+    return {allocations.load(std::memory_order_relaxed), deallocations.load(std::memory_order_relaxed),
+            bytes.load(std::memory_order_relaxed)};
   }
   void clear() noexcept {
     allocations.store(0, std::memory_order_relaxed);
@@ -59,8 +59,8 @@ constinit std::atomic<int> g_trap_reports{0};  // > 0: backtraces left to print
 void trapReport(std::size_t size) noexcept {
   if (g_trap_reports.fetch_sub(1, std::memory_order_relaxed) <= 0) return;
   char msg[96];
-  const int n = std::snprintf(msg, sizeof(msg), "alloc_counter: thread '%s' allocated %zu bytes at:\n",
-                              t_slot->name, size);
+  const int n =
+      std::snprintf(msg, sizeof(msg), "alloc_counter: thread '%s' allocated %zu bytes at:\n", t_slot->name, size);
   if (n > 0) (void)!::write(2, msg, static_cast<std::size_t>(n));
   void* frames[32];
   const int depth = ::backtrace(frames, 32);
@@ -108,9 +108,7 @@ void release(void* p) noexcept {
 
 }  // namespace
 
-AllocCounts thisThreadAllocs() noexcept {
-  return {t_local.allocations, t_local.deallocations, t_local.bytes};
-}
+AllocCounts thisThreadAllocs() noexcept { return {t_local.allocations, t_local.deallocations, t_local.bytes}; }
 
 AllocCounts processAllocs() noexcept { return g_process.load(); }
 

@@ -45,12 +45,8 @@ void reportRegisteredAllocations(int max_reports) noexcept;
 class AllocWatch {
  public:
   AllocWatch() noexcept : start_(thisThreadAllocs()) {}
-  std::uint64_t allocations() const noexcept {
-    return thisThreadAllocs().allocations - start_.allocations;
-  }
-  std::uint64_t deallocations() const noexcept {
-    return thisThreadAllocs().deallocations - start_.deallocations;
-  }
+  std::uint64_t allocations() const noexcept { return thisThreadAllocs().allocations - start_.allocations; }
+  std::uint64_t deallocations() const noexcept { return thisThreadAllocs().deallocations - start_.deallocations; }
   std::uint64_t bytes() const noexcept { return thisThreadAllocs().bytes - start_.bytes; }
 
  private:

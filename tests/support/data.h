@@ -38,7 +38,7 @@ inline std::string missingData(std::string_view relative) {
 }  // namespace flyvo::testsupport
 
 // Skips the running test (from its body or its fixture's SetUp) when the data set is missing.
-#define FLYVO_REQUIRE_DATA(relative)                                                             \
-  if (const std::string flyvo_missing_data_ = ::flyvo::testsupport::missingData(relative);      \
-      !flyvo_missing_data_.empty())                                                             \
+#define FLYVO_REQUIRE_DATA(relative)                                                       \
+  if (const std::string flyvo_missing_data_ = ::flyvo::testsupport::missingData(relative); \
+      !flyvo_missing_data_.empty())                                                        \
   GTEST_SKIP() << flyvo_missing_data_

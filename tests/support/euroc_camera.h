@@ -8,7 +8,12 @@
 namespace flyvo::testsupport {
 
 inline CameraModel eurocCam0() {
-  return CameraModel{.width = 752, .height = 480, .fx = 458.654, .fy = 457.296, .cx = 367.215, .cy = 248.375,
+  return CameraModel{.width = 752,
+                     .height = 480,
+                     .fx = 458.654,
+                     .fy = 457.296,
+                     .cx = 367.215,
+                     .cy = 248.375,
                      .distortion = DistortionModel::kRadTan,
                      .d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05}};
 }

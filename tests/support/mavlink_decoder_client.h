@@ -56,7 +56,8 @@ class JsonReader {
 
  private:
   void skip() {
-    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\r')) ++i_;
+    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\r'))
+      ++i_;
   }
   bool eat(char c) {
     skip();
@@ -157,10 +158,13 @@ class DecoderProcess {
     posix_spawn_file_actions_adddup2(&actions, pipefd[1], STDOUT_FILENO);
     const std::string expect_s = std::to_string(expect);
     const std::string timeout_s = std::to_string(timeout.count());
-    std::vector<char*> argv = {const_cast<char*>(node.c_str()), const_cast<char*>(script.c_str()),
-                               const_cast<char*>("--expect"), const_cast<char*>(expect_s.c_str()),
+    std::vector<char*> argv = {const_cast<char*>(node.c_str()),
+                               const_cast<char*>(script.c_str()),
+                               const_cast<char*>("--expect"),
+                               const_cast<char*>(expect_s.c_str()),
                                const_cast<char*>("--timeout-ms"),
-                               const_cast<char*>(timeout_s.c_str()), nullptr};
+                               const_cast<char*>(timeout_s.c_str()),
+                               nullptr};
     const int rc = ::posix_spawn(&pid_, node.c_str(), &actions, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&actions);
     ::close(pipefd[1]);
@@ -178,8 +182,8 @@ class DecoderProcess {
         buffer_.erase(0, nl + 1);
         return line;
       }
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-          deadline - std::chrono::steady_clock::now());
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
       if (left.count() <= 0) return std::nullopt;
       pollfd pfd{fd_, POLLIN, 0};
       const int pr = ::poll(&pfd, 1, static_cast<int>(left.count()));
@@ -231,8 +235,8 @@ inline std::optional<std::string> findDecoder(std::string* why_not) {
     return std::nullopt;
   }
   if (!std::filesystem::exists(dir / "node_modules" / "node-mavlink" / "package.json")) {
-    *why_not = "npm package node-mavlink not installed in " + dir.string() +
-               ": run tests/output/mavlink_decoder/install.sh";
+    *why_not =
+        "npm package node-mavlink not installed in " + dir.string() + ": run tests/output/mavlink_decoder/install.sh";
     return std::nullopt;
   }
   return node;

@@ -21,8 +21,8 @@
 namespace flyvo::testing {
 
 inline std::uint32_t hash3(std::int32_t x, std::int32_t y, std::uint32_t salt) {
-  std::uint32_t h = static_cast<std::uint32_t>(x) * 0x8da6b343u ^ static_cast<std::uint32_t>(y) * 0xd8163841u ^
-                    salt * 0xcb1ab31fu;
+  std::uint32_t h =
+      static_cast<std::uint32_t>(x) * 0x8da6b343u ^ static_cast<std::uint32_t>(y) * 0xd8163841u ^ salt * 0xcb1ab31fu;
   h ^= h >> 13;
   h *= 0x5bd1e995u;
   h ^= h >> 15;

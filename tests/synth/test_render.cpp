@@ -5,9 +5,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
 #include <new>
-#include <cmath>
 #include <numeric>
 #include <vector>
 
@@ -16,7 +16,6 @@
 
 #include "alloc_counter.h"
 #include "flyvo/synth/synth.h"
-
 
 namespace flyvo::synth {
 namespace {
@@ -69,7 +68,8 @@ TEST(SynthTerrain, SameSeedSameBitsOtherSeedDiffers) {
   for (double y = 0.0; y < 20.0; y += 0.37) {
     for (double x = 0.0; x < 20.0; x += 0.41) {
       ++n;
-      same_ab += (*a)->heightAt(x, y) == (*b)->heightAt(x, y) && (*a)->radianceAt(x, y, 0.3f) == (*b)->radianceAt(x, y, 0.3f);
+      same_ab +=
+          (*a)->heightAt(x, y) == (*b)->heightAt(x, y) && (*a)->radianceAt(x, y, 0.3f) == (*b)->radianceAt(x, y, 0.3f);
       same_ac += (*a)->heightAt(x, y) == (*c)->heightAt(x, y);
     }
   }
@@ -240,7 +240,8 @@ TEST_F(SynthRender, TextureIsRichEnoughForVisualOdometry) {
     EXPECT_GT(corners.size(), 400u) << scenarioName(k);
     // Spread over the image, not clumped: each of a 4x3 grid of cells has corners.
     int cells[12] = {};
-    for (const auto& kp : corners) ++cells[std::min(3, static_cast<int>(kp.pt.x / 188)) + 4 * std::min(2, static_cast<int>(kp.pt.y / 160))];
+    for (const auto& kp : corners)
+      ++cells[std::min(3, static_cast<int>(kp.pt.x / 188)) + 4 * std::min(2, static_cast<int>(kp.pt.y / 160))];
     EXPECT_GT(*std::min_element(cells, cells + 12), 5) << scenarioName(k);
   }
 }
@@ -305,7 +306,8 @@ TEST_F(SynthRender, MotionBlurAveragesSubFrames) {
   const Image8 sharp = image_;
   ASSERT_TRUE(renderer_->renderBlurred(same, 5, {}, image_.view()));
   int max_diff = 0;
-  for (std::size_t i = 0; i < 752 * 480; ++i) max_diff = std::max(max_diff, std::abs(image_.data()[i] - sharp.data()[i]));
+  for (std::size_t i = 0; i < 752 * 480; ++i)
+    max_diff = std::max(max_diff, std::abs(image_.data()[i] - sharp.data()[i]));
   EXPECT_LE(max_diff, 1);  // identical sub-frames: only float rounding of the average
   ASSERT_TRUE(renderer_->renderBlurred(moving, 5, {}, image_.view()));
   EXPECT_LT(gradientEnergy(image_), 0.8 * gradientEnergy(sharp));

@@ -2,10 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <unistd.h>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -106,8 +106,10 @@ TEST(SynthScenario, MotionIsSmooth) {
     for (double t = 0.01; t < defaultDurationS(k); t += 0.0137) {
       const Eigen::Vector3d acc = (sc.v_w(t + dt) - sc.v_w(t - dt)) / (2 * dt);
       max_acc = std::max(max_acc, acc.norm());
-      const Eigen::Vector3d w = logSO3(sc.T_w_b(t).unitQuaternion().conjugate() * sc.T_w_b(t + dt).unitQuaternion()) / dt;
-      const Eigen::Vector3d w2 = logSO3(sc.T_w_b(t + dt).unitQuaternion().conjugate() * sc.T_w_b(t + 2 * dt).unitQuaternion()) / dt;
+      const Eigen::Vector3d w =
+          logSO3(sc.T_w_b(t).unitQuaternion().conjugate() * sc.T_w_b(t + dt).unitQuaternion()) / dt;
+      const Eigen::Vector3d w2 =
+          logSO3(sc.T_w_b(t + dt).unitQuaternion().conjugate() * sc.T_w_b(t + 2 * dt).unitQuaternion()) / dt;
       max_rate = std::max(max_rate, w.norm());
       max_jump = std::max(max_jump, (w2 - w).norm());
     }
@@ -131,7 +133,8 @@ TEST(SynthScenario, OrbitLooksAtItsCentreAndRevisitComesBack) {
   const Scenario rv(ScenarioKind::kRevisit);
   const Eigen::Vector3d start = rv.T_w_c(0.0).translation();
   double far = 0.0;
-  for (double t = 0.0; t < 30.0; t += 0.5) far = std::max(far, (rv.T_w_c(t).translation() - start).norm());
+  for (double t = 0.0; t < 30.0; t += 0.5)
+    far = std::max(far, (rv.T_w_c(t).translation() - start).norm());
   EXPECT_GT(far, 15.0);
   EXPECT_LT((rv.T_w_c(30.0).translation() - start).norm(), 1.0);
 }
@@ -185,7 +188,8 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
     const std::int64_t t_ns = std::stoll(line.substr(0, line.find(',')));
     t.push_back(t_ns);
     EXPECT_EQ(line.substr(line.find(',') + 1), std::to_string(t_ns) + ".png");
-    const cv::Mat im = cv::imread((out / "mav0/cam0/data" / (std::to_string(t_ns) + ".png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat im =
+        cv::imread((out / "mav0/cam0/data" / (std::to_string(t_ns) + ".png")).string(), cv::IMREAD_UNCHANGED);
     ASSERT_EQ(im.type(), CV_8UC1);
     EXPECT_EQ(im.cols, 752);
     EXPECT_EQ(im.rows, 480);
@@ -200,7 +204,8 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
   {
     std::stringstream ss(gt[7]);
     std::vector<double> v;
-    for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
+    for (std::string cell; std::getline(ss, cell, ',');)
+      v.push_back(std::stod(cell));
     ASSERT_GE(v.size(), 8u);
     EXPECT_EQ(std::stoll(gt[7].substr(0, gt[7].find(','))), plan[7].t_ns);
     const SE3 T_w_b = Scenario(ScenarioKind::kSurvey).T_w_b(7.0 / 70.0);
@@ -214,7 +219,8 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
   // Depth: one 16-bit map per image, in mm, matching an in-process render.
   const auto depth_lines = dataLines(out / "mav0/depth0/data.csv");
   ASSERT_EQ(depth_lines.size(), 12u);
-  const cv::Mat dm = cv::imread((out / "mav0/depth0/data" / (std::to_string(t[0]) + ".png")).string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat dm =
+      cv::imread((out / "mav0/depth0/data" / (std::to_string(t[0]) + ".png")).string(), cv::IMREAD_UNCHANGED);
   ASSERT_EQ(dm.type(), CV_16UC1);
   TerrainConfig tc = c.terrain;
   tc.seed = c.seed;
@@ -224,10 +230,12 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
   ASSERT_TRUE(r);
   Image8 im(752, 480);
   ImageT<float> depth(752, 480);
-  ASSERT_TRUE((*r)->render(Scenario(ScenarioKind::kSurvey).T_w_c(0.0), frameParams(c, plan[0]), im.view(), depth.view()));
+  ASSERT_TRUE(
+      (*r)->render(Scenario(ScenarioKind::kSurvey).T_w_c(0.0), frameParams(c, plan[0]), im.view(), depth.view()));
   EXPECT_NEAR(dm.at<std::uint16_t>(240, 376) * 1e-3, depth.view().at(376, 240), 6e-4);
   EXPECT_NEAR(dm.at<std::uint16_t>(20, 20) * 1e-3, depth.view().at(20, 20), 6e-4);
-  const cv::Mat first = cv::imread((out / "mav0/cam0/data" / (std::to_string(t[0]) + ".png")).string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat first =
+      cv::imread((out / "mav0/cam0/data" / (std::to_string(t[0]) + ".png")).string(), cv::IMREAD_UNCHANGED);
   EXPECT_TRUE(std::equal(im.data(), im.data() + 752 * 480, first.data));
   fs::remove_all(out);
 }

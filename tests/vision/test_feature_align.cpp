@@ -3,9 +3,9 @@
 #include <cstdio>
 #include <vector>
 
-#include "flyvo/vision/feature_align.h"
 #include "flyvo/vision/camera_f.h"
 #include "flyvo/vision/fast.h"
+#include "flyvo/vision/feature_align.h"
 #include "flyvo/vision/patch.h"
 #include "plane_scene.h"
 
@@ -70,7 +70,8 @@ TEST_P(FeatureAlignTest, RecoversSubPixelShiftUnderAffineWarpAndBrightnessChange
   int tested = 0;
   double max_err = 0.0;
   for (int i = 0; i < n && tested < 6; ++i) {
-    const Eigen::Vector2d x0(double{corners[static_cast<std::size_t>(i)].u} + 0.37, double{corners[static_cast<std::size_t>(i)].v} - 0.21);
+    const Eigen::Vector2d x0(double{corners[static_cast<std::size_t>(i)].u} + 0.37,
+                             double{corners[static_cast<std::size_t>(i)].v} - 0.21);
     if (x0.x() < 40 || x0.y() < 40 || x0.x() > kSize - 40 || x0.y() > kSize - 40) continue;
     const Eigen::Vector2d y0(kSize / 2 + 0.43, kSize / 2 - 0.28);  // true position in cur
     const Image8 cur = renderWarped(kSize, A_ref_cur, x0, y0, c.gain, c.bias);
@@ -96,7 +97,8 @@ INSTANTIATE_TEST_SUITE_P(Warps, FeatureAlignTest, ::testing::Values(0, 1, 2));
 TEST(FeatureAlign, FailsOutsideTheImage) {
   Image8 img(50, 50);
   float patch[100] = {};
-  for (int i = 0; i < 100; ++i) patch[i] = static_cast<float>(i % 10 * 10 + i / 10);
+  for (int i = 0; i < 100; ++i)
+    patch[i] = static_cast<float>(i % 10 * 10 + i / 10);
   Eigen::Vector2f px(2.0f, 25.0f);
   EXPECT_FALSE(align2D(std::as_const(img).view(), patch, 8, Align2DConfig{}, &px).converged);
 }
@@ -127,7 +129,7 @@ TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
         Eigen::Matrix2f A_f;
         ASSERT_TRUE(affineWarpCamera(cam, p_ref, T_cur_ref, &A));
         ASSERT_TRUE(affineWarpCamera(cam_f, p_ref.cast<float>(), T_cur_ref.rotationMatrix().cast<float>(),
-                                             T_cur_ref.translation().cast<float>(), &A_f));
+                                     T_cur_ref.translation().cast<float>(), &A_f));
         EXPECT_LT((A_f.cast<double>() - A).norm(), 1e-5 * A.norm()) << u << " " << v;
         ++checked;
       }
@@ -138,7 +140,7 @@ TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
   const CameraF cam_f = CameraF::fromModel(euroc);
   Eigen::Matrix2f A_f;
   EXPECT_FALSE(affineWarpCamera(cam_f, Eigen::Vector3f(0.0f, 0.0f, 2.0f), Eigen::Matrix3f::Identity(),
-                                        Eigen::Vector3f(0.0f, 0.0f, -3.0f), &A_f));
+                                Eigen::Vector3f(0.0f, 0.0f, -3.0f), &A_f));
 }
 
 }  // namespace

@@ -15,10 +15,10 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "data.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/kernels.h"
 #include "flyvo/vision/undistort.h"
-#include "data.h"
 
 namespace flyvo::vision {
 namespace {
@@ -40,7 +40,8 @@ TestImage randomImage(int width, int height, std::uint32_t seed) {
   img.pixels.resize(static_cast<std::size_t>(img.stride) * static_cast<std::size_t>(height));
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> d(0, 255);
-  for (std::uint8_t& p : img.pixels) p = static_cast<std::uint8_t>(d(rng));
+  for (std::uint8_t& p : img.pixels)
+    p = static_cast<std::uint8_t>(d(rng));
   return img;
 }
 
@@ -120,7 +121,8 @@ void expectPatchSumsAgree(const TestImage& img, std::uint32_t seed, int n_positi
   std::uniform_int_distribution<int> px(0, img.width - 8), py(0, img.height - 8), grey(0, 255);
   for (int k = 0; k < n_positions; ++k) {
     std::uint8_t tmpl[64];
-    for (std::uint8_t& t : tmpl) t = static_cast<std::uint8_t>(grey(rng));
+    for (std::uint8_t& t : tmpl)
+      t = static_cast<std::uint8_t>(grey(rng));
     const std::uint8_t* p = img.at(px(rng), py(rng));
     const PatchSums8 a = scalar::patchSums8x8(p, img.stride, tmpl);
     const PatchSums8 b = patchSums8x8(p, img.stride, tmpl);
@@ -141,7 +143,8 @@ void expectFastPretestAgrees(const TestImage& img, const std::string& what) {
       const int a = scalar::fastPretest(c, img.stride, n, threshold, ref.data());
       const int b = fastPretest(c, img.stride, n, threshold, simd.data());
       ASSERT_EQ(a, b) << what << " row " << y << " threshold " << threshold;
-      for (int k = 0; k < a; ++k) ASSERT_EQ(ref[static_cast<std::size_t>(k)], simd[static_cast<std::size_t>(k)]) << what;
+      for (int k = 0; k < a; ++k)
+        ASSERT_EQ(ref[static_cast<std::size_t>(k)], simd[static_cast<std::size_t>(k)]) << what;
     }
   }
 }
@@ -171,7 +174,8 @@ TEST(SimdKernels, FastPretestKeepsEveryCornerAndDropsMostPixels) {
   for (int y = 3; y < img.height - 3; ++y) {
     const int m = fastPretest(img.at(3, y), img.stride, n, 20, pass.data());
     std::vector<bool> ok(static_cast<std::size_t>(n), false);
-    for (int k = 0; k < m; ++k) ok[static_cast<std::size_t>(pass[static_cast<std::size_t>(k)])] = true;
+    for (int k = 0; k < m; ++k)
+      ok[static_cast<std::size_t>(pass[static_cast<std::size_t>(k)])] = true;
     for (int x = 3; x < img.width - 3; ++x) {
       if (isFast9Corner(view, x, y, 20)) {
         ++corners;
@@ -207,7 +211,8 @@ bool referenceFast9(const std::uint8_t* c, std::ptrdiff_t stride, int threshold)
 
 // Every pixel with the margin the SIMD test needs (3, and 4 on the right), several thresholds:
 // the scalar test and the SIMD test against the reference. Counts the corners in *corners.
-void expectFast9Agrees(const TestImage& img, const std::vector<int>& thresholds, const std::string& what, long* corners) {
+void expectFast9Agrees(const TestImage& img, const std::vector<int>& thresholds, const std::string& what,
+                       long* corners) {
   *corners = 0;
   for (const int threshold : thresholds) {
     for (int y = 3; y < img.height - 3; ++y) {
@@ -231,9 +236,11 @@ TestImage boundaryImage(int width, int height, std::uint32_t seed) {
   const std::uint8_t levels[] = {107, 108, 109, 128, 147, 148, 149};
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> pick(0, 6);
-  for (std::uint8_t& p : img.pixels) p = levels[pick(rng)];
+  for (std::uint8_t& p : img.pixels)
+    p = levels[pick(rng)];
   for (int y = 0; y < height; y += 2) {  // a centre of 128 on every other row
-    for (int x = 0; x < width; x += 2) img.pixels[static_cast<std::size_t>(y * img.stride + x)] = 128;
+    for (int x = 0; x < width; x += 2)
+      img.pixels[static_cast<std::size_t>(y * img.stride + x)] = 128;
   }
   return img;
 }
@@ -255,7 +262,8 @@ TEST(SimdKernels, Fast9SegmentTestMatchesTheDefinitionOnEveryPixel) {
     for (int bx = 0; bx < 160; bx += 5) {
       const auto g = static_cast<std::uint8_t>(grey(rng));
       for (int y = by; y < std::min(by + 6, 120); ++y)
-        for (int x = bx; x < std::min(bx + 5, 160); ++x) blocks.pixels[static_cast<std::size_t>(y * blocks.stride + x)] = g;
+        for (int x = bx; x < std::min(bx + 5, 160); ++x)
+          blocks.pixels[static_cast<std::size_t>(y * blocks.stride + x)] = g;
     }
   }
   expectFast9Agrees(blocks, {1, 20, 60}, "blocks", &corners);
@@ -288,7 +296,8 @@ TEST(SimdKernels, GradientSumsMatchScalarExactly) {
   // Extreme gradients: a 0/255 checkerboard gives |d| = 255 everywhere it changes.
   TestImage cb = randomImage(16, 16, 1);
   for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x) cb.pixels[static_cast<std::size_t>(y * cb.stride + x)] = ((x / 2 + y) & 1) ? 255 : 0;
+    for (int x = 0; x < 16; ++x)
+      cb.pixels[static_cast<std::size_t>(y * cb.stride + x)] = ((x / 2 + y) & 1) ? 255 : 0;
   expectGradientSumsAgree(cb, 7, 50, "checkerboard");
 }
 
@@ -311,7 +320,7 @@ TEST(SimdKernels, PatchSumsOfWhitePatchAreTheLargestValues) {
 // Relative tolerance for float kernels: the SIMD sample is the same expression per pixel (so
 // exact on x86 without FMA; within a few ulp where the compiler fuses multiply-adds), and the
 // moments are sums of 64 terms in a different order, each term below 255^2.
-constexpr float kSampleTol = 1e-4f;    // grey levels, absolute
+constexpr float kSampleTol = 1e-4f;     // grey levels, absolute
 constexpr float kMomentRelTol = 1e-5f;  // relative to the sum of |terms|
 
 void expectSamplingAgrees(const TestImage& img, std::uint32_t seed, const std::string& what) {
@@ -346,7 +355,8 @@ TEST(SimdKernels, BilinearSamplingAtIntegerOffsetIsThePixel) {
   float out[16];
   sampleBilinear(img.at(3, 4), img.stride, BilinearWeights::of(0.0f, 0.0f), 4, 4, out);
   for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) EXPECT_EQ(out[r * 4 + c], static_cast<float>(img.at(3 + c, 4 + r)[0]));
+    for (int c = 0; c < 4; ++c)
+      EXPECT_EQ(out[r * 4 + c], static_cast<float>(img.at(3 + c, 4 + r)[0]));
   }
 }
 
@@ -370,8 +380,8 @@ void expectMomentsAgree(const TestImage& img, std::uint32_t seed, const std::str
       const AlignMoments b = alignMoments(p, img.stride, w, n, tmpl, gx, gy, gain, bias);
       // Scale of each sum: n^2 terms of at most |r| * |other| with |r| < 2 * 255.
       const float area = static_cast<float>(n * n);
-      const float scale_e2 = area * 510.0f * 510.0f, scale_g = area * 510.0f * 60.0f,
-                  scale_t = area * 510.0f * 255.0f, scale_1 = area * 510.0f;
+      const float scale_e2 = area * 510.0f * 510.0f, scale_g = area * 510.0f * 60.0f, scale_t = area * 510.0f * 255.0f,
+                  scale_1 = area * 510.0f;
       const std::string at = what + " n=" + std::to_string(n) + " patch " + std::to_string(k);
       ASSERT_NEAR(a.e2, b.e2, kMomentRelTol * scale_e2) << at;
       ASSERT_NEAR(a.gx, b.gx, kMomentRelTol * scale_g) << at;
@@ -400,13 +410,13 @@ TEST(SimdKernels, AlignMomentsOfAPerfectMatchAreZero) {
       gy[r * 8 + c] = -1.0f;
     }
   }
-  const AlignMoments m = alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy,
-                                      1.0f, 0.0f);
+  const AlignMoments m =
+      alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy, 1.0f, 0.0f);
   EXPECT_EQ(m.e2, 0.0f);
   EXPECT_EQ(m.one, 0.0f);
   // A uniform bias of 3 gives r = -3 everywhere.
-  const AlignMoments b = alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy,
-                                      1.0f, 3.0f);
+  const AlignMoments b =
+      alignMoments(img.at(2, 2), img.stride, BilinearWeights::of(0.0f, 0.0f), 8, tmpl, gx, gy, 1.0f, 3.0f);
   EXPECT_FLOAT_EQ(b.e2, 64.0f * 9.0f);
   EXPECT_FLOAT_EQ(b.one, -64.0f * 3.0f);
   EXPECT_FLOAT_EQ(b.gx, -64.0f * 3.0f);
@@ -547,7 +557,8 @@ TEST(SimdKernels, DirectionalGradientMatchesScalar) {
       const float th = angle(rng);
       const DirectionalGradient a = scalar::directionalGradient(gx, gy, n, std::cos(th), std::sin(th), ga);
       const DirectionalGradient b = directionalGradient(gx, gy, n, std::cos(th), std::sin(th), gb);
-      for (int i = 0; i < n; ++i) ASSERT_NEAR(ga[i], gb[i], 1e-5f * 512.0f) << n << " " << k << " " << i;
+      for (int i = 0; i < n; ++i)
+        ASSERT_NEAR(ga[i], gb[i], 1e-5f * 512.0f) << n << " " << k << " " << i;
       ASSERT_NEAR(a.gg, b.gg, kMomentRelTol * static_cast<float>(n) * 512.0f * 512.0f) << n << " " << k;
       ASSERT_NEAR(a.g, b.g, kMomentRelTol * static_cast<float>(n) * 512.0f) << n << " " << k;
     }
@@ -555,7 +566,8 @@ TEST(SimdKernels, DirectionalGradientMatchesScalar) {
   // Along x the projection is gx itself.
   float gx[8] = {1, -2, 3, -4, 5, -6, 7, -8}, gy[8] = {9, 9, 9, 9, 9, 9, 9, 9}, g[8];
   const DirectionalGradient s = directionalGradient(gx, gy, 8, 1.0f, 0.0f, g);
-  for (int i = 0; i < 8; ++i) EXPECT_EQ(g[i], gx[i]);
+  for (int i = 0; i < 8; ++i)
+    EXPECT_EQ(g[i], gx[i]);
   EXPECT_EQ(s.g, -4.0f);
   EXPECT_EQ(s.gg, 204.0f);
 }
@@ -604,7 +616,8 @@ TEST(SimdKernels, AffineWarpWithIdentityGridCopiesPixels) {
   float out[64];
   warpBilinear(img.pixels.data(), img.stride, g, 8, out);
   for (int r = 0; r < 8; ++r) {
-    for (int c = 0; c < 8; ++c) EXPECT_EQ(out[r * 8 + c], static_cast<float>(img.at(5 + c, 7 + r)[0]));
+    for (int c = 0; c < 8; ++c)
+      EXPECT_EQ(out[r * 8 + c], static_cast<float>(img.at(5 + c, 7 + r)[0]));
   }
   // Half a pixel right: the mean of horizontal neighbours.
   g.u0 = 5.5f;
@@ -696,8 +709,8 @@ TEST(Undistorter, FixedPointResamplingMatchesFloatBilinearWithinOneGreyLevel) {
   for (int v = 0; v < cam.height; ++v) {
     for (int u = 0; u < cam.width; ++u) {
       Eigen::Vector2d src;
-      if (!cam.project(Eigen::Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0), &src) ||
-          src.x() < 0.0 || src.y() < 0.0 || src.x() > cam.width - 1.0 || src.y() > cam.height - 1.0) {
+      if (!cam.project(Eigen::Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0), &src) || src.x() < 0.0 ||
+          src.y() < 0.0 || src.x() > cam.width - 1.0 || src.y() > cam.height - 1.0) {
         continue;
       }
       const auto su = static_cast<float>(src.x()), sv = static_cast<float>(src.y());

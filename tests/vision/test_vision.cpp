@@ -24,7 +24,8 @@ ImageView8 V(const Image8& img) { return img.view(); }
 Image8 ramp(int w, int h, double a, double b, double c) {
   Image8 img(w, h);
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) img.data()[y * w + x] = static_cast<std::uint8_t>(a * x + b * y + c);
+    for (int x = 0; x < w; ++x)
+      img.data()[y * w + x] = static_cast<std::uint8_t>(a * x + b * y + c);
   return img;
 }
 
@@ -48,8 +49,8 @@ TEST(Pyramid, HalfSampleAveragesBlocksAndMatchesCoordinateConvention) {
   for (int y = 0; y < l1.height; ++y) {
     for (int x = 0; x < l1.width; ++x) {
       const ImageView8 l0 = pyr.level(0);
-      const int sum = l0.at(2 * x, 2 * y) + l0.at(2 * x + 1, 2 * y) + l0.at(2 * x, 2 * y + 1) +
-                      l0.at(2 * x + 1, 2 * y + 1);
+      const int sum =
+          l0.at(2 * x, 2 * y) + l0.at(2 * x + 1, 2 * y) + l0.at(2 * x, 2 * y + 1) + l0.at(2 * x + 1, 2 * y + 1);
       ASSERT_EQ(l1.at(x, y), (sum + 2) / 4);
       // The level-1 pixel (x, y) sits at level-0 position baseFromLevel(x, 1).
       const double expected = 2.0 * double{baseFromLevel(static_cast<float>(x), 1)} +
@@ -237,8 +238,8 @@ TEST(Patch, AffineWarpThroughTheLensMatchesFiniteDifferences) {
                       Eigen::Vector3d(0.15, -0.05, -0.3));
   for (const CameraModel& cam : lensCameras()) {
     SCOPED_TRACE(distortionModelName(cam.distortion));
-    for (const Eigen::Vector2d& px_ref : {Eigen::Vector2d(60.0, 50.0), Eigen::Vector2d(370.0, 250.0),
-                                         Eigen::Vector2d(690.0, 420.0)}) {
+    for (const Eigen::Vector2d& px_ref :
+         {Eigen::Vector2d(60.0, 50.0), Eigen::Vector2d(370.0, 250.0), Eigen::Vector2d(690.0, 420.0)}) {
       const Eigen::Vector3d p_ref = pointAtPixel(cam, px_ref.x(), px_ref.y(), 2.0);
       Eigen::Matrix2d A;
       ASSERT_TRUE(affineWarpCamera(cam, p_ref, T_cur_ref, &A));
@@ -269,13 +270,14 @@ TEST(Fast, SquareCornersYesEdgesAndFlatNo) {
   Image8 img(40, 40);
   std::fill(img.data(), img.data() + 1600, std::uint8_t{50});
   for (int y = 10; y < 30; ++y)
-    for (int x = 10; x < 30; ++x) img.data()[y * 40 + x] = 200;
-  EXPECT_TRUE(isFast9Corner(V(img), 10, 10, 20));   // inside the corner
+    for (int x = 10; x < 30; ++x)
+      img.data()[y * 40 + x] = 200;
+  EXPECT_TRUE(isFast9Corner(V(img), 10, 10, 20));  // inside the corner
   EXPECT_TRUE(isFast9Corner(V(img), 29, 29, 20));
-  EXPECT_FALSE(isFast9Corner(V(img), 10, 20, 20));  // straight edge
-  EXPECT_FALSE(isFast9Corner(V(img), 20, 20, 20));  // flat inside
-  EXPECT_FALSE(isFast9Corner(V(img), 5, 5, 20));    // flat outside
-  EXPECT_FALSE(isFast9Corner(V(img), 10, 10, 160)); // contrast 150 < threshold
+  EXPECT_FALSE(isFast9Corner(V(img), 10, 20, 20));   // straight edge
+  EXPECT_FALSE(isFast9Corner(V(img), 20, 20, 20));   // flat inside
+  EXPECT_FALSE(isFast9Corner(V(img), 5, 5, 20));     // flat outside
+  EXPECT_FALSE(isFast9Corner(V(img), 10, 10, 160));  // contrast 150 < threshold
   EXPECT_GT(shiTomasiScore(V(img), 10, 10), 10.0f * shiTomasiScore(V(img), 10, 20) + 1.0f);
 }
 
@@ -317,11 +319,14 @@ TEST_F(DetectorTest, OnePerCellCappedSortedDeterministic) {
     EXPECT_EQ(out[i].score, again[i].score);
   }
   // Occupied cells receive nothing.
-  for (int i = 0; i < 20; ++i) det.setOccupied(out[i].u, out[i].v);
+  for (int i = 0; i < 20; ++i)
+    det.setOccupied(out[i].u, out[i].v);
   const int m = det.detect(pyr_, again);
   std::set<int> blocked;
-  for (int i = 0; i < 20; ++i) blocked.insert(det.cellOf(out[i].u, out[i].v));
-  for (int i = 0; i < m; ++i) EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
+  for (int i = 0; i < 20; ++i)
+    blocked.insert(det.cellOf(out[i].u, out[i].v));
+  for (int i = 0; i < m; ++i)
+    EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
 }
 
 // shiTomasiScore sums integer gradients; this is the float sum it replaced. The halves of
@@ -350,11 +355,14 @@ TEST_F(DetectorTest, ShiTomasiScoreEqualsTheFloatSumExactly) {
   Image8 noise(64, 64);
   std::mt19937 rng(3);
   std::uniform_int_distribution<int> grey(0, 255);
-  for (int i = 0; i < 64 * 64; ++i) noise.data()[i] = static_cast<std::uint8_t>(grey(rng));
+  for (int i = 0; i < 64 * 64; ++i)
+    noise.data()[i] = static_cast<std::uint8_t>(grey(rng));
   for (int y = 8; y < img.height - 8; y += 7)
-    for (int x = 8; x < img.width - 8; x += 5) ASSERT_EQ(shiTomasiScore(img, x, y), floatShiTomasi(img, x, y));
+    for (int x = 8; x < img.width - 8; x += 5)
+      ASSERT_EQ(shiTomasiScore(img, x, y), floatShiTomasi(img, x, y));
   for (int y = 5; y < 59; ++y)
-    for (int x = 5; x < 59; ++x) ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
+    for (int x = 5; x < 59; ++x)
+      ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
 }
 
 // isFast9Corner (the vector segment test inside the image, the scalar one at its right edge)
@@ -394,13 +402,15 @@ TEST_F(DetectorTest, SameCornersAsAPlainScan) {
   FastGridConfig cfg;
   FastGridDetector det;
   ASSERT_TRUE(det.configure(cfg).isOk());
-  for (int i = 0; i < 40; ++i) det.setOccupied(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480));
+  for (int i = 0; i < 40; ++i)
+    det.setOccupied(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480));
   std::vector<Corner> out(300);
   const int n = det.detect(pyr_, out);
   std::vector<Corner> best(static_cast<std::size_t>(det.gridCols() * det.gridRows()));
   std::vector<bool> occupied(best.size(), false);
   for (int i = 0; i < 40; ++i)
-    occupied[static_cast<std::size_t>(det.cellOf(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480)))] = true;
+    occupied[static_cast<std::size_t>(det.cellOf(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480)))] =
+        true;
   for (int level = 0; level < cfg.levels; ++level) {
     const ImageView8 img = pyr_.level(level);
     for (int y = 8; y < img.height - 8; ++y) {

@@ -35,15 +35,13 @@ Result<CameraCalibration> loadEurocSensorYaml(const std::string& path);
 
 // KITTI `calib.txt`: the line `<name>: ` followed by a row-major 3x4 projection matrix of a
 // rectified camera (so no distortion). KITTI gives no image size: the caller passes it.
-Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view name, int width,
-                                   int height);
+Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view name, int width, int height);
 
 // UZH "Vision Algorithms for Mobile Robotics" K.txt (3x3) + D.txt (k1 k2 of the radial model
 // applied to pixel offsets from the principal point). Converted to normalised radtan with
 // k1_n = k1 fx fy and k2_n = k2 (fx fy)^2, which is exact for fx == fy and about 0.03 px off
 // for the course camera (fx, fy differ by 0.025%). The image size is passed by the caller.
-Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d_path, int width,
-                                 int height);
+Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d_path, int width, int height);
 
 // TUM monoVO / DSO `camera.txt`: line 1 the model, either five bare numbers `fx fy cx cy omega`
 // (FOV, as TUM monoVO ships) or a name and its numbers (`FOV fx fy cx cy omega`, `Pinhole fx fy

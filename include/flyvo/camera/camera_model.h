@@ -2,11 +2,11 @@
 // Camera projection models: pinhole with no distortion, pinhole + radial-tangential
 // (Kalibr `pinhole`/`radtan`, OpenCV's k1 k2 p1 p2), equidistant fisheye (Kalibr
 // `equidistant`, OpenCV's cv::fisheye k1..k4), and the field-of-view model of Devernay and
-// Faugeras (Kalibr `fov`, SVO's ATAN and DSO's FOV camera, as in TUM monoVO's camera.txt). A plain value type: no virtual calls and no
-// allocation in project/unproject, so the tracker can call it per pixel.
+// Faugeras (Kalibr `fov`, SVO's ATAN and DSO's FOV camera, as in TUM monoVO's camera.txt). A plain value type: no
+// virtual calls and no allocation in project/unproject, so the tracker can call it per pixel.
 
-#include <array>
 #include <Eigen/Core>
+#include <array>
 
 #include "flyvo/core/status.h"
 
@@ -34,8 +34,7 @@ struct CameraModel {
   // Pixel of a point in the camera frame (z forward). Returns false for points behind the
   // camera (z <= 0) or where the distortion model is not invertible. J_uv_p, when given,
   // receives d(uv)/d(p_c).
-  bool project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv,
-               Eigen::Matrix<double, 2, 3>* J_uv_p = nullptr) const;
+  bool project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv, Eigen::Matrix<double, 2, 3>* J_uv_p = nullptr) const;
 
   // Unit-norm bearing of a pixel, undoing distortion iteratively. Returns false if the
   // iteration does not converge, or the pixel has no preimage in front of the camera (a
@@ -44,8 +43,7 @@ struct CameraModel {
   bool unproject(const Eigen::Vector2d& uv, Eigen::Vector3d* bearing) const;
 
   bool isInFrame(const Eigen::Vector2d& uv, double border = 0.0) const {
-    return uv.x() >= border && uv.y() >= border && uv.x() < width - border &&
-           uv.y() < height - border;
+    return uv.x() >= border && uv.y() >= border && uv.x() < width - border && uv.y() < height - border;
   }
 
   // The same model for an image scaled by `factor` (0.5 for one pyramid level down).

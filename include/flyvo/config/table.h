@@ -39,12 +39,9 @@ struct Entry {
 class Table {
  public:
   template <class T>
-    requires(!std::is_enum_v<T>)
-  void operator()(T& field, const Param& p) {
-    add(p, Field(&field));
-  }
+  requires(!std::is_enum_v<T>) void operator()(T& field, const Param& p) { add(p, Field(&field)); }
   template <class E>
-    requires std::is_enum_v<E>
+  requires std::is_enum_v<E>
   void operator()(E& field, const Param& p) {
     EnumField e;
     e.field = &field;

@@ -41,9 +41,8 @@ class PerfCounter {
  public:
   static constexpr int kSubBucketBits = 5;
   static constexpr int kSubBuckets = 1 << kSubBucketBits;  // per power of two
-  static constexpr int kMaxBits = 42;                       // binned range: [0, 2^42) ns
-  static constexpr std::size_t kBucketCount =
-      static_cast<std::size_t>(kMaxBits - kSubBucketBits + 1) * kSubBuckets;
+  static constexpr int kMaxBits = 42;                      // binned range: [0, 2^42) ns
+  static constexpr std::size_t kBucketCount = static_cast<std::size_t>(kMaxBits - kSubBucketBits + 1) * kSubBuckets;
 
   PerfCounter() = default;
   PerfCounter(const PerfCounter&) = delete;
@@ -81,9 +80,8 @@ class PerfCounter {
   static void bump(std::atomic<std::uint64_t>& a, std::uint64_t by) noexcept {
     a.store(a.load(std::memory_order_relaxed) + by, std::memory_order_relaxed);
   }
-  std::int64_t percentileFrom(const std::array<std::uint64_t, kBucketCount>& snap,
-                              std::uint64_t total, double p, std::uint64_t lo,
-                              std::uint64_t hi) const noexcept;
+  std::int64_t percentileFrom(const std::array<std::uint64_t, kBucketCount>& snap, std::uint64_t total, double p,
+                              std::uint64_t lo, std::uint64_t hi) const noexcept;
 
   std::string name_;
   std::atomic<std::uint64_t> count_{0};

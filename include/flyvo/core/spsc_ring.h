@@ -129,23 +129,19 @@ class DynamicSpscRing final : public ISpscRing<T> {
 
  private:
   struct Deleter {
-    void operator()(std::byte* p) const noexcept {
-      ::operator delete(p, std::align_val_t{kAlignment});
-    }
+    void operator()(std::byte* p) const noexcept { ::operator delete (p, std::align_val_t{kAlignment}); }
   };
   using Storage = std::unique_ptr<std::byte, Deleter>;
-  static constexpr std::size_t kAlignment =
-      alignof(T) > kCacheLineBytes ? alignof(T) : kCacheLineBytes;
+  static constexpr std::size_t kAlignment = alignof(T) > kCacheLineBytes ? alignof(T) : kCacheLineBytes;
 
   static Storage allocate(std::size_t capacity) noexcept {
     if (capacity > (std::size_t{1} << 40) / sizeof(T)) return Storage();
-    return Storage(static_cast<std::byte*>(::operator new(
-        (capacity + 1) * sizeof(T), std::align_val_t{kAlignment}, std::nothrow)));
+    return Storage(static_cast<std::byte*>(
+        ::operator new ((capacity + 1) * sizeof(T), std::align_val_t{kAlignment}, std::nothrow)));
   }
   // Without storage the ring keeps a single (never touched) slot: always empty and full.
   DynamicSpscRing(Storage storage, std::size_t capacity) noexcept
-      : ISpscRing<T>(reinterpret_cast<T*>(storage.get()), storage ? capacity + 1 : 1),
-        storage_(std::move(storage)) {}
+      : ISpscRing<T>(reinterpret_cast<T*>(storage.get()), storage ? capacity + 1 : 1), storage_(std::move(storage)) {}
 
   Storage storage_;
 };
@@ -167,8 +163,7 @@ class LatestWins {
   // Producer thread only. False (and counted) when the ring is full.
   bool publish(const T& message) noexcept {
     if (ring_.try_push(message)) return true;
-    producer_.dropped.store(producer_.dropped.load(std::memory_order_relaxed) + 1,
-                            std::memory_order_relaxed);
+    producer_.dropped.store(producer_.dropped.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
     return false;
   }
 
@@ -184,8 +179,7 @@ class LatestWins {
       ++stale;
     }
     if (stale != 0) {
-      consumer_.dropped.store(consumer_.dropped.load(std::memory_order_relaxed) + stale,
-                              std::memory_order_relaxed);
+      consumer_.dropped.store(consumer_.dropped.load(std::memory_order_relaxed) + stale, std::memory_order_relaxed);
     }
     return true;
   }
@@ -193,12 +187,8 @@ class LatestWins {
     return takeLatest(out, [](const T&) {});
   }
 
-  std::uint64_t staleDropped() const noexcept {
-    return consumer_.dropped.load(std::memory_order_relaxed);
-  }
-  std::uint64_t fullDropped() const noexcept {
-    return producer_.dropped.load(std::memory_order_relaxed);
-  }
+  std::uint64_t staleDropped() const noexcept { return consumer_.dropped.load(std::memory_order_relaxed); }
+  std::uint64_t fullDropped() const noexcept { return producer_.dropped.load(std::memory_order_relaxed); }
 
  private:
   struct alignas(kCacheLineBytes) Counter {

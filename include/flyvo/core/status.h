@@ -13,15 +13,15 @@ namespace flyvo {
 
 enum class Errc {
   kOk = 0,
-  kNotFound,      // a file, folder, key or device that should exist does not
-  kCorrupt,       // the bytes are there but do not parse (bad PNG, truncated line, checksum)
-  kInvalid,       // parsed, but the value breaks a rule (out of range, non-monotonic, size mismatch)
-  kUnsupported,   // a format, model or option flyvo does not handle
-  kIo,            // the operating system refused (read, write, ioctl)
+  kNotFound,     // a file, folder, key or device that should exist does not
+  kCorrupt,      // the bytes are there but do not parse (bad PNG, truncated line, checksum)
+  kInvalid,      // parsed, but the value breaks a rule (out of range, non-monotonic, size mismatch)
+  kUnsupported,  // a format, model or option flyvo does not handle
+  kIo,           // the operating system refused (read, write, ioctl)
   kTimeout,
   kDisconnected,  // a device went away mid-stream
   kEndOfStream,
-  kFull,          // a fixed-capacity pool or ring has no room
+  kFull,  // a fixed-capacity pool or ring has no room
 };
 
 const char* errcName(Errc code);
@@ -50,7 +50,7 @@ class [[nodiscard]] Status {
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT(google-explicit-constructor)
+  Result(T value) : value_(std::move(value)) {}          // NOLINT(google-explicit-constructor)
   Result(Status status) : status_(std::move(status)) {}  // NOLINT(google-explicit-constructor)
 
   bool isOk() const { return value_.has_value(); }

@@ -34,8 +34,8 @@ struct AssociationOptions {
 };
 
 struct MatchedPair {
-  int est_index = -1;  // into the estimate trajectory
-  int gt_index = -1;   // into the ground-truth trajectory
+  int est_index = -1;      // into the estimate trajectory
+  int gt_index = -1;       // into the ground-truth trajectory
   std::int64_t dt_ns = 0;  // t_est - t_gt
 };
 
@@ -71,9 +71,7 @@ struct Sim3Transform {
   Eigen::Vector3d t_gt_est = Eigen::Vector3d::Zero();
   double scale = 1.0;
 
-  Eigen::Vector3d apply(const Eigen::Vector3d& p_est) const {
-    return scale * (R_gt_est * p_est) + t_gt_est;
-  }
+  Eigen::Vector3d apply(const Eigen::Vector3d& p_est) const { return scale * (R_gt_est * p_est) + t_gt_est; }
   // The camera pose of an estimate expressed in the ground-truth world (the scale applies to
   // the position only; orientations are unchanged by scale).
   SE3 apply(const SE3& T_west_c) const {
@@ -98,8 +96,7 @@ struct Alignment {
 // Positions drive the fit, as in Umeyama (1991); with first_n = 1 the first orientation is
 // used as well. Fails when there are too few poses, or when the positions do not fix the
 // transform (all equal; collinear for se3/sim3).
-Result<Alignment> align(const std::vector<SE3>& T_west_c, const std::vector<SE3>& T_wgt_c,
-                        const AlignOptions& options);
+Result<Alignment> align(const std::vector<SE3>& T_west_c, const std::vector<SE3>& T_wgt_c, const AlignOptions& options);
 
 // ---------------------------------------------------------------------------------------------
 // Metrics
@@ -123,8 +120,8 @@ ErrorStats computeStats(std::vector<double> values);
 // sim3, scaled) estimate, divided by the nominal length as the devkit does.
 struct RpeLength {
   double length_m = 0.0;
-  ErrorStats trans_percent;    // 100 * |t_err| / length
-  ErrorStats rot_deg_per_m;    // angle(R_err) / length
+  ErrorStats trans_percent;  // 100 * |t_err| / length
+  ErrorStats rot_deg_per_m;  // angle(R_err) / length
 };
 
 // Scale of one stretch of the trajectory: the Sim(3) scale fitted on that stretch alone.
@@ -132,13 +129,13 @@ struct ScaleSegment {
   double start_m = 0.0;  // ground-truth distance along the path
   double end_m = 0.0;
   int poses = 0;
-  double scale = 0.0;    // ground-truth metres per estimate unit on this stretch
+  double scale = 0.0;  // ground-truth metres per estimate unit on this stretch
 };
 
 struct PoseError {
-  std::int64_t t_ns = 0;           // ground-truth stamp
-  double position_error_m = 0.0;   // |p_gt - p_est_aligned|
-  double rotation_error_deg = 0.0; // angle(R_gt^T * R_est_aligned)
+  std::int64_t t_ns = 0;            // ground-truth stamp
+  double position_error_m = 0.0;    // |p_gt - p_est_aligned|
+  double rotation_error_deg = 0.0;  // angle(R_gt^T * R_est_aligned)
   Eigen::Vector3d p_est_aligned = Eigen::Vector3d::Zero();
   Eigen::Vector3d p_gt = Eigen::Vector3d::Zero();
 };
@@ -167,13 +164,13 @@ struct Metrics {
 
   ErrorStats ate_position_m;
   ErrorStats ate_rotation_deg;
-  double path_length_m = 0.0;         // ground truth, over the matched poses
-  double ate_percent_of_path = 0.0;   // 100 * ATE RMSE / path length
+  double path_length_m = 0.0;        // ground truth, over the matched poses
+  double ate_percent_of_path = 0.0;  // 100 * ATE RMSE / path length
 
-  std::vector<RpeLength> rpe;         // one entry per requested length that had segments
-  ErrorStats rpe_trans_percent;       // over every segment of every length
+  std::vector<RpeLength> rpe;    // one entry per requested length that had segments
+  ErrorStats rpe_trans_percent;  // over every segment of every length
   ErrorStats rpe_rot_deg_per_m;
-  ErrorStats rpe_frame_trans_m;       // between consecutive matched poses
+  ErrorStats rpe_frame_trans_m;  // between consecutive matched poses
   ErrorStats rpe_frame_rot_deg;
 
   // Sim(3) scale of the whole matched estimate, whatever the alignment mode: ground-truth
@@ -187,13 +184,12 @@ struct Metrics {
   double scale_drift_percent = 0.0;
   double scale_segment_std_percent = 0.0;  // spread of the stretch scales around their mean
 
-  std::vector<PoseError> errors;      // one per matched pose, in time order
+  std::vector<PoseError> errors;  // one per matched pose, in time order
 };
 
 // Associates, aligns and scores. The estimate and ground truth are T_w_c of the same camera
 // (convert body poses to camera poses before calling).
-Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtruth,
-                         const EvalOptions& options = {});
+Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtruth, const EvalOptions& options = {});
 
 // ---------------------------------------------------------------------------------------------
 // Reports

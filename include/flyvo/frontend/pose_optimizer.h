@@ -18,13 +18,13 @@ namespace flyvo::frontend {
 struct PoseObservation {
   Eigen::Vector3d p_w = Eigen::Vector3d::Zero();
   Eigen::Vector2d px = Eigen::Vector2d::Zero();  // measured level-0 pixel
-  int level = 0;  // measurement noise grows with the level it was found at
+  int level = 0;                                 // measurement noise grows with the level it was found at
 };
 
 struct PoseRefineConfig {
   int iterations = 10;
-  double huber_px = 1.5;        // Huber threshold at level 0, pixels (scaled by 2^level)
-  double outlier_px = 2.5;      // final error above which an observation is an outlier
+  double huber_px = 1.5;    // Huber threshold at level 0, pixels (scaled by 2^level)
+  double outlier_px = 2.5;  // final error above which an observation is an outlier
   double min_update = 1e-7;
 };
 
@@ -47,7 +47,6 @@ struct PointObservation {
 // Gauss-Newton on p_w over its observations (at least 2 for a meaningful update). Returns
 // false, leaving p_w unchanged, if the normal equations are singular or a point goes
 // behind a camera.
-bool refinePoint(const CameraModel& cam, std::span<const PointObservation> obs, int iterations,
-                 Eigen::Vector3d* p_w);
+bool refinePoint(const CameraModel& cam, std::span<const PointObservation> obs, int iterations, Eigen::Vector3d* p_w);
 
 }  // namespace flyvo::frontend

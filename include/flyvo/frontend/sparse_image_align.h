@@ -27,11 +27,11 @@
 namespace flyvo::frontend {
 
 struct SparseAlignConfig {
-  int max_level = 4;        // coarsest pyramid level used (clamped to the pyramid)
-  int min_level = 2;        // finest level used (feature alignment refines below it)
-  int max_iterations = 30;  // per level
-  int max_points = 300;     // capacity
-  float min_update = 1e-4f; // stop a level when |xi| falls below this
+  int max_level = 4;         // coarsest pyramid level used (clamped to the pyramid)
+  int min_level = 2;         // finest level used (feature alignment refines below it)
+  int max_iterations = 30;   // per level
+  int max_points = 300;      // capacity
+  float min_update = 1e-4f;  // stop a level when |xi| falls below this
   // Tukey's biweight on the patch RMS residual, with c = robust_scale * median patch RMS
   // (set at the first iteration of each level) but never below min_robust_c grey levels.
   // It is redescending, so a patch with a wrong depth or an occlusion gets no weight at all.
@@ -40,9 +40,9 @@ struct SparseAlignConfig {
 };
 
 struct SparseAlignStats {
-  int iterations = 0;        // summed over levels
-  int valid_patches = 0;     // at the finest level, last iteration
-  float rms_residual = 0.0f; // grey levels, finest level
+  int iterations = 0;         // summed over levels
+  int valid_patches = 0;      // at the finest level, last iteration
+  float rms_residual = 0.0f;  // grey levels, finest level
   bool converged = false;
 };
 
@@ -67,8 +67,8 @@ class SparseImageAlign {
 
   // For tests: precomputes level `level` and returns the stored Jacobian row of pixel k
   // (row-major in the patch) of point i; false if the patch was not visible.
-  bool referenceJacobian(const vision::ImagePyramid& ref, std::span<const Eigen::Vector3f> p_ref,
-                         int level, int i, int k, Eigen::Matrix<float, 1, 6>* J);
+  bool referenceJacobian(const vision::ImagePyramid& ref, std::span<const Eigen::Vector3f> p_ref, int level, int i,
+                         int k, Eigen::Matrix<float, 1, 6>* J);
 
  private:
   // A patch's photometric Jacobian is [gx gy] J_proj (16x2 times 2x6): its Hessian is

@@ -80,8 +80,8 @@ struct TrackerConfig {
   map::MapConfig map;               // width/height/levels are taken from the camera and pyramid
   int max_refined_points = 20;      // points refined per frame (structure-only BA)
   int refine_iterations = 5;
-  int min_inliers = 30;             // fewer after pose refinement: the frame is lost
-  int min_init_points = 50;         // a bootstrap with fewer points is refused
+  int min_inliers = 30;      // fewer after pose refinement: the frame is lost
+  int min_init_points = 50;  // a bootstrap with fewer points is refused
   // 5 %, not SVO's 12 %: a camera moving forward at ~1 m per frame past structure at 5-20 m
   // (KITTI) sees the view turn over before 12 % keyframes give seeds the time to converge.
   double keyframe_distance_ratio = 0.05;
@@ -126,7 +126,7 @@ struct StageTimesNs {
   std::int64_t reproject = 0;  // includes feature alignment
   std::int64_t pose = 0;
   std::int64_t structure = 0;
-  std::int64_t keyframe = 0;   // new keyframe: corners, points
+  std::int64_t keyframe = 0;  // new keyframe: corners, points
   std::int64_t total = 0;
 };
 
@@ -243,7 +243,7 @@ class Tracker {
   static FrameId frameId(std::uint64_t n) { return FrameId(static_cast<std::int64_t>(n)); }
 
   TrackerConfig config_;
-  CameraModel cam_;  // trackingCamera()
+  CameraModel cam_;                  // trackingCamera()
   bool pinhole_field_only_ = false;  // distorted cam_ without use_lens_rim
   vision::Undistorter undistort_;
   Image8 undistorted_;  // camera-sized when undistort_ is active (resample_to_pinhole)
@@ -253,7 +253,7 @@ class Tracker {
   std::int64_t t_ns_ = 0;
 
   vision::ImagePyramid pyramids_[2];
-  int cur_ = 0;  // index of the current frame's pyramid; 1 - cur_ is the previous frame
+  int cur_ = 0;     // index of the current frame's pyramid; 1 - cur_ is the previous frame
   SE3 T_c_w_;       // current
   SE3 T_last_w_;    // previous frame
   SE3 T_cur_last_;  // last frame-to-frame motion (velocity prior)
@@ -283,7 +283,7 @@ class Tracker {
   std::uint32_t world_ = 0;
   bool reloc_pending_ = false;
   bool have_relocaliser_ = false;
-  vision::ImagePyramid reloc_pyr_;   // the frame of the pending request
+  vision::ImagePyramid reloc_pyr_;  // the frame of the pending request
   std::uint64_t reloc_frame_id_ = 0;
   std::int64_t reloc_t_ns_ = 0;
   StampedPose reloc_pose_;

@@ -44,8 +44,7 @@ class SE3 {
   SE3(const Eigen::Quaterniond& q, const Eigen::Vector3d& t) : q_(q.normalized()), t_(t) {}
   SE3(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) : q_(Eigen::Quaterniond(R).normalized()), t_(t) {}
   explicit SE3(const Eigen::Matrix4d& T)
-      : q_(Eigen::Quaterniond(Eigen::Matrix3d(T.topLeftCorner<3, 3>())).normalized()),
-        t_(T.topRightCorner<3, 1>()) {}
+      : q_(Eigen::Quaterniond(Eigen::Matrix3d(T.topLeftCorner<3, 3>())).normalized()), t_(T.topRightCorner<3, 1>()) {}
 
   const Eigen::Quaterniond& unitQuaternion() const { return q_; }
   Eigen::Matrix3d rotationMatrix() const { return q_.toRotationMatrix(); }

@@ -10,7 +10,11 @@ class Backoff {
  public:
   Backoff(std::int64_t initial_ns, std::int64_t max_ns) : initial_ns_(initial_ns), max_ns_(max_ns) {}
 
-  void reset() { delay_ns_ = initial_ns_; next_ns_ = 0; attempts_ = 0; }
+  void reset() {
+    delay_ns_ = initial_ns_;
+    next_ns_ = 0;
+    attempts_ = 0;
+  }
   // May an attempt be made at now_ns?
   bool due(std::int64_t now_ns) const { return now_ns >= next_ns_; }
   std::int64_t nextAttemptNs() const { return next_ns_; }

@@ -43,14 +43,14 @@ struct ConfigResult {
 };
 
 struct FrameMeta {
-  std::int64_t t_ns = 0;               // sensor/driver timestamp on the monotonic clock
-  std::int64_t t_exposure_mid_ns = -1; // middle of exposure, -1 when unknown
-  std::int64_t t_received_ns = 0;      // when the HAL handed it out (monotonic)
-  std::uint64_t sequence = 0;          // device sequence, unwrapped
-  std::uint32_t dropped_before = 0;    // frames missing since the previous one (sequence gap)
+  std::int64_t t_ns = 0;                // sensor/driver timestamp on the monotonic clock
+  std::int64_t t_exposure_mid_ns = -1;  // middle of exposure, -1 when unknown
+  std::int64_t t_received_ns = 0;       // when the HAL handed it out (monotonic)
+  std::uint64_t sequence = 0;           // device sequence, unwrapped
+  std::uint32_t dropped_before = 0;     // frames missing since the previous one (sequence gap)
   float exposure_us = -1.0f;
   float gain_db = -1.0f;
-  int buffer_index = -1;               // which fixed buffer this view points into
+  int buffer_index = -1;  // which fixed buffer this view points into
 };
 
 struct FrameView {

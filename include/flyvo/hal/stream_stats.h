@@ -8,7 +8,7 @@ namespace flyvo::hal {
 
 struct LiveStreamStats {
   std::uint64_t frames = 0;
-  std::uint64_t dropped = 0;             // from gaps in the device's frame counter
+  std::uint64_t dropped = 0;  // from gaps in the device's frame counter
   std::uint64_t timeouts = 0;
   std::uint64_t disconnects = 0;
   std::uint64_t reconnects = 0;

@@ -35,30 +35,30 @@ const char* twoViewModelName(TwoViewModel model);
 
 struct InitializerConfig {
   // Corners of the reference frame: cv::FAST, the strongest per grid cell, capped.
-  int fast_threshold = 20;       // grey levels
-  int cell_px = 25;              // grid cell edge, pixels
+  int fast_threshold = 20;  // grey levels
+  int cell_px = 25;         // grid cell edge, pixels
   int max_corners = 300;
-  int border_px = 12;            // no corners closer than this to the image border
+  int border_px = 12;  // no corners closer than this to the image border
   // Pyramidal KLT from the reference frame to each new frame.
   int klt_window_px = 21;
   int klt_levels = 3;
   int klt_iterations = 30;
   double klt_forward_backward_px = 1.0;  // > 0: drop tracks whose backward track misses by more
   // When to try, and the tests the result must pass.
-  int min_tracks = 50;                   // fewer: restart from the current frame
-  double min_median_disparity_px = 40.0; // median |px_cur - px_ref| before a model is fitted
-  double ransac_threshold_px = 1.5;      // RANSAC inlier threshold, pixels
+  int min_tracks = 50;                    // fewer: restart from the current frame
+  double min_median_disparity_px = 40.0;  // median |px_cur - px_ref| before a model is fitted
+  double ransac_threshold_px = 1.5;       // RANSAC inlier threshold, pixels
   double ransac_confidence = 0.999;
   int ransac_iterations = 2000;
-  double homography_ratio = 0.45;        // R_H above this: homography (ORB-SLAM's value)
+  double homography_ratio = 0.45;  // R_H above this: homography (ORB-SLAM's value)
   // When the two physically valid homography motions explain the data equally well and no
   // off-plane match tells them apart, take the one whose plane faces the reference camera
   // (normal nearest the optical axis): right for a downward camera over the ground or a
   // camera facing a wall or board, wrong for a forward camera over a road (whose false
   // solution faces the camera) -- set false there to wait for a view that decides.
   bool prefer_facing_plane = true;
-  int min_inliers = 40;                  // triangulated points that pass every check
-  double min_good_ratio = 0.8;           // good points / model inliers
+  int min_inliers = 40;         // triangulated points that pass every check
+  double min_good_ratio = 0.8;  // good points / model inliers
   // Median triangulation angle of the good points. A forward-moving camera sees most points
   // near the focus of expansion, with little parallax: KITTI reaches 0.6 deg at 0.6 m.
   double min_median_parallax_deg = 0.5;
@@ -93,11 +93,11 @@ struct InitPoint {
 struct TwoViewResult {
   TwoViewModel model = TwoViewModel::kNone;
   SE3 T_cur_ref;
-  std::vector<InitPoint> points;   // the good points only
-  double score_ratio_h = 0.0;      // S_H / (S_H + S_E)
-  int model_inliers = 0;           // RANSAC inliers of the chosen model
+  std::vector<InitPoint> points;  // the good points only
+  double score_ratio_h = 0.0;     // S_H / (S_H + S_E)
+  int model_inliers = 0;          // RANSAC inliers of the chosen model
   double median_parallax_deg = 0.0;
-  double scale = 1.0;              // map units per unit of the raw reconstruction
+  double scale = 1.0;                                           // map units per unit of the raw reconstruction
   Eigen::Vector3d plane_normal_ref = Eigen::Vector3d::UnitZ();  // of the chosen H (ref frame)
 };
 
@@ -107,14 +107,14 @@ const char* initStateName(InitState state);
 // Why the last frame did not initialise.
 enum class InitReason {
   kNone,
-  kTooFewCorners,    // reference frame rejected
-  kTooFewTracks,     // the tracks thinned out: restarted from this frame
-  kSmallDisparity,   // keep tracking
-  kModelFitFailed,   // RANSAC found no model
+  kTooFewCorners,   // reference frame rejected
+  kTooFewTracks,    // the tracks thinned out: restarted from this frame
+  kSmallDisparity,  // keep tracking
+  kModelFitFailed,  // RANSAC found no model
   kTooFewInliers,
   kLowParallax,
-  kAmbiguous,        // two motions explain the homography equally well
-  kBadImage,         // wrong size or empty
+  kAmbiguous,  // two motions explain the homography equally well
+  kBadImage,   // wrong size or empty
 };
 const char* initReasonName(InitReason reason);
 
@@ -124,8 +124,8 @@ struct TwoViewDiagnostics {
   TwoViewModel model = TwoViewModel::kNone;  // the model selection's choice
   double score_ratio_h = 0.0;
   int model_inliers = 0;
-  int good_points = 0;           // of the chosen motion hypothesis
-  int second_good_points = 0;    // of the runner-up hypothesis (ambiguity)
+  int good_points = 0;         // of the chosen motion hypothesis
+  int second_good_points = 0;  // of the runner-up hypothesis (ambiguity)
   // Homography ambiguity: off-plane matches explained by the best and the other motion.
   int off_plane_support = 0;
   int off_plane_support_second = 0;
@@ -165,9 +165,8 @@ class Initializer {
   // The geometric core on its own: model fit, selection, motion, triangulation and checks,
   // from matched bearings. focal_px converts pixel thresholds to the z = 1 plane. On a
   // refusal the status is kInvalid and diag->reason (if given) says which check failed.
-  static Result<TwoViewResult> solveTwoView(std::span<const Correspondence> matches,
-                                            const InitializerConfig& config, double focal_px,
-                                            TwoViewDiagnostics* diag = nullptr);
+  static Result<TwoViewResult> solveTwoView(std::span<const Correspondence> matches, const InitializerConfig& config,
+                                            double focal_px, TwoViewDiagnostics* diag = nullptr);
 
  private:
   struct KltTracks;  // the reference image and the tracked corners (initializer.cpp)

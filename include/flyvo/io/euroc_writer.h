@@ -27,11 +27,11 @@
 namespace flyvo::io {
 
 struct EurocWriterOptions {
-  std::string root;       // created if missing; mav0/ goes inside
-  CameraModel camera;     // its size must match every frame
-  SE3 T_imu_cam;              // camera in the body frame (EuRoC's T_BS of cam0)
-  double rate_hz = 20.0;  // written to sensor.yaml
-  int png_compression = 3;  // 0..9; fixed so the bytes do not depend on library defaults
+  std::string root;               // created if missing; mav0/ goes inside
+  CameraModel camera;             // its size must match every frame
+  SE3 T_imu_cam;                  // camera in the body frame (EuRoC's T_BS of cam0)
+  double rate_hz = 20.0;          // written to sensor.yaml
+  int png_compression = 3;        // 0..9; fixed so the bytes do not depend on library defaults
   std::string comment = "flyvo";  // sensor.yaml comment line (no newlines)
 };
 
@@ -60,8 +60,7 @@ class EurocWriter {
 
   // Ground truth of the body frame (EuRoC convention) with velocity in the world frame; IMU
   // biases are written as zero. t_ns must increase.
-  Status addGroundTruth(std::int64_t t_ns, const SE3& T_w_b,
-                        const Eigen::Vector3d& v_w = Eigen::Vector3d::Zero());
+  Status addGroundTruth(std::int64_t t_ns, const SE3& T_w_b, const Eigen::Vector3d& v_w = Eigen::Vector3d::Zero());
   // The same from a camera pose: T_w_b = T_w_c * T_imu_cam^-1.
   Status addCameraGroundTruth(std::int64_t t_ns, const SE3& T_w_c,
                               const Eigen::Vector3d& v_w = Eigen::Vector3d::Zero());

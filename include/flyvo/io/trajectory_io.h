@@ -41,22 +41,19 @@ struct TrajectoryReadOptions {
 Result<Trajectory> readTum(const std::string& path, const TrajectoryReadOptions& options = {});
 Result<Trajectory> readEurocCsv(const std::string& path, const TrajectoryReadOptions& options = {});
 Result<Trajectory> readKittiPoses(const std::string& path, const TrajectoryReadOptions& options = {});
-Result<Trajectory> readUzhVamrPoses(const std::string& path,
-                                    const TrajectoryReadOptions& options = {});
+Result<Trajectory> readUzhVamrPoses(const std::string& path, const TrajectoryReadOptions& options = {});
 
 // Looks at the first data line (commas -> EuRoC; 8 fields -> TUM; 12 -> KITTI; 6 -> UZH VAMR).
 Result<TrajectoryFormat> detectTrajectoryFormat(const std::string& path);
 
 // Uses options.format, or detects it when kAuto.
-Result<Trajectory> readTrajectoryAuto(const std::string& path,
-                                      const TrajectoryReadOptions& options = {});
+Result<Trajectory> readTrajectoryAuto(const std::string& path, const TrajectoryReadOptions& options = {});
 
 // Writes TUM with t to 9 decimals (exact ns) and shortest round-trip digits for the pose.
 Status writeTum(const std::string& path, const Trajectory& trajectory);
 
 // Index of the pose nearest in time to t_ns, or -1 if none is within max_dt_ns. Trajectory
 // must be sorted by time (every reader's output is). Binary search, no allocation.
-std::ptrdiff_t nearestPoseIndex(const Trajectory& trajectory, std::int64_t t_ns,
-                                std::int64_t max_dt_ns);
+std::ptrdiff_t nearestPoseIndex(const Trajectory& trajectory, std::int64_t t_ns, std::int64_t max_dt_ns);
 
 }  // namespace flyvo::io

@@ -40,7 +40,7 @@ struct KeyframeSlot {
 struct Observation {
   KeyframeSlot keyframe;
   Eigen::Vector2f px = Eigen::Vector2f::Zero();  // level-0 pixel in that keyframe
-  std::int8_t level = 0;                          // pyramid level it was found at
+  std::int8_t level = 0;                         // pyramid level it was found at
 };
 
 struct MapPoint {
@@ -86,8 +86,7 @@ class Map {
   // Stores a copy of `pyramid` in a free slot. When the window is full, the keyframe
   // farthest from T_w_c is dropped first (with its observations; points left without any
   // are freed). Returns the new slot (invalid if the pyramid could not be copied).
-  KeyframeSlot addKeyframe(FrameId frame_id, std::int64_t t_ns, const SE3& T_w_c,
-                         const vision::ImagePyramid& pyramid);
+  KeyframeSlot addKeyframe(FrameId frame_id, std::int64_t t_ns, const SE3& T_w_c, const vision::ImagePyramid& pyramid);
   void removeKeyframe(KeyframeSlot kf);
 
   // A new point observed in keyframe kf. kInvalidId when the pool or the keyframe's list is full.

@@ -35,7 +35,7 @@ struct ConvergedPoint {
   Eigen::Vector2d px_ref = Eigen::Vector2d::Zero();  // where the reference keyframe saw it
   Eigen::Vector3d f_ref = Eigen::Vector3d::UnitZ();
   int level = 0;
-  double depth_ref = 0.0;    // along the bearing, m
+  double depth_ref = 0.0;  // along the bearing, m
   double sigma_inv_depth = 0.0;
   std::uint64_t seed_id = 0;
 };
@@ -43,15 +43,15 @@ struct ConvergedPoint {
 // Monotonic counters since construction.
 struct DepthFilterStats {
   std::uint64_t seeds_added = 0;
-  std::uint64_t dropped_full = 0;       // oldest seeds dropped to make room (full policy)
-  std::uint64_t rejected_pixels = 0;    // pixels too close to the border or not unprojectable
-  std::uint64_t converged = 0;          // handed out
-  std::uint64_t handout_deferred = 0;   // converged but the output buffer was full; kept
-  std::uint64_t removed_outlier = 0;    // inlier ratio fell below min_inlier_ratio
-  std::uint64_t removed_diverged = 0;   // non-finite or non-positive inverse depth
-  std::uint64_t removed_keyframe = 0;   // their keyframe was removed by the caller
-  std::uint64_t measurements = 0;       // successful epipolar matches
-  std::uint64_t search_failures = 0;    // searched, no match (counts as outlier evidence)
+  std::uint64_t dropped_full = 0;      // oldest seeds dropped to make room (full policy)
+  std::uint64_t rejected_pixels = 0;   // pixels too close to the border or not unprojectable
+  std::uint64_t converged = 0;         // handed out
+  std::uint64_t handout_deferred = 0;  // converged but the output buffer was full; kept
+  std::uint64_t removed_outlier = 0;   // inlier ratio fell below min_inlier_ratio
+  std::uint64_t removed_diverged = 0;  // non-finite or non-positive inverse depth
+  std::uint64_t removed_keyframe = 0;  // their keyframe was removed by the caller
+  std::uint64_t measurements = 0;      // successful epipolar matches
+  std::uint64_t search_failures = 0;   // searched, no match (counts as outlier evidence)
   std::uint64_t skipped_low_baseline = 0;
   std::uint64_t skipped_not_visible = 0;  // out of view, segment too long, or warp failed
   std::uint64_t templates_reused = 0;     // searches that reused the seed's last template
@@ -62,7 +62,7 @@ struct UpdateSummary {
   int converged_written = 0;  // entries of the output buffer filled
   int measured = 0;
   int failed = 0;
-  int removed = 0;            // outliers and diverged seeds (converged ones are not counted)
+  int removed = 0;  // outliers and diverged seeds (converged ones are not counted)
 };
 
 class DepthFilter {
@@ -123,10 +123,10 @@ class DepthFilter {
   CameraModel camera_;
   EpipolarSearch search_;
   double px_error_angle_ = 0.0;
-  std::vector<Seed> slots_;             // capacity entries, never resized after create()
+  std::vector<Seed> slots_;                // capacity entries, never resized after create()
   std::vector<SearchTemplate> templates_;  // one per slot
-  std::vector<std::int32_t> order_;     // live slots, oldest first; capacity reserved
-  std::vector<std::int32_t> free_;      // free slots (stack); capacity reserved
+  std::vector<std::int32_t> order_;        // live slots, oldest first; capacity reserved
+  std::vector<std::int32_t> free_;         // free slots (stack); capacity reserved
   std::uint64_t next_seed_id_ = 0;
   DepthFilterStats stats_;
 };

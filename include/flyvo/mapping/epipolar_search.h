@@ -30,10 +30,10 @@ namespace flyvo::mapping {
 // reuses it while the warp stays within DepthFilterConfig::template_reuse_tolerance.
 struct SearchTemplate {
   static constexpr int kArea = 64;
-  int level = -1;  // search level it was warped for; -1: empty
+  int level = -1;                                       // search level it was warped for; -1: empty
   Eigen::Matrix2f A_ref_cur = Eigen::Matrix2f::Zero();  // the warp it was made with
-  std::array<float, kArea> tmpl{};  // row-major
-  std::array<float, kArea> gx{};    // central differences of the warped patch
+  std::array<float, kArea> tmpl{};                      // row-major
+  std::array<float, kArea> gx{};                        // central differences of the warped patch
   std::array<float, kArea> gy{};
   std::array<std::uint8_t, kArea> tmpl8{};  // rounded, for the integer ZMSSD scan
   std::int32_t sum_ref = 0;
@@ -47,12 +47,12 @@ struct SearchTemplate {
 // Outcome of one epipolar search.
 enum class SearchResult {
   kFound,
-  kNotVisible,     // the depth interval does not project into the current image
+  kNotVisible,  // the depth interval does not project into the current image
   kLowBaseline,
-  kTooLong,        // the epipolar segment exceeds max_epipolar_length_px
-  kWarpFailed,     // affine warp not computable or leaves the stored reference patch
-  kNoMatch,        // best ZMSSD above threshold
-  kRefineFailed,   // sub-pixel refinement left the image or did not converge
+  kTooLong,       // the epipolar segment exceeds max_epipolar_length_px
+  kWarpFailed,    // affine warp not computable or leaves the stored reference patch
+  kNoMatch,       // best ZMSSD above threshold
+  kRefineFailed,  // sub-pixel refinement left the image or did not converge
   kTriangulationFailed,
 };
 
@@ -61,8 +61,8 @@ const char* searchResultName(SearchResult r);
 struct EpipolarMatch {
   Eigen::Vector2d px_cur = Eigen::Vector2d::Zero();  // level 0, sub-pixel
   int search_level = 0;
-  double depth = 0.0;   // along the reference bearing (depth = |p_ref|), m
-  double zmssd = 0.0;   // best integer-position score
+  double depth = 0.0;            // along the reference bearing (depth = |p_ref|), m
+  double zmssd = 0.0;            // best integer-position score
   bool template_reused = false;  // the search matched with the seed's previous template
 };
 

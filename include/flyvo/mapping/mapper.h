@@ -44,15 +44,15 @@ namespace flyvo::mapping {
 inline constexpr int kMaxRelocPoints = 160;
 
 struct RelocMsg {
-  FrameId frame_id;      // the frame the request was made with
-  FrameId keyframe_id;   // the keyframe it matched (none on failure)
-  double q_w_c[4];            // w, x, y, z
+  FrameId frame_id;     // the frame the request was made with
+  FrameId keyframe_id;  // the keyframe it matched (none on failure)
+  double q_w_c[4];      // w, x, y, z
   double p_w_c[3];
   std::int32_t n_points;
   std::int32_t inliers;
   bool success;
-  float px[kMaxRelocPoints][2];     // level-0 pixels of the tracker's camera in the request frame
-  double p_w[kMaxRelocPoints][3];   // their world points
+  float px[kMaxRelocPoints][2];    // level-0 pixels of the tracker's camera in the request frame
+  double p_w[kMaxRelocPoints][3];  // their world points
 };
 
 // What the mapper needs from a relocaliser (implemented by reloc::Relocaliser's adapter), so
@@ -71,11 +71,11 @@ class RelocaliserPort {
 
 struct MapperJob {
   FrameId frame_id{0};
-  std::uint32_t world = 0;           // the tracker's world frame (raised by re-initialisation)
-  bool relocalise = false;           // lost: look this frame up in the keyframe database
+  std::uint32_t world = 0;     // the tracker's world frame (raised by re-initialisation)
+  bool relocalise = false;     // lost: look this frame up in the keyframe database
   FrameId min_keyframe_id{0};  // seeds of keyframes before this one belong to an old map
   SE3 T_w_c;
-  vision::ImagePyramid pyramid;      // the frame as the tracker sees it; copied in by the tracker
+  vision::ImagePyramid pyramid;  // the frame as the tracker sees it; copied in by the tracker
   // Instead of the copy, a borrow of the tracker's pyramid, for links whose submit() runs the
   // job before it returns (MapperLink::runsInSubmit()): the frame is alive and unchanged for
   // that call. Null: `pyramid` holds the frame.
@@ -83,7 +83,7 @@ struct MapperJob {
   const vision::ImagePyramid& frame() const { return borrowed_pyramid != nullptr ? *borrowed_pyramid : pyramid; }
   bool is_keyframe = false;
   // Keyframe only: where to start seeds, and the scene depth the keyframe sees (m).
-  std::vector<SeedPixel> seed_px;    // capacity fixed at configure
+  std::vector<SeedPixel> seed_px;  // capacity fixed at configure
   int n_seeds = 0;
   double depth_mean = 0.0;
   double depth_min = 0.0;
@@ -93,7 +93,7 @@ struct MapperJob {
   std::vector<FrameId> keyframe_ids;  // capacity fixed at configure (max_keyframes)
   int n_keyframe_ids = -1;
   // Keyframe only: the map points it observes (for the relocaliser's database).
-  std::vector<Eigen::Vector2f> kf_px;   // capacity fixed at configure
+  std::vector<Eigen::Vector2f> kf_px;  // capacity fixed at configure
   std::vector<Eigen::Vector3d> kf_pw;
   int n_kf_points = 0;
 };
@@ -110,8 +110,8 @@ struct MapperConfig {
   DepthFilterConfig depth_filter;
   int max_seeds_per_keyframe = 300;  // SeedPixel capacity of a job
   int max_converged_per_job = 100;
-  int job_slots = 3;                 // threaded link only (>= 1)
-  int converged_ring = 1024;         // threaded link only
+  int job_slots = 3;                              // threaded link only (>= 1)
+  int converged_ring = 1024;                      // threaded link only
   int width = 0, height = 0, pyramid_levels = 0;  // of the frames (set by the tracker)
   int max_points_per_keyframe = 400;
   int max_keyframes = 10;  // the tracker's keyframe window (MapperJob::keyframe_ids capacity)

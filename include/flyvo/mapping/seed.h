@@ -41,13 +41,13 @@ struct Seed {
   static constexpr double kRayOffsetPx = 4.0;
 
   SeedState state;
-  std::uint64_t id = 0;             // unique, increasing in creation order
+  std::uint64_t id = 0;  // unique, increasing in creation order
   FrameId ref_keyframe_id;
-  SE3 T_w_ref;                      // reference keyframe pose at seed creation
+  SE3 T_w_ref;                                       // reference keyframe pose at seed creation
   Eigen::Vector3d f_ref = Eigen::Vector3d::UnitZ();  // unit bearing, reference camera
   Eigen::Vector2d px_ref = Eigen::Vector2d::Zero();  // level-0 pixel in the reference image
-  int level = 0;                    // pyramid level the corner was found at
-  int n_updates = 0;                // successful measurements
+  int level = 0;                                     // pyramid level the corner was found at
+  int n_updates = 0;                                 // successful measurements
   // A block of the reference keyframe's level-`level` image around the corner, copied
   // unchanged so the keyframe image need not outlive the seed. patch_center is the corner
   // position in this block's pixel coordinates.

@@ -23,9 +23,9 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/frontend/tracker.h"
-#include "flyvo/initializer/initializer.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/geometry/trajectory.h"
+#include "flyvo/initializer/initializer.h"
 #include "flyvo/mapping/mapper.h"
 
 namespace flyvo::odometry {
@@ -44,13 +44,13 @@ struct OdometryConfig {
 };
 
 struct OdometryResult {
-  frontend::FrameResult frame;                 // the tracker's view of this frame
+  frontend::FrameResult frame;  // the tracker's view of this frame
   // Set on the frame that completed a two-view initialisation: the reference frame's pose
   // (the world origin), whose timestamp is earlier than this frame's.
   std::optional<StampedPose> init_reference;
-  std::uint8_t reset_counter = 0;    // raised every time the world frame changes
+  std::uint8_t reset_counter = 0;  // raised every time the world frame changes
   bool initialised_now = false;
-  bool relocalised_now = false;      // recovered in the same world (reset_counter unchanged)
+  bool relocalised_now = false;  // recovered in the same world (reset_counter unchanged)
   initializer::TwoViewModel init_model = initializer::TwoViewModel::kNone;  // initialised_now: the model chosen
   int init_points = 0;
 };

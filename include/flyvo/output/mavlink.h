@@ -95,9 +95,9 @@ struct Odometry {
   float rollspeed = 0.0f, pitchspeed = 0.0f, yawspeed = 0.0f;
   std::array<float, 21> pose_covariance{};
   std::array<float, 21> velocity_covariance{};
-  std::uint8_t reset_counter = 0;                        // extension
+  std::uint8_t reset_counter = 0;                         // extension
   std::uint8_t estimator_type = kMavEstimatorTypeVision;  // extension
-  std::int8_t quality = 0;                               // extension, percent; 0 = unknown
+  std::int8_t quality = 0;                                // extension, percent; 0 = unknown
 };
 
 // Euler angles are ZYX (yaw, then pitch, then roll), body to local NED.
@@ -130,8 +130,7 @@ class Encoder {
 
  private:
   template <typename Message>
-  Result<std::size_t> encodeMessage(const MessageInfo& info, const Message& msg,
-                                    std::span<std::uint8_t> out);
+  Result<std::size_t> encodeMessage(const MessageInfo& info, const Message& msg, std::span<std::uint8_t> out);
 
   std::uint8_t system_id_;
   std::uint8_t component_id_;

@@ -15,17 +15,17 @@ enum class PoseState : std::uint8_t { kInitialising = 0, kTracking = 1, kLost = 
 
 // Tracker -> output: one per processed frame. Trivially copyable (ring message).
 struct PoseMsg {
-  std::uint64_t frame_id = 0;       // tracker's frame counter (1-based)
-  std::uint64_t sequence = 0;       // camera's device sequence
-  std::int64_t t_ns = 0;            // image timestamp (sensor clock)
-  std::int64_t t_received_ns = 0;   // monotonic: the HAL handed the frame out
-  std::int64_t t_pose_ns = 0;       // monotonic: the tracker finished it
+  std::uint64_t frame_id = 0;              // tracker's frame counter (1-based)
+  std::uint64_t sequence = 0;              // camera's device sequence
+  std::int64_t t_ns = 0;                   // image timestamp (sensor clock)
+  std::int64_t t_received_ns = 0;          // monotonic: the HAL handed the frame out
+  std::int64_t t_pose_ns = 0;              // monotonic: the tracker finished it
   double q_w_c[4] = {1.0, 0.0, 0.0, 0.0};  // w, x, y, z
   double p_w_c[3] = {0.0, 0.0, 0.0};       // camera centre in the world frame, m
-  float quality = 0.0f;             // tracking quality in [0, 1]
+  float quality = 0.0f;                    // tracking quality in [0, 1]
   std::int32_t n_inliers = 0;
-  std::uint8_t state = 0;           // PoseState
-  std::uint8_t reset_counter = 0;   // raised when the world frame changes (re-initialisation)
+  std::uint8_t state = 0;          // PoseState
+  std::uint8_t reset_counter = 0;  // raised when the world frame changes (re-initialisation)
   bool pose_valid = false;
   bool is_keyframe = false;
 

@@ -14,8 +14,8 @@
 
 #include "flyvo/geometry/se3.h"
 #include "flyvo/output/mavlink.h"
-#include "flyvo/output/udp_sender.h"
 #include "flyvo/output/pose_sink.h"
+#include "flyvo/output/udp_sender.h"
 
 namespace flyvo::output {
 
@@ -45,8 +45,7 @@ class TumLogSink final : public output::PoseSink {
 
   // Creates or truncates `path` and writes the header comment. buffer_bytes: at least
   // kMaxLineBytes; a second of poses at 70 Hz takes about 8 KiB.
-  static Result<std::unique_ptr<TumLogSink>> open(const std::string& path,
-                                                  std::size_t buffer_bytes = 64 * 1024);
+  static Result<std::unique_ptr<TumLogSink>> open(const std::string& path, std::size_t buffer_bytes = 64 * 1024);
   ~TumLogSink() override;
   TumLogSink(const TumLogSink&) = delete;
   TumLogSink& operator=(const TumLogSink&) = delete;
@@ -82,8 +81,8 @@ struct MavlinkSinkConfig {
   UdpSenderConfig udp;
   std::uint8_t system_id = 1;
   std::uint8_t component_id = mavlink::kMavCompIdVisualInertialOdometry;
-  bool odometry = true;                  // ODOMETRY (#331) per valid pose
-  bool vision_position_estimate = false; // VISION_POSITION_ESTIMATE (#102) per valid pose
+  bool odometry = true;                   // ODOMETRY (#331) per valid pose
+  bool vision_position_estimate = false;  // VISION_POSITION_ESTIMATE (#102) per valid pose
   // Camera mount (T_frd_cam, body FRD) and the VO world's orientation in local NED.
   mavlink::FrameConvention convention;
   std::int64_t heartbeat_period_ns = 1'000'000'000;
@@ -127,8 +126,7 @@ class MavlinkSink final : public output::PoseSink {
 
   // The ODOMETRY message for `pose` given the previous valid pose of the same world frame
   // (nullptr: none), as onPose() sends it. Pure; for tests and ground tools.
-  static mavlink::Odometry makeOdometry(const output::PoseMsg& pose,
-                                        const output::PoseMsg* previous,
+  static mavlink::Odometry makeOdometry(const output::PoseMsg& pose, const output::PoseMsg* previous,
                                         const MavlinkSinkConfig& config) noexcept;
 
  private:

@@ -14,9 +14,9 @@ namespace flyvo::output {
 
 struct UdpSenderConfig {
   std::string dest_ip = "127.0.0.1";  // IPv4 dotted quad
-  std::uint16_t dest_port = 14540;     // PX4's default offboard/companion port
+  std::uint16_t dest_port = 14540;    // PX4's default offboard/companion port
   std::string bind_ip = "0.0.0.0";
-  std::uint16_t bind_port = 0;         // 0: any free port
+  std::uint16_t bind_port = 0;  // 0: any free port
 };
 
 class UdpSender {

@@ -45,14 +45,14 @@ struct PipelineConfig {
   // Relocalisation on the mapper thread: the BoW vocabulary file ("" = off) and its settings.
   std::string vocabulary_path;
   reloc::RelocaliserConfig relocaliser;
-  int frame_slots = 4;            // camera -> tracker frames in flight (>= 2)
-  int pose_ring = 256;            // tracker -> output messages
-  int mapper_slots = 3;           // frames the mapper may hold (pyramid copies)
+  int frame_slots = 4;   // camera -> tracker frames in flight (>= 2)
+  int pose_ring = 256;   // tracker -> output messages
+  int mapper_slots = 3;  // frames the mapper may hold (pyramid copies)
   bool threaded = true;
   // Offline replay at full speed: the camera waits for a free slot instead of dropping, and
   // the tracker takes every frame in order (no latest-wins). Off for live cameras.
   bool lossless = false;
-  double flush_period_s = 1.0;    // sinks' flush() period
+  double flush_period_s = 1.0;  // sinks' flush() period
   ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
   // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",
   // "output"); for instrumentation and tests. May be null.
@@ -68,13 +68,13 @@ struct PipelineConfig {
 // Monotonic counts since start(); readable from any thread.
 struct PipelineCounters {
   std::atomic<std::uint64_t> frames_captured{0};
-  std::atomic<std::uint64_t> frames_tracked{0};       // processed by the tracker
-  std::atomic<std::uint64_t> frames_dropped_stale{0}; // newer frame waiting: skipped
+  std::atomic<std::uint64_t> frames_tracked{0};          // processed by the tracker
+  std::atomic<std::uint64_t> frames_dropped_stale{0};    // newer frame waiting: skipped
   std::atomic<std::uint64_t> frames_dropped_no_slot{0};  // camera found no free slot
-  std::atomic<std::uint64_t> camera_gaps{0};          // frames the device itself dropped
-  std::atomic<std::uint64_t> poses_dropped{0};        // pose ring full
-  std::atomic<std::uint64_t> mapper_jobs_dropped{0};  // mapper behind: frame not given to it
-  std::atomic<std::uint64_t> keyframes_refused{0};    // mapper behind at a keyframe
+  std::atomic<std::uint64_t> camera_gaps{0};             // frames the device itself dropped
+  std::atomic<std::uint64_t> poses_dropped{0};           // pose ring full
+  std::atomic<std::uint64_t> mapper_jobs_dropped{0};     // mapper behind: frame not given to it
+  std::atomic<std::uint64_t> keyframes_refused{0};       // mapper behind at a keyframe
   std::atomic<std::uint64_t> camera_errors{0};
 };
 

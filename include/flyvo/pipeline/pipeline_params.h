@@ -8,7 +8,7 @@
 namespace flyvo::pipeline {
 
 template <class V, class C>
-  requires config::Describes<C, PipelineConfig>
+requires config::Describes<C, PipelineConfig>
 void visitParams(V& v, C& c) {
   v(c.frame_slots, {.key = "frame_slots", .lo = 2, .hi = 64, .help = "camera -> tracker frames in flight"});
   v(c.pose_ring, {.key = "pose_ring", .lo = 2, .hi = 65536, .help = "tracker -> output messages"});
@@ -19,7 +19,7 @@ void visitParams(V& v, C& c) {
 }
 
 template <class V, class C>
-  requires config::Describes<C, ThreadSettings>
+requires config::Describes<C, ThreadSettings>
 void visitParams(V& v, C& c) {
   v(c.fifo_priority, {.key = "fifo_priority", .lo = 0, .hi = 99, .help = "0 = default scheduler"});
   v(c.cpu, {.key = "cpu", .lo = -1, .hi = 1023, .help = "-1 = any"});

@@ -28,9 +28,9 @@ using KeyframeId = std::uint64_t;
 enum class EvictionPolicy { kEvictOldest, kReject };
 
 struct KeyframeDatabaseConfig {
-  int word_count = 0;           // the vocabulary's words()
-  int max_keyframes = 1000;     // keyframe slots
-  int max_postings = 300'000;   // postings shared by all keyframes (one per distinct word)
+  int word_count = 0;          // the vocabulary's words()
+  int max_keyframes = 1000;    // keyframe slots
+  int max_postings = 300'000;  // postings shared by all keyframes (one per distinct word)
   EvictionPolicy eviction = EvictionPolicy::kEvictOldest;
 
   Status validate() const;
@@ -50,7 +50,7 @@ struct QueryParams {
 struct QueryResult {
   KeyframeId id = 0;
   std::int64_t t_ns = 0;
-  float score = 0.0f;       // L1 score in [0, 1] (or normalised)
+  float score = 0.0f;  // L1 score in [0, 1] (or normalised)
   int common_words = 0;
 };
 
@@ -64,9 +64,9 @@ struct IslandParams {
 struct Island {
   KeyframeId first_id = 0;
   KeyframeId last_id = 0;
-  KeyframeId best_id = 0;   // highest-scoring keyframe of the island
+  KeyframeId best_id = 0;  // highest-scoring keyframe of the island
   float best_score = 0.0f;
-  float score = 0.0f;       // sum of the members' scores (DBoW2's island score)
+  float score = 0.0f;  // sum of the members' scores (DBoW2's island score)
   int members = 0;
 };
 
@@ -86,8 +86,8 @@ class KeyframeDatabase {
   // vocabulary or a vector larger than max_postings; kFull when the pool is full and the
   // policy is kReject. `evicted` (optional, may be empty) receives the ids evicted to make
   // room; the count is returned through `evicted_count`.
-  Status add(KeyframeId id, std::int64_t t_ns, const BowVector& bow,
-             std::span<KeyframeId> evicted = {}, int* evicted_count = nullptr);
+  Status add(KeyframeId id, std::int64_t t_ns, const BowVector& bow, std::span<KeyframeId> evicted = {},
+             int* evicted_count = nullptr);
   // False if the id is not present.
   bool remove(KeyframeId id);
   void clear();

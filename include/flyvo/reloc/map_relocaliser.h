@@ -27,11 +27,11 @@ struct MapRelocaliserStats {
 class MapRelocaliser final : public mapping::RelocaliserPort {
  public:
   // `camera` is the tracker's camera (trackingCamera()), the camera of the mapper's images.
-  static Result<std::unique_ptr<MapRelocaliser>> create(const RelocaliserConfig& config, const std::string& vocabulary_path,
-                                                        const CameraModel& camera);
+  static Result<std::unique_ptr<MapRelocaliser>> create(const RelocaliserConfig& config,
+                                                        const std::string& vocabulary_path, const CameraModel& camera);
 
-  void addKeyframe(FrameId keyframe_id, const ImageView8& img, const SE3& T_w_c,
-                   std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w) override;
+  void addKeyframe(FrameId keyframe_id, const ImageView8& img, const SE3& T_w_c, std::span<const Eigen::Vector2f> px,
+                   std::span<const Eigen::Vector3d> p_w) override;
   void clear() override;
   void relocalise(const ImageView8& img, mapping::RelocMsg* out) override;
 

@@ -69,7 +69,7 @@ struct Corner {
 };
 
 struct OrbFeature {
-  float x = 0.0f;        // level-0 pixels
+  float x = 0.0f;  // level-0 pixels
   float y = 0.0f;
   float angle_deg = 0.0f;  // the centre of the orientation bin the descriptor was steered by
   float response = 0.0f;   // Harris response of an extra corner (0 for a given one)
@@ -79,8 +79,8 @@ struct OrbFeature {
 };
 
 struct OrbExtractorConfig {
-  int max_features = 500;      // fixed count: given corners first, extra ORB corners after
-  int levels = 8;              // ORB pyramid levels for the extra corners
+  int max_features = 500;  // fixed count: given corners first, extra ORB corners after
+  int levels = 8;          // ORB pyramid levels for the extra corners
   float scale_factor = 1.2f;
   int fast_threshold = 20;
   // Extra corners closer than this (level-0 px) to a given corner are duplicates and dropped.
@@ -88,7 +88,7 @@ struct OrbExtractorConfig {
   // Extra corners come from this pyramid level up (0: every level). Where the given corners
   // already cover level 0, 1 skips FAST on the largest image, most of the detection's cost.
   int extra_min_level = 0;
-  int width = 0;               // image size the extractor is configured for
+  int width = 0;  // image size the extractor is configured for
   int height = 0;
 
   // Names the first field out of range.

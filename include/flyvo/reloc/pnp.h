@@ -40,8 +40,8 @@ struct PnpCandidate {
 
 // The putative matches: pairs (query index, candidate index), one per candidate point;
 // returns the number written to `out`.
-int matchDescriptors(const PnpQuery& query, const PnpCandidate& candidate, int max_hamming,
-                     float ratio, std::span<std::pair<int, int>> out);
+int matchDescriptors(const PnpQuery& query, const PnpCandidate& candidate, int max_hamming, float ratio,
+                     std::span<std::pair<int, int>> out);
 
 struct PnpRansacConfig {
   double threshold_px = 2.0;  // inlier threshold, level-0 pixels

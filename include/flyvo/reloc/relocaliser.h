@@ -14,11 +14,11 @@
 //                 guided_keyframes keyframes nearest to that pose are projected into the
 //                 query and matched by descriptor within guided_radius_px -> refinement on
 //                 those -> (refine_matches) each inlier re-found by aligning the keyframe's
-//                 patch of its point in the query, the pose refitted -> strict acceptance tests (inliers, inlier ratio, reprojection RMS).
-//                 The candidate with the most accepted inliers wins. False relocalisation is
-//                 worse than none, so the final tests are strict; only the first, putative
-//                 stage (min_matches, min_ransac_inliers) is loose, because one keyframe of
-//                 the VO's map holds ~150 points and a kidnapped view shares a part of them.
+//                 patch of its point in the query, the pose refitted -> strict acceptance tests (inliers, inlier ratio,
+//                 reprojection RMS). The candidate with the most accepted inliers wins. False relocalisation is worse
+//                 than none, so the final tests are strict; only the first, putative stage (min_matches,
+//                 min_ransac_inliers) is loose, because one keyframe of the VO's map holds ~150 points and a kidnapped
+//                 view shares a part of them.
 //
 // Fixed memory: create() sizes every buffer (keyframe slots, descriptors, points, BoW
 // vectors, the database, flyvo's own ORB extractors, match and PnP scratch), so addKeyframe()
@@ -57,37 +57,37 @@
 namespace flyvo::reloc {
 
 struct RelocaliserConfig {
-  int max_keyframes = 200;            // keyframe slots (oldest evicted when full)
-  int max_points_per_keyframe = 300;  // map points described per keyframe (the first ones given)
-  int descriptors_per_keyframe = 500; // map points + extra ORB corners, for the BoW vector
-  int query_features = 1000;          // ORB corners of the lost frame
-  int min_keyframe_points = 20;       // a keyframe with fewer described map points is refused
+  int max_keyframes = 200;             // keyframe slots (oldest evicted when full)
+  int max_points_per_keyframe = 300;   // map points described per keyframe (the first ones given)
+  int descriptors_per_keyframe = 500;  // map points + extra ORB corners, for the BoW vector
+  int query_features = 1000;           // ORB corners of the lost frame
+  int min_keyframe_points = 20;        // a keyframe with fewer described map points is refused
   // A map point whose world position, seen from the keyframe's pose, lands farther than this
   // from its pixel (or behind the camera) is inconsistent input and is left out.
   double max_keyframe_reprojection_px = 4.0;
 
-  int top_k = 5;                      // database candidates verified per query
-  float min_bow_score = 0.0f;         // candidates below this L1 score are not verified
-  float ratio_test = 0.8f;            // Lowe: best < ratio * second best
-  int max_hamming = 64;               // bits of 256
+  int top_k = 5;               // database candidates verified per query
+  float min_bow_score = 0.0f;  // candidates below this L1 score are not verified
+  float ratio_test = 0.8f;     // Lowe: best < ratio * second best
+  int max_hamming = 64;        // bits of 256
   // > 0: match only features under the same vocabulary node at this level (DBoW2's direct
   // index); 0: every query feature against every map point of the candidate. Level 1 (k = 10
   // nodes) compares ~10x fewer pairs than 0 and keeps ~90% of the matches on the revisit
   // kidnaps; level 2 keeps only ~65% and starts to fail queries.
   int direct_index_level = 1;
-  int min_matches = 15;               // putative matches with the candidate needed before RANSAC
-  int min_ransac_inliers = 12;        // RANSAC inliers needed to go on to guided matching
-  int min_inliers = 30;               // final, after guided matching and refinement
-  float min_inlier_ratio = 0.3f;      // inliers / putative matches, after RANSAC and at the end
+  int min_matches = 15;           // putative matches with the candidate needed before RANSAC
+  int min_ransac_inliers = 12;    // RANSAC inliers needed to go on to guided matching
+  int min_inliers = 30;           // final, after guided matching and refinement
+  float min_inlier_ratio = 0.3f;  // inliers / putative matches, after RANSAC and at the end
   // Guided matching: the map points of this many keyframes nearest to the first pose (the
   // candidate always among them) are projected into the query; 0 turns it off (the final
   // tests then run on the candidate's own matches).
   int guided_keyframes = 15;
-  double guided_radius_px = 8.0;      // search radius around each projection, level-0 pixels
+  double guided_radius_px = 8.0;  // search radius around each projection, level-0 pixels
   int guided_max_hamming = 64;
-  float guided_ratio = 0.9f;          // best < ratio * second best among query corners in the radius
-  double ransac_px = 2.0;             // RANSAC and final inlier threshold, level-0 pixels
-  double max_rms_px = 1.2;            // reprojection RMS over the final inliers
+  float guided_ratio = 0.9f;  // best < ratio * second best among query corners in the radius
+  double ransac_px = 2.0;     // RANSAC and final inlier threshold, level-0 pixels
+  double max_rms_px = 1.2;    // reprojection RMS over the final inliers
   int ransac_iterations = 500;
   double ransac_confidence = 0.999;
   PnpSolver solver = PnpSolver::kAp3p;
@@ -98,7 +98,7 @@ struct RelocaliserConfig {
   // pixels of 8 octaves (~1 px off); the aligned ones are sub-pixel and agree with the map's own
   // observations. Costs kPatchStore^2 bytes a map point (create() sizes it).
   bool refine_matches = true;
-  double refine_max_move_px = 2.0;    // an alignment that ends farther from the projection is dropped
+  double refine_max_move_px = 2.0;  // an alignment that ends farther from the projection is dropped
 
   // ORB settings of the queries (and the FAST threshold of the keyframes too).
   int orb_levels = 8;
@@ -122,13 +122,13 @@ struct RelocaliserConfig {
 
 struct RelocResult {
   bool success = false;
-  SE3 T_w_c;                    // camera to world, valid when success
+  SE3 T_w_c;                      // camera to world, valid when success
   std::int64_t keyframe_id = -1;  // the keyframe that verified (or got closest), -1 if none
   int inliers = 0;
-  int matches = 0;              // putative matches with that keyframe
-  double bow_score = 0.0;       // its L1 score against the query
-  double rms_px = 0.0;          // reprojection RMS over the inliers
-  int candidates = 0;           // keyframes the database returned and that were verified
+  int matches = 0;         // putative matches with that keyframe
+  double bow_score = 0.0;  // its L1 score against the query
+  double rms_px = 0.0;     // reprojection RMS over the inliers
+  int candidates = 0;      // keyframes the database returned and that were verified
   // Static string: "ok", or why the query failed (the furthest stage any candidate reached).
   const char* reason = "not run";
 };
@@ -138,8 +138,8 @@ class Relocaliser {
   // Borrows `vocabulary` for the relocaliser's lifetime (it must outlive this object).
   // `camera` is the model of the images given to addKeyframe and relocalise (level 0);
   // any distortion model works, as PnP runs on unprojected bearings.
-  static Result<std::unique_ptr<Relocaliser>> create(const RelocaliserConfig& config,
-                                                     const Vocabulary& vocabulary, const CameraModel& camera);
+  static Result<std::unique_ptr<Relocaliser>> create(const RelocaliserConfig& config, const Vocabulary& vocabulary,
+                                                     const CameraModel& camera);
   Relocaliser(const Relocaliser&) = delete;
   Relocaliser& operator=(const Relocaliser&) = delete;
   ~Relocaliser();

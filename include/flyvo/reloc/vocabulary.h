@@ -86,10 +86,10 @@ class FeatureVector {
 };
 
 struct VocabularyTrainConfig {
-  int k = 10;              // branching factor, 2..64
-  int levels = 5;          // depth L (the root is level 0, words are at most at level L), 1..8
-  std::uint64_t seed = 1;  // seeds k-means++; same seed and input -> same tree
-  int max_iterations = 10; // k-majority iterations per node (stops earlier once stable)
+  int k = 10;               // branching factor, 2..64
+  int levels = 5;           // depth L (the root is level 0, words are at most at level L), 1..8
+  std::uint64_t seed = 1;   // seeds k-means++; same seed and input -> same tree
+  int max_iterations = 10;  // k-majority iterations per node (stops earlier once stable)
 
   Status validate() const;
 };
@@ -115,8 +115,7 @@ class Vocabulary {
   // [image_offsets[i], image_offsets[i+1]). image_offsets has (images + 1) entries, starts at
   // 0 and ends at descriptors.size().
   static Result<Vocabulary> train(std::span<const OrbDescriptor> descriptors,
-                                  std::span<const std::uint32_t> image_offsets,
-                                  const VocabularyTrainConfig& config);
+                                  std::span<const std::uint32_t> image_offsets, const VocabularyTrainConfig& config);
 
   // Binary file round trip. load() names the check that failed: magic (foreign file),
   // version, header fields, size (truncated or trailing bytes), checksum (corrupt), structure.
@@ -143,8 +142,8 @@ class Vocabulary {
   // descriptors go into it (one tree descent serves both, where a caller indexes a subset).
   // Fails with kFull if a buffer's capacity is below descriptors.size() (fv: below the count
   // it receives); allocates nothing.
-  Status transform(std::span<const OrbDescriptor> descriptors, BowVector* bow,
-                   FeatureVector* fv = nullptr, int direct_level = 2, int fv_features = -1) const;
+  Status transform(std::span<const OrbDescriptor> descriptors, BowVector* bow, FeatureVector* fv = nullptr,
+                   int direct_level = 2, int fv_features = -1) const;
 
  private:
   int k_ = 0;

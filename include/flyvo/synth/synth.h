@@ -61,7 +61,7 @@ struct MarchGrid {
   int fine_mask = 0;
   int fine_log2 = 0;
   float fine_m = 0.0f;
-  float top_m = 0.0f;       // above every surface point
+  float top_m = 0.0f;  // above every surface point
   float max_slope = 0.0f;
   double period_m = 0.0;
   double inv_hcell = 0.0;
@@ -78,12 +78,12 @@ struct TerrainConfig {
   // The terrain is a square tile of 2^size_log2 texels that repeats with that period; the
   // default (4096 texels of 1 cm) is a 40.96 m tile, larger than every scenario's footprint.
   int size_log2 = 12;
-  double texel_m = 0.01;       // radiance texel; the flights' ground sample distance is 1-2 cm
-  int height_step_log2 = 1;    // geometry grid = every 2^n-th texel (default 2 cm)
-  double relief_m = 1.5;       // amplitude of the largest relief octave (m)
-  double crater_density = 1.0; // multiplies the default crater counts (0 = none)
-  double rock_density = 1.0;   // multiplies the default rock counts (0 = none)
-  int threads = 0;             // generation threads; 0 = hardware concurrency
+  double texel_m = 0.01;        // radiance texel; the flights' ground sample distance is 1-2 cm
+  int height_step_log2 = 1;     // geometry grid = every 2^n-th texel (default 2 cm)
+  double relief_m = 1.5;        // amplitude of the largest relief octave (m)
+  double crater_density = 1.0;  // multiplies the default crater counts (0 = none)
+  double rock_density = 1.0;    // multiplies the default rock counts (0 = none)
+  int threads = 0;              // generation threads; 0 = hardware concurrency
 
   // Names the first field out of range.
   Status validate() const;
@@ -130,7 +130,7 @@ class Terrain {
   TerrainConfig config_;
   double period_m_ = 0.0;
   double inv_texel_ = 0.0;
-  int hsize_ = 0;       // geometry grid texels per side
+  int hsize_ = 0;  // geometry grid texels per side
   int hmask_ = 0;
   double hcell_m_ = 0.0;
   double inv_hcell_ = 0.0;
@@ -159,11 +159,11 @@ CameraModel defaultCamera();
 
 // Per-frame photometric settings. The same values (and the same noise_key) give the same bytes.
 struct FrameParams {
-  double gain = 1.0;             // multiplies the radiance (exposure x gain steps)
-  double read_noise_dn = 0.0;    // Gaussian read noise sigma, grey levels
-  double shot_dn_per_e = 0.0;    // shot noise: variance = signal * this (DN per electron); 0 = off
-  std::uint64_t noise_key = 0;   // seeds the noise of this frame (e.g. hash of seed and index)
-  float sky_dn = 0.0f;           // value of a pixel whose ray misses the terrain
+  double gain = 1.0;            // multiplies the radiance (exposure x gain steps)
+  double read_noise_dn = 0.0;   // Gaussian read noise sigma, grey levels
+  double shot_dn_per_e = 0.0;   // shot noise: variance = signal * this (DN per electron); 0 = off
+  std::uint64_t noise_key = 0;  // seeds the noise of this frame (e.g. hash of seed and index)
+  float sky_dn = 0.0f;          // value of a pixel whose ray misses the terrain
 };
 
 class Renderer {
@@ -178,14 +178,14 @@ class Renderer {
   // Renders the view from T_w_c into `image` (camera size) and, when depth.data is set,
   // z-depth in metres (0 where the ray misses). No allocation. rows [row_begin, row_end) only,
   // so callers can split a frame over threads; the defaults do the whole frame.
-  Status render(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image,
-                ImageViewT<float> depth = {}, int row_begin = 0, int row_end = -1);
+  Status render(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth = {},
+                int row_begin = 0, int row_end = -1);
 
   // Motion blur: the average of the renders at each pose (sub-frames over the exposure),
   // noise added once. Depth is that of the middle pose. At most kMaxBlurSamples poses.
   static constexpr int kMaxBlurSamples = 32;
-  Status renderBlurred(const SE3* T_w_c, int count, const FrameParams& params,
-                       MutableImageView8 image, ImageViewT<float> depth = {});
+  Status renderBlurred(const SE3* T_w_c, int count, const FrameParams& params, MutableImageView8 image,
+                       ImageViewT<float> depth = {});
 
   // Casts the ray of pixel (x, y) from T_w_c; returns the distance along the bearing (m),
   // or a negative value when it misses. For tests and tools, not per frame.
@@ -194,8 +194,8 @@ class Renderer {
  private:
   Renderer(const Terrain& terrain, const CameraModel& camera);
   template <bool kAccumulate>
-  void renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image,
-                  ImageViewT<float> depth, int row_begin, int row_end);
+  void renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth,
+                  int row_begin, int row_end);
   Status checkViews(MutableImageView8 image, ImageViewT<float> depth) const;
 
   const Terrain& terrain_;
@@ -242,30 +242,30 @@ class Scenario {
 // Whole sequences
 
 struct ExposureStep {
-  double t_s = 0.0;     // from this time on...
-  double gain = 1.0;    // ...the brightness is the base times this (absolute, not cumulative)
+  double t_s = 0.0;   // from this time on...
+  double gain = 1.0;  // ...the brightness is the base times this (absolute, not cumulative)
 };
 // Parses "t:g,t:g,..." (seconds : factor); the error names the offending item.
 Result<std::vector<ExposureStep>> parseExposureSteps(std::string_view text);
 
 struct SequenceConfig {
   ScenarioKind scenario = ScenarioKind::kSurvey;
-  std::uint64_t seed = 1;          // terrain and noise
-  double duration_s = -1.0;        // < 0: defaultDurationS(scenario)
+  std::uint64_t seed = 1;    // terrain and noise
+  double duration_s = -1.0;  // < 0: defaultDurationS(scenario)
   double rate_hz = 70.0;
   std::int64_t t0_ns = 1'600'000'000'000'000'000;  // timestamp of frame 0
-  double read_noise_dn = 0.0;      // --noise: Gaussian sigma (DN); > 0 also enables shot noise
-  double shot_dn_per_e = 0.05;     // used only when read_noise_dn > 0
+  double read_noise_dn = 0.0;                      // --noise: Gaussian sigma (DN); > 0 also enables shot noise
+  double shot_dn_per_e = 0.05;                     // used only when read_noise_dn > 0
   bool motion_blur = false;
-  double exposure_s = 0.004;       // exposure time spanned by the blur sub-frames
+  double exposure_s = 0.004;  // exposure time spanned by the blur sub-frames
   int blur_samples = 5;
-  int drop_every = 0;              // > 0: every N-th frame (indices N-1, 2N-1, ...) is dropped
+  int drop_every = 0;                        // > 0: every N-th frame (indices N-1, 2N-1, ...) is dropped
   std::vector<ExposureStep> exposure_steps;  // sorted by time
-  bool write_depth = false;        // mav0/depth0: 16-bit PNG, millimetres, 0 = no hit
+  bool write_depth = false;                  // mav0/depth0: 16-bit PNG, millimetres, 0 = no hit
   int png_compression = 1;
-  int threads = 0;                 // render threads; 0 = hardware concurrency
+  int threads = 0;  // render threads; 0 = hardware concurrency
   CameraModel camera = defaultCamera();
-  TerrainConfig terrain;           // terrain.seed is overwritten by seed
+  TerrainConfig terrain;  // terrain.seed is overwritten by seed
 
   Status validate() const;
   double effectiveDurationS() const;
@@ -273,8 +273,8 @@ struct SequenceConfig {
 
 // One camera tick of the sequence, dropped or not.
 struct FramePlan {
-  std::int64_t index = 0;   // tick number from 0 (the device sequence)
-  std::int64_t t_ns = 0;    // mid-exposure time
+  std::int64_t index = 0;  // tick number from 0 (the device sequence)
+  std::int64_t t_ns = 0;   // mid-exposure time
   double gain = 1.0;
   bool dropped = false;
 };
@@ -285,14 +285,14 @@ std::uint64_t frameNoiseKey(std::uint64_t seed, std::int64_t index);
 // Photometric parameters of one tick.
 FrameParams frameParams(const SequenceConfig& config, const FramePlan& plan);
 // Body poses of the blur sub-frames of a tick (1 pose without blur).
-int subFramePoses(const SequenceConfig& config, const Scenario& scenario, std::int64_t t_ns,
-                  SE3* T_w_c_out, int capacity);
+int subFramePoses(const SequenceConfig& config, const Scenario& scenario, std::int64_t t_ns, SE3* T_w_c_out,
+                  int capacity);
 
 struct SequenceStats {
   std::int64_t frames_written = 0;
   std::int64_t frames_dropped = 0;
-  double terrain_s = 0.0;   // time spent generating the terrain
-  double render_s = 0.0;    // wall time of rendering + writing
+  double terrain_s = 0.0;  // time spent generating the terrain
+  double render_s = 0.0;   // wall time of rendering + writing
 };
 
 // Renders the sequence into an EuRoC/ASL folder at out_dir (created if missing):
@@ -330,15 +330,16 @@ inline double Terrain::heightAt(double x_m, double y_m) const {
 inline double Terrain::localSlopeBound(double x_m, double y_m) const {
   const auto tx = detail::floorToInt(x_m * inv_tile_m_) & tile_mask_;
   const auto ty = detail::floorToInt(y_m * inv_tile_m_) & tile_mask_;
-  return static_cast<double>(tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) +
-                                         static_cast<std::size_t>(tx)].slope);
+  return static_cast<double>(
+      tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) + static_cast<std::size_t>(tx)]
+          .slope);
 }
 
 inline void Terrain::localBounds(double x_m, double y_m, double* slope, double* ceiling) const {
   const auto tx = detail::floorToInt(x_m * inv_tile_m_) & tile_mask_;
   const auto ty = detail::floorToInt(y_m * inv_tile_m_) & tile_mask_;
-  const detail::TileBound& b = tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) +
-                                   static_cast<std::size_t>(tx)];
+  const detail::TileBound& b =
+      tile_bound_[static_cast<std::size_t>(ty) * static_cast<std::size_t>(tiles_) + static_cast<std::size_t>(tx)];
   *slope = static_cast<double>(b.slope);
   *ceiling = static_cast<double>(b.ceiling);
 }

@@ -4,10 +4,10 @@
 // end tracks on the raw, distorted image, as rpg_svo does, instead of resampling every frame.
 //
 // Pinhole cameras take the closed form, the same float operations in the same order as the
-// pinhole-only projector this replaced, so their results do not change by a bit. Radial-tangential lenses (EuRoC, UZH, the
-// synthetic flights) are distorted in float inline; the other models (equidistant, FOV) go
-// through CameraModel in double. Unprojection is CameraModel's (Newton in double): the hot
-// loops only project, and the few unprojections per feature are not worth a table.
+// pinhole-only projector this replaced, so their results do not change by a bit. Radial-tangential lenses (EuRoC, UZH,
+// the synthetic flights) are distorted in float inline; the other models (equidistant, FOV) go through CameraModel in
+// double. Unprojection is CameraModel's (Newton in double): the hot loops only project, and the few unprojections per
+// feature are not worth a table.
 
 #include <Eigen/Core>
 
@@ -23,7 +23,7 @@ struct CameraF {
   float cy = 0.0f;
   DistortionModel distortion = DistortionModel::kNone;
   float k1 = 0.0f, k2 = 0.0f, p1 = 0.0f, p2 = 0.0f;  // kRadTan
-  CameraModel model;  // the same camera at this level, in double
+  CameraModel model;                                 // the same camera at this level, in double
 
   static CameraF fromModel(const CameraModel& cam);
   // The projector of pyramid level `level`: u_l = (u_0 + 0.5) / 2^l - 0.5.

@@ -23,11 +23,11 @@ struct Corner {
 struct FastGridConfig {
   int width = 752;
   int height = 480;
-  int cell_px = 25;        // grid cell edge at level 0, pixels
-  int max_corners = 300;   // cap on the returned count
-  int threshold = 20;      // FAST intensity threshold, grey levels
-  int levels = 3;          // pyramid levels searched (0..levels-1)
-  float min_score = 20.0f; // Shi-Tomasi score below which a corner is dropped
+  int cell_px = 25;         // grid cell edge at level 0, pixels
+  int max_corners = 300;    // cap on the returned count
+  int threshold = 20;       // FAST intensity threshold, grey levels
+  int levels = 3;           // pyramid levels searched (0..levels-1)
+  float min_score = 20.0f;  // Shi-Tomasi score below which a corner is dropped
 };
 
 // FAST-9 segment test at (x, y) of img (needs a 3-pixel margin): true when 9 contiguous
@@ -58,8 +58,8 @@ class FastGridDetector {
   FastGridConfig config_;
   int cols_ = 0;
   int rows_ = 0;
-  std::vector<Corner> best_;            // one slot per cell, score 0 = empty
-  std::vector<std::uint8_t> occupied_;  // one flag per cell
+  std::vector<Corner> best_;              // one slot per cell, score 0 = empty
+  std::vector<std::uint8_t> occupied_;    // one flag per cell
   std::vector<std::int32_t> candidates_;  // pretest survivors of one row (level-0 width)
 };
 

@@ -22,7 +22,7 @@ struct Align2DResult {
   int iterations = 0;
   float gain = 1.0f;  // I_cur ~ gain * I_ref + bias at convergence
   float bias = 0.0f;
-  float rms = 0.0f;   // residual after compensation, grey levels
+  float rms = 0.0f;  // residual after compensation, grey levels
 };
 
 // ref_with_border: (n + 2) x (n + 2) row-major reference samples around the feature, in the

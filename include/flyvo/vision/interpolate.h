@@ -27,8 +27,7 @@ inline float interpolateBilinear(const ImageView8& img, float u, float v) {
   const float fy = v - static_cast<float>(y);
   const std::uint8_t* p = img.data + y * img.stride + x;
   const float top = static_cast<float>(p[0]) + fx * static_cast<float>(p[1] - p[0]);
-  const float bot = static_cast<float>(p[img.stride]) +
-                    fx * static_cast<float>(p[img.stride + 1] - p[img.stride]);
+  const float bot = static_cast<float>(p[img.stride]) + fx * static_cast<float>(p[img.stride + 1] - p[img.stride]);
   return top + fy * (bot - top);
 }
 
@@ -37,8 +36,6 @@ inline float levelFromBase(float u0, int level) {
   const float s = 1.0f / static_cast<float>(1 << level);
   return (u0 + 0.5f) * s - 0.5f;
 }
-inline float baseFromLevel(float ul, int level) {
-  return (ul + 0.5f) * static_cast<float>(1 << level) - 0.5f;
-}
+inline float baseFromLevel(float ul, int level) { return (ul + 0.5f) * static_cast<float>(1 << level) - 0.5f; }
 
 }  // namespace flyvo::vision

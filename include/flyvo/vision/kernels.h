@@ -25,11 +25,11 @@ struct PatchSums8 {
 // Residual moments of an n x n bilinear match against a template with gain and bias:
 // r_k = sample_k - gain * tmpl_k - bias, and the sums the Gauss-Newton step needs.
 struct AlignMoments {
-  float e2 = 0.0f;  // sum r^2
-  float gx = 0.0f;  // sum r * gx
-  float gy = 0.0f;  // sum r * gy
-  float t = 0.0f;   // sum r * tmpl
-  float one = 0.0f; // sum r
+  float e2 = 0.0f;   // sum r^2
+  float gx = 0.0f;   // sum r * gx
+  float gy = 0.0f;   // sum r * gy
+  float t = 0.0f;    // sum r * tmpl
+  float one = 0.0f;  // sum r
 };
 
 // Sums of the 1-D alignment along one direction (the depth filter's sub-pixel step on the
@@ -96,14 +96,15 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
                      const std::uint16_t* fy, int n, std::uint8_t* dst);
 
 // dst (w x h, dst_stride) = rounded mean of each 2x2 block of src: (a + b + c + d + 2) >> 2.
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h);
 
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl);
 
 // out[r * width + c] = w00 p[c] + w01 p[c + 1] + w10 q[c] + w11 q[c + 1], p = row r of the
 // image from top_left, q the row below. Reads (width + 1) x (height + 1) pixels.
-void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
-                    float* out);
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width,
+                    int height, float* out);
 
 // Bilinear n x n sample (as sampleBilinear) fused with the moments against tmpl/gx/gy.
 AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
@@ -147,10 +148,11 @@ BlockSums8 blockSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride, con
 // SIMD versions: same contracts. halfSample and warpBilinear end each row with an overlapping
 // vector block; sampleBilinear finishes widths that are not a multiple of 4 with the scalar
 // code.
-void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w, int h);
+void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
+                int h);
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl);
-void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width, int height,
-                    float* out);
+void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int width,
+                    int height, float* out);
 AlignMoments alignMoments(const std::uint8_t* top_left, std::ptrdiff_t stride, const BilinearWeights& w, int n,
                           const float* tmpl, const float* gx, const float* gy, float gain, float bias);
 void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineGrid& g, int size, float* out);

@@ -22,16 +22,16 @@ bool extractPatch(const ImageView8& img, float u, float v, int size, float* out)
 // Patch whose pixel at offset d (in the target image's pixel units) is sampled from `img`
 // at px + A_src_dst * d. A_src_dst maps target offsets to source offsets; identity gives
 // extractPatch. Returns false when any sample falls outside `img`.
-bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst,
-                     const Eigen::Vector2f& px, int size, float* out);
+bool warpAffinePatch(const ImageView8& img, const Eigen::Matrix2f& A_src_dst, const Eigen::Vector2f& px, int size,
+                     float* out);
 
 // The local affine map A_cur_ref (level-0 pixel offsets in the reference image to level-0
 // pixel offsets in the current image) of the surface around a point seen at px_ref at
 // depth depth_ref (metres along z of the reference camera), for a fronto-parallel patch.
 // Computed from the images of px_ref +- half_patch_px along u and v. Pinhole model only
 // (distortion is ignored): returns false if a neighbour projects behind the camera.
-bool affineWarpPinhole(const CameraModel& cam, const Eigen::Vector2d& px_ref, double depth_ref,
-                       const SE3& T_cur_ref, double half_patch_px, Eigen::Matrix2d* A_cur_ref);
+bool affineWarpPinhole(const CameraModel& cam, const Eigen::Vector2d& px_ref, double depth_ref, const SE3& T_cur_ref,
+                       double half_patch_px, Eigen::Matrix2d* A_cur_ref);
 
 // The pyramid level at which a patch warped by A_cur_ref (level 0 to level 0) is closest to
 // unit scale in the reference: 0 for |det| <= 3, each level halving the area.

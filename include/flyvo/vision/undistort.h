@@ -48,7 +48,7 @@ class Undistorter {
   // The same map as apply() reads it (vision::remapBilinear10): top-left source tap (x0, y0)
   // and 10-bit fractions per pixel, so the per-frame loop is integer arithmetic. Pixels with
   // no source read tap (0, 0) and are then cleared through zero_runs_.
-  std::vector<std::int16_t> tap_xy_;  // x0, y0 per pixel
+  std::vector<std::int16_t> tap_xy_;   // x0, y0 per pixel
   std::vector<std::uint16_t> tap_fx_;  // 0..1024
   std::vector<std::uint16_t> tap_fy_;
   struct ZeroRun {

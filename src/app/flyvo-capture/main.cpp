@@ -88,7 +88,9 @@ int parseRecordArgs(int argc, char** argv, Args* args) {
     const std::string value = argv[++i];
     std::int64_t n = 0;
     double x = 0.0;
-    auto badNumber = [&](const char* what) { return usageError(std::string(flag) + " wants " + what + ", got '" + value + "'"); };
+    auto badNumber = [&](const char* what) {
+      return usageError(std::string(flag) + " wants " + what + ", got '" + value + "'");
+    };
     if (flag == "--backend") {
       args->backend = value;
     } else if (flag == "--device") {
@@ -105,8 +107,9 @@ int parseRecordArgs(int argc, char** argv, Args* args) {
       args->slots = n;
     } else if (flag == "--width" || flag == "--height" || flag == "--buffers") {
       if (!flyvo::io::parseInt64(value, &n) || n < 1 || n > 65536) return badNumber("a positive integer");
-      (flag == "--width" ? args->stream.width : flag == "--height" ? args->stream.height : args->stream.buffer_count) =
-          static_cast<int>(n);
+      (flag == "--width"    ? args->stream.width
+       : flag == "--height" ? args->stream.height
+                            : args->stream.buffer_count) = static_cast<int>(n);
     } else if (flag == "--fps") {
       if (!flyvo::io::parseDouble(value, &x) || !(x > 0.0) || x > 10000.0) return badNumber("a rate in Hz > 0");
       args->stream.fps = x;
@@ -122,7 +125,8 @@ int parseRecordArgs(int argc, char** argv, Args* args) {
   }
   if (args->backend.empty()) return usageError("record needs --backend");
   if (args->out.empty()) return usageError("record needs --out");
-  if (args->calib.empty() == !args->uncalibrated) return usageError("record needs exactly one of --calib and --uncalibrated");
+  if (args->calib.empty() == !args->uncalibrated)
+    return usageError("record needs exactly one of --calib and --uncalibrated");
   if (args->backend == "v4l2" && args->device.empty()) args->device = "/dev/video0";
   return 0;
 }
@@ -175,7 +179,8 @@ int record(int argc, char** argv) {
   config.deliver_gray8 = true;
   const flyvo::hal::ConfigResult cr = camera->configure(config);
   if (cr.status == flyvo::hal::ConfigStatus::kInvalid) {
-    std::fprintf(stderr, "flyvo-capture: %s camera '%s': %s\n", camera->backendName(), args.device.c_str(), cr.message.c_str());
+    std::fprintf(stderr, "flyvo-capture: %s camera '%s': %s\n", camera->backendName(), args.device.c_str(),
+                 cr.message.c_str());
     return 1;
   }
   if (cr.status == flyvo::hal::ConfigStatus::kAdjusted) std::printf("adjusted: %s\n", cr.message.c_str());
@@ -202,9 +207,8 @@ int record(int argc, char** argv) {
       return 1;
     }
     calib = *loaded;
-    const flyvo::Status size_ok =
-        flyvo::checkImageSize(calib.camera, config.width, config.height,
-                              "camera " + (args.device.empty() ? args.backend : args.device));
+    const flyvo::Status size_ok = flyvo::checkImageSize(calib.camera, config.width, config.height,
+                                                        "camera " + (args.device.empty() ? args.backend : args.device));
     if (!size_ok) {
       std::fprintf(stderr, "flyvo-capture: calibration %s: %s\n", args.calib.c_str(), size_ok.toString().c_str());
       return 1;
@@ -226,7 +230,8 @@ int record(int argc, char** argv) {
   // Everything the two threads share is sized here, before the first frame.
   const auto n_slots = static_cast<std::size_t>(args.slots);
   std::vector<Slot> slots(n_slots);
-  for (auto& s : slots) s.image.resize(config.width, config.height);
+  for (auto& s : slots)
+    s.image.resize(config.width, config.height);
   flyvo::DynamicSpscRing<std::uint32_t> filled(n_slots + 1);  // + the end token
   flyvo::DynamicSpscRing<std::uint32_t> free_slots(n_slots);
   for (std::uint32_t i = 0; i < n_slots; ++i) {
@@ -253,7 +258,8 @@ int record(int argc, char** argv) {
           writer_failed.store(true);
         }
       }
-      while (!free_slots.try_push(index)) flyvo::sleepForNs(kRingRetryNs);
+      while (!free_slots.try_push(index))
+        flyvo::sleepForNs(kRingRetryNs);
     }
   });
 
@@ -261,7 +267,8 @@ int record(int argc, char** argv) {
   signal(SIGTERM, onSignal);
   if (flyvo::Status s = camera->start(); !s) {
     std::fprintf(stderr, "flyvo-capture: %s\n", s.toString().c_str());
-    while (!filled.try_push(kEnd)) flyvo::sleepForNs(kRingRetryNs);
+    while (!filled.try_push(kEnd))
+      flyvo::sleepForNs(kRingRetryNs);
     writer_thread.join();
     return 1;
   }
@@ -273,7 +280,8 @@ int record(int argc, char** argv) {
     flyvo::hal::FrameView frame;
     const flyvo::hal::DequeueResult d = camera->dequeue(1'000'000'000, &frame);
     if (d == flyvo::hal::DequeueResult::kTimeout) {
-      if (++timeouts % 5 == 0) std::fprintf(stderr, "flyvo-capture: no frame for %lld s\n", static_cast<long long>(timeouts));
+      if (++timeouts % 5 == 0)
+        std::fprintf(stderr, "flyvo-capture: no frame for %lld s\n", static_cast<long long>(timeouts));
       continue;
     }
     if (d == flyvo::hal::DequeueResult::kDisconnected) {
@@ -300,12 +308,14 @@ int record(int argc, char** argv) {
       if (recorded == 0) first_t = s.t_ns;
       last_t = s.t_ns;
       ++recorded;
-      while (!filled.try_push(index)) flyvo::sleepForNs(kRingRetryNs);
+      while (!filled.try_push(index))
+        flyvo::sleepForNs(kRingRetryNs);
     }
     camera->requeue(frame);
   }
   camera->stop();
-  while (!filled.try_push(kEnd)) flyvo::sleepForNs(kRingRetryNs);
+  while (!filled.try_push(kEnd))
+    flyvo::sleepForNs(kRingRetryNs);
   writer_thread.join();
   if (writer_failed.load()) {
     std::fprintf(stderr, "flyvo-capture: writing %s failed: %s\n", args.out.c_str(), writer_status.toString().c_str());
@@ -349,7 +359,8 @@ int list(int argc, char** argv) {
     auto formats = cam.listFormats();
     if (!formats) continue;
     for (const auto& f : *formats) {
-      std::printf("    %-4s %s%s\n", f.fourcc_text.c_str(), f.description.c_str(), f.supported ? "" : "  (not handled)");
+      std::printf("    %-4s %s%s\n", f.fourcc_text.c_str(), f.description.c_str(),
+                  f.supported ? "" : "  (not handled)");
     }
   }
   if (found == 0) std::printf("v4l2: no capture node under /dev/video*\n");
@@ -368,7 +379,8 @@ int list(int argc, char** argv) {
         continue;
       }
       std::string formats;
-      for (const auto& f : cam.pixelFormats()) formats += " " + f;
+      for (const auto& f : cam.pixelFormats())
+        formats += " " + f;
       std::printf("    pixel formats:%s\n", formats.c_str());
     }
   }

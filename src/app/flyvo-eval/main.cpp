@@ -153,19 +153,16 @@ int parseArgs(int argc, char** argv, Args* args, bool* help) {
 }
 
 flyvo::Result<flyvo::Trajectory> readTrajectory(const std::string& path,
-                                                const flyvo::io::TrajectoryReadOptions& options,
-                                                const char* role) {
-  flyvo::Result<flyvo::io::TrajectoryFormat> format =
-      options.format == flyvo::io::TrajectoryFormat::kAuto
-          ? flyvo::io::detectTrajectoryFormat(path)
-          : flyvo::Result<flyvo::io::TrajectoryFormat>(options.format);
+                                                const flyvo::io::TrajectoryReadOptions& options, const char* role) {
+  flyvo::Result<flyvo::io::TrajectoryFormat> format = options.format == flyvo::io::TrajectoryFormat::kAuto
+                                                          ? flyvo::io::detectTrajectoryFormat(path)
+                                                          : flyvo::Result<flyvo::io::TrajectoryFormat>(options.format);
   if (!format) return format.status();
   flyvo::io::TrajectoryReadOptions opt = options;
   opt.format = *format;
   flyvo::Result<flyvo::Trajectory> traj = flyvo::io::readTrajectoryAuto(path, opt);
   if (traj) {
-    std::printf("%s: %s, %zu poses (%s)\n", role, path.c_str(), traj->size(),
-                flyvo::io::trajectoryFormatName(*format));
+    std::printf("%s: %s, %zu poses (%s)\n", role, path.c_str(), traj->size(), flyvo::io::trajectoryFormatName(*format));
   }
   return traj;
 }
@@ -205,7 +202,7 @@ int main(int argc, char** argv) {
   if (!metrics) return failure(metrics.status());
 
   if (flyvo::Status s = flyvo::eval::writeReports(*metrics, args.out); !s) return failure(s);
-  std::printf("\n%s\n\nwrote metrics.json, errors.csv and plot.png in %s\n",
-              flyvo::eval::summary(*metrics).c_str(), args.out.c_str());
+  std::printf("\n%s\n\nwrote metrics.json, errors.csv and plot.png in %s\n", flyvo::eval::summary(*metrics).c_str(),
+              args.out.c_str());
   return 0;
 }

@@ -19,8 +19,8 @@ Status GroundTruthDepthSource::open(const std::string& dataset_root, const Camer
   std::ifstream in(csv);
   if (!in) {
     return {Errc::kNotFound, csv.string() +
-                                        ": no depth maps (--depth-source groundtruth needs a synthetic render "
-                                        "made with flyvo-synth --depth)"};
+                                 ": no depth maps (--depth-source groundtruth needs a synthetic render "
+                                 "made with flyvo-synth --depth)"};
   }
   std::string line;
   int line_no = 0;
@@ -32,8 +32,7 @@ Status GroundTruthDepthSource::open(const std::string& dataset_root, const Camer
     char* end = nullptr;
     const long long t = std::strtoll(line.c_str(), &end, 10);
     if (comma == std::string::npos || end != line.c_str() + comma || comma + 1 >= line.size()) {
-      return {Errc::kCorrupt, csv.string() + ":" + std::to_string(line_no) +
-                                         ": expected '<timestamp ns>,<file name>'"};
+      return {Errc::kCorrupt, csv.string() + ":" + std::to_string(line_no) + ": expected '<timestamp ns>,<file name>'"};
     }
     entries_.emplace_back(static_cast<std::int64_t>(t), line.substr(comma + 1));
   }

@@ -52,14 +52,14 @@ void logFrame(const ReplaySession& s, long frame, const frontend::FrameResult& r
   std::fprintf(stderr,
                "frame %ld t %lld %s%s matches %d inliers %d align it %d rms %.2f patches %d | "
                "reproj cand %d att %d fail warp/conv/photo %d/%d/%d | p %.4f %.4f %.4f\n",
-               frame, static_cast<long long>(r.t_ns), frontend::trackingStateName(r.state),
-               r.is_keyframe ? " KF" : "", r.n_matches, r.n_inliers, r.align.iterations,
-               static_cast<double>(r.align.rms_residual), r.align.valid_patches, r.reproject.candidates,
-               r.reproject.attempts, r.reproject.fail_warp, r.reproject.fail_converge, r.reproject.fail_photo, p.x(),
-               p.y(), p.z());
+               frame, static_cast<long long>(r.t_ns), frontend::trackingStateName(r.state), r.is_keyframe ? " KF" : "",
+               r.n_matches, r.n_inliers, r.align.iterations, static_cast<double>(r.align.rms_residual),
+               r.align.valid_patches, r.reproject.candidates, r.reproject.attempts, r.reproject.fail_warp,
+               r.reproject.fail_converge, r.reproject.fail_photo, p.x(), p.y(), p.z());
   if (s.relocaliser && r.state == TrackingState::kLost) {
     const reloc::RelocResult& rr = s.relocaliser->lastResult();
-    std::fprintf(stderr, "  reloc: %s (keyframe %lld, %d matches, %d inliers, rms %.2f px, bow %.3f; %d keyframes indexed)\n",
+    std::fprintf(stderr,
+                 "  reloc: %s (keyframe %lld, %d matches, %d inliers, rms %.2f px, bow %.3f; %d keyframes indexed)\n",
                  rr.reason, static_cast<long long>(rr.keyframe_id), rr.matches, rr.inliers, rr.rms_px, rr.bow_score,
                  s.relocaliser->relocaliser().size());
   }
@@ -147,7 +147,8 @@ ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
   if (s.gt_depth && !s.depth.lastError().empty()) {
     std::fprintf(stderr, "flyvo-replay: depth source: %s\n", s.depth.lastError().c_str());
   }
-  for (const std::string& m : camera.skipMessages()) std::fprintf(stderr, "flyvo-replay: skipped: %s\n", m.c_str());
+  for (const std::string& m : camera.skipMessages())
+    std::fprintf(stderr, "flyvo-replay: skipped: %s\n", m.c_str());
   return st;
 }
 

@@ -61,7 +61,8 @@ Status writeMergedJson(const std::string& path, const Keys& keys, bool have_eval
     const auto close = body.rfind('}');
     if (close == std::string::npos) return {Errc::kCorrupt, path + ": eval's metrics are not a JSON object"};
     body.resize(close);
-    while (!body.empty() && (body.back() == '\n' || body.back() == ' ')) body.pop_back();
+    while (!body.empty() && (body.back() == '\n' || body.back() == ' '))
+      body.pop_back();
     const std::string eval_frames = "\"frames\":";
     const auto pos = body.find(eval_frames);
     if (pos != std::string::npos) body.replace(pos, eval_frames.size(), "\"estimate_poses\":");
@@ -114,8 +115,7 @@ Status evaluate(const ReplaySession& s, const ReplayStats& st, const fs::path& o
 
 // One trial per blackout: the first relocalisation after it, how many real frames it took and
 // the position error there (Sim(3)-aligned, as the ATE). Returns the summary line.
-Status kidnapReport(const ReplayArgs& args, const ReplayStats& st, const Evaluation& e, Keys* keys,
-                    std::string* line) {
+Status kidnapReport(const ReplayArgs& args, const ReplayStats& st, const Evaluation& e, Keys* keys, std::string* line) {
   const std::string csv_path = (fs::path(args.out_dir) / "relocalisations.csv").string();
   std::ofstream csv(csv_path, std::ios::trunc);
   csv << "blackout,start_s,duration_s,recovered,frames_after_blackout,position_error_m\n";
@@ -166,8 +166,8 @@ Status kidnapReport(const ReplayArgs& args, const ReplayStats& st, const Evaluat
   return Status::ok();
 }
 
-Keys replayKeys(const ReplaySession& s, const ReplayArgs& args, const ReplayStats& st, const Evaluation& e,
-                double p50, double p99, double fps) {
+Keys replayKeys(const ReplaySession& s, const ReplayArgs& args, const ReplayStats& st, const Evaluation& e, double p50,
+                double p99, double fps) {
   const frontend::TrackerConfig& tc = s.settings.odometry.tracker;
   const bool resampled = tc.resample_to_pinhole && s.cam_in.distortion != DistortionModel::kNone;
   Keys keys = {
@@ -203,16 +203,19 @@ Keys replayKeys(const ReplaySession& s, const ReplayArgs& args, const ReplayStat
 void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluation& e, const std::string& kidnap_line,
                   double p50, double p99, double fps) {
   if (s.gt_depth) {
-    std::printf("flyvo-replay: *** depth source = groundtruth: map points come from rendered depth maps; "
-                "this is NOT monocular VO ***\n");
+    std::printf(
+        "flyvo-replay: *** depth source = groundtruth: map points come from rendered depth maps; "
+        "this is NOT monocular VO ***\n");
   } else if (!st.init_done) {
-    std::printf("flyvo-replay: monocular: the two-view initialiser did not initialise (last reason: %s); "
-                "no poses\n",
-                st.init_last_reason.c_str());
+    std::printf(
+        "flyvo-replay: monocular: the two-view initialiser did not initialise (last reason: %s); "
+        "no poses\n",
+        st.init_last_reason.c_str());
   } else {
-    std::printf("flyvo-replay: monocular (two-view initialiser + depth filter, %d filter points; arbitrary "
-                "scale, Sim(3)-aligned)\n",
-                s.odometry.tracker().convergedPoints());
+    std::printf(
+        "flyvo-replay: monocular (two-view initialiser + depth filter, %d filter points; arbitrary "
+        "scale, Sim(3)-aligned)\n",
+        s.odometry.tracker().convergedPoints());
   }
   std::string ate = "ATE n/a (" + e.note + ")";
   if (e.have_eval) {
@@ -224,8 +227,9 @@ void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluatio
   std::fputs(kidnap_line.c_str(), stdout);
   const double tracked_pct =
       st.frames > 0 ? 100.0 * static_cast<double>(st.tracked) / static_cast<double>(st.frames) : 0.0;
-  std::printf("flyvo-replay: %ld frames, %ld tracked (%.1f %%), %s, tracking %.2f ms p50 / %.2f ms p99, %.1f frames/s\n",
-              st.frames, st.tracked, tracked_pct, ate.c_str(), p50, p99, fps);
+  std::printf(
+      "flyvo-replay: %ld frames, %ld tracked (%.1f %%), %s, tracking %.2f ms p50 / %.2f ms p99, %.1f frames/s\n",
+      st.frames, st.tracked, tracked_pct, ate.c_str(), p50, p99, fps);
 }
 
 }  // namespace
@@ -244,7 +248,8 @@ Status writeReplayReport(const ReplaySession& s, const ReplayArgs& args, const R
     if (Status r = kidnapReport(args, st, e, &keys, &kidnap_line); !r) return r;
   }
   if (!e.note.empty()) keys.emplace_back("eval_note", jsonString(e.note));
-  if (Status r = writeMergedJson((out / "metrics.json").string(), keys, e.have_eval); !r) return {r.code(), r.toString()};
+  if (Status r = writeMergedJson((out / "metrics.json").string(), keys, e.have_eval); !r)
+    return {r.code(), r.toString()};
   printSummary(s, st, e, kidnap_line, p50, p99, fps);
   return Status::ok();
 }

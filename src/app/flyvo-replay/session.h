@@ -12,9 +12,9 @@
 #include "depth_source.h"
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/status.h"
-#include "flyvo/odometry/odometry.h"
 #include "flyvo/geometry/trajectory.h"
 #include "flyvo/hal/replay/replay_camera.h"
+#include "flyvo/odometry/odometry.h"
 #include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/reloc/relocaliser.h"
 

@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <iterator>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <string>
 #include <string_view>
 
@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     static constexpr std::string_view kValued[] = {
-        "--scenario", "--out",          "--seed",           "--duration", "--rate",           "--noise",
+        "--scenario", "--out",          "--seed",       "--duration",       "--rate",    "--noise",
         "--exposure", "--blur-samples", "--drop-every", "--exposure-steps", "--threads", "--png-compression"};
     const bool takes_value = std::find(std::begin(kValued), std::end(kValued), arg) != std::end(kValued);
     if (!takes_value && arg != "--blur" && arg != "--depth") {
@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
       if (!parseDouble(value, &d) || d <= 0.0) return fail("--rate '" + value + "': expected a positive number (Hz)");
       config.rate_hz = d;
     } else if (arg == "--noise") {
-      if (!parseDouble(value, &d) || d < 0.0) return fail("--noise '" + value + "': expected a sigma >= 0 (grey levels)");
+      if (!parseDouble(value, &d) || d < 0.0)
+        return fail("--noise '" + value + "': expected a sigma >= 0 (grey levels)");
       config.read_noise_dn = d;
     } else if (arg == "--blur") {
       config.motion_blur = true;
@@ -139,10 +140,11 @@ int main(int argc, char** argv) {
   auto stats = writeSequence(config, out);
   if (!stats) return fail(stats.status().toString());
   const double total = stats->terrain_s + stats->render_s;
-  std::printf("flyvo-synth: %lld frames written (%lld dropped) in %.2f s (terrain %.2f s, render+write %.2f s, "
-              "%.2f ms/frame)\n",
-              static_cast<long long>(stats->frames_written), static_cast<long long>(stats->frames_dropped), total,
-              stats->terrain_s, stats->render_s,
-              stats->frames_written > 0 ? 1e3 * stats->render_s / static_cast<double>(stats->frames_written) : 0.0);
+  std::printf(
+      "flyvo-synth: %lld frames written (%lld dropped) in %.2f s (terrain %.2f s, render+write %.2f s, "
+      "%.2f ms/frame)\n",
+      static_cast<long long>(stats->frames_written), static_cast<long long>(stats->frames_dropped), total,
+      stats->terrain_s, stats->render_s,
+      stats->frames_written > 0 ? 1e3 * stats->render_s / static_cast<double>(stats->frames_written) : 0.0);
   return 0;
 }

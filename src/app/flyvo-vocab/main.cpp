@@ -60,7 +60,8 @@ bool parseLong(const std::string& s, long long lo, long long hi, long long* out)
 
 bool isImageName(const fs::path& p) {
   std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return ext == ".png" || ext == ".jpg" || ext == ".jpeg";
 }
 
@@ -83,13 +84,14 @@ Result<std::vector<std::string>> listImages(const std::string& source) {
   int line_no = 0;
   while (std::getline(f, line)) {
     ++line_no;
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
+      line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     fs::path p(line);
     if (p.is_relative()) p = base / p;
     if (!isImageName(p))
-      return Status(flyvo::Errc::kInvalid, source + ":" + std::to_string(line_no) + ": '" + line +
-                                              "' is not a .png/.jpg/.jpeg path");
+      return Status(flyvo::Errc::kInvalid,
+                    source + ":" + std::to_string(line_no) + ": '" + line + "' is not a .png/.jpg/.jpeg path");
     out.push_back(p.string());
   }
   if (out.empty()) return Status(flyvo::Errc::kInvalid, source + ": list holds no image paths");
@@ -128,7 +130,8 @@ int runTrain(int argc, char** argv) {
     } else if (arg == "--out") {
       out = value;
     } else if (arg == "--max-images") {
-      if (!parseLong(value, 1, 10'000'000, &max_images)) return fail("--max-images: '" + value + "' is not an integer >= 1");
+      if (!parseLong(value, 1, 10'000'000, &max_images))
+        return fail("--max-images: '" + value + "' is not an integer >= 1");
     } else if (arg == "--k") {
       if (!parseLong(value, 2, 64, &n)) return fail("--k: '" + value + "' is not an integer in 2..64");
       tc.k = static_cast<int>(n);
@@ -136,11 +139,14 @@ int runTrain(int argc, char** argv) {
       if (!parseLong(value, 1, 8, &n)) return fail("--levels: '" + value + "' is not an integer in 1..8");
       tc.levels = static_cast<int>(n);
     } else if (arg == "--features") {
-      if (!parseLong(value, 10, 100'000, &features)) return fail("--features: '" + value + "' is not an integer in 10..100000");
+      if (!parseLong(value, 10, 100'000, &features))
+        return fail("--features: '" + value + "' is not an integer in 10..100000");
     } else if (arg == "--seed") {
-      if (!parseLong(value, 0, std::numeric_limits<long long>::max(), &seed)) return fail("--seed: '" + value + "' is not an integer >= 0");
+      if (!parseLong(value, 0, std::numeric_limits<long long>::max(), &seed))
+        return fail("--seed: '" + value + "' is not an integer >= 0");
     } else if (arg == "--iterations") {
-      if (!parseLong(value, 1, 1000, &iterations)) return fail("--iterations: '" + value + "' is not an integer in 1..1000");
+      if (!parseLong(value, 1, 1000, &iterations))
+        return fail("--iterations: '" + value + "' is not an integer in 1..1000");
     } else {
       return fail("unknown option '" + std::string(arg) + "'\n" + kUsage);
     }
@@ -156,7 +162,8 @@ int runTrain(int argc, char** argv) {
     // Evenly spaced, so a subsample still covers the whole flight.
     std::vector<std::string> picked;
     const std::size_t n = files.size();
-    for (long long j = 0; j < max_images; ++j) picked.push_back(files[static_cast<std::size_t>(j) * n / static_cast<std::size_t>(max_images)]);
+    for (long long j = 0; j < max_images; ++j)
+      picked.push_back(files[static_cast<std::size_t>(j) * n / static_cast<std::size_t>(max_images)]);
     files = std::move(picked);
   }
 

@@ -6,10 +6,10 @@
 #include <Eigen/Geometry>
 
 #include "flyvo/config/yaml/reader.h"
-#include "flyvo/initializer/initializer_params.h"
-#include "flyvo/odometry/odometry_params.h"
 #include "flyvo/frontend/tracker_params.h"
+#include "flyvo/initializer/initializer_params.h"
 #include "flyvo/mapping/depth_filter_params.h"
+#include "flyvo/odometry/odometry_params.h"
 #include "flyvo/pipeline/pipeline_params.h"
 #include "flyvo/reloc/relocaliser_params.h"
 
@@ -39,26 +39,26 @@ const char* backendName(Backend backend) {
 // The app's own settings (flyvo/config/param.h); `scope` names the camera backends a key is
 // for.
 template <class V, class C>
-  requires config::Describes<C, CameraSettings>
+requires config::Describes<C, CameraSettings>
 void visitParams(V& v, C& c) {
   using B = Backend;
   using config::Kind;
   constexpr unsigned kLive = only(B::kV4l2, B::kAravis);
   v(c.backend, {.key = "backend", .kind = Kind::kChoice, .choices = kBackends});
-  v(c.calibration, {.key = "calibration", .help = "flyvo camera YAML; empty: the backend's own",
-                    .kind = Kind::kInputFile});
+  v(c.calibration,
+    {.key = "calibration", .help = "flyvo camera YAML; empty: the backend's own", .kind = Kind::kInputFile});
   v(c.fps, {.key = "fps", .lo = 1.0, .hi = 1000.0, .unit = "Hz", .scope = only(B::kSynth) | kLive});
   v(c.paced, {.key = "paced", .help = "deliver at the recorded rate", .scope = only(B::kSynth, B::kReplay)});
-  v(c.speed, {.key = "speed", .lo = 0.01, .hi = 100.0, .unit = "x recorded rate",
-              .scope = only(B::kSynth, B::kReplay)});
+  v(c.speed,
+    {.key = "speed", .lo = 0.01, .hi = 100.0, .unit = "x recorded rate", .scope = only(B::kSynth, B::kReplay)});
   v(c.buffer_count, {.key = "buffer_count", .lo = 2, .hi = 64});
   v(c.dataset, {.key = "dataset", .kind = Kind::kInputPath, .scope = only(B::kReplay)});
   v(c.first_frame, {.key = "first_frame", .lo = 0, .hi = 1e9, .scope = only(B::kReplay)});
   v(c.max_frames, {.key = "max_frames", .lo = 0, .hi = 1e9, .unit = "0 = all", .scope = only(B::kReplay)});
   v(c.scenario, {.key = "scenario", .kind = Kind::kChoice, .choices = kScenarios, .scope = only(B::kSynth)});
   v(c.seed, {.key = "seed", .lo = 0, .hi = 4294967295.0, .scope = only(B::kSynth)});
-  v(c.duration_s, {.key = "duration_s", .lo = -1.0, .hi = 36000.0, .unit = "s, < 0 = the scenario's",
-                   .scope = only(B::kSynth)});
+  v(c.duration_s,
+    {.key = "duration_s", .lo = -1.0, .hi = 36000.0, .unit = "s, < 0 = the scenario's", .scope = only(B::kSynth)});
   v(c.noise_dn, {.key = "noise_dn", .lo = 0.0, .hi = 100.0, .unit = "grey levels", .scope = only(B::kSynth)});
   v(c.motion_blur, {.key = "motion_blur", .scope = only(B::kSynth)});
   v(c.drop_every, {.key = "drop_every", .lo = 0, .hi = 1e6, .unit = "0 = none", .scope = only(B::kSynth)});
@@ -69,7 +69,7 @@ void visitParams(V& v, C& c) {
 }
 
 template <class V, class C>
-  requires config::Describes<C, MavlinkSettings>
+requires config::Describes<C, MavlinkSettings>
 void visitParams(V& v, C& c) {
   using config::Kind;
   v(c.enabled, {.key = "enabled"});
@@ -86,7 +86,7 @@ void visitParams(V& v, C& c) {
 }
 
 template <class V, class C>
-  requires config::Describes<C, OutputSettings>
+requires config::Describes<C, OutputSettings>
 void visitParams(V& v, C& c) {
   using config::Kind;
   v(c.trajectory, {.key = "trajectory", .help = "TUM log; empty: none", .kind = Kind::kOutputFile});
@@ -97,9 +97,7 @@ void visitParams(V& v, C& c) {
 SE3 defaultT_frd_cam() {
   // Camera x (image right) = body right, camera y (image down) = body backward, z = down.
   Eigen::Matrix3d R_b_c;
-  R_b_c << 0.0, -1.0, 0.0,
-           1.0, 0.0, 0.0,
-           0.0, 0.0, 1.0;
+  R_b_c << 0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0;
   return SE3(R_b_c, Eigen::Vector3d(0.03, 0.0, 0.05));
 }
 
@@ -115,7 +113,8 @@ config::Table documentTable(AppConfig& c, bool replay = false) {
     t.section("pipeline", pc);
   }
   t.section("odometry", pc.odometry);
-  t(pc.vocabulary_path, {.key = "relocalisation.vocabulary", .help = "BoW vocabulary; empty: no relocalisation",
+  t(pc.vocabulary_path, {.key = "relocalisation.vocabulary",
+                         .help = "BoW vocabulary; empty: no relocalisation",
                          .kind = config::Kind::kInputFile});
   t.section("relocalisation", pc.relocaliser);
   t.section("tracker", pc.odometry.tracker);
@@ -140,24 +139,26 @@ Status finish(AppConfig& c, const config::Table& t, const std::string& path) {
       for (std::size_t b = 0; b < std::size(kBackends); ++b) {
         if (e.param.scope & (1u << b)) list += (list.empty() ? "" : " or ") + std::string(kBackends[b]);
       }
-      return config::keyError(path, e, "only used by camera.backend " + list + ", but camera.backend is " +
-                                           backendName(backend));
+      return config::keyError(
+          path, e, "only used by camera.backend " + list + ", but camera.backend is " + backendName(backend));
     }
   }
   if (backend == Backend::kReplay && c.camera.dataset.empty()) {
     return Status(Errc::kInvalid, path + ": camera.dataset: required for camera.backend replay (a dataset folder)");
   }
   if ((backend == Backend::kV4l2 || backend == Backend::kAravis) && c.camera.calibration.empty()) {
-    return Status(Errc::kInvalid, path + ": camera.calibration: required for camera.backend " +
-                                      backendName(backend) + " (a flyvo camera YAML)");
+    return Status(Errc::kInvalid, path + ": camera.calibration: required for camera.backend " + backendName(backend) +
+                                      " (a flyvo camera YAML)");
   }
   if (backend == Backend::kV4l2 && c.camera.device.empty()) c.camera.device = "/dev/video0";
   const frontend::TrackerConfig& tc = c.pipeline.odometry.tracker;
-  const std::initializer_list<config::Alias> aliases = {
-      {"TrackerConfig.", "tracker."},         {"DepthFilterConfig.", "tracker.depth_filter."},
-      {"InitializerConfig.", "initializer."}, {"OdometryConfig.", "odometry."},
-      {"relocaliser.", "relocalisation."}, {"PipelineConfig.", "pipeline."},
-      {"threads.", "threads."}};
+  const std::initializer_list<config::Alias> aliases = {{"TrackerConfig.", "tracker."},
+                                                        {"DepthFilterConfig.", "tracker.depth_filter."},
+                                                        {"InitializerConfig.", "initializer."},
+                                                        {"OdometryConfig.", "odometry."},
+                                                        {"relocaliser.", "relocalisation."},
+                                                        {"PipelineConfig.", "pipeline."},
+                                                        {"threads.", "threads."}};
   if (Status s = config::locate(tc.depth_filter.validate(), t, path, aliases); !s) return s;
   if (Status s = config::locate(c.pipeline.validate(), t, path, aliases); !s) return s;
   if (tc.align.min_level > tc.align.max_level) {

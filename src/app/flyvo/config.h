@@ -33,13 +33,13 @@ struct CameraSettings {
   Backend backend = Backend::kSynth;
   std::string calibration;  // flyvo camera YAML (resolved path); empty: the backend's own
   double fps = 70.0;
-  bool paced = true;        // synth, replay: deliver at the recorded rate
-  double speed = 1.0;       // paced: 2 = twice the recorded rate
+  bool paced = true;   // synth, replay: deliver at the recorded rate
+  double speed = 1.0;  // paced: 2 = twice the recorded rate
   int buffer_count = 4;
   // replay
   std::string dataset;
   int first_frame = 0;
-  int max_frames = 0;       // 0: all
+  int max_frames = 0;  // 0: all
   // synth
   std::string scenario = "survey";
   std::int64_t seed = 1;
@@ -48,7 +48,7 @@ struct CameraSettings {
   bool motion_blur = false;
   int drop_every = 0;
   // v4l2, aravis
-  std::string device;       // v4l2 default /dev/video0; aravis default: the first camera
+  std::string device;  // v4l2 default /dev/video0; aravis default: the first camera
   std::string pixel_format = "gray8";
   double exposure_us = 0.0;  // <= 0: the device's
   double gain_db = -1.0;     // < 0: the device's
@@ -95,8 +95,7 @@ struct LoadOptions {
 // Reads, parses and validates. The file must exist and hold a YAML map.
 Result<AppConfig> loadConfig(const std::string& path, const LoadOptions& options = {});
 // The same from text; `path` names it in messages and its folder anchors relative paths.
-Result<AppConfig> parseConfig(const std::string& text, const std::string& path,
-                              const LoadOptions& options = {});
+Result<AppConfig> parseConfig(const std::string& text, const std::string& path, const LoadOptions& options = {});
 
 // Every effective value (defaults included) as YAML that parseConfig() reads back, with each
 // key's range or choices as a comment. Keys of other camera backends are left out.

@@ -24,8 +24,8 @@
 #include "flyvo/hal/replay/replay_camera.h"
 #include "flyvo/hal/v4l2/v4l2_camera.h"
 #include "flyvo/output/mavlink.h"
-#include "flyvo/pipeline/pipeline.h"
 #include "flyvo/output/pose_sinks.h"
+#include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
 #include "flyvo/hal/aravis/aravis_camera.h"
@@ -120,7 +120,8 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       dopt.camera_yaml_path = c.calibration;
       auto ds = flyvo::hal::openDataset(c.dataset, dopt);
       if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
-      for (const std::string& w : ds->warnings) std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
+      for (const std::string& w : ds->warnings)
+        std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
       setup.model = ds->camera;
       flyvo::hal::ReplayOptions ropt;
       ropt.first_frame = static_cast<std::size_t>(c.first_frame);
@@ -194,8 +195,12 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
       // World = the first camera; at that moment the body is taken as level and heading north.
       c.convention.R_ned_w = m.T_frd_cam.rotationMatrix();
       break;
-    case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu(); break;
-    case flyvo::app::WorldFrame::kNed: c.convention.R_ned_w = Eigen::Matrix3d::Identity(); break;
+    case flyvo::app::WorldFrame::kEnu:
+      c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu();
+      break;
+    case flyvo::app::WorldFrame::kNed:
+      c.convention.R_ned_w = Eigen::Matrix3d::Identity();
+      break;
   }
   return c;
 }

@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <vector>
 
-#include <Eigen/Geometry>
 #include <yaml-cpp/yaml.h>
+#include <Eigen/Geometry>
 
 #include "flyvo/config/yaml/reader.h"
 
@@ -24,10 +24,14 @@ Status error(const std::string& path, const YAML::Mark& mark, const std::string&
 
 std::string nodeKind(const YAML::Node& n) {
   switch (n.Type()) {
-    case YAML::NodeType::Map: return "a map";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Null: return "nothing";
-    default: return n.Tag() == "!" ? "the string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
+    case YAML::NodeType::Map:
+      return "a map";
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Null:
+      return "nothing";
+    default:
+      return n.Tag() == "!" ? "the string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
   }
 }
 
@@ -40,7 +44,8 @@ std::string rangeSuffix(const Param& p) {
 
 std::size_t editDistance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t j = 0; j <= b.size(); ++j)
+    row[j] = j;
   for (std::size_t i = 1; i <= a.size(); ++i) {
     std::size_t diag = row[0];
     row[0] = i;
@@ -141,7 +146,8 @@ class Reader {
     const auto it = std::find(c.begin(), c.end(), text);
     if (it == c.end()) {
       std::string list;
-      for (const char* ch : c) list += (list.empty() ? "" : ", ") + std::string(ch);
+      for (const char* ch : c)
+        list += (list.empty() ? "" : ", ") + std::string(ch);
       return error(path_, n.Mark(), e.key, "unknown value '" + text + "': expected one of " + list);
     }
     *index = static_cast<int>(it - c.begin());
@@ -159,7 +165,8 @@ class Reader {
         break;
       }
       const std::size_t close = in.find('}', open);
-      if (close == std::string::npos) return error(path_, n.Mark(), e.key, "'${' without a closing '}' in '" + in + "'");
+      if (close == std::string::npos)
+        return error(path_, n.Mark(), e.key, "'${' without a closing '}' in '" + in + "'");
       out->append(in, i, open - i);
       const std::string name = in.substr(open + 2, close - open - 2);
       const char* value = nullptr;
@@ -247,7 +254,8 @@ class Reader {
 
   Status numberList(const YAML::Node& n, const std::string& key, std::size_t count, double* out) const {
     if (!n.IsSequence() || n.size() != count) {
-      return error(path_, n.Mark(), key, "expected a list of " + std::to_string(count) + " numbers, got " + nodeKind(n));
+      return error(path_, n.Mark(), key,
+                   "expected a list of " + std::to_string(count) + " numbers, got " + nodeKind(n));
     }
     const Param any;
     for (std::size_t k = 0; k < count; ++k) {
@@ -263,7 +271,8 @@ class Reader {
       if (Status s = numberList(n, e.key, 16, v); !s) return s;
       Eigen::Matrix4d T;
       for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) T(r, c) = v[4 * r + c];
+        for (int c = 0; c < 4; ++c)
+          T(r, c) = v[4 * r + c];
       }
       const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
       const double orth = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
@@ -275,9 +284,9 @@ class Reader {
       return Status::ok();
     }
     if (!n.IsMap()) {
-      return error(path_, n.Mark(), e.key,
-                   "expected 16 numbers (row-major 4x4) or {translation: [x, y, z], rpy_deg: [r, p, y]}, got " +
-                       nodeKind(n));
+      return error(
+          path_, n.Mark(), e.key,
+          "expected 16 numbers (row-major 4x4) or {translation: [x, y, z], rpy_deg: [r, p, y]}, got " + nodeKind(n));
     }
     double t[3] = {0, 0, 0}, rpy[3] = {0, 0, 0};
     for (const auto& kv : n) {

@@ -11,8 +11,8 @@
 //
 // Time: FrameMeta::t_ns is the host time at which Aravis got the frame's first packet (its
 // buffer "system timestamp", wall clock) moved onto CLOCK_MONOTONIC. The camera's own tick
-// timestamp is not mapped onto the host clock yet. Frame ids are GigE block ids: 16 bit, skipping 0; they are unwrapped and gaps
-// counted as drops.
+// timestamp is not mapped onto the host clock yet. Frame ids are GigE block ids: 16 bit, skipping 0; they are unwrapped
+// and gaps counted as drops.
 //
 // Disconnects: losing control (heartbeat) or a failed register probe after a stall gives
 // kDisconnected with a message naming the camera; later dequeue() calls reopen it on an
@@ -51,8 +51,8 @@ struct AravisOptions {
   // Fixed receive buffer. 4 MiB holds ~11 frames of 752x480 Mono8; 2 MiB lost packets on a
   // loaded 2-core machine. The kernel caps it at net.core.rmem_max.
   int socket_buffer_bytes = 4 * 1024 * 1024;
-  bool use_packet_socket = false;             // AF_PACKET socket (root only, real NICs only)
-  int packet_size = 0;                        // 0: keep the camera's GevSCPSPacketSize
+  bool use_packet_socket = false;  // AF_PACKET socket (root only, real NICs only)
+  int packet_size = 0;             // 0: keep the camera's GevSCPSPacketSize
   // > 0: SCHED_FIFO priority (1..99) for Aravis's stream thread, set from inside it when it
   // starts; needs CAP_SYS_NICE. A starved stream thread loses frames to buffer underruns.
   int stream_thread_priority = 0;
@@ -73,8 +73,8 @@ struct AravisDeviceInfo {
 };
 
 struct AravisStats : LiveStreamStats {
-  std::uint64_t incomplete = 0;          // buffers Aravis returned without SUCCESS, requeued
-  std::uint64_t stream_failures = 0;     // Aravis's own counters, read at stop() / on demand
+  std::uint64_t incomplete = 0;       // buffers Aravis returned without SUCCESS, requeued
+  std::uint64_t stream_failures = 0;  // Aravis's own counters, read at stop() / on demand
   std::uint64_t stream_underruns = 0;
 };
 

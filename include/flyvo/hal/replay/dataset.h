@@ -48,13 +48,13 @@ const char* datasetFormatName(DatasetFormat format);
 enum class GroundTruthFrame {
   kFormatDefault,  // body for EuRoC, camera for every other layout
   kCamera,
-  kBody,           // converted with T_w_c = T_w_b * T_imu_cam
+  kBody,  // converted with T_w_c = T_w_b * T_imu_cam
 };
 
 struct DatasetOptions {
-  std::string groundtruth_path;   // overrides the ground truth found in the dataset
+  std::string groundtruth_path;  // overrides the ground truth found in the dataset
   GroundTruthFrame groundtruth_frame = GroundTruthFrame::kFormatDefault;
-  std::string camera_yaml_path;   // flyvo camera YAML; overrides the dataset's calibration
+  std::string camera_yaml_path;  // flyvo camera YAML; overrides the dataset's calibration
   std::string euroc_camera = "cam0";
   std::string kitti_image_folder = "image_0";  // calib.txt line P<digit> follows the folder
   double uzh_rate_hz = 30.0;
@@ -71,9 +71,9 @@ struct Dataset {
   std::string calibration_path;  // where `camera` came from, for messages
   CameraModel camera;
   SE3 T_imu_cam;                     // camera to body; identity when the dataset has no body
-  double rate_hz = 0.0;          // nominal frame rate (calibration, else median frame spacing)
+  double rate_hz = 0.0;              // nominal frame rate (calibration, else median frame spacing)
   std::vector<DatasetFrame> frames;  // strictly increasing t_ns
-  Trajectory groundtruth;        // camera poses T_w_c; empty when the dataset has none
+  Trajectory groundtruth;            // camera poses T_w_c; empty when the dataset has none
   std::string groundtruth_path;
   std::vector<std::string> warnings;  // things that were accepted but worth saying
 };
@@ -93,7 +93,6 @@ Status loadFrame(const Dataset& dataset, std::size_t index, Image8* out);
 Status loadFrame(const Dataset& dataset, std::size_t index, MutableImageView8 out);
 
 // Index of the ground-truth pose for a frame (nearest in time within max_dt_ns), or -1.
-std::ptrdiff_t groundTruthIndex(const Dataset& dataset, std::size_t frame_index,
-                                std::int64_t max_dt_ns = 1'000'000);
+std::ptrdiff_t groundTruthIndex(const Dataset& dataset, std::size_t frame_index, std::int64_t max_dt_ns = 1'000'000);
 
 }  // namespace flyvo::hal

@@ -27,7 +27,7 @@ namespace flyvo::hal {
 
 struct ReplayOptions {
   std::size_t first_frame = 0;
-  std::size_t max_frames = 0; // 0: to the end of the dataset
+  std::size_t max_frames = 0;  // 0: to the end of the dataset
 };
 
 struct ReplayStats {

@@ -17,8 +17,8 @@
 
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
-#include "flyvo/hal/camera.h"
 #include "flyvo/hal/backoff.h"
+#include "flyvo/hal/camera.h"
 #include "flyvo/hal/sequence_tracker.h"
 #include "flyvo/hal/stream_stats.h"
 
@@ -59,12 +59,12 @@ struct V4l2FormatInfo {
   std::uint32_t fourcc = 0;
   std::string fourcc_text;  // "GREY", "YUYV", ...
   std::string description;
-  bool supported = false;   // flyvo can convert it
+  bool supported = false;  // flyvo can convert it
 };
 
 struct V4l2Stats : LiveStreamStats {
-  std::uint64_t error_buffers = 0;    // V4L2_BUF_FLAG_ERROR, requeued and skipped
-  std::uint64_t eagain = 0;           // DQBUF said EAGAIN after poll said readable
+  std::uint64_t error_buffers = 0;             // V4L2_BUF_FLAG_ERROR, requeued and skipped
+  std::uint64_t eagain = 0;                    // DQBUF said EAGAIN after poll said readable
   std::uint64_t non_monotonic_timestamps = 0;  // replaced by the dequeue time
 };
 
@@ -130,10 +130,10 @@ class V4l2Camera final : public Camera {
   std::string card_;
   Status last_error_;
 
-  StreamConfig config_;      // what the device granted, kept for reconnects
+  StreamConfig config_;  // what the device granted, kept for reconnects
   bool have_config_ = false;
   std::uint32_t fourcc_ = 0;
-  int bits_ = 8;             // significant bits of a 16-bit format
+  int bits_ = 8;  // significant bits of a 16-bit format
   int bytes_per_line_ = 0;
   double granted_fps_ = 0.0;
   bool timestamps_monotonic_ = true;
