@@ -163,10 +163,173 @@ flyvo::Result<flyvo::CameraCalibration> loadCalibration(const std::string& path)
                                                 ") nor an EuRoC sensor.yaml (" + euroc.status().message() + ")");
 }
 
+// Configures the stream and prints what the camera agreed to; false after printing why not.
+bool configureStream(flyvo::hal::Camera& camera, const Args& args, flyvo::hal::StreamConfig* config) {
+  *config = args.stream;
+  config->deliver_gray8 = true;
+  const flyvo::hal::ConfigResult cr = camera.configure(*config);
+  if (cr.status == flyvo::hal::ConfigStatus::kInvalid) {
+    std::fprintf(stderr, "flyvo-capture: %s camera '%s': %s\n", camera.backendName(), args.device.c_str(),
+                 cr.message.c_str());
+    return false;
+  }
+  if (cr.status == flyvo::hal::ConfigStatus::kAdjusted) std::printf("adjusted: %s\n", cr.message.c_str());
+  const std::string exposure = config->exposure_us > 0.0 ? std::to_string(config->exposure_us) + " us" : "camera's";
+  const std::string gain = config->gain_db >= 0.0 ? std::to_string(config->gain_db) : "camera's";
+  std::printf("stream: %s %dx%d %s at %.3f Hz, %d buffers, exposure %s, gain %s\n", camera.backendName(), config->width,
+              config->height, flyvo::hal::pixelFormatName(config->format), config->fps, config->buffer_count,
+              exposure.c_str(), gain.c_str());
+  return true;
+}
+
+// The calibration written beside the frames (nominal intrinsics with --uncalibrated), and the
+// folder's comment line; false after printing why not.
+bool recordingCalibration(const flyvo::hal::Camera& camera, const Args& args, const flyvo::hal::StreamConfig& config,
+                          flyvo::CameraCalibration* calib, std::string* comment) {
+  *comment = "flyvo-capture " + std::string(camera.backendName()) + " " +
+             (args.device.empty() ? std::string(args.backend) : args.device);
+  if (args.uncalibrated) {
+    calib->camera.width = config.width;
+    calib->camera.height = config.height;
+    calib->camera.fx = calib->camera.fy = config.width;
+    calib->camera.cx = 0.5 * config.width;
+    calib->camera.cy = 0.5 * config.height;
+    *comment += " UNCALIBRATED nominal intrinsics";
+    return true;
+  }
+  auto loaded = loadCalibration(args.calib);
+  if (!loaded) {
+    std::fprintf(stderr, "flyvo-capture: %s\n", loaded.status().toString().c_str());
+    return false;
+  }
+  *calib = *loaded;
+  const flyvo::Status size_ok = flyvo::checkImageSize(calib->camera, config.width, config.height,
+                                                      "camera " + (args.device.empty() ? args.backend : args.device));
+  if (!size_ok) {
+    std::fprintf(stderr, "flyvo-capture: calibration %s: %s\n", args.calib.c_str(), size_ok.toString().c_str());
+    return false;
+  }
+  return true;
+}
+
 struct Slot {
   flyvo::Image8 image;
   std::int64_t t_ns = 0;
 };
+
+// The writer thread and the slots it shares with the capture loop, all sized before the first
+// frame: the loop takes a free slot, copies a frame in and hands it over; the thread writes it
+// to the EuRoC folder and frees it. A full disk ends the recording, never the process.
+class SlotWriter {
+ public:
+  SlotWriter(flyvo::io::EurocWriter& writer, std::size_t n_slots, int width, int height)
+      : writer_(writer), slots_(n_slots), filled_(n_slots + 1), free_(n_slots) {
+    for (auto& s : slots_)
+      s.image.resize(width, height);
+    for (std::uint32_t i = 0; i < n_slots; ++i)
+      (void)free_.try_push(i);  // sized for every slot
+    thread_ = std::thread([this] { run(); });
+  }
+  ~SlotWriter() { finish(); }
+
+  // A free slot for the next frame, or nullptr when the writer is behind (the frame is dropped).
+  Slot* acquire(std::uint32_t* index) { return free_.try_pop(*index) ? &slots_[*index] : nullptr; }
+  void hand(std::uint32_t index) { push(filled_, index); }
+  // Ends the thread after the frames handed so far are written.
+  void finish() {
+    if (!thread_.joinable()) return;
+    push(filled_, kEnd);
+    thread_.join();
+  }
+  bool failed() const { return failed_.load(); }
+  const flyvo::Status& status() const { return status_; }
+
+ private:
+  static constexpr std::uint32_t kEnd = UINT32_MAX;
+  static constexpr std::int64_t kRingRetryNs = 1'000'000;  // wait before retrying a full or empty ring
+
+  static void push(flyvo::DynamicSpscRing<std::uint32_t>& ring, std::uint32_t index) {
+    while (!ring.try_push(index))
+      flyvo::sleepForNs(kRingRetryNs);
+  }
+
+  void run() {
+    for (;;) {
+      std::uint32_t index = 0;
+      if (!filled_.try_pop(index)) {
+        flyvo::sleepForNs(kRingRetryNs);
+        continue;
+      }
+      if (index == kEnd) return;
+      Slot& s = slots_[index];
+      if (!failed_.load()) {
+        flyvo::Status st = writer_.addFrame(s.t_ns, s.image.view().asConst());
+        if (!st) {
+          status_ = st;
+          failed_.store(true);
+        }
+      }
+      push(free_, index);
+    }
+  }
+
+  flyvo::io::EurocWriter& writer_;
+  std::vector<Slot> slots_;
+  flyvo::DynamicSpscRing<std::uint32_t> filled_;  // + the end token
+  flyvo::DynamicSpscRing<std::uint32_t> free_;
+  std::atomic<bool> failed_{false};
+  flyvo::Status status_;
+  std::thread thread_;
+};
+
+struct CaptureCounts {
+  std::int64_t recorded = 0, writer_drops = 0;
+  std::uint64_t camera_drops = 0;
+  std::int64_t first_t_ns = 0, last_t_ns = 0;
+};
+
+// Dequeues frames into the writer's slots until enough are recorded, a signal arrives or the
+// writer fails; 0, or 1 when the camera failed for good.
+int captureLoop(flyvo::hal::Camera& camera, const Args& args, const flyvo::hal::StreamConfig& config, SlotWriter& out,
+                CaptureCounts* n) {
+  std::int64_t timeouts = 0;
+  while (n->recorded < args.frames && !g_stop && !out.failed()) {
+    flyvo::hal::FrameView frame;
+    const flyvo::hal::DequeueResult d = camera.dequeue(1'000'000'000, &frame);
+    if (d == flyvo::hal::DequeueResult::kTimeout) {
+      if (++timeouts % 5 == 0)
+        std::fprintf(stderr, "flyvo-capture: no frame for %lld s\n", static_cast<long long>(timeouts));
+      continue;
+    }
+    if (d == flyvo::hal::DequeueResult::kDisconnected) {
+      std::fprintf(stderr, "flyvo-capture: %s\n", camera.lastError().toString().c_str());
+      continue;  // the backend reopens the camera on its own
+    }
+    if (d != flyvo::hal::DequeueResult::kFrame) {
+      std::fprintf(stderr, "flyvo-capture: %s\n", camera.lastError().toString().c_str());
+      return 1;
+    }
+    timeouts = 0;
+    n->camera_drops += frame.meta.dropped_before;
+    std::uint32_t index = 0;
+    Slot* s = frame.gray8.empty() ? nullptr : out.acquire(&index);
+    if (s == nullptr) {
+      ++n->writer_drops;
+    } else {
+      for (int y = 0; y < config.height; ++y) {
+        std::memcpy(s->image.data() + static_cast<std::ptrdiff_t>(y) * config.width, frame.gray8.row(y),
+                    static_cast<std::size_t>(config.width));
+      }
+      s->t_ns = frame.meta.t_ns;
+      if (n->recorded == 0) n->first_t_ns = s->t_ns;
+      n->last_t_ns = s->t_ns;
+      ++n->recorded;
+      out.hand(index);
+    }
+    camera.requeue(frame);
+  }
+  return 0;
+}
 
 int record(int argc, char** argv) {
   Args args;
@@ -174,46 +337,11 @@ int record(int argc, char** argv) {
   std::string error;
   std::unique_ptr<flyvo::hal::Camera> camera = makeCamera(args, &error);
   if (!camera) return usageError(error);
-
-  flyvo::hal::StreamConfig config = args.stream;
-  config.deliver_gray8 = true;
-  const flyvo::hal::ConfigResult cr = camera->configure(config);
-  if (cr.status == flyvo::hal::ConfigStatus::kInvalid) {
-    std::fprintf(stderr, "flyvo-capture: %s camera '%s': %s\n", camera->backendName(), args.device.c_str(),
-                 cr.message.c_str());
-    return 1;
-  }
-  if (cr.status == flyvo::hal::ConfigStatus::kAdjusted) std::printf("adjusted: %s\n", cr.message.c_str());
-  const std::string exposure = config.exposure_us > 0.0 ? std::to_string(config.exposure_us) + " us" : "camera's";
-  const std::string gain = config.gain_db >= 0.0 ? std::to_string(config.gain_db) : "camera's";
-  std::printf("stream: %s %dx%d %s at %.3f Hz, %d buffers, exposure %s, gain %s\n", camera->backendName(), config.width,
-              config.height, flyvo::hal::pixelFormatName(config.format), config.fps, config.buffer_count,
-              exposure.c_str(), gain.c_str());
-
+  flyvo::hal::StreamConfig config;
+  if (!configureStream(*camera, args, &config)) return 1;
   flyvo::CameraCalibration calib;
-  std::string comment = "flyvo-capture " + std::string(camera->backendName()) + " " +
-                        (args.device.empty() ? std::string(args.backend) : args.device);
-  if (args.uncalibrated) {
-    calib.camera.width = config.width;
-    calib.camera.height = config.height;
-    calib.camera.fx = calib.camera.fy = config.width;
-    calib.camera.cx = 0.5 * config.width;
-    calib.camera.cy = 0.5 * config.height;
-    comment += " UNCALIBRATED nominal intrinsics";
-  } else {
-    auto loaded = loadCalibration(args.calib);
-    if (!loaded) {
-      std::fprintf(stderr, "flyvo-capture: %s\n", loaded.status().toString().c_str());
-      return 1;
-    }
-    calib = *loaded;
-    const flyvo::Status size_ok = flyvo::checkImageSize(calib.camera, config.width, config.height,
-                                                        "camera " + (args.device.empty() ? args.backend : args.device));
-    if (!size_ok) {
-      std::fprintf(stderr, "flyvo-capture: calibration %s: %s\n", args.calib.c_str(), size_ok.toString().c_str());
-      return 1;
-    }
-  }
+  std::string comment;
+  if (!recordingCalibration(*camera, args, config, &calib, &comment)) return 1;
 
   flyvo::io::EurocWriter writer;
   flyvo::io::EurocWriterOptions wo;
@@ -227,109 +355,30 @@ int record(int argc, char** argv) {
     return 1;
   }
 
-  // Everything the two threads share is sized here, before the first frame.
-  const auto n_slots = static_cast<std::size_t>(args.slots);
-  std::vector<Slot> slots(n_slots);
-  for (auto& s : slots)
-    s.image.resize(config.width, config.height);
-  flyvo::DynamicSpscRing<std::uint32_t> filled(n_slots + 1);  // + the end token
-  flyvo::DynamicSpscRing<std::uint32_t> free_slots(n_slots);
-  for (std::uint32_t i = 0; i < n_slots; ++i) {
-    if (!free_slots.try_push(i)) return 1;
-  }
-  constexpr std::uint32_t kEnd = UINT32_MAX;
-  constexpr std::int64_t kRingRetryNs = 1'000'000;  // wait before retrying a full or empty ring
-  std::atomic<bool> writer_failed{false};
-  flyvo::Status writer_status;
-
-  std::thread writer_thread([&] {
-    for (;;) {
-      std::uint32_t index = 0;
-      if (!filled.try_pop(index)) {
-        flyvo::sleepForNs(kRingRetryNs);
-        continue;
-      }
-      if (index == kEnd) return;
-      Slot& s = slots[index];
-      if (!writer_failed.load()) {
-        flyvo::Status st = writer.addFrame(s.t_ns, s.image.view().asConst());
-        if (!st) {
-          writer_status = st;
-          writer_failed.store(true);
-        }
-      }
-      while (!free_slots.try_push(index))
-        flyvo::sleepForNs(kRingRetryNs);
-    }
-  });
-
+  SlotWriter out(writer, static_cast<std::size_t>(args.slots), config.width, config.height);
   signal(SIGINT, onSignal);
   signal(SIGTERM, onSignal);
   if (flyvo::Status s = camera->start(); !s) {
     std::fprintf(stderr, "flyvo-capture: %s\n", s.toString().c_str());
-    while (!filled.try_push(kEnd))
-      flyvo::sleepForNs(kRingRetryNs);
-    writer_thread.join();
     return 1;
   }
-  std::int64_t recorded = 0, writer_drops = 0, timeouts = 0;
-  std::uint64_t camera_drops = 0;
-  std::int64_t first_t = 0, last_t = 0;
-  int rc = 0;
-  while (recorded < args.frames && !g_stop && !writer_failed.load()) {
-    flyvo::hal::FrameView frame;
-    const flyvo::hal::DequeueResult d = camera->dequeue(1'000'000'000, &frame);
-    if (d == flyvo::hal::DequeueResult::kTimeout) {
-      if (++timeouts % 5 == 0)
-        std::fprintf(stderr, "flyvo-capture: no frame for %lld s\n", static_cast<long long>(timeouts));
-      continue;
-    }
-    if (d == flyvo::hal::DequeueResult::kDisconnected) {
-      std::fprintf(stderr, "flyvo-capture: %s\n", camera->lastError().toString().c_str());
-      continue;  // the backend reopens the camera on its own
-    }
-    if (d != flyvo::hal::DequeueResult::kFrame) {
-      std::fprintf(stderr, "flyvo-capture: %s\n", camera->lastError().toString().c_str());
-      rc = 1;
-      break;
-    }
-    timeouts = 0;
-    camera_drops += frame.meta.dropped_before;
-    std::uint32_t index = 0;
-    if (frame.gray8.empty() || !free_slots.try_pop(index)) {
-      ++writer_drops;
-    } else {
-      Slot& s = slots[index];
-      for (int y = 0; y < config.height; ++y) {
-        std::memcpy(s.image.data() + static_cast<std::ptrdiff_t>(y) * config.width, frame.gray8.row(y),
-                    static_cast<std::size_t>(config.width));
-      }
-      s.t_ns = frame.meta.t_ns;
-      if (recorded == 0) first_t = s.t_ns;
-      last_t = s.t_ns;
-      ++recorded;
-      while (!filled.try_push(index))
-        flyvo::sleepForNs(kRingRetryNs);
-    }
-    camera->requeue(frame);
-  }
+  CaptureCounts n;
+  int rc = captureLoop(*camera, args, config, out, &n);
   camera->stop();
-  while (!filled.try_push(kEnd))
-    flyvo::sleepForNs(kRingRetryNs);
-  writer_thread.join();
-  if (writer_failed.load()) {
-    std::fprintf(stderr, "flyvo-capture: writing %s failed: %s\n", args.out.c_str(), writer_status.toString().c_str());
+  out.finish();
+  if (out.failed()) {
+    std::fprintf(stderr, "flyvo-capture: writing %s failed: %s\n", args.out.c_str(), out.status().toString().c_str());
     rc = 1;
   }
   if (flyvo::Status s = writer.close(); !s) {
     std::fprintf(stderr, "flyvo-capture: %s\n", s.toString().c_str());
     rc = 1;
   }
-  const double seconds = static_cast<double>(last_t - first_t) * 1e-9;
+  const double seconds = static_cast<double>(n.last_t_ns - n.first_t_ns) * 1e-9;
   std::printf("recorded %lld frames into %s (%.2f Hz), camera drops %llu, writer drops %lld\n",
-              static_cast<long long>(recorded), writer.cameraFolder().c_str(),
-              recorded > 1 && seconds > 0.0 ? static_cast<double>(recorded - 1) / seconds : 0.0,
-              static_cast<unsigned long long>(camera_drops), static_cast<long long>(writer_drops));
+              static_cast<long long>(n.recorded), writer.cameraFolder().c_str(),
+              n.recorded > 1 && seconds > 0.0 ? static_cast<double>(n.recorded - 1) / seconds : 0.0,
+              static_cast<unsigned long long>(n.camera_drops), static_cast<long long>(n.writer_drops));
   return rc;
 }
 
