@@ -16,6 +16,16 @@ std::string_view stripPlus(std::string_view token) {
   return token;
 }
 
+// The whole token must be the number: from_chars stopping early means trailing junk.
+template <typename T>
+bool parseWhole(std::string_view token, T* value) {
+  token = stripPlus(token);
+  if (token.empty()) return false;
+  const char* end = token.data() + token.size();
+  const auto [ptr, ec] = std::from_chars(token.data(), end, *value);
+  return ec == std::errc() && ptr == end;
+}
+
 }  // namespace
 
 Result<TextFile> readTextFile(const std::string& path) {
@@ -72,21 +82,9 @@ void splitFields(std::string_view line, std::vector<std::string_view>* fields) {
   }
 }
 
-bool parseDouble(std::string_view token, double* value) {
-  token = stripPlus(token);
-  if (token.empty()) return false;
-  const char* end = token.data() + token.size();
-  const auto [ptr, ec] = std::from_chars(token.data(), end, *value);
-  return ec == std::errc() && ptr == end;
-}
+bool parseDouble(std::string_view token, double* value) { return parseWhole(token, value); }
 
-bool parseInt64(std::string_view token, std::int64_t* value) {
-  token = stripPlus(token);
-  if (token.empty()) return false;
-  const char* end = token.data() + token.size();
-  const auto [ptr, ec] = std::from_chars(token.data(), end, *value);
-  return ec == std::errc() && ptr == end;
-}
+bool parseInt64(std::string_view token, std::int64_t* value) { return parseWhole(token, value); }
 
 bool parseSecondsToNs(std::string_view token, std::int64_t* t_ns) {
   token = stripPlus(token);

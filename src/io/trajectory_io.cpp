@@ -123,48 +123,55 @@ std::string findKittiTimes(const std::string& poses_path) {
 
 }  // namespace
 
-Result<Trajectory> readTum(const std::string& path, const TrajectoryReadOptions& options) {
+namespace {
+
+// TUM and EuRoC csv share one line layout, a timestamp then position then quaternion; they differ
+// in separator strictness, timestamp unit and quaternion order.
+struct StampedPoseLayout {
+  const char* name;
+  const char* fields;
+  bool exact_field_count;
+  bool t_in_seconds;
+  bool w_first;
+};
+
+Result<Trajectory> readStampedPoses(const std::string& path, const TrajectoryReadOptions& options,
+                                    const StampedPoseLayout& layout) {
   Result<TextFile> file = readTextFile(path);
   if (!file) return file.status();
   TrajectoryBuilder builder(path, options);
   std::vector<std::string_view> fields;
   for (const TextLine& line : file->data) {
     splitFields(line.text, &fields);
-    if (Status s = checkFieldCount(fields, 8, true, path, line.number, "t tx ty tz qx qy qz qw"); !s) return s;
+    if (Status s = checkFieldCount(fields, 8, layout.exact_field_count, path, line.number, layout.fields); !s) {
+      return s;
+    }
     std::int64_t t_ns = 0;
-    if (!parseSecondsToNs(fields[0], &t_ns)) {
+    const bool t_ok = layout.t_in_seconds ? parseSecondsToNs(fields[0], &t_ns) : parseInt64(fields[0], &t_ns);
+    if (!t_ok) {
       return Status(Errc::kCorrupt, where(path, line.number) + ": timestamp '" + std::string(fields[0]) +
-                                        "' is not a number of seconds");
+                                        (layout.t_in_seconds ? "' is not a number of seconds"
+                                                             : "' is not an integer number of nanoseconds"));
     }
     double v[7];
     if (Status s = parseNumbers(fields, 1, 7, path, line.number, v); !s) return s;
     Eigen::Quaterniond q;
-    if (Status s = makeQuaternion(v[6], v[3], v[4], v[5], path, line.number, &q); !s) return s;
+    const Status qs = layout.w_first ? makeQuaternion(v[3], v[4], v[5], v[6], path, line.number, &q)
+                                     : makeQuaternion(v[6], v[3], v[4], v[5], path, line.number, &q);
+    if (!qs) return qs;
     if (Status s = builder.add(line.number, t_ns, SE3(q, Eigen::Vector3d(v[0], v[1], v[2]))); !s) return s;
   }
-  return builder.finish("TUM");
+  return builder.finish(layout.name);
+}
+
+}  // namespace
+
+Result<Trajectory> readTum(const std::string& path, const TrajectoryReadOptions& options) {
+  return readStampedPoses(path, options, {"TUM", "t tx ty tz qx qy qz qw", true, true, false});
 }
 
 Result<Trajectory> readEurocCsv(const std::string& path, const TrajectoryReadOptions& options) {
-  Result<TextFile> file = readTextFile(path);
-  if (!file) return file.status();
-  TrajectoryBuilder builder(path, options);
-  std::vector<std::string_view> fields;
-  for (const TextLine& line : file->data) {
-    splitFields(line.text, &fields);
-    if (Status s = checkFieldCount(fields, 8, false, path, line.number, "t_ns,px,py,pz,qw,qx,qy,qz"); !s) return s;
-    std::int64_t t_ns = 0;
-    if (!parseInt64(fields[0], &t_ns)) {
-      return Status(Errc::kCorrupt, where(path, line.number) + ": timestamp '" + std::string(fields[0]) +
-                                        "' is not an integer number of nanoseconds");
-    }
-    double v[7];
-    if (Status s = parseNumbers(fields, 1, 7, path, line.number, v); !s) return s;
-    Eigen::Quaterniond q;
-    if (Status s = makeQuaternion(v[3], v[4], v[5], v[6], path, line.number, &q); !s) return s;
-    if (Status s = builder.add(line.number, t_ns, SE3(q, Eigen::Vector3d(v[0], v[1], v[2]))); !s) return s;
-  }
-  return builder.finish("EuRoC csv");
+  return readStampedPoses(path, options, {"EuRoC csv", "t_ns,px,py,pz,qw,qx,qy,qz", false, false, true});
 }
 
 Result<Trajectory> readKittiPoses(const std::string& path, const TrajectoryReadOptions& options) {
