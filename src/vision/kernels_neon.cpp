@@ -15,24 +15,11 @@
 
 namespace flyvo::vision {
 
-using kernels_detail::kNineArc;
-using kernels_detail::loadTapPairs4;
-
 const char* simdPathName() { return "neon"; }
 
 namespace {
-using F4 = float32x4_t;
-using I4 = int32x4_t;
-inline F4 splat(float v) { return vdupq_n_f32(v); }
-inline F4 add(F4 a, F4 b) { return vaddq_f32(a, b); }
-inline F4 sub(F4 a, F4 b) { return vsubq_f32(a, b); }
-inline F4 mul(F4 a, F4 b) { return vmulq_f32(a, b); }
-inline F4 loadF(const float* p) { return vld1q_f32(p); }
-inline void storeF(float* p, F4 v) { vst1q_f32(p, v); }
-inline I4 truncToInt(F4 v) { return vcvtq_s32_f32(v); }  // toward zero, as static_cast<int>
-inline F4 toFloat(I4 v) { return vcvtq_f32_s32(v); }
+#include "kernels_simd4_ops.inc"
 inline void storeI(std::int32_t* p, I4 v) { vst1q_s32(p, v); }
-inline I4 subI(I4 a, I4 b) { return vsubq_s32(a, b); }
 inline F4 load4AsFloat(const std::uint8_t* p) {
   std::uint32_t bits;
   std::memcpy(&bits, p, 4);
@@ -51,7 +38,7 @@ inline int byteSum8(const std::uint8_t* p) { return vaddlv_u8(vld1_u8(p)); }
 inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
                         I4* t0, I4* t1, I4* b0, I4* b1) {
   alignas(16) std::uint16_t pairs[8];
-  loadTapPairs4(data, stride, xs, ys, pairs);
+  kernels_detail::loadTapPairs4(data, stride, xs, ys, pairs);
   const uint16x8_t v = vld1q_u16(pairs);
   const uint16x8_t left = vandq_u16(v, vdupq_n_u16(0x00ff));  // little endian: left pixel low
   const uint16x8_t right = vshrq_n_u16(v, 8);
@@ -224,7 +211,8 @@ bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int thr
     const uint8x16_t w = vandq_u8(m, weights);
     return static_cast<unsigned>(vaddv_u8(vget_low_u8(w))) | (static_cast<unsigned>(vaddv_u8(vget_high_u8(w))) << 8);
   };
-  return kNineArc.has(bits(vcgtq_u8(circle, vqaddq_u8(c, t)))) || kNineArc.has(bits(vcltq_u8(circle, vqsubq_u8(c, t))));
+  return kernels_detail::kNineArc.has(bits(vcgtq_u8(circle, vqaddq_u8(c, t)))) ||
+         kernels_detail::kNineArc.has(bits(vcltq_u8(circle, vqsubq_u8(c, t))));
 }
 
 #include "kernels_simd4.inc"

@@ -15,25 +15,11 @@
 
 namespace flyvo::vision {
 
-using kernels_detail::kNineArc;
-using kernels_detail::loadTapPairs4;
-
 const char* simdPathName() { return "sse2"; }
 
 namespace {
-// Thin wrappers so the float kernels below are written once for SSE2 and NEON.
-using F4 = __m128;
-using I4 = __m128i;
-inline F4 splat(float v) { return _mm_set1_ps(v); }
-inline F4 add(F4 a, F4 b) { return _mm_add_ps(a, b); }
-inline F4 sub(F4 a, F4 b) { return _mm_sub_ps(a, b); }
-inline F4 mul(F4 a, F4 b) { return _mm_mul_ps(a, b); }
-inline F4 loadF(const float* p) { return _mm_loadu_ps(p); }
-inline void storeF(float* p, F4 v) { _mm_storeu_ps(p, v); }
-inline I4 truncToInt(F4 v) { return _mm_cvttps_epi32(v); }  // toward zero, as static_cast<int>
-inline F4 toFloat(I4 v) { return _mm_cvtepi32_ps(v); }
+#include "kernels_simd4_ops.inc"
 inline void storeI(std::int32_t* p, I4 v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v); }
-inline I4 subI(I4 a, I4 b) { return _mm_sub_epi32(a, b); }
 inline F4 load4AsFloat(const std::uint8_t* p) {
   std::int32_t bits;
   std::memcpy(&bits, p, 4);
@@ -64,7 +50,7 @@ inline int byteSum8(const std::uint8_t* p) {
 inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const std::int32_t* xs, const std::int32_t* ys,
                         I4* t0, I4* t1, I4* b0, I4* b1) {
   alignas(16) std::uint16_t pairs[8];
-  loadTapPairs4(data, stride, xs, ys, pairs);
+  kernels_detail::loadTapPairs4(data, stride, xs, ys, pairs);
   const __m128i v = _mm_load_si128(reinterpret_cast<const __m128i*>(pairs));
   const __m128i zero = _mm_setzero_si128();
   const __m128i left = _mm_and_si128(v, _mm_set1_epi16(0x00ff));  // little endian: left pixel low
@@ -279,7 +265,7 @@ bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int thr
   const auto bright =
       static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(circle, hi), zero))) ^ 0xffffu;
   const auto dark = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_subs_epu8(lo, circle), zero))) ^ 0xffffu;
-  return kNineArc.has(bright) || kNineArc.has(dark);
+  return kernels_detail::kNineArc.has(bright) || kernels_detail::kNineArc.has(dark);
 }
 
 #include "kernels_simd4.inc"
