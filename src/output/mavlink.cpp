@@ -3,48 +3,79 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <concepts>
 #include <cstdio>
 #include <cstring>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 namespace flyvo::output::mavlink {
 namespace {
 
-// Little-endian field access, independent of the host's byte order.
-void putU8(std::uint8_t* p, std::size_t off, std::uint8_t v) noexcept { p[off] = v; }
-void putU32(std::uint8_t* p, std::size_t off, std::uint32_t v) noexcept {
-  for (int i = 0; i < 4; ++i)
-    p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+// Little-endian field access, independent of the host's byte order; one overload a wire type.
+void put(std::uint8_t* p, std::size_t off, std::uint8_t v) noexcept { p[off] = v; }
+void put(std::uint8_t* p, std::size_t off, std::int8_t v) noexcept { p[off] = static_cast<std::uint8_t>(v); }
+template <std::unsigned_integral T>
+void put(std::uint8_t* p, std::size_t off, T v) noexcept {
+  for (std::size_t i = 0; i < sizeof(T); ++i)
+    p[off + i] = static_cast<std::uint8_t>(v >> (8 * i));
 }
-void putU64(std::uint8_t* p, std::size_t off, std::uint64_t v) noexcept {
-  for (int i = 0; i < 8; ++i)
-    p[off + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
-}
-void putF32(std::uint8_t* p, std::size_t off, float v) noexcept { putU32(p, off, std::bit_cast<std::uint32_t>(v)); }
+void put(std::uint8_t* p, std::size_t off, float v) noexcept { put(p, off, std::bit_cast<std::uint32_t>(v)); }
 template <std::size_t N>
-void putF32s(std::uint8_t* p, std::size_t off, const std::array<float, N>& v) noexcept {
+void put(std::uint8_t* p, std::size_t off, const std::array<float, N>& v) noexcept {
   for (std::size_t i = 0; i < N; ++i)
-    putF32(p, off + 4 * i, v[i]);
+    put(p, off + 4 * i, v[i]);
 }
 
-std::uint32_t getU32(const std::uint8_t* p, std::size_t off) noexcept {
-  std::uint32_t v = 0;
-  for (int i = 3; i >= 0; --i)
-    v = (v << 8) | p[off + static_cast<std::size_t>(i)];
-  return v;
+void get(const std::uint8_t* p, std::size_t off, std::uint8_t& v) noexcept { v = p[off]; }
+void get(const std::uint8_t* p, std::size_t off, std::int8_t& v) noexcept { v = static_cast<std::int8_t>(p[off]); }
+template <std::unsigned_integral T>
+void get(const std::uint8_t* p, std::size_t off, T& v) noexcept {
+  v = 0;
+  for (std::size_t i = sizeof(T); i-- > 0;)
+    v = static_cast<T>((v << 8) | p[off + i]);
 }
-std::uint64_t getU64(const std::uint8_t* p, std::size_t off) noexcept {
-  std::uint64_t v = 0;
-  for (int i = 7; i >= 0; --i)
-    v = (v << 8) | p[off + static_cast<std::size_t>(i)];
-  return v;
+void get(const std::uint8_t* p, std::size_t off, float& v) noexcept {
+  std::uint32_t bits = 0;
+  get(p, off, bits);
+  v = std::bit_cast<float>(bits);
 }
-float getF32(const std::uint8_t* p, std::size_t off) noexcept { return std::bit_cast<float>(getU32(p, off)); }
 template <std::size_t N>
-void getF32s(const std::uint8_t* p, std::size_t off, std::array<float, N>& v) noexcept {
+void get(const std::uint8_t* p, std::size_t off, std::array<float, N>& v) noexcept {
   for (std::size_t i = 0; i < N; ++i)
-    v[i] = getF32(p, off + 4 * i);
+    get(p, off + 4 * i, v[i]);
+}
+
+// MAVLink sends the fields sorted by type size, largest first, extensions last, each right
+// after the previous one: the order gives every offset.
+template <typename... T>
+void putFields(std::uint8_t* p, const T&... v) noexcept {
+  std::size_t off = 0;
+  ((put(p, off, v), off += sizeof(T)), ...);
+}
+template <typename... T>
+void getFields(const std::uint8_t* p, T&... v) noexcept {
+  std::size_t off = 0;
+  ((get(p, off, v), off += sizeof(T)), ...);
+}
+
+// Each message's fields in wire order, written once for packing and unpacking.
+template <typename M, typename Fields>
+requires std::same_as<std::remove_const_t<M>, Heartbeat>
+void wireFields(M& m, Fields&& fields) {
+  fields(m.custom_mode, m.type, m.autopilot, m.base_mode, m.system_status, m.mavlink_version);
+}
+template <typename M, typename Fields>
+requires std::same_as<std::remove_const_t<M>, Odometry>
+void wireFields(M& m, Fields&& fields) {
+  fields(m.time_usec, m.x, m.y, m.z, m.q, m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed, m.pose_covariance,
+         m.velocity_covariance, m.frame_id, m.child_frame_id, m.reset_counter, m.estimator_type, m.quality);
+}
+template <typename M, typename Fields>
+requires std::same_as<std::remove_const_t<M>, VisionPositionEstimate>
+void wireFields(M& m, Fields&& fields) {
+  fields(m.usec, m.x, m.y, m.z, m.roll, m.pitch, m.yaw, m.covariance, m.reset_counter);
 }
 
 // Copies a possibly truncated payload into a zeroed, full-length buffer.
@@ -85,50 +116,18 @@ std::uint16_t crcX25(std::span<const std::uint8_t> bytes, std::uint16_t crc) noe
   return crc;
 }
 
-// Offsets follow the wire order: fields sorted by type size, largest first, extensions last.
-std::size_t packPayload(const Heartbeat& m, std::uint8_t* p) noexcept {
-  putU32(p, 0, m.custom_mode);
-  putU8(p, 4, m.type);
-  putU8(p, 5, m.autopilot);
-  putU8(p, 6, m.base_mode);
-  putU8(p, 7, m.system_status);
-  putU8(p, 8, m.mavlink_version);
-  return kHeartbeatInfo.max_len;
+namespace {
+template <typename Message>
+std::size_t packFields(const Message& m, const MessageInfo& info, std::uint8_t* p) noexcept {
+  wireFields(m, [p](const auto&... v) { putFields(p, v...); });
+  return info.max_len;
 }
+}  // namespace
 
-std::size_t packPayload(const Odometry& m, std::uint8_t* p) noexcept {
-  putU64(p, 0, m.time_usec);
-  putF32(p, 8, m.x);
-  putF32(p, 12, m.y);
-  putF32(p, 16, m.z);
-  putF32s(p, 20, m.q);
-  putF32(p, 36, m.vx);
-  putF32(p, 40, m.vy);
-  putF32(p, 44, m.vz);
-  putF32(p, 48, m.rollspeed);
-  putF32(p, 52, m.pitchspeed);
-  putF32(p, 56, m.yawspeed);
-  putF32s(p, 60, m.pose_covariance);
-  putF32s(p, 144, m.velocity_covariance);
-  putU8(p, 228, m.frame_id);
-  putU8(p, 229, m.child_frame_id);
-  putU8(p, 230, m.reset_counter);
-  putU8(p, 231, m.estimator_type);
-  putU8(p, 232, static_cast<std::uint8_t>(m.quality));
-  return kOdometryInfo.max_len;
-}
-
+std::size_t packPayload(const Heartbeat& m, std::uint8_t* p) noexcept { return packFields(m, kHeartbeatInfo, p); }
+std::size_t packPayload(const Odometry& m, std::uint8_t* p) noexcept { return packFields(m, kOdometryInfo, p); }
 std::size_t packPayload(const VisionPositionEstimate& m, std::uint8_t* p) noexcept {
-  putU64(p, 0, m.usec);
-  putF32(p, 8, m.x);
-  putF32(p, 12, m.y);
-  putF32(p, 16, m.z);
-  putF32(p, 20, m.roll);
-  putF32(p, 24, m.pitch);
-  putF32(p, 28, m.yaw);
-  putF32s(p, 32, m.covariance);
-  putU8(p, 116, m.reset_counter);
-  return kVisionPositionEstimateInfo.max_len;
+  return packFields(m, kVisionPositionEstimateInfo, p);
 }
 
 template <typename Message>
@@ -217,60 +216,22 @@ Result<FrameView> parseFrame(std::span<const std::uint8_t> bytes) {
   return v;
 }
 
-bool unpack(const FrameView& frame, Heartbeat& m) noexcept {
-  if (frame.msgid != kHeartbeatInfo.id) return false;
-  std::array<std::uint8_t, kMaxPayloadLen> b;
-  restorePayload(frame, b);
-  m.custom_mode = getU32(b.data(), 0);
-  m.type = b[4];
-  m.autopilot = b[5];
-  m.base_mode = b[6];
-  m.system_status = b[7];
-  m.mavlink_version = b[8];
-  return true;
-}
-
-bool unpack(const FrameView& frame, Odometry& m) noexcept {
-  if (frame.msgid != kOdometryInfo.id) return false;
+namespace {
+template <typename Message>
+bool unpackFields(const FrameView& frame, const MessageInfo& info, Message& m) noexcept {
+  if (frame.msgid != info.id) return false;
   std::array<std::uint8_t, kMaxPayloadLen> b;
   restorePayload(frame, b);
   const std::uint8_t* p = b.data();
-  m.time_usec = getU64(p, 0);
-  m.x = getF32(p, 8);
-  m.y = getF32(p, 12);
-  m.z = getF32(p, 16);
-  getF32s(p, 20, m.q);
-  m.vx = getF32(p, 36);
-  m.vy = getF32(p, 40);
-  m.vz = getF32(p, 44);
-  m.rollspeed = getF32(p, 48);
-  m.pitchspeed = getF32(p, 52);
-  m.yawspeed = getF32(p, 56);
-  getF32s(p, 60, m.pose_covariance);
-  getF32s(p, 144, m.velocity_covariance);
-  m.frame_id = p[228];
-  m.child_frame_id = p[229];
-  m.reset_counter = p[230];
-  m.estimator_type = p[231];
-  m.quality = static_cast<std::int8_t>(p[232]);
+  wireFields(m, [p](auto&... v) { getFields(p, v...); });
   return true;
 }
+}  // namespace
 
+bool unpack(const FrameView& frame, Heartbeat& m) noexcept { return unpackFields(frame, kHeartbeatInfo, m); }
+bool unpack(const FrameView& frame, Odometry& m) noexcept { return unpackFields(frame, kOdometryInfo, m); }
 bool unpack(const FrameView& frame, VisionPositionEstimate& m) noexcept {
-  if (frame.msgid != kVisionPositionEstimateInfo.id) return false;
-  std::array<std::uint8_t, kMaxPayloadLen> b;
-  restorePayload(frame, b);
-  const std::uint8_t* p = b.data();
-  m.usec = getU64(p, 0);
-  m.x = getF32(p, 8);
-  m.y = getF32(p, 12);
-  m.z = getF32(p, 16);
-  m.roll = getF32(p, 20);
-  m.pitch = getF32(p, 24);
-  m.yaw = getF32(p, 28);
-  getF32s(p, 32, m.covariance);
-  m.reset_counter = p[116];
-  return true;
+  return unpackFields(frame, kVisionPositionEstimateInfo, m);
 }
 
 Eigen::Matrix3d rotationNedFromEnu() noexcept {
