@@ -261,6 +261,18 @@ Status readNumberFile(const std::string& path, std::vector<double>* values, std:
   return Status::ok();
 }
 
+// An undistorted pinhole model of the given image size and intrinsics.
+CameraModel pinhole(int width, int height, double fx, double fy, double cx, double cy) {
+  CameraModel cam;
+  cam.width = width;
+  cam.height = height;
+  cam.fx = fx;
+  cam.fy = fy;
+  cam.cx = cx;
+  cam.cy = cy;
+  return cam;
+}
+
 }  // namespace
 
 Result<DistortionModel> parseDistortionModel(std::string_view name) {
@@ -326,14 +338,7 @@ Result<CameraModel> loadKittiCalib(const std::string& path, std::string_view nam
                                         " is not a rectified projection K [I | t] (expected "
                                         "P[0][1] = P[1][0] = P[2][0] = P[2][1] = 0, P[2][2] = 1)");
     }
-    CameraModel cam;
-    cam.width = width;
-    cam.height = height;
-    cam.fx = P[0];
-    cam.cx = P[2];
-    cam.fy = P[5];
-    cam.cy = P[6];
-    cam.distortion = DistortionModel::kNone;
+    const CameraModel cam = pinhole(width, height, P[0], P[5], P[2], P[6]);
     if (Status s = validateNamed(cam, context); !s) return s;
     return cam;
   }
@@ -366,13 +371,7 @@ Result<CameraModel> loadUzhCalib(const std::string& k_path, const std::string& d
     return Status(Errc::kInvalid, d_path + ": has " + std::to_string(D.size()) +
                                       " numbers, expected 2 (k1 k2 of the pixel radial model)");
   }
-  CameraModel cam;
-  cam.width = width;
-  cam.height = height;
-  cam.fx = K[0];
-  cam.cx = K[2];
-  cam.fy = K[4];
-  cam.cy = K[5];
+  CameraModel cam = pinhole(width, height, K[0], K[4], K[2], K[5]);
   if (Status s = validateNamed(cam, k_path); !s) return s;
   // p_d - p0 = (1 + k1 r_px^2 + k2 r_px^4)(p - p0) with r_px^2 ~ fx fy r_n^2 in normalised units.
   const double f2 = cam.fx * cam.fy;

@@ -31,6 +31,20 @@ OrbDescriptor majority(const OrbDescriptor* const* members, std::size_t n, std::
   return out;
 }
 
+// The first of the closest centres in Hamming distance.
+int nearestCentre(const OrbDescriptor& d, const OrbDescriptor* centres, int n_centres) {
+  int best = 0;
+  int best_d = hammingDistance(d, centres[0]);
+  for (int c = 1; c < n_centres; ++c) {
+    const int h = hammingDistance(d, centres[c]);
+    if (h < best_d) {
+      best_d = h;
+      best = c;
+    }
+  }
+  return best;
+}
+
 }  // namespace
 
 Status VocabularyTrainConfig::validate() const {
@@ -155,16 +169,7 @@ struct VocabularyBuilder {
         for (int it = 0; it < config.max_iterations; ++it) {
           bool changed = false;
           for (std::uint32_t i = r.begin; i < r.end; ++i) {
-            const OrbDescriptor& d = descs[perm[i]];
-            int best = 0;
-            int best_d = hammingDistance(d, centres[0]);
-            for (int c = 1; c < n_centres; ++c) {
-              const int h = hammingDistance(d, centres[static_cast<std::size_t>(c)]);
-              if (h < best_d) {
-                best_d = h;
-                best = c;
-              }
-            }
+            const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
             if (assign[i] != static_cast<std::uint32_t>(best)) {
               assign[i] = static_cast<std::uint32_t>(best);
               changed = true;
@@ -186,16 +191,7 @@ struct VocabularyBuilder {
       // Final assignment, then reorder the range by cluster (stable counting sort).
       std::fill(cluster_size.begin(), cluster_size.end(), 0u);
       for (std::uint32_t i = r.begin; i < r.end; ++i) {
-        const OrbDescriptor& d = descs[perm[i]];
-        int best = 0;
-        int best_d = hammingDistance(d, centres[0]);
-        for (int c = 1; c < n_centres; ++c) {
-          const int h = hammingDistance(d, centres[static_cast<std::size_t>(c)]);
-          if (h < best_d) {
-            best_d = h;
-            best = c;
-          }
-        }
+        const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
         assign[i] = static_cast<std::uint32_t>(best);
         ++cluster_size[static_cast<std::size_t>(best)];
       }
