@@ -20,6 +20,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "flyvo/camera/presets.h"
 #include "flyvo/synth/synth.h"
 #include "hash.h"
 
@@ -55,18 +56,7 @@ inline float addNoise(float v, const FrameParams& p, std::size_t pixel) {
 
 }  // namespace
 
-CameraModel defaultCamera() {
-  CameraModel c;
-  c.width = 752;
-  c.height = 480;
-  c.fx = 458.654;
-  c.fy = 457.296;
-  c.cx = 367.215;
-  c.cy = 248.375;
-  c.distortion = DistortionModel::kRadTan;
-  c.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
-  return c;
-}
+CameraModel defaultCamera() { return eurocCam0(); }
 
 Renderer::Renderer(const Terrain& terrain, const CameraModel& camera) : terrain_(terrain), camera_(camera) {}
 

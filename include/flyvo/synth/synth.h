@@ -154,7 +154,7 @@ class Terrain {
 // ---------------------------------------------------------------------------------------------
 // Rendering
 
-// The default camera: 752x480 EuRoC-like pinhole-radtan (the VI-Sensor cam0 calibration).
+// The default camera: EuRoC cam0 (flyvo/camera/presets.h).
 CameraModel defaultCamera();
 
 // Per-frame photometric settings. The same values (and the same noise_key) give the same bytes.
