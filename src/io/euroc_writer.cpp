@@ -23,21 +23,6 @@ std::string num(double value) {
   return ec == std::errc() ? std::string(buffer, ptr) : std::string("nan");
 }
 
-// EuRoC's own spelling; "none" is Kalibr's, and flyvo's reader maps it back to kNone.
-const char* eurocDistortionName(DistortionModel model) {
-  switch (model) {
-    case DistortionModel::kNone:
-      return "none";
-    case DistortionModel::kRadTan:
-      return "radial-tangential";
-    case DistortionModel::kEquidistant:
-      return "equidistant";
-    case DistortionModel::kFov:
-      return "fov";
-  }
-  return "none";
-}
-
 // The subset of CameraModel::validate() the writer needs, kept here so flyvo_io does not
 // depend on the camera library.
 Status checkCamera(const CameraModel& c) {
@@ -94,7 +79,7 @@ std::string cameraSensorYaml(const EurocWriterOptions& o) {
     << "camera_model: pinhole\n"
     << "intrinsics: [" << num(c.fx) << ", " << num(c.fy) << ", " << num(c.cx) << ", " << num(c.cy)
     << "] #fu, fv, cu, cv\n"
-    << "distortion_model: " << eurocDistortionName(c.distortion) << "\n";
+    << "distortion_model: " << distortionModelName(c.distortion) << "\n";  // flyvo's names are EuRoC's
   // Kalibr's fov model has one coefficient (omega); the others have four.
   if (c.distortion == DistortionModel::kFov) {
     s << "distortion_coefficients: [" << num(c.d[0]) << "]\n";
