@@ -61,8 +61,39 @@ Status VocabularyTrainConfig::validate() const {
 // ranges follow, and appending children in processing order keeps them contiguous and the
 // node array breadth-first without any per-node containers.
 struct VocabularyBuilder {
-  static Result<Vocabulary> run(std::span<const OrbDescriptor> descs, std::span<const std::uint32_t> offsets,
-                                const VocabularyTrainConfig& config) {
+  struct Range {
+    std::uint32_t begin, end;
+  };
+
+  std::span<const OrbDescriptor> descs;
+  const VocabularyTrainConfig& config;
+  const int k;
+  Vocabulary v;
+  std::vector<Range> ranges;  // parallel to the nodes
+  std::vector<std::uint32_t> perm, scratch, assign;
+  // Scratch of the node being clustered.
+  std::vector<OrbDescriptor> centres;
+  std::vector<std::uint32_t> cluster_size, cluster_start;
+  std::vector<double> d2;
+  std::vector<const OrbDescriptor*> members;
+  std::array<std::uint32_t, 256> counts{};
+
+  VocabularyBuilder(std::span<const OrbDescriptor> training, const VocabularyTrainConfig& train_config)
+      : descs(training),
+        config(train_config),
+        k(train_config.k),
+        perm(training.size()),
+        scratch(training.size()),
+        assign(training.size()),
+        centres(static_cast<std::size_t>(k)),
+        cluster_size(static_cast<std::size_t>(k)),
+        cluster_start(static_cast<std::size_t>(k)) {
+    for (std::size_t i = 0; i < perm.size(); ++i)
+      perm[i] = static_cast<std::uint32_t>(i);
+  }
+
+  static Status checkInput(std::span<const OrbDescriptor> descs, std::span<const std::uint32_t> offsets,
+                           const VocabularyTrainConfig& config) {
     if (Status s = config.validate(); !s) return s;
     if (offsets.size() < 2) return Status(Errc::kInvalid, "vocabulary training: no images");
     if (offsets.front() != 0 || offsets.back() != descs.size())
@@ -77,157 +108,157 @@ struct VocabularyBuilder {
                                         " descriptors, need at least k = " + std::to_string(config.k));
     if (descs.size() > std::numeric_limits<std::uint32_t>::max() / 2)
       return Status(Errc::kInvalid, "vocabulary training: too many descriptors");
+    return Status::ok();
+  }
 
-    const std::size_t n = descs.size();
-    const int n_images = static_cast<int>(offsets.size()) - 1;
-    std::vector<std::uint32_t> image_of(n);
-    for (int i = 0; i < n_images; ++i) {
-      for (std::uint32_t d = offsets[static_cast<std::size_t>(i)]; d < offsets[static_cast<std::size_t>(i) + 1]; ++d)
-        image_of[d] = static_cast<std::uint32_t>(i);
+  void addNode(const OrbDescriptor& d, std::uint8_t level, Range r) {
+    v.node_desc_.push_back(d);
+    v.child_count_.push_back(0);
+    v.node_level_.push_back(level);
+    ranges.push_back(r);
+  }
+
+  // Too few to cluster: every descriptor is its own child (as DBoW2), duplicates merged.
+  int distinctCentres(Range r) {
+    int n_centres = 0;
+    for (std::uint32_t i = r.begin; i < r.end; ++i) {
+      const OrbDescriptor& d = descs[perm[i]];
+      bool seen = false;
+      for (int c = 0; c < n_centres && !seen; ++c)
+        seen = centres[static_cast<std::size_t>(c)] == d;
+      if (!seen) centres[static_cast<std::size_t>(n_centres++)] = d;
     }
+    return n_centres;
+  }
 
-    struct Range {
-      std::uint32_t begin, end;
-    };
-    std::vector<std::uint32_t> perm(n), scratch(n), assign(n);
-    for (std::size_t i = 0; i < n; ++i)
-      perm[i] = static_cast<std::uint32_t>(i);
+  // k-means++ seeding: the next centre is drawn with probability proportional to the
+  // squared distance to the nearest centre chosen so far.
+  int seedCentres(Range r, SplitMix64& rng) {
+    const std::uint32_t size = r.end - r.begin;
+    d2.assign(size, 0.0);
+    centres[0] = descs[perm[r.begin + rng.below(size)]];
+    int n_centres = 1;
+    for (std::uint32_t i = 0; i < size; ++i) {
+      const double h = hammingDistance(descs[perm[r.begin + i]], centres[0]);
+      d2[i] = h * h;
+    }
+    while (n_centres < k) {
+      double total = 0.0;
+      for (double x : d2)
+        total += x;
+      if (total <= 0.0) break;  // all remaining descriptors coincide with a centre
+      double pick = rng.unit() * total;
+      std::uint32_t chosen = size - 1;
+      for (std::uint32_t i = 0; i < size; ++i) {
+        pick -= d2[i];
+        if (pick < 0.0 && d2[i] > 0.0) {
+          chosen = i;
+          break;
+        }
+      }
+      while (d2[chosen] <= 0.0 && chosen > 0)
+        --chosen;  // guard against rounding at the end
+      const OrbDescriptor c = descs[perm[r.begin + chosen]];
+      centres[static_cast<std::size_t>(n_centres++)] = c;
+      for (std::uint32_t i = 0; i < size; ++i) {
+        const double h = hammingDistance(descs[perm[r.begin + i]], c);
+        d2[i] = std::min(d2[i], h * h);
+      }
+    }
+    return n_centres;
+  }
 
-    Vocabulary v;
-    v.k_ = config.k;
-    v.levels_ = config.levels;
-    v.training_images_ = n_images;
-    v.training_descriptors_ = static_cast<std::int64_t>(n);
-    std::vector<Range> ranges;
-    auto addNode = [&](const OrbDescriptor& d, std::uint8_t level, Range r) {
-      v.node_desc_.push_back(d);
-      v.child_count_.push_back(0);
-      v.node_level_.push_back(level);
-      ranges.push_back(r);
-    };
-    addNode(OrbDescriptor{}, 0, Range{0, static_cast<std::uint32_t>(n)});
+  // k-majority iterations.
+  void refineCentres(Range r, int n_centres) {
+    for (std::uint32_t i = r.begin; i < r.end; ++i)
+      assign[i] = std::numeric_limits<std::uint32_t>::max();
+    for (int it = 0; it < config.max_iterations; ++it) {
+      bool changed = false;
+      for (std::uint32_t i = r.begin; i < r.end; ++i) {
+        const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
+        if (assign[i] != static_cast<std::uint32_t>(best)) {
+          assign[i] = static_cast<std::uint32_t>(best);
+          changed = true;
+        }
+      }
+      if (!changed) break;
+      // New centres; an emptied cluster keeps its centre (it may win members back).
+      for (int c = 0; c < n_centres; ++c) {
+        members.clear();
+        for (std::uint32_t i = r.begin; i < r.end; ++i)
+          if (assign[i] == static_cast<std::uint32_t>(c)) members.push_back(&descs[perm[i]]);
+        if (!members.empty()) centres[static_cast<std::size_t>(c)] = majority(members.data(), members.size(), counts);
+      }
+    }
+  }
 
-    const int k = config.k;
-    std::vector<OrbDescriptor> centres(static_cast<std::size_t>(k));
-    std::vector<std::uint32_t> cluster_size(static_cast<std::size_t>(k)), cluster_start(static_cast<std::size_t>(k));
-    std::vector<double> d2;
-    std::vector<const OrbDescriptor*> members;
-    std::array<std::uint32_t, 256> counts{};
+  // Final assignment, then reorder the node's range by cluster (stable counting sort) and
+  // append the non-empty clusters as its children.
+  void splitNode(std::size_t node, int n_centres) {
+    const Range r = ranges[node];
+    std::fill(cluster_size.begin(), cluster_size.end(), 0u);
+    for (std::uint32_t i = r.begin; i < r.end; ++i) {
+      const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
+      assign[i] = static_cast<std::uint32_t>(best);
+      ++cluster_size[static_cast<std::size_t>(best)];
+    }
+    std::uint32_t pos = r.begin;
+    for (int c = 0; c < n_centres; ++c) {
+      cluster_start[static_cast<std::size_t>(c)] = pos;
+      pos += cluster_size[static_cast<std::size_t>(c)];
+    }
+    std::vector<std::uint32_t> cursor(cluster_start.begin(), cluster_start.begin() + n_centres);
+    for (std::uint32_t i = r.begin; i < r.end; ++i)
+      scratch[cursor[assign[i]]++] = perm[i];
+    std::copy(scratch.begin() + r.begin, scratch.begin() + r.end, perm.begin() + r.begin);
 
+    int children = 0;
+    const std::uint32_t first = static_cast<std::uint32_t>(ranges.size());
+    for (int c = 0; c < n_centres; ++c) {
+      const std::uint32_t cs = cluster_size[static_cast<std::size_t>(c)];
+      if (cs == 0) continue;  // empty clusters are dropped
+      addNode(centres[static_cast<std::size_t>(c)], static_cast<std::uint8_t>(v.node_level_[node] + 1),
+              Range{cluster_start[static_cast<std::size_t>(c)], cluster_start[static_cast<std::size_t>(c)] + cs});
+      ++children;
+    }
+    if (children <= 1) {
+      // Every descriptor landed in one cluster: undo, the node stays a word.
+      v.node_desc_.resize(first);
+      v.child_count_.resize(first);
+      v.node_level_.resize(first);
+      ranges.resize(first);
+      return;
+    }
+    v.child_count_[node] = static_cast<std::uint8_t>(children);
+  }
+
+  void grow() {
+    addNode(OrbDescriptor{}, 0, Range{0, static_cast<std::uint32_t>(descs.size())});
     for (std::size_t node = 0; node < ranges.size(); ++node) {
       const Range r = ranges[node];
       const std::uint32_t size = r.end - r.begin;
       if (v.node_level_[node] >= config.levels || size <= 1) continue;
       SplitMix64 rng{config.seed ^ (0xD1B54A32D192ED03ull * (node + 1))};
-
       int n_centres = 0;
       if (size <= static_cast<std::uint32_t>(k)) {
-        // Too few to cluster: every descriptor is its own child (as DBoW2), duplicates merged.
-        for (std::uint32_t i = r.begin; i < r.end; ++i) {
-          const OrbDescriptor& d = descs[perm[i]];
-          bool seen = false;
-          for (int c = 0; c < n_centres && !seen; ++c)
-            seen = centres[static_cast<std::size_t>(c)] == d;
-          if (!seen) centres[static_cast<std::size_t>(n_centres++)] = d;
-        }
+        n_centres = distinctCentres(r);
       } else {
-        // k-means++ seeding: the next centre is drawn with probability proportional to the
-        // squared distance to the nearest centre chosen so far.
-        d2.assign(size, 0.0);
-        centres[0] = descs[perm[r.begin + rng.below(size)]];
-        n_centres = 1;
-        for (std::uint32_t i = 0; i < size; ++i) {
-          const double h = hammingDistance(descs[perm[r.begin + i]], centres[0]);
-          d2[i] = h * h;
-        }
-        while (n_centres < k) {
-          double total = 0.0;
-          for (double x : d2)
-            total += x;
-          if (total <= 0.0) break;  // all remaining descriptors coincide with a centre
-          double pick = rng.unit() * total;
-          std::uint32_t chosen = size - 1;
-          for (std::uint32_t i = 0; i < size; ++i) {
-            pick -= d2[i];
-            if (pick < 0.0 && d2[i] > 0.0) {
-              chosen = i;
-              break;
-            }
-          }
-          while (d2[chosen] <= 0.0 && chosen > 0)
-            --chosen;  // guard against rounding at the end
-          const OrbDescriptor c = descs[perm[r.begin + chosen]];
-          centres[static_cast<std::size_t>(n_centres++)] = c;
-          for (std::uint32_t i = 0; i < size; ++i) {
-            const double h = hammingDistance(descs[perm[r.begin + i]], c);
-            d2[i] = std::min(d2[i], h * h);
-          }
-        }
-        // k-majority iterations.
-        for (std::uint32_t i = r.begin; i < r.end; ++i)
-          assign[i] = std::numeric_limits<std::uint32_t>::max();
-        for (int it = 0; it < config.max_iterations; ++it) {
-          bool changed = false;
-          for (std::uint32_t i = r.begin; i < r.end; ++i) {
-            const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
-            if (assign[i] != static_cast<std::uint32_t>(best)) {
-              assign[i] = static_cast<std::uint32_t>(best);
-              changed = true;
-            }
-          }
-          if (!changed) break;
-          // New centres; an emptied cluster keeps its centre (it may win members back).
-          for (int c = 0; c < n_centres; ++c) {
-            members.clear();
-            for (std::uint32_t i = r.begin; i < r.end; ++i)
-              if (assign[i] == static_cast<std::uint32_t>(c)) members.push_back(&descs[perm[i]]);
-            if (!members.empty())
-              centres[static_cast<std::size_t>(c)] = majority(members.data(), members.size(), counts);
-          }
-        }
+        n_centres = seedCentres(r, rng);
+        refineCentres(r, n_centres);
       }
       if (n_centres <= 1) continue;  // nothing to split: this node is a word
-
-      // Final assignment, then reorder the range by cluster (stable counting sort).
-      std::fill(cluster_size.begin(), cluster_size.end(), 0u);
-      for (std::uint32_t i = r.begin; i < r.end; ++i) {
-        const int best = nearestCentre(descs[perm[i]], centres.data(), n_centres);
-        assign[i] = static_cast<std::uint32_t>(best);
-        ++cluster_size[static_cast<std::size_t>(best)];
-      }
-      std::uint32_t pos = r.begin;
-      for (int c = 0; c < n_centres; ++c) {
-        cluster_start[static_cast<std::size_t>(c)] = pos;
-        pos += cluster_size[static_cast<std::size_t>(c)];
-      }
-      std::vector<std::uint32_t> cursor(cluster_start.begin(), cluster_start.begin() + n_centres);
-      for (std::uint32_t i = r.begin; i < r.end; ++i)
-        scratch[cursor[assign[i]]++] = perm[i];
-      std::copy(scratch.begin() + r.begin, scratch.begin() + r.end, perm.begin() + r.begin);
-
-      int children = 0;
-      const std::uint32_t first = static_cast<std::uint32_t>(ranges.size());
-      for (int c = 0; c < n_centres; ++c) {
-        const std::uint32_t cs = cluster_size[static_cast<std::size_t>(c)];
-        if (cs == 0) continue;  // empty clusters are dropped
-        addNode(centres[static_cast<std::size_t>(c)], static_cast<std::uint8_t>(v.node_level_[node] + 1),
-                Range{cluster_start[static_cast<std::size_t>(c)], cluster_start[static_cast<std::size_t>(c)] + cs});
-        ++children;
-      }
-      if (children <= 1) {
-        // Every descriptor landed in one cluster: undo, the node stays a word.
-        v.node_desc_.resize(first);
-        v.child_count_.resize(first);
-        v.node_level_.resize(first);
-        ranges.resize(first);
-        continue;
-      }
-      v.child_count_[node] = static_cast<std::uint8_t>(children);
+      splitNode(node, n_centres);
     }
+  }
 
-    if (Status s = v.rebuildIndex("training"); !s) return s;
-
-    // idf per word: ln(N / n_i), n_i = images with at least one descriptor in the word.
+  // idf per word: ln(N / n_i), n_i = images with at least one descriptor in the word.
+  void weighWords(std::span<const std::uint32_t> offsets) {
+    const int n_images = static_cast<int>(offsets.size()) - 1;
+    std::vector<std::uint32_t> image_of(descs.size());
+    for (int i = 0; i < n_images; ++i) {
+      for (std::uint32_t d = offsets[static_cast<std::size_t>(i)]; d < offsets[static_cast<std::size_t>(i) + 1]; ++d)
+        image_of[d] = static_cast<std::uint32_t>(i);
+    }
     std::vector<std::int32_t> stamp(static_cast<std::size_t>(n_images), -1);
     v.word_weight_.assign(v.word_node_.size(), 0.0f);
     for (std::size_t w = 0; w < v.word_node_.size(); ++w) {
@@ -242,7 +273,20 @@ struct VocabularyBuilder {
       }
       v.word_weight_[w] = n_i > 0 ? static_cast<float>(std::log(static_cast<double>(n_images) / n_i)) : 0.0f;
     }
-    return v;
+  }
+
+  static Result<Vocabulary> run(std::span<const OrbDescriptor> descs, std::span<const std::uint32_t> offsets,
+                                const VocabularyTrainConfig& config) {
+    if (Status s = checkInput(descs, offsets, config); !s) return s;
+    VocabularyBuilder b(descs, config);
+    b.v.k_ = config.k;
+    b.v.levels_ = config.levels;
+    b.v.training_images_ = static_cast<int>(offsets.size()) - 1;
+    b.v.training_descriptors_ = static_cast<std::int64_t>(descs.size());
+    b.grow();
+    if (Status s = b.v.rebuildIndex("training"); !s) return s;
+    b.weighWords(offsets);
+    return std::move(b.v);
   }
 };
 
