@@ -15,8 +15,9 @@ packages=(
   # pkg-config aravis-0.8 names libusb-1.0 but libaravis-dev does not depend on it.
   libaravis-dev libusb-1.0-0-dev aravis-tools aravis-tools-cli
   iproute2 util-linux valgrind
-  # CI's source checks: the layering (scripts/check-layers.py) and the format (.clang-format).
-  python3 clang-format
+  # CI's source checks: the layering (scripts/check-layers.py), the format (.clang-format) and
+  # the file and function sizes (scripts/check-sizes.py, which finds functions with ctags).
+  python3 clang-format universal-ctags
 )
 # The MAVLink test decodes with an npm package; Node may come from elsewhere than Debian.
 command -v node >/dev/null 2>&1 || packages+=(nodejs)

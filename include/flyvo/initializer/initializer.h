@@ -67,7 +67,7 @@ struct InitializerConfig {
   double restart_disparity_factor = 2.5;
   // Scale: > 0 makes the map metric, taking the distance of the reference camera to the
   // plane fitted to the points as this height (m). Otherwise the median depth of the points in
-  // the reference frame is map_median_depth (the median: see solveTwoView).
+  // the reference frame is map_median_depth (the median: see mapScale in two_view.cpp).
   double height_above_ground_m = 0.0;
   double map_median_depth = 1.0;
 
