@@ -10,7 +10,7 @@
 //   }
 //
 // and visited by whoever needs the keys: the struct's validate() (RangeCheck, below), the YAML
-// reader and the printer (flyvo/config/table.h, flyvo/config/yaml.h). `C` is the struct or
+// reader and the printer (flyvo/config/table.h, flyvo/config/yaml/reader.h). `C` is the struct or
 // the const struct, so validate() visits without a copy. A key may be dotted ("align.max_level")
 // for a field of a nested struct that has no description of its own; a nested struct that has
 // one is visited with v.section("name", c.sub), found by argument-dependent lookup.
