@@ -9,6 +9,7 @@
 #include <string>
 
 #include "data.h"
+#include "dataset_cameras.h"
 #include "euroc_camera.h"
 #include "expect_camera.h"
 #include "flyvo/camera/calibration.h"
@@ -428,14 +429,7 @@ TEST_F(CalibCameraYaml, RoundTripsEuroc) {
 
 TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
   CameraCalibration fisheye;
-  fisheye.camera.width = 512;
-  fisheye.camera.height = 512;
-  fisheye.camera.fx = 190.97847715128717;
-  fisheye.camera.fy = 190.9733070521226;
-  fisheye.camera.cx = 254.93170605935475;
-  fisheye.camera.cy = 256.8974428996504;
-  fisheye.camera.distortion = DistortionModel::kEquidistant;
-  fisheye.camera.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202, 0.00020293673591811182};
+  fisheye.camera = testsupport::tumviFisheyeCam();
   fisheye.rate_hz = 1.0 / 3.0;
   fisheye.has_T_imu_cam = true;
   Vector6d xi;
@@ -443,22 +437,10 @@ TEST_F(CalibCameraYaml, RoundTripsEveryModel) {
   fisheye.T_imu_cam = SE3::exp(xi);
 
   CameraCalibration pinhole;
-  pinhole.camera.width = 1226;
-  pinhole.camera.height = 370;
-  pinhole.camera.fx = 707.0912;
-  pinhole.camera.fy = 707.0912;
-  pinhole.camera.cx = 601.8873;
-  pinhole.camera.cy = 183.1104;
+  pinhole.camera = testsupport::kittiP0Cam();
 
   CameraCalibration fov;
-  fov.camera.width = 1280;
-  fov.camera.height = 1024;
-  fov.camera.fx = 446.91584;
-  fov.camera.fy = 447.071232;
-  fov.camera.cx = 630.7192;
-  fov.camera.cy = 510.497504;
-  fov.camera.distortion = DistortionModel::kFov;
-  fov.camera.d = {0.933271, 0.0, 0.0, 0.0};
+  fov.camera = testsupport::tumMonoFovCam();
 
   for (const CameraCalibration& c : {fisheye, pinhole, fov}) {
     const std::string path = (dir_ / "cam.yaml").string();

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "alloc_counter.h"
+#include "dataset_cameras.h"
 #include "euroc_camera.h"
 #include "flyvo/camera/camera_model.h"
 
@@ -17,73 +18,16 @@ namespace {
 
 using testsupport::eurocCam0;
 
-// UZH VAMR exercise 1, converted to normalised radtan (see its SOURCE.md): even stronger.
-CameraModel uzhCam() {
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 420.506712;
-  cam.fy = 420.610940;
-  cam.cx = 355.208298;
-  cam.cy = 250.336787;
-  cam.distortion = DistortionModel::kRadTan;
-  cam.d = {-0.29668127, 0.08085691, 0.0, 0.0};
-  return cam;
-}
-
-// A typical Kalibr equidistant calibration (TUM-VI cam0 style, 512x512, ~190 deg lens).
-CameraModel fisheyeCam() {
-  CameraModel cam;
-  cam.width = 512;
-  cam.height = 512;
-  cam.fx = 190.97847715128717;
-  cam.fy = 190.9733070521226;
-  cam.cx = 254.93170605935475;
-  cam.cy = 256.8974428996504;
-  cam.distortion = DistortionModel::kEquidistant;
-  cam.d = {0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202, 0.00020293673591811182};
-  return cam;
-}
+using testsupport::kittiP0Cam;
+using testsupport::makeCamera;
+using testsupport::tumMonoFovCam;
+using testsupport::tumviFisheyeCam;
+using testsupport::uzhVamrCam;
 
 // A narrower fisheye (corners at about 72 deg) with larger coefficients, so each term of the
 // polynomial matters.
 CameraModel strongFisheyeCam() {
-  CameraModel cam;
-  cam.width = 640;
-  cam.height = 480;
-  cam.fx = 320.0;
-  cam.fy = 319.0;
-  cam.cx = 321.3;
-  cam.cy = 238.7;
-  cam.distortion = DistortionModel::kEquidistant;
-  cam.d = {-0.05, 0.03, -0.012, 0.002};
-  return cam;
-}
-
-// TUM monoVO sequence_01's camera.txt (FOV model, intrinsics relative to 1280x1024), in
-// pixels: fx = 0.349153 * 1280, cx = 0.493140 * 1280 - 0.5, and so on.
-CameraModel fovCam() {
-  CameraModel cam;
-  cam.width = 1280;
-  cam.height = 1024;
-  cam.fx = 446.91584;
-  cam.fy = 447.071232;
-  cam.cx = 630.7192;
-  cam.cy = 510.497504;
-  cam.distortion = DistortionModel::kFov;
-  cam.d = {0.933271, 0.0, 0.0, 0.0};
-  return cam;
-}
-
-CameraModel pinholeCam() {
-  CameraModel cam;
-  cam.width = 1226;
-  cam.height = 370;
-  cam.fx = 707.0912;
-  cam.fy = 707.0912;
-  cam.cx = 601.8873;
-  cam.cy = 183.1104;
-  return cam;
+  return makeCamera(640, 480, 320.0, 319.0, 321.3, 238.7, DistortionModel::kEquidistant, {-0.05, 0.03, -0.012, 0.002});
 }
 
 std::string sci(double v) {
@@ -125,7 +69,7 @@ void expectProjectMatches(const CameraModel& cam, const std::vector<cv::Point3d>
 
 TEST(CameraProject, RadTanMatchesOpenCvProjectPoints) {
   std::mt19937 rng(1);
-  for (const CameraModel& cam : {eurocCam0(), uzhCam()}) {
+  for (const CameraModel& cam : {eurocCam0(), uzhVamrCam()}) {
     // r up to 1.4 covers the image corners (about 1.33 for EuRoC) and a little beyond.
     const std::vector<cv::Point3d> pts = randomPoints(rng, 1.4, 2000);
     std::vector<cv::Point2d> cv_uv;
@@ -136,7 +80,7 @@ TEST(CameraProject, RadTanMatchesOpenCvProjectPoints) {
 
 TEST(CameraProject, EquidistantMatchesOpenCvFisheye) {
   std::mt19937 rng(2);
-  for (const CameraModel& cam : {fisheyeCam(), strongFisheyeCam()}) {
+  for (const CameraModel& cam : {tumviFisheyeCam(), strongFisheyeCam()}) {
     // r = tan(80 deg): nearly the whole forward hemisphere.
     const std::vector<cv::Point3d> pts = randomPoints(rng, std::tan(80.0 * M_PI / 180.0), 2000);
     std::vector<cv::Point2d> cv_uv;
@@ -149,14 +93,14 @@ TEST(CameraProject, FovMatchesHandWorkedValue) {
   // (0.6, -0.3, 1.2): r = |(0.5, -0.25)| = 0.5590170, r_d = atan(2 r tan(omega / 2)) / omega
   // = 0.5092727; pixel = f * (r_d / r) * (x, y) + c, worked out independently in Python.
   Eigen::Vector2d uv;
-  ASSERT_TRUE(fovCam().project({0.6, -0.3, 1.2}, &uv));
+  ASSERT_TRUE(tumMonoFovCam().project({0.6, -0.3, 1.2}, &uv));
   EXPECT_NEAR(uv.x(), 850.4104830803155, 1e-9);
   EXPECT_NEAR(uv.y(), 400.61366928698396, 1e-9);
 }
 
 TEST(CameraUnproject, FovRefusesRaysAtOrBeyondNinetyDegrees) {
   // omega r_d = pi/2 is a ray parallel to the image plane; a pixel beyond has no preimage.
-  const CameraModel cam = fovCam();
+  const CameraModel cam = tumMonoFovCam();
   const double r_d_edge = M_PI / 2.0 / cam.d[0];
   Eigen::Vector3d f;
   EXPECT_TRUE(cam.unproject({cam.cx + 0.999 * r_d_edge * cam.fx, cam.cy}, &f));
@@ -165,7 +109,7 @@ TEST(CameraUnproject, FovRefusesRaysAtOrBeyondNinetyDegrees) {
 }
 
 TEST(CameraProject, NoneIsPlainPinhole) {
-  const CameraModel cam = pinholeCam();
+  const CameraModel cam = kittiP0Cam();
   Eigen::Vector2d uv;
   ASSERT_TRUE(cam.project({1.0, -0.5, 4.0}, &uv));
   EXPECT_NEAR(uv.x(), 707.0912 * 0.25 + 601.8873, 1e-12);
@@ -173,7 +117,7 @@ TEST(CameraProject, NoneIsPlainPinhole) {
 }
 
 TEST(CameraProject, RejectsPointsBehindOrOnTheCameraPlane) {
-  for (const CameraModel& cam : {pinholeCam(), eurocCam0(), fisheyeCam()}) {
+  for (const CameraModel& cam : {kittiP0Cam(), eurocCam0(), tumviFisheyeCam()}) {
     Eigen::Vector2d uv(-1.0, -1.0);
     EXPECT_FALSE(cam.project({0.1, 0.2, -1.0}, &uv)) << distortionModelName(cam.distortion);
     EXPECT_FALSE(cam.project({0.1, 0.2, 0.0}, &uv)) << distortionModelName(cam.distortion);
@@ -192,7 +136,7 @@ TEST(CameraProject, RadTanRejectsTheFoldedRegion) {
 
 // Undistorted normalised coordinates from OpenCV, iterated far enough to be exact.
 TEST(CameraUnproject, RadTanMatchesOpenCvUndistortPoints) {
-  for (const CameraModel& cam : {eurocCam0(), uzhCam()}) {
+  for (const CameraModel& cam : {eurocCam0(), uzhVamrCam()}) {
     std::vector<cv::Point2d> px;
     for (int v = 0; v <= cam.height; v += 8) {
       for (int u = 0; u <= cam.width; u += 8)
@@ -213,7 +157,7 @@ TEST(CameraUnproject, RadTanMatchesOpenCvUndistortPoints) {
 }
 
 TEST(CameraUnproject, EquidistantMatchesOpenCvFisheyeUndistortPoints) {
-  for (const CameraModel& cam : {fisheyeCam(), strongFisheyeCam()}) {
+  for (const CameraModel& cam : {tumviFisheyeCam(), strongFisheyeCam()}) {
     std::vector<cv::Point2d> px;
     for (int v = 0; v <= cam.height; v += 8) {
       for (int u = 0; u <= cam.width; u += 8) {
@@ -259,14 +203,14 @@ void expectRoundTripOverImage(const CameraModel& cam, double step) {
 }
 
 TEST(CameraRoundTrip, EurocRadTanWholeImage) { expectRoundTripOverImage(eurocCam0(), 1.0); }
-TEST(CameraRoundTrip, UzhRadTanWholeImage) { expectRoundTripOverImage(uzhCam(), 1.0); }
-TEST(CameraRoundTrip, PinholeWholeImage) { expectRoundTripOverImage(pinholeCam(), 2.0); }
+TEST(CameraRoundTrip, UzhRadTanWholeImage) { expectRoundTripOverImage(uzhVamrCam(), 1.0); }
+TEST(CameraRoundTrip, PinholeWholeImage) { expectRoundTripOverImage(kittiP0Cam(), 2.0); }
 TEST(CameraRoundTrip, StrongFisheyeWholeImage) { expectRoundTripOverImage(strongFisheyeCam(), 1.0); }
 
 TEST(CameraRoundTrip, FovWholeImageCircle) {
   // TUM monoVO's wide lens: the image corners lie beyond omega r_d = pi/2 (rays past 90 deg,
   // dark on the sensor). Pixels inside that circle round-trip; those outside are refused.
-  const CameraModel cam = fovCam();
+  const CameraModel cam = tumMonoFovCam();
   const double r_d_edge = M_PI / 2.0 / cam.d[0];
   int inside = 0, refused = 0;
   for (int v = 0; v < cam.height; v += 2) {
@@ -294,7 +238,7 @@ TEST(CameraRoundTrip, FovWholeImageCircle) {
 TEST(CameraRoundTrip, FisheyeWholeImageCircle) {
   // The corners of this 190-degree lens look behind the camera (theta >= 90 deg), which a
   // z-forward model cannot represent: those pixels must be refused, all others round-trip.
-  const CameraModel cam = fisheyeCam();
+  const CameraModel cam = tumviFisheyeCam();
   const double t = M_PI / 2.0, t2 = t * t;
   const double theta_d_max = t * (1.0 + t2 * (cam.d[0] + t2 * (cam.d[1] + t2 * (cam.d[2] + t2 * cam.d[3]))));
   int inside = 0, refused = 0;
@@ -348,7 +292,7 @@ void expectJacobianMatchesNumeric(const CameraModel& cam, double r_max, unsigned
   }
 }
 
-TEST(CameraJacobian, NoneMatchesCentralDifferences) { expectJacobianMatchesNumeric(pinholeCam(), 1.0, 3); }
+TEST(CameraJacobian, NoneMatchesCentralDifferences) { expectJacobianMatchesNumeric(kittiP0Cam(), 1.0, 3); }
 TEST(CameraJacobian, RadTanMatchesCentralDifferences) {
   expectJacobianMatchesNumeric(eurocCam0(), 1.4, 4);
   // Tangential terms large enough that a wrong p1/p2 derivative cannot hide.
@@ -357,7 +301,7 @@ TEST(CameraJacobian, RadTanMatchesCentralDifferences) {
   expectJacobianMatchesNumeric(cam, 1.2, 5);
 }
 TEST(CameraJacobian, EquidistantMatchesCentralDifferences) {
-  expectJacobianMatchesNumeric(fisheyeCam(), std::tan(80.0 * M_PI / 180.0), 6);
+  expectJacobianMatchesNumeric(tumviFisheyeCam(), std::tan(80.0 * M_PI / 180.0), 6);
   expectJacobianMatchesNumeric(strongFisheyeCam(), 3.0, 7);
 }
 // On the optical axis (r = 0, a special case of every radial formula) the pixel is the
@@ -375,15 +319,15 @@ void expectOnAxisJacobian(const CameraModel& cam, double s0) {
 
 TEST(CameraJacobian, EquidistantOnTheOpticalAxis) { expectOnAxisJacobian(strongFisheyeCam(), 1.0); }
 
-TEST(CameraJacobian, FovMatchesCentralDifferences) { expectJacobianMatchesNumeric(fovCam(), 2.5, 8); }
+TEST(CameraJacobian, FovMatchesCentralDifferences) { expectJacobianMatchesNumeric(tumMonoFovCam(), 2.5, 8); }
 TEST(CameraJacobian, FovOnTheOpticalAxis) {
-  const CameraModel cam = fovCam();
+  const CameraModel cam = tumMonoFovCam();
   expectOnAxisJacobian(cam, 2.0 * std::tan(0.5 * cam.d[0]) / cam.d[0]);
 }
 
 TEST(CameraScaled, HalfResolutionMapsPixelCentres) {
   // A 2x2 box pyramid level: pixel u at level 0 is (u + 0.5) / 2 - 0.5 at level 1.
-  for (const CameraModel& cam : {pinholeCam(), eurocCam0(), fisheyeCam()}) {
+  for (const CameraModel& cam : {kittiP0Cam(), eurocCam0(), tumviFisheyeCam()}) {
     const CameraModel half = cam.scaled(0.5);
     EXPECT_EQ(half.width, cam.width / 2);
     EXPECT_EQ(half.height, cam.height / 2);
@@ -428,13 +372,13 @@ TEST(CameraValidate, NamesTheFieldAtFault) {
   EXPECT_NE(s.message().find("distortion"), std::string::npos) << s.message();
 
   for (double omega : {0.0, -0.5, M_PI, 4.0}) {
-    cam = fovCam();
+    cam = tumMonoFovCam();
     cam.d[0] = omega;
     s = cam.validate();
     EXPECT_EQ(s.code(), Errc::kInvalid) << omega;
     EXPECT_NE(s.message().find("omega"), std::string::npos) << s.message();
   }
-  cam = fovCam();
+  cam = tumMonoFovCam();
   cam.d[1] = 0.1;
   s = cam.validate();
   EXPECT_NE(s.message().find("one coefficient"), std::string::npos) << s.message();
@@ -448,7 +392,7 @@ TEST(CameraModelName, KalibrNames) {
 }
 
 TEST(CameraHotPath, ProjectAndUnprojectAllocateNothing) {
-  const CameraModel cams[] = {pinholeCam(), eurocCam0(), uzhCam(), fisheyeCam(), fovCam()};
+  const CameraModel cams[] = {kittiP0Cam(), eurocCam0(), uzhVamrCam(), tumviFisheyeCam(), tumMonoFovCam()};
   double sum = 0.0;
   int ok = 0;
   testsupport::AllocWatch watch;

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "dataset_cameras.h"
 #include "flyvo/frontend/sparse_image_align.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/interpolate.h"
@@ -39,13 +40,7 @@ TEST(SparseAlignJacobian, ProjectionJacobianMatchesCentralDifferences) {
 // of every patch pixel must equal the central difference of the interpolated reference
 // intensity under a perturbation exp(xi) of the point.
 TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
-  CameraModel pin;
-  pin.width = 120;
-  pin.height = 100;
-  pin.fx = 110.0;
-  pin.fy = 100.0;
-  pin.cx = 59.3;
-  pin.cy = 50.6;
+  const CameraModel pin = testsupport::makeCamera(120, 100, 110.0, 100.0, 59.3, 50.6);
   CameraModel lens = pin;
   lens.distortion = DistortionModel::kRadTan;
   lens.d = {-0.28, 0.07, 2e-4, 2e-5};

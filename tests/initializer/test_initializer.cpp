@@ -20,6 +20,7 @@
 
 #include "../mapping/scene.h"
 #include "data.h"
+#include "dataset_cameras.h"
 #include "euroc_camera.h"
 #include "flyvo/initializer/initializer.h"
 
@@ -446,16 +447,8 @@ TEST(InitializerRealData, EurocStaticStartNeverInitialises) {
 TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
   FLYVO_REQUIRE_DATA("uzh_vamr_ex1_checkerboard_first400");
   const fs::path dir = dataDir() / "uzh_vamr_ex1_checkerboard_first400";
-  CameraModel cam;
-  cam.width = 752;
-  cam.height = 480;
-  cam.fx = 420.506712;
-  cam.fy = 420.610940;
-  cam.cx = 355.208298;
-  cam.cy = 250.336787;
-  cam.distortion = DistortionModel::kRadTan;  // SOURCE.md's normalised form of D.txt
-  cam.d = {-0.29668127, 0.08085691, 0.0, 0.0};
-  std::vector<SE3> T_c_w;  // poses.txt: cam_T_w as axis-angle + translation
+  const CameraModel cam = testsupport::uzhVamrCam();  // SOURCE.md's normalised form of D.txt
+  std::vector<SE3> T_c_w;                             // poses.txt: cam_T_w as axis-angle + translation
   {
     std::ifstream in(dir / "poses.txt");
     double wx, wy, wz, tx, ty, tz;
@@ -502,12 +495,7 @@ TEST(InitializerRealData, UzhCheckerboardInitialisesWithHomography) {
 TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const fs::path dir = dataDir() / "kitti_odometry_07_first160";
-  CameraModel cam;
-  cam.width = 1226;
-  cam.height = 370;
-  cam.fx = cam.fy = 707.0912;
-  cam.cx = 601.8873;
-  cam.cy = 183.1104;
+  const CameraModel cam = testsupport::kittiP0Cam();
   std::vector<SE3> T_w_c;
   {
     std::ifstream in(dir / "poses" / "07.txt");

@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "dataset_cameras.h"
 #include "flyvo/io/euroc_writer.h"
 #include "flyvo/io/trajectory_io.h"
 #include "temp_dir.h"
@@ -24,14 +25,8 @@ class IoEurocWriter : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = testsupport::scratchPath();  // the writer creates it
-    camera_.width = 64;
-    camera_.height = 48;
-    camera_.fx = 50.5;
-    camera_.fy = 51.25;
-    camera_.cx = 31.5;
-    camera_.cy = 23.5;
-    camera_.distortion = DistortionModel::kRadTan;
-    camera_.d = {-0.25, 0.07, 1e-4, -2e-5};
+    camera_ =
+        testsupport::makeCamera(64, 48, 50.5, 51.25, 31.5, 23.5, DistortionModel::kRadTan, {-0.25, 0.07, 1e-4, -2e-5});
     image_.resize(camera_.width, camera_.height);
   }
   void TearDown() override { fs::remove_all(dir_); }

@@ -39,12 +39,7 @@ using mappingtest::Scene;
 //   sigma2' = C1 (s2 + m^2) + C2 (sigma2 + mu^2) - mu'^2 = 0.003258547
 //   a' = (e - f) / (f - e/f) = 10.619295,  b' = a' (1 - f) / f = 9.904095
 TEST(MappingUpdateSeed, MatchesHandWorkedInlierCase) {
-  SeedState s;
-  s.mu = 0.5;
-  s.sigma2 = 0.01;
-  s.a = 10.0;
-  s.b = 10.0;
-  s.z_range = 2.0;
+  const SeedState s{.mu = 0.5, .sigma2 = 0.01, .a = 10.0, .b = 10.0, .z_range = 2.0};
   const SeedState u = updateSeed(s, 0.55, 0.0025);
   EXPECT_NEAR(u.mu, 0.534636, 1e-6);
   EXPECT_NEAR(u.sigma2, 0.003258547, 1e-9);
@@ -60,12 +55,7 @@ TEST(MappingUpdateSeed, MatchesHandWorkedInlierCase) {
 //   f = a/(a+b+1), e = a(a+1)/((a+b+1)(a+b+2)), so e/f = (a+1)/(a+b+2) and
 //   a' = (e - f)/(f - e/f) = f (a+b+1) = a,  b' = a (1 - f)/f = b + 1,  mu' = mu, sigma2' = sigma2.
 TEST(MappingUpdateSeed, OutlierOnlyAddsOutlierEvidence) {
-  SeedState s;
-  s.mu = 0.5;
-  s.sigma2 = 1e-4;
-  s.a = 12.0;
-  s.b = 7.0;
-  s.z_range = 10.0;
+  const SeedState s{.mu = 0.5, .sigma2 = 1e-4, .a = 12.0, .b = 7.0, .z_range = 10.0};
   const SeedState u = updateSeed(s, 5.0, 1e-4);
   EXPECT_NEAR(u.mu, 0.5, 1e-12);
   EXPECT_NEAR(u.sigma2, 1e-4, 1e-12);
@@ -77,12 +67,7 @@ TEST(MappingUpdateSeed, OutlierOnlyAddsOutlierEvidence) {
 // With C1 = 1 (a tiny outlier share and density) the update is the product of two Gaussians,
 // and the Beta gains exactly one inlier: f = (a+1)/(a+b+1), e = f (a+2)/(a+b+2) give a' = a + 1.
 TEST(MappingUpdateSeed, CertainInlierIsGaussianProduct) {
-  SeedState s;
-  s.mu = 1.0;
-  s.sigma2 = 0.04;
-  s.a = 200.0;
-  s.b = 1.0;
-  s.z_range = 1e14;  // C2 / C1 ~ 1e-17
+  const SeedState s{.mu = 1.0, .sigma2 = 0.04, .a = 200.0, .b = 1.0, .z_range = 1e14};  // C2 / C1 ~ 1e-17
   const double x = 1.1, tau2 = 0.01;
   const SeedState u = updateSeed(s, x, tau2);
   const double s2 = 1.0 / (1.0 / 0.04 + 1.0 / 0.01);  // 0.008

@@ -53,12 +53,10 @@ class DatabaseTest : public ::testing::Test {
   }
   static std::unique_ptr<KeyframeDatabase> makeDb(int max_keyframes, int max_postings,
                                                   EvictionPolicy policy = EvictionPolicy::kEvictOldest) {
-    KeyframeDatabaseConfig c;
-    c.word_count = voc_->words();
-    c.max_keyframes = max_keyframes;
-    c.max_postings = max_postings;
-    c.eviction = policy;
-    auto db = KeyframeDatabase::create(c);
+    auto db = KeyframeDatabase::create({.word_count = voc_->words(),
+                                        .max_keyframes = max_keyframes,
+                                        .max_postings = max_postings,
+                                        .eviction = policy});
     EXPECT_TRUE(db) << db.status().toString();
     return std::move(*db);
   }

@@ -37,11 +37,7 @@ ImageView8 view(const cv::Mat& m) {
 }
 
 std::unique_ptr<OrbExtractor> makeExtractor(int max_features, int w = 640, int h = 480) {
-  OrbExtractorConfig c;
-  c.max_features = max_features;
-  c.width = w;
-  c.height = h;
-  auto e = OrbExtractor::create(c);
+  auto e = OrbExtractor::create({.max_features = max_features, .width = w, .height = h});
   EXPECT_TRUE(e) << e.status().toString();
   return std::move(*e);
 }

@@ -31,11 +31,7 @@ using testing::shippedVocabulary;
 class Describer {
  public:
   Describer(int w, int h) : feats_(kFeatures) {
-    OrbExtractorConfig c;
-    c.max_features = kFeatures;
-    c.width = w;
-    c.height = h;
-    auto e = OrbExtractor::create(c);
+    auto e = OrbExtractor::create({.max_features = kFeatures, .width = w, .height = h});
     EXPECT_TRUE(e) << e.status().toString();
     if (e) ex_ = std::move(*e);
   }

@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "data.h"
+#include "dataset_cameras.h"
 #include "euroc_camera.h"
 #include "expect_camera.h"
 #include "flyvo/hal/replay/dataset.h"
@@ -97,12 +98,7 @@ TEST(ReplayKittiDataset, LoadsTheFramesThatExist) {
   ASSERT_EQ(d->frames.size(), 160u);
   EXPECT_EQ(d->frames[0].t_ns, 0);
   EXPECT_EQ(d->frames[159].t_ns, 16533760000);
-  CameraModel kitti_p0;  // P0 of calib.txt, no distortion
-  kitti_p0.width = 1226;
-  kitti_p0.height = 370;
-  kitti_p0.fx = kitti_p0.fy = 707.0912;
-  kitti_p0.cx = 601.8873;
-  kitti_p0.cy = 183.1104;
+  const CameraModel kitti_p0 = testsupport::kittiP0Cam();  // P0 of calib.txt, no distortion
   testsupport::expectSameCamera(d->camera, kitti_p0);
   EXPECT_NEAR(d->rate_hz, 9.6, 0.3);
   ASSERT_EQ(d->groundtruth.size(), 160u);

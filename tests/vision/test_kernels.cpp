@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "data.h"
+#include "dataset_cameras.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/kernels.h"
 #include "flyvo/vision/undistort.h"
@@ -689,15 +690,8 @@ TEST(SimdKernels, RemapBilinearReferenceIsTheRoundedBilinearMean) {
 // The undistortion resampler runs integer bilinear with 10-bit weights: against the float
 // interpolation of the same map, rounded, no pixel may differ by more than one grey level.
 TEST(Undistorter, FixedPointResamplingMatchesFloatBilinearWithinOneGreyLevel) {
-  CameraModel cam;
-  cam.width = 160;
-  cam.height = 120;
-  cam.fx = 120.0;
-  cam.fy = 121.0;
-  cam.cx = 79.5;
-  cam.cy = 60.2;
-  cam.distortion = DistortionModel::kRadTan;
-  cam.d = {-0.28, 0.07, 2e-4, -1e-4};
+  const CameraModel cam =
+      testsupport::makeCamera(160, 120, 120.0, 121.0, 79.5, 60.2, DistortionModel::kRadTan, {-0.28, 0.07, 2e-4, -1e-4});
   Undistorter und;
   ASSERT_TRUE(und.configure(cam));
   ASSERT_TRUE(und.active());
