@@ -36,14 +36,21 @@ void setPercentiles(benchmark::State& state, std::vector<std::int64_t>* latencie
   state.counters["max_ms"] = static_cast<double>(latencies_ns->back()) * 1e-6;
 }
 
-void BM_LoadFrame(benchmark::State& state) {
+// Pins the thread and opens the benchmark's dataset (its argument picks one of kSets), labelled
+// with its format; on failure the benchmark is skipped with the reason.
+flyvo::Result<flyvo::hal::Dataset> openBenchSet(benchmark::State& state) {
   flyvo::testsupport::pinToOneCpu();
   flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
-  if (!d) {
+  if (d)
+    state.SetLabel(flyvo::hal::datasetFormatName(d->format));
+  else
     state.SkipWithError(d.status().toString().c_str());
-    return;
-  }
-  state.SetLabel(flyvo::hal::datasetFormatName(d->format));
+  return d;
+}
+
+void BM_LoadFrame(benchmark::State& state) {
+  flyvo::Result<flyvo::hal::Dataset> d = openBenchSet(state);
+  if (!d) return;
   flyvo::Image8 image(d->camera.width, d->camera.height);
   std::vector<std::int64_t> latencies;
   latencies.reserve(1 << 16);
@@ -96,13 +103,8 @@ BENCHMARK(BM_ReadEurocGroundTruth)->Unit(benchmark::kMillisecond);
 
 // Free-running replay of the EuRoC excerpt, rewinding at the end: dequeue + requeue per frame.
 void BM_ReplayDequeue(benchmark::State& state) {
-  flyvo::testsupport::pinToOneCpu();
-  flyvo::Result<flyvo::hal::Dataset> d = flyvo::hal::openDataset(dataPath(kSets[state.range(0)]));
-  if (!d) {
-    state.SkipWithError(d.status().toString().c_str());
-    return;
-  }
-  state.SetLabel(flyvo::hal::datasetFormatName(d->format));
+  flyvo::Result<flyvo::hal::Dataset> d = openBenchSet(state);
+  if (!d) return;
   flyvo::hal::ReplayCamera camera(std::move(*d));
   flyvo::hal::StreamConfig config;
   if (camera.configure(config).status == flyvo::hal::ConfigStatus::kInvalid || !camera.start()) {

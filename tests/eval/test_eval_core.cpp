@@ -31,6 +31,20 @@ std::vector<SE3> poses(const Trajectory& traj) {
   return out;
 }
 
+// The ground truth moved by S^-1, so that aligning it back must find S.
+Trajectory transformed(const Trajectory& gt, const Sim3Transform& S) {
+  Trajectory out = gt;
+  for (StampedPose& p : out)
+    p.T_w_c = applyInverse(S, p.T_w_c);
+  return out;
+}
+
+EvalOptions aligned(AlignMode mode) {
+  EvalOptions opt;
+  opt.alignment.mode = mode;
+  return opt;
+}
+
 // A straight line along x, one metre per pose.
 Trajectory line(int n) {
   Trajectory out;
@@ -139,12 +153,7 @@ TEST(EvalAlign, Se3DoesNotInventScale) {
   // A monocular estimate at half scale: se3 must keep scale 1 and leave the error visible.
   const Trajectory gt = helix(200);
   const Sim3Transform S = makeSim3({0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 2.0);
-  Trajectory est = gt;
-  for (StampedPose& p : est)
-    p.T_w_c = applyInverse(S, p.T_w_c);
-  EvalOptions opt;
-  opt.alignment.mode = AlignMode::kSE3;
-  Result<Metrics> m = evaluate(est, gt, opt);
+  Result<Metrics> m = evaluate(transformed(gt, S), gt, aligned(AlignMode::kSE3));
   ASSERT_TRUE(m.isOk()) << m.status().toString();
   EXPECT_EQ(m->alignment.T_gt_est.scale, 1.0);
   EXPECT_GT(m->ate_position_m.rmse, 1.0);
@@ -166,12 +175,7 @@ TEST(EvalAlign, PosYawRecoversYawAndTranslation) {
 
   // A tilt (rotation about x) is not a yaw: posyaw must not absorb it, so errors remain.
   const Sim3Transform tilt = makeSim3({0.2, 0.0, 0.0}, {0.0, 0.0, 0.0}, 1.0);
-  Trajectory tilted = gt;
-  for (StampedPose& p : tilted)
-    p.T_w_c = applyInverse(tilt, p.T_w_c);
-  EvalOptions opt;
-  opt.alignment.mode = AlignMode::kPosYaw;
-  Result<Metrics> m = evaluate(tilted, gt, opt);
+  Result<Metrics> m = evaluate(transformed(gt, tilt), gt, aligned(AlignMode::kPosYaw));
   ASSERT_TRUE(m.isOk()) << m.status().toString();
   EXPECT_GT(m->ate_rotation_deg.min, 11.0);  // 0.2 rad = 11.46 deg at every pose
 }

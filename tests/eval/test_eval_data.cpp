@@ -54,6 +54,20 @@ Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bo
   return out;
 }
 
+// What every recovery must show: the alignment undoes S, and the ATE is the noise put in.
+void expectRecovered(const Metrics& m, const Sim3Transform& S, double sigma, const Disturbed& d, double t_tol_m) {
+  const Sim3Transform& A = m.alignment.T_gt_est;
+  EXPECT_LT(rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, 0.01);
+  EXPECT_LT((A.t_gt_est - S.t_gt_est).norm(), t_tol_m);
+  EXPECT_NEAR(m.ate_position_m.rmse, sigma, 0.01 * sigma);
+  EXPECT_NEAR(m.ate_rotation_deg.rmse, d.rot_noise_rms_deg, 0.01 * d.rot_noise_rms_deg);
+  std::printf(
+      "ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
+      "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
+      m.ate_position_m.rmse, sigma, m.ate_rotation_deg.rmse, d.rot_noise_rms_deg, A.scale,
+      rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, (A.t_gt_est - S.t_gt_est).norm());
+}
+
 TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
   FLYVO_REQUIRE_DATA("kitti_odometry_07_first160");
   const std::string root = dataPath("kitti_odometry_07_first160");
@@ -75,17 +89,8 @@ TEST(EvalData, KittiSim3RecoversTransformAndNoiseRmse) {
   Result<Metrics> m = evaluate(d.estimate, gt, opt);
   ASSERT_TRUE(m.isOk()) << m.status().toString();
   EXPECT_EQ(m->matched, 160);
-  const Sim3Transform& A = m->alignment.T_gt_est;
-  EXPECT_NEAR(A.scale, 10.0, 1e-3 * 10.0);
-  EXPECT_LT(rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, 0.01);
-  EXPECT_LT((A.t_gt_est - S.t_gt_est).norm(), 0.01);
-  EXPECT_NEAR(m->ate_position_m.rmse, sigma, 0.01 * sigma);
-  EXPECT_NEAR(m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, 0.01 * d.rot_noise_rms_deg);
-  std::printf(
-      "ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
-      "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
-      m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, A.scale,
-      rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, (A.t_gt_est - S.t_gt_est).norm());
+  EXPECT_NEAR(m->alignment.T_gt_est.scale, 10.0, 1e-3 * 10.0);
+  expectRecovered(*m, S, sigma, d, 0.01);
   EXPECT_NEAR(m->path_length_m, 90.6, 0.1);  // SOURCE.md: 90.6 m over frames 0..159
   EXPECT_NEAR(m->sim3_scale, 10.0, 1e-2);
   // Noise of 0.3 m barely moves the stretch scales on a 90 m drive.
@@ -108,17 +113,8 @@ TEST(EvalData, EurocSe3RecoversTransformAndNoiseRmse) {
   Result<Metrics> m = evaluate(d.estimate, *gt, opt);
   ASSERT_TRUE(m.isOk()) << m.status().toString();
   EXPECT_EQ(m->matched, 2895);
-  const Sim3Transform& A = m->alignment.T_gt_est;
-  EXPECT_EQ(A.scale, 1.0);
-  EXPECT_LT(rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, 0.01);
-  EXPECT_LT((A.t_gt_est - S.t_gt_est).norm(), 1e-3);
-  EXPECT_NEAR(m->ate_position_m.rmse, sigma, 0.01 * sigma);
-  EXPECT_NEAR(m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, 0.01 * d.rot_noise_rms_deg);
-  std::printf(
-      "ATE RMSE %.6f m for %.6f m of noise; rotation RMSE %.6f deg for %.6f deg; "
-      "scale %.6f; rotation off by %.2e deg, translation by %.2e m\n",
-      m->ate_position_m.rmse, sigma, m->ate_rotation_deg.rmse, d.rot_noise_rms_deg, A.scale,
-      rotationAngle(A.R_gt_est.transpose() * S.R_gt_est) / kDeg, (A.t_gt_est - S.t_gt_est).norm());
+  EXPECT_EQ(m->alignment.T_gt_est.scale, 1.0);
+  expectRecovered(*m, S, sigma, d, 1e-3);
 }
 
 TEST(EvalData, EurocCameraStampsMatchGroundTruthWithinNanoseconds) {
