@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "alloc_counter.h"
@@ -343,52 +344,44 @@ TEST(CameraScaled, HalfResolutionMapsPixelCentres) {
 
 TEST(CameraValidate, NamesTheFieldAtFault) {
   EXPECT_TRUE(eurocCam0().validate().isOk());
-  CameraModel cam = eurocCam0();
-  cam.fx = -1.0;
-  Status s = cam.validate();
-  EXPECT_EQ(s.code(), Errc::kInvalid);
-  EXPECT_NE(s.message().find("fx"), std::string::npos) << s.message();
-
-  cam = eurocCam0();
-  cam.fy = 0.0;
-  s = cam.validate();
-  EXPECT_NE(s.message().find("fy"), std::string::npos) << s.message();
-
-  cam = eurocCam0();
-  cam.width = 0;
-  s = cam.validate();
-  EXPECT_FALSE(s.isOk());
-  EXPECT_NE(s.message().find("size"), std::string::npos) << s.message();
-
-  cam = eurocCam0();
-  cam.cy = 900.0;
-  s = cam.validate();
-  EXPECT_NE(s.message().find("cy"), std::string::npos) << s.message();
-
-  cam = eurocCam0();
-  cam.d[2] = std::nan("");
-  s = cam.validate();
-  EXPECT_FALSE(s.isOk());
-  EXPECT_NE(s.message().find("distortion"), std::string::npos) << s.message();
-
-  for (double omega : {0.0, -0.5, M_PI, 4.0}) {
-    cam = tumMonoFovCam();
-    cam.d[0] = omega;
-    s = cam.validate();
-    EXPECT_EQ(s.code(), Errc::kInvalid) << omega;
-    EXPECT_NE(s.message().find("omega"), std::string::npos) << s.message();
+  struct Case {
+    CameraModel cam;
+    const char* names;  // what the message must contain
+  };
+  std::vector<Case> cases;
+  const auto broken = [&](CameraModel cam, auto&& breakIt, const char* names) {
+    breakIt(cam);
+    cases.push_back({cam, names});
+  };
+  broken(
+      eurocCam0(), [](CameraModel& c) { c.fx = -1.0; }, "fx");
+  broken(
+      eurocCam0(), [](CameraModel& c) { c.fy = 0.0; }, "fy");
+  broken(
+      eurocCam0(), [](CameraModel& c) { c.width = 0; }, "size");
+  broken(
+      eurocCam0(), [](CameraModel& c) { c.cy = 900.0; }, "cy");
+  broken(
+      eurocCam0(), [](CameraModel& c) { c.d[2] = std::nan(""); }, "distortion");
+  for (double omega : {0.0, -0.5, M_PI, 4.0})
+    broken(
+        tumMonoFovCam(), [omega](CameraModel& c) { c.d[0] = omega; }, "omega");
+  broken(
+      tumMonoFovCam(), [](CameraModel& c) { c.d[1] = 0.1; }, "one coefficient");
+  for (const Case& c : cases) {
+    const Status s = c.cam.validate();
+    EXPECT_EQ(s.code(), Errc::kInvalid) << c.names;
+    EXPECT_NE(s.message().find(c.names), std::string::npos) << s.message();
   }
-  cam = tumMonoFovCam();
-  cam.d[1] = 0.1;
-  s = cam.validate();
-  EXPECT_NE(s.message().find("one coefficient"), std::string::npos) << s.message();
 }
 
 TEST(CameraModelName, KalibrNames) {
-  EXPECT_STREQ(distortionModelName(DistortionModel::kNone), "none");
-  EXPECT_STREQ(distortionModelName(DistortionModel::kRadTan), "radial-tangential");
-  EXPECT_STREQ(distortionModelName(DistortionModel::kEquidistant), "equidistant");
-  EXPECT_STREQ(distortionModelName(DistortionModel::kFov), "fov");
+  const std::pair<DistortionModel, const char*> names[] = {{DistortionModel::kNone, "none"},
+                                                           {DistortionModel::kRadTan, "radial-tangential"},
+                                                           {DistortionModel::kEquidistant, "equidistant"},
+                                                           {DistortionModel::kFov, "fov"}};
+  for (const auto& [model, name] : names)
+    EXPECT_STREQ(distortionModelName(model), name);
 }
 
 TEST(CameraHotPath, ProjectAndUnprojectAllocateNothing) {

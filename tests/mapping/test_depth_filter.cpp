@@ -477,9 +477,7 @@ class MappingSeedStore : public ::testing::Test {
 
 // Seeds converge to the true surface and come out as world points of their keyframe.
 TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
-  DepthFilterConfig cfg;
-  cfg.capacity = 500;
-  auto df = DepthFilter::create(cfg, cam_);
+  auto df = DepthFilter::create({.capacity = 500}, cam_);
   ASSERT_TRUE(df.isOk());
   const std::vector<SeedPixel> px = gridPixels(cam_, 30, 40);
   auto added = df->addKeyframe(FrameId(7), T_w_ref_, pyr_ref_.span(), px, 2.8, 1.0);
@@ -689,9 +687,7 @@ TEST_F(MappingSeedStore, HandoutRespectsBufferSize) {
 
 // Once constructed, adding keyframes and updating allocate nothing.
 TEST_F(MappingSeedStore, NoAllocationAfterCreate) {
-  DepthFilterConfig cfg;
-  cfg.capacity = 300;
-  auto df = DepthFilter::create(cfg, cam_);
+  auto df = DepthFilter::create({.capacity = 300}, cam_);
   ASSERT_TRUE(df.isOk());
   const std::vector<SeedPixel> px = gridPixels(cam_, 25, 40);
   std::vector<ConvergedPoint> out(50);

@@ -34,10 +34,7 @@ using testsupport::PoseStreamOptions;
 TEST(TumLogSink, ReadsBackExactlyThroughReadTum) {
   const fs::path dir = testsupport::scratchDir("tum");
   const std::string path = (dir / "trajectory.tum").string();
-  PoseStreamOptions o;
-  o.lost_from = 50;
-  o.lost_to = 60;
-  const auto poses = makePoseStream(o);
+  const auto poses = makePoseStream({.lost_from = 50, .lost_to = 60});
   auto sink = TumLogSink::open(path);
   ASSERT_TRUE(sink) << sink.status().toString();
   for (const auto& p : poses)
@@ -105,10 +102,7 @@ TEST(TumLogSink, FullBufferIsWrittenEarlyNotDropped) {
 TEST(TumLogSink, WorldResetIsMarkedAndTimeMustIncrease) {
   const fs::path dir = testsupport::scratchDir("reset");
   const std::string path = (dir / "t.tum").string();
-  PoseStreamOptions o;
-  o.frames = 40;
-  o.reset_at = 20;
-  auto poses = makePoseStream(o);
+  auto poses = makePoseStream({.frames = 40, .reset_at = 20});
   poses[30].t_ns = poses[29].t_ns;  // a repeated stamp cannot go into a TUM file
   auto sink = TumLogSink::open(path);
   ASSERT_TRUE(sink);

@@ -113,13 +113,8 @@ TEST(OrbExtractor, DeterministicAndShiftInvariant) {
 // level 0, still filled to the fixed count.
 TEST(OrbExtractor, ExtraCornersFromAHigherLevelOnly) {
   const cv::Mat img = makeScene(640, 480, 4);
-  OrbExtractorConfig c;
-  c.max_features = 200;
-  c.levels = 3;
-  c.scale_factor = 2.0f;
-  c.extra_min_level = 1;
-  c.width = 640;
-  c.height = 480;
+  OrbExtractorConfig c{
+      .max_features = 200, .levels = 3, .scale_factor = 2.0f, .extra_min_level = 1, .width = 640, .height = 480};
   auto e = OrbExtractor::create(c);
   ASSERT_TRUE(e) << e.status().toString();
   const std::vector<Corner> given{{100.0f, 100.0f}, {320.0f, 240.0f}};
