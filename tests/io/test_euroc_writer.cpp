@@ -78,12 +78,10 @@ TEST_F(IoEurocWriter, WritesEurocLayout) {
             "1080000000,1080000000.png\n");
   const std::string yaml = testsupport::readFile(cam / "sensor.yaml");
   EXPECT_EQ(yaml.rfind("%YAML:1.0\n", 0), 0u);
-  EXPECT_NE(yaml.find("resolution: [64, 48]"), std::string::npos) << yaml;
-  EXPECT_NE(yaml.find("intrinsics: [50.5, 51.25, 31.5, 23.5]"), std::string::npos) << yaml;
-  EXPECT_NE(yaml.find("distortion_model: radial-tangential"), std::string::npos) << yaml;
-  EXPECT_NE(yaml.find("distortion_coefficients: [-0.25, 0.07, 1e-04, -2e-05]"), std::string::npos) << yaml;
-  EXPECT_NE(yaml.find("rate_hz: 25"), std::string::npos) << yaml;
-  EXPECT_NE(yaml.find("T_BS:"), std::string::npos) << yaml;
+  for (const char* line :
+       {"resolution: [64, 48]", "intrinsics: [50.5, 51.25, 31.5, 23.5]", "distortion_model: radial-tangential",
+        "distortion_coefficients: [-0.25, 0.07, 1e-04, -2e-05]", "rate_hz: 25", "T_BS:"})
+    EXPECT_NE(yaml.find(line), std::string::npos) << line << "\n" << yaml;
 
   // Ground truth reads back as the body poses written.
   Result<Trajectory> gt = readEurocCsv((dir_ / "a" / "mav0" / "state_groundtruth_estimate0" / "data.csv").string());
