@@ -31,8 +31,7 @@ void unpinThisThread() {
   cpu_set_t set;
   CPU_ZERO(&set);
   const int n = static_cast<int>(std::thread::hardware_concurrency());
-  for (int i = 0; i < n; ++i)
-    CPU_SET(i, &set);
+  for (int i = 0; i < n; ++i) CPU_SET(i, &set);
   (void)pthread_setaffinity_np(pthread_self(), sizeof set, &set);
 }
 
@@ -56,8 +55,7 @@ void BM_SpscRingThroughput(benchmark::State& state) {
       if (ring->try_pop(v)) {
         sum += v;
       } else if (stop.load(std::memory_order_acquire)) {
-        while (ring->try_pop(v))
-          sum += v;
+        while (ring->try_pop(v)) sum += v;
         break;
       }
     }
@@ -117,8 +115,7 @@ void BM_SpscRingRoundTrip(benchmark::State& state) {
 BENCHMARK(BM_SpscRingRoundTrip)->UseRealTime();
 
 void BM_NowNs(benchmark::State& state) {
-  for (auto _ : state)
-    benchmark::DoNotOptimize(nowNs());
+  for (auto _ : state) benchmark::DoNotOptimize(nowNs());
 }
 BENCHMARK(BM_NowNs);
 
@@ -145,10 +142,8 @@ BENCHMARK(BM_ScopedPerf);
 
 void BM_PerfStats(benchmark::State& state) {
   auto c = std::make_unique<PerfCounter>();
-  for (int i = 0; i < 100000; ++i)
-    c->record(i * 97);
-  for (auto _ : state)
-    benchmark::DoNotOptimize(c->stats());
+  for (int i = 0; i < 100000; ++i) c->record(i * 97);
+  for (auto _ : state) benchmark::DoNotOptimize(c->stats());
 }
 BENCHMARK(BM_PerfStats);
 

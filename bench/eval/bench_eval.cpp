@@ -31,8 +31,7 @@ void BM_Associate(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const Trajectory gt = spiral(n, 1, 0.0);
   Trajectory est = spiral(n, 2, 0.02);
-  for (std::size_t i = 0; i < est.size(); ++i)
-    est[i].t_ns += 256;  // EuRoC-style offsets
+  for (std::size_t i = 0; i < est.size(); ++i) est[i].t_ns += 256;  // EuRoC-style offsets
   for (auto _ : state) {
     auto a = flyvo::eval::associate(est, gt, {});
     benchmark::DoNotOptimize(a);

@@ -68,8 +68,7 @@ void BM_CaptureToolRate70Hz(benchmark::State& state) {
     return;
   }
   std::vector<std::int64_t> spacing;
-  for (std::size_t i = 1; i < t_ns.size(); ++i)
-    spacing.push_back(t_ns[i] - t_ns[i - 1]);
+  for (std::size_t i = 1; i < t_ns.size(); ++i) spacing.push_back(t_ns[i] - t_ns[i - 1]);
   const auto mid = spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2);
   std::nth_element(spacing.begin(), mid, spacing.end());
   state.counters["frames"] = static_cast<double>(t_ns.size());

@@ -22,8 +22,7 @@ constexpr int kH = 480;
 void BM_Gray16ToGray8(benchmark::State& state) {
   testsupport::pinToOneCpu();
   std::vector<std::uint16_t> src(static_cast<std::size_t>(kW * kH));
-  for (std::size_t i = 0; i < src.size(); ++i)
-    src[i] = static_cast<std::uint16_t>((i * 7) & 0x3FF);
+  for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint16_t>((i * 7) & 0x3FF);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
   for (auto _ : state) {
     gray16ToGray8(src.data(), kW, kW, kH, static_cast<int>(state.range(0)), dst.data(), kW);
@@ -38,8 +37,7 @@ BENCHMARK(BM_Gray16ToGray8)->Arg(10)->Arg(12)->Arg(16);
 void BM_YuyvToGray8(benchmark::State& state) {
   testsupport::pinToOneCpu();
   std::vector<std::uint8_t> src(static_cast<std::size_t>(kW * kH * 2));
-  for (std::size_t i = 0; i < src.size(); ++i)
-    src[i] = static_cast<std::uint8_t>(i * 13);
+  for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<std::uint8_t>(i * 13);
   std::vector<std::uint8_t> dst(static_cast<std::size_t>(kW * kH));
   for (auto _ : state) {
     yuyvToGray8(src.data(), kW * 2, kW, kH, dst.data(), kW);

@@ -51,8 +51,7 @@ struct Frames {
       scene.render(cam, T, &img);
       auto& p = pyr[static_cast<std::size_t>(k)];
       if (!p.configure(img.width(), img.height(), 4).isOk() || !p.build(img.view().asConst()).isOk()) std::abort();
-      for (int l = 0; l < 4; ++l)
-        views[static_cast<std::size_t>(k)][static_cast<std::size_t>(l)] = p.level(l);
+      for (int l = 0; l < 4; ++l) views[static_cast<std::size_t>(k)][static_cast<std::size_t>(l)] = p.level(l);
     }
   }
   std::span<const ImageView8> level(int k) const { return views[static_cast<std::size_t>(k)]; }

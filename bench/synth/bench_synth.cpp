@@ -57,8 +57,7 @@ void BM_RenderBlurred5(benchmark::State& state) {
   SE3 poses[5];
   for (auto _ : state) {
     const double t = static_cast<double>(i++ % 4200) / 70.0;
-    for (int k = 0; k < 5; ++k)
-      poses[k] = sc.T_w_c(t + 0.001 * k);
+    for (int k = 0; k < 5; ++k) poses[k] = sc.T_w_c(t + 0.001 * k);
     if (!(*r)->renderBlurred(poses, 5, {}, image.view())) state.SkipWithError("render failed");
     benchmark::DoNotOptimize(image.data());
   }

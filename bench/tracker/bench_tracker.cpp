@@ -87,8 +87,7 @@ const Sequence& sequence() {
       for (int k = 0; k < kFrames; ++k)
         testing::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
       if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
-        for (const Image8& img : s->frames)
-          std::fwrite(img.data(), 1, frame_bytes, f);
+        for (const Image8& img : s->frames) std::fwrite(img.data(), 1, frame_bytes, f);
         std::fclose(f);
       }
     }
@@ -121,8 +120,7 @@ double threadCpuMs() {
 // Mean, p50, p99 and max of per-frame times, as benchmark counters named prefix_*.
 void reportTimes(benchmark::State& state, const std::string& prefix, const std::vector<double>& ms) {
   double sum = 0.0;
-  for (double x : ms)
-    sum += x;
+  for (double x : ms) sum += x;
   state.counters[prefix + "_mean_ms"] = ms.empty() ? 0.0 : sum / static_cast<double>(ms.size());
   state.counters[prefix + "_p50_ms"] = percentile(ms, 0.5);
   state.counters[prefix + "_p99_ms"] = percentile(ms, 0.99);
@@ -131,8 +129,7 @@ void reportTimes(benchmark::State& state, const std::string& prefix, const std::
 
 double meanOf(std::vector<double>::const_iterator begin, std::vector<double>::const_iterator end) {
   double s = 0.0;
-  for (auto it = begin; it != end; ++it)
-    s += *it;
+  for (auto it = begin; it != end; ++it) s += *it;
   return begin == end ? 0.0 : s / static_cast<double>(end - begin);
 }
 
@@ -200,8 +197,7 @@ void TrackerReplay(benchmark::State& state) {
   }
   auto mean = [](const std::vector<double>& v) {
     double s = 0.0;
-    for (double x : v)
-      s += x;
+    for (double x : v) s += x;
     return v.empty() ? 0.0 : s / static_cast<double>(v.size());
   };
   const double n = static_cast<double>(track_ms.size());

@@ -213,18 +213,13 @@ struct AravisCamera::Impl {
       const AravisStream::Pop got = stream.pop(wait_ns, &popped);
       now = nowNs();
       switch (got) {
-        case AravisStream::Pop::kFrame:
-          deliver(popped, now, frame);
-          return DequeueResult::kFrame;
-        case AravisStream::Pop::kIncomplete:
-          ++stats.incomplete;
-          continue;
+        case AravisStream::Pop::kFrame: deliver(popped, now, frame); return DequeueResult::kFrame;
+        case AravisStream::Pop::kIncomplete: ++stats.incomplete; continue;
         case AravisStream::Pop::kForeign:
           last_error =
               Status(Errc::kIo, formatText("camera '%s' stream returned a buffer flyvo did not queue", label()));
           return DequeueResult::kError;
-        case AravisStream::Pop::kNothing:
-          break;
+        case AravisStream::Pop::kNothing: break;
       }
       if (options.trigger == TriggerMode::kFreeRun && now - last_frame_ns >= options.stall_probe_ns &&
           now - last_probe_ns >= options.stall_probe_ns) {

@@ -149,8 +149,7 @@ std::vector<std::string> AravisDevice::pixelFormats() const {
   GError* error = nullptr;
   const char** list = arv_camera_dup_available_pixel_formats_as_strings(camera_, &n, &error);
   g_clear_error(&error);
-  for (guint i = 0; list != nullptr && i < n; ++i)
-    names.emplace_back(list[i]);
+  for (guint i = 0; list != nullptr && i < n; ++i) names.emplace_back(list[i]);
   g_free(list);
   return names;
 }
@@ -168,8 +167,7 @@ Status AravisDevice::applyConfig(StreamConfig& config, std::string* adjusted) {
 Status AravisDevice::setPixelFormat(StreamConfig& cfg, std::string* adjusted) {
   const std::vector<std::string> offered = pixelFormats();
   std::string offered_text;
-  for (const auto& f : offered)
-    offered_text += (offered_text.empty() ? "" : ", ") + f;
+  for (const auto& f : offered) offered_text += (offered_text.empty() ? "" : ", ") + f;
   auto has = [&](const char* name) { return std::find(offered.begin(), offered.end(), name) != offered.end(); };
   const MonoFormat* chosen = nullptr;
   if (cfg.format == PixelFormat::kGray8 && has("Mono8")) chosen = &kMonoFormats[0];

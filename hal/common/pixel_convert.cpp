@@ -35,8 +35,7 @@ void lumaOf422(const std::uint8_t* src, std::ptrdiff_t src_stride, int width, in
   for (int y = 0; y < height; ++y) {
     const std::uint8_t* s = src + y * src_stride + luma_offset;
     std::uint8_t* d = dst + y * dst_stride;
-    for (int x = 0; x < width; ++x)
-      d[x] = s[2 * x];
+    for (int x = 0; x < width; ++x) d[x] = s[2 * x];
   }
 }
 }  // namespace

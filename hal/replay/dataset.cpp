@@ -25,8 +25,7 @@ double medianRate(const std::vector<DatasetFrame>& frames) {
   if (frames.size() < 2) return 0.0;
   std::vector<std::int64_t> dt;
   dt.reserve(frames.size() - 1);
-  for (std::size_t i = 1; i < frames.size(); ++i)
-    dt.push_back(frames[i].t_ns - frames[i - 1].t_ns);
+  for (std::size_t i = 1; i < frames.size(); ++i) dt.push_back(frames[i].t_ns - frames[i - 1].t_ns);
   std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
   const std::int64_t median = dt[dt.size() / 2];
   return median > 0 ? 1e9 / static_cast<double>(median) : 0.0;
@@ -75,8 +74,7 @@ Result<Dataset> openDataset(const std::string& path, const DatasetOptions& optio
   if (path.empty()) return Status(Errc::kInvalid, "openDataset: empty path");
   if (!fs::exists(path, ec)) return Status(Errc::kNotFound, path + ": no such dataset folder or file");
   fs::path root(path);
-  while (root.has_relative_path() && root.filename().empty())
-    root = root.parent_path();  // trailing '/'
+  while (root.has_relative_path() && root.filename().empty()) root = root.parent_path();  // trailing '/'
   Dataset d;
   Status status;
   if (isFile(root)) {

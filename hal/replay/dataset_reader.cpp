@@ -44,8 +44,7 @@ Result<SE3> readSensorTbs(const std::string& path) {
       return Status(Errc::kCorrupt, path + ": key 'T_BS' must hold 16 numbers (data: [...])");
     }
     Eigen::Matrix4d T;
-    for (int k = 0; k < 16; ++k)
-      T(k / 4, k % 4) = data[k].real();
+    for (int k = 0; k < 16; ++k) T(k / 4, k % 4) = data[k].real();
     const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
     if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-3) {
       return Status(Errc::kInvalid, path + ": key 'T_BS' is not a rigid transform");
@@ -127,12 +126,9 @@ Status loadGroundTruth(const std::string& path, bool is_body, const SE3& T_imu_c
 
 bool groundTruthIsBody(const DatasetOptions& options, bool format_default_is_body) {
   switch (options.groundtruth_frame) {
-    case GroundTruthFrame::kBody:
-      return true;
-    case GroundTruthFrame::kCamera:
-      return false;
-    case GroundTruthFrame::kFormatDefault:
-      break;
+    case GroundTruthFrame::kBody: return true;
+    case GroundTruthFrame::kCamera: return false;
+    case GroundTruthFrame::kFormatDefault: break;
   }
   return format_default_is_body;
 }
@@ -154,8 +150,7 @@ Status firstImageSize(const Dataset& d, int* width, int* height, std::string* wh
 // Drops frames after the last image that exists (a sequence excerpt), keeping gaps inside.
 void trimToExistingImages(Dataset* d, const std::string& list_name) {
   std::size_t last = d->frames.size();
-  while (last > 0 && !isFile(d->frames[last - 1].image_path))
-    --last;
+  while (last > 0 && !isFile(d->frames[last - 1].image_path)) --last;
   if (last < d->frames.size() && last > 0) {
     d->warnings.push_back(list_name + " lists " + std::to_string(d->frames.size()) + " frames, images exist up to " +
                           std::to_string(last) + ": using the first " + std::to_string(last));

@@ -81,8 +81,7 @@ ConfigResult ReplayCamera::configure(StreamConfig& config) {
   // The one allocation of the stream: every buffer at the dataset's size.
   buffers_.assign(static_cast<std::size_t>(count), Image8(width, height));
   in_use_ = std::make_unique<std::atomic<bool>[]>(static_cast<std::size_t>(count));
-  for (int i = 0; i < count; ++i)
-    in_use_[static_cast<std::size_t>(i)].store(false, std::memory_order_relaxed);
+  for (int i = 0; i < count; ++i) in_use_[static_cast<std::size_t>(i)].store(false, std::memory_order_relaxed);
   skip_messages_.reserve(16);
   config_ = config;
   configured_ = true;

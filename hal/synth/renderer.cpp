@@ -165,15 +165,13 @@ FrameRays frameRays(const detail::MarchGrid& g, const SE3& T_w_c) {
   f.z = static_cast<float>(o.z());
   const Eigen::Matrix3d R = T_w_c.rotationMatrix();
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j)
-      f.R[3 * i + j] = static_cast<float>(R(i, j));
+    for (int j = 0; j < 3; ++j) f.R[3 * i + j] = static_cast<float>(R(i, j));
   }
   return f;
 }
 
 inline void rotate(const FrameRays& f, const float* b, float* d) {
-  for (int i = 0; i < 3; ++i)
-    d[i] = f.R[3 * i] * b[0] + f.R[3 * i + 1] * b[1] + f.R[3 * i + 2] * b[2];
+  for (int i = 0; i < 3; ++i) d[i] = f.R[3 * i] * b[0] + f.R[3 * i + 1] * b[1] + f.R[3 * i + 2] * b[2];
 }
 
 // One ray's set-up, before it goes into a SIMD lane.
@@ -272,8 +270,7 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
   for (int i = 0; i < 8 && anyV(falling); ++i) {
     const v4i ti = tileIndex(g, floorV(fu + t * du), floorV(fv + t * dv));
     v4f ceiling;
-    for (int l = 0; l < kLanes; ++l)
-      ceiling[l] = g.tiles[ti[l]].ceiling;
+    for (int l = 0; l < kLanes; ++l) ceiling[l] = g.tiles[ti[l]].ceiling;
     const v4f z = fz0 + t * dz;
     const v4i fall = falling & (z > ceiling);
     const v4f drop = minV((z - ceiling) / neg_dz, max_step);
@@ -326,8 +323,7 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
     // 2 fz / (-p + sqrt(disc)) is the smallest positive root whenever the denominator is
     // positive (q of either sign, or 0), and there is none otherwise.
     v4f root = zero;
-    for (int l = 0; l < kLanes; ++l)
-      root[l] = disc[l] >= 0.0f ? std::sqrt(disc[l]) : 0.0f;
+    for (int l = 0; l < kLanes; ++l) root[l] = disc[l] >= 0.0f ? std::sqrt(disc[l]) : 0.0f;
     const v4f den = root - p;
     const v4f s = 2.0f * fz / den;
     const v4i solved = active & (disc >= zero) & (den > zero) & (s <= s_exit);
@@ -352,8 +348,7 @@ void marchLanes(const detail::MarchGrid& g, const FrameRays& f, const float* d, 
     t = active ? t + step : t;
     active &= ~(t > splat(kMaxRangeM));
   }
-  for (int l = 0; l < n; ++l)
-    t_out[l] = result[l];
+  for (int l = 0; l < n; ++l) t_out[l] = result[l];
 }
 
 inline float bilinearTexel(const detail::MarchGrid& g, int level, float xt, float yt) {

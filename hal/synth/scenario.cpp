@@ -110,15 +110,11 @@ Result<ScenarioKind> parseScenario(std::string_view name) {
 
 double defaultDurationS(ScenarioKind kind) {
   switch (kind) {
-    case ScenarioKind::kSurvey:
-      return 4.0 * kLegS;  // four legs: 64 s
-    case ScenarioKind::kOrbit:
-      return 40.0;  // one full circle
-    case ScenarioKind::kRevisit:
-      return 60.0;  // two returns to the start
+    case ScenarioKind::kSurvey: return 4.0 * kLegS;  // four legs: 64 s
+    case ScenarioKind::kOrbit: return 40.0;          // one full circle
+    case ScenarioKind::kRevisit: return 60.0;        // two returns to the start
     case ScenarioKind::kHover:
-    case ScenarioKind::kAggressive:
-      return 30.0;
+    case ScenarioKind::kAggressive: return 30.0;
   }
   return 30.0;
 }
@@ -137,16 +133,11 @@ Scenario::Scenario(ScenarioKind kind, SE3 T_flu_cam) : kind_(kind), T_flu_cam_(s
 
 SE3 Scenario::T_w_b(double t) const {
   switch (kind_) {
-    case ScenarioKind::kHover:
-      return hoverPose(t);
-    case ScenarioKind::kSurvey:
-      return surveyPose(t);
-    case ScenarioKind::kOrbit:
-      return orbitCameraPose(t) * T_flu_cam_.inverse();
-    case ScenarioKind::kAggressive:
-      return aggressivePose(t);
-    case ScenarioKind::kRevisit:
-      return revisitPose(t);
+    case ScenarioKind::kHover: return hoverPose(t);
+    case ScenarioKind::kSurvey: return surveyPose(t);
+    case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_flu_cam_.inverse();
+    case ScenarioKind::kAggressive: return aggressivePose(t);
+    case ScenarioKind::kRevisit: return revisitPose(t);
   }
   return SE3();
 }

@@ -356,8 +356,7 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
     }
     cv.notify_all();
   }
-  for (auto& th : pool)
-    th.join();
+  for (auto& th : pool) th.join();
   if (!failure) return failure;
 
   for (const FramePlan& f : plan) {

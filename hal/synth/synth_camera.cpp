@@ -83,8 +83,7 @@ hal::DequeueResult SynthCamera::dequeue(std::int64_t /*timeout_ns*/, hal::FrameV
     last_error_ = Status(Errc::kInvalid, "synth camera: dequeue() when not started or without a frame");
     return hal::DequeueResult::kError;
   }
-  while (next_tick_ < plan_.size() && plan_[next_tick_].dropped)
-    ++next_tick_;
+  while (next_tick_ < plan_.size() && plan_[next_tick_].dropped) ++next_tick_;
   if (next_tick_ >= plan_.size()) return hal::DequeueResult::kEndOfStream;
   int slot = -1;
   for (std::size_t i = 0; i < in_use_.size(); ++i) {

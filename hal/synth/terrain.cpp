@@ -88,20 +88,17 @@ void addGradientOctave(float* row, int y, int n_log2, int k, float amp, std::uin
 template <typename Fn>
 void parallelRows(int rows, int threads, Fn&& fn) {
   if (threads <= 1) {
-    for (int y = 0; y < rows; ++y)
-      fn(y);
+    for (int y = 0; y < rows; ++y) fn(y);
     return;
   }
   std::vector<std::thread> pool;
   pool.reserve(static_cast<std::size_t>(threads));
   for (int t = 0; t < threads; ++t) {
     pool.emplace_back([&, t] {
-      for (int y = t; y < rows; y += threads)
-        fn(y);
+      for (int y = t; y < rows; y += threads) fn(y);
     });
   }
-  for (auto& th : pool)
-    th.join();
+  for (auto& th : pool) th.join();
 }
 
 // Salts that separate the independent random streams of one seed.
@@ -262,8 +259,7 @@ std::vector<float> blockMaxima(const std::vector<float>& height, int hs, int blo
       float m = -1e30f;
       for (int y = by * cells; y <= (by + 1) * cells; ++y) {
         const float* row = height.data() + static_cast<std::size_t>(y & mask) * hs;
-        for (int x = bx * cells; x <= (bx + 1) * cells; ++x)
-          m = std::max(m, row[x & mask]);
+        for (int x = bx * cells; x <= (bx + 1) * cells; ++x) m = std::max(m, row[x & mask]);
       }
       out[static_cast<std::size_t>(by) * blocks + bx] = m;
     }
@@ -303,8 +299,7 @@ Tile noiseTile(const TerrainConfig& c, int threads) {
   // Octave lattice spacings are powers of two in texels; find the one nearest a length.
   const auto octaveFor = [&](double length_m) {
     int k = 1;
-    while (k < c.size_log2 - 1 && static_cast<double>(1 << (k + 1)) * c.texel_m <= length_m)
-      ++k;
+    while (k < c.size_log2 - 1 && static_cast<double>(1 << (k + 1)) * c.texel_m <= length_m) ++k;
     return k;
   };
   const int h_top = c.size_log2 - 1;  // half the tile
@@ -467,8 +462,7 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
       }
     }
     splatRocks(tile, rock, c, 0, kFirstGeometryRockClass);
-    for (std::size_t i = 0; i < count; ++i)
-      tile.h[i] += rock[i];
+    for (std::size_t i = 0; i < count; ++i) tile.h[i] += rock[i];
   }
 
   Mip level0;
@@ -500,8 +494,7 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
   t->fine_per_side_ = hs >> fine_log2;
   t->fine_log2_ = fine_log2;
   t->fine_ceiling_ = dilatedMax3x3(blockMaxima(t->height_, hs, fine_log2), t->fine_per_side_);
-  for (float& v : t->fine_ceiling_)
-    v += 1e-4f;
+  for (float& v : t->fine_ceiling_) v += 1e-4f;
   t->max_slope_ = static_cast<double>(global) * 1.0001 + 1e-6;
   t->min_h_ = hmin;
   t->max_h_ = hmax;

@@ -101,9 +101,7 @@ void V4l2Camera::fillFrame(int index, std::size_t /*bytes_used*/, FrameView* fra
   frame->gray8 = {};
   frame->gray16 = {};
   switch (fourcc_) {
-    case V4L2_PIX_FMT_GREY:
-      frame->gray8 = {base, w, h, bytes_per_line_};
-      return;
+    case V4L2_PIX_FMT_GREY: frame->gray8 = {base, w, h, bytes_per_line_}; return;
     case V4L2_PIX_FMT_YUYV:
       yuyvToGray8(base, bytes_per_line_, w, h, buf.gray8.data(), w);
       frame->gray8 = buf.gray8.view().asConst();

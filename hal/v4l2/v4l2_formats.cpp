@@ -15,8 +15,7 @@ std::string fourccText(std::uint32_t fourcc) {
     const char c = static_cast<char>((fourcc >> (8 * i)) & 0xFF);
     s[static_cast<std::size_t>(i)] = (c >= 32 && c < 127) ? c : '?';
   }
-  while (!s.empty() && s.back() == ' ')
-    s.pop_back();
+  while (!s.empty() && s.back() == ' ') s.pop_back();
   return s;
 }
 

@@ -37,8 +37,7 @@ Status V4l2Camera::negotiateFormat(StreamConfig& config, std::string* adjusted) 
   auto listed = listFormats();
   if (!listed) return listed.status();
   std::string offered;
-  for (const auto& f : *listed)
-    offered += (offered.empty() ? "" : ", ") + f.fourcc_text;
+  for (const auto& f : *listed) offered += (offered.empty() ? "" : ", ") + f.fourcc_text;
 
   auto offeredHas = [&](std::uint32_t fourcc) {
     return std::any_of(listed->begin(), listed->end(), [&](const V4l2FormatInfo& f) { return f.fourcc == fourcc; });

@@ -141,8 +141,7 @@ Status readTransform(const cv::FileNode& node, const std::string& path, std::str
   if (Status s = readNumbers(node["data"], path, k + ".data", 16, &data); !s) return s;
   Eigen::Matrix4d T;
   for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c)
-      T(r, c) = data[static_cast<std::size_t>(4 * r + c)];
+    for (int c = 0; c < 4; ++c) T(r, c) = data[static_cast<std::size_t>(4 * r + c)];
   }
   const Eigen::Vector4d last(0.0, 0.0, 0.0, 1.0);
   if ((T.row(3).transpose() - last).cwiseAbs().maxCoeff() > 1e-9) {
@@ -216,8 +215,7 @@ Status readPinholeCamera(const cv::FileStorage& fs, const std::string& path, Cam
     return {Errc::kInvalid, where(path, "distortion_coefficients") + " has " + std::to_string(d.size()) + " numbers, " +
                                 distortionModelName(cam->distortion) + " expects 4 (" + expected + ")"};
   }
-  for (std::size_t i = 0; i < 4; ++i)
-    cam->d[i] = d[i];
+  for (std::size_t i = 0; i < 4; ++i) cam->d[i] = d[i];
   return Status::ok();
 }
 
@@ -456,16 +454,12 @@ Result<CameraModel> loadTumMonoCamera(const std::string& path) {
     cam.cy = cam.cy * cam.height - 0.5;
   }
   switch (cam.distortion) {
-    case DistortionModel::kFov:
-      cam.d = {v[4], 0.0, 0.0, 0.0};
-      break;
+    case DistortionModel::kFov: cam.d = {v[4], 0.0, 0.0, 0.0}; break;
     case DistortionModel::kNone:
       if (v[4] != 0.0) return Status(Errc::kInvalid, at1 + ": Pinhole's fifth number must be 0");
       break;
     case DistortionModel::kRadTan:
-    case DistortionModel::kEquidistant:
-      cam.d = {v[4], v[5], v[6], v[7]};
-      break;
+    case DistortionModel::kEquidistant: cam.d = {v[4], v[5], v[6], v[7]}; break;
   }
   if (Status s = validateNamed(cam, at1); !s) return s;
   return cam;
@@ -528,8 +522,7 @@ Status saveCameraYaml(const std::string& path, const CameraCalibration& calibrat
          << "rows" << 4 << "cols" << 4 << "data"
          << "[:";
       for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c)
-          fs << T(r, c);
+        for (int c = 0; c < 4; ++c) fs << T(r, c);
       }
       fs << "]"
          << "}";

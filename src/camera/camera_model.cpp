@@ -115,14 +115,10 @@ std::string num(double v) {
 
 const char* distortionModelName(DistortionModel model) {
   switch (model) {
-    case DistortionModel::kNone:
-      return "none";
-    case DistortionModel::kRadTan:
-      return "radial-tangential";
-    case DistortionModel::kEquidistant:
-      return "equidistant";
-    case DistortionModel::kFov:
-      return "fov";
+    case DistortionModel::kNone: return "none";
+    case DistortionModel::kRadTan: return "radial-tangential";
+    case DistortionModel::kEquidistant: return "equidistant";
+    case DistortionModel::kFov: return "fov";
   }
   return "unknown";
 }
@@ -148,8 +144,7 @@ Status CameraModel::validate() const {
   switch (distortion) {
     case DistortionModel::kNone:
     case DistortionModel::kRadTan:
-    case DistortionModel::kEquidistant:
-      break;
+    case DistortionModel::kEquidistant: break;
     case DistortionModel::kFov:
       if (!finite(d[0]) || !(d[0] > 0.0) || !(d[0] < 2.0 * kHalfPi)) {
         return {Errc::kInvalid, "fov distortion omega = " + num(d[0]) + " must be in (0, pi) radians"};
@@ -180,17 +175,14 @@ bool CameraModel::project(const Eigen::Vector3d& p_c, Eigen::Vector2d* uv, Eigen
   Eigen::Matrix2d J_d = Eigen::Matrix2d::Identity();
   Eigen::Matrix2d* J_d_ptr = J_uv_p != nullptr ? &J_d : nullptr;
   switch (distortion) {
-    case DistortionModel::kNone:
-      break;
+    case DistortionModel::kNone: break;
     case DistortionModel::kRadTan:
       if (!distortRadTan(d, x, y, &xd, &yd, J_d_ptr)) return false;
       break;
     case DistortionModel::kEquidistant:
       if (!distortEquidistant(d, x, y, &xd, &yd, J_d_ptr)) return false;
       break;
-    case DistortionModel::kFov:
-      distortFov(d[0], x, y, &xd, &yd, J_d_ptr);
-      break;
+    case DistortionModel::kFov: distortFov(d[0], x, y, &xd, &yd, J_d_ptr); break;
   }
   if (uv != nullptr) *uv = Eigen::Vector2d(fx * xd + cx, fy * yd + cy);
   if (J_uv_p != nullptr) {

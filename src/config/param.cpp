@@ -40,8 +40,7 @@ std::string rangeText(const Param& p) {
 
 std::string RangeCheck::keyPath(const char* key) const {
   std::string path = prefix_;
-  for (int i = 0; i < depth_ && i < kMaxDepth; ++i)
-    path += std::string(sections_[i]) + ".";
+  for (int i = 0; i < depth_ && i < kMaxDepth; ++i) path += std::string(sections_[i]) + ".";
   return path + key;
 }
 

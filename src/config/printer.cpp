@@ -89,12 +89,10 @@ std::string formatYaml(const Table& table, unsigned scope, const std::string& he
     if (e.param.scope != 0 && (e.param.scope & scope) == 0) continue;
     std::vector<std::string> parts;
     std::stringstream ks(e.key);
-    for (std::string part; std::getline(ks, part, '.');)
-      parts.push_back(part);
+    for (std::string part; std::getline(ks, part, '.');) parts.push_back(part);
     const std::size_t depth = parts.size() - 1;
     std::size_t common = 0;
-    while (common < open.size() && common < depth && open[common] == parts[common])
-      ++common;
+    while (common < open.size() && common < depth && open[common] == parts[common]) ++common;
     open.resize(common);
     for (std::size_t k = common; k < depth; ++k) {
       out += std::string(2 * k, ' ') + parts[k] + ":\n";

@@ -85,8 +85,7 @@ void PerfCounter::reset() noexcept {
   sum_ns_.store(0, std::memory_order_relaxed);
   max_ns_.store(0, std::memory_order_relaxed);
   min_ns_.store(UINT64_MAX, std::memory_order_relaxed);
-  for (auto& b : buckets_)
-    b.store(0, std::memory_order_relaxed);
+  for (auto& b : buckets_) b.store(0, std::memory_order_relaxed);
 }
 
 PerfRegistry::PerfRegistry(std::size_t max_counters)
@@ -123,8 +122,7 @@ PerfCounter* PerfRegistry::find(std::string_view name) noexcept {
 
 std::string PerfRegistry::summaryTable() const {
   std::size_t width = 7;
-  for (std::size_t i = 0; i < size_; ++i)
-    width = std::max(width, counters_[i].name_.size());
+  for (std::size_t i = 0; i < size_; ++i) width = std::max(width, counters_[i].name_.size());
   const int w = static_cast<int>(width);
   std::string out;
   char line[256];

@@ -12,8 +12,7 @@ namespace {
 // Positions of the first n poses as columns.
 Eigen::Matrix3Xd positions(const std::vector<SE3>& poses, int n) {
   Eigen::Matrix3Xd P(3, n);
-  for (int i = 0; i < n; ++i)
-    P.col(i) = poses[static_cast<std::size_t>(i)].translation();
+  for (int i = 0; i < n; ++i) P.col(i) = poses[static_cast<std::size_t>(i)].translation();
   return P;
 }
 
@@ -50,14 +49,10 @@ Status checkSpread(const Eigen::Matrix3Xd& P, AlignMode mode, const char* what, 
 
 const char* alignModeName(AlignMode mode) {
   switch (mode) {
-    case AlignMode::kNone:
-      return "none";
-    case AlignMode::kSE3:
-      return "se3";
-    case AlignMode::kSim3:
-      return "sim3";
-    case AlignMode::kPosYaw:
-      return "posyaw";
+    case AlignMode::kNone: return "none";
+    case AlignMode::kSE3: return "se3";
+    case AlignMode::kSim3: return "sim3";
+    case AlignMode::kPosYaw: return "posyaw";
   }
   return "unknown";
 }

@@ -58,8 +58,7 @@ Result<Association> associate(const Trajectory& estimate, const Trajectory& grou
   std::size_t g = 0;  // both are sorted, so the nearest gt index never moves backwards
   for (std::size_t e = 0; e < estimate.size(); ++e) {
     const std::int64_t t = estimate[e].t_ns;
-    while (g + 1 < groundtruth.size() && groundtruth[g + 1].t_ns <= t)
-      ++g;
+    while (g + 1 < groundtruth.size() && groundtruth[g + 1].t_ns <= t) ++g;
     std::size_t best = g;
     if (g + 1 < groundtruth.size() && std::llabs(groundtruth[g + 1].t_ns - t) < std::llabs(groundtruth[g].t_ns - t)) {
       best = g + 1;

@@ -56,8 +56,7 @@ ErrorStats computeStats(std::vector<double> values) {
   s.mean = sum / n;
   s.rmse = std::sqrt(sum_sq / n);
   double var = 0.0;
-  for (double v : values)
-    var += (v - s.mean) * (v - s.mean);
+  for (double v : values) var += (v - s.mean) * (v - s.mean);
   s.std = std::sqrt(var / n);
   const std::size_t mid = values.size() / 2;
   s.median = values.size() % 2 == 1 ? values[mid] : 0.5 * (values[mid - 1] + values[mid]);
@@ -135,8 +134,7 @@ void addRelativeErrors(const std::vector<SE3>& gt, const std::vector<SE3>& align
                        const EvalOptions& options, Metrics& m) {
   std::vector<double> lengths = options.rpe_lengths_m;
   if (lengths.empty() && m.path_length_m > 0.0) {
-    for (double f : {0.1, 0.2, 0.3, 0.4, 0.5})
-      lengths.push_back(roundTwoDigits(f * m.path_length_m));
+    for (double f : {0.1, 0.2, 0.3, 0.4, 0.5}) lengths.push_back(roundTwoDigits(f * m.path_length_m));
     lengths.erase(std::unique(lengths.begin(), lengths.end()), lengths.end());
   }
   std::vector<double> all_trans;
@@ -147,8 +145,7 @@ void addRelativeErrors(const std::vector<SE3>& gt, const std::vector<SE3>& align
     std::size_t j = 0;
     for (std::size_t i = 0; i < aligned.size(); i += static_cast<std::size_t>(options.rpe_step)) {
       j = std::max(j, i);
-      while (j < aligned.size() && dist[j] - dist[i] < len)
-        ++j;
+      while (j < aligned.size() && dist[j] - dist[i] < len) ++j;
       if (j >= aligned.size()) break;  // later starts cannot reach the length either
       const SE3 err = (gt[i].inverse() * gt[j]).inverse() * (aligned[i].inverse() * aligned[j]);
       trans.push_back(100.0 * err.translation().norm() / len);
@@ -207,8 +204,7 @@ void addScaleSegments(const Eigen::Matrix3Xd& P_est, const Eigen::Matrix3Xd& P_g
   }
   if (!m.scale_segments.empty()) {
     std::vector<double> scales;
-    for (const ScaleSegment& s : m.scale_segments)
-      scales.push_back(s.scale);
+    for (const ScaleSegment& s : m.scale_segments) scales.push_back(s.scale);
     const ErrorStats st = computeStats(scales);
     m.scale_segment_std_percent = 100.0 * st.std / st.mean;
   }
@@ -261,8 +257,7 @@ Result<Metrics> evaluate(const Trajectory& estimate, const Trajectory& groundtru
   const Sim3Transform& S = m.alignment.T_gt_est;
 
   std::vector<SE3> aligned(static_cast<std::size_t>(n));
-  for (std::size_t k = 0; k < aligned.size(); ++k)
-    aligned[k] = S.apply(poses.est[k]);
+  for (std::size_t k = 0; k < aligned.size(); ++k) aligned[k] = S.apply(poses.est[k]);
 
   const std::vector<double> dist = addAbsoluteErrors(poses, aligned, m);
   addRelativeErrors(poses.gt, aligned, dist, options, m);

@@ -127,8 +127,7 @@ struct LegendEntry {
 
 void drawLegend(cv::Mat& img, const Axes& ax, const std::vector<LegendEntry>& entries) {
   int w = 0;
-  for (const LegendEntry& e : entries)
-    w = std::max(w, textSize(e.label, kTickFont).width);
+  for (const LegendEntry& e : entries) w = std::max(w, textSize(e.label, kTickFont).width);
   const int row = 20;
   const cv::Rect box(ax.area.x + ax.area.width - w - 52, ax.area.y + 8, w + 44,
                      row * static_cast<int>(entries.size()) + 8);
@@ -144,8 +143,7 @@ void drawLegend(cv::Mat& img, const Axes& ax, const std::vector<LegendEntry>& en
 void drawSeries(cv::Mat& img, const Axes& ax, const std::vector<double>& x, const std::vector<double>& y,
                 const cv::Scalar& colour, int thickness) {
   std::vector<cv::Point> pts(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i)
-    pts[i] = ax.mapFixed(x[i], y[i]);
+  for (std::size_t i = 0; i < x.size(); ++i) pts[i] = ax.mapFixed(x[i], y[i]);
   cv::polylines(img, pts, false, colour, thickness, cv::LINE_AA, 4);
 }
 

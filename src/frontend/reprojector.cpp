@@ -33,8 +33,7 @@ Status Reprojector::configure(const ReprojectorConfig& config, const CameraModel
   const int n_cells = cols_ * rows_;
   cell_start_.assign(static_cast<std::size_t>(n_cells) + 1, 0);
   cell_order_.resize(static_cast<std::size_t>(n_cells));
-  for (int i = 0; i < n_cells; ++i)
-    cell_order_[static_cast<std::size_t>(i)] = i;
+  for (int i = 0; i < n_cells; ++i) cell_order_[static_cast<std::size_t>(i)] = i;
   // A fixed Fisher-Yates shuffle with a small LCG: the same order on every run and platform.
   std::uint32_t state = 12345u;
   for (int i = n_cells - 1; i > 0; --i) {
@@ -157,10 +156,8 @@ ReprojectStats Reprojector::reproject(map::Map& map, const vision::ImagePyramid&
   stats.candidates = static_cast<int>(n);
   // Counting sort by cell, stable, so the result depends only on the map's contents.
   std::fill(cell_start_.begin(), cell_start_.end(), 0);
-  for (std::size_t i = 0; i < n; ++i)
-    ++cell_start_[static_cast<std::size_t>(cell_of_candidate_[i]) + 1];
-  for (std::size_t c = 1; c < cell_start_.size(); ++c)
-    cell_start_[c] += cell_start_[c - 1];
+  for (std::size_t i = 0; i < n; ++i) ++cell_start_[static_cast<std::size_t>(cell_of_candidate_[i]) + 1];
+  for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
   for (std::size_t i = 0; i < n; ++i) {
     sorted_[static_cast<std::size_t>(cell_start_[static_cast<std::size_t>(cell_of_candidate_[i])]++)] = candidates_[i];
   }

@@ -49,8 +49,7 @@ Status SparseImageAlign::configure(const SparseAlignConfig& config, const Camera
   }
   config_ = config;
   const vision::CameraF base = vision::CameraF::fromModel(cam);
-  for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l)
-    cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
+  for (int l = 0; l < vision::ImagePyramid::kMaxLevels; ++l) cam_[static_cast<std::size_t>(l)] = base.atLevel(l);
   const auto n = static_cast<std::size_t>(config.max_points);
   jac_proj_.resize(n);
   grad_.resize(n * 2 * kPatchArea);
@@ -124,8 +123,7 @@ void SparseImageAlign::precompute(const ImageView8& ref, std::span<const Eigen::
     // J_proj^T G_J by hand (Eigen's 6x2 by 2x6 product is an out-of-line loop here).
     Matrix6f& H = hessian_[i];
     for (int c = 0; c < 6; ++c) {
-      for (int a = 0; a < 6; ++a)
-        H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
+      for (int a = 0; a < 6; ++a) H(a, c) = J_proj(0, a) * G_J(0, c) + J_proj(1, a) * G_J(1, c);
     }
     visible_[i] = 1;
   }

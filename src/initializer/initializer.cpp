@@ -22,48 +22,33 @@ cv::Mat wrap(const ImageView8& v) {
 
 const char* twoViewModelName(TwoViewModel model) {
   switch (model) {
-    case TwoViewModel::kNone:
-      return "none";
-    case TwoViewModel::kHomography:
-      return "homography";
-    case TwoViewModel::kEssential:
-      return "essential";
+    case TwoViewModel::kNone: return "none";
+    case TwoViewModel::kHomography: return "homography";
+    case TwoViewModel::kEssential: return "essential";
   }
   return "unknown";
 }
 
 const char* initStateName(InitState state) {
   switch (state) {
-    case InitState::kNoReference:
-      return "no reference";
-    case InitState::kTracking:
-      return "tracking";
-    case InitState::kInitialised:
-      return "initialised";
+    case InitState::kNoReference: return "no reference";
+    case InitState::kTracking: return "tracking";
+    case InitState::kInitialised: return "initialised";
   }
   return "unknown";
 }
 
 const char* initReasonName(InitReason reason) {
   switch (reason) {
-    case InitReason::kNone:
-      return "none";
-    case InitReason::kTooFewCorners:
-      return "too few corners";
-    case InitReason::kTooFewTracks:
-      return "too few tracks";
-    case InitReason::kSmallDisparity:
-      return "small disparity";
-    case InitReason::kModelFitFailed:
-      return "model fit failed";
-    case InitReason::kTooFewInliers:
-      return "too few inliers";
-    case InitReason::kLowParallax:
-      return "low parallax";
-    case InitReason::kAmbiguous:
-      return "ambiguous motion";
-    case InitReason::kBadImage:
-      return "bad image";
+    case InitReason::kNone: return "none";
+    case InitReason::kTooFewCorners: return "too few corners";
+    case InitReason::kTooFewTracks: return "too few tracks";
+    case InitReason::kSmallDisparity: return "small disparity";
+    case InitReason::kModelFitFailed: return "model fit failed";
+    case InitReason::kTooFewInliers: return "too few inliers";
+    case InitReason::kLowParallax: return "low parallax";
+    case InitReason::kAmbiguous: return "ambiguous motion";
+    case InitReason::kBadImage: return "bad image";
   }
   return "unknown";
 }

@@ -41,8 +41,7 @@ Evaluation evaluate(const Candidate& c, const std::vector<cv::Point2d>& x_ref, c
   cv::Mat P1 = cv::Mat::eye(3, 4, CV_64F);
   cv::Mat P2(3, 4, CV_64F);
   for (int r = 0; r < 3; ++r) {
-    for (int k = 0; k < 3; ++k)
-      P2.at<double>(r, k) = c.R(r, k);
+    for (int k = 0; k < 3; ++k) P2.at<double>(r, k) = c.R(r, k);
     P2.at<double>(r, 3) = c.t[r];
   }
   cv::Mat a(2, static_cast<int>(inliers.size()), CV_64F);
@@ -242,8 +241,7 @@ std::vector<Candidate> motionCandidates(const ModelFit& fit, bool use_h) {
 // Candidate indices, most good points first (stable: ties keep the decomposition's order).
 std::vector<std::size_t> rankByGoodPoints(const std::vector<Evaluation>& evals) {
   std::vector<std::size_t> order(evals.size());
-  for (std::size_t k = 0; k < order.size(); ++k)
-    order[k] = k;
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t a, std::size_t b) { return evals[a].n_good > evals[b].n_good; });
   return order;
@@ -284,12 +282,10 @@ std::optional<std::size_t> resolveTwoMotions(std::size_t a, std::size_t b, const
 std::optional<double> mapScale(const std::vector<Eigen::Vector3d>& p_ref, const InitializerConfig& config) {
   if (config.height_above_ground_m > 0.0) {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (const Eigen::Vector3d& p : p_ref)
-      centroid += p;
+    for (const Eigen::Vector3d& p : p_ref) centroid += p;
     centroid /= static_cast<double>(p_ref.size());
     Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const Eigen::Vector3d& p : p_ref)
-      cov += (p - centroid) * (p - centroid).transpose();
+    for (const Eigen::Vector3d& p : p_ref) cov += (p - centroid) * (p - centroid).transpose();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
     const Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue
     const double dist = std::abs(normal.dot(centroid));
@@ -301,8 +297,7 @@ std::optional<double> mapScale(const std::vector<Eigen::Vector3d>& p_ref, const 
   // farther than the rest and would set the scale (on KITTI 07 the map came out ~50x small).
   std::vector<double> z;
   z.reserve(p_ref.size());
-  for (const Eigen::Vector3d& p : p_ref)
-    z.push_back(p.z());
+  for (const Eigen::Vector3d& p : p_ref) z.push_back(p.z());
   return config.map_median_depth / median(std::move(z));
 }
 
@@ -375,8 +370,7 @@ Result<TwoViewResult> Initializer::solveTwoView(std::span<const Correspondence> 
   // Cheirality: the hypothesis with the most points in front of both cameras wins.
   const double max_err2 = 4.0 * thr * thr;
   std::vector<Evaluation> evals;
-  for (const Candidate& c : cands)
-    evals.push_back(evaluate(c, x_ref, x_cur, inliers, max_err2));
+  for (const Candidate& c : cands) evals.push_back(evaluate(c, x_ref, x_cur, inliers, max_err2));
   const std::vector<std::size_t> order = rankByGoodPoints(evals);
   if (order.empty() || evals[order[0]].n_good == 0) {
     return refuse(InitReason::kTooFewInliers, "no point lies in front of both cameras");

@@ -36,11 +36,9 @@ Result<TextFile> readTextFile(const std::string& path) {
   int number = 0;
   while (std::getline(in, line)) {
     ++number;
-    while (!line.empty() && isSpace(line.back()))
-      line.pop_back();
+    while (!line.empty() && isSpace(line.back())) line.pop_back();
     std::size_t first = 0;
-    while (first < line.size() && isSpace(line[first]))
-      ++first;
+    while (first < line.size() && isSpace(line[first])) ++first;
     if (first == line.size()) continue;
     if (first > 0) line.erase(0, first);
     TextLine text_line{number, std::move(line)};
@@ -59,21 +57,17 @@ void splitFields(std::string_view line, std::vector<std::string_view>* fields) {
   fields->clear();
   std::size_t i = 0;
   const std::size_t n = line.size();
-  while (i < n && isSpace(line[i]))
-    ++i;
+  while (i < n && isSpace(line[i])) ++i;
   if (i == n) return;
   while (true) {
     const std::size_t start = i;
-    while (i < n && line[i] != ',' && !isSpace(line[i]))
-      ++i;
+    while (i < n && line[i] != ',' && !isSpace(line[i])) ++i;
     fields->push_back(line.substr(start, i - start));
-    while (i < n && isSpace(line[i]))
-      ++i;
+    while (i < n && isSpace(line[i])) ++i;
     if (i == n) return;
     if (line[i] == ',') {
       ++i;
-      while (i < n && isSpace(line[i]))
-        ++i;
+      while (i < n && isSpace(line[i])) ++i;
       if (i == n) {  // a trailing comma still separates an (empty) last field
         fields->push_back(std::string_view());
         return;
@@ -98,10 +92,8 @@ bool parseSecondsToNs(std::string_view token, std::int64_t* t_ns) {
   const std::string_view int_part = digits.substr(0, dot);
   const std::string_view frac_part = dot == std::string_view::npos ? std::string_view() : digits.substr(dot + 1);
   bool plain = !int_part.empty() || !frac_part.empty();
-  for (char c : int_part)
-    plain = plain && c >= '0' && c <= '9';
-  for (char c : frac_part)
-    plain = plain && c >= '0' && c <= '9';
+  for (char c : int_part) plain = plain && c >= '0' && c <= '9';
+  for (char c : frac_part) plain = plain && c >= '0' && c <= '9';
   if (plain) {
     constexpr std::int64_t kMaxSeconds = std::numeric_limits<std::int64_t>::max() / 1000000000 - 1;
     std::int64_t seconds = 0;

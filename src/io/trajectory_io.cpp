@@ -16,16 +16,11 @@ namespace fs = std::filesystem;
 
 const char* trajectoryFormatName(TrajectoryFormat format) {
   switch (format) {
-    case TrajectoryFormat::kAuto:
-      return "auto";
-    case TrajectoryFormat::kTum:
-      return "TUM";
-    case TrajectoryFormat::kEuroc:
-      return "EuRoC csv";
-    case TrajectoryFormat::kKitti:
-      return "KITTI poses";
-    case TrajectoryFormat::kUzhVamr:
-      return "UZH VAMR poses";
+    case TrajectoryFormat::kAuto: return "auto";
+    case TrajectoryFormat::kTum: return "TUM";
+    case TrajectoryFormat::kEuroc: return "EuRoC csv";
+    case TrajectoryFormat::kKitti: return "KITTI poses";
+    case TrajectoryFormat::kUzhVamr: return "UZH VAMR poses";
   }
   return "unknown";
 }
@@ -248,12 +243,9 @@ Result<TrajectoryFormat> detectTrajectoryFormat(const std::string& path) {
     if (text.find(',') != std::string::npos) return TrajectoryFormat::kEuroc;
     splitFields(text, &fields);
     switch (fields.size()) {
-      case 8:
-        return TrajectoryFormat::kTum;
-      case 12:
-        return TrajectoryFormat::kKitti;
-      case 6:
-        return TrajectoryFormat::kUzhVamr;
+      case 8: return TrajectoryFormat::kTum;
+      case 12: return TrajectoryFormat::kKitti;
+      case 6: return TrajectoryFormat::kUzhVamr;
       default:
         return Status(Errc::kUnsupported, where(path, number) + ": cannot tell the trajectory format from " +
                                               std::to_string(fields.size()) +
@@ -271,16 +263,11 @@ Result<Trajectory> readTrajectoryAuto(const std::string& path, const TrajectoryR
     format = *detected;
   }
   switch (format) {
-    case TrajectoryFormat::kTum:
-      return readTum(path, options);
-    case TrajectoryFormat::kEuroc:
-      return readEurocCsv(path, options);
-    case TrajectoryFormat::kKitti:
-      return readKittiPoses(path, options);
-    case TrajectoryFormat::kUzhVamr:
-      return readUzhVamrPoses(path, options);
-    case TrajectoryFormat::kAuto:
-      break;
+    case TrajectoryFormat::kTum: return readTum(path, options);
+    case TrajectoryFormat::kEuroc: return readEurocCsv(path, options);
+    case TrajectoryFormat::kKitti: return readKittiPoses(path, options);
+    case TrajectoryFormat::kUzhVamr: return readUzhVamrPoses(path, options);
+    case TrajectoryFormat::kAuto: break;
   }
   return Status(Errc::kUnsupported, path + ": unknown trajectory format");
 }

@@ -32,12 +32,10 @@ void Map::clear() {
     kf.used = false;
     kf.points.clear();
   }
-  for (MapPoint& p : points_)
-    p = MapPoint{};
+  for (MapPoint& p : points_) p = MapPoint{};
   free_points_.clear();
   // Highest index at the bottom so ids are handed out 0, 1, 2, ... deterministically.
-  for (int i = config_.max_points - 1; i >= 0; --i)
-    free_points_.push_back(i);
+  for (int i = config_.max_points - 1; i >= 0; --i) free_points_.push_back(i);
   n_keyframes_ = 0;
 }
 
@@ -169,8 +167,7 @@ void Map::detachObservation(PointId id, KeyframeSlot kf) {
 void Map::removePoint(PointId id) {
   if (!isPoint(id)) return;
   MapPoint& p = point(id);
-  for (int i = 0; i < p.n_obs; ++i)
-    detachObservation(id, p.obs[static_cast<std::size_t>(i)].keyframe);
+  for (int i = 0; i < p.n_obs; ++i) detachObservation(id, p.obs[static_cast<std::size_t>(i)].keyframe);
   p = MapPoint{};
   free_points_.push_back(id);
 }

@@ -33,8 +33,7 @@ DepthFilter::DepthFilter(const DepthFilterConfig& config, const CameraModel& cam
   order_.reserve(n);
   free_.reserve(n);
   // Highest slot on top, so slots fill in index order (only matters for cache locality).
-  for (std::size_t i = n; i-- > 0;)
-    free_.push_back(static_cast<std::int32_t>(i));
+  for (std::size_t i = n; i-- > 0;) free_.push_back(static_cast<std::int32_t>(i));
 }
 
 bool DepthFilter::isConverged(const SeedState& s) const {
@@ -44,8 +43,7 @@ bool DepthFilter::isConverged(const SeedState& s) const {
 
 void DepthFilter::dropOldest(int count) {
   count = std::min(count, static_cast<int>(order_.size()));
-  for (int i = 0; i < count; ++i)
-    free_.push_back(order_[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < count; ++i) free_.push_back(order_[static_cast<std::size_t>(i)]);
   std::copy(order_.begin() + count, order_.end(), order_.begin());
   order_.resize(order_.size() - static_cast<std::size_t>(count));
   stats_.dropped_full += static_cast<std::uint64_t>(count);
@@ -116,14 +114,10 @@ Result<UpdateSummary> DepthFilter::update(std::span<const ImageView8> pyramid, c
         ++stats_.search_failures;
         ++summary.failed;
         break;
-      case SearchResult::kLowBaseline:
-        ++stats_.skipped_low_baseline;
-        break;
+      case SearchResult::kLowBaseline: ++stats_.skipped_low_baseline; break;
       case SearchResult::kNotVisible:
       case SearchResult::kTooLong:
-      case SearchResult::kWarpFailed:
-        ++stats_.skipped_not_visible;
-        break;
+      case SearchResult::kWarpFailed: ++stats_.skipped_not_visible; break;
     }
 
     const SeedState& st = seed.state;

@@ -72,8 +72,7 @@ int Mapper::process(const MapperJob& job, std::span<ConvergedMsg> out, RelocMsg*
   }
   const vision::ImagePyramid& frame = job.frame();
   const int levels = frame.levels();
-  for (int l = 0; l < levels; ++l)
-    levels_[static_cast<std::size_t>(l)] = frame.level(l);
+  for (int l = 0; l < levels; ++l) levels_[static_cast<std::size_t>(l)] = frame.level(l);
   const std::span<const ImageView8> pyramid(levels_.data(), static_cast<std::size_t>(levels));
   if (job.is_keyframe && job.n_keyframe_ids >= 0) {
     const auto n = std::min(static_cast<std::size_t>(job.n_keyframe_ids), job.keyframe_ids.size());
@@ -214,8 +213,7 @@ void ThreadedMapperLink::submit(MapperJob* job) {
 
 int ThreadedMapperLink::poll(std::span<ConvergedMsg> out) {
   int n = 0;
-  while (static_cast<std::size_t>(n) < out.size() && converged_.try_pop(out[static_cast<std::size_t>(n)]))
-    ++n;
+  while (static_cast<std::size_t>(n) < out.size() && converged_.try_pop(out[static_cast<std::size_t>(n)])) ++n;
   return n;
 }
 

@@ -18,14 +18,12 @@ void put(std::uint8_t* p, std::size_t off, std::uint8_t v) noexcept { p[off] = v
 void put(std::uint8_t* p, std::size_t off, std::int8_t v) noexcept { p[off] = static_cast<std::uint8_t>(v); }
 template <std::unsigned_integral T>
 void put(std::uint8_t* p, std::size_t off, T v) noexcept {
-  for (std::size_t i = 0; i < sizeof(T); ++i)
-    p[off + i] = static_cast<std::uint8_t>(v >> (8 * i));
+  for (std::size_t i = 0; i < sizeof(T); ++i) p[off + i] = static_cast<std::uint8_t>(v >> (8 * i));
 }
 void put(std::uint8_t* p, std::size_t off, float v) noexcept { put(p, off, std::bit_cast<std::uint32_t>(v)); }
 template <std::size_t N>
 void put(std::uint8_t* p, std::size_t off, const std::array<float, N>& v) noexcept {
-  for (std::size_t i = 0; i < N; ++i)
-    put(p, off + 4 * i, v[i]);
+  for (std::size_t i = 0; i < N; ++i) put(p, off + 4 * i, v[i]);
 }
 
 void get(const std::uint8_t* p, std::size_t off, std::uint8_t& v) noexcept { v = p[off]; }
@@ -33,8 +31,7 @@ void get(const std::uint8_t* p, std::size_t off, std::int8_t& v) noexcept { v = 
 template <std::unsigned_integral T>
 void get(const std::uint8_t* p, std::size_t off, T& v) noexcept {
   v = 0;
-  for (std::size_t i = sizeof(T); i-- > 0;)
-    v = static_cast<T>((v << 8) | p[off + i]);
+  for (std::size_t i = sizeof(T); i-- > 0;) v = static_cast<T>((v << 8) | p[off + i]);
 }
 void get(const std::uint8_t* p, std::size_t off, float& v) noexcept {
   std::uint32_t bits = 0;
@@ -43,8 +40,7 @@ void get(const std::uint8_t* p, std::size_t off, float& v) noexcept {
 }
 template <std::size_t N>
 void get(const std::uint8_t* p, std::size_t off, std::array<float, N>& v) noexcept {
-  for (std::size_t i = 0; i < N; ++i)
-    get(p, off + 4 * i, v[i]);
+  for (std::size_t i = 0; i < N; ++i) get(p, off + 4 * i, v[i]);
 }
 
 // MAVLink sends the fields sorted by type size, largest first, extensions last, each right
@@ -99,20 +95,15 @@ std::string hex4(unsigned v) {
 
 const MessageInfo* findMessage(std::uint32_t msgid) noexcept {
   switch (msgid) {
-    case kHeartbeatInfo.id:
-      return &kHeartbeatInfo;
-    case kVisionPositionEstimateInfo.id:
-      return &kVisionPositionEstimateInfo;
-    case kOdometryInfo.id:
-      return &kOdometryInfo;
-    default:
-      return nullptr;
+    case kHeartbeatInfo.id: return &kHeartbeatInfo;
+    case kVisionPositionEstimateInfo.id: return &kVisionPositionEstimateInfo;
+    case kOdometryInfo.id: return &kOdometryInfo;
+    default: return nullptr;
   }
 }
 
 std::uint16_t crcX25(std::span<const std::uint8_t> bytes, std::uint16_t crc) noexcept {
-  for (std::uint8_t b : bytes)
-    crc = crcAccumulate(b, crc);
+  for (std::uint8_t b : bytes) crc = crcAccumulate(b, crc);
   return crc;
 }
 
@@ -140,8 +131,7 @@ Result<std::size_t> Encoder::encodeMessage(const MessageInfo& info, const Messag
   std::uint8_t* f = out.data();
   std::size_t len = packPayload(msg, f + kHeaderLen);
   // MAVLink 2 drops trailing zero bytes but always sends at least one payload byte.
-  while (len > 1 && f[kHeaderLen + len - 1] == 0)
-    --len;
+  while (len > 1 && f[kHeaderLen + len - 1] == 0) --len;
   f[0] = kStxV2;
   f[1] = static_cast<std::uint8_t>(len);
   f[2] = 0;  // incompat flags: unsigned

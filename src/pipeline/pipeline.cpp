@@ -174,10 +174,8 @@ Status Pipeline::Impl::setUp() {
     mapper = std::move(*link);
   }
   if (Status s = odometry.configure(config.odometry, cam, mapper.get()); !s) return s;
-  for (FrameSlot& slot : slots)
-    slot.img = Image8(cam.width, cam.height);
-  for (std::size_t i = 0; i < slots.size(); ++i)
-    (void)free_slots.try_push(static_cast<std::int32_t>(i));
+  for (FrameSlot& slot : slots) slot.img = Image8(cam.width, cam.height);
+  for (std::size_t i = 0; i < slots.size(); ++i) (void)free_slots.try_push(static_cast<std::int32_t>(i));
   struct Named {
     const char* name;
     PerfCounter** counter;
@@ -311,8 +309,7 @@ void Pipeline::Impl::track(std::int32_t slot) {
 void Pipeline::Impl::deliver(const PoseMsg& pose) {
   if (!config.threaded) {
     const std::int64_t t0 = nowNs();
-    for (PoseSink* s : sinks)
-      s->onPose(pose);
+    for (PoseSink* s : sinks) s->onPose(pose);
     c_output->record(nowNs() - t0);
     return;
   }
@@ -324,8 +321,7 @@ void Pipeline::Impl::deliver(const PoseMsg& pose) {
 }
 
 void Pipeline::Impl::flushSinks() {
-  for (PoseSink* s : sinks)
-    s->flush();
+  for (PoseSink* s : sinks) s->flush();
   last_flush_ns = nowNs();
 }
 
@@ -364,8 +360,7 @@ void Pipeline::Impl::outputLoop() {
     PoseMsg m;
     if (poses.try_pop(m)) {
       const std::int64_t t0 = nowNs();
-      for (PoseSink* s : sinks)
-        s->onPose(m);
+      for (PoseSink* s : sinks) s->onPose(m);
       c_output->record(nowNs() - t0);
     } else if (tracker_done.load(std::memory_order_acquire)) {
       if (poses.empty()) break;

@@ -26,18 +26,15 @@ void GuidedMatcher::buildGrid(const QueryFrame& query) {
     const int cy = std::clamp(static_cast<int>(uv.y()) / kGridCellPx, 0, grid_rows_ - 1);
     return static_cast<std::size_t>(cy * grid_cols_ + cx);
   };
-  for (int i = 0; i < nq; ++i)
-    ++grid_start_[cellOf(query.uv[static_cast<std::size_t>(i)]) + 1];
-  for (std::size_t c = 1; c < grid_start_.size(); ++c)
-    grid_start_[c] += grid_start_[c - 1];
+  for (int i = 0; i < nq; ++i) ++grid_start_[cellOf(query.uv[static_cast<std::size_t>(i)]) + 1];
+  for (std::size_t c = 1; c < grid_start_.size(); ++c) grid_start_[c] += grid_start_[c - 1];
   // Fill back to front, so each cell's range ends where the next one starts.
   for (int i = nq - 1; i >= 0; --i) {
     const std::size_t c = cellOf(query.uv[static_cast<std::size_t>(i)]);
     grid_items_[static_cast<std::size_t>(--grid_start_[c + 1])] = i;
   }
   // grid_start_[c + 1] now holds the start of cell c; shift so cell c spans [start[c], start[c+1]).
-  for (std::size_t c = 0; c + 1 < grid_start_.size(); ++c)
-    grid_start_[c] = grid_start_[c + 1];
+  for (std::size_t c = 0; c + 1 < grid_start_.size(); ++c) grid_start_[c] = grid_start_[c + 1];
   grid_start_.back() = nq;
 }
 

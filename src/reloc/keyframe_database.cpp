@@ -42,8 +42,7 @@ void KeyframeDatabase::clear() {
     postings_[static_cast<std::size_t>(i)] = Posting{-1, 0.0f, -1, -1, i + 1 < n ? i + 1 : -1, 0};
   free_head_ = n > 0 ? 0 : -1;
   free_postings_ = n;
-  for (Slot& s : slots_)
-    s = Slot{};
+  for (Slot& s : slots_) s = Slot{};
   live_ = 0;
 }
 

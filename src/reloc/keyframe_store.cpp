@@ -31,8 +31,7 @@ Result<std::unique_ptr<KeyframeStore>> KeyframeStore::create(const RelocaliserCo
   }
   if (config.direct_index_level > 0) {
     s->direct_.reserve(kfs);
-    for (std::size_t i = 0; i < kfs; ++i)
-      s->direct_.emplace_back(config.max_points_per_keyframe);
+    for (std::size_t i = 0; i < kfs; ++i) s->direct_.emplace_back(config.max_points_per_keyframe);
   }
   return s;
 }
@@ -57,8 +56,7 @@ void KeyframeStore::remove(std::int64_t id) {
 }
 
 void KeyframeStore::clear() {
-  for (Slot& s : slots_)
-    s = Slot{};
+  for (Slot& s : slots_) s = Slot{};
   db_->clear();
   live_ = 0;
 }

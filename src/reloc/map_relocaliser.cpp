@@ -45,16 +45,14 @@ void MapRelocaliser::relocalise(const ImageView8& img, mapping::RelocMsg* out) {
   out->q_w_c[1] = q.x();
   out->q_w_c[2] = q.y();
   out->q_w_c[3] = q.z();
-  for (int i = 0; i < 3; ++i)
-    out->p_w_c[i] = last_.T_w_c.translation()[i];
+  for (int i = 0; i < 3; ++i) out->p_w_c[i] = last_.T_w_c.translation()[i];
   const auto px = reloc_->inlierPixels();
   const auto pw = reloc_->inlierPoints();
   const std::size_t n = std::min({px.size(), pw.size(), static_cast<std::size_t>(mapping::kMaxRelocPoints)});
   for (std::size_t i = 0; i < n; ++i) {
     out->px[i][0] = static_cast<float>(px[i].x());
     out->px[i][1] = static_cast<float>(px[i].y());
-    for (int j = 0; j < 3; ++j)
-      out->p_w[i][j] = pw[i][j];
+    for (int j = 0; j < 3; ++j) out->p_w[i][j] = pw[i][j];
   }
   out->n_points = static_cast<std::int32_t>(n);
 }

@@ -47,8 +47,7 @@ Result<std::unique_ptr<OrbExtractor>> OrbExtractor::create(const OrbExtractorCon
     im.ring_xs[static_cast<std::size_t>(r)].assign(static_cast<std::size_t>(config.width), 0);
   }
   int max_budget = 0;
-  for (const Impl::Level& lv : im.levels)
-    max_budget = std::max(max_budget, lv.budget);
+  for (const Impl::Level& lv : im.levels) max_budget = std::max(max_budget, lv.budget);
   im.level_dets.reserve(static_cast<std::size_t>(4 * max_budget + 64));
   im.detected.reserve(static_cast<std::size_t>(config.max_features));
   im.feature_px.reserve(static_cast<std::size_t>(config.max_features));

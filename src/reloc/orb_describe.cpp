@@ -107,12 +107,10 @@ void OrbExtractor::Impl::smoothLevel(const ImageView8& img, int y_begin, int y_e
   if (y_begin >= y_end) return;
   const int w = img.width;
   const std::ptrdiff_t st = smooth_stride;
-  for (int y = y_begin - 4; y < y_end + 4; ++y)
-    smoothRow9(img.row(y), smooth_row.data(), smooth_a.data() + y * st, w);
+  for (int y = y_begin - 4; y < y_end + 4; ++y) smoothRow9(img.row(y), smooth_row.data(), smooth_a.data() + y * st, w);
   for (int y = y_begin - 2; y < y_end + 2; ++y)
     sumRows5<2>(smooth_a.data() + (y - 2) * st, st, smooth_b.data() + y * st, w);
-  for (int y = y_begin; y < y_end; ++y)
-    sumRows5<0>(smooth_b.data() + (y - 2) * st, st, smooth_a.data() + y * st, w);
+  for (int y = y_begin; y < y_end; ++y) sumRows5<0>(smooth_b.data() + (y - 2) * st, st, smooth_a.data() + y * st, w);
 }
 
 int OrbExtractor::Impl::angleBin(const ImageView8& img, int x, int y) const {
@@ -125,8 +123,7 @@ int OrbExtractor::Impl::angleBin(const ImageView8& img, int x, int y) const {
   {
     const std::int16_t* wx = disc_x[0].data();
     std::int32_t sx = 0;
-    for (int k = 0; k < kDiscSpan; ++k)
-      sx += wx[k] * static_cast<std::int16_t>(c[k]);
+    for (int k = 0; k < kDiscSpan; ++k) sx += wx[k] * static_cast<std::int16_t>(c[k]);
     m10 += sx;
   }
   for (int dy = 1; dy <= kHalfPatch; ++dy) {
@@ -164,8 +161,7 @@ OrbDescriptor OrbExtractor::Impl::describe(int x, int y, int bin) const {
   OrbDescriptor d{};
   for (std::size_t w = 0; w < d.size(); ++w) {
     std::uint64_t bits = 0;
-    for (int i = 0; i < 64; ++i, o += 2)
-      bits |= static_cast<std::uint64_t>(c[o[0]] < c[o[1]]) << i;
+    for (int i = 0; i < 64; ++i, o += 2) bits |= static_cast<std::uint64_t>(c[o[0]] < c[o[1]]) << i;
     d[w] = bits;
   }
   return d;

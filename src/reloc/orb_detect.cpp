@@ -19,10 +19,8 @@ constexpr int kRingY[16] = {-3, -3, -2, -1, 0, 1, 2, 3, 3, 3, 2, 1, 0, -1, -2, -
 // `ring` holds the ring's offsets in the image.
 int fastScore(const std::uint8_t* c, const std::array<std::ptrdiff_t, 16>& ring) {
   std::int16_t d[24];
-  for (int i = 0; i < 16; ++i)
-    d[i] = static_cast<std::int16_t>(c[ring[static_cast<std::size_t>(i)]] - c[0]);
-  for (int i = 0; i < 8; ++i)
-    d[16 + i] = d[i];
+  for (int i = 0; i < 16; ++i) d[i] = static_cast<std::int16_t>(c[ring[static_cast<std::size_t>(i)]] - c[0]);
+  for (int i = 0; i < 8; ++i) d[16 + i] = d[i];
   // Minima and maxima of runs of 2, 4, 8 and then 9 ring pixels.
   std::int16_t lo2[23], hi2[23], lo4[21], hi4[21];
   for (int i = 0; i < 23; ++i) {
@@ -110,8 +108,7 @@ void OrbExtractor::Impl::initLevels(const OrbExtractorConfig& config) {
   const int first = config.extra_min_level;
   const double factor = 1.0 / static_cast<double>(config.scale_factor);
   double norm = 0.0, g = 1.0;
-  for (int l = first; l < n_levels; ++l, g *= factor)
-    norm += g;
+  for (int l = first; l < n_levels; ++l, g *= factor) norm += g;
   int assigned = 0;
   g = 1.0;
   for (int l = first; l < n_levels; ++l, g *= factor) {
@@ -139,8 +136,7 @@ void OrbExtractor::Impl::buildPyramid(const ImageView8& base, int top) {
       const std::uint8_t* r1 = r0 + src.stride;
       const std::uint32_t w1 = lv.wy[static_cast<std::size_t>(y)];
       const std::uint32_t w0 = 1024 - w1;
-      for (int x = 0; x < src.width; ++x)
-        bl[x] = r0[x] * w0 + r1[x] * w1;
+      for (int x = 0; x < src.width; ++x) bl[x] = r0[x] * w0 + r1[x] * w1;
       std::uint8_t* out = dst.row(y);
       for (int x = 0; x < dst.width; ++x) {
         const std::int32_t k = lv.x0[static_cast<std::size_t>(x)];
@@ -165,16 +161,14 @@ void OrbExtractor::Impl::detectLevel(const ImageView8& img, int level, int thres
   if (budget == 0 || img.width <= 2 * b || img.height <= 2 * b) return;
   const int n = img.width - 2 * b;
   std::array<std::ptrdiff_t, 16> ring{};
-  for (std::size_t i = 0; i < ring.size(); ++i)
-    ring[i] = kRingY[i] * img.stride + kRingX[i];
+  for (std::size_t i = 0; i < ring.size(); ++i) ring[i] = kRingY[i] * img.stride + kRingX[i];
   // Row y's FAST scores live in ring slot y % 3 (zero where no corner, and all zero between
   // calls); row y - 1 is suppressed once row y is known. Ties go to the later pixel in
   // raster order, so exactly one of two equal neighbours survives.
   for (int y = b; y <= img.height - b; ++y) {
     const auto s = static_cast<std::size_t>(y % 3);
     std::int32_t* score = ring_score[s].data();
-    for (int k = 0; k < ring_n[s]; ++k)
-      score[ring_xs[s][static_cast<std::size_t>(k)]] = 0;
+    for (int k = 0; k < ring_n[s]; ++k) score[ring_xs[s][static_cast<std::size_t>(k)]] = 0;
     ring_n[s] = 0;
     if (y < img.height - b) {
       const int m = vision::fastPretest(img.row(y) + b, img.stride, n, threshold, pretest.data());
@@ -212,8 +206,7 @@ void OrbExtractor::Impl::detectLevel(const ImageView8& img, int level, int thres
   }
   // As cv::ORB: the 2 x budget strongest by FAST score go on to the Harris ranking.
   keepBest(2 * budget);
-  for (Detection& d : level_dets)
-    d.score = harrisScore25(img, d.x, d.y);
+  for (Detection& d : level_dets) d.score = harrisScore25(img, d.x, d.y);
   keepBest(budget);
 }
 

@@ -38,8 +38,7 @@ bool rotationFromRodrigues(const cv::Vec3d& rvec, Eigen::Matrix3d* R_c_w) {
   cv::Matx33d R;
   cv::Rodrigues(rvec, R);
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c)
-      (*R_c_w)(r, c) = R(r, c);
+    for (int c = 0; c < 3; ++c) (*R_c_w)(r, c) = R(r, c);
   return R_c_w->allFinite();
 }
 
@@ -78,10 +77,8 @@ int matchDescriptors(const PnpQuery& query, const PnpCandidate& candidate, int m
         ++j;
       } else {
         int i_end = i, j_end = j;
-        while (i_end < fq->size() && (*fq)[i_end].node == a)
-          ++i_end;
-        while (j_end < fc->size() && (*fc)[j_end].node == a)
-          ++j_end;
+        while (i_end < fq->size() && (*fq)[i_end].node == a) ++i_end;
+        while (j_end < fc->size() && (*fc)[j_end].node == a) ++j_end;
         for (int x = i; x < i_end; ++x) {
           const int qi = static_cast<int>((*fq)[x].feature);
           Best2 b2;
@@ -157,8 +154,7 @@ bool refinePnpLm(std::span<const Eigen::Vector3d> p_w, std::span<const Eigen::Ve
   const Eigen::Matrix3d R0 = T_c_w->rotationMatrix();
   cv::Matx33d R;
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c)
-      R(r, c) = R0(r, c);
+    for (int c = 0; c < 3; ++c) R(r, c) = R0(r, c);
   cv::Vec3d rvec;
   cv::Rodrigues(R, rvec);
   const Eigen::Vector3d t0 = T_c_w->translation();

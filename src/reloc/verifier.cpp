@@ -11,22 +11,14 @@ namespace flyvo::reloc {
 
 const char* stageReason(int stage) {
   switch (stage) {
-    case kStageMatches:
-      return "too few descriptor matches with any candidate keyframe";
-    case kStageRansac:
-      return "PnP-RANSAC found too few inliers";
-    case kStageRatio:
-      return "inlier ratio too low";
-    case kStageRefine:
-      return "pose refinement failed";
-    case kStageRefinedInliers:
-      return "too few inliers after refinement";
-    case kStageRms:
-      return "reprojection RMS too high";
-    case kStageOk:
-      return "ok";
-    default:
-      return "no candidate verified";
+    case kStageMatches: return "too few descriptor matches with any candidate keyframe";
+    case kStageRansac: return "PnP-RANSAC found too few inliers";
+    case kStageRatio: return "inlier ratio too low";
+    case kStageRefine: return "pose refinement failed";
+    case kStageRefinedInliers: return "too few inliers after refinement";
+    case kStageRms: return "reprojection RMS too high";
+    case kStageOk: return "ok";
+    default: return "no candidate verified";
   }
 }
 

@@ -88,8 +88,7 @@ struct VocabularyBuilder {
         centres(static_cast<std::size_t>(k)),
         cluster_size(static_cast<std::size_t>(k)),
         cluster_start(static_cast<std::size_t>(k)) {
-    for (std::size_t i = 0; i < perm.size(); ++i)
-      perm[i] = static_cast<std::uint32_t>(i);
+    for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<std::uint32_t>(i);
   }
 
   static Status checkInput(std::span<const OrbDescriptor> descs, std::span<const std::uint32_t> offsets,
@@ -124,8 +123,7 @@ struct VocabularyBuilder {
     for (std::uint32_t i = r.begin; i < r.end; ++i) {
       const OrbDescriptor& d = descs[perm[i]];
       bool seen = false;
-      for (int c = 0; c < n_centres && !seen; ++c)
-        seen = centres[static_cast<std::size_t>(c)] == d;
+      for (int c = 0; c < n_centres && !seen; ++c) seen = centres[static_cast<std::size_t>(c)] == d;
       if (!seen) centres[static_cast<std::size_t>(n_centres++)] = d;
     }
     return n_centres;
@@ -144,8 +142,7 @@ struct VocabularyBuilder {
     }
     while (n_centres < k) {
       double total = 0.0;
-      for (double x : d2)
-        total += x;
+      for (double x : d2) total += x;
       if (total <= 0.0) break;  // all remaining descriptors coincide with a centre
       double pick = rng.unit() * total;
       std::uint32_t chosen = size - 1;
@@ -156,8 +153,7 @@ struct VocabularyBuilder {
           break;
         }
       }
-      while (d2[chosen] <= 0.0 && chosen > 0)
-        --chosen;  // guard against rounding at the end
+      while (d2[chosen] <= 0.0 && chosen > 0) --chosen;  // guard against rounding at the end
       const OrbDescriptor c = descs[perm[r.begin + chosen]];
       centres[static_cast<std::size_t>(n_centres++)] = c;
       for (std::uint32_t i = 0; i < size; ++i) {
@@ -170,8 +166,7 @@ struct VocabularyBuilder {
 
   // k-majority iterations.
   void refineCentres(Range r, int n_centres) {
-    for (std::uint32_t i = r.begin; i < r.end; ++i)
-      assign[i] = std::numeric_limits<std::uint32_t>::max();
+    for (std::uint32_t i = r.begin; i < r.end; ++i) assign[i] = std::numeric_limits<std::uint32_t>::max();
     for (int it = 0; it < config.max_iterations; ++it) {
       bool changed = false;
       for (std::uint32_t i = r.begin; i < r.end; ++i) {
@@ -208,8 +203,7 @@ struct VocabularyBuilder {
       pos += cluster_size[static_cast<std::size_t>(c)];
     }
     std::vector<std::uint32_t> cursor(cluster_start.begin(), cluster_start.begin() + n_centres);
-    for (std::uint32_t i = r.begin; i < r.end; ++i)
-      scratch[cursor[assign[i]]++] = perm[i];
+    for (std::uint32_t i = r.begin; i < r.end; ++i) scratch[cursor[assign[i]]++] = perm[i];
     std::copy(scratch.begin() + r.begin, scratch.begin() + r.end, perm.begin() + r.begin);
 
     int children = 0;
@@ -322,8 +316,7 @@ Status Vocabulary::rebuildIndex(const std::string& origin) {
       return {Errc::kInvalid, origin + ": node " + std::to_string(i) + " at level " + std::to_string(node_level_[i]) +
                                   " has children; depth L = " + std::to_string(levels_)};
     first_child_[i] = static_cast<std::uint32_t>(next);
-    for (std::size_t j = 0; j < c; ++j)
-      node_level_[next + j] = static_cast<std::uint8_t>(node_level_[i] + 1);
+    for (std::size_t j = 0; j < c; ++j) node_level_[next + j] = static_cast<std::uint8_t>(node_level_[i] + 1);
     next += c;
   }
   if (next != n)
@@ -408,8 +401,7 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   for (int i = 0; i < n;) {
     const WordId w = e[i].word;
     float sum = 0.0f;
-    for (; i < n && e[i].word == w; ++i)
-      sum += e[i].weight;
+    for (; i < n && e[i].word == w; ++i) sum += e[i].weight;
     if (sum > 0.0f) {
       e[out++] = BowEntry{w, sum};
       total += static_cast<double>(sum);
@@ -418,8 +410,7 @@ Status Vocabulary::transform(std::span<const OrbDescriptor> descriptors, BowVect
   bow->size_ = out;
   if (total > 0.0) {
     const float inv = static_cast<float>(1.0 / total);
-    for (int i = 0; i < out; ++i)
-      e[i].weight *= inv;
+    for (int i = 0; i < out; ++i) e[i].weight *= inv;
   }
   if (fv != nullptr) {
     FeatureNodeEntry* f = fv->entries_.data();

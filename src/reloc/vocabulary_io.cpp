@@ -48,23 +48,19 @@ std::uint64_t fnv1a64(const std::uint8_t* p, std::size_t n) {
 }
 
 void putU32(std::vector<std::uint8_t>& b, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i)
-    b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  for (int i = 0; i < 4; ++i) b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
 }
 void putU64(std::vector<std::uint8_t>& b, std::uint64_t v) {
-  for (int i = 0; i < 8; ++i)
-    b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  for (int i = 0; i < 8; ++i) b.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
 }
 std::uint32_t getU32(const std::uint8_t* p) {
   std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i)
-    v |= static_cast<std::uint32_t>(p[i]) << (8 * i);
+  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(p[i]) << (8 * i);
   return v;
 }
 std::uint64_t getU64(const std::uint8_t* p) {
   std::uint64_t v = 0;
-  for (int i = 0; i < 8; ++i)
-    v |= static_cast<std::uint64_t>(p[i]) << (8 * i);
+  for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(p[i]) << (8 * i);
   return v;
 }
 
@@ -80,8 +76,7 @@ std::vector<std::uint8_t> Vocabulary::toBytes() const {
   const std::uint64_t w = word_weight_.size();
   if (n == 0) return b;
   b.reserve(static_cast<std::size_t>(expectedSize(n, w)));
-  for (char c : kMagic)
-    b.push_back(static_cast<std::uint8_t>(c));
+  for (char c : kMagic) b.push_back(static_cast<std::uint8_t>(c));
   putU32(b, kVersion);
   putU32(b, static_cast<std::uint32_t>(k_));
   putU32(b, static_cast<std::uint32_t>(levels_));
@@ -91,13 +86,10 @@ std::vector<std::uint8_t> Vocabulary::toBytes() const {
   putU32(b, kWeightingTfIdf);
   putU32(b, static_cast<std::uint32_t>(training_images_));
   putU64(b, static_cast<std::uint64_t>(training_descriptors_));
-  for (std::uint8_t c : child_count_)
-    b.push_back(c);
+  for (std::uint8_t c : child_count_) b.push_back(c);
   for (std::size_t i = 1; i < n; ++i)
-    for (std::uint64_t word : node_desc_[i])
-      putU64(b, word);
-  for (float f : word_weight_)
-    putU32(b, std::bit_cast<std::uint32_t>(f));
+    for (std::uint64_t word : node_desc_[i]) putU64(b, word);
+  for (float f : word_weight_) putU32(b, std::bit_cast<std::uint32_t>(f));
   putU64(b, fnv1a64(b.data(), b.size()));
   return b;
 }
@@ -171,8 +163,7 @@ Result<Vocabulary> Vocabulary::fromBytes(std::span<const std::uint8_t> bytes, co
   q += n;
   v.node_desc_.assign(n, OrbDescriptor{});
   for (std::uint32_t i = 1; i < n; ++i) {
-    for (int j = 0; j < 4; ++j, q += 8)
-      v.node_desc_[i][static_cast<std::size_t>(j)] = getU64(q);
+    for (int j = 0; j < 4; ++j, q += 8) v.node_desc_[i][static_cast<std::size_t>(j)] = getU64(q);
   }
   if (Status s = v.rebuildIndex(origin + ": structure check failed"); !s) return s;
   if (v.word_node_.size() != w)

@@ -20,14 +20,12 @@ bool invertSpd4(const Eigen::Matrix4f& H_f, Eigen::Matrix4f* H_inv) {
   double d[4];
   for (int j = 0; j < 4; ++j) {
     double dj = H(j, j);
-    for (int k = 0; k < j; ++k)
-      dj -= L[j][k] * L[j][k] * d[k];
+    for (int k = 0; k < j; ++k) dj -= L[j][k] * L[j][k] * d[k];
     if (!(dj > 0.0)) return false;
     d[j] = dj;
     for (int i = j + 1; i < 4; ++i) {
       double lij = H(i, j);
-      for (int k = 0; k < j; ++k)
-        lij -= L[i][k] * L[j][k] * d[k];
+      for (int k = 0; k < j; ++k) lij -= L[i][k] * L[j][k] * d[k];
       L[i][j] = lij / dj;
     }
   }
@@ -37,16 +35,14 @@ bool invertSpd4(const Eigen::Matrix4f& H_f, Eigen::Matrix4f* H_inv) {
     M[j][j] = 1.0;
     for (int i = j + 1; i < 4; ++i) {
       double m = 0.0;
-      for (int k = j; k < i; ++k)
-        m -= L[i][k] * M[k][j];
+      for (int k = j; k < i; ++k) m -= L[i][k] * M[k][j];
       M[i][j] = m;
     }
   }
   for (int i = 0; i < 4; ++i) {
     for (int j = i; j < 4; ++j) {
       double v = 0.0;
-      for (int k = j; k < 4; ++k)
-        v += M[k][i] * M[k][j] / d[k];
+      for (int k = j; k < 4; ++k) v += M[k][i] * M[k][j] / d[k];
       (*H_inv)(i, j) = static_cast<float>(v);
       (*H_inv)(j, i) = static_cast<float>(v);
     }
@@ -106,8 +102,7 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
         gy[k] = 0.5f * (p[nb] - p[-nb]);
       }
     }
-    for (int k = 0; k < kMax; k += 4)
-      accumulate4(k);
+    for (int k = 0; k < kMax; k += 4) accumulate4(k);
   }
   const float hxx = sxx.sum(), hxy = sxy.sum(), hxt = sxt.sum(), hx1 = sx1.sum(), hyy = syy.sum(), hyt = syt.sum(),
               hy1 = sy1.sum(), htt = stt.sum(), ht1 = st1.sum();
@@ -162,20 +157,13 @@ Align2DResult align2DImpl(const ImageView8& cur, const float* ref_with_border, c
 Align2DResult align2D(const ImageView8& cur, const float* ref_with_border, int n, const Align2DConfig& config,
                       Eigen::Vector2f* px) {
   switch (n) {
-    case 4:
-      return align2DImpl<4>(cur, ref_with_border, config, px);
-    case 6:
-      return align2DImpl<6>(cur, ref_with_border, config, px);
-    case 8:
-      return align2DImpl<8>(cur, ref_with_border, config, px);
-    case 10:
-      return align2DImpl<10>(cur, ref_with_border, config, px);
-    case 12:
-      return align2DImpl<12>(cur, ref_with_border, config, px);
-    case 16:
-      return align2DImpl<16>(cur, ref_with_border, config, px);
-    default:
-      return Align2DResult{};
+    case 4: return align2DImpl<4>(cur, ref_with_border, config, px);
+    case 6: return align2DImpl<6>(cur, ref_with_border, config, px);
+    case 8: return align2DImpl<8>(cur, ref_with_border, config, px);
+    case 10: return align2DImpl<10>(cur, ref_with_border, config, px);
+    case 12: return align2DImpl<12>(cur, ref_with_border, config, px);
+    case 16: return align2DImpl<16>(cur, ref_with_border, config, px);
+    default: return Align2DResult{};
   }
 }
 

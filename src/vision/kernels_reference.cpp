@@ -80,8 +80,7 @@ void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const B
   for (int r = 0; r < height; ++r) {
     const std::uint8_t* p = top_left + r * stride;
     const std::uint8_t* q = p + stride;
-    for (int c = 0; c < width; ++c)
-      *out++ = bilinearTap(p, q, c, w);
+    for (int c = 0; c < width; ++c) *out++ = bilinearTap(p, q, c, w);
   }
 }
 

@@ -21,8 +21,7 @@ void sampleBilinear(const std::uint8_t* top_left, std::ptrdiff_t stride, const B
     const std::uint8_t* p = top_left + r * stride;
     const std::uint8_t* q = p + stride;
     int c = 0;
-    for (; c < w4; c += 4)
-      storeF(out + c, bilinear4(p + c, q + c, w00, w01, w10, w11));
+    for (; c < w4; c += 4) storeF(out + c, bilinear4(p + c, q + c, w00, w01, w10, w11));
     if (c < width) scalar::sampleBilinear(p + c, stride, w, width - c, 1, out + c);
     out += width;
   }
@@ -83,8 +82,7 @@ void warpBilinear(const std::uint8_t* data, std::ptrdiff_t stride, const AffineG
       const F4 bot = add(toFloat(vb0), mul(fx, toFloat(subI(vb1, vb0))));
       storeF(row_out + c, add(top, mul(fy, sub(bot, top))));
     };
-    for (int c = 0; c + 4 <= size; c += 4)
-      block(c);
+    for (int c = 0; c + 4 <= size; c += 4) block(c);
     if ((size & 3) != 0) block(size - 4);
   }
 }

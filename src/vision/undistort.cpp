@@ -99,8 +99,7 @@ void Undistorter::apply(const ImageView8& in, const MutableImageView8& out) cons
     remapBilinear10(in.data, in.stride, tap_xy_.data() + 2 * row, tap_fx_.data() + row, tap_fy_.data() + row, w,
                     out.row(v));
   }
-  for (const ZeroRun& z : zero_runs_)
-    std::fill(out.row(z.v) + z.u_begin, out.row(z.v) + z.u_end, std::uint8_t{0});
+  for (const ZeroRun& z : zero_runs_) std::fill(out.row(z.v) + z.u_begin, out.row(z.v) + z.u_end, std::uint8_t{0});
 }
 
 bool Undistorter::distortedPixel(const Eigen::Vector2f& px, Eigen::Vector2f* src) const {

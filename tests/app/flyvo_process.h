@@ -46,13 +46,11 @@ class FlyvoProcess {
   }
   bool start(const std::vector<std::string>& args, const std::filesystem::path& out, const std::filesystem::path& err) {
     std::vector<std::string> cmd;
-    for (const char* const* w = kTestEmulator; *w != nullptr; ++w)
-      cmd.emplace_back(*w);
+    for (const char* const* w = kTestEmulator; *w != nullptr; ++w) cmd.emplace_back(*w);
     cmd.push_back(FLYVO_BINARY);
     cmd.insert(cmd.end(), args.begin(), args.end());
     std::vector<char*> argv;
-    for (std::string& s : cmd)
-      argv.push_back(s.data());
+    for (std::string& s : cmd) argv.push_back(s.data());
     argv.push_back(nullptr);
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);

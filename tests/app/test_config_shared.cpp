@@ -58,8 +58,7 @@ std::map<std::string, std::string> flatten(const std::string& yaml) {
       continue;
     }
     std::string key;
-    for (const std::string& s : sections)
-      key += s + ".";
+    for (const std::string& s : sections) key += s + ".";
     keys[key + name] = value;
   }
   return keys;

@@ -84,8 +84,7 @@ void FlyvoBinary::interruptMidFlight(int sig, bool threaded) {
   auto poses = io::readTum(traj.string());
   ASSERT_TRUE(poses) << poses.status().toString();
   ASSERT_GT(poses->size(), 20u);
-  for (std::size_t i = 1; i < poses->size(); ++i)
-    EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
+  for (std::size_t i = 1; i < poses->size(); ++i) EXPECT_GT((*poses)[i].t_ns, (*poses)[i - 1].t_ns);
   EXPECT_EQ(static_cast<long long>(poses->size()), reported("trajectory log: ")) << out();
   // Stopped mid-flight: far fewer poses than the 60 s flight has frames.
   EXPECT_LT(poses->size(), 60u * 70u / 2);
@@ -154,8 +153,7 @@ TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   ASSERT_TRUE(traj) << traj.status().toString();
   ASSERT_EQ(traj->size(), odo);
   std::map<std::uint64_t, std::size_t> by_usec;
-  for (std::size_t i = 0; i < traj->size(); ++i)
-    by_usec[static_cast<std::uint64_t>((*traj)[i].t_ns / 1000)] = i;
+  for (std::size_t i = 0; i < traj->size(); ++i) by_usec[static_cast<std::uint64_t>((*traj)[i].t_ns / 1000)] = i;
 
   unsigned long long seen_odo = 0, with_velocity = 0;
   int expected_seq = -1;

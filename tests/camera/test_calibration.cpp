@@ -408,8 +408,7 @@ void expectSameCalibration(const CameraCalibration& a, const CameraCalibration& 
   EXPECT_EQ(a.camera.fy, b.camera.fy);
   EXPECT_EQ(a.camera.cx, b.camera.cx);
   EXPECT_EQ(a.camera.cy, b.camera.cy);
-  for (std::size_t i = 0; i < 4; ++i)
-    EXPECT_EQ(a.camera.d[i], b.camera.d[i]) << "d[" << i << "]";
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(a.camera.d[i], b.camera.d[i]) << "d[" << i << "]";
   EXPECT_EQ(a.rate_hz, b.rate_hz);
   EXPECT_EQ(a.has_T_imu_cam, b.has_T_imu_cam);
   EXPECT_LT((a.T_imu_cam.matrix() - b.T_imu_cam.matrix()).cwiseAbs().maxCoeff(), 1e-15);

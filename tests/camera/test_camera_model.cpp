@@ -140,8 +140,7 @@ TEST(CameraUnproject, RadTanMatchesOpenCvUndistortPoints) {
   for (const CameraModel& cam : {eurocCam0(), uzhVamrCam()}) {
     std::vector<cv::Point2d> px;
     for (int v = 0; v <= cam.height; v += 8) {
-      for (int u = 0; u <= cam.width; u += 8)
-        px.emplace_back(u, v);
+      for (int u = 0; u <= cam.width; u += 8) px.emplace_back(u, v);
     }
     std::vector<cv::Point2d> cv_xy;
     cv::undistortPoints(px, cv_xy, cvK(cam), cvD(cam), cv::noArray(), cv::noArray(),
@@ -380,8 +379,7 @@ TEST(CameraModelName, KalibrNames) {
                                                            {DistortionModel::kRadTan, "radial-tangential"},
                                                            {DistortionModel::kEquidistant, "equidistant"},
                                                            {DistortionModel::kFov, "fov"}};
-  for (const auto& [model, name] : names)
-    EXPECT_STREQ(distortionModelName(model), name);
+  for (const auto& [model, name] : names) EXPECT_STREQ(distortionModelName(model), name);
 }
 
 TEST(CameraHotPath, ProjectAndUnprojectAllocateNothing) {

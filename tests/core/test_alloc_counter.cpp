@@ -82,8 +82,7 @@ TEST(AllocCounter, ReadsAnotherRegisteredThreadsCounts) {
     ASSERT_TRUE(testsupport::registerThisThread("alloc-test-worker"));
     std::vector<std::unique_ptr<int>> keep;
     keep.reserve(5);  // one allocation
-    for (int i = 0; i < 5; ++i)
-      keep.push_back(std::make_unique<int>(i));
+    for (int i = 0; i < 5; ++i) keep.push_back(std::make_unique<int>(i));
     escape(keep.data());
     // keep is freed here: 6 deallocations
   });
@@ -98,8 +97,7 @@ TEST(AllocCounter, ReadsAnotherRegisteredThreadsCounts) {
   std::thread quiet([] {
     ASSERT_TRUE(testsupport::registerThisThread("alloc-test-quiet"));
     volatile int x = 0;
-    for (int i = 0; i < 1000; ++i)
-      x = x + i;
+    for (int i = 0; i < 1000; ++i) x = x + i;
   });
   quiet.join();
   const auto quiet_counts = testsupport::registeredThreadAllocs("alloc-test-quiet");

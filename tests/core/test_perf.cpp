@@ -27,8 +27,7 @@ std::int64_t exactPercentile(std::vector<std::int64_t> v, double p) {
 
 void expectWithinStatedAccuracy(const std::vector<std::int64_t>& samples, const char* what) {
   PerfCounter c;
-  for (std::int64_t s : samples)
-    c.record(s);
+  for (std::int64_t s : samples) c.record(s);
   for (double p : {1.0, 10.0, 50.0, 90.0, 99.0, 99.9, 100.0}) {
     const std::int64_t exact = exactPercentile(samples, p);
     const std::int64_t got = c.percentileNs(p);
@@ -71,8 +70,7 @@ TEST(Perf, PercentilesUniformMicroseconds) {
   std::mt19937_64 rng(1);
   std::uniform_int_distribution<std::int64_t> d(1'000, 1'000'000);
   std::vector<std::int64_t> v(20000);
-  for (auto& x : v)
-    x = d(rng);
+  for (auto& x : v) x = d(rng);
   expectWithinStatedAccuracy(v, "uniform 1us..1ms");
 }
 
@@ -80,10 +78,8 @@ TEST(Perf, PercentilesLogNormalWithTail) {
   std::mt19937_64 rng(2);
   std::lognormal_distribution<double> d(std::log(2e6), 0.6);  // ~2 ms frame times
   std::vector<std::int64_t> v(50000);
-  for (auto& x : v)
-    x = static_cast<std::int64_t>(d(rng));
-  for (int i = 0; i < 30; ++i)
-    v[static_cast<std::size_t>(i) * 997] = 40'000'000 + i;  // stalls
+  for (auto& x : v) x = static_cast<std::int64_t>(d(rng));
+  for (int i = 0; i < 30; ++i) v[static_cast<std::size_t>(i) * 997] = 40'000'000 + i;  // stalls
   expectWithinStatedAccuracy(v, "lognormal");
 }
 
@@ -102,8 +98,7 @@ TEST(Perf, PercentilesExactForSmallValues) {
   std::mt19937_64 rng(4);
   std::uniform_int_distribution<std::int64_t> d(0, 63);
   std::vector<std::int64_t> v(5000);
-  for (auto& x : v)
-    x = d(rng);
+  for (auto& x : v) x = d(rng);
   expectWithinStatedAccuracy(v, "0..63 ns");
 }
 
@@ -154,10 +149,8 @@ TEST(Perf, RecordAndScopedTimerDoNotAllocate) {
   ASSERT_TRUE(c) << c.status().toString();
   registry.freeze();
   testsupport::AllocWatch watch;
-  for (int i = 0; i < 10000; ++i)
-    (*c)->record(i * 37);
-  for (int i = 0; i < 100; ++i)
-    ScopedPerf timer(**c);
+  for (int i = 0; i < 10000; ++i) (*c)->record(i * 37);
+  for (int i = 0; i < 100; ++i) ScopedPerf timer(**c);
   const PerfStats s = (*c)->stats();
   EXPECT_EQ(watch.allocations(), 0u);
   EXPECT_EQ(s.count, 10100u);
@@ -180,10 +173,8 @@ TEST(Perf, ReaderMayRunWhileWriterRecords) {
       started.store(true, std::memory_order_release);
     } while (!stop.load(std::memory_order_acquire));
   });
-  while (!started.load(std::memory_order_acquire))
-    std::this_thread::yield();
-  for (int i = 0; i < 200000; ++i)
-    c.record(1000 + i % 5000);
+  while (!started.load(std::memory_order_acquire)) std::this_thread::yield();
+  for (int i = 0; i < 200000; ++i) c.record(1000 + i % 5000);
   stop.store(true, std::memory_order_release);
   reader.join();
   EXPECT_EQ(went_down, 0u);
@@ -221,8 +212,7 @@ TEST(PerfRegistry, SummaryAndCsv) {
   PerfRegistry registry(3);
   PerfCounter* align = *registry.add("align");
   PerfCounter* latency = *registry.add("capture_to_pose");
-  for (int i = 1; i <= 100; ++i)
-    align->record(i * 1000);
+  for (int i = 1; i <= 100; ++i) align->record(i * 1000);
   latency->record(5'000'000);
   registry.freeze();
 

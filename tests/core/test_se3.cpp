@@ -11,8 +11,7 @@ namespace {
 Vector6d randomTwist(std::mt19937& rng, double scale) {
   std::normal_distribution<double> n(0.0, scale);
   Vector6d xi;
-  for (int i = 0; i < 6; ++i)
-    xi[i] = n(rng);
+  for (int i = 0; i < 6; ++i) xi[i] = n(rng);
   return xi;
 }
 

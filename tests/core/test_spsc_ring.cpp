@@ -94,8 +94,7 @@ TEST(SpscRing, WrapAroundKeepsOrderAtEveryOffset) {
   // Fill levels 1..3 at every start offset, many times round the slot array.
   for (int round = 0; round < 200; ++round) {
     const int burst = 1 + round % 3;
-    for (int k = 0; k < burst; ++k)
-      ASSERT_TRUE(ring.try_push(next_in++));
+    for (int k = 0; k < burst; ++k) ASSERT_TRUE(ring.try_push(next_in++));
     EXPECT_EQ(ring.size(), static_cast<std::size_t>(burst));
     if (burst == 3) {
       EXPECT_FALSE(ring.try_push(-1));
@@ -246,8 +245,7 @@ TEST(LatestWins, TwoThreadsAccountForEveryMessage) {
   LatestWins<std::uint64_t> latest(ring);
   std::atomic<bool> done{false};
   std::thread producer([&] {
-    for (std::uint64_t i = 1; i <= kItems; ++i)
-      (void)latest.publish(i);
+    for (std::uint64_t i = 1; i <= kItems; ++i) (void)latest.publish(i);
     done.store(true, std::memory_order_release);
   });
   std::uint64_t taken = 0;

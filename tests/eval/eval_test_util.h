@@ -63,8 +63,7 @@ inline std::vector<Eigen::Vector3d> alignmentFreeNoise(const std::vector<Eigen::
                                                        bool with_scale, std::uint32_t seed) {
   const int n = static_cast<int>(p.size());
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& q : p)
-    mean += q;
+  for (const auto& q : p) mean += q;
   mean /= n;
   const int k = with_scale ? 7 : 6;
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(3 * n, k);
@@ -77,13 +76,11 @@ inline std::vector<Eigen::Vector3d> alignmentFreeNoise(const std::vector<Eigen::
   std::mt19937 rng(seed);
   std::normal_distribution<double> normal(0.0, 1.0);
   Eigen::VectorXd v(3 * n);
-  for (int i = 0; i < 3 * n; ++i)
-    v[i] = normal(rng);
+  for (int i = 0; i < 3 * n; ++i) v[i] = normal(rng);
   v -= B * B.colPivHouseholderQr().solve(v);
   v *= rmse / std::sqrt(v.squaredNorm() / n);
   std::vector<Eigen::Vector3d> out(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i)
-    out[static_cast<std::size_t>(i)] = v.segment<3>(3 * i);
+  for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = v.segment<3>(3 * i);
   return out;
 }
 

@@ -37,8 +37,7 @@ class EvalCli : public testsupport::TempDirTest {
  protected:
   RunResult run(const std::vector<std::string>& args) const {
     std::string cmd = testsupport::binaryCommand(FLYVO_EVAL_EXE);
-    for (const std::string& a : args)
-      cmd += " '" + a + "'";
+    for (const std::string& a : args) cmd += " '" + a + "'";
     const fs::path log = dir_ / "output.txt";
     cmd += " > '" + log.string() + "' 2>&1";
     RunResult r;
@@ -59,8 +58,7 @@ class EvalCli : public testsupport::TempDirTest {
     if (!full) return "";
     const Trajectory gt(full->begin(), full->begin() + 160);
     std::vector<Eigen::Vector3d> p;
-    for (const StampedPose& s : gt)
-      p.push_back(s.T_w_c.translation());
+    for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
     const auto noise = testing::alignmentFreeNoise(p, sigma, true, 5);
     const Sim3Transform S = testing::makeSim3({0.1, 0.7, -0.2}, {2.0, 1.0, -4.0}, 5.0);
     Trajectory est;
@@ -117,8 +115,7 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
   EXPECT_NEAR(jsonNumber(json, "scale"), 5.0, 5e-3);
   // Brackets and braces balance (the file is hand-written).
   int depth = 0;
-  for (char c : json)
-    depth += (c == '{' || c == '[') ? 1 : (c == '}' || c == ']') ? -1 : 0;
+  for (char c : json) depth += (c == '{' || c == '[') ? 1 : (c == '}' || c == ']') ? -1 : 0;
   EXPECT_EQ(depth, 0);
 
   std::ifstream csv(out / "errors.csv");
@@ -134,8 +131,7 @@ TEST_F(EvalCli, KittiSim3WritesAllThreeFiles) {
     std::stringstream ss(line);
     std::string field;
     std::vector<double> v;
-    while (std::getline(ss, field, ','))
-      v.push_back(std::strtod(field.c_str(), nullptr));
+    while (std::getline(ss, field, ',')) v.push_back(std::strtod(field.c_str(), nullptr));
     ASSERT_EQ(v.size(), 10u) << line;
     sum_sq += v[2] * v[2];
     // The position error column is the distance between the two xyz triples.

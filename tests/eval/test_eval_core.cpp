@@ -19,23 +19,20 @@ using testing::rotationAngle;
 
 Trajectory stamps(const std::vector<std::int64_t>& t_ns) {
   Trajectory out;
-  for (std::int64_t t : t_ns)
-    out.push_back({t, SE3()});
+  for (std::int64_t t : t_ns) out.push_back({t, SE3()});
   return out;
 }
 
 std::vector<SE3> poses(const Trajectory& traj) {
   std::vector<SE3> out;
-  for (const StampedPose& p : traj)
-    out.push_back(p.T_w_c);
+  for (const StampedPose& p : traj) out.push_back(p.T_w_c);
   return out;
 }
 
 // The ground truth moved by S^-1, so that aligning it back must find S.
 Trajectory transformed(const Trajectory& gt, const Sim3Transform& S) {
   Trajectory out = gt;
-  for (StampedPose& p : out)
-    p.T_w_c = applyInverse(S, p.T_w_c);
+  for (StampedPose& p : out) p.T_w_c = applyInverse(S, p.T_w_c);
   return out;
 }
 
@@ -138,8 +135,7 @@ TEST(EvalAlign, Sim3AndSe3RecoverAnExactTransform) {
     const double scale = mode == AlignMode::kSim3 ? 2.7 : 1.0;
     const Sim3Transform S = makeSim3({0.3, -1.1, 0.7}, {4.0, -2.0, 1.5}, scale);
     std::vector<SE3> est;
-    for (const StampedPose& p : gt)
-      est.push_back(applyInverse(S, p.T_w_c));
+    for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
     Result<Alignment> a = align(est, poses(gt), {mode, 0});
     ASSERT_TRUE(a.isOk()) << a.status().toString();
     EXPECT_EQ(a->poses_used, 200);
@@ -165,8 +161,7 @@ TEST(EvalAlign, PosYawRecoversYawAndTranslation) {
   const Trajectory gt = helix(200);
   const Sim3Transform S = makeSim3({0.0, 0.0, 0.8}, {1.0, 2.0, -3.0}, 1.0);
   std::vector<SE3> est;
-  for (const StampedPose& p : gt)
-    est.push_back(applyInverse(S, p.T_w_c));
+  for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
   Result<Alignment> a = align(est, poses(gt), {AlignMode::kPosYaw, 0});
   ASSERT_TRUE(a.isOk()) << a.status().toString();
   EXPECT_LT(rotationAngle(a->T_gt_est.R_gt_est.transpose() * S.R_gt_est), 1e-9);
@@ -213,8 +208,7 @@ TEST(EvalAlign, FirstPoseAlignmentUsesOrientation) {
   const Trajectory gt = helix(50);
   const Sim3Transform S = makeSim3({0.5, 0.4, -0.2}, {1.0, 1.0, 1.0}, 1.0);
   std::vector<SE3> est;
-  for (const StampedPose& p : gt)
-    est.push_back(applyInverse(S, p.T_w_c));
+  for (const StampedPose& p : gt) est.push_back(applyInverse(S, p.T_w_c));
   Result<Alignment> a = align(est, poses(gt), {AlignMode::kSE3, 1});
   ASSERT_TRUE(a.isOk()) << a.status().toString();
   EXPECT_EQ(a->poses_used, 1);
@@ -264,8 +258,7 @@ TEST(EvalStats, KnownValues) {
 TEST(EvalAte, NoiseOfKnownRmseAfterSim3) {
   const Trajectory gt = helix(400);
   std::vector<Eigen::Vector3d> p;
-  for (const StampedPose& s : gt)
-    p.push_back(s.T_w_c.translation());
+  for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
   const double sigma = 0.07;
   const auto noise = testing::alignmentFreeNoise(p, sigma, true, 11);
   const Sim3Transform S = makeSim3({-0.4, 0.9, 0.3}, {10.0, -5.0, 2.0}, 0.35);
@@ -314,8 +307,7 @@ TEST(EvalRpe, ConstantYawDrift) {
   const Trajectory gt = line(101);
   Trajectory est = gt;
   const SE3 step(expSO3(Eigen::Vector3d(0.0, 0.0, 0.5 * kDeg)), Eigen::Vector3d(1.0, 0.0, 0.0));
-  for (std::size_t i = 1; i < est.size(); ++i)
-    est[i].T_w_c = est[i - 1].T_w_c * step;
+  for (std::size_t i = 1; i < est.size(); ++i) est[i].T_w_c = est[i - 1].T_w_c * step;
   EvalOptions opt;
   opt.alignment.mode = AlignMode::kNone;
   opt.rpe_lengths_m = {5.0, 20.0};
@@ -371,8 +363,7 @@ TEST(EvalScale, SimScaleAbsorbsUniformScaleButNotDrift) {
 
   // A uniformly scaled estimate has no drift and a sim3 scale of exactly 1/k.
   Trajectory big = gt;
-  for (StampedPose& p : big)
-    p.T_w_c.translation() *= 3.0;
+  for (StampedPose& p : big) p.T_w_c.translation() *= 3.0;
   Result<Metrics> u = evaluate(big, gt, {});
   ASSERT_TRUE(u.isOk());
   EXPECT_NEAR(u->sim3_scale, 1.0 / 3.0, 1e-12);

@@ -34,8 +34,7 @@ struct Disturbed {
 // random rotation of 0.5..1.5 deg about a random axis.
 Disturbed disturb(const Trajectory& gt, const Sim3Transform& S, double sigma, bool with_scale, std::uint32_t seed) {
   std::vector<Eigen::Vector3d> p;
-  for (const StampedPose& s : gt)
-    p.push_back(s.T_w_c.translation());
+  for (const StampedPose& s : gt) p.push_back(s.T_w_c.translation());
   const auto noise = testing::alignmentFreeNoise(p, sigma, with_scale, seed);
   std::mt19937 rng(seed + 1);
   std::normal_distribution<double> normal(0.0, 1.0);

@@ -26,8 +26,7 @@ class EvalReport : public testsupport::TempDirTest {
     // A helix estimate 0.3 m off in x from pose 100 on: a known error, visible in the top view.
     const Trajectory gt = testing::helix(300);
     Trajectory est = gt;
-    for (std::size_t i = 100; i < est.size(); ++i)
-      est[i].T_w_c.translation().x() += 0.3;
+    for (std::size_t i = 100; i < est.size(); ++i) est[i].T_w_c.translation().x() += 0.3;
     EvalOptions opt;
     opt.alignment.mode = AlignMode::kNone;
     Result<Metrics> m = evaluate(est, gt, opt);
@@ -64,8 +63,7 @@ TEST_F(EvalReport, CsvHasOneRowPerMatchedPose) {
     if (rows == 0) continue;
     std::stringstream ss(line);
     std::string field;
-    for (int i = 0; i < 3; ++i)
-      std::getline(ss, field, ',');
+    for (int i = 0; i < 3; ++i) std::getline(ss, field, ',');
     if (field == "0.3") ++high;  // the position error column
   }
   EXPECT_EQ(rows, 300);

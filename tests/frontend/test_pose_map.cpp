@@ -40,8 +40,7 @@ TEST(PoseOptimizer, RecoversPoseAndFlagsOutliers) {
   EXPECT_LT(rotationDeg(err), 0.1);
   EXPECT_EQ(s.outliers, 10);
   EXPECT_EQ(s.inliers, 110);
-  for (std::size_t i = 0; i < obs.size(); ++i)
-    EXPECT_EQ(inlier[i] == 0, i % 12 == 5) << i;
+  for (std::size_t i = 0; i < obs.size(); ++i) EXPECT_EQ(inlier[i] == 0, i % 12 == 5) << i;
   EXPECT_LT(s.rms_px_after, 0.6);
 }
 
@@ -86,8 +85,7 @@ TEST_F(MapTest, CapacitiesAndHandles) {
   const map::KeyframeSlot k0 = map_.addKeyframe(FrameId(1), 10, at(0.0), pyr_);
   ASSERT_TRUE(k0.valid());
   std::vector<map::PointId> ids;
-  for (int i = 0; i < 4; ++i)
-    ids.push_back(map_.addPoint({double(i), 0, 1}, k0, {1.0f, 2.0f}, 0));
+  for (int i = 0; i < 4; ++i) ids.push_back(map_.addPoint({double(i), 0, 1}, k0, {1.0f, 2.0f}, 0));
   EXPECT_EQ(ids, (std::vector<map::PointId>{0, 1, 2, 3}));
   EXPECT_EQ(map_.addPoint({0, 0, 1}, k0, {1, 1}, 0), map::kInvalidId) << "keyframe list is full";
   const map::KeyframeSlot k1 = map_.addKeyframe(FrameId(2), 20, at(1.0), pyr_);
@@ -127,8 +125,7 @@ TEST_F(MapTest, OldestObservationGoesWhenFull) {
   c.max_keyframes = map::kMaxObservations + 2;
   ASSERT_TRUE(map_.configure(c).isOk());
   std::vector<map::KeyframeSlot> kfs;
-  for (int i = 0; i < map::kMaxObservations + 1; ++i)
-    kfs.push_back(map_.addKeyframe(FrameId(i), i, at(i), pyr_));
+  for (int i = 0; i < map::kMaxObservations + 1; ++i) kfs.push_back(map_.addKeyframe(FrameId(i), i, at(i), pyr_));
   const map::PointId p = map_.addPoint({0, 0, 1}, kfs[0], {1, 1}, 0);
   for (int i = 1; i <= map::kMaxObservations; ++i)
     ASSERT_TRUE(map_.addObservation(p, kfs[static_cast<std::size_t>(i)], {1, 1}, 0));

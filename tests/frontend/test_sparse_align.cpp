@@ -46,8 +46,7 @@ TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
   lens.d = {-0.28, 0.07, 2e-4, 2e-5};
   Image8 img(120, 100);
   for (int y = 0; y < 100; ++y)
-    for (int x = 0; x < 120; ++x)
-      img.data()[y * 120 + x] = static_cast<std::uint8_t>(x + y + 3);
+    for (int x = 0; x < 120; ++x) img.data()[y * 120 + x] = static_cast<std::uint8_t>(x + y + 3);
   vision::ImagePyramid pyr;
   ASSERT_TRUE(pyr.configure(120, 100, 2).isOk());
   ASSERT_TRUE(pyr.build(std::as_const(img).view()).isOk());
@@ -169,8 +168,7 @@ TEST_F(SparseAlignScene, ConvergesFromPerturbedPose) { expectConvergesFromPertur
 // inside every patch's basin, and they bias the estimate by ~3 cm (measured); the tracker's
 // feature alignment and pose refinement then remove them by reprojection error.
 TEST_F(SparseAlignScene, RobustToWrongDepths) {
-  for (std::size_t i = 0; i < p_ref_.size(); i += 5)
-    p_ref_[i] *= 0.6f;  // 20% outliers
+  for (std::size_t i = 0; i < p_ref_.size(); i += 5) p_ref_[i] *= 0.6f;  // 20% outliers
   SE3 T;
   SparseAlignConfig cfg;
   cfg.min_level = 1;

@@ -124,8 +124,7 @@ TEST_F(TrackerTest, SameInputSameOutputBitForBit) {
     ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
     const GroundTruthDepth depth(*cam_);
     tracker.setDepthSource(&depth);
-    for (int k = 0; k < 40; ++k)
-      out->push_back(tracker.processFrame(frame(k), stamp(k)).T_w_c);
+    for (int k = 0; k < 40; ++k) out->push_back(tracker.processFrame(frame(k), stamp(k)).T_w_c);
   }
   for (std::size_t k = 0; k < a.size(); ++k) {
     ASSERT_EQ(a[k].translation(), b[k].translation()) << k;
@@ -138,8 +137,7 @@ TEST_F(TrackerTest, BlankFrameIsLostThenReinitialises) {
   ASSERT_TRUE(tracker.configure(config(), *cam_).isOk());
   const GroundTruthDepth depth(*cam_);
   tracker.setDepthSource(&depth);
-  for (int k = 0; k < 10; ++k)
-    ASSERT_TRUE(tracker.processFrame(frame(k), stamp(k)).pose_valid);
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(tracker.processFrame(frame(k), stamp(k)).pose_valid);
   Image8 blank(cam_->width, cam_->height);
   std::fill(blank.data(), blank.data() + cam_->width * cam_->height, std::uint8_t{90});
   const FrameResult lost = tracker.processFrame(std::as_const(blank).view(), stamp(10));
@@ -240,8 +238,7 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   constexpr int kN = 60;
 #endif
   std::vector<Image8> images(kN);
-  for (int k = 0; k < kN; ++k)
-    testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
   const GroundTruthDepthDistorted depth(cam);
   for (const bool resample : {false, true}) {
     SCOPED_TRACE(resample ? "resampled to pinhole" : "raw image");

@@ -214,14 +214,12 @@ TEST_F(HalAravisGv, KilledSimulatorGivesAClearErrorThenReconnects) {
   // While it is gone, calls keep returning (reopen attempts run on the backend's worker
   // thread); how long each takes is measured by bench/hal/bench_aravis_gv.cpp.
   FrameView f;
-  for (int i = 0; i < 10; ++i)
-    EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(cam.dequeue(200'000'000, &f), DequeueResult::kDisconnected);
 
   const std::int64_t restarted_ns = nowNs();
   ASSERT_TRUE(sim_.start());
   d = DequeueResult::kDisconnected;
-  for (int i = 0; i < 150 && d != DequeueResult::kFrame; ++i)
-    d = cam.dequeue(200'000'000, &f);
+  for (int i = 0; i < 150 && d != DequeueResult::kFrame; ++i) d = cam.dequeue(200'000'000, &f);
   ASSERT_EQ(d, DequeueResult::kFrame) << cam.lastError().toString();
   std::printf("[gv-sim] reconnected %.2f s after restarting the simulator (%llu attempts)\n",
               static_cast<double>(nowNs() - restarted_ns) * 1e-9,

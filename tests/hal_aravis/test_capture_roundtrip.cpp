@@ -46,11 +46,9 @@ long long jsonInt(const std::string& json, const std::string& key) {
   const auto pos = json.find(k);
   if (pos == std::string::npos) return -1;
   std::size_t begin = pos + k.size();
-  while (begin < json.size() && json[begin] == ' ')
-    ++begin;
+  while (begin < json.size() && json[begin] == ' ') ++begin;
   std::size_t end = begin;
-  while (end < json.size() && (std::isdigit(static_cast<unsigned char>(json[end])) || json[end] == '-'))
-    ++end;
+  while (end < json.size() && (std::isdigit(static_cast<unsigned char>(json[end])) || json[end] == '-')) ++end;
   std::int64_t v = -1;
   if (!io::parseInt64(json.substr(begin, end - begin), &v)) return -1;
   return v;

@@ -17,8 +17,7 @@ inline ToolRun runCommand(const std::string& command) {
   FILE* p = popen((command + " 2>&1").c_str(), "r");
   if (p == nullptr) return r;
   char buf[512];
-  while (std::fgets(buf, sizeof buf, p) != nullptr)
-    r.output += buf;
+  while (std::fgets(buf, sizeof buf, p) != nullptr) r.output += buf;
   const int status = pclose(p);
   r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;

@@ -35,16 +35,13 @@ FakeV4l2Device::~FakeV4l2Device() { freeBuffers(); }
 
 int FakeV4l2Device::bytesPerPixel(std::uint32_t fourcc) const {
   switch (fourcc) {
-    case V4L2_PIX_FMT_GREY:
-      return 1;
+    case V4L2_PIX_FMT_GREY: return 1;
     case V4L2_PIX_FMT_Y10:
     case V4L2_PIX_FMT_Y12:
     case V4L2_PIX_FMT_Y16:
     case V4L2_PIX_FMT_YUYV:
-    case V4L2_PIX_FMT_UYVY:
-      return 2;
-    default:
-      return 1;  // compressed formats: a generous one byte per pixel
+    case V4L2_PIX_FMT_UYVY: return 2;
+    default: return 1;  // compressed formats: a generous one byte per pixel
   }
 }
 
@@ -333,8 +330,7 @@ int FakeV4l2Device::ioctlImpl(unsigned long request, void* arg) {
       queued_flag_.fill(false);
       return 0;
     }
-    default:
-      return fail(ENOTTY);
+    default: return fail(ENOTTY);
   }
 }
 
@@ -344,8 +340,7 @@ void FakeV4l2Device::fillFrame(int index, std::uint64_t n) {
     std::uint8_t* row = base + static_cast<std::ptrdiff_t>(y) * bytes_per_line_;
     switch (fourcc_) {
       case V4L2_PIX_FMT_GREY:
-        for (int x = 0; x < width_; ++x)
-          row[x] = static_cast<std::uint8_t>(sample(x, y, n, 8));
+        for (int x = 0; x < width_; ++x) row[x] = static_cast<std::uint8_t>(sample(x, y, n, 8));
         break;
       case V4L2_PIX_FMT_Y10:
       case V4L2_PIX_FMT_Y12:
@@ -367,13 +362,10 @@ void FakeV4l2Device::fillFrame(int index, std::uint64_t n) {
         }
         break;
       }
-      default:
-        std::memset(row, 0xAB, static_cast<std::size_t>(bytes_per_line_));
-        break;
+      default: std::memset(row, 0xAB, static_cast<std::size_t>(bytes_per_line_)); break;
     }
     // Line padding gets junk so a stride mistake shows.
-    for (int p = width_ * bytesPerPixel(fourcc_); p < bytes_per_line_; ++p)
-      row[p] = 0xEE;
+    for (int p = width_ * bytesPerPixel(fourcc_); p < bytes_per_line_; ++p) row[p] = 0xEE;
   }
 }
 

@@ -70,8 +70,7 @@ TEST(HalCommonConvert, CopyGray8HonoursStrides) {
   std::uint8_t dst[6] = {};
   copyGray8(src, 4, 3, 2, dst, 3);
   const std::uint8_t want[] = {1, 2, 3, 4, 5, 6};
-  for (int i = 0; i < 6; ++i)
-    EXPECT_EQ(dst[i], want[i]);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(dst[i], want[i]);
 }
 
 TEST(HalCommonSequence, CountsGapsAndUnwraps32Bit) {

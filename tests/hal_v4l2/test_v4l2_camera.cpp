@@ -232,8 +232,7 @@ TEST_P(HalV4l2Formats, DeliversTheRightPixels) {
       ASSERT_EQ(f.gray8.height, 24);
       int bad = 0;
       for (int y = 0; y < 24; ++y)
-        for (int x = 0; x < 64; ++x)
-          bad += f.gray8.at(x, y) != expected8(x, y, n, fc.bits);
+        for (int x = 0; x < 64; ++x) bad += f.gray8.at(x, y) != expected8(x, y, n, fc.bits);
       EXPECT_EQ(bad, 0) << "frame " << n;
     } else {
       EXPECT_TRUE(f.gray8.empty());
@@ -242,8 +241,7 @@ TEST_P(HalV4l2Formats, DeliversTheRightPixels) {
       ASSERT_FALSE(f.gray16.empty());
       int bad = 0;
       for (int y = 0; y < 24; ++y)
-        for (int x = 0; x < 64; ++x)
-          bad += f.gray16.at(x, y) != FakeV4l2Device::sample(x, y, n, fc.bits);
+        for (int x = 0; x < 64; ++x) bad += f.gray16.at(x, y) != FakeV4l2Device::sample(x, y, n, fc.bits);
       EXPECT_EQ(bad, 0) << "frame " << n;
     } else {
       EXPECT_TRUE(f.gray16.empty());
@@ -313,8 +311,7 @@ TEST_F(HalV4l2Stream, RecyclesFixedBuffersWithoutAllocating) {
   EXPECT_EQ(allocations, 0) << "the frame loop allocated";
   EXPECT_EQ(bad_index, 0);
   EXPECT_EQ(out_of_order, 0);
-  for (int i = 0; i < 4; ++i)
-    EXPECT_EQ(seen_index[i], kFrames / 4) << "buffer " << i;
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(seen_index[i], kFrames / 4) << "buffer " << i;
   EXPECT_EQ(cam_->stats().frames, static_cast<std::uint64_t>(kFrames));
   EXPECT_EQ(cam_->stats().dropped, 0u);
 }
@@ -334,8 +331,7 @@ TEST_F(HalV4l2Stream, TimestampIsTheDriversMonotonicStamp) {
 TEST_F(HalV4l2Stream, HoldingEveryBufferTimesOutThenRecovers) {
   startCamera();
   FrameView held[4];
-  for (auto& f : held)
-    ASSERT_EQ(cam_->dequeue(kTimeoutNs, &f), DequeueResult::kFrame);
+  for (auto& f : held) ASSERT_EQ(cam_->dequeue(kTimeoutNs, &f), DequeueResult::kFrame);
   FrameView extra;
   EXPECT_EQ(cam_->dequeue(kTimeoutNs, &extra), DequeueResult::kTimeout);
   EXPECT_EQ(cam_->stats().timeouts, 1u);
@@ -456,8 +452,7 @@ TEST_F(HalV4l2Stream, EnodevMidStreamDisconnectsThenReconnects) {
   fake_->replug();
   FrameView f;
   r = DequeueResult::kDisconnected;
-  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i)
-    r = cam_->dequeue(kTimeoutNs, &f);
+  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i) r = cam_->dequeue(kTimeoutNs, &f);
   ASSERT_EQ(r, DequeueResult::kFrame) << cam_->lastError().toString();
   EXPECT_EQ(cam_->stats().reconnects, 1u);
   EXPECT_EQ(f.meta.sequence, 5u) << "sequence continues across the reconnect";
@@ -481,8 +476,7 @@ TEST_F(HalV4l2Stream, NoReconnectWhileAFrameIsStillBorrowed) {
   EXPECT_EQ(held.gray8.at(1, 1), expected8(1, 1, 0, 8));
   cam_->requeue(held);
   DequeueResult r = DequeueResult::kDisconnected;
-  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i)
-    r = cam_->dequeue(kTimeoutNs, &f);
+  for (int i = 0; i < 20 && r != DequeueResult::kFrame; ++i) r = cam_->dequeue(kTimeoutNs, &f);
   ASSERT_EQ(r, DequeueResult::kFrame);
   cam_->requeue(f);
 }

@@ -71,8 +71,7 @@ std::vector<Eigen::Vector3d> groundPoints(int n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-2.5, 2.5);
   std::vector<Eigen::Vector3d> p;
-  for (int i = 0; i < n; ++i)
-    p.emplace_back(u(rng), u(rng), 0.0);
+  for (int i = 0; i < n; ++i) p.emplace_back(u(rng), u(rng), 0.0);
   return p;
 }
 
@@ -81,8 +80,7 @@ std::vector<Eigen::Vector3d> volumePoints(int n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.3, 1.3), h(0.0, 2.2);
   std::vector<Eigen::Vector3d> p;
-  for (int i = 0; i < n; ++i)
-    p.emplace_back(u(rng), u(rng), h(rng));
+  for (int i = 0; i < n; ++i) p.emplace_back(u(rng), u(rng), h(rng));
   return p;
 }
 
@@ -136,8 +134,7 @@ TEST(InitializerTwoView, PicksHomographyOnPlanarGround) {
   expectMatchesTruth(*r, s, T_cur_ref, 3.0, 0.02);
   // Scale: the median depth of the points is the configured 1.
   std::vector<double> z;
-  for (const InitPoint& p : r->points)
-    z.push_back(p.p_ref.z());
+  for (const InitPoint& p : r->points) z.push_back(p.p_ref.z());
   std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
   EXPECT_NEAR(z[z.size() / 2], 1.0, 1e-9);
   // The chosen plane normal is the ground's, seen from the reference camera (along its z).
@@ -172,8 +169,7 @@ TEST(InitializerTwoView, FarPointsDoNotSetTheScale) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   // 300 m below the camera, inside its view cone.
-  for (int i = 0; i < 36; ++i)
-    with_far.emplace_back(u(rng) * 300.0, u(rng) * 300.0, 3.0 - 300.0);
+  for (int i = 0; i < 36; ++i) with_far.emplace_back(u(rng) * 300.0, u(rng) * 300.0, 3.0 - 300.0);
   InitializerConfig cfg;
   const PointSet s_near = makeMatches(cam, T_w_ref, T_w_cur, near, 0.5, 4);
   const PointSet s_far = makeMatches(cam, T_w_ref, T_w_cur, with_far, 0.5, 4);
@@ -217,8 +213,7 @@ TEST(InitializerTwoView, ForwardOverRoadNeverReturnsTheFalseMotion) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> ux(3.0, 30.0), uy(-8.0, 8.0);
   std::vector<Eigen::Vector3d> road;
-  for (int i = 0; i < 800; ++i)
-    road.emplace_back(ux(rng), uy(rng), 0.0);
+  for (int i = 0; i < 800; ++i) road.emplace_back(ux(rng), uy(rng), 0.0);
   const PointSet s = makeMatches(cam, T_w_ref, T_w_cur, road, 0.5, 12);
   ASSERT_GT(s.matches.size(), 150u);
   InitializerConfig cfg;
@@ -362,8 +357,7 @@ TEST(InitializerImages, InitialisesWithEssentialOverRenderedBoxes) {
     }
   }
   std::vector<SE3> poses;
-  for (int k = 0; k < 20; ++k)
-    poses.push_back(downwardPose(0.04 * k, -0.02 * k, 3.5));
+  for (int k = 0; k < 20; ++k) poses.push_back(downwardPose(0.04 * k, -0.02 * k, 3.5));
   const RenderedRun run = runRendered(scene, cam, poses);
   ASSERT_TRUE(run.initialised);
   EXPECT_EQ(run.result.model, TwoViewModel::kEssential);
@@ -404,8 +398,7 @@ std::vector<std::string> readEurocImages(const fs::path& cam_dir) {
     const auto comma = line.find(',');
     if (comma == std::string::npos) continue;
     std::string name = line.substr(comma + 1);
-    while (!name.empty() && (name.back() == '\r' || name.back() == ' '))
-      name.pop_back();
+    while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
     files.push_back((cam_dir / "data" / name).string());
   }
   return files;
@@ -504,8 +497,7 @@ TEST(InitializerRealData, KittiStreetInitialisesWithin30Frames) {
       std::istringstream ss(line);
       Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
       for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 4; ++c)
-          ss >> T(r, c);
+        for (int c = 0; c < 4; ++c) ss >> T(r, c);
       }
       T_w_c.emplace_back(T);
     }

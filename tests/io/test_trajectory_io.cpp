@@ -243,8 +243,7 @@ TEST_F(IoTrajectory, KittiWithoutTimesSaysWhatIsMissing) {
 
 TEST(IoNearestPose, FindsNearestWithinTolerance) {
   Trajectory traj;
-  for (std::int64_t t : {100, 200, 300})
-    traj.push_back({t, SE3()});
+  for (std::int64_t t : {100, 200, 300}) traj.push_back({t, SE3()});
   EXPECT_EQ(nearestPoseIndex(traj, 100, 0), 0);
   EXPECT_EQ(nearestPoseIndex(traj, 240, 50), 1);
   EXPECT_EQ(nearestPoseIndex(traj, 260, 50), 2);

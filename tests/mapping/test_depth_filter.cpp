@@ -216,8 +216,7 @@ struct Pyr {
 void buildPyramid(const Image8& img, Pyr* p) {
   ASSERT_TRUE(p->pyr.configure(img.width(), img.height(), 4).isOk());
   ASSERT_TRUE(p->pyr.build(img.view()).isOk());
-  for (int l = 0; l < p->pyr.levels(); ++l)
-    p->views[static_cast<std::size_t>(l)] = p->pyr.level(l);
+  for (int l = 0; l < p->pyr.levels(); ++l) p->views[static_cast<std::size_t>(l)] = p->pyr.level(l);
 }
 
 std::vector<SeedPixel> gridPixels(const CameraModel& cam, int step, int margin, int level = 0) {
@@ -460,8 +459,7 @@ class MappingSeedStore : public ::testing::Test {
     frames_.assign(std::make_move_iterator(images.begin() + 1), std::make_move_iterator(images.end()));
     buildPyramid(img_ref_, &pyr_ref_);
     pyrs_.resize(frames_.size());
-    for (std::size_t i = 0; i < frames_.size(); ++i)
-      buildPyramid(frames_[i], &pyrs_[i]);
+    for (std::size_t i = 0; i < frames_.size(); ++i) buildPyramid(frames_[i], &pyrs_[i]);
   }
 
   static constexpr int kFrames = 12;
@@ -544,8 +542,7 @@ TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
   // it. Such seeds leave through the full policy or removeKeyframe().
   EXPECT_LE(converged, *added / 20);
   EXPECT_GT(df->stats().removed_outlier, 0u);
-  for (int i = 0; i < df->size(); ++i)
-    EXPECT_LT(df->seed(i).state.inlierRatio(), cfg.min_converged_inlier_ratio);
+  for (int i = 0; i < df->size(); ++i) EXPECT_LT(df->seed(i).state.inlierRatio(), cfg.min_converged_inlier_ratio);
   EXPECT_GT(df->stats().search_failures, 0u);
 }
 
@@ -556,14 +553,12 @@ TEST_F(MappingSeedStore, StandingStillChangesNothing) {
   auto added = df->addKeyframe(FrameId(1), T_w_ref_, pyr_ref_.span(), gridPixels(cam_, 40, 40), 2.8, 1.0);
   ASSERT_TRUE(added.isOk());
   std::vector<ConvergedPoint> out(10);
-  for (int k = 0; k < 50; ++k)
-    ASSERT_TRUE(df->update(pyr_ref_.span(), T_w_ref_, out).isOk());
+  for (int k = 0; k < 50; ++k) ASSERT_TRUE(df->update(pyr_ref_.span(), T_w_ref_, out).isOk());
   EXPECT_EQ(df->size(), *added);
   EXPECT_EQ(df->stats().measurements, 0u);
   EXPECT_EQ(df->stats().search_failures, 0u);
   EXPECT_EQ(df->stats().skipped_low_baseline, static_cast<std::uint64_t>(50 * *added));
-  for (int i = 0; i < df->size(); ++i)
-    EXPECT_EQ(df->seed(i).state.b, 10.0);
+  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).state.b, 10.0);
 }
 
 TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
@@ -592,8 +587,7 @@ TEST_F(MappingSeedStore, FullStoreDropsOldestAndCounts) {
   EXPECT_EQ(*r3, 100);
   EXPECT_EQ(df->size(), 100);
   EXPECT_EQ(df->stats().dropped_full, 30u + 100u + 50u);
-  for (int i = 0; i < df->size(); ++i)
-    EXPECT_EQ(df->seed(i).ref_keyframe_id, FrameId(3));
+  for (int i = 0; i < df->size(); ++i) EXPECT_EQ(df->seed(i).ref_keyframe_id, FrameId(3));
   const SE3 moved = downwardPose(0.1, 0.0, 3.0);
   EXPECT_EQ(df->setKeyframePose(FrameId(3), moved), 100);
   EXPECT_EQ(df->setKeyframePose(FrameId(99), moved), 0);
@@ -629,8 +623,7 @@ TEST_F(MappingSeedStore, RetainKeyframesDropsSeedsOfKeyframesNotListed) {
   EXPECT_EQ(removed, 30);
   EXPECT_EQ(df->size(), 60);
   EXPECT_EQ(df->stats().removed_keyframe, 30u);
-  for (int i = 0; i < df->size(); ++i)
-    EXPECT_NE(df->seed(i).ref_keyframe_id, FrameId(20)) << i;
+  for (int i = 0; i < df->size(); ++i) EXPECT_NE(df->seed(i).ref_keyframe_id, FrameId(20)) << i;
   EXPECT_EQ(df->seed(0).ref_keyframe_id, FrameId(10));  // oldest first, as before
   EXPECT_EQ(df->seed(59).ref_keyframe_id, FrameId(30));
   // Freed slots are reused.

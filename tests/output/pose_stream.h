@@ -53,8 +53,7 @@ inline std::vector<output::PoseMsg> makePoseStream(const PoseStreamOptions& o) {
       m.q_w_c[1] = q.x();
       m.q_w_c[2] = q.y();
       m.q_w_c[3] = q.z();
-      for (int i = 0; i < 3; ++i)
-        m.p_w_c[i] = T.translation()[i];
+      for (int i = 0; i < 3; ++i) m.p_w_c[i] = T.translation()[i];
     }
     out.push_back(m);
   }

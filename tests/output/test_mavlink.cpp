@@ -34,8 +34,7 @@ struct FieldDef {
 std::uint8_t crcExtra(const char* msg_name, const std::vector<FieldDef>& wire_order_base_fields) {
   std::uint16_t crc = 0xFFFF;
   auto add = [&](const char* s) {
-    for (const char* c = s; *c != '\0'; ++c)
-      crc = crcAccumulate(static_cast<std::uint8_t>(*c), crc);
+    for (const char* c = s; *c != '\0'; ++c) crc = crcAccumulate(static_cast<std::uint8_t>(*c), crc);
     crc = crcAccumulate(' ', crc);
   };
   add(msg_name);
@@ -112,8 +111,7 @@ TEST(Mavlink, HeartbeatFrameBytes) {
   ASSERT_TRUE(n) << n.status().toString();
   ASSERT_EQ(*n, kHeaderLen + 9 + kChecksumLen);
   const std::uint8_t header[] = {0xFD, 9, 0, 0, 0, 42, 197, 0, 0, 0};
-  for (std::size_t i = 0; i < sizeof header; ++i)
-    EXPECT_EQ(out[i], header[i]) << "header byte " << i;
+  for (std::size_t i = 0; i < sizeof header; ++i) EXPECT_EQ(out[i], header[i]) << "header byte " << i;
   const std::uint8_t payload[] = {
       0x04, 0x03, 0x02, 0x01, kMavTypeOnboardController, kMavAutopilotInvalid, 0, kMavStateActive, 3};
   for (std::size_t i = 0; i < sizeof payload; ++i) {
@@ -304,8 +302,7 @@ TEST(Mavlink, ParserNamesWhatIsWrong) {
 TEST(Mavlink, SequenceWrapsAndSmallBufferIsRefused) {
   Encoder enc(1, 197);
   std::array<std::uint8_t, kMaxFrameLen> out{};
-  for (int i = 0; i < 255; ++i)
-    ASSERT_TRUE(enc.encode(Heartbeat{}, out));
+  for (int i = 0; i < 255; ++i) ASSERT_TRUE(enc.encode(Heartbeat{}, out));
   EXPECT_EQ(enc.nextSequence(), 255);
   ASSERT_TRUE(enc.encode(Heartbeat{}, out));
   EXPECT_EQ(out[4], 255);

@@ -37,8 +37,7 @@ TEST(TumLogSink, ReadsBackExactlyThroughReadTum) {
   const auto poses = makePoseStream({.lost_from = 50, .lost_to = 60});
   auto sink = TumLogSink::open(path);
   ASSERT_TRUE(sink) << sink.status().toString();
-  for (const auto& p : poses)
-    (*sink)->onPose(p);
+  for (const auto& p : poses) (*sink)->onPose(p);
   (*sink)->flush();
 
   auto traj = io::readTum(path);
@@ -52,8 +51,7 @@ TEST(TumLogSink, ReadsBackExactlyThroughReadTum) {
     const StampedPose& s = (*traj)[j++];
     EXPECT_EQ(s.t_ns, p.t_ns);
     // Shortest round-trip digits: the numbers come back bit for bit.
-    for (int i = 0; i < 3; ++i)
-      EXPECT_EQ(s.T_w_c.translation()[i], p.p_w_c[i]) << "pose " << j;
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(s.T_w_c.translation()[i], p.p_w_c[i]) << "pose " << j;
     const Eigen::Quaterniond q = s.T_w_c.unitQuaternion();
     EXPECT_NEAR(std::abs(q.dot(poseOf(p).unitQuaternion())), 1.0, 1e-15);
   }
@@ -65,13 +63,11 @@ TEST(TumLogSink, FileHoldsWholeLinesUpToTheLastFlushOnly) {
   const auto poses = makePoseStream({});
   auto sink = TumLogSink::open(path.string());
   ASSERT_TRUE(sink) << sink.status().toString();
-  for (int k = 0; k < 70; ++k)
-    (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < 70; ++k) (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
   // Buffered: nothing but the header reached the file yet.
   EXPECT_EQ(testsupport::readFile(path), "# timestamp(s) tx ty tz qx qy qz qw\n");
   (*sink)->flush();
-  for (int k = 70; k < 100; ++k)
-    (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
+  for (int k = 70; k < 100; ++k) (*sink)->onPose(poses[static_cast<std::size_t>(k)]);
   // As a crash would leave it: the first second complete, the rest not there at all.
   const std::string text = testsupport::readFile(path);
   ASSERT_FALSE(text.empty());
@@ -90,8 +86,7 @@ TEST(TumLogSink, FullBufferIsWrittenEarlyNotDropped) {
   {
     auto sink = TumLogSink::open(path, 2 * TumLogSink::kMaxLineBytes);
     ASSERT_TRUE(sink) << sink.status().toString();
-    for (const auto& p : poses)
-      (*sink)->onPose(p);
+    for (const auto& p : poses) (*sink)->onPose(p);
     EXPECT_GT((*sink)->stats().writes, 50u);
   }  // the destructor flushes the rest
   auto traj = io::readTum(path);
@@ -106,8 +101,7 @@ TEST(TumLogSink, WorldResetIsMarkedAndTimeMustIncrease) {
   poses[30].t_ns = poses[29].t_ns;  // a repeated stamp cannot go into a TUM file
   auto sink = TumLogSink::open(path);
   ASSERT_TRUE(sink);
-  for (const auto& p : poses)
-    (*sink)->onPose(p);
+  for (const auto& p : poses) (*sink)->onPose(p);
   (*sink)->flush();
   EXPECT_EQ((*sink)->stats().world_resets, 1u);
   EXPECT_EQ((*sink)->stats().skipped_time, 1u);
@@ -204,11 +198,9 @@ TEST(MavlinkSink, StreamParsesWithHeartbeatAtOneHertz) {
   for (const auto& p : poses) {
     g_fake_now_ns = p.t_pose_ns;
     (*sink)->onPose(p);
-    for (auto& d : rx.drain())
-      got.push_back(std::move(d));
+    for (auto& d : rx.drain()) got.push_back(std::move(d));
   }
-  for (auto& d : rx.drain())
-    got.push_back(std::move(d));
+  for (auto& d : rx.drain()) got.push_back(std::move(d));
   const int valid = static_cast<int>(poses.size()) - 10;
   EXPECT_EQ((*sink)->stats().heartbeats, 3u);  // t = 0, 1, 2 s of a 3 s stream
   EXPECT_EQ((*sink)->stats().odometry, static_cast<std::uint64_t>(valid));

@@ -177,10 +177,8 @@ TEST(Pipeline, SequentialIsDeterministic) {
   ASSERT_GT(a.size(), 300u);
   for (std::size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].pose_valid, b[i].pose_valid) << i;
-    for (int j = 0; j < 3; ++j)
-      ASSERT_EQ(a[i].p_w_c[j], b[i].p_w_c[j]) << "pose " << i;
-    for (int j = 0; j < 4; ++j)
-      ASSERT_EQ(a[i].q_w_c[j], b[i].q_w_c[j]) << "pose " << i;
+    for (int j = 0; j < 3; ++j) ASSERT_EQ(a[i].p_w_c[j], b[i].p_w_c[j]) << "pose " << i;
+    for (int j = 0; j < 4; ++j) ASSERT_EQ(a[i].q_w_c[j], b[i].q_w_c[j]) << "pose " << i;
   }
 }
 
@@ -371,8 +369,7 @@ TEST(Pipeline, RefusedFifoIsOneLinePerThreadAndTheRunGoesOn) {
   const std::string report = (*p)->threadReport();
   std::istringstream lines(report);
   std::vector<std::string> got;
-  for (std::string line; std::getline(lines, line);)
-    got.push_back(line);
+  for (std::string line; std::getline(lines, line);) got.push_back(line);
   ASSERT_EQ(got.size(), 4u) << report;
   for (const char* name : {"camera", "tracker", "mapper", "output"}) {
     const std::string want = std::string(name) + " thread: SCHED_FIFO priority 10 refused";
@@ -428,8 +425,7 @@ std::int64_t anonResidentBytes() {
       for (std::uintptr_t a = begin; a < end;) {
         const std::uintptr_t chunk = std::min<std::uintptr_t>(end - a, sizeof(vec) * page);
         if (::mincore(reinterpret_cast<void*>(a), chunk, vec) != 0) break;
-        for (std::uintptr_t i = 0; i < chunk / page; ++i)
-          pages += vec[i] & 1;
+        for (std::uintptr_t i = 0; i < chunk / page; ++i) pages += vec[i] & 1;
         a += chunk;
       }
     }

@@ -42,8 +42,7 @@ inline ClusteredSet makeClusteredSet(int places, int centres_per_place, int imag
                                      std::uint64_t seed) {
   Rng rng{seed};
   ClusteredSet set;
-  for (int c = 0; c < places * centres_per_place; ++c)
-    set.centres.push_back(randomDescriptor(rng));
+  for (int c = 0; c < places * centres_per_place; ++c) set.centres.push_back(randomDescriptor(rng));
   for (int i = 0; i < images; ++i) {
     const int place = i % places;
     for (int j = 0; j < per_image; ++j) {

@@ -72,13 +72,10 @@ std::vector<BowVector>* DatabaseTest::alien_ = nullptr;
 
 double denseL1Score(const BowVector& a, const BowVector& b) {
   std::map<WordId, double> diff;
-  for (const BowEntry& e : a)
-    diff[e.word] += static_cast<double>(e.weight);
-  for (const BowEntry& e : b)
-    diff[e.word] -= static_cast<double>(e.weight);
+  for (const BowEntry& e : a) diff[e.word] += static_cast<double>(e.weight);
+  for (const BowEntry& e : b) diff[e.word] -= static_cast<double>(e.weight);
   double l1 = 0.0;
-  for (const auto& [w, d] : diff)
-    l1 += std::abs(d);
+  for (const auto& [w, d] : diff) l1 += std::abs(d);
   return 1.0 - 0.5 * l1;
 }
 
@@ -87,8 +84,7 @@ TEST_F(DatabaseTest, ScoreIsDbow2L1) {
     EXPECT_NEAR(l1Score(img(0), img(j)), denseL1Score(img(0), img(j)), 1e-5) << j;
   }
   auto db = makeDb(100, 100 * kPerImage);
-  for (int j = 0; j < 20; ++j)
-    ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j * 1000, img(j)));
+  for (int j = 0; j < 20; ++j) ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j * 1000, img(j)));
   std::array<QueryResult, 20> out{};
   const int n = db->query(img(3), QueryParams{}, out);
   ASSERT_GT(n, 0);
@@ -103,8 +99,7 @@ TEST_F(DatabaseTest, ScoreIsDbow2L1) {
 
 TEST_F(DatabaseTest, SelfScoresOneSamePlaceBeatsOtherPlaces) {
   auto db = makeDb(100, 100 * kPerImage);
-  for (int j = 0; j < 50; ++j)
-    ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
+  for (int j = 0; j < 50; ++j) ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
   std::array<QueryResult, 5> out{};
   ASSERT_EQ(db->query(img(7), QueryParams{}, out), 5);
   EXPECT_EQ(out[0].id, 7u);
@@ -113,8 +108,7 @@ TEST_F(DatabaseTest, SelfScoresOneSamePlaceBeatsOtherPlaces) {
   // A new view of place 7 % 10: its best matches are the database views of that place.
   QueryParams p;
   ASSERT_EQ(db->query(img(57), p, out), 5);
-  for (const QueryResult& r : out)
-    EXPECT_EQ(r.id % kPlaces, 7u) << r.id << " score " << r.score;
+  for (const QueryResult& r : out) EXPECT_EQ(r.id % kPlaces, 7u) << r.id << " score " << r.score;
   EXPECT_GT(out[0].score, 0.3f);
   // max_id leaves the recent keyframes out.
   p.max_id = 20;
@@ -125,8 +119,7 @@ TEST_F(DatabaseTest, SelfScoresOneSamePlaceBeatsOtherPlaces) {
 
 TEST_F(DatabaseTest, UnrelatedImageryScoresLow) {
   auto db = makeDb(100, 100 * kPerImage);
-  for (int j = 0; j < 100; ++j)
-    ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
+  for (int j = 0; j < 100; ++j) ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
   std::array<QueryResult, 1> out{};
   float worst_related = 1.0f;
   float best_alien = 0.0f;
@@ -192,29 +185,24 @@ TEST_F(DatabaseTest, EvictsOldestWhenSlotsRunOut) {
     }
   }
   EXPECT_EQ(db->size(), 10);
-  for (int j = 0; j < 5; ++j)
-    EXPECT_FALSE(db->contains(static_cast<KeyframeId>(j)));
-  for (int j = 5; j < 15; ++j)
-    EXPECT_TRUE(db->contains(static_cast<KeyframeId>(j)));
+  for (int j = 0; j < 5; ++j) EXPECT_FALSE(db->contains(static_cast<KeyframeId>(j)));
+  for (int j = 5; j < 15; ++j) EXPECT_TRUE(db->contains(static_cast<KeyframeId>(j)));
   std::array<QueryResult, 10> out{};
   const int n = db->query(img(2), QueryParams{}, out);
-  for (int i = 0; i < n; ++i)
-    EXPECT_GE(out[static_cast<std::size_t>(i)].id, 5u);
+  for (int i = 0; i < n; ++i) EXPECT_GE(out[static_cast<std::size_t>(i)].id, 5u);
 }
 
 TEST_F(DatabaseTest, EvictsOldestWhenPostingsRunOut) {
   // Room for about three keyframes' postings.
   const int budget = img(0).size() + img(1).size() + img(2).size() + 5;
   auto db = makeDb(100, budget);
-  for (int j = 0; j < 8; ++j)
-    ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
+  for (int j = 0; j < 8; ++j) ASSERT_TRUE(db->add(static_cast<KeyframeId>(j), j, img(j)));
   EXPECT_TRUE(db->contains(7));
   EXPECT_FALSE(db->contains(0));
   EXPECT_LE(db->size(), 3);
   EXPECT_GE(db->freePostings(), 0);
   // Removing everything returns every posting.
-  for (int j = 0; j < 8; ++j)
-    (void)db->remove(static_cast<KeyframeId>(j));
+  for (int j = 0; j < 8; ++j) (void)db->remove(static_cast<KeyframeId>(j));
   EXPECT_EQ(db->size(), 0);
   EXPECT_EQ(db->freePostings(), budget);
 }

@@ -71,8 +71,7 @@ TEST(OrbExtractor, FillsToFixedCountKeepingGivenCorners) {
   // Extra corners do not duplicate given ones.
   for (const OrbFeature& f : out.features) {
     if (f.given_index >= 0) continue;
-    for (const Corner& g : given)
-      EXPECT_GE(std::hypot(f.x - g.x, f.y - g.y), 3.0f);
+    for (const Corner& g : given) EXPECT_GE(std::hypot(f.x - g.x, f.y - g.y), 3.0f);
   }
 }
 
@@ -262,8 +261,7 @@ Image8 integerScene(int w, int h, std::uint64_t seed) {
   testing::Rng rng{seed};
   const int cw = w / 16 + 2, ch = h / 16 + 2;
   std::vector<int> grid(static_cast<std::size_t>(cw * ch));
-  for (int& v : grid)
-    v = rng.below(256);
+  for (int& v : grid) v = rng.below(256);
   Image8 img(w, h);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
@@ -277,16 +275,14 @@ Image8 integerScene(int w, int h, std::uint64_t seed) {
     const int x0 = rng.below(w), y0 = rng.below(h), bw = 3 + rng.below(20), bh = 3 + rng.below(20);
     const auto v = static_cast<std::uint8_t>(rng.below(256));
     for (int y = y0; y < std::min(h, y0 + bh); ++y)
-      for (int x = x0; x < std::min(w, x0 + bw); ++x)
-        img.data()[y * w + x] = v;
+      for (int x = x0; x < std::min(w, x0 + bw); ++x) img.data()[y * w + x] = v;
   }
   return img;
 }
 
 std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) {
   const auto* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < n; ++i)
-    h = (h ^ p[i]) * 0x100000001B3ull;
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001B3ull;
   return h;
 }
 

@@ -129,8 +129,7 @@ TEST(PnpVerify, UnrelatedCandidateFails) {
   // Right descriptors, scrambled geometry: matches pass, RANSAC does not.
   std::vector<Eigen::Vector3d> scrambled = s.p_w;
   testing::Rng rng{3};
-  for (auto& p : scrambled)
-    p = s.p_w[static_cast<std::size_t>(rng.below(150))];
+  for (auto& p : scrambled) p = s.p_w[static_cast<std::size_t>(rng.below(150))];
   r = verify(s, s.map_desc, scrambled, cam);
   EXPECT_GE(r.matches, 100);
   EXPECT_FALSE(r.success) << "inliers " << r.inliers;
@@ -142,8 +141,7 @@ TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
   std::vector<std::pair<int, int>> m(300);
   const int n = matchDescriptors(PnpQuery{s.query_desc, s.uv}, PnpCandidate{s.map_desc, s.p_w}, 64, 0.8f, m);
   EXPECT_EQ(n, 300);
-  for (int i = 0; i < n; ++i)
-    EXPECT_EQ(m[static_cast<std::size_t>(i)].first, m[static_cast<std::size_t>(i)].second);
+  for (int i = 0; i < n; ++i) EXPECT_EQ(m[static_cast<std::size_t>(i)].first, m[static_cast<std::size_t>(i)].second);
   // With a direct index only features under the same level-1 node are compared: nearly all
   // true matches survive (10-bit noise rarely changes the top-level node) and none is wrong.
   const std::vector<std::uint32_t> offsets{0, 300};
@@ -159,8 +157,7 @@ TEST(PnpVerify, MatchingWithAndWithoutDirectIndex) {
   const int nd = matchDescriptors(PnpQuery{s.query_desc, s.uv, &fq}, PnpCandidate{s.map_desc, s.p_w, &fm}, 64, 0.8f, m);
   EXPECT_GE(nd, 240);
   EXPECT_LE(nd, 300);
-  for (int i = 0; i < nd; ++i)
-    EXPECT_EQ(m[static_cast<std::size_t>(i)].first, m[static_cast<std::size_t>(i)].second);
+  for (int i = 0; i < nd; ++i) EXPECT_EQ(m[static_cast<std::size_t>(i)].first, m[static_cast<std::size_t>(i)].second);
 }
 
 TEST(PnpVerify, RejectsMismatchedInput) {

@@ -234,8 +234,7 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesNothing) {
     ASSERT_TRUE(reloc.addKeyframe(static_cast<std::int64_t>(i), kf.image.view(), kf.T_w_c, kf.px, kf.p_w));
     EXPECT_EQ(w.allocations(), 0u) << "keyframe " << i;
     corners.clear();
-    for (const auto& p : kf.px)
-      corners.push_back(Corner{p.x(), p.y()});
+    for (const auto& p : kf.px) corners.push_back(Corner{p.x(), p.y()});
     testsupport::AllocWatch w_orb;
     ASSERT_TRUE((*orb)->extract(kf.image.view(), corners, &feats));
     EXPECT_EQ(w_orb.allocations(), 0u) << "keyframe " << i;
@@ -260,8 +259,7 @@ TEST_F(RelocaliserMap, AddKeyframeAllocatesNothing) {
     EXPECT_TRUE(res.success) << res.reason;
   }
   std::printf("operator new calls per relocalise:");
-  for (auto a : query_allocs)
-    std::printf(" %llu", static_cast<unsigned long long>(a));
+  for (auto a : query_allocs) std::printf(" %llu", static_cast<unsigned long long>(a));
   std::printf("\n");
   cv::setNumThreads(cv_threads);
 }
@@ -362,8 +360,7 @@ TEST_F(RelocaliserInput, KeyframeWithoutUsablePointsIsRefused) {
   px.clear();
   p_w.clear();
   gridPoints(cam_, 40, &px, &p_w);
-  for (auto& p : p_w)
-    p.x() += 1.0;  // 1 m sideways at 5 m: ~90 px off
+  for (auto& p : p_w) p.x() += 1.0;  // 1 m sideways at 5 m: ~90 px off
   s = reloc_->addKeyframe(4, img.view(), SE3(), px, p_w);
   EXPECT_EQ(s.code(), Errc::kInvalid);
   EXPECT_NE(s.message().find("0 reproject within"), std::string::npos) << s.message();
@@ -436,8 +433,7 @@ TEST(RelocaliserMatching, KeyframeImageRelocalisesOntoItsPoseAtEveryLevel) {
   std::vector<Eigen::Vector3d> p_w;
   cornerPoints(cam, img, &px, &p_w);
   const SE3 T_w_c(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(1, 2, 3));
-  for (auto& p : p_w)
-    p = T_w_c * p;
+  for (auto& p : p_w) p = T_w_c * p;
   for (int level : {0, 2}) {
     RelocaliserConfig c;
     c.direct_index_level = level;

@@ -112,8 +112,7 @@ TEST_F(VocabularyTest, ClusterMembersShareWords) {
   int same = 0, total = 0, collisions = 0, pairs = 0;
   for (std::size_t c = 0; c < set_->centres.size(); c += 7) {
     const WordId w = voc_->wordOf(set_->centres[c]);
-    for (int j = 0; j < 10; ++j, ++total)
-      same += voc_->wordOf(testing::flipBits(set_->centres[c], 12, rng)) == w;
+    for (int j = 0; j < 10; ++j, ++total) same += voc_->wordOf(testing::flipBits(set_->centres[c], 12, rng)) == w;
     const std::size_t other = (c + 1 + static_cast<std::size_t>(rng.below(500))) % set_->centres.size();
     collisions += voc_->wordOf(set_->centres[other]) == w;
     ++pairs;

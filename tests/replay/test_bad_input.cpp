@@ -80,8 +80,7 @@ TEST_F(ReplayBadInput, MissingPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
   Result<Dataset> d = openDataset(root.string());
   ASSERT_TRUE(d.isOk()) << d.status().toString();
   bool warned = false;
-  for (const std::string& w : d->warnings)
-    warned = warned || contains(w, pngs[2].string());
+  for (const std::string& w : d->warnings) warned = warned || contains(w, pngs[2].string());
   EXPECT_TRUE(warned) << ::testing::PrintToString(d->warnings);
   expectFrameTwoSkipped(root, pngs[2], Errc::kNotFound);
 }
@@ -126,8 +125,7 @@ TEST_F(ReplayBadInput, NonMonotonicFrameTimestampsNameTheLine) {
   }
   std::swap(lines[3], lines[4]);
   text.clear();
-  for (const std::string& l : lines)
-    text += l + "\n";
+  for (const std::string& l : lines) text += l + "\n";
   writeFile(csv, text);
   Result<Dataset> d = openDataset(root.string());
   ASSERT_FALSE(d.isOk());

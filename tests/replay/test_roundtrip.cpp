@@ -28,8 +28,7 @@ class ReplayRoundTrip : public test::TempDirTest {
     ASSERT_TRUE(d.isOk()) << d.status().toString();
     source_ = std::move(*d);
     images_.resize(kFrames);
-    for (std::size_t i = 0; i < kFrames; ++i)
-      ASSERT_TRUE(loadFrame(source_, i * 7, &images_[i]).isOk());
+    for (std::size_t i = 0; i < kFrames; ++i) ASSERT_TRUE(loadFrame(source_, i * 7, &images_[i]).isOk());
   }
 
   static SE3 bodyPose(std::size_t i) {
@@ -240,8 +239,7 @@ TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
   const SE3 T_b_s(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX())), Eigen::Vector3d(0.2, 0, -0.1));
   const Eigen::Matrix4d M = T_b_s.matrix();
   std::string yaml = "%YAML:1.0\nsensor_type: visual-inertial\nT_BS:\n  cols: 4\n  rows: 4\n  data: [";
-  for (int k = 0; k < 16; ++k)
-    yaml += (k > 0 ? ", " : "") + std::to_string(M(k / 4, k % 4));
+  for (int k = 0; k < 16; ++k) yaml += (k > 0 ? ", " : "") + std::to_string(M(k / 4, k % 4));
   yaml += "]\n";
   test::writeFile(root / "mav0" / "vicon0" / "sensor.yaml", yaml);
   std::string csv = "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n";
@@ -262,8 +260,7 @@ TEST_F(ReplayRoundTrip, EurocViconGroundTruthUsesMarkerExtrinsics) {
   ASSERT_EQ(d->groundtruth.size(), 4u);
   // std::to_string keeps 6 decimals of T_BS, hence the loose tolerance.
   Eigen::Matrix4d M6;
-  for (int k = 0; k < 16; ++k)
-    M6(k / 4, k % 4) = std::stod(std::to_string(M(k / 4, k % 4)));
+  for (int k = 0; k < 16; ++k) M6(k / 4, k % 4) = std::stod(std::to_string(M(k / 4, k % 4)));
   const SE3 expected = bodyPose(3) * SE3(M6).inverse() * source_.T_imu_cam;
   EXPECT_LT((d->groundtruth[3].T_w_c.translation() - expected.translation()).norm(), 1e-5);
   EXPECT_LT(d->groundtruth[3].T_w_c.unitQuaternion().angularDistance(expected.unitQuaternion()), 1e-5);

@@ -152,8 +152,7 @@ class ReplayAppTest : public ::testing::Test {
     EXPECT_EQ(frames, 70.0);
     EXPECT_EQ(tracked, frames) << "every frame should track with ground-truth depth";
     EXPECT_EQ(countPoseLines(out / "trajectory.tum"), static_cast<int>(tracked));
-    for (const char* k : {"tracking_ms_p50", "tracking_ms_p99", "fps"})
-      EXPECT_GT(jsonNumber(json, k), 0.0) << k;
+    for (const char* k : {"tracking_ms_p50", "tracking_ms_p99", "fps"}) EXPECT_GT(jsonNumber(json, k), 0.0) << k;
     EXPECT_LE(jsonNumber(json, "tracking_ms_p50"), jsonNumber(json, "tracking_ms_p99"));
     const double ate_pct = jsonNumber(json, "ate_percent_of_path");
     const double scale = jsonNumber(json, "scale");

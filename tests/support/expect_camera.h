@@ -18,8 +18,7 @@ inline void expectSameCamera(const CameraModel& got, const CameraModel& want) {
   EXPECT_DOUBLE_EQ(got.cx, want.cx);
   EXPECT_DOUBLE_EQ(got.cy, want.cy);
   EXPECT_EQ(got.distortion, want.distortion);
-  for (std::size_t i = 0; i < got.d.size(); ++i)
-    EXPECT_DOUBLE_EQ(got.d[i], want.d[i]) << "d[" << i << "]";
+  for (std::size_t i = 0; i < got.d.size(); ++i) EXPECT_DOUBLE_EQ(got.d[i], want.d[i]) << "d[" << i << "]";
 }
 
 }  // namespace flyvo::testsupport

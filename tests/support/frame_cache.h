@@ -42,23 +42,20 @@ inline bool readOrRenderBlocks(const std::filesystem::path& dir, const std::vect
   }
   const fs::path file = dir / "frames.raw";
   std::uintmax_t want_bytes = 0;
-  for (const CacheBlock& b : blocks)
-    want_bytes += b.bytes;
+  for (const CacheBlock& b : blocks) want_bytes += b.bytes;
   const bool fresh = fs::exists(file, ec) && fs::file_size(file, ec) == want_bytes &&
                      fs::last_write_time(file, ec) >= fs::last_write_time("/proc/self/exe", ec);
   bool ok = true;
   if (fresh) {
     std::ifstream in(file, std::ios::binary);
-    for (const CacheBlock& b : blocks)
-      in.read(b.data, static_cast<std::streamsize>(b.bytes));
+    for (const CacheBlock& b : blocks) in.read(b.data, static_cast<std::streamsize>(b.bytes));
     ok = static_cast<bool>(in);
   } else {
     render();
     const fs::path tmp = dir / "frames.raw.tmp";
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      for (const CacheBlock& b : blocks)
-        out.write(b.data, static_cast<std::streamsize>(b.bytes));
+      for (const CacheBlock& b : blocks) out.write(b.data, static_cast<std::streamsize>(b.bytes));
     }
     fs::rename(tmp, file, ec);  // a failed write only costs the next process a render
   }

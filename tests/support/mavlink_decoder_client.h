@@ -56,8 +56,7 @@ class JsonReader {
 
  private:
   void skip() {
-    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\r'))
-      ++i_;
+    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\r')) ++i_;
   }
   bool eat(char c) {
     skip();

@@ -133,8 +133,7 @@ TEST(SynthScenario, OrbitLooksAtItsCentreAndRevisitComesBack) {
   const Scenario rv(ScenarioKind::kRevisit);
   const Eigen::Vector3d start = rv.T_w_c(0.0).translation();
   double far = 0.0;
-  for (double t = 0.0; t < 30.0; t += 0.5)
-    far = std::max(far, (rv.T_w_c(t).translation() - start).norm());
+  for (double t = 0.0; t < 30.0; t += 0.5) far = std::max(far, (rv.T_w_c(t).translation() - start).norm());
   EXPECT_GT(far, 15.0);
   EXPECT_LT((rv.T_w_c(30.0).translation() - start).norm(), 1.0);
 }
@@ -204,8 +203,7 @@ TEST(SynthSequence, WritesEurocFolderWithGapsAndGroundTruth) {
   {
     std::stringstream ss(gt[7]);
     std::vector<double> v;
-    for (std::string cell; std::getline(ss, cell, ',');)
-      v.push_back(std::stod(cell));
+    for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
     ASSERT_GE(v.size(), 8u);
     EXPECT_EQ(std::stoll(gt[7].substr(0, gt[7].find(','))), plan[7].t_ns);
     const SE3 T_w_b = Scenario(ScenarioKind::kSurvey).T_w_b(7.0 / 70.0);

@@ -97,8 +97,7 @@ INSTANTIATE_TEST_SUITE_P(Warps, FeatureAlignTest, ::testing::Values(0, 1, 2));
 TEST(FeatureAlign, FailsOutsideTheImage) {
   Image8 img(50, 50);
   float patch[100] = {};
-  for (int i = 0; i < 100; ++i)
-    patch[i] = static_cast<float>(i % 10 * 10 + i / 10);
+  for (int i = 0; i < 100; ++i) patch[i] = static_cast<float>(i % 10 * 10 + i / 10);
   Eigen::Vector2f px(2.0f, 25.0f);
   EXPECT_FALSE(align2D(std::as_const(img).view(), patch, 8, Align2DConfig{}, &px).converged);
 }

@@ -41,8 +41,7 @@ TestImage randomImage(int width, int height, std::uint32_t seed) {
   img.pixels.resize(static_cast<std::size_t>(img.stride) * static_cast<std::size_t>(height));
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> d(0, 255);
-  for (std::uint8_t& p : img.pixels)
-    p = static_cast<std::uint8_t>(d(rng));
+  for (std::uint8_t& p : img.pixels) p = static_cast<std::uint8_t>(d(rng));
   return img;
 }
 
@@ -122,8 +121,7 @@ void expectPatchSumsAgree(const TestImage& img, std::uint32_t seed, int n_positi
   std::uniform_int_distribution<int> px(0, img.width - 8), py(0, img.height - 8), grey(0, 255);
   for (int k = 0; k < n_positions; ++k) {
     std::uint8_t tmpl[64];
-    for (std::uint8_t& t : tmpl)
-      t = static_cast<std::uint8_t>(grey(rng));
+    for (std::uint8_t& t : tmpl) t = static_cast<std::uint8_t>(grey(rng));
     const std::uint8_t* p = img.at(px(rng), py(rng));
     const PatchSums8 a = scalar::patchSums8x8(p, img.stride, tmpl);
     const PatchSums8 b = patchSums8x8(p, img.stride, tmpl);
@@ -175,8 +173,7 @@ TEST(SimdKernels, FastPretestKeepsEveryCornerAndDropsMostPixels) {
   for (int y = 3; y < img.height - 3; ++y) {
     const int m = fastPretest(img.at(3, y), img.stride, n, 20, pass.data());
     std::vector<bool> ok(static_cast<std::size_t>(n), false);
-    for (int k = 0; k < m; ++k)
-      ok[static_cast<std::size_t>(pass[static_cast<std::size_t>(k)])] = true;
+    for (int k = 0; k < m; ++k) ok[static_cast<std::size_t>(pass[static_cast<std::size_t>(k)])] = true;
     for (int x = 3; x < img.width - 3; ++x) {
       if (isFast9Corner(view, x, y, 20)) {
         ++corners;
@@ -237,11 +234,9 @@ TestImage boundaryImage(int width, int height, std::uint32_t seed) {
   const std::uint8_t levels[] = {107, 108, 109, 128, 147, 148, 149};
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> pick(0, 6);
-  for (std::uint8_t& p : img.pixels)
-    p = levels[pick(rng)];
+  for (std::uint8_t& p : img.pixels) p = levels[pick(rng)];
   for (int y = 0; y < height; y += 2) {  // a centre of 128 on every other row
-    for (int x = 0; x < width; x += 2)
-      img.pixels[static_cast<std::size_t>(y * img.stride + x)] = 128;
+    for (int x = 0; x < width; x += 2) img.pixels[static_cast<std::size_t>(y * img.stride + x)] = 128;
   }
   return img;
 }
@@ -297,8 +292,7 @@ TEST(SimdKernels, GradientSumsMatchScalarExactly) {
   // Extreme gradients: a 0/255 checkerboard gives |d| = 255 everywhere it changes.
   TestImage cb = randomImage(16, 16, 1);
   for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x)
-      cb.pixels[static_cast<std::size_t>(y * cb.stride + x)] = ((x / 2 + y) & 1) ? 255 : 0;
+    for (int x = 0; x < 16; ++x) cb.pixels[static_cast<std::size_t>(y * cb.stride + x)] = ((x / 2 + y) & 1) ? 255 : 0;
   expectGradientSumsAgree(cb, 7, 50, "checkerboard");
 }
 
@@ -356,8 +350,7 @@ TEST(SimdKernels, BilinearSamplingAtIntegerOffsetIsThePixel) {
   float out[16];
   sampleBilinear(img.at(3, 4), img.stride, BilinearWeights::of(0.0f, 0.0f), 4, 4, out);
   for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c)
-      EXPECT_EQ(out[r * 4 + c], static_cast<float>(img.at(3 + c, 4 + r)[0]));
+    for (int c = 0; c < 4; ++c) EXPECT_EQ(out[r * 4 + c], static_cast<float>(img.at(3 + c, 4 + r)[0]));
   }
 }
 
@@ -558,8 +551,7 @@ TEST(SimdKernels, DirectionalGradientMatchesScalar) {
       const float th = angle(rng);
       const DirectionalGradient a = scalar::directionalGradient(gx, gy, n, std::cos(th), std::sin(th), ga);
       const DirectionalGradient b = directionalGradient(gx, gy, n, std::cos(th), std::sin(th), gb);
-      for (int i = 0; i < n; ++i)
-        ASSERT_NEAR(ga[i], gb[i], 1e-5f * 512.0f) << n << " " << k << " " << i;
+      for (int i = 0; i < n; ++i) ASSERT_NEAR(ga[i], gb[i], 1e-5f * 512.0f) << n << " " << k << " " << i;
       ASSERT_NEAR(a.gg, b.gg, kMomentRelTol * static_cast<float>(n) * 512.0f * 512.0f) << n << " " << k;
       ASSERT_NEAR(a.g, b.g, kMomentRelTol * static_cast<float>(n) * 512.0f) << n << " " << k;
     }
@@ -567,8 +559,7 @@ TEST(SimdKernels, DirectionalGradientMatchesScalar) {
   // Along x the projection is gx itself.
   float gx[8] = {1, -2, 3, -4, 5, -6, 7, -8}, gy[8] = {9, 9, 9, 9, 9, 9, 9, 9}, g[8];
   const DirectionalGradient s = directionalGradient(gx, gy, 8, 1.0f, 0.0f, g);
-  for (int i = 0; i < 8; ++i)
-    EXPECT_EQ(g[i], gx[i]);
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(g[i], gx[i]);
   EXPECT_EQ(s.g, -4.0f);
   EXPECT_EQ(s.gg, 204.0f);
 }
@@ -617,8 +608,7 @@ TEST(SimdKernels, AffineWarpWithIdentityGridCopiesPixels) {
   float out[64];
   warpBilinear(img.pixels.data(), img.stride, g, 8, out);
   for (int r = 0; r < 8; ++r) {
-    for (int c = 0; c < 8; ++c)
-      EXPECT_EQ(out[r * 8 + c], static_cast<float>(img.at(5 + c, 7 + r)[0]));
+    for (int c = 0; c < 8; ++c) EXPECT_EQ(out[r * 8 + c], static_cast<float>(img.at(5 + c, 7 + r)[0]));
   }
   // Half a pixel right: the mean of horizontal neighbours.
   g.u0 = 5.5f;

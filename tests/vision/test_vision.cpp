@@ -24,8 +24,7 @@ ImageView8 V(const Image8& img) { return img.view(); }
 Image8 ramp(int w, int h, double a, double b, double c) {
   Image8 img(w, h);
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      img.data()[y * w + x] = static_cast<std::uint8_t>(a * x + b * y + c);
+    for (int x = 0; x < w; ++x) img.data()[y * w + x] = static_cast<std::uint8_t>(a * x + b * y + c);
   return img;
 }
 
@@ -270,8 +269,7 @@ TEST(Fast, SquareCornersYesEdgesAndFlatNo) {
   Image8 img(40, 40);
   std::fill(img.data(), img.data() + 1600, std::uint8_t{50});
   for (int y = 10; y < 30; ++y)
-    for (int x = 10; x < 30; ++x)
-      img.data()[y * 40 + x] = 200;
+    for (int x = 10; x < 30; ++x) img.data()[y * 40 + x] = 200;
   EXPECT_TRUE(isFast9Corner(V(img), 10, 10, 20));  // inside the corner
   EXPECT_TRUE(isFast9Corner(V(img), 29, 29, 20));
   EXPECT_FALSE(isFast9Corner(V(img), 10, 20, 20));   // straight edge
@@ -319,14 +317,11 @@ TEST_F(DetectorTest, OnePerCellCappedSortedDeterministic) {
     EXPECT_EQ(out[i].score, again[i].score);
   }
   // Occupied cells receive nothing.
-  for (int i = 0; i < 20; ++i)
-    det.setOccupied(out[i].u, out[i].v);
+  for (int i = 0; i < 20; ++i) det.setOccupied(out[i].u, out[i].v);
   const int m = det.detect(pyr_, again);
   std::set<int> blocked;
-  for (int i = 0; i < 20; ++i)
-    blocked.insert(det.cellOf(out[i].u, out[i].v));
-  for (int i = 0; i < m; ++i)
-    EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
+  for (int i = 0; i < 20; ++i) blocked.insert(det.cellOf(out[i].u, out[i].v));
+  for (int i = 0; i < m; ++i) EXPECT_EQ(blocked.count(det.cellOf(again[i].u, again[i].v)), 0u);
 }
 
 // shiTomasiScore sums integer gradients; this is the float sum it replaced. The halves of
@@ -355,14 +350,11 @@ TEST_F(DetectorTest, ShiTomasiScoreEqualsTheFloatSumExactly) {
   Image8 noise(64, 64);
   std::mt19937 rng(3);
   std::uniform_int_distribution<int> grey(0, 255);
-  for (int i = 0; i < 64 * 64; ++i)
-    noise.data()[i] = static_cast<std::uint8_t>(grey(rng));
+  for (int i = 0; i < 64 * 64; ++i) noise.data()[i] = static_cast<std::uint8_t>(grey(rng));
   for (int y = 8; y < img.height - 8; y += 7)
-    for (int x = 8; x < img.width - 8; x += 5)
-      ASSERT_EQ(shiTomasiScore(img, x, y), floatShiTomasi(img, x, y));
+    for (int x = 8; x < img.width - 8; x += 5) ASSERT_EQ(shiTomasiScore(img, x, y), floatShiTomasi(img, x, y));
   for (int y = 5; y < 59; ++y)
-    for (int x = 5; x < 59; ++x)
-      ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
+    for (int x = 5; x < 59; ++x) ASSERT_EQ(shiTomasiScore(V(noise), x, y), floatShiTomasi(V(noise), x, y));
 }
 
 // isFast9Corner (the vector segment test inside the image, the scalar one at its right edge)
@@ -402,8 +394,7 @@ TEST_F(DetectorTest, SameCornersAsAPlainScan) {
   FastGridConfig cfg;
   FastGridDetector det;
   ASSERT_TRUE(det.configure(cfg).isOk());
-  for (int i = 0; i < 40; ++i)
-    det.setOccupied(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480));
+  for (int i = 0; i < 40; ++i) det.setOccupied(static_cast<float>(37 * i % 752), static_cast<float>(53 * i % 480));
   std::vector<Corner> out(300);
   const int n = det.detect(pyr_, out);
   std::vector<Corner> best(static_cast<std::size_t>(det.gridCols() * det.gridRows()));

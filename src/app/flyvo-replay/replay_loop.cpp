@@ -147,8 +147,7 @@ ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
   if (s.gt_depth && !s.depth.lastError().empty()) {
     std::fprintf(stderr, "flyvo-replay: depth source: %s\n", s.depth.lastError().c_str());
   }
-  for (const std::string& m : camera.skipMessages())
-    std::fprintf(stderr, "flyvo-replay: skipped: %s\n", m.c_str());
+  for (const std::string& m : camera.skipMessages()) std::fprintf(stderr, "flyvo-replay: skipped: %s\n", m.c_str());
   return st;
 }
 

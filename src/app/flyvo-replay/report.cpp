@@ -61,8 +61,7 @@ Status writeMergedJson(const std::string& path, const Keys& keys, bool have_eval
     const auto close = body.rfind('}');
     if (close == std::string::npos) return {Errc::kCorrupt, path + ": eval's metrics are not a JSON object"};
     body.resize(close);
-    while (!body.empty() && (body.back() == '\n' || body.back() == ' '))
-      body.pop_back();
+    while (!body.empty() && (body.back() == '\n' || body.back() == ' ')) body.pop_back();
     const std::string eval_frames = "\"frames\":";
     const auto pos = body.find(eval_frames);
     if (pos != std::string::npos) body.replace(pos, eval_frames.size(), "\"estimate_poses\":");

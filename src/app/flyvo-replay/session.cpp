@@ -40,8 +40,7 @@ Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, Repla
   auto dataset_r = hal::openDataset(args.dataset, dopt);
   if (!dataset_r) return failed("dataset " + args.dataset + ": " + dataset_r.status().toString());
   hal::Dataset dataset = std::move(*dataset_r);
-  for (const std::string& w : dataset.warnings)
-    std::fprintf(stderr, "flyvo-replay: warning: %s\n", w.c_str());
+  for (const std::string& w : dataset.warnings) std::fprintf(stderr, "flyvo-replay: warning: %s\n", w.c_str());
   s->cam_in = dataset.camera;
   s->groundtruth = dataset.groundtruth;
   s->format_name = hal::datasetFormatName(dataset.format);

@@ -24,14 +24,10 @@ Status error(const std::string& path, const YAML::Mark& mark, const std::string&
 
 std::string nodeKind(const YAML::Node& n) {
   switch (n.Type()) {
-    case YAML::NodeType::Map:
-      return "a map";
-    case YAML::NodeType::Sequence:
-      return "a list";
-    case YAML::NodeType::Null:
-      return "nothing";
-    default:
-      return n.Tag() == "!" ? "the string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
+    case YAML::NodeType::Map: return "a map";
+    case YAML::NodeType::Sequence: return "a list";
+    case YAML::NodeType::Null: return "nothing";
+    default: return n.Tag() == "!" ? "the string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
   }
 }
 
@@ -44,8 +40,7 @@ std::string rangeSuffix(const Param& p) {
 
 std::size_t editDistance(const std::string& a, const std::string& b) {
   std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j)
-    row[j] = j;
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
   for (std::size_t i = 1; i <= a.size(); ++i) {
     std::size_t diag = row[0];
     row[0] = i;
@@ -146,8 +141,7 @@ class Reader {
     const auto it = std::find(c.begin(), c.end(), text);
     if (it == c.end()) {
       std::string list;
-      for (const char* ch : c)
-        list += (list.empty() ? "" : ", ") + std::string(ch);
+      for (const char* ch : c) list += (list.empty() ? "" : ", ") + std::string(ch);
       return error(path_, n.Mark(), e.key, "unknown value '" + text + "': expected one of " + list);
     }
     *index = static_cast<int>(it - c.begin());
@@ -230,8 +224,7 @@ class Reader {
       }
       case Kind::kInputFile:
       case Kind::kInputPath:
-      case Kind::kOutputFile:
-        return path(n, e, out);
+      case Kind::kOutputFile: return path(n, e, out);
       case Kind::kAddress: {
         std::string t;
         if (Status s = string(n, e, &t); !s) return s;
@@ -271,8 +264,7 @@ class Reader {
       if (Status s = numberList(n, e.key, 16, v); !s) return s;
       Eigen::Matrix4d T;
       for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c)
-          T(r, c) = v[4 * r + c];
+        for (int c = 0; c < 4; ++c) T(r, c) = v[4 * r + c];
       }
       const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
       const double orth = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
