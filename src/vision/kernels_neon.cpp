@@ -51,22 +51,14 @@ inline void gatherTaps4(const std::uint8_t* data, std::ptrdiff_t stride, const s
 
 void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst, std::ptrdiff_t dst_stride, int w,
                 int h) {
-  for (int y = 0; y < h; ++y) {
-    const std::uint8_t* r0 = src + 2 * y * src_stride;
-    const std::uint8_t* r1 = r0 + src_stride;
-    std::uint8_t* d = dst + y * dst_stride;
-    if (w < 8) {
-      kernels_detail::halfSampleRow(r0, r1, d, 0, w);
-      continue;
-    }
-    // As on SSE2: the last block overlaps the previous one instead of a scalar tail.
-    for (int x0 = 0; x0 < w; x0 += 8) {
-      const int x = x0 + 8 <= w ? x0 : w - 8;
-      // Pairwise widening adds of both rows, then a rounding narrowing shift: (s + 2) >> 2.
-      const uint16x8_t s = vpadalq_u8(vpaddlq_u8(vld1q_u8(r0 + 2 * x)), vld1q_u8(r1 + 2 * x));
-      vst1_u8(d + x, vrshrn_n_u16(s, 2));
-    }
-  }
+  kernels_detail::halfSampleRows<8>(src, src_stride, dst, dst_stride, w, h,
+                                    [](const std::uint8_t* r0, const std::uint8_t* r1, std::uint8_t* d, int x) {
+                                      // Pairwise widening adds of both rows, then a rounding
+                                      // narrowing shift: (s + 2) >> 2.
+                                      const uint16x8_t s =
+                                          vpadalq_u8(vpaddlq_u8(vld1q_u8(r0 + 2 * x)), vld1q_u8(r1 + 2 * x));
+                                      vst1_u8(d + x, vrshrn_n_u16(s, 2));
+                                    });
 }
 
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
@@ -182,13 +174,7 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
       bits &= ~(std::uint64_t{0xf} << (4 * j));
     }
   }
-  if (i < n) {
-    const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
-    for (int j = 0; j < m; ++j)
-      out[k + j] += i;
-    k += m;
-  }
-  return k;
+  return kernels_detail::fastPretestTail(centre, stride, i, n, threshold, out, k);
 }
 
 bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {

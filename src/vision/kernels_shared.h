@@ -27,4 +27,23 @@ inline void halfSampleRow(const std::uint8_t* r0, const std::uint8_t* r1, std::u
   }
 }
 
+// The rows of a 2x2 half-sampling, for a SIMD `block(r0, r1, d, x)` that writes the kBlock
+// outputs from x. A row narrower than one block goes through halfSampleRow; otherwise the last
+// block is moved back to end at w and overlaps the previous one: rewriting a few outputs with
+// the same values is cheaper than a scalar tail.
+template <int kBlock, class Block>
+inline void halfSampleRows(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t* dst,
+                           std::ptrdiff_t dst_stride, int w, int h, const Block& block) {
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* r0 = src + 2 * y * src_stride;
+    const std::uint8_t* r1 = r0 + src_stride;
+    std::uint8_t* d = dst + y * dst_stride;
+    if (w < kBlock) {
+      halfSampleRow(r0, r1, d, 0, w);
+      continue;
+    }
+    for (int x0 = 0; x0 < w; x0 += kBlock) block(r0, r1, d, x0 + kBlock <= w ? x0 : w - kBlock);
+  }
+}
+
 }  // namespace flyvo::vision::kernels_detail

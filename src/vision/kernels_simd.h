@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "flyvo/vision/kernels.h"
 #include "kernels_shared.h"
 
 namespace flyvo::vision::kernels_detail {
@@ -25,8 +26,7 @@ constexpr NineArcTable makeNineArcTable() {
   NineArcTable t;
   for (std::uint32_t m = 0; m < 65536; ++m) {
     std::uint32_t circle = 0;
-    for (int k = 0; k < 16; ++k)
-      circle |= ((m >> k) & 1u) << kFastLaneCircle[k];
+    for (int k = 0; k < 16; ++k) circle |= ((m >> k) & 1u) << kFastLaneCircle[k];
     if (hasNineContiguous(circle)) t.bits[m >> 6] |= std::uint64_t{1} << (m & 63u);
   }
   return t;
@@ -44,5 +44,15 @@ inline void loadTapPairs4(const std::uint8_t* data, std::ptrdiff_t stride, const
     std::memcpy(pairs + i, p, 2);
     std::memcpy(pairs + 4 + i, p + stride, 2);
   }
+}
+
+// The columns [i, n) that a SIMD FAST pretest leaves, by the scalar pretest: appends their
+// indices to out[k...] and returns the new count.
+inline int fastPretestTail(const std::uint8_t* centre, std::ptrdiff_t stride, int i, int n, int threshold,
+                           std::int32_t* out, int k) {
+  if (i >= n) return k;
+  const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
+  for (int j = 0; j < m; ++j) out[k + j] += i;
+  return k + m;
 }
 }  // namespace flyvo::vision::kernels_detail

@@ -66,30 +66,20 @@ void halfSample(const std::uint8_t* src, std::ptrdiff_t src_stride, std::uint8_t
                 int h) {
   const __m128i low_bytes = _mm_set1_epi16(0x00ff);
   const __m128i two = _mm_set1_epi16(2);
-  for (int y = 0; y < h; ++y) {
-    const std::uint8_t* r0 = src + 2 * y * src_stride;
-    const std::uint8_t* r1 = r0 + src_stride;
-    std::uint8_t* d = dst + y * dst_stride;
-    if (w < 16) {
-      kernels_detail::halfSampleRow(r0, r1, d, 0, w);
-      continue;
-    }
-    // The last block is moved back to end at w and overlaps the previous one: rewriting a
-    // few outputs with the same values is cheaper than a scalar tail.
-    for (int x0 = 0; x0 < w; x0 += 16) {
-      const int x = x0 + 16 <= w ? x0 : w - 16;
-      __m128i half[2];
-      for (int k = 0; k < 2; ++k) {
-        const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r0 + 2 * x + 16 * k));
-        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r1 + 2 * x + 16 * k));
-        // Each 16-bit lane holds a horizontal pixel pair: add its two bytes.
-        const __m128i sa = _mm_add_epi16(_mm_and_si128(a, low_bytes), _mm_srli_epi16(a, 8));
-        const __m128i sb = _mm_add_epi16(_mm_and_si128(b, low_bytes), _mm_srli_epi16(b, 8));
-        half[k] = _mm_srli_epi16(_mm_add_epi16(_mm_add_epi16(sa, sb), two), 2);
-      }
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(d + x), _mm_packus_epi16(half[0], half[1]));
-    }
-  }
+  kernels_detail::halfSampleRows<16>(
+      src, src_stride, dst, dst_stride, w, h,
+      [&](const std::uint8_t* r0, const std::uint8_t* r1, std::uint8_t* d, int x) {
+        __m128i half[2];
+        for (int k = 0; k < 2; ++k) {
+          const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r0 + 2 * x + 16 * k));
+          const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r1 + 2 * x + 16 * k));
+          // Each 16-bit lane holds a horizontal pixel pair: add its two bytes.
+          const __m128i sa = _mm_add_epi16(_mm_and_si128(a, low_bytes), _mm_srli_epi16(a, 8));
+          const __m128i sb = _mm_add_epi16(_mm_and_si128(b, low_bytes), _mm_srli_epi16(b, 8));
+          half[k] = _mm_srli_epi16(_mm_add_epi16(_mm_add_epi16(sa, sb), two), 2);
+        }
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(d + x), _mm_packus_epi16(half[0], half[1]));
+      });
 }
 
 PatchSums8 patchSums8x8(const std::uint8_t* img, std::ptrdiff_t stride, const std::uint8_t* tmpl) {
@@ -185,8 +175,7 @@ void remapBilinear10(const std::uint8_t* src, std::ptrdiff_t stride, const std::
     scalar::remapBilinear10(src, stride, xy, fx, fy, n, dst);
     return;
   }
-  for (int i0 = 0; i0 < n; i0 += 8)
-    remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
+  for (int i0 = 0; i0 < n; i0 += 8) remap8(src, stride, xy, fx, fy, i0 + 8 <= n ? i0 : n - 8, dst);
 }
 
 GradientSums8 gradientSums8x8(const std::uint8_t* top_left, std::ptrdiff_t stride) {
@@ -233,13 +222,7 @@ int fastPretest(const std::uint8_t* centre, std::ptrdiff_t stride, int n, int th
       mask &= mask - 1;
     }
   }
-  if (i < n) {
-    const int m = scalar::fastPretest(centre + i, stride, n - i, threshold, out + k);
-    for (int j = 0; j < m; ++j)
-      out[k + j] += i;
-    k += m;
-  }
-  return k;
+  return kernels_detail::fastPretestTail(centre, stride, i, n, threshold, out, k);
 }
 
 bool fast9SegmentTest(const std::uint8_t* centre, std::ptrdiff_t stride, int threshold) {
