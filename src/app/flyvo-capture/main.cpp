@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "cli.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/core/clock.h"
 #include "flyvo/core/image.h"
@@ -91,15 +92,14 @@ int parseRecordArgs(int argc, char** argv, Args* args) {
     auto badNumber = [&](const char* what) {
       return usageError(std::string(flag) + " wants " + what + ", got '" + value + "'");
     };
-    if (flag == "--backend") {
-      args->backend = value;
-    } else if (flag == "--device") {
-      args->device = value;
-    } else if (flag == "--out") {
-      args->out = value;
-    } else if (flag == "--calib") {
-      args->calib = value;
-    } else if (flag == "--frames") {
+    if (flyvo::app::setTextFlag(flag, value,
+                                {{"--backend", &args->backend},
+                                 {"--device", &args->device},
+                                 {"--out", &args->out},
+                                 {"--calib", &args->calib}})) {
+      continue;
+    }
+    if (flag == "--frames") {
       if (!flyvo::io::parseInt64(value, &n) || n < 1 || n > 100'000'000) return badNumber("a count >= 1");
       args->frames = n;
     } else if (flag == "--slots") {
@@ -224,10 +224,8 @@ class SlotWriter {
  public:
   SlotWriter(flyvo::io::EurocWriter& writer, std::size_t n_slots, int width, int height)
       : writer_(writer), slots_(n_slots), filled_(n_slots + 1), free_(n_slots) {
-    for (auto& s : slots_)
-      s.image.resize(width, height);
-    for (std::uint32_t i = 0; i < n_slots; ++i)
-      (void)free_.try_push(i);  // sized for every slot
+    for (auto& s : slots_) s.image.resize(width, height);
+    for (std::uint32_t i = 0; i < n_slots; ++i) (void)free_.try_push(i);  // sized for every slot
     thread_ = std::thread([this] { run(); });
   }
   ~SlotWriter() { finish(); }
@@ -249,8 +247,7 @@ class SlotWriter {
   static constexpr std::int64_t kRingRetryNs = 1'000'000;  // wait before retrying a full or empty ring
 
   static void push(flyvo::DynamicSpscRing<std::uint32_t>& ring, std::uint32_t index) {
-    while (!ring.try_push(index))
-      flyvo::sleepForNs(kRingRetryNs);
+    while (!ring.try_push(index)) flyvo::sleepForNs(kRingRetryNs);
   }
 
   void run() {
@@ -428,8 +425,7 @@ int list(int argc, char** argv) {
         continue;
       }
       std::string formats;
-      for (const auto& f : cam.pixelFormats())
-        formats += " " + f;
+      for (const auto& f : cam.pixelFormats()) formats += " " + f;
       std::printf("    pixel formats:%s\n", formats.c_str());
     }
   }

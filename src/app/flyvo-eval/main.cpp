@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "cli.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/eval/eval.h"
 #include "flyvo/io/text_parse.h"
@@ -77,7 +78,7 @@ flyvo::Result<flyvo::io::TrajectoryFormat> parseFormat(std::string_view name) {
 int parseArgs(int argc, char** argv, Args* args, bool* help) {
   for (int i = 1; i < argc; ++i) {
     const std::string_view flag = argv[i];
-    if (flag == "--help" || flag == "-h") {
+    if (flyvo::app::isHelp(flag)) {
       *help = true;
       return 0;
     }
@@ -86,13 +87,12 @@ int parseArgs(int argc, char** argv, Args* args, bool* help) {
     auto badNumber = [&](const char* what) {
       return usageError(std::string(flag) + ": '" + value + "' is not " + what);
     };
-    if (flag == "--estimate") {
-      args->estimate = value;
-    } else if (flag == "--groundtruth") {
-      args->groundtruth = value;
-    } else if (flag == "--out") {
-      args->out = value;
-    } else if (flag == "--align") {
+    if (flyvo::app::setTextFlag(
+            flag, value,
+            {{"--estimate", &args->estimate}, {"--groundtruth", &args->groundtruth}, {"--out", &args->out}})) {
+      continue;
+    }
+    if (flag == "--align") {
       flyvo::Result<flyvo::eval::AlignMode> mode = flyvo::eval::parseAlignMode(value);
       if (!mode) return usageError("--align: " + mode.status().message());
       args->eval.alignment.mode = *mode;

@@ -1,2 +1,2 @@
 add_executable(flyvo-synth main.cpp)
-target_link_libraries(flyvo-synth PRIVATE flyvo::synth flyvo::options)
+target_link_libraries(flyvo-synth PRIVATE flyvo::app_cli flyvo::synth flyvo::options)

@@ -9,6 +9,7 @@
 #include <string>
 #include <string_view>
 
+#include "cli.h"
 #include "flyvo/synth/synth.h"
 
 namespace {
@@ -30,10 +31,7 @@ constexpr const char* kUsage =
     "  --threads N           render threads (default: all cores)\n"
     "  --png-compression N   0..9 (default 1)\n";
 
-int fail(const std::string& message) {
-  std::fprintf(stderr, "flyvo-synth: %s\n", message.c_str());
-  return 2;
-}
+int fail(const std::string& message) { return flyvo::app::fail("flyvo-synth", message); }
 
 bool parseDouble(const std::string& s, double* out) {
   if (s.empty()) return false;
@@ -64,10 +62,7 @@ int main(int argc, char** argv) {
   bool have_scenario = false;
   for (int i = 1; i < argc; ++i) {
     const std::string_view arg = argv[i];
-    if (arg == "-h" || arg == "--help") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
+    if (flyvo::app::isHelp(arg)) return flyvo::app::printUsage(kUsage);
     static constexpr std::string_view kValued[] = {
         "--scenario", "--out",          "--seed",       "--duration",       "--rate",    "--noise",
         "--exposure", "--blur-samples", "--drop-every", "--exposure-steps", "--threads", "--png-compression"};

@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "cli.h"
 #include "flyvo/reloc/orb.h"
 #include "flyvo/reloc/vocabulary.h"
 
@@ -44,10 +45,7 @@ constexpr const char* kUsage =
     "    --iterations N     k-majority iterations per node (default 10)\n"
     "  flyvo-vocab info FILE\n";
 
-int fail(const std::string& message) {
-  std::fprintf(stderr, "flyvo-vocab: %s\n", message.c_str());
-  return 2;
-}
+int fail(const std::string& message) { return flyvo::app::fail("flyvo-vocab", message); }
 
 bool parseLong(const std::string& s, long long lo, long long hi, long long* out) {
   if (s.empty()) return false;
@@ -84,8 +82,7 @@ Result<std::vector<std::string>> listImages(const std::string& source) {
   int line_no = 0;
   while (std::getline(f, line)) {
     ++line_no;
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
-      line.pop_back();
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     fs::path p(line);
     if (p.is_relative()) p = base / p;
@@ -210,10 +207,7 @@ int runTrain(int argc, char** argv) {
 int main(int argc, char** argv) {
   if (argc < 2) return fail(std::string("missing command\n") + kUsage);
   const std::string_view cmd = argv[1];
-  if (cmd == "-h" || cmd == "--help") {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
+  if (flyvo::app::isHelp(cmd)) return flyvo::app::printUsage(kUsage);
   if (cmd == "train") return runTrain(argc, argv);
   if (cmd == "info") return runInfo(argc, argv);
   return fail("unknown command '" + std::string(cmd) + "'\n" + kUsage);

@@ -9,7 +9,7 @@ target_link_libraries(flyvo_app_config
 target_compile_definitions(flyvo_app_config PRIVATE FLYVO_DEFAULT_DATA_DIR="${FLYVO_DATA_DIR}")
 
 add_executable(flyvo main.cpp)
-target_link_libraries(flyvo PRIVATE flyvo::app_config flyvo::pipeline flyvo::synth flyvo::replay
+target_link_libraries(flyvo PRIVATE flyvo::app_cli flyvo::app_config flyvo::pipeline flyvo::synth flyvo::replay
                                     flyvo::hal_v4l2 flyvo::camera flyvo::output flyvo::options)
 # Checked on the imported package, defined before src/ (hal/ with flyvo::hal_aravis comes after).
 if(TARGET PkgConfig::ARAVIS)

@@ -17,6 +17,7 @@
 #include <string>
 #include <utility>
 
+#include "cli.h"
 #include "config.h"
 #include "flyvo/camera/calibration.h"
 #include "flyvo/hal/paced_camera.h"
@@ -57,9 +58,8 @@ void installSignalHandlers() {
   ::sigaction(SIGTERM, &sa, nullptr);
 }
 
-int fail(const std::string& message, int code = 2) {
-  std::fprintf(stderr, "flyvo: %s\n", message.c_str());
-  return code;
+int fail(const std::string& message, int code = flyvo::app::kBadCommandLine) {
+  return flyvo::app::fail("flyvo", message, code);
 }
 
 // The camera, whatever its backend, with the calibration of the frames it delivers.
@@ -120,8 +120,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       dopt.camera_yaml_path = c.calibration;
       auto ds = flyvo::hal::openDataset(c.dataset, dopt);
       if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
-      for (const std::string& w : ds->warnings)
-        std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
+      for (const std::string& w : ds->warnings) std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
       setup.model = ds->camera;
       flyvo::hal::ReplayOptions ropt;
       ropt.first_frame = static_cast<std::size_t>(c.first_frame);
@@ -195,12 +194,8 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
       // World = the first camera; at that moment the body is taken as level and heading north.
       c.convention.R_ned_w = m.T_frd_cam.rotationMatrix();
       break;
-    case flyvo::app::WorldFrame::kEnu:
-      c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu();
-      break;
-    case flyvo::app::WorldFrame::kNed:
-      c.convention.R_ned_w = Eigen::Matrix3d::Identity();
-      break;
+    case flyvo::app::WorldFrame::kEnu: c.convention.R_ned_w = flyvo::output::mavlink::rotationNedFromEnu(); break;
+    case flyvo::app::WorldFrame::kNed: c.convention.R_ned_w = Eigen::Matrix3d::Identity(); break;
   }
   return c;
 }
@@ -212,10 +207,7 @@ int main(int argc, char** argv) {
   bool print_only = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    if (arg == "-h" || arg == "--help") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
+    if (flyvo::app::isHelp(arg)) return flyvo::app::printUsage(kUsage);
     if (arg == "--print-config") {
       print_only = true;
     } else if (arg == "--config" && i + 1 < argc) {
