@@ -14,6 +14,7 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
 #include "flyvo/geometry/se3.h"
+#include "value_noise.h"
 
 namespace flyvo::mappingtest {
 
@@ -27,15 +28,8 @@ inline double lattice(std::int64_t x, std::int64_t y, std::uint64_t salt) {
 }
 
 inline double noise(double x, double y, std::uint64_t salt) {
-  const double fx = std::floor(x), fy = std::floor(y);
-  const auto ix = static_cast<std::int64_t>(fx), iy = static_cast<std::int64_t>(fy);
-  double tx = x - fx, ty = y - fy;
-  tx = tx * tx * (3.0 - 2.0 * tx);
-  ty = ty * ty * (3.0 - 2.0 * ty);
-  const double a = lattice(ix, iy, salt), b = lattice(ix + 1, iy, salt);
-  const double c = lattice(ix, iy + 1, salt), d = lattice(ix + 1, iy + 1, salt);
-  const double top = a + (b - a) * tx, bot = c + (d - c) * tx;
-  return top + (bot - top) * ty;
+  return testsupport::smoothValueNoise<std::int64_t>(
+      x, y, [salt](std::int64_t ix, std::int64_t iy) { return lattice(ix, iy, salt); });
 }
 
 // Grey level of a surface point given 2-D surface coordinates (m).

@@ -17,6 +17,7 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
 #include "flyvo/geometry/se3.h"
+#include "value_noise.h"
 
 namespace flyvo::testing {
 
@@ -33,14 +34,8 @@ inline double hashUnit(std::int32_t x, std::int32_t y, std::uint32_t salt) {
 }
 
 inline double valueNoise(double x, double y, std::uint32_t salt) {
-  const double fx = std::floor(x), fy = std::floor(y);
-  const auto ix = static_cast<std::int32_t>(fx), iy = static_cast<std::int32_t>(fy);
-  double tx = x - fx, ty = y - fy;
-  tx = tx * tx * (3.0 - 2.0 * tx);
-  ty = ty * ty * (3.0 - 2.0 * ty);
-  const double a = hashUnit(ix, iy, salt), b = hashUnit(ix + 1, iy, salt);
-  const double c = hashUnit(ix, iy + 1, salt), d = hashUnit(ix + 1, iy + 1, salt);
-  return (a + (b - a) * tx) + ((c + (d - c) * tx) - (a + (b - a) * tx)) * ty;
+  return testsupport::smoothValueNoise<std::int32_t>(
+      x, y, [salt](std::int32_t ix, std::int32_t iy) { return hashUnit(ix, iy, salt); });
 }
 
 // Grey level (0..255, not clamped) of the ground at world (x, y) metres.
