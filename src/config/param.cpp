@@ -14,7 +14,10 @@ bool inRange(const Param& p, double v) {
 
 std::string numberText(double v) {
   char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  // Whole numbers as integers ("100000", not the shorter "1e+05"): counts read as counts.
+  const bool whole = std::isfinite(v) && std::fabs(v) < 1e15 && v == std::trunc(v);
+  const auto r = whole ? std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed, 0)
+                       : std::to_chars(buf, buf + sizeof buf, v);
   return std::string(buf, r.ptr);
 }
 

@@ -12,6 +12,20 @@ Status Map::configure(const MapConfig& config) {
   if (config.max_points < 1 || config.max_points_per_keyframe < 1) {
     return {Errc::kInvalid, "MapConfig.max_points and max_points_per_keyframe must be >= 1"};
   }
+  // Level 0 and the smaller levels (a quarter each) are under 4/3 of the image.
+  const std::int64_t pyramid_bytes = std::int64_t{config.width} * config.height * 4 / 3;
+  const std::int64_t bytes =
+      std::int64_t{config.max_keyframes} *
+          (pyramid_bytes + std::int64_t{config.max_points_per_keyframe} * static_cast<std::int64_t>(sizeof(PointId))) +
+      std::int64_t{config.max_points} * static_cast<std::int64_t>(sizeof(MapPoint) + sizeof(PointId));
+  if (bytes > kMaxMapBytes) {
+    return {Errc::kInvalid, "MapConfig: " + std::to_string(config.max_keyframes) + " keyframes of " +
+                                std::to_string(config.width) + "x" + std::to_string(config.height) + " with " +
+                                std::to_string(config.max_points_per_keyframe) + " points each and " +
+                                std::to_string(config.max_points) + " points need " + std::to_string(bytes >> 20) +
+                                " MiB, over the map's budget of " + std::to_string(kMaxMapBytes >> 20) +
+                                " MiB (lower map.max_keyframes, map.max_points or map.max_points_per_keyframe)"};
+  }
   config_ = config;
   keyframes_.clear();
   keyframes_.resize(static_cast<std::size_t>(config.max_keyframes));

@@ -65,7 +65,7 @@ concept Number = std::is_arithmetic_v<T> && !std::same_as<T, bool>;
 bool inRange(const Param& p, double v);
 // "[2, 6]", "(0, 1]", "> 0", "<= 64"; empty for an unbounded number.
 std::string rangeText(const Param& p);
-// The shortest text that reads back to v.
+// The shortest text that reads back to v; a whole number as an integer.
 std::string numberText(double v);
 
 // Checks every number of a description against its range and every rule, and keeps the first

@@ -81,7 +81,7 @@ void visitParams(V& v, C& c) {
   v(c.detector.min_score,
     {.key = "detector.min_score", .lo = 0.0, .hi = 1e6, .help = "Shi-Tomasi score below this: dropped"});
   v(c.map.max_keyframes, {.key = "map.max_keyframes", .lo = 2, .hi = 10000, .help = "keyframes in the map at most"});
-  v(c.map.max_points, {.key = "map.max_points", .lo = 10, .hi = 10000000, .help = "map points at most"});
+  v(c.map.max_points, {.key = "map.max_points", .lo = 10, .hi = 1000000, .help = "map points at most"});
   v(c.map.max_points_per_keyframe,
     {.key = "map.max_points_per_keyframe", .lo = 10, .hi = 100000, .help = "points a keyframe at most"});
   v.rule(c.align.max_level < c.pyramid_levels, "align.max_level", c.align.max_level, "must be below pyramid_levels",

@@ -75,8 +75,13 @@ struct MapConfig {
   int pyramid_levels = 5;
 };
 
+// What configure() may allocate at most: every keyframe's pyramid (its size is the camera's,
+// so no range in the schema can bound it alone), the points and the per-keyframe point lists.
+inline constexpr std::int64_t kMaxMapBytes = std::int64_t{1} << 30;
+
 class Map {
  public:
+  // Invalid, before anything is allocated, when the pools would take more than kMaxMapBytes.
   Status configure(const MapConfig& config);
   const MapConfig& config() const { return config_; }
 

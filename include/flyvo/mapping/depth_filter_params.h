@@ -9,7 +9,7 @@ namespace flyvo::mapping {
 template <class V, class C>
 requires config::Describes<C, DepthFilterConfig>
 void visitParams(V& v, C& c) {
-  v(c.capacity, {.key = "capacity", .lo = 1, .hi = 1000000, .help = "seeds held at most"});
+  v(c.capacity, {.key = "capacity", .lo = 1, .hi = 100000, .help = "seeds held at most"});
   v(c.max_search_level,
     {.key = "max_search_level", .lo = 0, .hi = 5, .help = "coarsest pyramid level the epipolar search may use"});
   v(c.pixel_noise, {.key = "pixel_noise",

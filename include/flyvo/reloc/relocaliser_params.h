@@ -7,6 +7,11 @@
 
 namespace flyvo::reloc {
 
+// The keyframe store and the database hold max_keyframes x descriptors_per_keyframe entries
+// (a descriptor, a world point and a patch each: a few hundred bytes); the budget caps them
+// together, which neither range can do alone.
+inline constexpr double kMaxStoredDescriptors = 1'000'000;
+
 template <class V, class C>
 requires config::Describes<C, RelocaliserConfig>
 void visitParams(V& v, C& c) {
@@ -65,6 +70,9 @@ void visitParams(V& v, C& c) {
                            .help = "an alignment that moves farther is dropped"});
   v.rule(c.descriptors_per_keyframe >= c.max_points_per_keyframe, "descriptors_per_keyframe",
          c.descriptors_per_keyframe, "must not be below max_points_per_keyframe", c.max_points_per_keyframe);
+  v.rule(static_cast<double>(c.max_keyframes) * c.descriptors_per_keyframe <= kMaxStoredDescriptors, "max_keyframes",
+         c.max_keyframes, "times descriptors_per_keyframe is over the keyframe store's budget of descriptors",
+         kMaxStoredDescriptors);
   v.rule(c.min_keyframe_points <= c.max_points_per_keyframe, "min_keyframe_points", c.min_keyframe_points,
          "must not be above max_points_per_keyframe", c.max_points_per_keyframe);
   v.rule(c.min_matches <= c.query_features, "min_matches", c.min_matches, "must not be above query_features",

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
@@ -82,9 +84,19 @@ class Reader {
       return error(path_, node.Mark(), prefix.empty() ? "(top level)" : prefix,
                    "expected a map of keys, got " + nodeKind(node));
     }
+    // yaml-cpp keeps every pair of a map, a repeated key too, and a lookup finds one of them:
+    // a key given twice (a value or a whole section) is refused rather than one silently won.
+    std::vector<std::pair<std::string, YAML::Mark>> seen;
     for (const auto& kv : node) {
       const std::string name = kv.first.Scalar();
       const std::string key = prefix.empty() ? name : prefix + "." + name;
+      const auto first = std::find_if(seen.begin(), seen.end(), [&](const auto& k) { return k.first == name; });
+      if (first != seen.end()) {
+        return error(path_, kv.first.Mark(), key,
+                     "duplicate key: also given at line " + std::to_string(first->second.line + 1) +
+                         " (each key may appear once in a map)");
+      }
+      seen.emplace_back(name, kv.first.Mark());
       if (Entry* e = table_.find(key)) {
         if (Status s = value(kv.second, *e); !s) return s;
         e->set = true;
@@ -196,6 +208,8 @@ class Reader {
     const std::string shown = "'" + raw + "'" + (raw == *out ? "" : " (" + *out + ")");
     switch (e.param.kind) {
       case Kind::kInputFile:
+        if (fs::is_directory(resolved, ec))
+          return error(path_, n.Mark(), e.key, shown + " is a folder, expected a file");
         if (!fs::is_regular_file(resolved, ec)) return error(path_, n.Mark(), e.key, "file " + shown + " not found");
         break;
       case Kind::kInputPath:
