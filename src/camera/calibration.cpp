@@ -10,6 +10,8 @@
 #include <sstream>
 #include <vector>
 
+#include "flyvo/core/file.h"
+
 namespace flyvo {
 namespace {
 
@@ -37,12 +39,13 @@ std::string cvError(const cv::Exception& e, int added_lines = 0) {
   return e.err + " (" + e.func + ")";
 }
 
+// Calibration files are a few hundred bytes; the budget only keeps a wrong path from being
+// read into memory whole.
+constexpr std::uintmax_t kMaxCalibrationBytes = std::uintmax_t{1} << 20;
+
 Status checkReadableFile(const std::string& path) {
+  if (Status s = checkInputFile(path, "calibration file", kMaxCalibrationBytes); !s) return s;
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) return {Errc::kNotFound, path + ": no such file"};
-  if (std::filesystem::is_directory(path, ec)) {
-    return {Errc::kInvalid, path + ": is a folder, expected a calibration file"};
-  }
   if (std::filesystem::file_size(path, ec) == 0 && !ec) {
     return {Errc::kCorrupt, path + ": file is empty"};
   }

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <limits>
 
+#include "flyvo/core/file.h"
+
 namespace flyvo::io {
 
 namespace {
@@ -29,8 +31,9 @@ bool parseWhole(std::string_view token, T* value) {
 }  // namespace
 
 Result<TextFile> readTextFile(const std::string& path) {
+  if (Status s = checkInputFile(path, "text file", kMaxTextFileBytes); !s) return s;
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status(Errc::kNotFound, path + ": cannot open file");
+  if (!in) return Status(Errc::kIo, path + ": cannot open file");
   TextFile file;
   std::string line;
   int number = 0;

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "flyvo/core/file.h"
 #include "flyvo/io/text_parse.h"
 
 namespace flyvo::io {
@@ -231,8 +232,9 @@ Result<Trajectory> readUzhVamrPoses(const std::string& path, const TrajectoryRea
 }
 
 Result<TrajectoryFormat> detectTrajectoryFormat(const std::string& path) {
+  if (Status s = checkInputFile(path, "trajectory file", kMaxTextFileBytes); !s) return s;
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status(Errc::kNotFound, path + ": cannot open file");
+  if (!in) return Status(Errc::kIo, path + ": cannot open file");
   std::string text;
   int number = 0;
   std::vector<std::string_view> fields;

@@ -22,10 +22,11 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <string>
 
+#include "flyvo/core/file.h"
 #include "flyvo/reloc/vocabulary.h"
 
 namespace flyvo::reloc {
@@ -106,10 +107,16 @@ Status Vocabulary::save(const std::string& path) const {
 }
 
 Result<Vocabulary> Vocabulary::load(const std::string& path) {
+  if (Status s = checkInputFile(path, "vocabulary file", kMaxFileBytes); !s) return s;
   std::ifstream f(path, std::ios::binary);
-  if (!f) return Status(Errc::kNotFound, path + ": cannot open vocabulary file");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) return Status(Errc::kIo, path + ": read failed");
+  if (!f) return Status(Errc::kIo, path + ": cannot open vocabulary file");
+  // Sized from the file, read in one call: a stream error sets a flag rather than throwing.
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) return Status(Errc::kIo, path + ": " + ec.message());
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
+  if (f.bad() || static_cast<std::uintmax_t>(f.gcount()) != size) return Status(Errc::kIo, path + ": read failed");
   return fromBytes(bytes, path);
 }
 

@@ -75,6 +75,31 @@ TEST_F(AppConfigTest, RangesAndRulesOfTheStructs) {
   EXPECT_NE(r.find("must not be above min_matches = 20"), std::string::npos) << r;
 }
 
+TEST_F(AppConfigTest, DuplicateKeyNamesBothLines) {
+  const std::string m = errorOf("tracker:\n  min_inliers: 30\n  max_features: 200\n  min_inliers: 40\n");
+  EXPECT_NE(m.find("bad.yaml:4:3: tracker.min_inliers: duplicate key: also given at line 2"), std::string::npos) << m;
+  // A section given twice would merge silently: refused as well, the first line named.
+  const std::string section =
+      errorOf("tracker: {min_inliers: 30}\npipeline: {threaded: false}\ntracker: {max_features: 200}\n");
+  EXPECT_NE(section.find("bad.yaml:3:1: tracker: duplicate key: also given at line 1"), std::string::npos) << section;
+  const std::string top = errorOf("camera: {backend: synth}\ncamera: {backend: synth}\n");
+  EXPECT_NE(top.find(":2:1: camera: duplicate key: also given at line 1"), std::string::npos) << top;
+}
+
+TEST_F(AppConfigTest, AFolderOrADeviceAsTheConfigurationIsRefused) {
+  auto folder = loadConfig(dir_.string());
+  ASSERT_FALSE(folder);
+  EXPECT_EQ(folder.status().message(), dir_.string() + ": is a folder, expected a configuration file (YAML)");
+  auto device = loadConfig("/dev/null");
+  ASSERT_FALSE(device);
+  EXPECT_NE(device.status().message().find("/dev/null: is not a regular file"), std::string::npos)
+      << device.status().message();
+  auto missing = loadConfig((dir_ / "nope.yaml").string());
+  ASSERT_FALSE(missing);
+  EXPECT_NE(missing.status().message().find("nope.yaml: no such file"), std::string::npos)
+      << missing.status().message();
+}
+
 TEST_F(AppConfigTest, MissingCalibrationFileIsNamed) {
   const std::string m = errorOf("camera:\n  backend: synth\n  calibration: calib/cam0.yaml\n");
   EXPECT_NE(m.find("bad.yaml:3:16: camera.calibration: file 'calib/cam0.yaml'"), std::string::npos) << m;
@@ -135,7 +160,9 @@ TEST_F(AppConfigTest, UnsetVariableAndBadYamlAreNamed) {
   EXPECT_NE(o.find("does not exist"), std::string::npos) << o;
   auto missing = loadConfig((dir_ / "absent.yaml").string());
   ASSERT_FALSE(missing);
-  EXPECT_NE(missing.status().message().find("absent.yaml: cannot open"), std::string::npos);
+  EXPECT_NE(missing.status().message().find("absent.yaml: no such file, expected a configuration file"),
+            std::string::npos)
+      << missing.status().message();
 }
 
 TEST_F(AppConfigTest, FullValidConfigSetsEveryField) {

@@ -58,7 +58,14 @@ TEST(VocabCli, RejectsBadInput) {
   EXPECT_NE(r.output.find("magic check failed"), std::string::npos) << r.output;
   r = run("train --images /nonexistent_flyvo_dir --out x.bin");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.output.find("no such folder or list file"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("/nonexistent_flyvo_dir: no such file, expected a folder of images or an image list file"),
+            std::string::npos)
+      << r.output;
+  // A folder where the vocabulary file should be: named, exit code 2, not an abort.
+  r = run("info " + png.parent_path().string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find(png.parent_path().string() + ": is a folder, expected a vocabulary file"), std::string::npos)
+      << r.output;
   r = run("train --images . --k 1 --out x.bin");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("--k"), std::string::npos) << r.output;

@@ -23,7 +23,12 @@ struct TextFile {
   std::vector<TextLine> comments;  // lines whose first non-blank character is '#'
 };
 
-// NotFound (naming the path) when the file cannot be opened; Io when reading fails.
+// A frame list or a trajectory of hours at hundreds of hertz is a few tens of megabytes; a
+// file over this is refused before it is read.
+inline constexpr std::uintmax_t kMaxTextFileBytes = std::uintmax_t{256} << 20;
+
+// NotFound (naming the path) when there is no file, Invalid when the path is a folder or the
+// file is over kMaxTextFileBytes, Io when reading fails.
 Result<TextFile> readTextFile(const std::string& path);
 
 // Splits on whitespace and commas. Runs of whitespace count as one separator; a comma always

@@ -117,8 +117,13 @@ class Vocabulary {
   static Result<Vocabulary> train(std::span<const OrbDescriptor> descriptors,
                                   std::span<const std::uint32_t> image_offsets, const VocabularyTrainConfig& config);
 
-  // Binary file round trip. load() names the check that failed: magic (foreign file),
-  // version, header fields, size (truncated or trailing bytes), checksum (corrupt), structure.
+  // The largest vocabulary file load() reads: the whole file is read before its header is
+  // checked, so this bounds what a file can make it allocate (a k = 10, L = 6 tree fits).
+  static constexpr std::uintmax_t kMaxFileBytes = std::uintmax_t{256} << 20;
+
+  // Binary file round trip. load() names the check that failed: a path that is no regular
+  // file or is over kMaxFileBytes, magic (foreign file), version, header fields, size
+  // (truncated or trailing bytes), checksum (corrupt), structure.
   static Result<Vocabulary> load(const std::string& path);
   static Result<Vocabulary> fromBytes(std::span<const std::uint8_t> bytes, const std::string& origin);
   Status save(const std::string& path) const;

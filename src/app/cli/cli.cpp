@@ -1,6 +1,8 @@
 #include "cli.h"
 
 #include <cstdio>
+#include <exception>
+#include <new>
 
 namespace flyvo::app {
 
@@ -14,6 +16,19 @@ int printUsage(const char* usage) {
 int fail(const char* tool, const std::string& message, int code) {
   std::fprintf(stderr, "%s: %s\n", tool, message.c_str());
   return code;
+}
+
+int runMain(const char* tool, int argc, char** argv, int (*run)(int, char**)) noexcept {
+  try {
+    return run(argc, argv);
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "%s: error: out of memory\n", tool);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", tool, e.what());
+  } catch (...) {
+    std::fprintf(stderr, "%s: error: unknown exception\n", tool);
+  }
+  return kBadCommandLine;
 }
 
 bool setTextFlag(std::string_view flag, const std::string& value,

@@ -17,6 +17,11 @@ bool isHelp(std::string_view arg);
 int printUsage(const char* usage);
 // Prints "tool: message" on stderr and returns `code`.
 int fail(const char* tool, const std::string& message, int code = kBadCommandLine);
+// What a main() does, and main() itself calls runMain("tool", argc, argv, run): an exception
+// escaping `run` (the libraries return a Status for what can be expected, so this is a bug or
+// memory exhausted) is printed as one line "tool: error: ..." and the exit code is 2, rather
+// than an abort.
+int runMain(const char* tool, int argc, char** argv, int (*run)(int, char**)) noexcept;
 // If `flag` is one of `fields`' flags, stores `value` in its string and returns true.
 bool setTextFlag(std::string_view flag, const std::string& value,
                  std::initializer_list<std::pair<std::string_view, std::string*>> fields);

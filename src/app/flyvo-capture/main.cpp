@@ -437,7 +437,9 @@ int list(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   if (argc < 2 || std::string_view(argv[1]) == "--help" || std::string_view(argv[1]) == "-h") {
     std::fputs(kUsage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -453,3 +455,7 @@ int main(int argc, char** argv) {
   if (command == "record") return record(argc, argv);
   return usageError("unknown command '" + std::string(command) + "'");
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return flyvo::app::runMain("flyvo-capture", argc, argv, runTool); }

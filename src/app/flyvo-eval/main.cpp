@@ -169,7 +169,9 @@ flyvo::Result<flyvo::Trajectory> readTrajectory(const std::string& path,
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   Args args;
   bool help = false;
   if (const int rc = parseArgs(argc, argv, &args, &help); rc != 0) return rc;
@@ -206,3 +208,7 @@ int main(int argc, char** argv) {
               args.out.c_str());
   return 0;
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return flyvo::app::runMain("flyvo-eval", argc, argv, runTool); }

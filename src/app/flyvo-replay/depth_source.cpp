@@ -7,6 +7,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "flyvo/core/clock.h"
+#include "flyvo/core/file.h"
+#include "flyvo/io/text_parse.h"
 
 namespace flyvo::app {
 
@@ -16,6 +18,10 @@ Status GroundTruthDepthSource::open(const std::string& dataset_root, const Camer
   cam_ = cam;
   dir_ = fs::path(dataset_root) / "mav0" / "depth0";
   const fs::path csv = dir_ / "data.csv";
+  std::error_code ec;
+  if (fs::exists(csv, ec)) {
+    if (Status s = checkInputFile(csv.string(), "depth map list (data.csv)", io::kMaxTextFileBytes); !s) return s;
+  }
   std::ifstream in(csv);
   if (!in) {
     return {Errc::kNotFound, csv.string() +
@@ -51,7 +57,11 @@ bool GroundTruthDepthSource::load(std::int64_t t_ns) const {
     error_ = (dir_ / "data.csv").string() + ": no depth map at t = " + std::to_string(t_ns) + " ns";
   } else {
     const fs::path file = dir_ / "data" / it->second;
-    depth_ = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+    try {
+      depth_ = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception& e) {
+      depth_.release();  // OpenCV throws on some malformed files: reported below like any bad map
+    }
     if (depth_.empty() || depth_.type() != CV_16UC1 || depth_.cols != cam_.width || depth_.rows != cam_.height) {
       error_ = file.string() + ": not a 16-bit depth map of the camera size";
       depth_.release();

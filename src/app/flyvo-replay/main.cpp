@@ -9,6 +9,7 @@
 #include <string>
 
 #include "args.h"
+#include "cli.h"
 #include "config.h"
 #include "session.h"
 
@@ -46,7 +47,9 @@ flyvo::Result<flyvo::app::AppConfig> loadSettings(const flyvo::app::ReplayArgs& 
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   flyvo::app::ReplayArgs args;
   if (flyvo::Status s = flyvo::app::parseReplayArgs(argc, argv, &args); !s) return fail(s.message());
   if (args.help) {
@@ -70,3 +73,7 @@ int main(int argc, char** argv) {
   if (flyvo::Status s = flyvo::app::writeReplayReport(session, args, stats); !s) return fail(s.message());
   return stats.exit_code;
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return flyvo::app::runMain("flyvo-replay", argc, argv, runTool); }

@@ -55,7 +55,9 @@ bool parseInt(const std::string& s, long long* out) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   using namespace flyvo::synth;
   SequenceConfig config;
   std::string out;
@@ -143,3 +145,7 @@ int main(int argc, char** argv) {
       stats->frames_written > 0 ? 1e3 * stats->render_s / static_cast<double>(stats->frames_written) : 0.0);
   return 0;
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return flyvo::app::runMain("flyvo-synth", argc, argv, runTool); }

@@ -22,6 +22,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "cli.h"
+#include "flyvo/core/file.h"
+#include "flyvo/io/text_parse.h"
 #include "flyvo/reloc/orb.h"
 #include "flyvo/reloc/vocabulary.h"
 
@@ -75,8 +77,12 @@ Result<std::vector<std::string>> listImages(const std::string& source) {
     if (out.empty()) return Status(flyvo::Errc::kNotFound, source + ": no .png/.jpg/.jpeg images in this folder");
     return out;
   }
+  if (Status s = flyvo::checkInputFile(source, "folder of images or an image list file", flyvo::io::kMaxTextFileBytes);
+      !s) {
+    return s;
+  }
   std::ifstream f(source);
-  if (!f) return Status(flyvo::Errc::kNotFound, source + ": no such folder or list file");
+  if (!f) return Status(flyvo::Errc::kIo, source + ": cannot open the image list");
   const fs::path base = fs::path(source).parent_path();
   std::string line;
   int line_no = 0;
@@ -171,7 +177,13 @@ int runTrain(int argc, char** argv) {
   std::unique_ptr<flyvo::reloc::OrbExtractor> extractor;
   flyvo::reloc::OrbFeatures feats(static_cast<int>(features));
   for (const std::string& path : files) {
-    const cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    if (Status s = flyvo::checkInputFile(path, "image file"); !s) return fail(s.toString());
+    cv::Mat img;
+    try {
+      img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    } catch (const cv::Exception& e) {
+      return fail(path + ": cannot decode image: " + e.msg);
+    }
     if (img.empty()) return fail(path + ": cannot read as an image");
     if (!extractor || extractor->config().width != img.cols || extractor->config().height != img.rows) {
       flyvo::reloc::OrbExtractorConfig oc;
@@ -204,7 +216,9 @@ int runTrain(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   if (argc < 2) return fail(std::string("missing command\n") + kUsage);
   const std::string_view cmd = argv[1];
   if (flyvo::app::isHelp(cmd)) return flyvo::app::printUsage(kUsage);
@@ -212,3 +226,7 @@ int main(int argc, char** argv) {
   if (cmd == "info") return runInfo(argc, argv);
   return fail("unknown command '" + std::string(cmd) + "'\n" + kUsage);
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return flyvo::app::runMain("flyvo-vocab", argc, argv, runTool); }

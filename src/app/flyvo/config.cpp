@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "flyvo/config/yaml/reader.h"
+#include "flyvo/core/file.h"
 #include "flyvo/frontend/tracker_params.h"
 #include "flyvo/initializer/initializer_params.h"
 #include "flyvo/mapping/depth_filter_params.h"
@@ -161,6 +162,8 @@ Status finish(AppConfig& c, const config::Table& t, const std::string& path) {
                                                         {"threads.", "threads."}};
   if (Status s = config::locate(tc.depth_filter.validate(), t, path, aliases); !s) return s;
   if (Status s = config::locate(c.pipeline.validate(), t, path, aliases); !s) return s;
+  // Also without relocalisation.vocabulary: flyvo-replay relocalises with its default one.
+  if (Status s = config::locate(c.pipeline.relocaliser.validate(), t, path, aliases); !s) return s;
   if (tc.align.min_level > tc.align.max_level) {
     return config::keyError(path, *t.find("tracker.align.min_level"),
                             "must not be above tracker.align.max_level = " + std::to_string(tc.align.max_level));
@@ -184,8 +187,11 @@ Result<AppConfig> parseConfig(const std::string& text, const std::string& path, 
 }
 
 Result<AppConfig> loadConfig(const std::string& path, const LoadOptions& options) {
+  // A configuration is a few kilobytes; the budget keeps a wrong path from being read whole.
+  constexpr std::uintmax_t kMaxConfigBytes = std::uintmax_t{1} << 20;
+  if (Status s = checkInputFile(path, "configuration file (YAML)", kMaxConfigBytes); !s) return s;
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status(Errc::kNotFound, path + ": cannot open the configuration file");
+  if (!in) return Status(Errc::kIo, path + ": cannot open the configuration file");
   std::stringstream ss;
   ss << in.rdbuf();
   return parseConfig(ss.str(), path, options);

@@ -202,7 +202,9 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
 
 }  // namespace
 
-int main(int argc, char** argv) {
+namespace {
+
+int runTool(int argc, char** argv) {
   std::string config_path;
   bool print_only = false;
   for (int i = 1; i < argc; ++i) {
@@ -225,8 +227,6 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   if (print_only) return 0;
 
-  // Before the camera opens, so SIGINT/SIGTERM during start-up also end the run cleanly.
-  installSignalHandlers();
   auto camera = makeCamera(config.camera);
   if (!camera) return fail(camera.status().message());
 
@@ -277,6 +277,11 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(s.odometry), static_cast<unsigned long long>(s.vision_position),
                 static_cast<unsigned long long>(s.heartbeats), static_cast<unsigned long long>(s.send_failures));
   }
+  // The replay backend names each image it could not read (OpenCV's own "libpng error" line
+  // names none), with the dataset's 0-based frame index.
+  if (const auto* replay = dynamic_cast<const flyvo::hal::ReplayCamera*>(camera->device.get())) {
+    for (const std::string& m : replay->skipMessages()) std::fprintf(stderr, "flyvo: skipped: %s\n", m.c_str());
+  }
   if (camera->paced && camera->paced->lateFrames() > 0) {
     std::printf("camera: %llu frames ready later than their schedule\n",
                 static_cast<unsigned long long>(camera->paced->lateFrames()));
@@ -289,4 +294,13 @@ int main(int argc, char** argv) {
   }
   std::fflush(stdout);
   return code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // First of all, so SIGINT/SIGTERM at any point of start-up (the configuration, the camera
+  // opening) end the run cleanly instead of killing it.
+  installSignalHandlers();
+  return flyvo::app::runMain("flyvo", argc, argv, runTool);
 }

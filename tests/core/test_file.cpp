@@ -1,0 +1,59 @@
+#include "flyvo/core/file.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+class InputFileCheck : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("flyvo_file_check_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  fs::path dir_;
+};
+
+TEST_F(InputFileCheck, ARegularFileWithinTheBudgetPasses) {
+  EXPECT_TRUE(flyvo::checkInputFile(write("a.txt", "12345"), "text file").isOk());
+  EXPECT_TRUE(flyvo::checkInputFile(write("b.txt", "12345"), "text file", 5).isOk());
+}
+
+TEST_F(InputFileCheck, AFolderIsRefusedNamingThePath) {
+  const flyvo::Status s = flyvo::checkInputFile(dir_.string(), "vocabulary file");
+  EXPECT_EQ(s.code(), flyvo::Errc::kInvalid);
+  EXPECT_EQ(s.message(), dir_.string() + ": is a folder, expected a vocabulary file");
+}
+
+TEST_F(InputFileCheck, AMissingFileIsNotFound) {
+  const flyvo::Status s = flyvo::checkInputFile((dir_ / "nope").string(), "calibration file");
+  EXPECT_EQ(s.code(), flyvo::Errc::kNotFound);
+  EXPECT_NE(s.message().find("nope: no such file, expected a calibration file"), std::string::npos) << s.message();
+  EXPECT_EQ(flyvo::checkInputFile("", "x").code(), flyvo::Errc::kNotFound);
+}
+
+TEST_F(InputFileCheck, ADeviceIsNotARegularFile) {
+  const flyvo::Status s = flyvo::checkInputFile("/dev/null", "configuration file");
+  EXPECT_EQ(s.code(), flyvo::Errc::kInvalid);
+  EXPECT_EQ(s.message(), "/dev/null: is not a regular file, expected a configuration file");
+}
+
+TEST_F(InputFileCheck, AFileOverTheBudgetIsRefusedBeforeItIsRead) {
+  const flyvo::Status s = flyvo::checkInputFile(write("big.bin", "123456"), "vocabulary file", 5);
+  EXPECT_EQ(s.code(), flyvo::Errc::kInvalid);
+  EXPECT_NE(s.message().find("big.bin: 6 bytes, over the 5-byte budget of a vocabulary file"), std::string::npos)
+      << s.message();
+}
+
+}  // namespace
