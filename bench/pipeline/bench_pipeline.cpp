@@ -116,7 +116,7 @@ RunResult runFlight(const PipelineConfig& config, std::int64_t frames, double pa
   r.wall_s = static_cast<double>(flyvo::nowNs() - t0_ns) * 1e-9;
   const flyvo::pipeline::PipelineCounters& c = pipe.counters();
   r.captured = c.frames_captured.load();
-  r.tracked = c.frames_tracked.load();
+  r.tracked = c.frames_processed.load();
   r.stale = c.frames_dropped_stale.load();
   r.no_slot = c.frames_dropped_no_slot.load();
   r.mapper_skipped = c.mapper_jobs_dropped.load();

@@ -215,7 +215,13 @@ hal::DequeueResult Pipeline::Impl::nextFrame(hal::FrameView* fv) {
       return hal::DequeueResult::kError;
     }
     bump(counters.frames_captured);
-    if (fv->meta.dropped_before > 0) bump(counters.camera_gaps, fv->meta.dropped_before);
+    if (fv->meta.dropped_before > 0) {
+      // A gap the backend made itself (an unreadable image) is a skip, not a device drop.
+      const std::uint64_t skipped = camera.skippedFrames();
+      const std::uint64_t new_skips = skipped - counters.frames_skipped.load(std::memory_order_relaxed);
+      counters.frames_skipped.store(skipped, std::memory_order_relaxed);
+      if (fv->meta.dropped_before > new_skips) bump(counters.camera_gaps, fv->meta.dropped_before - new_skips);
+    }
     const ImageView8& src = fv->gray8;
     if (src.data != nullptr && src.width == cam.width && src.height == cam.height) return r;
     bump(counters.camera_errors);  // a frame of the wrong size or format: never tracked
@@ -256,6 +262,7 @@ void Pipeline::Impl::cameraLoop() {
     c_capture->record(nowNs() - t0);
     frame_sem.release();
   }
+  counters.frames_skipped.store(camera.skippedFrames(), std::memory_order_relaxed);  // trailing skips too
   camera.stop();
   camera_done.store(true, std::memory_order_release);
   frame_sem.release();
@@ -268,7 +275,8 @@ void Pipeline::Impl::track(std::int32_t slot) {
   const bool tracking = odometry.state() == frontend::TrackingState::kTracking;
   const odometry::OdometryResult o = odometry.processFrame(std::as_const(f.img).view(), f.meta.t_ns);
   const std::int64_t t1 = nowNs();
-  bump(counters.frames_tracked);
+  bump(counters.frames_processed);
+  if (o.frame.pose_valid) bump(counters.frames_tracked);
   if (tracking) {
     const frontend::StageTimesNs& st = o.frame.times;
     c_track->record(t1 - t0);
@@ -299,6 +307,7 @@ void Pipeline::Impl::track(std::int32_t slot) {
     ref.t_ns = o.init_reference->t_ns;
     ref.setPose(o.init_reference->T_w_c);
     ref.is_keyframe = true;
+    bump(counters.frames_tracked);  // its pose goes out now
     deliver(ref);
   }
   deliver(m);
@@ -389,6 +398,7 @@ void Pipeline::Impl::runSequential() {
     track(slot);
     if (nowNs() - last_flush_ns >= period_ns) flushSinks();
   }
+  counters.frames_skipped.store(camera.skippedFrames(), std::memory_order_relaxed);  // trailing skips too
   camera.stop();
   flushSinks();
   running.store(false);
@@ -473,12 +483,12 @@ void Pipeline::printSummary(std::FILE* out) const {
   const PipelineCounters& c = counters_;
   const auto v = [](const std::atomic<std::uint64_t>& a) { return static_cast<unsigned long long>(a.load()); };
   std::fprintf(out,
-               "pipeline: %llu frames captured, %llu tracked, dropped: %llu stale, %llu no free slot, %llu by the "
-               "camera; %llu camera errors; %llu poses dropped; mapper: %llu frames not taken (%llu keyframes "
-               "unseeded)\n",
-               v(c.frames_captured), v(c.frames_tracked), v(c.frames_dropped_stale), v(c.frames_dropped_no_slot),
-               v(c.camera_gaps), v(c.camera_errors), v(c.poses_dropped), v(c.mapper_jobs_dropped),
-               v(c.keyframes_refused));
+               "pipeline: %llu frames captured, %llu processed, %llu tracked (a pose output), %llu skipped "
+               "(unreadable), dropped: %llu stale, %llu no free slot, %llu by the camera; %llu camera errors; %llu "
+               "poses dropped; mapper: %llu frames not taken (%llu keyframes unseeded)\n",
+               v(c.frames_captured), v(c.frames_processed), v(c.frames_tracked), v(c.frames_skipped),
+               v(c.frames_dropped_stale), v(c.frames_dropped_no_slot), v(c.camera_gaps), v(c.camera_errors),
+               v(c.poses_dropped), v(c.mapper_jobs_dropped), v(c.keyframes_refused));
   const PerfStats lat = impl_->c_latency->stats();
   std::fprintf(out, "pipeline: capture-to-pose latency p50 %.3f ms, p99 %.3f ms, max %.3f ms (%llu frames)\n",
                1e-6 * static_cast<double>(lat.p50_ns), 1e-6 * static_cast<double>(lat.p99_ns),

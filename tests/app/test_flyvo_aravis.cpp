@@ -96,17 +96,19 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
   // The perf summary: the counter line, the latency line and the per-stage table.
   const auto at = o.find("pipeline: ", o.find("flyvo: stopped by"));
   ASSERT_NE(at, std::string::npos) << o;
-  unsigned long long captured = 0, tracked = 0, stale = 0, no_slot = 0, gaps = 0, errors = 0;
+  unsigned long long captured = 0, processed = 0, tracked = 0, skipped = 0, stale = 0, no_slot = 0, gaps = 0,
+                     errors = 0;
   ASSERT_EQ(std::sscanf(o.c_str() + at,
-                        "pipeline: %llu frames captured, %llu tracked, dropped: %llu stale, %llu no free slot, "
-                        "%llu by the camera; %llu camera errors",
-                        &captured, &tracked, &stale, &no_slot, &gaps, &errors),
-            6)
+                        "pipeline: %llu frames captured, %llu processed, %llu tracked (a pose output), %llu skipped "
+                        "(unreadable), dropped: %llu stale, %llu no free slot, %llu by the camera; %llu camera errors",
+                        &captured, &processed, &tracked, &skipped, &stale, &no_slot, &gaps, &errors),
+            8)
       << o;
   EXPECT_GT(captured, 0u) << "no frame reached the pipeline from the simulator:\n" << o << err();
-  EXPECT_GT(tracked, 0u) << o;
-  // Nothing vanished silently: each captured frame was tracked or counted as dropped.
-  EXPECT_EQ(captured, tracked + stale + no_slot) << o;
+  EXPECT_GT(processed, 0u) << o;
+  EXPECT_LE(tracked, processed + 1) << o;  // + 1: the initialiser's reference frame
+  // Nothing vanished silently: each captured frame was processed or counted as dropped.
+  EXPECT_EQ(captured, processed + stale + no_slot) << o;
   EXPECT_EQ(errors, 0u) << o << err();
   EXPECT_NE(o.find("pipeline: capture-to-pose latency p50 "), std::string::npos) << o;
   for (const char* stage : {"capture", "track", "latency"}) {
@@ -119,6 +121,8 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
   const fs::path traj = dir_ / "trajectory.tum";
   ASSERT_TRUE(fs::exists(traj));
   EXPECT_EQ(poseLines(traj), logged);
+  // "Tracked" is a pose output: each one is in the log (the simulator's ramp may give none).
+  EXPECT_EQ(static_cast<unsigned long long>(logged), tracked) << o;
   if (logged > 0) {
     auto poses = io::readTum(traj.string());
     ASSERT_TRUE(poses) << poses.status().toString();

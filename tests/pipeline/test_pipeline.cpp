@@ -148,7 +148,9 @@ std::vector<PoseMsg> run(const PipelineConfig& config, std::int64_t frames, Pipe
   EXPECT_TRUE((*p)->wait());
   if (counters_out != nullptr) {
     counters_out->frames_captured = (*p)->counters().frames_captured.load();
+    counters_out->frames_processed = (*p)->counters().frames_processed.load();
     counters_out->frames_tracked = (*p)->counters().frames_tracked.load();
+    counters_out->poses_dropped = (*p)->counters().poses_dropped.load();
   }
   return sink.poses();
 }
@@ -187,13 +189,19 @@ TEST(Pipeline, ThreadedTracksLikeSequential) {
   const std::vector<PoseMsg> seq = run(baseConfig(false), kFlown, &seq_counts);
   const std::vector<PoseMsg> thr = run(baseConfig(true), kFlown, &thr_counts);
   // Lossless: every frame reaches the tracker in both modes (+1 pose: the init reference).
-  EXPECT_EQ(thr_counts.frames_tracked.load(), static_cast<std::uint64_t>(kFlown));
+  EXPECT_EQ(thr_counts.frames_processed.load(), static_cast<std::uint64_t>(kFlown));
   EXPECT_EQ(thr.size(), seq.size());
   auto valid = [](const std::vector<PoseMsg>& v) {
     return std::count_if(v.begin(), v.end(), [](const PoseMsg& m) { return m.pose_valid; });
   };
   const long n_seq = valid(seq), n_thr = valid(thr);
   std::printf("valid poses: sequential %ld, threaded %ld of %d frames\n", n_seq, n_thr, kFlown);
+  // "Tracked" counts the poses that went out, the initialiser's reference among them (a full
+  // pose ring drops some on the way to the sink, counted apart).
+  for (const auto& [counts, valid_poses] : {std::pair{&seq_counts, n_seq}, std::pair{&thr_counts, n_thr}}) {
+    EXPECT_GE(counts->frames_tracked.load(), static_cast<std::uint64_t>(valid_poses));
+    EXPECT_LE(counts->frames_tracked.load(), static_cast<std::uint64_t>(valid_poses) + counts->poses_dropped.load());
+  }
   EXPECT_GE(n_thr, n_seq - 5);
   // The initialisation does not involve the mapper: both share the first map exactly, and
   // differ only by when converged points arrive. Both must be as accurate as the tracker is.
@@ -210,6 +218,24 @@ TEST(Pipeline, ThreadedTracksLikeSequential) {
   // In map units (mean initial depth 1): a fraction of the scene depth, not a different flight.
   std::printf("max position difference threaded vs sequential: %.4f (map units)\n", max_diff);
   EXPECT_LT(max_diff, 0.05);
+}
+
+// Black frames go through the tracker but give no pose: none of them counts as tracked.
+TEST(Pipeline, BlackFramesAreProcessedButNotTracked) {
+  const std::vector<Image8> black(2, Image8(flight().cam.width, flight().cam.height));
+  MemoryCamera camera(&black, 40, kRateHz, kT0Ns);
+  for (const bool threaded : {false, true}) {
+    auto p = Pipeline::create(baseConfig(threaded), camera, flight().cam);
+    ASSERT_TRUE(p) << p.status().toString();
+    RecordingSink sink(64);
+    (*p)->addSink(&sink);
+    ASSERT_TRUE((*p)->start());
+    ASSERT_TRUE((*p)->wait());
+    EXPECT_EQ((*p)->counters().frames_processed.load(), 40u) << "threaded " << threaded;
+    EXPECT_EQ((*p)->counters().frames_tracked.load(), 0u) << "threaded " << threaded;
+    EXPECT_EQ(std::count_if(sink.poses().begin(), sink.poses().end(), [](const PoseMsg& m) { return m.pose_valid; }),
+              0);
+  }
 }
 
 TEST(Pipeline, StopMidFlightDrainsEveryFrame) {
@@ -237,10 +263,10 @@ TEST(Pipeline, StopMidFlightDrainsEveryFrame) {
   EXPECT_LT(k.frames_captured.load(), 100000u);
   // Nothing is lost silently: every captured frame was tracked or counted as dropped.
   EXPECT_EQ(k.frames_captured.load(),
-            k.frames_tracked.load() + k.frames_dropped_stale.load() + k.frames_dropped_no_slot.load());
+            k.frames_processed.load() + k.frames_dropped_stale.load() + k.frames_dropped_no_slot.load());
   // Every tracked frame's pose reached the sink (plus the initialiser's reference, if any).
-  EXPECT_GE(sink.count, k.frames_tracked.load());
-  EXPECT_LE(sink.count, k.frames_tracked.load() + 1);
+  EXPECT_GE(sink.count, k.frames_processed.load());
+  EXPECT_LE(sink.count, k.frames_processed.load() + 1);
   EXPECT_EQ(k.poses_dropped.load(), 0u);
   EXPECT_GE(sink.flushes, 1);  // at least the final flush
 }
@@ -259,7 +285,7 @@ TEST(Pipeline, VanishedCameraIsReportedAndPosesKept) {
     EXPECT_FALSE(s) << "threaded " << threaded;
     EXPECT_EQ(s.code(), Errc::kDisconnected);
     EXPECT_NE(s.message().find("unplugged after 120 frames"), std::string::npos) << s.toString();
-    EXPECT_EQ((*p)->counters().frames_tracked.load(), 120u);
+    EXPECT_EQ((*p)->counters().frames_processed.load(), 120u);
     EXPECT_GE(sink.count(), 120u);
     EXPECT_EQ((*p)->counters().camera_errors.load(), 1u);
   }
@@ -323,7 +349,7 @@ TEST(Pipeline, MapperThreadTakesItsRealTimeSettings) {
   };
   PipelineCounters counts;
   (void)run(c, 100, &counts);
-  EXPECT_EQ(counts.frames_tracked.load(), 100u);
+  EXPECT_EQ(counts.frames_processed.load(), 100u);
   EXPECT_EQ(mapper_cpus.load(), 1) << "the mapper thread was not pinned";
   EXPECT_EQ(mapper_on_cpu0.load(), 1);
 }
@@ -365,7 +391,7 @@ TEST(Pipeline, RefusedFifoIsOneLinePerThreadAndTheRunGoesOn) {
   EXPECT_EQ(setrlimit(RLIMIT_RTPRIO, &old_rt), 0);
   ASSERT_TRUE(started) << started.toString();
   EXPECT_TRUE(ended) << ended.toString();
-  EXPECT_EQ((*p)->counters().frames_tracked.load(), 100u);
+  EXPECT_EQ((*p)->counters().frames_processed.load(), 100u);
   const std::string report = (*p)->threadReport();
   std::istringstream lines(report);
   std::vector<std::string> got;
@@ -515,7 +541,7 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   ASSERT_TRUE((*p)->start());
   ASSERT_TRUE((*p)->wait());
   ASSERT_TRUE(sink.warm);
-  EXPECT_EQ((*p)->counters().frames_tracked.load(), static_cast<std::uint64_t>(kFrames));
+  EXPECT_EQ((*p)->counters().frames_processed.load(), static_cast<std::uint64_t>(kFrames));
   // Still the first map at the end: allocation-free tracking, not a re-initialising loop.
   EXPECT_EQ(sink.resets, 0u);
   EXPECT_GE(sink.valid, static_cast<std::uint64_t>(kFrames) - 120) << "valid poses " << sink.valid;

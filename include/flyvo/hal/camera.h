@@ -81,6 +81,12 @@ class Camera {
   virtual void requeue(const FrameView& frame) = 0;
 
   virtual Status lastError() const = 0;
+
+  // Frames the backend itself left out since start() because they could not be read (a
+  // replay's missing or corrupt image): they show in the next frame's dropped_before as any
+  // gap does, and are counted here apart from what a device drops. Read from the thread
+  // that dequeues, or after it stopped.
+  virtual std::uint64_t skippedFrames() const { return 0; }
 };
 
 }  // namespace flyvo::hal

@@ -28,6 +28,7 @@ class PacedCamera final : public Camera {
   DequeueResult dequeue(std::int64_t timeout_ns, FrameView* frame) override;
   void requeue(const FrameView& frame) override { inner_.requeue(frame); }
   Status lastError() const override { return inner_.lastError(); }
+  std::uint64_t skippedFrames() const override { return inner_.skippedFrames(); }
 
   // Frames delivered more than a couple of milliseconds behind schedule.
   std::uint64_t lateFrames() const noexcept { return late_; }

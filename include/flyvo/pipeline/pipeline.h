@@ -68,7 +68,9 @@ struct PipelineConfig {
 // Monotonic counts since start(); readable from any thread.
 struct PipelineCounters {
   std::atomic<std::uint64_t> frames_captured{0};
-  std::atomic<std::uint64_t> frames_tracked{0};          // processed by the tracker
+  std::atomic<std::uint64_t> frames_processed{0};        // through the tracker
+  std::atomic<std::uint64_t> frames_tracked{0};          // processed with a pose output
+  std::atomic<std::uint64_t> frames_skipped{0};          // unreadable: the camera left them out
   std::atomic<std::uint64_t> frames_dropped_stale{0};    // newer frame waiting: skipped
   std::atomic<std::uint64_t> frames_dropped_no_slot{0};  // camera found no free slot
   std::atomic<std::uint64_t> camera_gaps{0};             // frames the device itself dropped

@@ -56,6 +56,7 @@ class ReplayCamera final : public Camera {
   DequeueResult dequeue(std::int64_t timeout_ns, FrameView* frame) override;
   void requeue(const FrameView& frame) override;
   Status lastError() const override { return last_error_; }
+  std::uint64_t skippedFrames() const override { return stats_.skipped; }
 
   const Dataset& dataset() const { return dataset_; }
   ReplayStats stats() const { return stats_; }
