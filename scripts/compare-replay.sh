@@ -17,7 +17,7 @@ shift 2
 emulator=("$@")
 dir=${FLYVO_COMPARE_DIR:-out/replay-x86-vs-aarch64}
 tolerance_m=1e-3
-# Survey initialises at about frame 81; 4 s at 70 Hz leaves some 200 tracked frames.
+# Survey initialises at about frame 80; 4 s at 70 Hz leaves some 200 tracked frames.
 duration_s=${FLYVO_COMPARE_DURATION:-4}
 
 rm -rf "$dir"

@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "flyvo/camera/calibration.h"
+#include "flyvo/core/file.h"
 #include "flyvo/io/text_parse.h"
 
 namespace flyvo::hal {
@@ -19,7 +20,7 @@ bool isDir(const fs::path& p) {
 
 // Decodes an image as 8-bit grey; OpenCV throws on some malformed files, so nothing escapes.
 Status decodeGray(const std::string& path, cv::Mat* out) {
-  if (!isFile(path)) return Status(Errc::kNotFound, path + ": image file is missing");
+  if (Status s = checkInputFile(path, "image file"); !s) return s;
   try {
     *out = cv::imread(path, cv::IMREAD_GRAYSCALE);
   } catch (const cv::Exception& e) {

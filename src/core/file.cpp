@@ -6,7 +6,9 @@ namespace flyvo {
 
 Status checkInputFile(const std::string& path, std::string_view what, std::uintmax_t max_bytes) {
   namespace fs = std::filesystem;
-  const std::string expected = ", expected a " + std::string(what);
+  const bool vowel = !what.empty() && std::string_view("aeiou").find(what.front()) != std::string_view::npos;
+  const std::string article = vowel ? "an " : "a ";
+  const std::string expected = ", expected " + article + std::string(what);
   if (path.empty()) return {Errc::kNotFound, "empty path" + expected};
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
@@ -18,7 +20,7 @@ Status checkInputFile(const std::string& path, std::string_view what, std::uintm
   if (ec) return {Errc::kIo, path + ": " + ec.message()};
   if (size > max_bytes) {
     return {Errc::kInvalid, path + ": " + std::to_string(size) + " bytes, over the " + std::to_string(max_bytes) +
-                                "-byte budget of a " + std::string(what)};
+                                "-byte budget of " + article + std::string(what)};
   }
   return Status::ok();
 }

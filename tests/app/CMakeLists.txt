@@ -29,3 +29,11 @@ endif()
 flyvo_add_test(test_app_config_shared SOURCES test_config_shared.cpp LABELS unit)
 flyvo_test_runs_binary(test_app_config_shared flyvo FLYVO_EXE)
 flyvo_test_runs_binary(test_app_config_shared flyvo-replay FLYVO_REPLAY_EXE)
+
+# Bad input fed to the binaries as a user would: one clear message and exit code 2, never an
+# abort; --out, corrupt and black images as documented.
+flyvo_add_test(test_app_bad_input SOURCES test_bad_input.cpp LIBS flyvo::opencv_core flyvo::opencv_imgcodecs
+  LABELS integration)
+flyvo_test_runs_binary(test_app_bad_input flyvo FLYVO_EXE)
+flyvo_test_runs_binary(test_app_bad_input flyvo-replay FLYVO_REPLAY_EXE)
+flyvo_test_runs_binary(test_app_bad_input flyvo-vocab FLYVO_VOCAB_EXE)

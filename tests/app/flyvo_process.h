@@ -71,6 +71,7 @@ class FlyvoProcess {
     }
     return true;
   }
+  pid_t pid() const { return pid_; }
   void signal(int sig) {
     if (pid_ > 0) ::kill(pid_, sig);
   }

@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "binary_command.h"
 #include "config.h"
 #include "flyvo/io/trajectory_io.h"
 #include "flyvo/output/mavlink.h"
@@ -94,6 +95,44 @@ TEST_F(FlyvoBinary, SigintMidFlightLeavesCompleteTrajectoryLog) { interruptMidFl
 
 // The deterministic single-thread mode runs the flight inside start(): the signal must stop it too.
 TEST_F(FlyvoBinary, SigtermStopsTheSingleThreadMode) { interruptMidFlight(SIGTERM, false); }
+
+// The handlers are main()'s first step: a SIGINT as soon as flyvo catches it, before the
+// configuration is read and long before the camera and the pipeline exist, ends the run
+// cleanly (exit status 0, reported), not by the signal's default action.
+TEST_F(FlyvoBinary, SigintAtStartUpStopsCleanly) {
+  // Under an emulator, /proc shows the emulator's own handlers, not flyvo's.
+  if (testsupport::runsUnderEmulation()) GTEST_SKIP() << "SigCgt is the emulator's";
+  const std::string config = writeConfig(
+      "camera: {backend: synth, scenario: survey, duration_s: 60, paced: true}\n"
+      "pipeline: {threaded: true}\n");
+  FlyvoProcess flyvo;
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(start(flyvo, config));
+  // SigCgt: the mask of signals with a handler; SIGINT is bit SIGINT - 1.
+  const std::string status_path = "/proc/" + std::to_string(flyvo.pid()) + "/status";
+  const auto caught = [&] {
+    std::ifstream in(status_path);
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("SigCgt:", 0) == 0) return ((std::stoull(line.substr(7), nullptr, 16) >> (SIGINT - 1)) & 1u) != 0;
+    }
+    return false;
+  };
+  const auto deadline = Clock::now() + testsupport::hangGuard(std::chrono::seconds(30));
+  while (!caught()) {
+    ASSERT_TRUE(flyvo.running()) << "flyvo ended before its handler was seen:\n" << out() << err();
+    ASSERT_LT(Clock::now(), deadline);
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  flyvo.signal(SIGINT);
+  const double signalled_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  const int status = flyvo.wait(Clock::now() + testsupport::hangGuard(std::chrono::seconds(60)));
+  ASSERT_NE(status, -1) << "flyvo did not stop in time after the signal";
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  EXPECT_EQ(WEXITSTATUS(status), 0) << err();
+  EXPECT_NE(out().find("flyvo: stopped by SIGINT"), std::string::npos) << out();
+  EXPECT_NE(out().find(" frames captured, "), std::string::npos) << out();
+  std::printf("SIGINT sent %.3f s after the start\n", signalled_s);
+}
 
 TEST_F(FlyvoBinary, MavlinkStreamPassesIndependentDecoderAndMatchesLog) {
   std::string why_not;

@@ -12,7 +12,8 @@ namespace fs = std::filesystem;
 class InputFileCheck : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("flyvo_file_check_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+    dir_ = fs::temp_directory_path() /
+           ("flyvo_file_check_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -28,6 +29,11 @@ class InputFileCheck : public ::testing::Test {
 TEST_F(InputFileCheck, ARegularFileWithinTheBudgetPasses) {
   EXPECT_TRUE(flyvo::checkInputFile(write("a.txt", "12345"), "text file").isOk());
   EXPECT_TRUE(flyvo::checkInputFile(write("b.txt", "12345"), "text file", 5).isOk());
+}
+
+TEST_F(InputFileCheck, TheArticleFitsWhatIsExpected) {
+  EXPECT_EQ(flyvo::checkInputFile(dir_.string(), "image file").message(),
+            dir_.string() + ": is a folder, expected an image file");
 }
 
 TEST_F(InputFileCheck, AFolderIsRefusedNamingThePath) {

@@ -85,6 +85,27 @@ TEST_F(ReplayBadInput, MissingPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
   expectFrameTwoSkipped(root, pngs[2], Errc::kNotFound);
 }
 
+TEST_F(ReplayBadInput, FolderInPlaceOfAPngIsNamedSkippedAndReplayGoesOn) {
+  FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
+  std::vector<fs::path> pngs;
+  const fs::path root = makeEurocCopy("folder", 5, &pngs);
+  fs::remove(pngs[2]);
+  fs::create_directories(pngs[2]);
+  expectFrameTwoSkipped(root, pngs[2], Errc::kInvalid);
+  Result<Dataset> d = openDataset(root.string());
+  ASSERT_TRUE(d.isOk()) << d.status().toString();
+  Image8 image;
+  EXPECT_EQ(loadFrame(*d, 2, &image).message(), pngs[2].string() + ": is a folder, expected an image file");
+  // The camera also counts it apart from what a device drops.
+  ReplayCamera camera(std::move(*d));
+  StreamConfig config;
+  ASSERT_NE(camera.configure(config).status, ConfigStatus::kInvalid);
+  ASSERT_TRUE(camera.start().isOk());
+  FrameView frame;
+  while (camera.dequeue(0, &frame) == DequeueResult::kFrame) camera.requeue(frame);
+  EXPECT_EQ(camera.skippedFrames(), 1u);
+}
+
 TEST_F(ReplayBadInput, CorruptPngMidSequenceIsReportedSkippedAndReplayGoesOn) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   std::vector<fs::path> pngs;

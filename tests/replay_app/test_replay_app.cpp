@@ -13,6 +13,7 @@
 #include <regex>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "binary_command.h"
 #include "files.h"
@@ -204,9 +205,21 @@ TEST_F(ReplayAppTest, MonocularInitialisesAndTracksRadtan) {
       runReplay("--dataset \"" + (*root_ / "radtan_long").string() + "\" --out \"" + out.string() + "\"",
                 *root_ / "log_mono_long");
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_NE(r.err.find("initialised at frame"), std::string::npos) << r.err;
+  // Frames are named by the dataset's 0-based index and the image's name: line N of data.csv.
+  std::smatch init;
+  ASSERT_TRUE(std::regex_search(r.err, init, std::regex("initialised at frame ([0-9]+) \\(([^)]+)\\): "))) << r.err;
+  std::ifstream csv(*root_ / "radtan_long" / "mav0" / "cam0" / "data.csv");
+  std::vector<std::string> names;
+  for (std::string line; std::getline(csv, line);) {
+    if (!line.empty() && line[0] != '#') names.push_back(line.substr(line.find(',') + 1));
+  }
+  const auto init_frame = static_cast<std::size_t>(std::stoul(init[1].str()));
+  ASSERT_LT(init_frame, names.size());
+  EXPECT_EQ(names[init_frame], init[2].str()) << r.err;
   const std::string json = readFile(out / "metrics.json");
   EXPECT_NE(json.find("\"initialised\": true"), std::string::npos) << json;
+  EXPECT_EQ(jsonNumber(json, "skipped_frames"), 0.0);
+  EXPECT_EQ(jsonNumber(json, "dropped_frames"), 0.0);
   EXPECT_NE(json.find("\"monocular\": true"), std::string::npos);
   EXPECT_NE(json.find("\"evaluated\": true"), std::string::npos);
   const double tracked = jsonNumber(json, "tracked_frames");

@@ -1,6 +1,7 @@
 // The replay loop: every frame through the odometry, free-running, counted.
 
 #include <cstdio>
+#include <filesystem>
 #include <utility>
 
 #include "flyvo/core/clock.h"
@@ -47,15 +48,24 @@ class Blackouts {
   long frames_since_ = 0;  // frames of real images since the last blackout ended
 };
 
-void logFrame(const ReplaySession& s, long frame, const frontend::FrameResult& r) {
+// Frames are named as everywhere else: the dataset's 0-based index, and the image's name.
+std::string frameName(const ReplaySession& s, std::uint64_t index) {
+  const std::vector<hal::DatasetFrame>& frames = s.camera->dataset().frames;
+  std::string name = std::to_string(index);
+  if (index < frames.size()) name += " (" + std::filesystem::path(frames[index].image_path).filename().string() + ")";
+  return name;
+}
+
+void logFrame(const ReplaySession& s, std::uint64_t frame, const frontend::FrameResult& r) {
   const Eigen::Vector3d p = r.T_w_c.translation();
   std::fprintf(stderr,
-               "frame %ld t %lld %s%s matches %d inliers %d align it %d rms %.2f patches %d | "
+               "frame %s t %lld %s%s matches %d inliers %d align it %d rms %.2f patches %d | "
                "reproj cand %d att %d fail warp/conv/photo %d/%d/%d | p %.4f %.4f %.4f\n",
-               frame, static_cast<long long>(r.t_ns), frontend::trackingStateName(r.state), r.is_keyframe ? " KF" : "",
-               r.n_matches, r.n_inliers, r.align.iterations, static_cast<double>(r.align.rms_residual),
-               r.align.valid_patches, r.reproject.candidates, r.reproject.attempts, r.reproject.fail_warp,
-               r.reproject.fail_converge, r.reproject.fail_photo, p.x(), p.y(), p.z());
+               frameName(s, frame).c_str(), static_cast<long long>(r.t_ns), frontend::trackingStateName(r.state),
+               r.is_keyframe ? " KF" : "", r.n_matches, r.n_inliers, r.align.iterations,
+               static_cast<double>(r.align.rms_residual), r.align.valid_patches, r.reproject.candidates,
+               r.reproject.attempts, r.reproject.fail_warp, r.reproject.fail_converge, r.reproject.fail_photo, p.x(),
+               p.y(), p.z());
   if (s.relocaliser && r.state == TrackingState::kLost) {
     const reloc::RelocResult& rr = s.relocaliser->lastResult();
     std::fprintf(stderr,
@@ -66,7 +76,8 @@ void logFrame(const ReplaySession& s, long frame, const frontend::FrameResult& r
 }
 
 // The odometry's answer for one frame, into the counts.
-void count(const ReplaySession& s, const odometry::OdometryResult& o, const Blackouts& blackouts, ReplayStats* st) {
+void count(const ReplaySession& s, std::uint64_t frame, const odometry::OdometryResult& o, const Blackouts& blackouts,
+           ReplayStats* st) {
   const frontend::FrameResult& r = o.frame;
   const bool first_world = o.reset_counter == 0;
   if (!s.gt_depth) st->init_last_reason = initializer::initReasonName(s.odometry.lastInitReason());
@@ -78,8 +89,8 @@ void count(const ReplaySession& s, const odometry::OdometryResult& o, const Blac
       st->estimate.push_back(*o.init_reference);
       ++st->tracked;
     }
-    std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %d points, reference t %lld ns, world %d)\n",
-                 st->frames + 1, initializer::twoViewModelName(o.init_model), o.init_points,
+    std::fprintf(stderr, "flyvo-replay: initialised at frame %s: %s, %d points, reference t %lld ns, world %d\n",
+                 frameName(s, frame).c_str(), initializer::twoViewModelName(o.init_model), o.init_points,
                  static_cast<long long>(o.init_reference ? o.init_reference->t_ns : 0), int{o.reset_counter});
   }
   st->reinits = o.reset_counter;
@@ -129,7 +140,7 @@ ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
     // steady state) are summed apart.
     const bool ran_tracker = s.gt_depth || tracker.state() == TrackingState::kTracking;
     const odometry::OdometryResult o = s.odometry.processFrame(img, fv.meta.t_ns);
-    count(s, o, blackouts, &st);
+    count(s, fv.meta.sequence, o, blackouts, &st);
     const std::int64_t t1 = nowNs();
     const std::int64_t load_ns = s.gt_depth ? s.depth.takeLoadNs() : 0;
     camera.requeue(fv);
@@ -140,9 +151,10 @@ ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
     }
     ++st.frames;
     countPose(o, &st);
-    if (args.verbose) logFrame(s, st.frames, o.frame);
+    if (args.verbose) logFrame(s, fv.meta.sequence, o.frame);
   }
   camera.stop();
+  st.skipped = static_cast<long>(camera.stats().skipped);
   st.wall_s = 1e-9 * static_cast<double>(nowNs() - wall0);
   if (s.gt_depth && !s.depth.lastError().empty()) {
     std::fprintf(stderr, "flyvo-replay: depth source: %s\n", s.depth.lastError().c_str());

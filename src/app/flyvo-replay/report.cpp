@@ -173,6 +173,8 @@ Keys replayKeys(const ReplaySession& s, const ReplayArgs& args, const ReplayStat
       {"dataset_format", jsonString(s.format_name)},
       {"frames", std::to_string(st.frames)},
       {"tracked_frames", std::to_string(st.tracked)},
+      {"skipped_frames", std::to_string(st.skipped)},
+      {"dropped_frames", "0"},
       {"keyframes", std::to_string(st.keyframes)},
       {"lost_events", std::to_string(st.lost_events)},
       {"final_state", jsonString(frontend::trackingStateName(st.last_state))},
@@ -227,11 +229,30 @@ void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluatio
   const double tracked_pct =
       st.frames > 0 ? 100.0 * static_cast<double>(st.tracked) / static_cast<double>(st.frames) : 0.0;
   std::printf(
-      "flyvo-replay: %ld frames, %ld tracked (%.1f %%), %s, tracking %.2f ms p50 / %.2f ms p99, %.1f frames/s\n",
-      st.frames, st.tracked, tracked_pct, ate.c_str(), p50, p99, fps);
+      "flyvo-replay: %ld frames, %ld tracked (%.1f %%), %ld skipped, %s, tracking %.2f ms p50 / %.2f ms p99, "
+      "%.1f frames/s\n",
+      st.frames, st.tracked, tracked_pct, st.skipped, ate.c_str(), p50, p99, fps);
 }
 
 }  // namespace
+
+const char* const kReplayOutputs[5] = {"trajectory.tum", "metrics.json", "errors.csv", "trajectory.png",
+                                       "relocalisations.csv"};
+
+Status clearReplayOutputs(const std::string& out_dir, std::string* removed) {
+  for (const char* name : kReplayOutputs) {
+    const fs::path p = fs::path(out_dir) / name;
+    std::error_code ec;
+    const fs::file_status st = fs::symlink_status(p, ec);
+    if (st.type() == fs::file_type::not_found) continue;
+    if (st.type() != fs::file_type::regular && st.type() != fs::file_type::symlink) {
+      return {Errc::kInvalid, p.string() + ": is not a file; flyvo-replay writes a file of this name"};
+    }
+    if (!fs::remove(p, ec) || ec) return {Errc::kIo, p.string() + ": cannot remove the earlier run's file"};
+    *removed += (removed->empty() ? "" : ", ") + std::string(name);
+  }
+  return Status::ok();
+}
 
 Status writeReplayReport(const ReplaySession& s, const ReplayArgs& args, const ReplayStats& st) {
   const fs::path out(args.out_dir);

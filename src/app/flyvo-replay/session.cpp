@@ -62,6 +62,12 @@ Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, Repla
   std::error_code ec;
   std::filesystem::create_directories(args.out_dir, ec);
   if (ec) return failed(args.out_dir + ": cannot create output folder: " + ec.message());
+  std::string removed;
+  if (Status st = clearReplayOutputs(args.out_dir, &removed); !st) return failed("--out: " + st.message());
+  if (!removed.empty()) {
+    std::fprintf(stderr, "flyvo-replay: --out %s: removed the earlier run's %s\n", args.out_dir.c_str(),
+                 removed.c_str());
+  }
   return Status::ok();
 }
 

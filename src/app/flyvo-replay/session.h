@@ -49,6 +49,7 @@ struct ReplayStats {
   Trajectory estimate;           // poses of the first world
   std::vector<double> track_ms;  // tracker frames
   double init_ms_total = 0.0;    // initialiser frames
+  long skipped = 0;              // unreadable images, left out (the replay drops none: it is lossless)
   long frames = 0, tracked = 0, keyframes = 0, lost_events = 0, later_world_poses = 0, relocalisations = 0;
   std::vector<RelocEvent> reloc_events;
   int reinits = 0;
@@ -63,6 +64,10 @@ struct ReplayStats {
 // The message of a failure is what flyvo-replay prints after its name.
 Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, ReplaySession* session);
 ReplayStats runReplay(ReplaySession& session, const ReplayArgs& args);
+// Removes from `out_dir` every file a replay writes (kReplayOutputs), so no file of an earlier
+// run stays beside this run's; other files are left alone. Lists what it removed in `removed`.
+extern const char* const kReplayOutputs[5];
+Status clearReplayOutputs(const std::string& out_dir, std::string* removed);
 Status writeReplayReport(const ReplaySession& session, const ReplayArgs& args, const ReplayStats& stats);
 
 }  // namespace flyvo::app
