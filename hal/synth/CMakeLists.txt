@@ -1,7 +1,7 @@
 # flyvo::synth: the procedural Mars-analogue terrain, its ray-casting renderer, scenario
 # trajectories, the EuRoC sequence writer (flyvo's built-in dataset) and the synthetic
 # camera backend (flyvo::synth::SynthCamera).
-add_library(flyvo_synth STATIC terrain.cpp renderer.cpp scenario.cpp sequence.cpp synth_camera.cpp)
+add_library(flyvo_synth STATIC terrain.cpp renderer.cpp scenario.cpp rover.cpp sequence.cpp synth_camera.cpp)
 add_library(flyvo::synth ALIAS flyvo_synth)
 flyvo_module_headers(flyvo_synth synth)
 target_link_libraries(flyvo_synth

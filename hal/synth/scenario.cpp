@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "flyvo/synth/synth.h"
+#include "rover.h"
 
 namespace flyvo::synth {
 
@@ -94,7 +95,8 @@ SE3 orbitCameraPose(double t) {
   return SE3(R, p);
 }
 
-constexpr std::array<const char*, 5> kNames = {"hover", "survey", "orbit", "aggressive", "revisit"};
+constexpr std::array<const char*, 7> kNames = {"hover",   "survey", "orbit",     "aggressive",
+                                               "revisit", "rover",  "rover_team"};
 
 }  // namespace
 
@@ -104,8 +106,8 @@ Result<ScenarioKind> parseScenario(std::string_view name) {
   for (std::size_t i = 0; i < kNames.size(); ++i) {
     if (name == kNames[i]) return static_cast<ScenarioKind>(i);
   }
-  return Status(Errc::kInvalid,
-                "unknown scenario '" + std::string(name) + "' (expected hover, survey, orbit, aggressive or revisit)");
+  return Status(Errc::kInvalid, "unknown scenario '" + std::string(name) +
+                                    "' (expected hover, survey, orbit, aggressive, revisit, rover or rover_team)");
 }
 
 double defaultDurationS(ScenarioKind kind) {
@@ -113,6 +115,8 @@ double defaultDurationS(ScenarioKind kind) {
     case ScenarioKind::kSurvey: return 4.0 * kLegS;  // four legs: 64 s
     case ScenarioKind::kOrbit: return 40.0;          // one full circle
     case ScenarioKind::kRevisit: return 60.0;        // two returns to the start
+    case ScenarioKind::kRover:
+    case ScenarioKind::kRoverTeam: return detail::roverDurationS();  // two laps
     case ScenarioKind::kHover:
     case ScenarioKind::kAggressive: return 30.0;
   }
@@ -129,7 +133,8 @@ SE3 defaultT_flu_cam() {
   return SE3(R_b_c, Eigen::Vector3d(0.03, 0.0, -0.05));
 }
 
-Scenario::Scenario(ScenarioKind kind, SE3 T_flu_cam) : kind_(kind), T_flu_cam_(std::move(T_flu_cam)) {}
+Scenario::Scenario(ScenarioKind kind, SE3 T_flu_cam, int robot)
+    : kind_(kind), T_flu_cam_(std::move(T_flu_cam)), robot_(robot) {}
 
 SE3 Scenario::T_w_b(double t) const {
   switch (kind_) {
@@ -138,6 +143,8 @@ SE3 Scenario::T_w_b(double t) const {
     case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_flu_cam_.inverse();
     case ScenarioKind::kAggressive: return aggressivePose(t);
     case ScenarioKind::kRevisit: return revisitPose(t);
+    case ScenarioKind::kRover: return detail::roverPose(t, 0);
+    case ScenarioKind::kRoverTeam: return detail::roverPose(t, robot_);
   }
   return SE3();
 }

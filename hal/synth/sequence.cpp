@@ -106,6 +106,8 @@ Status SequenceConfig::validate() const {
     return Status(Errc::kInvalid, "png_compression: " + std::to_string(png_compression) + ", must be in [0, 9]");
   }
   if (threads < 0 || threads > 256) return Status(Errc::kInvalid, "threads: must be in [0, 256]");
+  if (deck && !isRover(scenario)) return Status(Errc::kInvalid, "deck: only for the rover scenarios");
+  if (robot < 0 || robot > 1) return Status(Errc::kInvalid, "robot: " + std::to_string(robot) + ", must be 0 or 1");
   if (Status s = camera.validate(); !s) return Status(s.code(), "camera: " + s.message());
   return terrain.validate();
 }
@@ -263,15 +265,27 @@ std::vector<Slot> makeSlots(int count, const CameraModel& camera, bool with_dept
 
 }  // namespace
 
-Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::string& out_dir) {
+TerrainConfig sequenceTerrain(const SequenceConfig& config) {
+  TerrainConfig t = config.terrain;
+  t.seed = config.seed;
+  return isRover(config.scenario) ? roverTerrain(t, config.deck) : t;
+}
+
+Scenario sequenceScenario(const SequenceConfig& config) {
+  return Scenario(config.scenario, defaultT_flu_cam(config.scenario), config.robot);
+}
+
+namespace {
+
+Result<SequenceStats> writeOneSequence(const SequenceConfig& config_in, const std::string& out_dir) {
   SequenceConfig config = config_in;
-  config.terrain.seed = config.seed;
+  config.terrain = sequenceTerrain(config);
   if (Status s = config.validate(); !s) return s;
   if (config.duration_s < 0.0 && config_in.duration_s < 0.0) config.duration_s = defaultDurationS(config.scenario);
   if (out_dir.empty()) return Status(Errc::kInvalid, "output folder: empty path");
 
   const std::int64_t t_start_ns = nowNs();
-  const Scenario scenario(config.scenario);
+  const Scenario scenario = sequenceScenario(config);
 
   io::EurocWriter writer;
   if (Status s = writer.open(writerOptions(config, scenario, out_dir)); !s)
@@ -375,6 +389,25 @@ Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::
   stats.terrain_s = static_cast<double>(t_terrain_ns - t_start_ns) * 1e-9;
   stats.render_s = static_cast<double>(nowNs() - t_terrain_ns) * 1e-9;
   return stats;
+}
+
+}  // namespace
+
+Result<SequenceStats> writeSequence(const SequenceConfig& config, const std::string& out_dir) {
+  if (config.scenario != ScenarioKind::kRoverTeam) return writeOneSequence(config, out_dir);
+  if (out_dir.empty()) return Status(Errc::kInvalid, "output folder: empty path");
+  SequenceStats total;
+  for (int robot = 0; robot < 2; ++robot) {
+    SequenceConfig c = config;
+    c.robot = robot;
+    auto stats = writeOneSequence(c, (fs::path(out_dir) / ("rover" + std::to_string(robot))).string());
+    if (!stats) return stats.status();
+    total.frames_written += stats->frames_written;
+    total.frames_dropped += stats->frames_dropped;
+    total.terrain_s += stats->terrain_s;
+    total.render_s += stats->render_s;
+  }
+  return total;
 }
 
 }  // namespace flyvo::synth

@@ -7,8 +7,8 @@
 
 namespace flyvo::synth {
 
-SynthCamera::SynthCamera(const SequenceConfig& config) : config_(config), scenario_(config.scenario) {
-  config_.terrain.seed = config_.seed;
+SynthCamera::SynthCamera(const SequenceConfig& config) : config_(config), scenario_(sequenceScenario(config)) {
+  config_.terrain = sequenceTerrain(config_);
 }
 
 SynthCamera::~SynthCamera() = default;

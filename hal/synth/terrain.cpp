@@ -34,6 +34,14 @@ Status TerrainConfig::validate() const {
   if (!(rock_density >= 0.0 && rock_density <= 100.0)) {
     return Status(Errc::kInvalid, "terrain.rock_density = " + std::to_string(rock_density) + ": must be in [0, 100]");
   }
+  if (!(max_rock_radius_m >= 0.0 && max_rock_radius_m <= 10.0)) {
+    return Status(Errc::kInvalid,
+                  "terrain.max_rock_radius_m = " + std::to_string(max_rock_radius_m) + ": must be in [0, 10] m");
+  }
+  if (!(albedo_contrast > 0.0 && albedo_contrast <= 4.0)) {
+    return Status(Errc::kInvalid,
+                  "terrain.albedo_contrast = " + std::to_string(albedo_contrast) + ": must be in (0, 4]");
+  }
   if (threads < 0 || threads > 256) {
     return Status(Errc::kInvalid, "terrain.threads = " + std::to_string(threads) + ": must be in [0, 256]");
   }
@@ -197,6 +205,7 @@ void splatRocks(Tile& tile, std::vector<float>& rock, const TerrainConfig& c, in
   const int n = tile.n;
   for (int class_index = class_begin; class_index < class_end; ++class_index) {
     const RockClass& rc = kRockClasses[class_index];
+    if (c.max_rock_radius_m > 0.0 && static_cast<double>(rc.r_max) > c.max_rock_radius_m) continue;
     const double r_mean = 0.5 * static_cast<double>(rc.r_min + rc.r_max);
     const auto count = static_cast<std::int64_t>(
         static_cast<double>(rc.coverage) * c.rock_density * area / (3.14159265358979 * r_mean * r_mean) + 0.5);
@@ -340,6 +349,8 @@ std::vector<std::uint8_t> shadeTexels(Tile& tile, const TerrainConfig& c, int th
   const int n = tile.n;
   std::vector<std::uint8_t> texels(tile.h.size(), 0);
   const float inv_2texel = static_cast<float>(0.5 / c.texel_m);
+  const auto contrast = static_cast<float>(c.albedo_contrast);
+  constexpr float kMeanAlbedo = 0.42f;  // noiseTile's base
   parallelRows(n, threads, [&](int y) {
     std::uint8_t* out = texels.data() + static_cast<std::size_t>(y) * n;
     for (int x = 0; x < n; ++x) {
@@ -348,7 +359,8 @@ std::vector<std::uint8_t> shadeTexels(Tile& tile, const TerrainConfig& c, int th
       const float inv_len = 1.0f / std::sqrt(hx * hx + hy * hy + 1.0f);
       const float lambert = std::max(0.0f, (-hx * kSun[0] - hy * kSun[1] + kSun[2]) * inv_len);
       const float shade = kAmbient + (1.0f - kAmbient) * lambert / kSun[2];
-      const float v = kScale * tile.A(x, y) * shade;
+      const float a = contrast == 1.0f ? tile.A(x, y) : kMeanAlbedo + contrast * (tile.A(x, y) - kMeanAlbedo);
+      const float v = kScale * a * shade;
       out[x] = static_cast<std::uint8_t>(std::min(255.0f, std::max(0.0f, v) + 0.5f));
     }
   });

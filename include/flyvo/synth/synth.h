@@ -78,12 +78,14 @@ struct TerrainConfig {
   // The terrain is a square tile of 2^size_log2 texels that repeats with that period; the
   // default (4096 texels of 1 cm) is a 40.96 m tile, larger than every scenario's footprint.
   int size_log2 = 12;
-  double texel_m = 0.01;        // radiance texel; the flights' ground sample distance is 1-2 cm
-  int height_step_log2 = 1;     // geometry grid = every 2^n-th texel (default 2 cm)
-  double relief_m = 1.5;        // amplitude of the largest relief octave (m)
-  double crater_density = 1.0;  // multiplies the default crater counts (0 = none)
-  double rock_density = 1.0;    // multiplies the default rock counts (0 = none)
-  int threads = 0;              // generation threads; 0 = hardware concurrency
+  double texel_m = 0.01;           // radiance texel; the flights' ground sample distance is 1-2 cm
+  int height_step_log2 = 1;        // geometry grid = every 2^n-th texel (default 2 cm)
+  double relief_m = 1.5;           // amplitude of the largest relief octave (m)
+  double crater_density = 1.0;     // multiplies the default crater counts (0 = none)
+  double rock_density = 1.0;       // multiplies the default rock counts (0 = none)
+  double max_rock_radius_m = 0.0;  // > 0: rock classes whose radius reaches above this are left out
+  double albedo_contrast = 1.0;    // scales the albedo's deviation from its mean (< 1: a duller ground)
+  int threads = 0;                 // generation threads; 0 = hardware concurrency
 
   // Names the first field out of range.
   Status validate() const;
@@ -209,10 +211,13 @@ class Renderer {
 // ---------------------------------------------------------------------------------------------
 // Scenarios
 
-enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit };
+// kRover: a ground rover with a downward camera (rover.cpp); kRoverTeam: two rovers on the
+// same ground, written as two sequences (rover0/, rover1/).
+enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit, kRover, kRoverTeam };
 
 const char* scenarioName(ScenarioKind kind);
-// Accepts "hover", "survey", "orbit", "aggressive", "revisit"; the error lists them.
+// Accepts "hover", "survey", "orbit", "aggressive", "revisit", "rover", "rover_team"; the
+// error lists them.
 Result<ScenarioKind> parseScenario(std::string_view name);
 // Default flight length in seconds (survey: 60 s, one full 4-leg lawn-mower).
 double defaultDurationS(ScenarioKind kind);
@@ -220,10 +225,23 @@ double defaultDurationS(ScenarioKind kind);
 // The camera on the body (EuRoC T_BS): looking straight down, image top = forward, 3 cm
 // forward of and 5 cm below the body origin.
 SE3 defaultT_flu_cam();
+// The camera of a scenario: defaultT_flu_cam() for the flyers, roverT_flu_cam() for rovers.
+SE3 defaultT_flu_cam(ScenarioKind kind);
+// The rover's camera: looking straight down, image top = forward, kRoverCameraHeightM above
+// the body origin (which rides on the ground) and 0.25 m forward of it.
+inline constexpr double kRoverCameraHeightM = 0.5;
+SE3 roverT_flu_cam();
+bool isRover(ScenarioKind kind);
+// The ground a rover drives on: fine soil (grain, small stones, nearly flat), or with `deck`
+// a ship's deck (the same fine grain at a fraction of the contrast, no stones). `base` gives
+// the seed and thread count.
+TerrainConfig roverTerrain(const TerrainConfig& base, bool deck);
 
 class Scenario {
  public:
-  explicit Scenario(ScenarioKind kind, SE3 T_flu_cam = defaultT_flu_cam());
+  // robot: which rover of kRoverTeam (0 or 1); ignored by the other scenarios.
+  explicit Scenario(ScenarioKind kind) : Scenario(kind, defaultT_flu_cam(kind)) {}
+  Scenario(ScenarioKind kind, SE3 T_flu_cam, int robot = 0);
   ScenarioKind kind() const { return kind_; }
   const SE3& T_flu_cam() const { return T_flu_cam_; }
   // Body pose at t_s seconds after the start. Smooth in t (C1 at least, C-infinity for all
@@ -236,6 +254,7 @@ class Scenario {
  private:
   ScenarioKind kind_;
   SE3 T_flu_cam_;
+  int robot_ = 0;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -265,7 +284,9 @@ struct SequenceConfig {
   int png_compression = 1;
   int threads = 0;  // render threads; 0 = hardware concurrency
   CameraModel camera = defaultCamera();
-  TerrainConfig terrain;  // terrain.seed is overwritten by seed
+  TerrainConfig terrain;  // terrain.seed is overwritten by seed; a rover's is roverTerrain()
+  bool deck = false;      // rovers: the low-contrast deck instead of soil
+  int robot = 0;          // kRoverTeam: the rover a camera backend renders (0 or 1)
 
   Status validate() const;
   double effectiveDurationS() const;
@@ -297,7 +318,13 @@ struct SequenceStats {
 
 // Renders the sequence into an EuRoC/ASL folder at out_dir (created if missing):
 // mav0/cam0/{data.csv,data/<t_ns>.png,sensor.yaml}, mav0/state_groundtruth_estimate0/
-// (body pose at every tick, dropped ones included), optionally mav0/depth0/.
+// (body pose at every tick, dropped ones included), optionally mav0/depth0/. kRoverTeam
+// writes one such folder per rover, out_dir/rover0 and out_dir/rover1.
+// What a sequence renders: its terrain (seed applied; a rover's ground) and its scenario (a
+// rover's camera mount and robot).
+TerrainConfig sequenceTerrain(const SequenceConfig& config);
+Scenario sequenceScenario(const SequenceConfig& config);
+
 Result<SequenceStats> writeSequence(const SequenceConfig& config, const std::string& out_dir);
 
 // ---------------------------------------------------------------------------------------------

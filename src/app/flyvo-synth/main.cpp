@@ -16,7 +16,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: flyvo-synth --scenario NAME --out DIR [options]\n"
-    "  --scenario NAME       hover | survey | orbit | aggressive | revisit\n"
+    "  --scenario NAME       hover | survey | orbit | aggressive | revisit | rover | rover_team\n"
+    "                        (rover_team: two rovers, written to DIR/rover0 and DIR/rover1)\n"
     "  --out DIR             output folder (EuRoC/ASL layout, created if missing)\n"
     "  --seed N              terrain and noise seed (default 1)\n"
     "  --duration S          seconds (default: the scenario's, survey 64 s)\n"
@@ -28,6 +29,7 @@ constexpr const char* kUsage =
     "  --drop-every N        drop every N-th frame (N >= 2)\n"
     "  --exposure-steps L    brightness steps, t_s:gain[,t_s:gain...], e.g. 2:1.5,4:0.7\n"
     "  --depth               also write z-depth maps (mav0/depth0, 16-bit PNG in mm)\n"
+    "  --deck                rovers: a low-contrast deck instead of soil and stones\n"
     "  --threads N           render threads (default: all cores)\n"
     "  --png-compression N   0..9 (default 1)\n";
 
@@ -67,7 +69,7 @@ int main(int argc, char** argv) {
         "--scenario", "--out",          "--seed",       "--duration",       "--rate",    "--noise",
         "--exposure", "--blur-samples", "--drop-every", "--exposure-steps", "--threads", "--png-compression"};
     const bool takes_value = std::find(std::begin(kValued), std::end(kValued), arg) != std::end(kValued);
-    if (!takes_value && arg != "--blur" && arg != "--depth") {
+    if (!takes_value && arg != "--blur" && arg != "--depth" && arg != "--deck") {
       return fail("unknown argument '" + std::string(arg) + "'\n" + kUsage);
     }
     std::string value;
@@ -115,6 +117,8 @@ int main(int argc, char** argv) {
       config.exposure_steps = std::move(*steps);
     } else if (arg == "--depth") {
       config.write_depth = true;
+    } else if (arg == "--deck") {
+      config.deck = true;
     } else if (arg == "--threads") {
       if (!parseInt(value, &n) || n < 0 || n > 256) return fail("--threads '" + value + "': expected 0..256");
       config.threads = static_cast<int>(n);
