@@ -23,7 +23,8 @@ bool projectWithJacobian(const CameraModel& cam, const Eigen::Vector3d& p_c, Eig
 }  // namespace
 
 PoseRefineStats optimizePose(const CameraModel& cam, std::span<const PoseObservation> obs,
-                             std::span<std::uint8_t> inlier, const PoseRefineConfig& config, SE3* T_c_w) {
+                             std::span<std::uint8_t> inlier, const PoseRefineConfig& config, SE3* T_c_w,
+                             const PosePrior* prior) {
   PoseRefineStats stats;
   SE3 T = *T_c_w;
   for (int it = 0; it < config.iterations; ++it) {
@@ -51,6 +52,7 @@ PoseRefineStats optimizePose(const CameraModel& cam, std::span<const PoseObserva
     }
     if (it == 0) stats.rms_px_before = n > 0 ? std::sqrt(sq / n) : 0.0;
     if (n < 3) break;
+    if (prior != nullptr) prior->addTo(T, &H, &b);
     const Vector6d xi = H.ldlt().solve(b);
     if (!xi.allFinite()) break;
     T = SE3::exp(xi) * T;

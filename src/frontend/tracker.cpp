@@ -103,6 +103,7 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   dc.width = cam.width;
   dc.height = cam.height;
   if (Status s = detector_.configure(dc); !s) return s;
+  if (Status s = planar_.configure(config.planar, config.motion_model == MotionModel::kPlanar, cam); !s) return s;
 
   const auto nt = static_cast<std::size_t>(n_track);
   const auto nf = static_cast<std::size_t>(config.reproject.max_features);
@@ -159,7 +160,7 @@ FrameResult Tracker::processFrame(const ImageView8& img, std::int64_t t_ns) {
   result.times.pyramid = nowNs() - t_start;
   if (state_ == TrackingState::kTracking) {
     track(&result);
-  } else if (depth_source_ != nullptr && reinitialiseFromDepth(img, t_ns, &result)) {
+  } else if (depth() != nullptr && reinitialiseFromDepth(img, t_ns, &result)) {
     result.times.total = nowNs() - t_start;
     return result;  // initialiseFromDepth already advanced to the next buffer
   }
@@ -197,9 +198,9 @@ void Tracker::track(FrameResult* result) {
 
 bool Tracker::reinitialiseFromDepth(const ImageView8& img, std::int64_t t_ns, FrameResult* result) {
   // (Re-)initialise where the camera was last believed to be, so the trajectory continues.
-  const SE3 T_w_c = have_last_ ? T_c_w_.inverse() : SE3();
+  const SE3 T_w_c = have_last_ ? T_c_w_.inverse() : (planar_.active() ? planar_.T_w_c0() : SE3());
   --frame_counter_;  // initialiseFromDepth counts the frame itself
-  if (!initialiseFromDepth(img, t_ns, T_w_c, *depth_source_)) return false;
+  if (!initialiseFromDepth(img, t_ns, T_w_c, *depth())) return false;
   result->pose_valid = true;
   result->is_keyframe = true;
   result->state = state_;
@@ -235,7 +236,8 @@ PoseRefineStats Tracker::optimizeAgainstMatches(std::size_t nm, SE3* T_c_w) {
     pose_obs_[i] = PoseObservation{map_.point(m.point).p_w, m.px.cast<double>(), m.level};
   }
   return optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
-                      std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, T_c_w);
+                      std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, T_c_w,
+                      planar_.active() ? &planar_ : nullptr);
 }
 
 bool Tracker::refinePose(std::size_t nm, FrameResult* result, std::size_t* n_inliers) {
@@ -297,6 +299,10 @@ void Tracker::keepInliers(std::size_t n_in) {
 bool Tracker::needKeyframe() const {
   const Eigen::Vector3d center = T_c_w_.inverse().translation();
   const map::KeyframeSlot nearest = map_.nearestKeyframe(center);
+  if (planar_.active()) {
+    return !nearest.valid() ||
+           planar_.groundOverlap(map_.keyframe(nearest).T_w_c, T_c_w_) < config_.planar.keyframe_overlap;
+  }
   return !nearest.valid() ||
          (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * last_median_depth_;
 }
@@ -315,7 +321,7 @@ void Tracker::addKeyframe(FrameResult* result) {
     last_matches_[static_cast<std::size_t>(k++)] = m;
   }
   n_last_ = k;
-  if (depth_source_ != nullptr) seedNewPoints(kf, t_ns_, T_w_c);
+  if (depth() != nullptr) seedNewPoints(kf, t_ns_, T_w_c);
   result->is_keyframe = true;
 }
 
@@ -374,7 +380,7 @@ Status Tracker::bootstrap(std::uint64_t frame_id, std::int64_t t_ns, const SE3& 
   T_cur_last_ = SE3();
   have_last_ = true;
   state_ = TrackingState::kTracking;
-  if (depth_source_ == nullptr) {
+  if (depth() == nullptr) {
     // The bootstrap keyframe seeds the depth filter too (SVO adds the initialiser's second
     // frame to it): without this the first new points wait for the second keyframe, and a
     // forward-moving camera loses the initial map before they converge.
@@ -415,6 +421,7 @@ Status Tracker::initialiseFromPoints(const ImageView8& img, std::int64_t t_ns, c
 
 Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, const SE3& T_w_c,
                                     const DepthSource& depth) {
+  planar_.setPose(T_w_c);
   ++frame_counter_;
   if (Status s = pyramids_[cur_].build(toPinhole(img)); !s) return s;
   detector_.resetOccupancy();
@@ -435,7 +442,9 @@ Status Tracker::initialiseFromDepth(const ImageView8& img, std::int64_t t_ns, co
 }
 
 int Tracker::seedNewPoints(map::KeyframeSlot kf, std::int64_t t_ns, const SE3& T_w_c) {
-  if (!depth_source_) return 0;
+  const DepthSource* source = depth();
+  if (source == nullptr) return 0;
+  planar_.setPose(T_w_c);
   const int n = detector_.detect(pyramids_[cur_], corners_);
   int added = 0;
   for (int i = 0; i < n; ++i) {
@@ -443,7 +452,7 @@ int Tracker::seedNewPoints(map::KeyframeSlot kf, std::int64_t t_ns, const SE3& T
     double d = 0.0;
     const Eigen::Vector2f px(c.u, c.v);
     Eigen::Vector3d p_c;
-    if (!inTrackedField(px) || !depthAtPinhole(*depth_source_, t_ns, px, &d) || !backProject(px, d, &p_c)) continue;
+    if (!inTrackedField(px) || !depthAtPinhole(*source, t_ns, px, &d) || !backProject(px, d, &p_c)) continue;
     const map::PointId id = map_.addPoint(T_w_c * p_c, kf, px, c.level);
     if (id == map::kInvalidId) break;
     ++added;

@@ -47,7 +47,7 @@ void Tracker::describeKeyframe(mapping::MapperJob* job) {
 
 // Seeds are keyed by the keyframe's frame id: map slots are recycled, frame ids are not.
 void Tracker::submitToMapper(bool is_keyframe, std::uint64_t frame_id) {
-  if (mapper_ == nullptr || depth_source_ != nullptr) return;
+  if (mapper_ == nullptr || depth() != nullptr) return;
   if (!is_keyframe && mapper_->activeSeeds() == 0) return;  // nothing to update
   mapping::MapperJob* job = mapper_->acquire();
   if (job == nullptr) {

@@ -58,9 +58,16 @@ OdometryResult Odometry::processFrame(const ImageView8& img, std::int64_t t_ns) 
     return out;
   }
   if (tracker_.depthSource() != nullptr || tracker_.state() == TrackingState::kTracking) {
+    const bool initialising = tracker_.state() == TrackingState::kInitialising;
     out.frame = tracker_.processFrame(img, t_ns);
     lost_frames_ = out.frame.state == TrackingState::kLost ? 1 : 0;
     out.reset_counter = reset_counter_;
+    // The planar model starts its map from the ground on this very frame.
+    if (config_.tracker.motion_model == frontend::MotionModel::kPlanar && initialising &&
+        out.frame.state == TrackingState::kTracking) {
+      out.initialised_now = true;
+      out.init_points = tracker_.map().numPoints();
+    }
     return out;
   }
   if (tracker_.state() == TrackingState::kLost) {

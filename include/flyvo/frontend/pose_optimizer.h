@@ -35,9 +35,18 @@ struct PoseRefineStats {
   double rms_px_after = 0.0;  // over inliers
 };
 
+// A prior on the pose (e.g. the planar model's): adds its Gauss-Newton terms at T_c_w, in the
+// optimiser's left perturbation exp(xi) * T_c_w, xi = (translation, rotation).
+class PosePrior {
+ public:
+  virtual ~PosePrior() = default;
+  virtual void addTo(const SE3& T_c_w, Matrix6d* H, Vector6d* b) const = 0;
+};
+
 // Refines T_c_w (world to camera) in place. inlier[i] is set to 1 or 0 for every observation.
 PoseRefineStats optimizePose(const CameraModel& cam, std::span<const PoseObservation> obs,
-                             std::span<std::uint8_t> inlier, const PoseRefineConfig& config, SE3* T_c_w);
+                             std::span<std::uint8_t> inlier, const PoseRefineConfig& config, SE3* T_c_w,
+                             const PosePrior* prior = nullptr);
 
 struct PointObservation {
   SE3 T_c_w;

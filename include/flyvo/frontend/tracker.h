@@ -46,6 +46,8 @@
 #include "flyvo/camera/camera_model.h"
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
+#include "flyvo/frontend/depth_source.h"
+#include "flyvo/frontend/planar.h"
 #include "flyvo/frontend/pose_optimizer.h"
 #include "flyvo/frontend/reprojector.h"
 #include "flyvo/frontend/sparse_image_align.h"
@@ -62,14 +64,6 @@ namespace flyvo::frontend {
 
 enum class TrackingState { kInitialising, kTracking, kLost };
 const char* trackingStateName(TrackingState state);
-
-// Depth (metres along the camera z axis) of the scene at a pixel of the frame taken at t_ns.
-// The pixel is in the camera's own image (distorted, as given to processFrame).
-class DepthSource {
- public:
-  virtual ~DepthSource() = default;
-  virtual bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const = 0;
-};
 
 struct TrackerConfig {
   int pyramid_levels = 5;
@@ -109,6 +103,10 @@ struct TrackerConfig {
   // resampled path saw). On UZH VAMR the rim's points raise the ATE from 1.2 to 2.4 mm (its
   // two-coefficient radial calibration extrapolates there); on the survey it is no better.
   bool use_lens_rim = false;
+  // kPlanar: a ground robot over flat ground (flyvo/frontend/planar.h): the map starts on the
+  // first frame from the ground plane, poses keep to the plane, keyframes follow ground overlap.
+  MotionModel motion_model = MotionModel::kSixDof;
+  PlanarConfig planar;
 
   // The camera of the images the front end will work on for the configured camera `cam`:
   // `cam`, or its pinhole version with resample_to_pinhole (Tracker::trackingCamera()).
@@ -154,9 +152,10 @@ class Tracker {
   // version with resample_to_pinhole.
   const CameraModel& trackingCamera() const { return cam_; }
 
-  // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source.
+  // Borrowed until replaced or the tracker is destroyed. nullptr: no depth source (the
+  // planar model's ground plane when motion_model is planar).
   void setDepthSource(const DepthSource* source) { depth_source_ = source; }
-  const DepthSource* depthSource() const { return depth_source_; }
+  const DepthSource* depthSource() const { return depth(); }
   // The depth filter's link, built from config().mapperConfig(trackingCamera()) for
   // trackingCamera(). Borrowed until replaced, configure() or the tracker's destruction; set
   // it after configure() and before the first frame. nullptr (configure()'s default): no depth
@@ -205,6 +204,10 @@ class Tracker {
   std::uint64_t keyframesUnseeded() const { return keyframes_unseeded_; }
 
  private:
+  // The depth source in use: the one set, else the planar model's ground.
+  const DepthSource* depth() const {
+    return depth_source_ != nullptr ? depth_source_ : (planar_.active() ? &planar_ : nullptr);
+  }
   // A tracking frame's stages, in the order track() runs them.
   void track(FrameResult* result);
   void alignToLastFrame(FrameResult* result);
@@ -248,6 +251,7 @@ class Tracker {
   vision::Undistorter undistort_;
   Image8 undistorted_;  // camera-sized when undistort_ is active (resample_to_pinhole)
   const DepthSource* depth_source_ = nullptr;
+  PlanarGround planar_;
   TrackingState state_ = TrackingState::kInitialising;
   std::uint64_t frame_counter_ = 0;
   std::int64_t t_ns_ = 0;

@@ -84,6 +84,24 @@ void visitParams(V& v, C& c) {
   v(c.map.max_points, {.key = "map.max_points", .lo = 10, .hi = 10000000, .help = "map points at most"});
   v(c.map.max_points_per_keyframe,
     {.key = "map.max_points_per_keyframe", .lo = 10, .hi = 100000, .help = "points a keyframe at most"});
+  v(c.motion_model, {.key = "motion_model",
+                     .help = "planar: a ground robot over flat ground",
+                     .kind = config::Kind::kChoice,
+                     .choices = kMotionModelNames});
+  v(c.planar.camera_height_m, {.key = "planar.camera_height_m",
+                               .lo = 0.0,
+                               .hi = 100.0,
+                               .unit = "m",
+                               .help = "camera over the ground; 0: the calibration's T_body_cam z"});
+  v(c.planar.prior_weight, {.key = "planar.prior_weight",
+                            .lo = 0.0,
+                            .hi = 1e9,
+                            .unit = "x one point",
+                            .help = "pull of the height and tilt prior; 0: free 6 DoF"});
+  v(c.planar.keyframe_overlap, {.key = "planar.keyframe_overlap",
+                                .lo = 0.0,
+                                .hi = 1.0,
+                                .help = "ground overlap with the nearest keyframe below this: new keyframe"});
   v.rule(c.align.max_level < c.pyramid_levels, "align.max_level", c.align.max_level, "must be below pyramid_levels",
          c.pyramid_levels);
 }

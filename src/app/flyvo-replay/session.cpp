@@ -47,7 +47,10 @@ Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, Repla
   if (s->gt_depth) {
     if (Status st = s->depth.open(dataset.root, s->cam_in); !st) return failed(st.toString());
   }
-  if (Status st = setUpOdometry(settings, dataset.calibration_path, s); !st) return st;
+  // The planar model stands the camera on the ground with the dataset's mount (T_BS).
+  ReplaySettings with_mount = settings;
+  with_mount.odometry.tracker.planar.T_body_cam = dataset.T_imu_cam;
+  if (Status st = setUpOdometry(with_mount, dataset.calibration_path, s); !st) return st;
 
   hal::ReplayOptions ropt;
   ropt.max_frames = static_cast<std::size_t>(args.max_frames);

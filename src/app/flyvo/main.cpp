@@ -67,6 +67,7 @@ struct CameraSetup {
   std::unique_ptr<flyvo::hal::Camera> device;
   std::unique_ptr<flyvo::hal::PacedCamera> paced;  // wraps `device` (synth, replay: paced)
   flyvo::CameraModel model;
+  flyvo::SE3 T_body_cam;  // the camera on the body (the planar model's mount)
   flyvo::hal::Camera& camera() { return paced ? *paced : *device; }
 };
 
@@ -111,6 +112,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       if (calib) sc.camera = calib->camera;
       if (flyvo::Status s = sc.validate(); !s) return flyvo::Status(s.code(), "camera (synth): " + s.message());
       setup.model = sc.camera;
+      setup.T_body_cam = calib ? calib->T_imu_cam : flyvo::synth::defaultT_flu_cam(sc.scenario);
       setup.device = std::make_unique<flyvo::synth::SynthCamera>(sc);
       if (c.paced) setup.paced = std::make_unique<flyvo::hal::PacedCamera>(*setup.device, c.speed);
       break;
@@ -122,6 +124,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
       for (const std::string& w : ds->warnings) std::fprintf(stderr, "flyvo: dataset warning: %s\n", w.c_str());
       setup.model = ds->camera;
+      setup.T_body_cam = ds->T_imu_cam;
       flyvo::hal::ReplayOptions ropt;
       ropt.first_frame = static_cast<std::size_t>(c.first_frame);
       ropt.max_frames = static_cast<std::size_t>(c.max_frames);
@@ -133,6 +136,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       flyvo::hal::V4l2Options vopt;
       vopt.device_path = c.device;
       setup.model = calib->camera;
+      setup.T_body_cam = calib->T_imu_cam;
       setup.device = std::make_unique<flyvo::hal::V4l2Camera>(vopt);
       break;
     }
@@ -141,6 +145,7 @@ flyvo::Result<CameraSetup> makeCamera(const flyvo::app::CameraSettings& c) {
       flyvo::hal::AravisOptions aopt;
       aopt.device = c.device;
       setup.model = calib->camera;
+      setup.T_body_cam = calib->T_imu_cam;
       setup.device = std::make_unique<flyvo::hal::AravisCamera>(aopt);
       break;
 #else
@@ -243,7 +248,9 @@ int main(int argc, char** argv) {
     mavlink = std::move(*r);
   }
 
-  auto created = flyvo::pipeline::Pipeline::create(config.pipeline, camera->camera(), camera->model);
+  flyvo::pipeline::PipelineConfig pipeline_config = config.pipeline;
+  pipeline_config.odometry.tracker.planar.T_body_cam = camera->T_body_cam;
+  auto created = flyvo::pipeline::Pipeline::create(pipeline_config, camera->camera(), camera->model);
   if (!created) return fail("pipeline: " + created.status().message());
   flyvo::pipeline::Pipeline& pipe = **created;
   if (tum) pipe.addSink(tum.get());
