@@ -139,7 +139,7 @@ SE3 roverPose(double t_s, int robot) {
   // Attitude and lift from the ground under the wheels, as functions of position.
   const double pitch = 0.012 * std::sin(2.3 * x + 1.1 * y) + 0.006 * std::sin(5.1 * y - 3.7 * x + 0.4);
   const double roll = 0.010 * std::sin(1.7 * y - 2.9 * x + 1.3) + 0.005 * std::sin(4.3 * x + 6.1 * y);
-  const double z = 0.004 * std::sin(1.9 * x + 2.7 * y + 0.8);
+  const double z = 0.002 * std::sin(1.9 * x + 2.7 * y + 0.8);
   const Eigen::Quaterniond q(Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()) *
                              Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
                              Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()));
@@ -151,7 +151,7 @@ SE3 roverPose(double t_s, int robot) {
 bool isRover(ScenarioKind kind) { return kind == ScenarioKind::kRover || kind == ScenarioKind::kRoverTeam; }
 
 SE3 roverT_flu_cam() {
-  Eigen::Matrix3d R_b_c;  // as defaultT_flu_cam(): image right = body -y, image down = body -x
+  Eigen::Matrix3d R_b_c;    // as defaultT_flu_cam(): image right = body -y, image down = body -x
   R_b_c << 0.0, -1.0, 0.0,  //
       -1.0, 0.0, 0.0,       //
       0.0, 0.0, -1.0;
@@ -169,11 +169,11 @@ TerrainConfig roverTerrain(const TerrainConfig& base, bool deck) {
   c.size_log2 = 12;
   c.texel_m = 0.002;
   c.height_step_log2 = 1;
-  c.relief_m = 0.02;  // gentle undulation, centimetres over metres
+  c.relief_m = 0.004;  // gentle undulation, millimetres over metres
   c.crater_density = 0.0;
   c.rock_density = deck ? 0.0 : 1.0;
   c.max_rock_radius_m = 0.06;  // pebbles and small stones, nothing the rover would climb
-  c.albedo_contrast = deck ? 0.25 : 1.0;
+  c.albedo_contrast = deck ? 0.5 : 2.0;
   return c;
 }
 

@@ -86,7 +86,37 @@ struct Evaluation {
   bool have_eval = false;
   std::string note;  // why there is none
   eval::Metrics metrics;
+  // A metric run (the planar model, a depth source): the ATE without a scale, after an SE(3)
+  // and an SE(2) (position and yaw) alignment.
+  bool metric = false;
+  eval::Metrics se3, se2;
 };
+
+bool isMetric(const ReplaySession& s) {
+  return s.gt_depth || s.settings.odometry.tracker.motion_model == frontend::MotionModel::kPlanar;
+}
+
+// The metric alignments of a run whose Sim(3) evaluation succeeded.
+void evaluateMetric(const ReplaySession& s, const ReplayStats& st, Evaluation* e) {
+  eval::EvalOptions eopt;
+  eopt.alignment.mode = eval::AlignMode::kSE3;
+  auto se3 = eval::evaluate(st.estimate, s.groundtruth, eopt);
+  eopt.alignment.mode = eval::AlignMode::kPosYaw;
+  auto se2 = eval::evaluate(st.estimate, s.groundtruth, eopt);
+  if (!se3 || !se2) return;
+  e->se3 = std::move(*se3);
+  e->se2 = std::move(*se2);
+  e->metric = true;
+}
+
+void metricKeys(const Evaluation& e, Keys* keys) {
+  if (!e.metric) return;
+  keys->emplace_back("ate_se3_rmse_m", jsonNumber(e.se3.ate_position_m.rmse));
+  keys->emplace_back("ate_se3_percent_of_path", jsonNumber(e.se3.ate_percent_of_path));
+  keys->emplace_back("ate_se3_rot_rmse_deg", jsonNumber(e.se3.ate_rotation_deg.rmse));
+  keys->emplace_back("ate_se2_rmse_m", jsonNumber(e.se2.ate_position_m.rmse));
+  keys->emplace_back("ate_se2_percent_of_path", jsonNumber(e.se2.ate_percent_of_path));
+}
 
 // Sim(3)-aligned against the ground truth, with eval's files written.
 Status evaluate(const ReplaySession& s, const ReplayStats& st, const fs::path& out, Evaluation* e) {
@@ -107,6 +137,7 @@ Status evaluate(const ReplaySession& s, const ReplayStats& st, const fs::path& o
   }
   e->metrics = std::move(*m);
   e->have_eval = true;
+  if (isMetric(s)) evaluateMetric(s, st, e);
   if (Status r = eval::writeMetricsJson(e->metrics, (out / "metrics.json").string()); !r) return r;
   if (Status r = eval::writeErrorsCsv(e->metrics, (out / "errors.csv").string()); !r) return r;
   return eval::writePlotPng(e->metrics, (out / "trajectory.png").string());
@@ -196,6 +227,8 @@ Keys replayKeys(const ReplaySession& s, const ReplayArgs& args, const ReplayStat
     keys.emplace_back("init_ms_total", jsonNumber(st.init_ms_total));
   }
   if (s.relocaliser) keys.emplace_back("relocalisations", std::to_string(st.relocalisations));
+  if (tc.motion_model == frontend::MotionModel::kPlanar) keys.emplace_back("motion_model", jsonString("planar"));
+  metricKeys(e, &keys);
   return keys;
 }
 
@@ -210,11 +243,22 @@ void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluatio
         "flyvo-replay: monocular: the two-view initialiser did not initialise (last reason: %s); "
         "no poses\n",
         st.init_last_reason.c_str());
+  } else if (s.settings.odometry.tracker.motion_model == frontend::MotionModel::kPlanar) {
+    std::printf(
+        "flyvo-replay: monocular, planar (map from the ground plane at the camera's height; metric "
+        "scale)\n");
   } else {
     std::printf(
         "flyvo-replay: monocular (two-view initialiser + depth filter, %d filter points; arbitrary "
         "scale, Sim(3)-aligned)\n",
         s.odometry.tracker().convergedPoints());
+  }
+  if (e.metric) {
+    std::printf(
+        "flyvo-replay: metric ATE RMSE %.4f m (%.2f %% of path) SE(3)-aligned, %.4f m (%.2f %%) SE(2)-aligned; "
+        "scale error %+.2f %%\n",
+        e.se3.ate_position_m.rmse, e.se3.ate_percent_of_path, e.se2.ate_position_m.rmse, e.se2.ate_percent_of_path,
+        e.metrics.scale_error_percent);
   }
   std::string ate = "ATE n/a (" + e.note + ")";
   if (e.have_eval) {
