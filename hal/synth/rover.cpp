@@ -164,9 +164,9 @@ TerrainConfig roverTerrain(const TerrainConfig& base, bool deck) {
   TerrainConfig c;
   c.seed = base.seed;
   c.threads = base.threads;
-  // 2 mm texels (the camera sees about 1 mm a pixel from 0.5 m): an 8.2 m tile, larger than
-  // a lap with the camera's footprint.
-  c.size_log2 = 12;
+  // 2 mm texels (the camera sees about 1 mm a pixel from 0.5 m): with the default 4096 a
+  // side, an 8.2 m tile, larger than a lap with the camera's footprint.
+  c.size_log2 = base.size_log2;
   c.texel_m = 0.002;
   c.height_step_log2 = 1;
   c.relief_m = 0.004;  // gentle undulation, millimetres over metres

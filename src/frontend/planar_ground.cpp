@@ -38,9 +38,9 @@ Status PlanarGround::configure(const PlanarConfig& config, bool on, const Camera
   const SE3 T_b_c = isIdentity(config.T_body_cam) ? downwardMount() : config.T_body_cam;
   const double height = config.camera_height_m > 0.0 ? config.camera_height_m : T_b_c.translation().z();
   if (!(height > 0.0)) {
-    return {Errc::kInvalid, "tracker.planar.camera_height_m: 0 and the calibration's T_body_cam puts the camera at z = " +
-                                std::to_string(T_b_c.translation().z()) +
-                                " m; give the camera's height over the ground (m)"};
+    return {Errc::kInvalid,
+            "tracker.planar.camera_height_m: 0 and the calibration's T_body_cam puts the camera at z = " +
+                std::to_string(T_b_c.translation().z()) + " m; give the camera's height over the ground (m)"};
   }
   const Eigen::Vector3d axis_b = T_b_c.unitQuaternion() * Eigen::Vector3d::UnitZ();
   if (!(axis_b.z() < -0.2)) {

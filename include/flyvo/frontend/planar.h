@@ -65,8 +65,8 @@ class PlanarGround final : public DepthSource, public PosePrior {
   PlanarConfig config_;
   CameraModel cam_;
   double height_m_ = 0.0;
-  double prior_scale_ = 0.0;        // focal length (px)
-  Eigen::Vector3d up_c_;            // the ground's normal in the camera frame, at the mount
+  double prior_scale_ = 0.0;  // focal length (px)
+  Eigen::Vector3d up_c_;      // the ground's normal in the camera frame, at the mount
   SE3 T_w_c0_;
   SE3 T_w_c_;
   std::array<Eigen::Vector3d, kGrid * kGrid> grid_bearings_{};  // unit, camera frame

@@ -234,7 +234,7 @@ SE3 roverT_flu_cam();
 bool isRover(ScenarioKind kind);
 // The ground a rover drives on: fine soil (grain, small stones, nearly flat), or with `deck`
 // a ship's deck (the same fine grain at a fraction of the contrast, no stones). `base` gives
-// the seed and thread count.
+// the seed, the thread count and the tile size (size_log2).
 TerrainConfig roverTerrain(const TerrainConfig& base, bool deck);
 
 class Scenario {
