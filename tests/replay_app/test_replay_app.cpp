@@ -162,6 +162,11 @@ class ReplayAppTest : public ::testing::Test {
     // (the design's bar for ATE is 0.5 % of the path; this run gets about 0.05 %).
     EXPECT_LT(ate_pct, 0.5);
     EXPECT_NEAR(scale, 1.0, 0.01);
+    // A metric run is also scored without a scale: SE(3) can only fit worse than Sim(3).
+    EXPECT_NE(r.out.find("SE(3)-aligned"), std::string::npos) << r.out;
+    EXPECT_LT(jsonNumber(json, "ate_se3_percent_of_path"), 0.5);
+    EXPECT_GE(jsonNumber(json, "ate_se3_rmse_m"), jsonNumber(json, "ate_rmse_m") - 1e-9);
+    EXPECT_GT(jsonNumber(json, "ate_se2_rmse_m"), 0.0);
   }
 
   static fs::path* root_;
