@@ -237,7 +237,7 @@ PoseRefineStats Tracker::optimizeAgainstMatches(std::size_t nm, SE3* T_c_w) {
   }
   return optimizePose(cam_, std::span<const PoseObservation>(pose_obs_.data(), nm),
                       std::span<std::uint8_t>(inlier_.data(), nm), config_.pose, T_c_w,
-                      planar_.active() ? &planar_ : nullptr);
+                      planar_.active() && config_.planar.prior_weight > 0.0 ? &planar_ : nullptr);
 }
 
 bool Tracker::refinePose(std::size_t nm, FrameResult* result, std::size_t* n_inliers) {

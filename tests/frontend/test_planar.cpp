@@ -113,7 +113,8 @@ class PlanarRover : public ::testing::Test {
     for (int k = 0; k < frameCount(s); ++k) {
       const ImageView8 img = std::as_const((*frames_)[firstFrame(s) + static_cast<std::size_t>(k)]).view();
       const auto before = testsupport::processAllocs().allocations;
-      const odometry::OdometryResult o = vo.processFrame(img, static_cast<std::int64_t>(std::llround(timeOf(s, k) * 1e9)));
+      const odometry::OdometryResult o =
+          vo.processFrame(img, static_cast<std::int64_t>(std::llround(timeOf(s, k) * 1e9)));
       if (k >= 5) r.allocations_after_warmup += static_cast<long>(testsupport::processAllocs().allocations - before);
       if (k == 0) {
         r.initialised_on_first = o.initialised_now && o.frame.pose_valid;
@@ -150,8 +151,8 @@ TEST_F(PlanarRover, StopAndGoAndTurnOnTheSpotKeepTrackFromTheFirstFrame) {
   for (const Segment* s : {&kStopAndGo, &kTurnOnTheSpot}) {
     SCOPED_TRACE(s->name);
     const Run r = run(*s);
-    std::printf("%s: %d of %d frames tracked, %.4f m off after %.3f m\n", s->name, r.tracked, r.frames,
-                r.final_error_m, r.path_m);
+    std::printf("%s: %d of %d frames tracked, %.4f m off after %.3f m\n", s->name, r.tracked, r.frames, r.final_error_m,
+                r.path_m);
     EXPECT_TRUE(r.initialised_on_first);
     EXPECT_EQ(r.tracked, r.frames);
     EXPECT_LT(r.final_error_m, 0.01 * r.path_m + 0.005) << "path " << r.path_m << " m";
@@ -175,6 +176,34 @@ TEST(PlanarGround, DepthOfTheGroundFromTheMount) {
   SE3 far = g.T_w_c0();
   far.translation().x() += 1.0;
   EXPECT_DOUBLE_EQ(g.groundOverlap(g.T_w_c0(), far.inverse()), 0.0);
+}
+
+// Ground points seen from 2 cm above the configured height: free, the pose follows them;
+// with a heavy prior, it keeps the height and the mount's tilt.
+TEST(PlanarGround, PriorHoldsHeightAndTilt) {
+  const CameraModel cam = halfCamera();
+  PlanarConfig c;
+  c.T_body_cam = synth::roverT_flu_cam();
+  PlanarGround g;
+  ASSERT_TRUE(g.configure(c, true, cam).isOk());
+  SE3 T_w_c_true = g.T_w_c0();
+  T_w_c_true.translation().z() += 0.02;
+  std::vector<PoseObservation> obs;
+  for (int i = 0; i < 40; ++i) {
+    const Eigen::Vector3d p_w(0.25 + 0.04 * (i % 8) - 0.14, 0.05 * (i / 8) - 0.1, 0.0);
+    Eigen::Vector2d uv;
+    ASSERT_TRUE(cam.project(T_w_c_true.inverse() * p_w, &uv));
+    obs.push_back(PoseObservation{p_w, uv, 0});
+  }
+  std::vector<std::uint8_t> inlier(obs.size());
+  for (const double weight : {0.0, 1e6}) {
+    c.prior_weight = weight;
+    ASSERT_TRUE(g.configure(c, true, cam).isOk());
+    SE3 T_c_w = g.T_w_c0().inverse();
+    optimizePose(cam, obs, inlier, PoseRefineConfig{}, &T_c_w, weight > 0.0 ? &g : nullptr);
+    const double z = T_c_w.inverse().translation().z();
+    EXPECT_NEAR(z, weight > 0.0 ? synth::kRoverCameraHeightM : synth::kRoverCameraHeightM + 0.02, 1e-3) << weight;
+  }
 }
 
 TEST(PlanarGround, RefusesACameraThatDoesNotSeeTheGround) {

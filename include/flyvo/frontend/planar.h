@@ -6,8 +6,8 @@
 // z = 0, the first camera at T_body_cam lifted to camera_height_m. The ground is the map's
 // prior: a new keyframe's corners take their depth from the plane at the keyframe's pose
 // (the first frame's too, so tracking starts on frame 0 with metric scale), and pose
-// refinement adds a prior that holds the camera at its height and its tilt at the mount's
-// (motion in x, y and yaw; prior_weight sets how firmly). A new keyframe is taken when the
+// refinement can add a prior that holds the camera at its height and its tilt at the mount's
+// (motion in x, y and yaw; prior_weight sets how firmly, 0 is off). A new keyframe is taken when the
 // ground the camera sees overlaps the nearest keyframe's by less than keyframe_overlap.
 //
 // Allocation free after configure(); deterministic.
@@ -33,8 +33,10 @@ struct PlanarConfig {
   // ground).
   double camera_height_m = 0.0;
   // Weight of the prior on height and tilt against one reprojected point (both in pixels at
-  // the focal length): 0 leaves the pose free in 6 DoF.
-  double prior_weight = 100.0;
+  // the focal length): 0 leaves the pose free in 6 DoF. Off by default: a rover that the
+  // ground tilts by a degree tracks better with its tilt free (docs/measurements.md), the
+  // ground plane giving the map its scale either way.
+  double prior_weight = 0.0;
   // Fraction of the camera's ground footprint inside the nearest keyframe's below which a new
   // keyframe is taken.
   double keyframe_overlap = 0.7;

@@ -22,7 +22,9 @@ tracker:
     # The camera's height over the ground; 0 takes it from the calibration's T_body_cam (the
     # body origin on the ground), as the synthetic rover's is.
     camera_height_m: 0
-    prior_weight: 100
+    # A prior holding the camera's height and tilt (0: off; the rover's terrain tilt makes
+    # it cost accuracy, see docs/measurements.md).
+    prior_weight: 0
     keyframe_overlap: 0.7
   # New points come from the ground plane, not the depth filter.
   use_depth_filter: false
