@@ -238,6 +238,10 @@ void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluatio
     std::printf(
         "flyvo-replay: *** depth source = groundtruth: map points come from rendered depth maps; "
         "this is NOT monocular VO ***\n");
+  } else if (!st.init_done && s.settings.odometry.tracker.motion_model == frontend::MotionModel::kPlanar) {
+    std::printf(
+        "flyvo-replay: monocular, planar: no frame gave tracker.min_init_points corners on the ground; no "
+        "poses\n");
   } else if (!st.init_done) {
     std::printf(
         "flyvo-replay: monocular: the two-view initialiser did not initialise (last reason: %s); "
