@@ -29,8 +29,8 @@ struct Segment {
   double t1_s;
 };
 // Lap times of the rover scenario (hal/synth/rover.cpp).
-constexpr Segment kStopAndGo = {"stop-and-go", 17.0, 31.0};
-constexpr Segment kTurnOnTheSpot = {"turn on the spot", 30.0, 44.0};
+constexpr Segment kStopAndGo = {"stop-and-go", 20.0, 27.5};           // drive, stop, drive, stop
+constexpr Segment kTurnOnTheSpot = {"turn on the spot", 30.5, 43.5};  // 450 degrees
 
 int frameCount(const Segment& s) { return static_cast<int>((s.t1_s - s.t0_s) * kRateHz); }
 double timeOf(const Segment& s, int k) { return s.t0_s + k / kRateHz; }
