@@ -1,6 +1,7 @@
 #include "flyvo/initializer/initializer.h"
 
 #include <algorithm>
+#include <array>
 #include <string>
 
 #include <opencv2/features2d.hpp>
@@ -18,39 +19,32 @@ cv::Mat wrap(const ImageView8& v) {
   return cv::Mat(v.height, v.width, CV_8UC1, const_cast<std::uint8_t*>(v.data), static_cast<std::size_t>(v.stride));
 }
 
+// Names in the order of the enumerators; `Last` is the last enumerator, so a new one that is
+// not named fails to compile.
+template <auto Last, std::size_t N>
+const char* nameOf(decltype(Last) value, const std::array<const char*, N>& names) {
+  static_assert(static_cast<std::size_t>(Last) + 1 == N);
+  const auto i = static_cast<std::size_t>(value);
+  return i < N ? names[i] : "unknown";
+}
+
 }  // namespace
 
 const char* twoViewModelName(TwoViewModel model) {
-  switch (model) {
-    case TwoViewModel::kNone: return "none";
-    case TwoViewModel::kHomography: return "homography";
-    case TwoViewModel::kEssential: return "essential";
-  }
-  return "unknown";
+  static constexpr std::array<const char*, 3> kNames = {"none", "homography", "essential"};
+  return nameOf<TwoViewModel::kEssential>(model, kNames);
 }
 
 const char* initStateName(InitState state) {
-  switch (state) {
-    case InitState::kNoReference: return "no reference";
-    case InitState::kTracking: return "tracking";
-    case InitState::kInitialised: return "initialised";
-  }
-  return "unknown";
+  static constexpr std::array<const char*, 3> kNames = {"no reference", "tracking", "initialised"};
+  return nameOf<InitState::kInitialised>(state, kNames);
 }
 
 const char* initReasonName(InitReason reason) {
-  switch (reason) {
-    case InitReason::kNone: return "none";
-    case InitReason::kTooFewCorners: return "too few corners";
-    case InitReason::kTooFewTracks: return "too few tracks";
-    case InitReason::kSmallDisparity: return "small disparity";
-    case InitReason::kModelFitFailed: return "model fit failed";
-    case InitReason::kTooFewInliers: return "too few inliers";
-    case InitReason::kLowParallax: return "low parallax";
-    case InitReason::kAmbiguous: return "ambiguous motion";
-    case InitReason::kBadImage: return "bad image";
-  }
-  return "unknown";
+  static constexpr std::array<const char*, 9> kNames = {
+      "none",         "too few corners",  "too few tracks", "small disparity", "model fit failed", "too few inliers",
+      "low parallax", "ambiguous motion", "bad image"};
+  return nameOf<InitReason::kBadImage>(reason, kNames);
 }
 
 Status InitializerConfig::validate() const { return config::check(*this, "InitializerConfig."); }
