@@ -14,6 +14,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -35,6 +36,18 @@ namespace fs = std::filesystem;
 
 std::string g_namespace_error;
 const bool g_in_namespace = testsupport::enterPrivateNetwork(&g_namespace_error);
+
+// Bytes received on the loopback interface of this network namespace so far (/proc/net/dev):
+// the GigE Vision stream from the simulator to flyvo, with the small control traffic.
+unsigned long long loopbackReceivedBytes() {
+  std::ifstream in("/proc/net/dev");
+  for (std::string line; std::getline(in, line);) {
+    const auto name = line.find_first_not_of(' ');
+    if (name == std::string::npos || line.compare(name, 3, "lo:") != 0) continue;
+    return std::strtoull(line.c_str() + name + 3, nullptr, 10);
+  }
+  return 0;
+}
 
 class FlyvoAravis : public testsupport::FlyvoTest {
  protected:
@@ -77,12 +90,19 @@ TEST_F(FlyvoAravis, RunsOnTheSimulatorAndStopsCleanlyOnSigint) {
     ASSERT_LT(Clock::now(), up_by) << "flyvo did not open its log in time:\n" << out() << err();
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  // A few seconds of streaming; flyvo must still be running (a camera failure ends it early).
-  const auto run_until = Clock::now() + std::chrono::seconds(4);
-  while (Clock::now() < run_until) {
+  // Streaming until the loopback has carried the image bytes of kFrames frames (the simulator
+  // sends nothing before flyvo starts the acquisition); flyvo must still be running then (a
+  // camera failure ends it early).
+  constexpr unsigned long long kFrames = 100, kFrameBytes = 752 * 480;
+  const unsigned long long start_bytes = loopbackReceivedBytes();
+  const auto streamed_by = Clock::now() + hangGuard(std::chrono::seconds(60));
+  while (loopbackReceivedBytes() - start_bytes < kFrames * kFrameBytes) {
     ASSERT_TRUE(flyvo.running()) << "flyvo ended before the signal:\n" << out() << err();
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    ASSERT_LT(Clock::now(), streamed_by) << "the simulator did not stream " << kFrames << " frames:\n"
+                                         << out() << err();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
+  ASSERT_TRUE(flyvo.running()) << "flyvo ended before the signal:\n" << out() << err();
   flyvo.signal(SIGINT);
   const int status = flyvo.wait(Clock::now() + hangGuard(std::chrono::seconds(30)));
   ASSERT_NE(status, -1) << "flyvo did not stop after SIGINT:\n" << out() << err();
