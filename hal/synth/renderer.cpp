@@ -385,9 +385,19 @@ inline float radiance(const detail::MarchGrid& g, float xt, float yt, float lod)
 double Renderer::castPixel(const SE3& T_w_c, int x, int y, Eigen::Vector3d* hit_w) const {
   if (x < 0 || y < 0 || x >= camera_.width || y >= camera_.height) return -1.0;
   const float* b = bearings_.data() + 3 * (static_cast<std::size_t>(y) * camera_.width + x);
+  return castBearing(T_w_c, b, hit_w);
+}
+
+double Renderer::castRay(const SE3& T_w_c, const Eigen::Vector3d& bearing_c, Eigen::Vector3d* hit_w) const {
+  if (!(bearing_c.norm() > 0.0)) return -1.0;
+  const Eigen::Vector3f b = bearing_c.normalized().cast<float>();
+  return castBearing(T_w_c, b.data(), hit_w);
+}
+
+double Renderer::castBearing(const SE3& T_w_c, const float* bearing_c, Eigen::Vector3d* hit_w) const {
   const FrameRays f = frameRays(grid_, T_w_c);
   float d[3];
-  rotate(f, b, d);
+  rotate(f, bearing_c, d);
   float t = -1.0f;
   marchLanes(grid_, f, d, 1, &t);
   if (t >= 0.0f && hit_w != nullptr) {

@@ -450,12 +450,12 @@ Result<std::unique_ptr<Terrain>> Terrain::generate(const TerrainConfig& config) 
     constexpr int kRockClassCount = static_cast<int>(sizeof(kRockClasses) / sizeof(kRockClasses[0]));
     std::vector<float> rock(count, 0.0f);
     splatRocks(tile, rock, c, kFirstGeometryRockClass, kRockClassCount);
-    hmin = tile.h[0] + rock[0];
+    hmin = c.flat ? 0.0f : tile.h[0] + rock[0];
     hmax = hmin;
     for (int y = 0; y < t->hsize_; ++y) {
       for (int x = 0; x < t->hsize_; ++x) {
         const std::size_t i = static_cast<std::size_t>(y * step) * n + static_cast<std::size_t>(x * step);
-        const float v = tile.h[i] + rock[i];
+        const float v = c.flat ? 0.0f : tile.h[i] + rock[i];
         t->height_[static_cast<std::size_t>(y) * t->hsize_ + x] = v;
         hmin = std::min(hmin, v);
         hmax = std::max(hmax, v);

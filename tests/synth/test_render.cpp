@@ -315,5 +315,65 @@ TEST_F(SynthRender, MotionBlurAveragesSubFrames) {
   EXPECT_FALSE(renderer_->renderBlurred(moving, 0, {}, image_.view()));
 }
 
+// A sub-pixel's ray hits where the pixel rays around it say: between them on the surface.
+TEST_F(SynthRender, CastRayAlongASubPixelBearingAgreesWithThePixelRays) {
+  const SE3 T_w_c = Scenario(ScenarioKind::kSurvey).T_w_c(3.0);
+  const CameraModel cam = defaultCamera();
+  Eigen::Vector3d f, hit, hit_px;
+  ASSERT_TRUE(cam.unproject(Eigen::Vector2d(300.0, 200.0), &f));
+  EXPECT_NEAR(renderer_->castRay(T_w_c, 3.0 * f, &hit), renderer_->castPixel(T_w_c, 300, 200, &hit_px), 1e-5);
+  EXPECT_LT((hit - hit_px).norm(), 1e-5);
+  ASSERT_TRUE(cam.unproject(Eigen::Vector2d(300.5, 200.5), &f));
+  const double t = renderer_->castRay(T_w_c, f, &hit);
+  ASSERT_GT(t, 0.0);
+  EXPECT_NEAR(hit.z(), terrain_->heightAt(hit.x(), hit.y()), 2e-4);
+  EXPECT_LT(renderer_->castRay(T_w_c, Eigen::Vector3d::Zero()), 0.0);
+}
+
+// The flat terrain is the plane z = 0 with the relief's texture: every depth is the plane's,
+// and the image is as textured as the relief's.
+TEST(SynthFlatTerrain, IsThePlaneZeroWithTheReliefsTexture) {
+  TerrainConfig c = smallTerrain(3);
+  c.flat = true;
+  auto flat = Terrain::generate(c);
+  ASSERT_TRUE(flat) << flat.status().toString();
+  EXPECT_EQ((*flat)->minHeight(), 0.0);
+  EXPECT_EQ((*flat)->maxHeight(), 0.0);
+  EXPECT_EQ((*flat)->heightAt(1.234, -5.678), 0.0);
+  const CameraModel cam = defaultCamera();
+  auto r = Renderer::create(**flat, cam);
+  ASSERT_TRUE(r) << r.status().toString();
+  const SE3 T_w_c = Scenario(ScenarioKind::kAggressive).T_w_c(2.0);
+  Image8 image(752, 480);
+  ImageT<float> depth(752, 480);
+  ASSERT_TRUE((*r)->render(T_w_c, {}, image.view(), depth.view()));
+  const Eigen::Vector3d& o = T_w_c.translation();
+  for (int y = 5; y < 480; y += 47) {
+    for (int x = 5; x < 752; x += 61) {
+      Eigen::Vector3d b;
+      ASSERT_TRUE(cam.unproject(Eigen::Vector2d(x, y), &b));
+      const Eigen::Vector3d d_w = T_w_c.unitQuaternion() * b;
+      ASSERT_LT(d_w.z(), 0.0);
+      const double z_plane = -o.z() / d_w.z() * b.z();
+      EXPECT_NEAR(depth.view().at(x, y), z_plane, 2e-6 * z_plane) << x << " " << y;
+    }
+  }
+  // Texture: the grey-level spread of the relief's image, within a factor of two.
+  auto relief = Terrain::generate(smallTerrain(3));
+  ASSERT_TRUE(relief);
+  auto rr = Renderer::create(**relief, cam);
+  ASSERT_TRUE(rr);
+  Image8 relief_image(752, 480);
+  ASSERT_TRUE((*rr)->render(T_w_c, {}, relief_image.view()));
+  const auto spread = [](const Image8& im) {
+    cv::Mat m(im.height(), im.width(), CV_8UC1, const_cast<std::uint8_t*>(im.data()));
+    cv::Scalar mean, sd;
+    cv::meanStdDev(m, mean, sd);
+    return sd[0];
+  };
+  EXPECT_GT(spread(image), 0.5 * spread(relief_image));
+  EXPECT_LT(spread(image), 2.0 * spread(relief_image));
+}
+
 }  // namespace
 }  // namespace flyvo::synth

@@ -84,6 +84,9 @@ struct TerrainConfig {
   double crater_density = 1.0;  // multiplies the default crater counts (0 = none)
   double rock_density = 1.0;    // multiplies the default rock counts (0 = none)
   int threads = 0;              // generation threads; 0 = hardware concurrency
+  // The surface is the plane z = 0, painted with the texture the relief, craters and rocks
+  // would shade: a ground whose depth has a closed form, for tests measured against it.
+  bool flat = false;
 
   // Names the first field out of range.
   Status validate() const;
@@ -190,6 +193,8 @@ class Renderer {
   // Casts the ray of pixel (x, y) from T_w_c; returns the distance along the bearing (m),
   // or a negative value when it misses. For tests and tools, not per frame.
   double castPixel(const SE3& T_w_c, int x, int y, Eigen::Vector3d* hit_w = nullptr) const;
+  // The same along any bearing of the camera frame (normalised here), such as a sub-pixel's.
+  double castRay(const SE3& T_w_c, const Eigen::Vector3d& bearing_c, Eigen::Vector3d* hit_w = nullptr) const;
 
  private:
   Renderer(const Terrain& terrain, const CameraModel& camera);
@@ -197,6 +202,7 @@ class Renderer {
   void renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth,
                   int row_begin, int row_end);
   Status checkViews(MutableImageView8 image, ImageViewT<float> depth) const;
+  double castBearing(const SE3& T_w_c, const float* bearing_c, Eigen::Vector3d* hit_w) const;
 
   const Terrain& terrain_;
   detail::MarchGrid grid_;
