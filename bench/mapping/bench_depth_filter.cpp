@@ -1,8 +1,8 @@
 // Depth filter cost per frame: the pure Gaussian x Beta update, and DepthFilter::update() over
-// N seeds of one keyframe on rendered 752x480 frames (a downward camera over ground with
-// boxes). Seeds are warmed by two updates first, so the timed frame mixes long epipolar
-// segments (young seeds) and short ones, as in flight. Reports mean (Google Benchmark) and
-// p50 / p99 / max per update() call as counters, in microseconds.
+// N seeds of one keyframe on rendered 752x480 frames (a downward camera over the relief
+// terrain of tests/support/terrain_scene.h). Seeds are warmed by two updates first, so the timed frame mixes long
+// epipolar segments (young seeds) and short ones, as in flight. Reports mean (Google Benchmark) and p50 / p99 / max per
+// update() call as counters, in microseconds.
 //
 //   bench_depth_filter --benchmark_filter=Update
 //   valgrind --tool=callgrind --toggle-collect='*timedUpdate*' bench_depth_filter
@@ -18,9 +18,9 @@
 #include <cstdlib>
 #include <vector>
 
-#include "../../tests/mapping/scene.h"
 #include "flyvo/mapping/depth_filter.h"
 #include "flyvo/vision/pyramid.h"
+#include "terrain_scene.h"
 
 namespace {
 
@@ -40,13 +40,12 @@ struct Frames {
   std::array<std::array<ImageView8, 4>, kFrames + 1> views{};
 
   Frames() {
-    cam = mappingtest::pinholeCamera(752, 480, 458.0);
-    mappingtest::Scene scene;
-    scene.boxes = {{-0.9, -0.3, -0.5, 0.2, 0.8}, {0.4, 1.0, 0.1, 0.7, 0.5}};
-    T_w_ref = mappingtest::downwardPose(0, 0, 3.0);
+    cam = testsupport::pinholeCamera(752, 480, 458.0);
+    testsupport::TerrainScene& scene = testsupport::TerrainScene::relief();
+    T_w_ref = testsupport::downwardPose({0, 0, 3.0});
     Image8 img;
     for (int k = 0; k <= kFrames; ++k) {
-      const SE3 T = k == 0 ? T_w_ref : mappingtest::downwardPose(0.04 * k, 0.01 * k, 3.0);
+      const SE3 T = k == 0 ? T_w_ref : testsupport::downwardPose({0.04 * k, 0.01 * k, 3.0});
       if (k > 0) poses[static_cast<std::size_t>(k - 1)] = T;
       scene.render(cam, T, &img);
       auto& p = pyr[static_cast<std::size_t>(k)];

@@ -41,7 +41,7 @@
 #include "flyvo/hal/replay/dataset.h"
 #include "flyvo/initializer/initializer.h"
 #include "ground_truth_depth.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 #include "thread_pin.h"
 
 namespace flyvo::frontend {
@@ -53,7 +53,7 @@ constexpr std::int64_t kDtNs = 14'285'714;  // 70 Hz
 SE3 truePose(int k) {
   const double s = static_cast<double>(k);
   const Eigen::Vector3d p(0.012 * s, 0.25 * std::sin(0.02 * s), 2.5 + 0.15 * std::sin(0.013 * s));
-  return testing::downwardPose(p, 0.05 * std::sin(0.05 * s), 0.04 * std::cos(0.037 * s), 0.2 * std::sin(0.01 * s));
+  return testsupport::downwardPose(p, 0.05 * std::sin(0.05 * s), 0.04 * std::cos(0.037 * s), 0.2 * std::sin(0.01 * s));
 }
 
 class GroundTruthDepth : public testsupport::GroundPlaneDepth {
@@ -62,7 +62,7 @@ class GroundTruthDepth : public testsupport::GroundPlaneDepth {
 };
 
 struct Sequence {
-  CameraModel cam = testing::testCamera(752, 480);
+  CameraModel cam = testsupport::testCamera(752, 480);
   std::vector<Image8> frames;
 };
 
@@ -85,7 +85,7 @@ const Sequence& sequence() {
     if (!loaded) {
       std::fprintf(stderr, "bench_tracker: rendering %d frames (cached in %s)\n", kFrames, path.c_str());
       for (int k = 0; k < kFrames; ++k)
-        testing::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
+        testsupport::renderGround(s->cam, truePose(k), &s->frames[static_cast<std::size_t>(k)]);
       if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
         for (const Image8& img : s->frames) std::fwrite(img.data(), 1, frame_bytes, f);
         std::fclose(f);

@@ -1,4 +1,4 @@
-flyvo_add_test(test_frontend_align SOURCES test_sparse_align.cpp LIBS flyvo::frontend LABELS unit)
-flyvo_add_test(test_frontend_pose_map SOURCES test_pose_map.cpp LIBS flyvo::frontend LABELS unit)
-flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend flyvo::alloc_counter LABELS pipeline)
+flyvo_add_test(test_frontend_align SOURCES test_sparse_align.cpp LIBS flyvo::frontend flyvo::synth LABELS unit)
+flyvo_add_test(test_frontend_pose_map SOURCES test_pose_map.cpp LIBS flyvo::frontend flyvo::synth LABELS unit)
+flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::frontend flyvo::synth flyvo::alloc_counter LABELS pipeline)
 target_compile_definitions(test_frontend_tracker PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")

@@ -5,7 +5,7 @@
 
 #include "flyvo/frontend/pose_optimizer.h"
 #include "flyvo/map/map.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo {
 namespace {
@@ -13,11 +13,11 @@ namespace {
 double rotationDeg(const SE3& T) { return logSO3(T.unitQuaternion()).norm() * 180.0 / 3.14159265358979; }
 
 TEST(PoseOptimizer, RecoversPoseAndFlagsOutliers) {
-  const CameraModel cam = testing::testCamera();
+  const CameraModel cam = testsupport::testCamera();
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> uu(20.0, 730.0), vv(20.0, 460.0), dd(1.5, 4.0);
   std::normal_distribution<double> noise(0.0, 0.3);
-  const SE3 T_w_c = testing::downwardPose({0.4, -0.3, 2.5}, 0.1, 0.05, 0.3);
+  const SE3 T_w_c = testsupport::downwardPose({0.4, -0.3, 2.5}, 0.1, 0.05, 0.3);
   const SE3 T_c_w_true = T_w_c.inverse();
   std::vector<frontend::PoseObservation> obs;
   for (int i = 0; i < 120; ++i) {
@@ -45,11 +45,11 @@ TEST(PoseOptimizer, RecoversPoseAndFlagsOutliers) {
 }
 
 TEST(PoseOptimizer, RefinePointFromThreeViews) {
-  const CameraModel cam = testing::testCamera();
+  const CameraModel cam = testsupport::testCamera();
   const Eigen::Vector3d p_true(0.3, -0.2, 0.05);
   std::vector<frontend::PointObservation> obs;
   for (int k = 0; k < 3; ++k) {
-    const SE3 T_w_c = testing::downwardPose({0.1 * k, 0.05 * k, 2.4}, 0.0, 0.02 * k, 0.0);
+    const SE3 T_w_c = testsupport::downwardPose({0.1 * k, 0.05 * k, 2.4}, 0.0, 0.02 * k, 0.0);
     frontend::PointObservation o;
     o.T_c_w = T_w_c.inverse();
     const Eigen::Vector3d p_c = o.T_c_w * p_true;

@@ -7,7 +7,7 @@
 #include "flyvo/frontend/sparse_image_align.h"
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/interpolate.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::frontend {
 namespace {
@@ -87,16 +87,16 @@ TEST(SparseAlignJacobian, PatchJacobianMatchesCentralDifferences) {
 
 class SparseAlignScene : public ::testing::Test {
  protected:
-  virtual CameraModel camera() const { return testing::testCamera(); }
+  virtual CameraModel camera() const { return testsupport::testCamera(); }
 
   void SetUp() override {
     cam_ = camera();
     const bool lens = cam_.distortion != DistortionModel::kNone;
-    T_w_ref_ = testing::downwardPose({0.2, 0.1, 2.5}, 0.02, -0.01, 0.1);
+    T_w_ref_ = testsupport::downwardPose({0.2, 0.1, 2.5}, 0.02, -0.01, 0.1);
     // About one frame at 70 Hz of brisk flight: 4 cm and 1.5 degrees.
     T_w_cur_ = T_w_ref_ * SE3(Eigen::Quaterniond(Eigen::AngleAxisd(0.026, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
                               Eigen::Vector3d(0.035, -0.02, 0.015));
-    const auto render = lens ? testing::renderGroundDistorted : testing::renderGround;
+    const auto render = lens ? testsupport::renderGroundDistorted : testsupport::renderGround;
     render(cam_, T_w_ref_, &ref_img_);
     render(cam_, T_w_cur_, &cur_img_);
     ASSERT_TRUE(ref_.configure(cam_.width, cam_.height, 5).isOk());
@@ -112,7 +112,7 @@ class SparseAlignScene : public ::testing::Test {
     ASSERT_GE(n, 100);
     for (int i = 0; i < n; ++i) {
       Eigen::Vector3d p_w;
-      const auto ray = lens ? testing::rayToGroundDistorted : testing::rayToGround;
+      const auto ray = lens ? testsupport::rayToGroundDistorted : testsupport::rayToGround;
       const double depth =
           ray(cam_, T_w_ref_, corners[static_cast<std::size_t>(i)].u, corners[static_cast<std::size_t>(i)].v, &p_w);
       ASSERT_GT(depth, 0.0);
@@ -191,7 +191,7 @@ TEST_F(SparseAlignScene, DeterministicBitForBit) {
 class SparseAlignDistortedScene : public SparseAlignScene {
  protected:
   CameraModel camera() const override {
-    CameraModel cam = testing::testCamera();
+    CameraModel cam = testsupport::testCamera();
     cam.distortion = DistortionModel::kRadTan;
     cam.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
     return cam;
@@ -221,7 +221,7 @@ TEST(SparseAlignConfigTest, RejectsBadLevels) {
   SparseAlignConfig cfg;
   cfg.min_level = 3;
   cfg.max_level = 2;
-  const Status s = align.configure(cfg, testing::testCamera());
+  const Status s = align.configure(cfg, testsupport::testCamera());
   EXPECT_EQ(s.code(), Errc::kInvalid);
   EXPECT_NE(s.message().find("min_level"), std::string::npos);
 }

@@ -11,7 +11,7 @@
 #include "flyvo/frontend/tracker.h"
 #include "frame_cache.h"
 #include "ground_truth_depth.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::frontend {
 namespace {
@@ -24,7 +24,7 @@ constexpr std::int64_t kDtNs = 14'285'714;  // 70 Hz
 SE3 truePose(int k) {
   const double s = static_cast<double>(k);
   const Eigen::Vector3d p(0.012 * s, 0.15 * std::sin(0.05 * s), 2.5 + 0.1 * std::sin(0.03 * s));
-  return testing::downwardPose(p, 0.04 * std::sin(0.07 * s), 0.03 * std::cos(0.05 * s), 0.1 * std::sin(0.02 * s));
+  return testsupport::downwardPose(p, 0.04 * std::sin(0.07 * s), 0.03 * std::cos(0.05 * s), 0.1 * std::sin(0.02 * s));
 }
 
 class GroundTruthDepth : public testsupport::GroundPlaneDepth {
@@ -35,11 +35,11 @@ class GroundTruthDepth : public testsupport::GroundPlaneDepth {
 class TrackerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    cam_ = new CameraModel(testing::testCamera(376, 240));
+    cam_ = new CameraModel(testsupport::testCamera(376, 240));
     images_ = new std::vector<Image8>(kFrames, Image8(cam_->width, cam_->height));
     const auto render = [] {
       for (int k = 0; k < kFrames; ++k)
-        testing::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
+        testsupport::renderGround(*cam_, truePose(k), &(*images_)[static_cast<std::size_t>(k)]);
     };
 #ifdef FLYVO_UNDER_EMULATION
     // The render is most of each case's time under qemu: the cases share it.
@@ -174,7 +174,7 @@ TEST_F(TrackerTest, DepthFilterAddsPointsWithoutDepthSource) {
   for (int v = 20; v < cam_->height - 20; v += 24) {
     for (int u = 20; u < cam_->width - 20; u += 24) {
       Eigen::Vector3d p;
-      if (testing::rayToGround(*cam_, T_w0, u, v, &p) <= 0.0) continue;
+      if (testsupport::rayToGround(*cam_, T_w0, u, v, &p) <= 0.0) continue;
       px.emplace_back(static_cast<float>(u), static_cast<float>(v));
       p_w.push_back(T_w0.inverse() * p);  // the tracker's world is the first camera
     }
@@ -198,7 +198,7 @@ TEST_F(TrackerTest, DepthFilterAddsPointsWithoutDepthSource) {
 
 TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   Tracker tracker;
-  CameraModel cam = testing::testCamera();
+  CameraModel cam = testsupport::testCamera();
   cam.distortion = DistortionModel::kRadTan;
   cam.d = {-0.28, 0.07, 2e-4, 2e-5};
   TrackerConfig resampled;
@@ -213,7 +213,7 @@ TEST(TrackerConfigTest, AcceptsDistortionRejectsBadLevels) {
   EXPECT_EQ(tracker.trackingCamera().d, cam.d);
   TrackerConfig c;
   c.align.max_level = 5;
-  const Status s = tracker.configure(c, testing::testCamera());
+  const Status s = tracker.configure(c, testsupport::testCamera());
   EXPECT_EQ(s.code(), Errc::kInvalid);
   EXPECT_NE(s.message().find("align.max_level"), std::string::npos);
 }
@@ -238,7 +238,8 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   constexpr int kN = 60;
 #endif
   std::vector<Image8> images(kN);
-  for (int k = 0; k < kN; ++k) testing::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < kN; ++k)
+    testsupport::renderGroundDistorted(cam, truePose(k), &images[static_cast<std::size_t>(k)]);
   const GroundTruthDepthDistorted depth(cam);
   for (const bool resample : {false, true}) {
     SCOPED_TRACE(resample ? "resampled to pinhole" : "raw image");

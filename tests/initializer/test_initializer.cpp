@@ -18,19 +18,21 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "../mapping/scene.h"
 #include "data.h"
 #include "dataset_cameras.h"
 #include "euroc_camera.h"
 #include "flyvo/initializer/initializer.h"
+#include "terrain_scene.h"
 
 namespace flyvo::initializer {
 namespace {
 
 namespace fs = std::filesystem;
-using mappingtest::downwardPose;
-using mappingtest::pinholeCamera;
-using mappingtest::Scene;
+using testsupport::pinholeCamera;
+using testsupport::TerrainScene;
+
+// A camera looking straight down from height h above (x, y).
+SE3 downwardPose(double x, double y, double h) { return testsupport::downwardPose({x, y, h}); }
 using testsupport::dataDir;
 
 double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -298,7 +300,7 @@ struct RenderedRun {
   SE3 T_w_ref, T_w_cur;
 };
 
-RenderedRun runRendered(const Scene& scene, const CameraModel& cam, const std::vector<SE3>& poses) {
+RenderedRun runRendered(TerrainScene& scene, const CameraModel& cam, const std::vector<SE3>& poses) {
   RenderedRun run;
   auto init = Initializer::create(InitializerConfig{}, cam);
   EXPECT_TRUE(init.isOk());
@@ -324,7 +326,7 @@ RenderedRun runRendered(const Scene& scene, const CameraModel& cam, const std::v
 
 TEST(InitializerImages, InitialisesWithHomographyOverRenderedGround) {
   const CameraModel cam = pinholeCamera();
-  Scene scene;
+  TerrainScene& scene = TerrainScene::flat();
   std::vector<SE3> poses;
   for (int k = 0; k < 20; ++k)
     poses.push_back(downwardPose(0.04 * k, 0.015 * k, 3.0) *
@@ -346,16 +348,10 @@ TEST(InitializerImages, InitialisesWithHomographyOverRenderedGround) {
   EXPECT_GE(on_ground, 0.95 * static_cast<double>(run.result.points.size()));
 }
 
-TEST(InitializerImages, InitialisesWithEssentialOverRenderedBoxes) {
+TEST(InitializerImages, InitialisesWithEssentialOverRenderedRelief) {
   const CameraModel cam = pinholeCamera();
-  Scene scene;
-  // A field of tall boxes: half the image is well off the ground plane.
-  for (int i = -3; i <= 3; ++i) {
-    for (int j = -2; j <= 2; ++j) {
-      const double h = 0.6 + 0.25 * ((i * 7 + j * 3 + 20) % 6);
-      scene.boxes.push_back({0.8 * i - 0.25, 0.8 * i + 0.25, 0.8 * j - 0.25, 0.8 * j + 0.25, h});
-    }
-  }
+  // Relief, craters and rocks: much of the image is well off any one plane.
+  TerrainScene& scene = TerrainScene::relief();
   std::vector<SE3> poses;
   for (int k = 0; k < 20; ++k) poses.push_back(downwardPose(0.04 * k, -0.02 * k, 3.5));
   const RenderedRun run = runRendered(scene, cam, poses);
@@ -369,7 +365,7 @@ TEST(InitializerImages, InitialisesWithEssentialOverRenderedBoxes) {
 // The same rendered ground, with the camera holding still (a hover): never initialise.
 TEST(InitializerImages, HoveringCameraStaysInitialising) {
   const CameraModel cam = pinholeCamera(320, 240, 210.0);
-  Scene scene;
+  TerrainScene& scene = TerrainScene::flat();
   Image8 img;
   InitializerConfig cfg;
   cfg.min_median_disparity_px = 0.5;  // let the geometric checks, not the disparity gate, decide

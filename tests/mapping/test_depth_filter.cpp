@@ -16,14 +16,16 @@
 #include "flyvo/mapping/depth_filter.h"
 #include "flyvo/vision/pyramid.h"
 #include "frame_cache.h"
-#include "scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::mapping {
 namespace {
 
-using mappingtest::downwardPose;
-using mappingtest::pinholeCamera;
-using mappingtest::Scene;
+using testsupport::pinholeCamera;
+using testsupport::TerrainScene;
+
+// A camera looking straight down from height h above (x, y).
+SE3 downwardPose(double x, double y, double h) { return testsupport::downwardPose({x, y, h}); }
 
 // ---------------------------------------------------------------- updateSeed
 
@@ -244,18 +246,14 @@ CameraModel epipolarCamera(bool radtan) {
   return cam;
 }
 
-// Ground with two boxes, so depth varies.
-Scene epipolarScene() {
-  Scene scene;
-  scene.boxes = {{-0.9, -0.3, -0.5, 0.2, 0.8}, {0.4, 1.0, 0.1, 0.7, 0.5}};
-  return scene;
-}
+// Relief, craters and rocks, so depth varies.
+TerrainScene& epipolarScene() { return TerrainScene::relief(); }
 
 // Seeds on a keyframe of a rendered ground, searched in a second view: the match lands on the
 // true projection and triangulates the true depth.
 TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   const CameraModel cam = epipolarCamera(GetParam());
-  const Scene scene = epipolarScene();
+  TerrainScene& scene = epipolarScene();
   const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
   const SE3 T_w_cur =
       downwardPose(0.35, 0.1, 2.9) * SE3(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
@@ -313,7 +311,7 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
 // from much further along needs a new template, and a zero tolerance never reuses one.
 TEST_P(MappingEpipolar, ReusesTheTemplateOnlyWhileTheWarpHolds) {
   const CameraModel cam = epipolarCamera(GetParam());
-  const Scene scene = epipolarScene();
+  TerrainScene& scene = epipolarScene();
   const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
   const SE3 tilt(expSO3(Eigen::Vector3d(0.02, -0.03, 0.05)), Eigen::Vector3d::Zero());
   const SE3 T_w_cur = downwardPose(0.35, 0.1, 2.9) * tilt;
@@ -387,8 +385,8 @@ INSTANTIATE_TEST_SUITE_P(Cameras, MappingEpipolar, ::testing::Values(false, true
 // the mixture model's job (see MismatchedFramesNeverConverge).
 TEST(MappingEpipolarNegative, RejectsWhenTextureDiffers) {
   const CameraModel cam = pinholeCamera();
-  Scene a, b;
-  b.salt = 777;
+  TerrainScene& a = TerrainScene::flat();
+  TerrainScene& b = TerrainScene::flat(777);
   const SE3 T_w_ref = downwardPose(0, 0, 3), T_w_cur = downwardPose(0.3, 0, 3);
   Image8 ia, ib, ic;
   a.render(cam, T_w_ref, &ia);
@@ -432,7 +430,7 @@ class MappingSeedStore : public ::testing::Test {
   // Rendering is the slow part: one set of frames serves every test of the suite.
   static void SetUpTestSuite() {
     cam_ = pinholeCamera(640, 480, 420.0);
-    scene_.boxes = {{-0.6, 0.0, -0.4, 0.3, 0.6}};
+    scene_ = &TerrainScene::relief();
     T_w_ref_ = downwardPose(0.0, 0.0, 3.0);
     // A sideways flight past the keyframe, with a little rotation.
     for (int k = 1; k <= kFrames; ++k) {
@@ -443,9 +441,9 @@ class MappingSeedStore : public ::testing::Test {
     // The keyframe's image first, then the flight's.
     std::vector<Image8> images(kFrames + 1, Image8(cam_.width, cam_.height));
     const auto render = [&images] {
-      scene_.render(cam_, T_w_ref_, &images[0]);
+      scene_->render(cam_, T_w_ref_, &images[0]);
       for (int k = 0; k < kFrames; ++k) {
-        scene_.render(cam_, poses_[static_cast<std::size_t>(k)], &images[static_cast<std::size_t>(k) + 1]);
+        scene_->render(cam_, poses_[static_cast<std::size_t>(k)], &images[static_cast<std::size_t>(k) + 1]);
       }
     };
 #if defined(FLYVO_UNDER_EMULATION) || defined(FLYVO_SANITIZED)
@@ -464,7 +462,7 @@ class MappingSeedStore : public ::testing::Test {
 
   static constexpr int kFrames = 12;
   static inline CameraModel cam_;
-  static inline Scene scene_;
+  static inline TerrainScene* scene_ = nullptr;
   static inline SE3 T_w_ref_;
   static inline Image8 img_ref_;
   static inline Pyr pyr_ref_;
@@ -493,7 +491,7 @@ TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
   int good = 0;
   for (const ConvergedPoint& p : all) {
     EXPECT_EQ(p.ref_keyframe_id, FrameId(7));
-    const double z_true = scene_.depthAlong(T_w_ref_, p.f_ref);
+    const double z_true = scene_->depthAlong(T_w_ref_, p.f_ref);
     const Eigen::Vector3d p_true = T_w_ref_ * (p.f_ref * z_true);
     if ((p.p_w - p_true).norm() < 0.01 * z_true) ++good;
   }
@@ -508,7 +506,7 @@ TEST_F(MappingSeedStore, SeedsConvergeToTrueStructure) {
 TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
   const CameraModel cam = pinholeCamera(320, 240, 210.0);
   const SE3 T_w_ref = downwardPose(0.0, 0.0, 3.0);
-  Scene scene;
+  TerrainScene& scene = TerrainScene::flat();
   Image8 img;
   Pyr pyr_ref, pyr;
   scene.render(cam, T_w_ref, &img);
@@ -524,12 +522,14 @@ TEST(MappingSeedStoreMismatch, MismatchedFramesNeverConverge) {
   int converged = 0;
   // Matches the ZMSSD test lets through are independent from frame to frame; 30 failed
   // searches alone take a = b = 10 below the 0.2 inlier ratio.
+  TerrainScene& other = TerrainScene::flat(2);
   for (int k = 0; k < 60; ++k) {
-    Scene other;
-    other.salt = 4242 + 17 * static_cast<std::uint64_t>(k);
     const double s = 0.03 * (k % 12 + 1);
     const SE3 T_w_cur = downwardPose(s, 0.4 * s, 3.0);
-    other.render(cam, T_w_cur, &img);
+    // Another ground, each frame turned by the golden angle and moved along it: no two
+    // frames show the same texture under the same pixels.
+    const SE3 T_elsewhere(expSO3(Eigen::Vector3d(0.0, 0.0, 2.39996323 * k)), Eigen::Vector3d(1.37 * k, 0.83 * k, 0.0));
+    other.render(cam, T_elsewhere * T_w_cur, &img);
     buildPyramid(img, &pyr);
     auto r = df->update(pyr.span(), T_w_cur, out);
     ASSERT_TRUE(r.isOk());

@@ -1,12 +1,12 @@
 #pragma once
 // The ground-truth depth source of the tracker tests and benchmark: the exact depth of
-// plane_scene.h's ground plane along a flight whose frame k is seen from pose(k) at
+// terrain_scene.h's flat ground along a flight whose frame k is seen from pose(k) at
 // t_ns = k * dt_ns.
 
 #include <cstdint>
 
 #include "flyvo/frontend/tracker.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::testsupport {
 
@@ -19,8 +19,8 @@ class GroundPlaneDepth : public frontend::DepthSource {
 
   bool depthAt(std::int64_t t_ns, const Eigen::Vector2f& px, double* depth_m) const override {
     const SE3 T_w_c = pose_(static_cast<int>(t_ns / dt_ns_));
-    *depth_m = distorted_ ? testing::rayToGroundDistorted(cam_, T_w_c, px.x(), px.y(), nullptr)
-                          : testing::rayToGround(cam_, T_w_c, px.x(), px.y(), nullptr);
+    *depth_m = distorted_ ? testsupport::rayToGroundDistorted(cam_, T_w_c, px.x(), px.y(), nullptr)
+                          : testsupport::rayToGround(cam_, T_w_c, px.x(), px.y(), nullptr);
     return *depth_m > 0.0;
   }
 

@@ -7,14 +7,16 @@
 #include "flyvo/vision/fast.h"
 #include "flyvo/vision/feature_align.h"
 #include "flyvo/vision/patch.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::vision {
 namespace {
 
 // A continuous image function: the ground texture at 2.5 mm per pixel (rock edges a few
 // pixels wide after 4x4 supersampling, so the sampled images are not aliased).
-double texture(double u, double v) { return testing::groundTexture(0.0025 * u + 3.0, 0.0025 * v - 1.0); }
+double texture(double u, double v) {
+  return testsupport::TerrainScene::flat().radianceAt(0.0025 * u + 3.0, 0.0025 * v - 1.0);
+}
 
 // cur(y) = gain * texture(x0 + A_ref_cur (y - y0)) + bias, 4x4 supersampled.
 Image8 renderWarped(int size, const Eigen::Matrix2d& A_ref_cur, const Eigen::Vector2d& x0, const Eigen::Vector2d& y0,
@@ -109,12 +111,12 @@ TEST(FeatureAlign, FailsOutsideTheImage) {
 TEST(FeatureAlign, FloatAffineWarpAgreesWithTheDoubleOne) {
   const SE3 T_cur_ref(Eigen::Quaterniond(Eigen::AngleAxisd(0.15, Eigen::Vector3d(0.3, 1.0, -0.2).normalized())),
                       Eigen::Vector3d(0.12, -0.04, -0.25));
-  CameraModel euroc = testing::testCamera();
+  CameraModel euroc = testsupport::testCamera();
   euroc.distortion = DistortionModel::kRadTan;
   euroc.d = {-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05};
   CameraModel uzh = euroc;
   uzh.d = {-0.40, 0.17, -4e-4, 6e-4};
-  const CameraModel pin = testing::testCamera();
+  const CameraModel pin = testsupport::testCamera();
   int checked = 0;
   for (const CameraModel& cam : {euroc, uzh, pin}) {
     SCOPED_TRACE(distortionModelName(cam.distortion));

@@ -13,7 +13,7 @@
 #include "flyvo/vision/interpolate.h"
 #include "flyvo/vision/patch.h"
 #include "flyvo/vision/pyramid.h"
-#include "plane_scene.h"
+#include "terrain_scene.h"
 
 namespace flyvo::vision {
 namespace {
@@ -108,7 +108,7 @@ TEST(Patch, ExtractAndAffineWarpOnRamp) {
 }
 
 TEST(Patch, AffineWarpOfGroundPlane) {
-  const CameraModel cam = testing::testCamera();
+  const CameraModel cam = testsupport::testCamera();
   const Eigen::Vector2d px(400.0, 260.0);
   Eigen::Matrix2d A;
   // Moving along the optical axis to half the depth doubles the patch.
@@ -147,7 +147,7 @@ Eigen::Vector3d pointAtPixel(const CameraModel& cam, double u, double v, double 
 }
 
 TEST(CameraF, PinholeIsThePinholeClosedForm) {
-  const CameraModel cam = testing::testCamera();
+  const CameraModel cam = testsupport::testCamera();
   for (int level = 0; level < 3; ++level) {
     const CameraF c = CameraF::fromModel(cam).atLevel(level);
     const float s = 1.0f / static_cast<float>(1 << level);
@@ -257,7 +257,7 @@ TEST(Patch, AffineWarpThroughTheLensMatchesFiniteDifferences) {
     }
   }
   // Without a lens it is the pinhole warp up to its finite-difference step.
-  const CameraModel pin = testing::testCamera();
+  const CameraModel pin = testsupport::testCamera();
   const Eigen::Vector2d px(400.0, 260.0);
   Eigen::Matrix2d A, A_pin;
   ASSERT_TRUE(affineWarpCamera(pin, pointAtPixel(pin, px.x(), px.y(), 2.0), T_cur_ref, &A));
@@ -282,8 +282,8 @@ TEST(Fast, SquareCornersYesEdgesAndFlatNo) {
 class DetectorTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    const CameraModel cam = testing::testCamera();
-    testing::renderGround(cam, testing::downwardPose({0.3, -0.2, 2.5}, 0.05, -0.03, 0.2), &img_);
+    const CameraModel cam = testsupport::testCamera();
+    testsupport::renderGround(cam, testsupport::downwardPose({0.3, -0.2, 2.5}, 0.05, -0.03, 0.2), &img_);
     ASSERT_TRUE(pyr_.configure(cam.width, cam.height, 4).isOk());
     ASSERT_TRUE(pyr_.build(V(img_)).isOk());
   }
