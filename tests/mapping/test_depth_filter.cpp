@@ -271,7 +271,7 @@ TEST_P(MappingEpipolar, FindsTrueDepthOnRenderedScene) {
   std::vector<double> depth_err;
   for (const SeedPixel& p : gridPixels(cam, 37, 60)) {
     Seed seed;
-    // A deliberately wrong prior (true depths are 2.1-3.4 m) with the usual wide variance.
+    // A deliberately wrong prior (true depths are 2.9-4.5 m) with the usual wide variance.
     if (!makeSeed(cam, FrameId(1), T_w_ref, pr.span(), p, 2.5, 1.0, &seed)) continue;
     const double z_true = scene.depthAlong(T_w_ref, seed.f_ref);
     Eigen::Vector2d px_true;
