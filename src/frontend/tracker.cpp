@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <string>
+#include <type_traits>
 #include <utility>
 
 #include "flyvo/core/clock.h"
@@ -70,6 +71,22 @@ mapping::MapperConfig TrackerConfig::mapperConfig(const CameraModel& cam) const 
   return mc;
 }
 
+map::MapConfig TrackerConfig::mapConfig(const CameraModel& cam) const {
+  map::MapConfig mc = map;
+  mc.width = cam.width;
+  mc.height = cam.height;
+  mc.pyramid_levels = pyramid_levels;
+  return mc;
+}
+
+std::size_t Tracker::imageBytes(const TrackerConfig& config, const CameraModel& cam) {
+  const std::size_t pyramid = vision::ImagePyramid::bytes(cam.width, cam.height, config.pyramid_levels);
+  const std::size_t resampled = config.resample_to_pinhole && cam.distortion != DistortionModel::kNone
+                                    ? static_cast<std::size_t>(cam.width) * static_cast<std::size_t>(cam.height)
+                                    : 0;
+  return (std::extent_v<decltype(pyramids_)> + 1) * pyramid + resampled;
+}
+
 Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   if (Status s = config.validate(); !s) return s;
   if (cam.width <= 0 || cam.height <= 0 || !(cam.fx > 0.0) || !(cam.fy > 0.0)) {
@@ -87,10 +104,7 @@ Status Tracker::configure(const TrackerConfig& config, const CameraModel& cam) {
   for (auto& p : pyramids_) {
     if (Status s = p.configure(cam.width, cam.height, config.pyramid_levels); !s) return s;
   }
-  map::MapConfig mc = config.map;
-  mc.width = cam.width;
-  mc.height = cam.height;
-  mc.pyramid_levels = config.pyramid_levels;
+  const map::MapConfig mc = config.mapConfig(cam);
   if (Status s = map_.configure(mc); !s) return s;
   const int n_track = std::max(config.reproject.max_features, config.detector.max_corners);
   SparseAlignConfig ac = config.align;

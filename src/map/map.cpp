@@ -27,6 +27,15 @@ Status Map::configure(const MapConfig& config) {
   return Status::ok();
 }
 
+std::size_t Map::bytes(const MapConfig& config) {
+  const auto kfs = static_cast<std::size_t>(config.max_keyframes);
+  const auto points = static_cast<std::size_t>(config.max_points);
+  const std::size_t keyframe = sizeof(Keyframe) +
+                               vision::ImagePyramid::bytes(config.width, config.height, config.pyramid_levels) +
+                               static_cast<std::size_t>(config.max_points_per_keyframe) * sizeof(PointId);
+  return kfs * keyframe + points * (sizeof(MapPoint) + sizeof(int));
+}
+
 void Map::clear() {
   for (Keyframe& kf : keyframes_) {
     kf.used = false;

@@ -22,6 +22,10 @@ Result<DepthFilter> DepthFilter::create(const DepthFilterConfig& config, const C
   return DepthFilter(config, camera);
 }
 
+std::size_t DepthFilter::bytes(const DepthFilterConfig& config) {
+  return static_cast<std::size_t>(config.capacity) * (sizeof(Seed) + sizeof(SearchTemplate) + 2 * sizeof(std::int32_t));
+}
+
 DepthFilter::DepthFilter(const DepthFilterConfig& config, const CameraModel& camera)
     : config_(config),
       camera_(camera),

@@ -175,6 +175,20 @@ Result<std::unique_ptr<ThreadedMapperLink>> ThreadedMapperLink::create(const Map
   return link;
 }
 
+std::size_t ThreadedMapperLink::bytes(const MapperConfig& config) {
+  const std::size_t job =
+      sizeof(MapperJob) + vision::ImagePyramid::bytes(config.width, config.height, config.pyramid_levels) +
+      static_cast<std::size_t>(config.max_seeds_per_keyframe) * sizeof(SeedPixel) +
+      static_cast<std::size_t>(config.max_points_per_keyframe) * (sizeof(Eigen::Vector2f) + sizeof(Eigen::Vector3d)) +
+      static_cast<std::size_t>(config.max_keyframes) * sizeof(FrameId);
+  const auto slots = static_cast<std::size_t>(config.job_slots);
+  const auto out = static_cast<std::size_t>(config.max_converged_per_job);
+  return slots * job + 2 * DynamicSpscRing<std::int32_t>::bytes(slots) +
+         DynamicSpscRing<ConvergedMsg>::bytes(static_cast<std::size_t>(config.converged_ring)) +
+         out * (sizeof(ConvergedMsg) + sizeof(ConvergedPoint)) +
+         static_cast<std::size_t>(config.pyramid_levels) * sizeof(ImageView8) + sizeof(RelocMsg);
+}
+
 ThreadedMapperLink::~ThreadedMapperLink() { stop(); }
 
 Status ThreadedMapperLink::start(void (*on_start)(void*), void (*on_exit)(void*), void* user,

@@ -35,6 +35,14 @@ Result<std::unique_ptr<KeyframeDatabase>> KeyframeDatabase::create(const Keyfram
   return db;
 }
 
+std::size_t KeyframeDatabase::bytes(const KeyframeDatabaseConfig& config) {
+  const auto slots = static_cast<std::size_t>(config.max_keyframes);
+  return static_cast<std::size_t>(config.word_count) * sizeof(std::int32_t) +
+         static_cast<std::size_t>(config.max_postings) * sizeof(Posting) +
+         slots *
+             (sizeof(Slot) + sizeof(float) + 2 * sizeof(std::int32_t) + sizeof(std::uint32_t) + sizeof(QueryResult));
+}
+
 void KeyframeDatabase::clear() {
   std::fill(word_head_.begin(), word_head_.end(), -1);
   const auto n = static_cast<std::int32_t>(postings_.size());

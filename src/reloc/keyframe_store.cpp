@@ -5,7 +5,7 @@
 
 namespace flyvo::reloc {
 
-Result<std::unique_ptr<KeyframeStore>> KeyframeStore::create(const RelocaliserConfig& config, int word_count) {
+KeyframeDatabaseConfig KeyframeStore::databaseConfig(const RelocaliserConfig& config, int word_count) {
   // Every BoW vector has at most descriptors_per_keyframe words, so these postings can never
   // run out before the slots do; kReject makes any disagreement with our own slots an error
   // instead of a silent eviction.
@@ -14,7 +14,22 @@ Result<std::unique_ptr<KeyframeStore>> KeyframeStore::create(const RelocaliserCo
   dc.max_keyframes = config.max_keyframes;
   dc.max_postings = config.max_keyframes * config.descriptors_per_keyframe;
   dc.eviction = EvictionPolicy::kReject;
-  auto db = KeyframeDatabase::create(dc);
+  return dc;
+}
+
+std::size_t KeyframeStore::bytes(const RelocaliserConfig& config) {
+  const auto kfs = static_cast<std::size_t>(config.max_keyframes);
+  const auto pts = static_cast<std::size_t>(config.max_points_per_keyframe);
+  std::size_t total = kfs * sizeof(Slot) + kfs * pts * (sizeof(OrbDescriptor) + sizeof(Eigen::Vector3d));
+  if (config.refine_matches) {
+    total += kfs * pts * (static_cast<std::size_t>(kPatchStore * kPatchStore) + sizeof(Eigen::Vector2f));
+  }
+  if (config.direct_index_level > 0) total += kfs * (sizeof(FeatureVector) + pts * sizeof(FeatureNodeEntry));
+  return total;
+}
+
+Result<std::unique_ptr<KeyframeStore>> KeyframeStore::create(const RelocaliserConfig& config, int word_count) {
+  auto db = KeyframeDatabase::create(databaseConfig(config, word_count));
   if (!db) return db.status();
 
   std::unique_ptr<KeyframeStore> s(new KeyframeStore());

@@ -37,6 +37,11 @@ class KeyframeStore {
   static constexpr int kPatchStore = 16;
 
   static Result<std::unique_ptr<KeyframeStore>> create(const RelocaliserConfig& config, int word_count);
+  // The BoW database create() makes.
+  static KeyframeDatabaseConfig databaseConfig(const RelocaliserConfig& config, int word_count);
+  // Bytes create() allocates besides the database (KeyframeDatabase::bytes): the keyframes'
+  // descriptors, points, direct index and, with refine_matches, patches.
+  static std::size_t bytes(const RelocaliserConfig& config);
 
   int findSlot(std::int64_t id) const;
   int slotCount() const { return static_cast<int>(slots_.size()); }

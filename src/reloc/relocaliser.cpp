@@ -81,6 +81,10 @@ struct Relocaliser::Impl {
 Relocaliser::Relocaliser(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Relocaliser::~Relocaliser() = default;
 
+Relocaliser::StoreBytes Relocaliser::storeBytes(const RelocaliserConfig& config, int word_count) {
+  return {KeyframeDatabase::bytes(KeyframeStore::databaseConfig(config, word_count)), KeyframeStore::bytes(config)};
+}
+
 Result<std::unique_ptr<Relocaliser>> Relocaliser::create(const RelocaliserConfig& config, const Vocabulary& vocabulary,
                                                          const CameraModel& camera) {
   if (Status s = config.validate(); !s) return s;

@@ -325,6 +325,12 @@ Status Vocabulary::rebuildIndex(const std::string& origin) {
   return Status::ok();
 }
 
+std::size_t Vocabulary::bytes() const {
+  const auto size = [](const auto& v) { return v.size() * sizeof(v[0]); };
+  return size(node_desc_) + size(first_child_) + size(child_count_) + size(node_level_) + size(node_word_) +
+         size(word_node_) + size(word_weight_);
+}
+
 VocabularyStats Vocabulary::stats() const {
   VocabularyStats s;
   s.k = k_;

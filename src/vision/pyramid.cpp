@@ -28,6 +28,16 @@ Status ImagePyramid::configure(int width, int height, int levels) {
   return Status::ok();
 }
 
+std::size_t ImagePyramid::bytes(int width, int height, int levels) {
+  std::size_t total = 0;
+  for (int i = 0; i < levels; ++i) {
+    total += static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+    width /= 2;
+    height /= 2;
+  }
+  return total;
+}
+
 void ImagePyramid::halfSample(const ImageView8& src, const MutableImageView8& dst) {
   vision::halfSample(src.data, src.stride, dst.data, dst.stride, dst.width, dst.height);
 }

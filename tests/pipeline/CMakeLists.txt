@@ -2,3 +2,6 @@
 flyvo_add_test(test_pipeline SOURCES test_pipeline.cpp
                LIBS flyvo::pipeline flyvo::synth flyvo::eval flyvo::alloc_counter LABELS pipeline COST 220)
 target_compile_definitions(test_pipeline PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+flyvo_add_test(test_memory_budget SOURCES test_memory_budget.cpp
+               LIBS flyvo::pipeline flyvo::frontend flyvo::mapping flyvo::map flyvo::vision flyvo::alloc_counter
+               LABELS unit)

@@ -126,6 +126,8 @@ class DynamicSpscRing final : public ISpscRing<T> {
  public:
   explicit DynamicSpscRing(std::size_t capacity) noexcept
       : DynamicSpscRing(allocate(capacity < 1 ? 1 : capacity), capacity < 1 ? 1 : capacity) {}
+  // Bytes a ring of `capacity` messages allocates: one slot more than it holds.
+  static constexpr std::size_t bytes(std::size_t capacity) { return ((capacity < 1 ? 1 : capacity) + 1) * sizeof(T); }
 
  private:
   struct Deleter {

@@ -113,6 +113,8 @@ struct TrackerConfig {
   // The camera of the images the front end will work on for the configured camera `cam`:
   // `cam`, or its pinhole version with resample_to_pinhole (Tracker::trackingCamera()).
   CameraModel trackingCamera(const CameraModel& cam) const;
+  // The map of keyframes and points the tracker keeps for frames of `cam`.
+  map::MapConfig mapConfig(const CameraModel& cam) const;
   // The mapper this tracker feeds (frame size, levels, seed capacity filled in), for the
   // tracking camera `cam`.
   mapping::MapperConfig mapperConfig(const CameraModel& cam) const;
@@ -149,6 +151,9 @@ struct FrameResult {
 class Tracker {
  public:
   Status configure(const TrackerConfig& config, const CameraModel& cam);
+  // Bytes configure() allocates for the frames' images: the pyramids of the current, the
+  // last and a relocalisation request's frame, and the resampled frame when resampling.
+  static std::size_t imageBytes(const TrackerConfig& config, const CameraModel& cam);
   const TrackerConfig& config() const { return config_; }
   // The camera of the images the front end works on: the configured one, or its pinhole
   // version with resample_to_pinhole.

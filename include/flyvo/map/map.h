@@ -78,6 +78,8 @@ struct MapConfig {
 class Map {
  public:
   Status configure(const MapConfig& config);
+  // Bytes configure() allocates for `config`: the keyframes with their pyramids, the points.
+  static std::size_t bytes(const MapConfig& config);
   const MapConfig& config() const { return config_; }
 
   // Removes every keyframe and point; capacity is kept.

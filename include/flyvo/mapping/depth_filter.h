@@ -69,6 +69,8 @@ class DepthFilter {
  public:
   // Checks the configuration and the camera, then allocates every buffer.
   static Result<DepthFilter> create(const DepthFilterConfig& config, const CameraModel& camera);
+  // Bytes the seed store of `config` allocates (create()).
+  static std::size_t bytes(const DepthFilterConfig& config);
 
   DepthFilter(DepthFilter&&) = default;
   DepthFilter& operator=(DepthFilter&&) = default;

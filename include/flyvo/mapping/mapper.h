@@ -204,6 +204,9 @@ class SyncMapperLink final : public MapperLink {
 class ThreadedMapperLink final : public MapperLink {
  public:
   static Result<std::unique_ptr<ThreadedMapperLink>> create(const MapperConfig& config, const CameraModel& camera);
+  // Bytes create() allocates for `config` besides the depth filter (DepthFilter::bytes): the
+  // job slots with their frames' pyramids, and the rings.
+  static std::size_t bytes(const MapperConfig& config);
   ~ThreadedMapperLink() override;
 
   // `on_start` and `on_exit` (may be null) run first and last on the mapper thread (naming,

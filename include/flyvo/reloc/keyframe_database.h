@@ -73,6 +73,8 @@ struct Island {
 class KeyframeDatabase {
  public:
   static Result<std::unique_ptr<KeyframeDatabase>> create(const KeyframeDatabaseConfig& config);
+  // Bytes create() allocates for `config`.
+  static std::size_t bytes(const KeyframeDatabaseConfig& config);
   KeyframeDatabase(const KeyframeDatabase&) = delete;
   KeyframeDatabase& operator=(const KeyframeDatabase&) = delete;
   ~KeyframeDatabase();

@@ -140,6 +140,13 @@ class Relocaliser {
   // any distortion model works, as PnP runs on unprojected bearings.
   static Result<std::unique_ptr<Relocaliser>> create(const RelocaliserConfig& config, const Vocabulary& vocabulary,
                                                      const CameraModel& camera);
+  // Bytes create() allocates for its keyframe store, over a vocabulary of `word_count` words:
+  // the BoW database and the keyframes' descriptors, points and patches.
+  struct StoreBytes {
+    std::size_t database = 0;
+    std::size_t keyframes = 0;
+  };
+  static StoreBytes storeBytes(const RelocaliserConfig& config, int word_count);
   Relocaliser(const Relocaliser&) = delete;
   Relocaliser& operator=(const Relocaliser&) = delete;
   ~Relocaliser();

@@ -132,6 +132,8 @@ class Vocabulary {
   float wordWeight(WordId w) const { return word_weight_[w]; }
   int nodeLevel(NodeId n) const { return node_level_[n]; }
   VocabularyStats stats() const;
+  // Bytes the loaded tree holds.
+  std::size_t bytes() const;
 
   // The word a single descriptor falls into (and the node it passed at `direct_level`).
   WordId wordOf(const OrbDescriptor& d, int direct_level = 0, NodeId* node_at_level = nullptr) const;

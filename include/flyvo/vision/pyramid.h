@@ -18,6 +18,8 @@ class ImagePyramid {
   // width x height at level 0, `levels` in [1, kMaxLevels]; the coarsest level must stay at
   // least 8x8 pixels.
   Status configure(int width, int height, int levels);
+  // Bytes configure() allocates for these arguments.
+  static std::size_t bytes(int width, int height, int levels);
 
   // Precondition: configured, and img has the configured size.
   Status build(const ImageView8& img);

@@ -26,7 +26,9 @@
 #include "flyvo/hal/v4l2/v4l2_camera.h"
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/pose_sinks.h"
+#include "flyvo/pipeline/memory_budget.h"
 #include "flyvo/pipeline/pipeline.h"
+#include "flyvo/reloc/vocabulary.h"
 #include "flyvo/synth/synth_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
 #include "flyvo/hal/aravis/aravis_camera.h"
@@ -200,6 +202,44 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
   return c;
 }
 
+// The calibration of the frames the configured camera will deliver, without opening it.
+flyvo::Result<flyvo::CameraModel> frameModel(const flyvo::app::CameraSettings& c) {
+  if (!c.calibration.empty()) {
+    auto r = loadCalibration(c.calibration);
+    if (!r) return flyvo::Status(r.status().code(), "camera.calibration: " + r.status().message());
+    return r->camera;
+  }
+  if (c.backend == flyvo::app::Backend::kReplay) {
+    flyvo::hal::DatasetOptions dopt;
+    auto ds = flyvo::hal::openDataset(c.dataset, dopt);
+    if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
+    return ds->camera;
+  }
+  return flyvo::synth::SequenceConfig{}.camera;  // the live backends require a calibration
+}
+
+// The memory the configured pools take, as YAML comments after the configuration.
+int printMemoryBudget(const flyvo::app::AppConfig& config) {
+  auto model = frameModel(config.camera);
+  if (!model) return fail(model.status().message());
+  std::optional<flyvo::reloc::Vocabulary> vocabulary;
+  if (!config.pipeline.vocabulary_path.empty()) {
+    auto v = flyvo::reloc::Vocabulary::load(config.pipeline.vocabulary_path);
+    if (!v) return fail("relocalisation.vocabulary: " + v.status().message());
+    vocabulary = std::move(*v);
+  }
+  const auto pools = flyvo::pipeline::memoryBudget(config.pipeline, *model, vocabulary ? &*vocabulary : nullptr);
+  constexpr double kMiB = 1024.0 * 1024.0;
+  std::printf("# memory budget at %dx%d (MiB; the pools' capacities, allocated at start-up):\n", model->width,
+              model->height);
+  for (const flyvo::pipeline::MemoryPool& p : pools) {
+    std::printf("#   %-18s %8.2f  %s\n", p.name.c_str(), static_cast<double>(p.bytes) / kMiB, p.what.c_str());
+  }
+  std::printf("#   %-18s %8.2f\n", "total", static_cast<double>(flyvo::pipeline::totalBytes(pools)) / kMiB);
+  std::fflush(stdout);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -223,7 +263,7 @@ int main(int argc, char** argv) {
   const flyvo::app::AppConfig& config = *loaded;
   std::fputs(flyvo::app::formatConfig(config).c_str(), stdout);
   std::fflush(stdout);
-  if (print_only) return 0;
+  if (print_only) return printMemoryBudget(config);
 
   // Before the camera opens, so SIGINT/SIGTERM during start-up also end the run cleanly.
   installSignalHandlers();
