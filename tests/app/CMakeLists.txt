@@ -29,3 +29,11 @@ endif()
 flyvo_add_test(test_app_config_shared SOURCES test_config_shared.cpp LABELS unit)
 flyvo_test_runs_binary(test_app_config_shared flyvo FLYVO_EXE)
 flyvo_test_runs_binary(test_app_config_shared flyvo-replay FLYVO_REPLAY_EXE)
+
+# The printed memory budget against the binary's peak resident memory on a rendered survey.
+flyvo_add_test(test_app_memory SOURCES test_flyvo_memory.cpp LABELS integration)
+flyvo_test_runs_binary(test_app_memory flyvo-synth FLYVO_SYNTH_EXE)
+add_dependencies(test_app_memory flyvo)
+target_compile_definitions(test_app_memory PRIVATE FLYVO_BINARY="$<TARGET_FILE:flyvo>"
+  FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")
+target_link_libraries(test_app_memory PRIVATE flyvo::test_binary_command)

@@ -7,6 +7,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -64,13 +65,17 @@ class FlyvoProcess {
   bool running() {
     if (pid_ <= 0) return false;
     int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+    struct rusage usage {};
+    if (::wait4(pid_, &status, WNOHANG, &usage) == pid_) {
       pid_ = -1;
       status_ = status;
+      peak_rss_kib_ = usage.ru_maxrss;
       return false;
     }
     return true;
   }
+  // Peak resident memory of the ended child (KiB, the kernel's ru_maxrss); -1 before it ended.
+  long peakRssKib() const { return peak_rss_kib_; }
   void signal(int sig) {
     if (pid_ > 0) ::kill(pid_, sig);
   }
@@ -86,6 +91,7 @@ class FlyvoProcess {
  private:
   pid_t pid_ = -1;
   int status_ = -1;
+  long peak_rss_kib_ = -1;
 };
 
 // A temporary folder per test (kept when the test fails) for the config, the run's stdout and
