@@ -221,12 +221,20 @@ flyvo::Result<flyvo::CameraModel> frameModel(const flyvo::app::CameraSettings& c
 // The memory the configured pools take, as YAML comments after the configuration.
 int printMemoryBudget(const flyvo::app::AppConfig& config) {
   auto model = frameModel(config.camera);
-  if (!model) return fail(model.status().message());
+  if (!model) {
+    std::printf("# (no memory budget: %s)\n", model.status().message().c_str());
+    return 0;
+  }
+  // The configuration is printed whatever the vocabulary holds; a run would refuse a bad one.
   std::optional<flyvo::reloc::Vocabulary> vocabulary;
+  std::string without;
   if (!config.pipeline.vocabulary_path.empty()) {
     auto v = flyvo::reloc::Vocabulary::load(config.pipeline.vocabulary_path);
-    if (!v) return fail("relocalisation.vocabulary: " + v.status().message());
-    vocabulary = std::move(*v);
+    if (v) {
+      vocabulary = std::move(*v);
+    } else {
+      without = "# (without the relocaliser's pools: relocalisation.vocabulary: " + v.status().message() + ")\n";
+    }
   }
   const auto pools = flyvo::pipeline::memoryBudget(config.pipeline, *model, vocabulary ? &*vocabulary : nullptr);
   constexpr double kMiB = 1024.0 * 1024.0;
@@ -235,7 +243,8 @@ int printMemoryBudget(const flyvo::app::AppConfig& config) {
   for (const flyvo::pipeline::MemoryPool& p : pools) {
     std::printf("#   %-18s %8.2f  %s\n", p.name.c_str(), static_cast<double>(p.bytes) / kMiB, p.what.c_str());
   }
-  std::printf("#   %-18s %8.2f\n", "total", static_cast<double>(flyvo::pipeline::totalBytes(pools)) / kMiB);
+  std::printf("#   %-18s %8.2f\n%s", "total", static_cast<double>(flyvo::pipeline::totalBytes(pools)) / kMiB,
+              without.c_str());
   std::fflush(stdout);
   return 0;
 }
