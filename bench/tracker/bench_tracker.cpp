@@ -70,7 +70,7 @@ const Sequence& sequence() {
   static Sequence* seq = [] {
     auto* s = new Sequence;
     const char* tmp = std::getenv("TMPDIR");
-    const std::string path = std::string(tmp ? tmp : "/tmp") + "/flyvo_bench_tracker_v1_752x480x300.raw";
+    const std::string path = std::string(tmp ? tmp : "/tmp") + "/flyvo_bench_tracker_v2_752x480x300.raw";
     const std::size_t frame_bytes = static_cast<std::size_t>(s->cam.width) * static_cast<std::size_t>(s->cam.height);
     s->frames.resize(kFrames);
     bool loaded = false;
