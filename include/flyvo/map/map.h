@@ -83,6 +83,8 @@ class Map {
  public:
   // Invalid, before anything is allocated, when the pools would take more than kMaxMapBytes.
   Status configure(const MapConfig& config);
+  // Bytes configure() allocates for `config`: the keyframes with their pyramids, the points.
+  static std::size_t bytes(const MapConfig& config);
   const MapConfig& config() const { return config_; }
 
   // Removes every keyframe and point; capacity is kept.

@@ -86,6 +86,9 @@ struct TerrainConfig {
   double max_rock_radius_m = 0.0;  // > 0: rock classes whose radius reaches above this are left out
   double albedo_contrast = 1.0;    // scales the albedo's deviation from its mean (< 1: a duller ground)
   int threads = 0;                 // generation threads; 0 = hardware concurrency
+  // The surface is the plane z = 0, painted with the texture the relief, craters and rocks
+  // would shade: a ground whose depth has a closed form, for tests measured against it.
+  bool flat = false;
 
   // Names the first field out of range.
   Status validate() const;
@@ -192,6 +195,8 @@ class Renderer {
   // Casts the ray of pixel (x, y) from T_w_c; returns the distance along the bearing (m),
   // or a negative value when it misses. For tests and tools, not per frame.
   double castPixel(const SE3& T_w_c, int x, int y, Eigen::Vector3d* hit_w = nullptr) const;
+  // The same along any bearing of the camera frame (normalised here), such as a sub-pixel's.
+  double castRay(const SE3& T_w_c, const Eigen::Vector3d& bearing_c, Eigen::Vector3d* hit_w = nullptr) const;
 
  private:
   Renderer(const Terrain& terrain, const CameraModel& camera);
@@ -199,6 +204,7 @@ class Renderer {
   void renderRows(const SE3& T_w_c, const FrameParams& params, MutableImageView8 image, ImageViewT<float> depth,
                   int row_begin, int row_end);
   Status checkViews(MutableImageView8 image, ImageViewT<float> depth) const;
+  double castBearing(const SE3& T_w_c, const float* bearing_c, Eigen::Vector3d* hit_w) const;
 
   const Terrain& terrain_;
   detail::MarchGrid grid_;

@@ -26,7 +26,9 @@
 #include "flyvo/hal/v4l2/v4l2_camera.h"
 #include "flyvo/output/mavlink.h"
 #include "flyvo/output/pose_sinks.h"
+#include "flyvo/pipeline/memory_budget.h"
 #include "flyvo/pipeline/pipeline.h"
+#include "flyvo/reloc/vocabulary.h"
 #include "flyvo/synth/synth_camera.h"
 #ifdef FLYVO_HAVE_ARAVIS
 #include "flyvo/hal/aravis/aravis_camera.h"
@@ -205,6 +207,53 @@ flyvo::output::MavlinkSinkConfig mavlinkConfig(const flyvo::app::MavlinkSettings
   return c;
 }
 
+// The calibration of the frames the configured camera will deliver, without opening it.
+flyvo::Result<flyvo::CameraModel> frameModel(const flyvo::app::CameraSettings& c) {
+  if (!c.calibration.empty()) {
+    auto r = loadCalibration(c.calibration);
+    if (!r) return flyvo::Status(r.status().code(), "camera.calibration: " + r.status().message());
+    return r->camera;
+  }
+  if (c.backend == flyvo::app::Backend::kReplay) {
+    flyvo::hal::DatasetOptions dopt;
+    auto ds = flyvo::hal::openDataset(c.dataset, dopt);
+    if (!ds) return flyvo::Status(ds.status().code(), "camera.dataset: " + ds.status().message());
+    return ds->camera;
+  }
+  return flyvo::synth::SequenceConfig{}.camera;  // the live backends require a calibration
+}
+
+// The memory the configured pools take, as YAML comments after the configuration.
+int printMemoryBudget(const flyvo::app::AppConfig& config) {
+  auto model = frameModel(config.camera);
+  if (!model) {
+    std::printf("# (no memory budget: %s)\n", model.status().message().c_str());
+    return 0;
+  }
+  // The configuration is printed whatever the vocabulary holds; a run would refuse a bad one.
+  std::optional<flyvo::reloc::Vocabulary> vocabulary;
+  std::string without;
+  if (!config.pipeline.vocabulary_path.empty()) {
+    auto v = flyvo::reloc::Vocabulary::load(config.pipeline.vocabulary_path);
+    if (v) {
+      vocabulary = std::move(*v);
+    } else {
+      without = "# (without the relocaliser's pools: relocalisation.vocabulary: " + v.status().message() + ")\n";
+    }
+  }
+  const auto pools = flyvo::pipeline::memoryBudget(config.pipeline, *model, vocabulary ? &*vocabulary : nullptr);
+  constexpr double kMiB = 1024.0 * 1024.0;
+  std::printf("# memory budget at %dx%d (MiB; the pools' capacities, allocated at start-up):\n", model->width,
+              model->height);
+  for (const flyvo::pipeline::MemoryPool& p : pools) {
+    std::printf("#   %-18s %8.2f  %s\n", p.name.c_str(), static_cast<double>(p.bytes) / kMiB, p.what.c_str());
+  }
+  std::printf("#   %-18s %8.2f\n%s", "total", static_cast<double>(flyvo::pipeline::totalBytes(pools)) / kMiB,
+              without.c_str());
+  std::fflush(stdout);
+  return 0;
+}
+
 }  // namespace
 
 namespace {
@@ -230,7 +279,7 @@ int runTool(int argc, char** argv) {
   const flyvo::app::AppConfig& config = *loaded;
   std::fputs(flyvo::app::formatConfig(config).c_str(), stdout);
   std::fflush(stdout);
-  if (print_only) return 0;
+  if (print_only) return printMemoryBudget(config);
 
   auto camera = makeCamera(config.camera);
   if (!camera) return fail(camera.status().message());
