@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <string>
 #include <utility>
 
@@ -292,13 +293,33 @@ void Tracker::keepInliers(std::size_t n_in) {
   // points near the focus of expansion at many times the typical depth, and their mean
   // spaced the keyframes so far apart that the map ran out before the next one.
   medianAndMinDepth(depth_scratch_, n_in, &last_median_depth_, &last_min_depth_);
+  last_kf_depth_ = last_median_depth_;
+  if (n_in > 0 && config_.keyframe_depth_quantile < 0.5) {
+    // medianAndMinDepth left the depths below the median in front of it.
+    const auto q = depth_scratch_.begin() +
+                   static_cast<std::ptrdiff_t>(config_.keyframe_depth_quantile * static_cast<double>(n_in - 1) + 0.5);
+    std::nth_element(depth_scratch_.begin(), q, depth_scratch_.begin() + static_cast<std::ptrdiff_t>(n_in / 2));
+    last_kf_depth_ = *q;
+  }
 }
 
 bool Tracker::needKeyframe() const {
-  const Eigen::Vector3d center = T_c_w_.inverse().translation();
-  const map::KeyframeSlot nearest = map_.nearestKeyframe(center);
-  return !nearest.valid() ||
-         (map_.keyframe(nearest).center() - center).norm() > config_.keyframe_distance_ratio * last_median_depth_;
+  const SE3 T_w_c = T_c_w_.inverse();
+  const Eigen::Vector3d center = T_w_c.translation();
+  const Eigen::Vector3d axis = T_w_c.rotationMatrix().col(2);
+  const double limit = config_.keyframe_distance_ratio * last_kf_depth_;
+  for (int k = 0; k < map_.maxKeyframes(); ++k) {
+    const map::KeyframeSlot slot(k);
+    if (!map_.isKeyframe(slot)) continue;
+    const map::Keyframe& kf = map_.keyframe(slot);
+    double change = (kf.center() - center).norm();
+    if (config_.keyframe_rotation_weight > 0.0) {
+      const double c = std::clamp(kf.T_w_c.rotationMatrix().col(2).dot(axis), -1.0, 1.0);
+      change += config_.keyframe_rotation_weight * std::acos(c) * last_kf_depth_;
+    }
+    if (change <= limit) return false;
+  }
+  return true;
 }
 
 void Tracker::addKeyframe(FrameResult* result) {

@@ -270,5 +270,41 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
   }
 }
 
+// Hovering at 2.5 m and tilting forward in place: the view moves over the ground while the
+// camera does not. The distance alone never asks for a second keyframe; the turn of the
+// optical axis does, once it passes keyframe_distance_ratio / keyframe_rotation_weight radians.
+SE3 tiltPose(int k) { return testing::downwardPose(Eigen::Vector3d(0.0, 0.0, 2.5), 0.0, 0.006 * k); }
+
+TEST(TrackerKeyframeTest, TurnInPlaceMakesKeyframesOnlyWithRotationWeight) {
+  constexpr int kTiltFrames = 40;  // 0.23 rad in all
+  const CameraModel cam = testing::testCamera(376, 240);
+  std::vector<Image8> images(kTiltFrames, Image8(cam.width, cam.height));
+  for (int k = 0; k < kTiltFrames; ++k) testing::renderGround(cam, tiltPose(k), &images[static_cast<std::size_t>(k)]);
+  const testsupport::GroundPlaneDepth depth(cam, tiltPose, kDtNs);
+  int keyframes[2] = {0, 0};
+  for (int with_rotation = 0; with_rotation < 2; ++with_rotation) {
+    TrackerConfig c;
+    c.pyramid_levels = 4;
+    c.align.max_level = 3;
+    c.detector.cell_px = 20;
+    c.detector.max_corners = 200;
+    c.min_init_points = 40;
+    c.min_inliers = 25;
+    c.keyframe_distance_ratio = 0.08;
+    c.keyframe_rotation_weight = with_rotation;
+    Tracker tracker;
+    ASSERT_TRUE(tracker.configure(c, cam).isOk());
+    tracker.setDepthSource(&depth);
+    for (int k = 0; k < kTiltFrames; ++k) {
+      const FrameResult r = tracker.processFrame(std::as_const(images[static_cast<std::size_t>(k)]).view(), k * kDtNs);
+      ASSERT_TRUE(r.pose_valid) << "frame " << k << " rotation weight " << with_rotation;
+      keyframes[with_rotation] += r.is_keyframe ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(keyframes[0], 1);  // the bootstrap keyframe
+  // 0.23 rad at 0.08 rad a keyframe: two more at least.
+  EXPECT_GE(keyframes[1], 3);
+}
+
 }  // namespace
 }  // namespace flyvo::frontend

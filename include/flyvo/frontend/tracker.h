@@ -7,7 +7,7 @@
 // A tracking frame runs: pyramid -> sparse image alignment against the previous frame ->
 // reprojection + feature alignment against the keyframes -> motion-only pose refinement
 // (outliers dropped) -> refinement of a bounded number of points -> keyframe decision
-// (distance to the nearest keyframe > keyframe_distance_ratio x median scene depth).
+// (no keyframe of the window within keyframe_distance_ratio of the view: distance and turn).
 //
 // Map bootstrapping comes from a DepthSource (ground-truth depth on synthetic sequences) or
 // from initialiseFromPoints() (the two-view initialiser's output). New points come from the
@@ -82,9 +82,17 @@ struct TrackerConfig {
   int refine_iterations = 5;
   int min_inliers = 30;      // fewer after pose refinement: the frame is lost
   int min_init_points = 50;  // a bootstrap with fewer points is refused
-  // 5 %, not SVO's 12 %: a camera moving forward at ~1 m per frame past structure at 5-20 m
-  // (KITTI) sees the view turn over before 12 % keyframes give seeds the time to converge.
-  double keyframe_distance_ratio = 0.05;
+  // A new keyframe when no keyframe of the window sees about this view: for every keyframe,
+  // (its distance + keyframe_rotation_weight x the angle between its optical axis and the
+  // current one x d) > keyframe_distance_ratio x d, d the keyframe_depth_quantile of the
+  // tracked depths. Distance alone placed no keyframe while a car turned: the view turned
+  // over before seeds from the new view existed, and only keyframes spaced densely enough
+  // everywhere else (costing accuracy on every other sequence) happened to have some. The low
+  // depth quantile spaces keyframes by the near scene, whose view changes first under forward
+  // motion; over flat ground it is close to the median.
+  double keyframe_distance_ratio = 0.12;
+  double keyframe_depth_quantile = 0.2;
+  double keyframe_rotation_weight = 1.0;
   // Start sparse alignment from the last frame-to-frame motion instead of zero motion.
   bool constant_velocity_prior = true;
   // Without a DepthSource: seed new keyframes into the depth filter. Read by whoever composes
@@ -278,6 +286,7 @@ class Tracker {
   std::vector<mapping::ConvergedMsg> converged_;
   FrameId map_first_frame_id_{0};  // the current map's first keyframe (a new world after reset)
   double last_median_depth_ = 0.0;
+  double last_kf_depth_ = 0.0;  // keyframe_depth_quantile of the tracked depths
   double last_min_depth_ = 0.0;
   int converged_points_ = 0;  // since configure, for tests and logs
   std::uint32_t world_ = 0;
