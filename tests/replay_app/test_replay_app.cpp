@@ -195,6 +195,20 @@ TEST_F(ReplayAppTest, MonocularShortRunSaysNotInitialisedAndFakesNothing) {
   EXPECT_EQ(countPoseLines(out / "trajectory.tum"), 0);
 }
 
+// --first-frame and --frame-stride choose the frames replayed; a start past the end is named.
+TEST_F(ReplayAppTest, FirstFrameAndStrideChooseTheFrames) {
+  ASSERT_TRUE(ensureRendered("pinhole"));
+  const std::string dataset = "--dataset \"" + (*root_ / "pinhole").string() + "\"";
+  const fs::path out = *root_ / "out_stride";
+  RunResult r =
+      runReplay(dataset + " --first-frame 10 --frame-stride 3 --out \"" + out.string() + "\"", *root_ / "log_stride");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_EQ(jsonNumber(readFile(out / "metrics.json"), "frames"), 20.0);  // 10, 13, ..., 67 of 70
+  r = runReplay(dataset + " --first-frame 70 --out \"" + (*root_ / "out_first").string() + "\"", *root_ / "log_first");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.err.find("--first-frame 70: the dataset has 70 frames"), std::string::npos) << r.err;
+}
+
 // The real monocular path on the default (radtan) camera: two-view initialisation, then
 // tracking with depth-filter points on new keyframes. Scale is arbitrary, so only the Sim(3)-aligned shape is checked.
 TEST_F(ReplayAppTest, MonocularInitialisesAndTracksRadtan) {
@@ -251,6 +265,12 @@ TEST_F(ReplayAppTest, BadOptionsAreNamed) {
   r = runReplay("--dataset x --out y --max-frames -3", *root_ / "log_opt2");
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find("--max-frames"), std::string::npos) << r.err;
+  r = runReplay("--dataset x --out y --frame-stride 0", *root_ / "log_opt_stride");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("--frame-stride '0': expected a positive integer"), std::string::npos) << r.err;
+  r = runReplay("--dataset x --out y --first-frame -1", *root_ / "log_opt_first");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.err.find("--first-frame '-1': expected a non-negative integer"), std::string::npos) << r.err;
   // The YAML file flyvo reads, with its messages.
   const fs::path cfg = *root_ / "bad.yaml";
   fs::create_directories(*root_);

@@ -19,6 +19,8 @@ const char* const kReplayUsage =
     "                         dataset, the frames and the outputs)\n"
     "  --print-config         print the effective settings of those sections and exit\n"
     "  --max-frames N         stop after N frames (default: all)\n"
+    "  --first-frame N        start at the dataset's frame N (0-based; default 0)\n"
+    "  --frame-stride N       replay every N-th frame from there (default 1)\n"
     "  --vocabulary FILE      BoW vocabulary for relocalisation after a loss (default: the config's\n"
     "                         relocalisation.vocabulary, else the shipped\n"
     "                         data/vocab/flyvo_terrain_k10l5.bin); 'none' turns relocalisation off\n"
@@ -66,13 +68,21 @@ Status setOption(const std::string& arg, const std::string& value, ReplayArgs* a
     if (Status s = parseBlackouts(value, &a->blackouts); !s) return bad("--blackout: " + s.message());
     return Status::ok();
   }
-  if (arg != "--max-frames") return bad("unknown option " + arg + "\n" + kReplayUsage);
-  char* end = nullptr;
-  a->max_frames = std::strtoll(value.c_str(), &end, 10);
-  if (value.empty() || *end != '\0' || a->max_frames <= 0) {
-    return bad("--max-frames '" + value + "': expected a positive integer");
+  static constexpr std::pair<const char*, long long ReplayArgs::*> kCounts[] = {
+      {"--max-frames", &ReplayArgs::max_frames},
+      {"--first-frame", &ReplayArgs::first_frame},
+      {"--frame-stride", &ReplayArgs::frame_stride}};
+  for (const auto& [name, field] : kCounts) {
+    if (arg != name) continue;
+    const bool zero_ok = arg == "--first-frame";
+    char* end = nullptr;
+    a->*field = std::strtoll(value.c_str(), &end, 10);
+    if (value.empty() || *end != '\0' || a->*field < (zero_ok ? 0 : 1)) {
+      return bad(arg + " '" + value + "': expected a " + (zero_ok ? "non-negative" : "positive") + " integer");
+    }
+    return Status::ok();
   }
-  return Status::ok();
+  return bad("unknown option " + arg + "\n" + kReplayUsage);
 }
 
 }  // namespace

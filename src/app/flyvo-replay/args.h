@@ -25,6 +25,8 @@ struct ReplayArgs {
   std::string vocabulary;  // empty: the config's, else the shipped one
   std::vector<Blackout> blackouts;
   long long max_frames = 0;
+  long long first_frame = 0;   // dataset index of the first frame replayed
+  long long frame_stride = 1;  // replay every n-th frame from first_frame
   bool verbose = false;
   bool print_config = false;
   bool help = false;

@@ -1,5 +1,8 @@
 #include <cstdio>
 #include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "flyvo/hal/replay/dataset.h"
 #include "session.h"
@@ -49,7 +52,21 @@ Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, Repla
   }
   if (Status st = setUpOdometry(settings, dataset.calibration_path, s); !st) return st;
 
+  if (static_cast<std::size_t>(args.first_frame) >= dataset.frames.size()) {
+    return failed("--first-frame " + std::to_string(args.first_frame) + ": the dataset has " +
+                  std::to_string(dataset.frames.size()) + " frames");
+  }
+  if (args.frame_stride > 1) {
+    // Every n-th frame from first_frame: a faster camera over the same scene.
+    std::vector<hal::DatasetFrame> kept;
+    for (auto i = static_cast<std::size_t>(args.first_frame); i < dataset.frames.size();
+         i += static_cast<std::size_t>(args.frame_stride)) {
+      kept.push_back(dataset.frames[i]);
+    }
+    dataset.frames = std::move(kept);
+  }
   hal::ReplayOptions ropt;
+  ropt.first_frame = args.frame_stride > 1 ? 0 : static_cast<std::size_t>(args.first_frame);
   ropt.max_frames = static_cast<std::size_t>(args.max_frames);
   s->camera = std::make_unique<hal::ReplayCamera>(std::move(dataset), ropt);
   hal::StreamConfig sc;
