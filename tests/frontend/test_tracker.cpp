@@ -274,13 +274,13 @@ TEST_F(TrackerTest, TracksThroughRadTanDistortion) {
 // Hovering at 2.5 m and tilting forward in place: the view moves over the ground while the
 // camera does not. The distance alone never asks for a second keyframe; the turn of the
 // optical axis does, once it passes keyframe_distance_ratio / keyframe_rotation_weight radians.
-SE3 tiltPose(int k) { return testing::downwardPose(Eigen::Vector3d(0.0, 0.0, 2.5), 0.0, 0.006 * k); }
+SE3 tiltPose(int k) { return testsupport::downwardPose(Eigen::Vector3d(0.0, 0.0, 2.5), 0.0, 0.006 * k); }
 
 TEST(TrackerKeyframeTest, TurnInPlaceMakesKeyframesOnlyWithRotationWeight) {
   constexpr int kTiltFrames = 40;  // 0.23 rad in all
-  const CameraModel cam = testing::testCamera(376, 240);
+  const CameraModel cam = testsupport::testCamera(376, 240);
   std::vector<Image8> images(kTiltFrames, Image8(cam.width, cam.height));
-  for (int k = 0; k < kTiltFrames; ++k) testing::renderGround(cam, tiltPose(k), &images[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < kTiltFrames; ++k) testsupport::renderGround(cam, tiltPose(k), &images[static_cast<std::size_t>(k)]);
   const testsupport::GroundPlaneDepth depth(cam, tiltPose, kDtNs);
   int keyframes[2] = {0, 0};
   for (int with_rotation = 0; with_rotation < 2; ++with_rotation) {
