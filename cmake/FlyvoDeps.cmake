@@ -1,6 +1,8 @@
 # Finds flyvo's dependencies from Debian's packages (see scripts/setup.sh).
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Ceres: the loop closer's pose graph (flyvo::loop).
+find_package(Ceres REQUIRED)
 
 # OpenCV: Debian only ships OpenCVConfig.cmake in the full libopencv-dev, which pulls in VTK
 # and Qt. We install just the -dev parts we use and locate them by hand; a full install (or a

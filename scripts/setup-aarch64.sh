@@ -16,7 +16,7 @@ fi
 sysroot=${1:-.cache/sysroot-aarch64}
 target_packages=(
   libc6-dev libstdc++-12-dev
-  libeigen3-dev libyaml-cpp-dev
+  libeigen3-dev libyaml-cpp-dev libceres-dev
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libopencv-calib3d-dev libopencv-features2d-dev libopencv-video-dev libopencv-flann-dev
   libgtest-dev libgmock-dev libbenchmark-dev

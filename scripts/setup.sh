@@ -6,6 +6,8 @@ set -euo pipefail
 packages=(
   cmake ninja-build pkg-config g++ make git file
   libeigen3-dev
+  # The loop closer's pose graph.
+  libceres-dev
   # The onboard binary's configuration file (line/column marks in its errors).
   libyaml-cpp-dev
   # Only the OpenCV -dev parts flyvo links; the full libopencv-dev drags in VTK and Qt.
