@@ -26,7 +26,11 @@ struct ConsistencyGroup {
 
 struct LoopDetector::Impl {
   Impl(const LoopDetectorConfig& c, const reloc::Vocabulary& v, const CameraModel& cam)
-      : config(c), voc(v), camera(cam), store(c.max_keyframes, c.max_points_per_keyframe), verifier(config, camera, store) {}
+      : config(c),
+        voc(v),
+        camera(cam),
+        store(c.max_keyframes, c.max_points_per_keyframe),
+        verifier(config, camera, store) {}
 
   LoopResult add(std::int64_t id, std::int64_t t_ns, const ImageView8& img, const SE3& T_w_c,
                  std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w, const PositionPrior& prior);
@@ -57,7 +61,7 @@ struct LoopDetector::Impl {
   std::vector<reloc::Island> found;
   std::vector<ConsistencyGroup> groups, next_groups;
   int n_groups = 0;
-  std::vector<int> verify_;  // indices into found
+  std::vector<int> verify_;                         // indices into found
   std::vector<std::int64_t> history_id, history_t;  // the newest keyframes, a ring
   int history_head = 0, history_n = 0;
 };
@@ -167,7 +171,8 @@ int LoopDetector::Impl::islands(float reference, std::int64_t max_id, const Posi
     const int s = store.findSlot(static_cast<std::int64_t>(found[static_cast<std::size_t>(i)].best_id));
     if (s < 0) continue;
     const double d = (store.slot(s).T_w_c.translation() - prior.p_w).norm();
-    if (d <= config.gate_sigmas * prior.sigma_m) found[static_cast<std::size_t>(kept++)] = found[static_cast<std::size_t>(i)];
+    if (d <= config.gate_sigmas * prior.sigma_m)
+      found[static_cast<std::size_t>(kept++)] = found[static_cast<std::size_t>(i)];
   }
   return kept;
 }
@@ -258,7 +263,7 @@ void LoopDetector::Impl::search(float reference, std::int64_t max_id, const Posi
     r.bow_score = isl.best_score;
     ++stats.verifications;
     if (verifier.verify(slot, c, &r)) {
-      r.S_mc_qc = Similarity::fromSE3(store.slot(c).T_w_c).inverse() * r.S_match_query * Similarity::fromSE3(T_w_c);
+      r.S_mc_qc = Sim3(store.slot(c).T_w_c).inverse() * r.S_match_query * Sim3(T_w_c);
       ++stats.accepted;
       n_groups = 0;  // the place is closed: consistency is counted afresh
       *out = r;
@@ -288,8 +293,7 @@ LoopResult LoopDetector::verifyPair(std::int64_t query_id, std::int64_t match_id
   r.query_t_ns = impl_->store.slot(q).t_ns;
   r.match_t_ns = impl_->store.slot(c).t_ns;
   if (impl_->verifier.verify(q, c, &r)) {
-    r.S_mc_qc = Similarity::fromSE3(impl_->store.slot(c).T_w_c).inverse() * r.S_match_query *
-                Similarity::fromSE3(impl_->store.slot(q).T_w_c);
+    r.S_mc_qc = Sim3(impl_->store.slot(c).T_w_c).inverse() * r.S_match_query * Sim3(impl_->store.slot(q).T_w_c);
   }
   return r;
 }

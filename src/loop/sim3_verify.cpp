@@ -12,15 +12,15 @@ namespace {
 
 using PointsN = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, Sim3Verifier::kMaxPairs>;
 
-// Eigen's 4x4 result s * R | t as a Similarity; false when degenerate.
-bool fromUmeyama(const Eigen::Matrix4d& M, Similarity* S) {
+// Eigen's 4x4 result s * R | t as a Sim3; false when degenerate.
+bool fromUmeyama(const Eigen::Matrix4d& M, Sim3* S) {
   const Eigen::Matrix3d sR = M.topLeftCorner<3, 3>();
   const double s = std::cbrt(sR.determinant());
   if (!std::isfinite(s) || s <= 1e-9) return false;
-  S->scale = s;
-  S->q = Eigen::Quaterniond(Eigen::Matrix3d(sR / s)).normalized();
-  S->t = M.topRightCorner<3, 1>();
-  return S->t.allFinite();
+  const Eigen::Vector3d t = M.topRightCorner<3, 1>();
+  if (!t.allFinite()) return false;
+  *S = Sim3(Eigen::Quaterniond(Eigen::Matrix3d(sR / s)), t, s);
+  return true;
 }
 
 }  // namespace
@@ -79,13 +79,14 @@ int Sim3Verifier::putativeMatches(int q, int c) {
   int n = 0;
   for (std::size_t j = 0; j < cd.size(); ++j) {
     const int i = old_claimed_[j];
-    if (i >= 0 && q_best_[static_cast<std::size_t>(i)] >= 0) pairs_[static_cast<std::size_t>(n++)] = Pair{i, c, static_cast<int>(j)};
+    if (i >= 0 && q_best_[static_cast<std::size_t>(i)] >= 0)
+      pairs_[static_cast<std::size_t>(n++)] = Pair{i, c, static_cast<int>(j)};
   }
   return n;
 }
 
-int Sim3Verifier::countInliers(int q, const Similarity& S, int n, double* sq) {
-  const Similarity S_inv = S.inverse();
+int Sim3Verifier::countInliers(int q, const Sim3& S, int n, double* sq) {
+  const Sim3 S_inv = S.inverse();
   const auto qp = store_.points(q);
   const auto qx = store_.pixels(q);
   int inliers = 0;
@@ -104,7 +105,7 @@ int Sim3Verifier::countInliers(int q, const Similarity& S, int n, double* sq) {
   return inliers;
 }
 
-bool Sim3Verifier::ransac(int q, int n, Similarity* S) {
+bool Sim3Verifier::ransac(int q, int n, Sim3* S) {
   const auto qp = store_.points(q);
   int best = 0;
   for (int it = 0; it < config_.ransac_iterations; ++it) {
@@ -123,7 +124,7 @@ bool Sim3Verifier::ransac(int q, int n, Similarity* S) {
     const double area = (src.col(1) - src.col(0)).cross(src.col(2) - src.col(0)).norm();
     const double span = (src.col(1) - src.col(0)).squaredNorm() + (src.col(2) - src.col(0)).squaredNorm();
     if (!(area > 1e-3 * span)) continue;
-    Similarity h;
+    Sim3 h;
     if (!fromUmeyama(Eigen::umeyama(src, dst, true), &h)) continue;
     double sq = 0.0;
     const int inl = countInliers(q, h, n, &sq);
@@ -135,13 +136,13 @@ bool Sim3Verifier::ransac(int q, int n, Similarity* S) {
   }
   if (best < 3) return false;
   std::copy(best_inlier_.begin(), best_inlier_.begin() + best, inlier_.begin());
-  Similarity refit;
+  Sim3 refit;
   if (fit(best, &refit)) *S = refit;
   return true;
 }
 
-int Sim3Verifier::guidedMatches(int q, int c, const Similarity& S) {
-  const Similarity S_inv = S.inverse();
+int Sim3Verifier::guidedMatches(int q, int c, const Sim3& S) {
+  const Sim3 S_inv = S.inverse();
   const SE3 T_c_w = store_.slot(q).T_w_c.inverse();
   const auto qd = store_.descriptors(q);
   const auto qx = store_.pixels(q);
@@ -172,7 +173,7 @@ int Sim3Verifier::guidedMatches(int q, int c, const Similarity& S) {
   return n;
 }
 
-bool Sim3Verifier::fit(int n_inliers, Similarity* S) const {
+bool Sim3Verifier::fit(int n_inliers, Sim3* S) const {
   const int n = std::min(n_inliers, kMaxPairs);
   if (n < 3) return false;
   PointsN src(3, n), dst(3, n);
@@ -184,37 +185,35 @@ bool Sim3Verifier::fit(int n_inliers, Similarity* S) const {
   return fromUmeyama(Eigen::umeyama(src, dst, true), S);
 }
 
-void Sim3Verifier::covariance(int n_inliers, const Similarity& S, LoopResult* out) const {
-  // Residuals r = S * p_q - p_old; parameters (t, w, log s) perturb S on the left about the
-  // old points' centroid, so that t's uncertainty is the map's, not a lever arm's.
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (int k = 0; k < n_inliers; ++k) {
-    const Pair& p = pairs_[static_cast<std::size_t>(inlier_[static_cast<std::size_t>(k)])];
-    centroid += store_.points(p.old_slot)[static_cast<std::size_t>(p.old)];
-  }
-  centroid /= n_inliers;
-  Eigen::Matrix<double, 7, 7> H = Eigen::Matrix<double, 7, 7>::Zero();
+void Sim3Verifier::covariance(int n_inliers, const Sim3& S, int c, LoopResult* out) const {
+  // The loop edge S_mc_qc perturbed on the left, exp(xi) * S_mc_qc, xi = [t; w; log s] in the
+  // match camera's frame: residuals r = x - y with x the query point moved into the match
+  // camera and y the old point there; d r / d xi = [I, -hat(x), x].
+  const SE3 T_mc_w = store_.slot(c).T_w_c.inverse();
+  Matrix7d H = Matrix7d::Zero();
   double sq = 0.0;
   for (int k = 0; k < n_inliers; ++k) {
     const Pair& p = pairs_[static_cast<std::size_t>(inlier_[static_cast<std::size_t>(k)])];
-    const Eigen::Vector3d x = S * store_.points(q_slot_)[static_cast<std::size_t>(p.q)];
-    sq += (x - store_.points(p.old_slot)[static_cast<std::size_t>(p.old)]).squaredNorm();
-    const Eigen::Vector3d xc = x - centroid;
+    const Eigen::Vector3d x = T_mc_w * (S * store_.points(q_slot_)[static_cast<std::size_t>(p.q)]);
+    const Eigen::Vector3d y = T_mc_w * store_.points(p.old_slot)[static_cast<std::size_t>(p.old)];
+    sq += (x - y).squaredNorm();
     Eigen::Matrix<double, 3, 7> J;
     J.leftCols<3>().setIdentity();
-    J.block<3, 3>(0, 3) = -hat(xc);
-    J.col(6) = xc;
+    J.block<3, 3>(0, 3) = -hat(x);
+    J.col(6) = x;
     H.noalias() += J.transpose() * J;
   }
-  const double dof = std::max(1, 3 * n_inliers - 7);
-  const Eigen::FullPivLU<Eigen::Matrix<double, 7, 7>> lu(H);
+  const double var = std::max(sq / std::max(1, 3 * n_inliers - 7), 1e-12);
+  const Eigen::FullPivLU<Matrix7d> lu(H);
   if (!lu.isInvertible()) {
     out->covariance.setConstant(std::numeric_limits<double>::infinity());
+    out->information.setZero();
     out->translation_sigma = out->rotation_sigma_deg = std::numeric_limits<double>::infinity();
     return;
   }
-  out->covariance = (sq / dof) * lu.inverse();
-  const double depth = std::max(1e-9, S.scale * store_.slot(q_slot_).median_depth);
+  out->information = H / var;
+  out->covariance = var * lu.inverse();
+  const double depth = std::max(1e-9, S.scale() * store_.slot(q_slot_).median_depth);
   out->translation_sigma = std::sqrt(out->covariance.topLeftCorner<3, 3>().trace() / 3.0) / depth;
   out->rotation_sigma_deg = std::sqrt(out->covariance.block<3, 3>(3, 3).trace() / 3.0) * 180.0 / M_PI;
 }
@@ -228,7 +227,7 @@ bool Sim3Verifier::verify(int q, int c, LoopResult* out) {
     out->reason = "too few matches";
     return false;
   }
-  Similarity S;
+  Sim3 S;
   if (!ransac(q, m, &S)) {
     out->reason = "RANSAC found no similarity";
     return false;
@@ -239,7 +238,7 @@ bool Sim3Verifier::verify(int q, int c, LoopResult* out) {
   double sq = 0.0;
   for (int round = 0; round < 2; ++round) {
     inliers = countInliers(q, S, n, &sq);
-    Similarity refit;
+    Sim3 refit;
     if (inliers < 3 || !fit(inliers, &refit)) break;
     S = refit;
   }
@@ -260,7 +259,7 @@ bool Sim3Verifier::verify(int q, int c, LoopResult* out) {
     out->reason = "reprojection RMS too high";
     return false;
   }
-  covariance(inliers, S, out);
+  covariance(inliers, S, c, out);
   if (!(out->translation_sigma <= config_.max_translation_sigma) ||
       !(out->rotation_sigma_deg <= config_.max_rotation_sigma_deg)) {
     out->reason = "similarity too uncertain";

@@ -35,11 +35,11 @@ class Sim3Verifier {
   int putativeMatches(int q, int c);
   // Inliers of S among pairs_[0, n) into inlier_; returns their count and the summed squared
   // reprojection error in *sq.
-  int countInliers(int q, const Similarity& S, int n, double* sq);
-  bool ransac(int q, int n, Similarity* S);
-  int guidedMatches(int q, int c, const Similarity& S);
-  bool fit(int n_inliers, Similarity* S) const;  // Umeyama on the inlier pairs
-  void covariance(int n_inliers, const Similarity& S, LoopResult* out) const;
+  int countInliers(int q, const Sim3& S, int n, double* sq);
+  bool ransac(int q, int n, Sim3* S);
+  int guidedMatches(int q, int c, const Sim3& S);
+  bool fit(int n_inliers, Sim3* S) const;  // Umeyama on the inlier pairs
+  void covariance(int n_inliers, const Sim3& S, int c, LoopResult* out) const;
   bool reprojects(int slot, const Eigen::Vector3d& p_w, const Eigen::Vector2d& px, double* sq) const;
 
   const LoopDetectorConfig& config_;
@@ -48,9 +48,9 @@ class Sim3Verifier {
   int q_slot_ = 0;  // the query keyframe of the current verify()
   std::mt19937 rng_;
   std::vector<Pair> pairs_;
-  std::vector<int> inlier_;       // indices into pairs_
+  std::vector<int> inlier_;  // indices into pairs_
   std::vector<int> best_inlier_;
-  std::vector<int> q_best_;       // guided matching: best candidate distance per query point
+  std::vector<int> q_best_;  // guided matching: best candidate distance per query point
   std::vector<Pair> q_pair_;
   std::vector<int> old_claimed_;  // putative matching: query point claiming each old point
 };

@@ -33,6 +33,7 @@ Status PipelineConfig::validate() const {
   if (Status s = config::check(*this, "PipelineConfig."); !s) return s;
   if (!vocabulary_path.empty()) {
     if (Status s = relocaliser.validate(); !s) return s;
+    if (Status s = loop_closure.validate(); !s) return s;
   }
   const std::pair<const char*, const ThreadSettings*> threads[] = {{"threads.camera.", &camera_thread},
                                                                    {"threads.tracker.", &tracker_thread},

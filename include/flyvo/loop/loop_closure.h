@@ -10,11 +10,13 @@
 // would need the loop thread to hand a correction into the tracker's and mapper's state at a
 // frame boundary, for no better published pose.
 //
-// Keyframes: a fixed table of max_keyframes (id, time, T_odom_c, the correction in force when
-// it came); when full, the oldest keyframe is dropped (the detector's store drops it too).
+// Each keyframe becomes a node of the pose graph (pose_graph.h) with an odometry edge to the
+// previous one; each accepted loop becomes a loop edge with the verification's information, the
+// graph is optimised at once and T_world_odom is the graph's correction at the newest keyframe.
 //
 // One owner, not thread-safe: the loop thread, or in flyvo-replay the replay's own thread, once
-// per keyframe in order (deterministic).
+// per keyframe in order (deterministic: the solver is then given no time budget, only its
+// iteration cap, so its answer depends on the input alone).
 
 #include <cstdint>
 #include <memory>
@@ -27,6 +29,7 @@
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
 #include "flyvo/loop/loop_detector.h"
+#include "flyvo/loop/pose_graph.h"
 #include "flyvo/reloc/vocabulary.h"
 
 namespace flyvo::loop {
@@ -34,51 +37,44 @@ namespace flyvo::loop {
 struct LoopClosureConfig {
   bool enabled = true;
   LoopDetectorConfig detector;
+  PoseGraphParams pose_graph;
 
   Status validate() const;
 };
 
-struct LoopKeyframe {
-  std::int64_t id = -1;
-  std::int64_t t_ns = 0;
-  SE3 T_odom_c;
-  Similarity T_world_odom;  // the correction when the keyframe came
-};
-
 class LoopCloser {
  public:
+  // `deterministic`: optimisations run to the iteration cap whatever the time (replays).
   static Result<std::unique_ptr<LoopCloser>> create(const LoopClosureConfig& config, const std::string& vocabulary_path,
-                                                    const CameraModel& camera);
+                                                    const CameraModel& camera, bool deterministic = false);
   ~LoopCloser();
   LoopCloser(const LoopCloser&) = delete;
   LoopCloser& operator=(const LoopCloser&) = delete;
 
   // A keyframe of the odometry (see LoopDetector::addKeyframe). Returns the detector's answer;
-  // when accepted, T_world_odom() has changed and correctionCount() is raised.
+  // when accepted, the graph has been optimised, T_world_odom() has changed and
+  // correctionCount() is raised.
   LoopResult addKeyframe(std::int64_t keyframe_id, std::int64_t t_ns, const ImageView8& img, const SE3& T_odom_c,
                          std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w);
   void clear();  // a new odometry world
 
-  const Similarity& T_world_odom() const { return T_world_odom_; }
+  const Sim3& T_world_odom() const { return T_world_odom_; }
   int correctionCount() const { return corrections_; }
   // The published pose of a camera the odometry has at T_odom_c.
-  SE3 publish(const SE3& T_odom_c) const { return T_world_odom_.apply(T_odom_c); }
-  // The keyframes so far, oldest first, and their corrected poses.
-  int keyframeCount() const { return n_; }
-  const LoopKeyframe& keyframe(int i) const;
-  SE3 correctedPose(int i) const;
+  SE3 publish(const SE3& T_odom_c) const { return T_world_odom_.applyToPose(T_odom_c); }
+  const PoseGraph& graph() const { return graph_; }
+  const OptimiseSummary& lastOptimisation() const { return last_; }
   const LoopDetector& detector() const { return *detector_; }
 
  private:
   LoopCloser() = default;
-  int findKeyframe(std::int64_t id) const;
 
   std::unique_ptr<reloc::Vocabulary> vocabulary_;
   std::unique_ptr<LoopDetector> detector_;
-  Similarity T_world_odom_;
+  PoseGraph graph_;
+  OptimiseSummary last_;
+  Sim3 T_world_odom_;
   int corrections_ = 0;
-  std::vector<LoopKeyframe> keyframes_;  // a ring
-  int head_ = 0, n_ = 0;
 };
 
 }  // namespace flyvo::loop

@@ -42,6 +42,7 @@
 #include "flyvo/core/image.h"
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/se3.h"
+#include "flyvo/geometry/sim3.h"
 #include "flyvo/reloc/vocabulary.h"
 
 namespace flyvo::loop {
@@ -55,20 +56,20 @@ struct LoopDetectorConfig {
   // those younger than exclude_recent_s.
   int exclude_recent_keyframes = 20;
   double exclude_recent_s = 10.0;
-  int top_k = 8;               // database candidates per query
+  int top_k = 8;                // database candidates per query
   float min_bow_score = 0.02f;  // raw L1 score at least
   // A candidate's score relative to the best score of the newest keyframes' (the reference
   // views of the same place, DBoW2's normalisation) must reach this.
   float min_relative_score = 0.5f;
   double island_gap_s = 1.5;  // keyframes within this time of each other form one island
-  int min_consistent = 2;  // consecutive keyframes finding the same island before verifying
+  int min_consistent = 2;     // consecutive keyframes finding the same island before verifying
   int verify_candidates = 2;  // islands verified per keyframe at most
 
   float ratio_test = 0.8f;
   int max_hamming = 64;
-  int min_matches = 20;       // putative matches before RANSAC
+  int min_matches = 20;  // putative matches before RANSAC
   int ransac_iterations = 300;
-  double ransac_px = 3.0;     // inlier reprojection error in both keyframes
+  double ransac_px = 3.0;       // inlier reprojection error in both keyframes
   int neighbour_keyframes = 4;  // candidate's neighbours (on each side) for guided matching
   double guided_radius_px = 8.0;
   int guided_max_hamming = 60;
@@ -94,22 +95,6 @@ struct LoopDetectorConfig {
   Status validate() const;
 };
 
-// A similarity p_a = s * R * p_b + t.
-struct Similarity {
-  double scale = 1.0;
-  Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
-  Eigen::Vector3d operator*(const Eigen::Vector3d& p) const { return scale * (q * p) + t; }
-  Similarity operator*(const Similarity& o) const { return {scale * o.scale, q * o.q, scale * (q * o.t) + t}; }
-  Similarity inverse() const {
-    const Eigen::Quaterniond qi = q.conjugate();
-    return {1.0 / scale, qi, -(qi * t) / scale};
-  }
-  static Similarity fromSE3(const SE3& T) { return {1.0, T.unitQuaternion(), T.translation()}; }
-  // The pose T_a_c of a camera at T_b_c: same rotation order, scaled translation.
-  SE3 apply(const SE3& T_b_c) const { return SE3(q * T_b_c.unitQuaternion(), *this * T_b_c.translation()); }
-};
-
 // An accepted (or, with accepted false, the best rejected) loop.
 struct LoopResult {
   bool accepted = false;
@@ -119,11 +104,13 @@ struct LoopResult {
   std::int64_t match_t_ns = 0;
   // Maps the odometry world at the query into the odometry world at the match:
   // p_match_world = S_match_query * p_query_world.
-  Similarity S_match_query;
+  Sim3 S_match_query;
   // The loop edge between the keyframes: T_w_match^-1 * S_match_query * T_w_query (query camera
-  // into match camera, match's scale).
-  Similarity S_mc_qc;
-  Eigen::Matrix<double, 7, 7> covariance = Eigen::Matrix<double, 7, 7>::Zero();  // (t, w, log s)
+  // into match camera, match's scale), with its covariance and information in Sim3's tangent
+  // order [t; w; log s], perturbed on the left (in the match camera's frame).
+  Sim3 S_mc_qc;
+  Matrix7d covariance = Matrix7d::Zero();
+  Matrix7d information = Matrix7d::Zero();
   int matches = 0;
   int inliers = 0;
   double rms_px = 0.0;
@@ -136,9 +123,9 @@ struct LoopResult {
 
 struct LoopDetectorStats {
   std::uint64_t keyframes = 0;
-  std::uint64_t refused = 0;        // too few points
-  std::uint64_t candidates = 0;     // islands that passed the BoW tests
-  std::uint64_t consistent = 0;     // islands consistent enough to verify
+  std::uint64_t refused = 0;     // too few points
+  std::uint64_t candidates = 0;  // islands that passed the BoW tests
+  std::uint64_t consistent = 0;  // islands consistent enough to verify
   std::uint64_t verifications = 0;
   std::uint64_t accepted = 0;
 };

@@ -4,6 +4,7 @@
 #include "flyvo/config/param.h"
 #include "flyvo/loop/loop_closure.h"
 #include "flyvo/loop/loop_detector.h"
+#include "flyvo/loop/pose_graph_params.h"
 
 namespace flyvo::loop {
 
@@ -54,10 +55,8 @@ void visitParams(V& v, C& c) {
                                .unit = "deg",
                                .help = "the similarity's rotation std at most"});
   v(c.gate_sigmas, {.key = "gate_sigmas", .lo = 0.0, .lo_open = open, .help = "prior gate, standard deviations"});
-  v(c.gate_max_sigma_m, {.key = "gate_max_sigma_m",
-                         .lo = 0.0,
-                         .unit = "m",
-                         .help = "a less certain prior searches globally"});
+  v(c.gate_max_sigma_m,
+    {.key = "gate_max_sigma_m", .lo = 0.0, .unit = "m", .help = "a less certain prior searches globally"});
   v(c.orb_levels, {.key = "orb_levels", .lo = 1, .hi = 16});
   v(c.orb_scale_factor, {.key = "orb_scale_factor", .lo = 1.0, .hi = 4.0, .lo_open = open});
   v(c.orb_fast_threshold, {.key = "orb_fast_threshold", .lo = 1, .hi = 255});
@@ -76,6 +75,7 @@ requires config::Describes<C, LoopClosureConfig>
 void visitParams(V& v, C& c) {
   v(c.enabled, {.key = "enabled", .help = "off: the odometry as it is, bit for bit"});
   visitParams(v, c.detector);
+  v.section("pose_graph", c.pose_graph);
 }
 
 }  // namespace flyvo::loop

@@ -28,6 +28,7 @@
 #include "flyvo/core/perf.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
+#include "flyvo/loop/loop_closure.h"
 #include "flyvo/odometry/odometry.h"
 #include "flyvo/output/pose_sink.h"
 #include "flyvo/reloc/relocaliser.h"
@@ -45,6 +46,8 @@ struct PipelineConfig {
   // Relocalisation on the mapper thread: the BoW vocabulary file ("" = off) and its settings.
   std::string vocabulary_path;
   reloc::RelocaliserConfig relocaliser;
+  // Loop closure (needs the vocabulary): detection, verification and the pose graph.
+  loop::LoopClosureConfig loop_closure;
   int frame_slots = 4;   // camera -> tracker frames in flight (>= 2)
   int pose_ring = 256;   // tracker -> output messages
   int mapper_slots = 3;  // frames the mapper may hold (pyramid copies)

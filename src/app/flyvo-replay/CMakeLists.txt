@@ -1,6 +1,7 @@
-add_executable(flyvo-replay main.cpp args.cpp session.cpp replay_loop.cpp report.cpp depth_source.cpp)
+add_executable(flyvo-replay main.cpp args.cpp session.cpp replay_loop.cpp report.cpp depth_source.cpp
+                            loop_tap.cpp loop_report.cpp)
 # flyvo::app_config: the same YAML configuration flyvo reads.
-target_link_libraries(flyvo-replay PRIVATE flyvo::app_config flyvo::odometry flyvo::reloc flyvo::replay
+target_link_libraries(flyvo-replay PRIVATE flyvo::app_config flyvo::odometry flyvo::reloc flyvo::loop flyvo::replay
                                            flyvo::eval flyvo::io flyvo::camera
                                            flyvo::opencv_core flyvo::opencv_imgcodecs
                                            flyvo::options)

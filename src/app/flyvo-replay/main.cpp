@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   settings.odometry = config->pipeline.odometry;
   settings.relocaliser = config->pipeline.relocaliser;
   settings.vocabulary = config->pipeline.vocabulary_path;
+  settings.loop_closure = config->pipeline.loop_closure;
 
   flyvo::app::ReplaySession session;
   if (flyvo::Status s = flyvo::app::setUpReplay(args, settings, &session); !s) return fail(s.message());

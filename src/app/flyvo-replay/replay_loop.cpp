@@ -76,6 +76,7 @@ void count(const ReplaySession& s, const odometry::OdometryResult& o, const Blac
     // The reference frame's pose (the world origin) is known from now on: count it.
     if (first_world && o.init_reference) {
       st->estimate.push_back(*o.init_reference);
+      if (s.loop_closer) st->estimate_vo.push_back(*o.init_reference);
       ++st->tracked;
     }
     std::fprintf(stderr, "flyvo-replay: initialised at frame %ld (%s, %d points, reference t %lld ns, world %d)\n",
@@ -89,17 +90,43 @@ void count(const ReplaySession& s, const odometry::OdometryResult& o, const Blac
   }
 }
 
-void countPose(const odometry::OdometryResult& o, ReplayStats* st) {
+void countPose(const ReplaySession& s, const odometry::OdometryResult& o, ReplayStats* st) {
   const frontend::FrameResult& r = o.frame;
   if (r.pose_valid && o.reset_counter == 0) {
     ++st->tracked;
-    st->estimate.push_back(StampedPose{r.t_ns, r.T_w_c});
+    if (s.loop_closer) {
+      st->estimate_vo.push_back(StampedPose{r.t_ns, r.T_w_c});
+      st->estimate.push_back(StampedPose{r.t_ns, s.loop_closer->publish(r.T_w_c)});
+    } else {
+      st->estimate.push_back(StampedPose{r.t_ns, r.T_w_c});
+    }
   } else if (r.pose_valid) {
     ++st->later_world_poses;
   }
   if (r.is_keyframe) ++st->keyframes;
   if (r.state == TrackingState::kLost && st->last_state != TrackingState::kLost) ++st->lost_events;
   st->last_state = r.state;
+}
+
+// The keyframe of this frame through the loop closer; an accepted loop is logged and kept.
+void closeLoops(ReplaySession& s, const odometry::OdometryResult& o, bool verbose, ReplayStats* st) {
+  loop::LoopResult lr;
+  if (!s.loop_tap->afterFrame(o.frame, &lr)) return;
+  if (verbose && lr.match_id >= 0) {
+    std::fprintf(stderr,
+                 "  loop: keyframe %lld -> %lld: %s (%d matches, %d inliers, rms %.2f px, sigma %.4f / %.3f deg)\n",
+                 static_cast<long long>(lr.query_id), static_cast<long long>(lr.match_id), lr.reason, lr.matches,
+                 lr.inliers, lr.rms_px, lr.translation_sigma, lr.rotation_sigma_deg);
+  }
+  if (!lr.accepted || o.reset_counter != 0) return;
+  st->loops.push_back(lr);
+  const Sim3& S = s.loop_closer->T_world_odom();
+  std::fprintf(stderr,
+               "flyvo-replay: loop: keyframe %lld -> %lld (%d inliers of %d, rms %.2f px, scale %.4f); "
+               "correction %d: T_world_odom scale %.4f, t %.3f %.3f %.3f\n",
+               static_cast<long long>(lr.query_id), static_cast<long long>(lr.match_id), lr.inliers, lr.matches,
+               lr.rms_px, lr.S_mc_qc.scale(), s.loop_closer->correctionCount(), S.scale(), S.translation().x(),
+               S.translation().y(), S.translation().z());
 }
 
 }  // namespace
@@ -139,7 +166,8 @@ ReplayStats runReplay(ReplaySession& s, const ReplayArgs& args) {
       st.init_ms_total += 1e-6 * static_cast<double>(t1 - t0);
     }
     ++st.frames;
-    countPose(o, &st);
+    if (s.loop_tap) closeLoops(s, o, args.verbose, &st);
+    countPose(s, o, &st);
     if (args.verbose) logFrame(s, st.frames, o.frame);
   }
   camera.stop();

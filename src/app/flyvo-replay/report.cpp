@@ -246,6 +246,7 @@ Status writeReplayReport(const ReplaySession& s, const ReplayArgs& args, const R
   if (!args.blackouts.empty()) {
     if (Status r = kidnapReport(args, st, e, &keys, &kidnap_line); !r) return r;
   }
+  if (Status r = writeLoopReport(s, args, st, &keys); !r) return r;
   if (!e.note.empty()) keys.emplace_back("eval_note", jsonString(e.note));
   if (Status r = writeMergedJson((out / "metrics.json").string(), keys, e.have_eval); !r)
     return {r.code(), r.toString()};

@@ -25,7 +25,17 @@ Status setUpOdometry(const ReplaySettings& settings, const std::string& calibrat
                                            s->odometry.tracker().trackingCamera());
     if (!r) return failed(r.status().toString() + " (--vocabulary none runs without relocalisation)");
     s->relocaliser = std::move(*r);
-    (void)s->odometry.setRelocaliser(s->relocaliser.get());
+    if (settings.loop_closure.enabled) {
+      auto lc = loop::LoopCloser::create(settings.loop_closure, settings.vocabulary,
+                                         s->odometry.tracker().trackingCamera(), /*deterministic=*/true);
+      if (!lc) return failed(lc.status().toString() + " (loop_closure: {enabled: false} runs without)");
+      s->loop_closer = std::move(*lc);
+      s->loop_tap = std::make_unique<LoopTap>(s->relocaliser.get(), s->loop_closer.get(),
+                                              settings.loop_closure.detector.max_points_per_keyframe);
+      (void)s->odometry.setRelocaliser(s->loop_tap.get());
+    } else {
+      (void)s->odometry.setRelocaliser(s->relocaliser.get());
+    }
   }
   return Status::ok();
 }

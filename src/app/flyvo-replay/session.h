@@ -14,9 +14,11 @@
 #include "flyvo/core/status.h"
 #include "flyvo/geometry/trajectory.h"
 #include "flyvo/hal/replay/replay_camera.h"
+#include "flyvo/loop/loop_closure.h"
 #include "flyvo/odometry/odometry.h"
 #include "flyvo/reloc/map_relocaliser.h"
 #include "flyvo/reloc/relocaliser.h"
+#include "loop_tap.h"
 
 namespace flyvo::app {
 
@@ -24,7 +26,8 @@ namespace flyvo::app {
 struct ReplaySettings {
   odometry::OdometryConfig odometry;
   reloc::RelocaliserConfig relocaliser;
-  std::string vocabulary;  // empty or "none": no relocalisation
+  std::string vocabulary;                // empty or "none": no relocalisation
+  loop::LoopClosureConfig loop_closure;  // needs the vocabulary
 };
 
 struct ReplaySession {
@@ -35,7 +38,9 @@ struct ReplaySession {
   bool gt_depth = false;
   GroundTruthDepthSource depth;
   odometry::Odometry odometry;
-  std::unique_ptr<reloc::MapRelocaliser> relocaliser;  // borrowed by odometry
+  std::unique_ptr<reloc::MapRelocaliser> relocaliser;  // borrowed by odometry (through loop_tap)
+  std::unique_ptr<loop::LoopCloser> loop_closer;       // with loop closure on
+  std::unique_ptr<LoopTap> loop_tap;
   std::unique_ptr<hal::ReplayCamera> camera;
 };
 
@@ -46,9 +51,11 @@ struct RelocEvent {
 };
 
 struct ReplayStats {
-  Trajectory estimate;           // poses of the first world
-  std::vector<double> track_ms;  // tracker frames
-  double init_ms_total = 0.0;    // initialiser frames
+  Trajectory estimate;                  // poses of the first world, as published (loop corrections applied)
+  Trajectory estimate_vo;               // the same, the odometry's own (loop closure on only)
+  std::vector<loop::LoopResult> loops;  // accepted loops
+  std::vector<double> track_ms;         // tracker frames
+  double init_ms_total = 0.0;           // initialiser frames
   long frames = 0, tracked = 0, keyframes = 0, lost_events = 0, later_world_poses = 0, relocalisations = 0;
   std::vector<RelocEvent> reloc_events;
   int reinits = 0;
@@ -64,5 +71,8 @@ struct ReplayStats {
 Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, ReplaySession* session);
 ReplayStats runReplay(ReplaySession& session, const ReplayArgs& args);
 Status writeReplayReport(const ReplaySession& session, const ReplayArgs& args, const ReplayStats& stats);
+// With loop closure on: keyframes_optimised.tum, loops.csv and the loop keys of metrics.json.
+Status writeLoopReport(const ReplaySession& session, const ReplayArgs& args, const ReplayStats& stats,
+                       std::vector<std::pair<std::string, std::string>>* keys);
 
 }  // namespace flyvo::app

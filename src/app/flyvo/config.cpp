@@ -8,6 +8,7 @@
 #include "flyvo/config/yaml/reader.h"
 #include "flyvo/frontend/tracker_params.h"
 #include "flyvo/initializer/initializer_params.h"
+#include "flyvo/loop/loop_params.h"
 #include "flyvo/mapping/depth_filter_params.h"
 #include "flyvo/odometry/odometry_params.h"
 #include "flyvo/pipeline/pipeline_params.h"
@@ -120,6 +121,7 @@ config::Table documentTable(AppConfig& c, bool replay = false) {
   t.section("tracker", pc.odometry.tracker);
   t.section("tracker.depth_filter", pc.odometry.tracker.depth_filter);
   t.section("initializer", pc.odometry.initializer);
+  t.section("loop_closure", pc.loop_closure);
   if (replay) return t;
   t.section("threads.camera", pc.camera_thread);
   t.section("threads.tracker", pc.tracker_thread);
