@@ -14,8 +14,8 @@ namespace flyvo::loop {
 Status PoseGraphParams::validate() const { return config::check(*this, "PoseGraphParams."); }
 
 Matrix7d odometryInformation(const PoseGraphParams& params, const SE3& T_a_b) {
-  const double sigma_t = std::max(params.odometry_sigma_translation * T_a_b.translation().norm(),
-                                  params.odometry_sigma_translation_min_m);
+  const double sigma_t =
+      std::max(params.odometry_sigma_translation * T_a_b.translation().norm(), params.odometry_sigma_translation_min_m);
   const double sigma_r = params.odometry_sigma_rotation_deg * std::numbers::pi / 180.0;
   Vector7d d;
   d << Eigen::Vector3d::Constant(1.0 / (sigma_t * sigma_t)), Eigen::Vector3d::Constant(1.0 / (sigma_r * sigma_r)),
@@ -110,10 +110,12 @@ Status PoseGraph::addKeyframe(FrameId id, std::int64_t t_ns, const SE3& T_odom_c
 Status PoseGraph::addLoop(FrameId a, FrameId b, const Sim3& S_a_b, const Matrix7d& information) {
   for (FrameId id : {a, b}) {
     if (find(id) < 0) {
-      return Status(Errc::kNotFound, "PoseGraph::addLoop: keyframe " + std::to_string(id.value) + " is not in the graph");
+      return Status(Errc::kNotFound,
+                    "PoseGraph::addLoop: keyframe " + std::to_string(id.value) + " is not in the graph");
     }
   }
-  if (a == b) return Status(Errc::kInvalid, "PoseGraph::addLoop: a loop from keyframe " + std::to_string(a.value) + " to itself");
+  if (a == b)
+    return Status(Errc::kInvalid, "PoseGraph::addLoop: a loop from keyframe " + std::to_string(a.value) + " to itself");
   if (!information.allFinite() || !(S_a_b.scale() > 0.0) || !S_a_b.translation().allFinite()) {
     return Status(Errc::kInvalid, "PoseGraph::addLoop: loop " + std::to_string(a.value) + "-" +
                                       std::to_string(b.value) + " has a non-finite or non-positive value");
@@ -164,7 +166,8 @@ void PoseGraph::makeRoom() {
 
 Result<Sim3> PoseGraph::pose(FrameId id) const {
   const int i = find(id);
-  if (i < 0) return Status(Errc::kNotFound, "PoseGraph::pose: keyframe " + std::to_string(id.value) + " is not in the graph");
+  if (i < 0)
+    return Status(Errc::kNotFound, "PoseGraph::pose: keyframe " + std::to_string(id.value) + " is not in the graph");
   return nodes_[static_cast<std::size_t>(i)].S_w_c;
 }
 
@@ -186,8 +189,8 @@ Result<OptimiseSummary> PoseGraph::optimise() {
   solver_->load(nodes_);
   const auto addEdges = [&] {
     for (std::size_t i = 0; i < odometry_.size(); ++i) {
-      solver_->addEdge(static_cast<int>(i), static_cast<int>(i + 1), Sim3(odometry_[i].T_a_b),
-                       odometry_[i].information, false);
+      solver_->addEdge(static_cast<int>(i), static_cast<int>(i + 1), Sim3(odometry_[i].T_a_b), odometry_[i].information,
+                       false);
     }
     for (const LoopEdge& loop : loops_) {
       if (loop.active) solver_->addEdge(find(loop.a), find(loop.b), loop.S_a_b, loop.information, true);

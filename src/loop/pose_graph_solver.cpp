@@ -75,7 +75,8 @@ void PoseGraph::Solver::store(std::vector<PoseGraphNode>& nodes) const {
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     const auto& q = q_xyzw[i];
     const auto& t = t_log_s[i];
-    nodes[i].S_w_c = Sim3(Eigen::Quaterniond(q[3], q[0], q[1], q[2]), Eigen::Vector3d(t[0], t[1], t[2]), std::exp(t[3]));
+    nodes[i].S_w_c =
+        Sim3(Eigen::Quaterniond(q[3], q[0], q[1], q[2]), Eigen::Vector3d(t[0], t[1], t[2]), std::exp(t[3]));
   }
 }
 
@@ -91,7 +92,8 @@ PoseGraph::Solver::Run PoseGraph::Solver::solve(double budget_s, int max_iterati
   ceres::EigenQuaternionManifold quaternion;
   ceres::HuberLoss huber(huber_scale);
   for (const Edge& e : edges) {
-    auto* cost = new ceres::AutoDiffCostFunction<Sim3EdgeCost, 7, 4, 4, 4, 4>(new Sim3EdgeCost(e.S_a_b, e.sqrt_information));
+    auto* cost =
+        new ceres::AutoDiffCostFunction<Sim3EdgeCost, 7, 4, 4, 4, 4>(new Sim3EdgeCost(e.S_a_b, e.sqrt_information));
     const auto a = static_cast<std::size_t>(e.a);
     const auto b = static_cast<std::size_t>(e.b);
     problem.AddResidualBlock(cost, e.robust ? &huber : nullptr, q_xyzw[a].data(), t_log_s[a].data(), q_xyzw[b].data(),

@@ -3,7 +3,8 @@
 // number of others without locks: a sequence lock. A reader never blocks the writer and never
 // sees a half-written value; it retries while a write is in progress, which for a value of a
 // few cache lines is a handful of loads. Use it where only the newest value matters (a pose
-// correction, a status), and an SPSC ring (spsc_ring.h) where every message must arrive.
+// correction, a status) and several threads read it; an SPSC ring (spsc_ring.h) where every
+// message must arrive, and its LatestWins where one consumer drains a queue to the newest.
 //
 // The value is held as relaxed atomic words, ordered by fences around the sequence counter
 // (Boehm, "Can seqlocks get along with programming language memory models?", 2012), so that
@@ -50,7 +51,7 @@ class SeqLock {
       if (seq_.load(std::memory_order_relaxed) == before) break;
     }
     T value;
-    std::memcpy(&value, buf.data(), sizeof(T));
+    std::memcpy(static_cast<void*>(&value), buf.data(), sizeof(T));
     return value;
   }
 

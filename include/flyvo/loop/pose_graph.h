@@ -44,7 +44,7 @@ struct PoseGraphParams {
   int max_loops = 200;       // loop edges held; the oldest goes beyond
   // Default odometry information (addKeyframe without an explicit matrix): standard deviations
   // of the relative pose between consecutive keyframes.
-  double odometry_sigma_translation = 0.02;  // a fraction of the distance between the keyframes
+  double odometry_sigma_translation = 0.02;         // a fraction of the distance between the keyframes
   double odometry_sigma_translation_min_m = 0.005;  // in the odometry's units
   double odometry_sigma_rotation_deg = 0.5;
   double odometry_sigma_log_scale = 0.01;  // relative scale change between the two keyframes
