@@ -196,13 +196,14 @@ Result<OptimiseSummary> PoseGraph::optimise() {
       if (loop.active) solver_->addEdge(find(loop.a), find(loop.b), loop.S_a_b, loop.information, true);
     }
   };
+  // The first solve, with every loop, only has to show which loops disagree with the rest:
+  // half the budget. The second, without them, starts where it stopped.
   for (LoopEdge& loop : loops_) loop.active = true;
   addEdges();
-  Solver::Run run = solver_->solve(params_.max_solver_time_s, params_.max_iterations, params_.loop_huber_scale);
+  Solver::Run run = solver_->solve(0.5 * params_.max_solver_time_s, std::max(1, params_.max_iterations / 2),
+                                   params_.loop_huber_scale);
   summary.initial_cost = run.initial_cost;
   summary.iterations = run.iterations;
-  summary.converged = run.converged;
-
   for (LoopEdge& loop : loops_) {
     const double chi2 = solver_->chi2(find(loop.a), find(loop.b), loop.S_a_b, loop.information);
     if (!(chi2 <= params_.outlier_chi2)) {
@@ -210,15 +211,14 @@ Result<OptimiseSummary> PoseGraph::optimise() {
       ++summary.loops_rejected;
     }
   }
-  if (summary.loops_rejected > 0) {
+  const double left = params_.max_solver_time_s - elapsed();
+  if ((summary.loops_rejected > 0 || !run.converged) && left > 0.0) {
     solver_->clearEdges();
     addEdges();
-    // The second solve gets what the first left of the budget, and a sliver at least.
-    const double left = std::max(params_.max_solver_time_s - elapsed(), 0.05 * params_.max_solver_time_s);
-    run = solver_->solve(left, params_.max_iterations, params_.loop_huber_scale);
+    run = solver_->solve(left, std::max(1, params_.max_iterations - run.iterations), params_.loop_huber_scale);
     summary.iterations += run.iterations;
-    summary.converged = summary.converged && run.converged;
   }
+  summary.converged = run.converged;
   summary.final_cost = run.final_cost;
   solver_->store(nodes_);
   summary.solve_time_s = elapsed();

@@ -89,7 +89,8 @@ TEST(Sim3, RigidPosesConvertWithScaleOne) {
 TEST(Sim3, ApplyToPoseMovesTheCentreAndTurnsTheCamera) {
   const Sim3 S_a_b(Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(1.0, 2.0, 3.0),
                    2.0);
-  const SE3 T_b_c(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX())), Eigen::Vector3d(0.5, 0.0, -1.0));
+  const SE3 T_b_c(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX())),
+                  Eigen::Vector3d(0.5, 0.0, -1.0));
   const SE3 T_a_c = S_a_b.applyToPose(T_b_c);
   EXPECT_LT((T_a_c.translation() - S_a_b * T_b_c.translation()).norm(), 1e-12);
   EXPECT_LT((T_a_c.rotationMatrix() - S_a_b.rotationMatrix() * T_b_c.rotationMatrix()).norm(), 1e-12);

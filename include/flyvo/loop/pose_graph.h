@@ -12,7 +12,8 @@
 // One wrong loop must not bend the map. Loop edges are solved under a Huber loss first: it is
 // convex, so the solution does not depend on where the solver starts, and a single loop's pull
 // is bounded. A loop whose chi-square error at that solution stays above `outlier_chi2` is
-// switched off, and the graph is solved again without it. A switched-off
+// switched off, and the graph is solved again without it, from where the first solve
+// stopped (which had half the time budget). A switched-off
 // loop stays in the graph and is tested again at the next optimisation.
 //
 // Bounded memory: configure() reserves every node and edge; afterwards the graph allocates
@@ -52,7 +53,7 @@ struct PoseGraphParams {
   // degrees of freedom) above which a loop is switched off after the first solve.
   double loop_huber_scale = 1.0;
   double outlier_chi2 = 50.0;
-  // Ceres: the wall-time budget of one optimise() (both solves), and iterations per solve.
+  // Ceres: the wall-time budget and the iterations of one optimise() (both solves).
   double max_solver_time_s = 0.2;
   int max_iterations = 50;
 

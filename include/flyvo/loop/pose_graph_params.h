@@ -48,7 +48,7 @@ void visitParams(V& v, C& c) {
                           .lo_open = open,
                           .unit = "s",
                           .help = "wall-time budget of one optimisation"});
-  v(c.max_iterations, {.key = "max_iterations", .lo = 1, .hi = 10000, .help = "solver iterations per solve"});
+  v(c.max_iterations, {.key = "max_iterations", .lo = 1, .hi = 10000, .help = "solver iterations per optimisation"});
 }
 
 }  // namespace flyvo::loop
