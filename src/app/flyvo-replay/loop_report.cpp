@@ -103,8 +103,8 @@ Status writeLoopReport(const ReplaySession& s, const ReplayArgs& args, const Rep
     const Eigen::Quaterniond& q = S.unitQuaternion();
     csv << l.query_id << ',' << l.match_id << ',' << l.query_t_ns << ',' << l.match_t_ns << ',' << l.matches << ','
         << l.inliers << ',' << number(l.rms_px) << ',' << number(l.bow_score) << ',' << number(l.translation_sigma)
-        << ',' << number(l.rotation_sigma_deg) << ',' << number(S.scale()) << ',' << number(S.translation().x())
-        << ',' << number(S.translation().y()) << ',' << number(S.translation().z()) << ',' << number(q.x()) << ','
+        << ',' << number(l.rotation_sigma_deg) << ',' << number(S.scale()) << ',' << number(S.translation().x()) << ','
+        << number(S.translation().y()) << ',' << number(S.translation().z()) << ',' << number(q.x()) << ','
         << number(q.y()) << ',' << number(q.z()) << ',' << number(q.w()) << ',' << number(e.distance_m) << ','
         << number(e.position_error_m) << ',' << number(e.rotation_error_deg) << '\n';
   }
