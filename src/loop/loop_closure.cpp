@@ -1,5 +1,7 @@
 #include "flyvo/loop/loop_closure.h"
 
+#include <cmath>
+
 #include "flyvo/loop/loop_params.h"
 
 namespace flyvo::loop {
@@ -53,6 +55,19 @@ LoopResult LoopCloser::addKeyframe(std::int64_t keyframe_id, std::int64_t t_ns, 
   T_world_odom_ = graph_.correction();
   ++corrections_;
   return r;
+}
+
+void LoopCloser::warmUp() {
+  PoseGraph g;
+  if (!g.configure(graph_.params())) return;
+  for (int i = 0; i < 8; ++i) {
+    const SE3 T(Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ())),
+                Eigen::Vector3d(std::cos(0.8 * i), std::sin(0.8 * i), 0.0));
+    (void)g.addKeyframe(FrameId(i), i, T);
+  }
+  (void)g.addLoop(FrameId(0), FrameId(7), Sim3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.1, 0.0, 0.0), 1.01),
+                  Matrix7d::Identity());
+  (void)g.optimise();
 }
 
 void LoopCloser::clear() {

@@ -5,9 +5,11 @@ namespace flyvo::loop {
 LoopStore::LoopStore(int max_keyframes, int max_points)
     : stride_(static_cast<std::size_t>(max_points)),
       slots_(static_cast<std::size_t>(max_keyframes)),
-      desc_(slots_.size() * stride_),
-      px_(slots_.size() * stride_),
-      p_w_(slots_.size() * stride_) {}
+      // Written once here, so that every page is resident from the start and memory stays flat
+      // as the slots fill.
+      desc_(slots_.size() * stride_, reloc::OrbDescriptor{}),
+      px_(slots_.size() * stride_, Eigen::Vector2d::Zero()),
+      p_w_(slots_.size() * stride_, Eigen::Vector3d::Zero()) {}
 
 int LoopStore::findSlot(std::int64_t id) const {
   if (id < 0) return -1;

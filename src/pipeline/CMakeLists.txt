@@ -1,5 +1,5 @@
 # The real-time pipeline: camera, tracker, mapper and output threads joined by SPSC rings.
-add_library(flyvo_pipeline STATIC pipeline.cpp)
+add_library(flyvo_pipeline STATIC pipeline.cpp loop_stage.cpp)
 add_library(flyvo::pipeline ALIAS flyvo_pipeline)
 flyvo_module_headers(flyvo_pipeline pipeline)
 target_link_libraries(flyvo_pipeline

@@ -15,6 +15,7 @@
 #include "flyvo/mapping/mapper.h"
 #include "flyvo/pipeline/pipeline_params.h"
 #include "flyvo/reloc/map_relocaliser.h"
+#include "loop_stage.h"
 
 namespace flyvo::pipeline {
 
@@ -38,7 +39,8 @@ Status PipelineConfig::validate() const {
   const std::pair<const char*, const ThreadSettings*> threads[] = {{"threads.camera.", &camera_thread},
                                                                    {"threads.tracker.", &tracker_thread},
                                                                    {"threads.mapper.", &mapper_thread},
-                                                                   {"threads.output.", &output_thread}};
+                                                                   {"threads.output.", &output_thread},
+                                                                   {"threads.loop.", &loop_thread}};
   for (const auto& [prefix, t] : threads) {
     if (Status s = config::check(*t, prefix); !s) return s;
   }
@@ -49,6 +51,8 @@ namespace {
 
 // Waits are bounded so that stop flags are seen even without a wake-up.
 constexpr auto kWaitSlice = std::chrono::milliseconds(50);
+// Keyframes in flight from the mapper to the loop thread (a keyframe comes every few frames).
+constexpr int kLoopSlots = 4;
 constexpr std::int64_t kDequeueTimeoutNs = 100'000'000;
 
 void bump(std::atomic<std::uint64_t>& a, std::uint64_t by = 1) {
@@ -106,6 +110,7 @@ struct Pipeline::Impl {
   // One frame through the tracker; false when there was nothing to track.
   void track(std::int32_t slot);
   void deliver(const PoseMsg& pose);
+  void correct(const odometry::OdometryResult& o, SE3* T_w_c, std::uint8_t* reset_counter);
   void flushSinks();
   void runSequential();
   // The next usable frame: kFrame (counted, right size), kEndOfStream, or kError (camera_status
@@ -126,6 +131,7 @@ struct Pipeline::Impl {
   // Declared in borrowing order: the mapper thread consults the relocaliser, the odometry
   // borrows the mapper link.
   std::unique_ptr<reloc::MapRelocaliser> relocaliser;
+  std::unique_ptr<LoopStage> loop;                      // borrows the relocaliser; the mapper feeds it
   std::unique_ptr<mapping::ThreadedMapperLink> mapper;  // threaded run only
   odometry::Odometry odometry;
 
@@ -199,6 +205,13 @@ Status Pipeline::Impl::setUp() {
     if (!r) return r.status();
     relocaliser = std::move(*r);
     (void)odometry.setRelocaliser(relocaliser.get());
+    if (config.loop_closure.enabled) {
+      auto l = LoopStage::create(config.loop_closure, config.vocabulary_path, odometry.tracker().trackingCamera(),
+                                 relocaliser.get(), kLoopSlots);
+      if (!l) return l.status();
+      loop = std::move(*l);
+      (void)odometry.setRelocaliser(loop.get());
+    }
   }
   return Status::ok();
 }
@@ -281,17 +294,20 @@ void Pipeline::Impl::track(std::int32_t slot) {
     c_keyframe->record(st.keyframe);
   }
   c_latency->record(t1 - f.meta.t_received_ns);
+  SE3 T_w_c = o.frame.T_w_c;
+  std::uint8_t reset_counter = o.reset_counter;
+  if (loop) correct(o, &T_w_c, &reset_counter);
   PoseMsg m;
   m.frame_id = o.frame.frame_id;
   m.sequence = f.meta.sequence;
   m.t_ns = f.meta.t_ns;
   m.t_received_ns = f.meta.t_received_ns;
   m.t_pose_ns = t1;
-  m.setPose(o.frame.T_w_c);
+  m.setPose(T_w_c);
   m.quality = o.frame.quality;
   m.n_inliers = o.frame.n_inliers;
   m.state = static_cast<std::uint8_t>(o.frame.state);
-  m.reset_counter = o.reset_counter;
+  m.reset_counter = reset_counter;
   m.pose_valid = o.frame.pose_valid;
   m.is_keyframe = o.frame.is_keyframe;
   if (o.initialised_now && o.init_reference) {
@@ -305,6 +321,17 @@ void Pipeline::Impl::track(std::int32_t slot) {
   deliver(m);
   counters.mapper_jobs_dropped.store(odometry.tracker().mapperJobsDropped(), std::memory_order_relaxed);
   counters.keyframes_refused.store(odometry.tracker().keyframesUnseeded(), std::memory_order_relaxed);
+}
+
+// Loop closure publishes T_world_odom * T_odom_c. Each correction moves the published pose at
+// once, so it raises reset_counter (a flight controller resets its vision fusion on it).
+void Pipeline::Impl::correct(const odometry::OdometryResult& o, SE3* T_w_c, std::uint8_t* reset_counter) {
+  if (o.frame.is_keyframe) loop->keyframeTime(o.frame.frame_id, o.frame.t_ns);
+  if (!config.threaded) (void)loop->drain();
+  const loop::Correction c = loop->correction();
+  if (c.generation == 0) return;
+  *T_w_c = c.S_w_odom().applyToPose(*T_w_c);
+  *reset_counter = static_cast<std::uint8_t>(*reset_counter + c.generation);
 }
 
 void Pipeline::Impl::deliver(const PoseMsg& pose) {
@@ -435,6 +462,12 @@ Status Pipeline::start() {
     static constexpr auto kOffMapper = [](void* user) { static_cast<Impl*>(user)->threadExit("mapper"); };
     if (Status s = m.mapper->start(kOnMapper, kOffMapper, &m, m.c_mapper); !s) return s;
   }
+  if (m.loop != nullptr) {
+    static constexpr auto kOnLoop = [](void* user) { static_cast<Impl*>(user)->threadStart("loop"); };
+    static constexpr auto kOffLoop = [](void* user) { static_cast<Impl*>(user)->threadExit("loop"); };
+    m.loop->start(kOnLoop, kOffLoop, &m);
+    m.thread_report += applyThreadSettings(m.loop->nativeHandle(), "loop", m.config.loop_thread);
+  }
   m.output_thread = std::thread([&m] { m.outputLoop(); });
   m.tracker_thread = std::thread([&m] { m.trackerLoop(); });
   m.camera_thread = std::thread([&m] { m.cameraLoop(); });
@@ -457,6 +490,7 @@ Status Pipeline::wait() {
   if (m.camera_thread.joinable()) m.camera_thread.join();
   if (m.tracker_thread.joinable()) m.tracker_thread.join();
   if (m.mapper != nullptr) m.mapper->stop();
+  if (m.loop != nullptr) m.loop->stop();
   if (m.output_thread.joinable()) m.output_thread.join();
   m.running.store(false);
   return m.camera_status;
@@ -469,6 +503,10 @@ const PerfRegistry& Pipeline::perf() const { return impl_->perf; }
 std::string Pipeline::threadReport() const { return impl_->thread_report; }
 
 const odometry::Odometry& Pipeline::odometry() const { return impl_->odometry; }
+
+int Pipeline::loopCorrections() const {
+  return impl_->loop ? static_cast<int>(impl_->loop->correction().generation) : 0;
+}
 
 void Pipeline::printSummary(std::FILE* out) const {
   const PipelineCounters& c = counters_;

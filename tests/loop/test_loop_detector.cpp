@@ -80,8 +80,8 @@ class LoopDetectorRevisit : public ::testing::Test {
     if (!d) return loops;
     std::int64_t id = 0;
     const auto add = [&](const RenderedKeyframe& kf) {
-      const LoopResult r = (*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9), kf.image.view(),
-                                             kf.T_w_c, kf.px, kf.p_w);
+      const LoopResult r =
+          (*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
       if (r.accepted) loops.push_back(r);
     };
     for (const RenderedKeyframe& kf : *first_) add(kf);
@@ -153,8 +153,7 @@ TEST(LoopDetectorCreate, BadSettingsAreNamed) {
   c.min_keyframe_points = c.max_points_per_keyframe + 1;
   auto d = LoopDetector::create(c, shippedVocabulary(), reloc::testing::pinholeCamera());
   ASSERT_FALSE(d);
-  EXPECT_NE(d.status().message().find("loop_closure.min_keyframe_points"), std::string::npos)
-      << d.status().message();
+  EXPECT_NE(d.status().message().find("loop_closure.min_keyframe_points"), std::string::npos) << d.status().message();
   c = LoopDetectorConfig{};
   c.max_points_per_keyframe = 1000;
   c.descriptors_per_keyframe = 1000;

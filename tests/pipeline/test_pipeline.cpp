@@ -451,18 +451,25 @@ std::int64_t statusBytes(const char* key) {
 
 std::int64_t peakResidentBytes() { return statusBytes("VmHWM"); }
 
-// Tracker, mapper and output threads allocate nothing after a warm-up of 100 frames, over
-// 4,900 more; resident memory from frame 500 to the end grows by under 1 MiB. Under qemu the
-// flight is 1,500 frames (1,400 after warm-up, the window 1,000) and the memory checked is
-// the guest's anonymous resident memory (anonResidentBytes), since statm there is qemu's own:
-// the same checks on the same code, while the figures of record (5,000 frames, the kernel's
-// RSS) come from the native run.
+// With relocalisation and loop closure on (the ping-pong flight flies back over its own
+// ground: loops close, corrections reach the poses): tracker, mapper and output threads
+// allocate nothing after a warm-up of 100 frames, over 4,900 more (the loop thread may: Ceres); resident memory from
+// frame 500 to the end grows by under 1 MiB. Under qemu the flight is 1,500 frames (1,400 after warm-up, the window
+// 1,000) and the memory checked is the guest's anonymous resident memory (anonResidentBytes), since statm there is
+// qemu's own: the same checks on the same code, while the figures of record (5,000 frames, the kernel's RSS) come from
+// the native run.
 TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   constexpr std::int64_t kFrames = kUnderEmulation ? 1500 : 5000;
   constexpr std::uint64_t kWarmUp = 100;
   constexpr std::uint64_t kRssFrom = 500;
   const char* kThreads[] = {"tracker", "mapper", "output"};
   PipelineConfig c = baseConfig(true);
+  c.vocabulary_path = FLYVO_VOCAB_FILE;
+  // Capacities the flight fills early, so that memory is measured at capacity.
+  c.relocaliser.max_keyframes = 30;
+  c.loop_closure.detector.max_keyframes = 60;
+  c.loop_closure.pose_graph.max_keyframes = 60;
+  c.loop_closure.pose_graph.max_loops = 10;
   c.on_thread_start = [](const char* name, void*) { (void)testsupport::registerThisThread(name); };
   // Each thread's counts as it finishes its work, before its thread-local teardown (OpenCV's
   // allocates): that is after the flight.
@@ -516,8 +523,11 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   ASSERT_TRUE((*p)->wait());
   ASSERT_TRUE(sink.warm);
   EXPECT_EQ((*p)->counters().frames_tracked.load(), static_cast<std::uint64_t>(kFrames));
-  // Still the first map at the end: allocation-free tracking, not a re-initialising loop.
-  EXPECT_EQ(sink.resets, 0u);
+  // Still the first map at the end: allocation-free tracking, not a re-initialising loop (the
+  // published reset_counter also counts the loop corrections).
+  EXPECT_EQ((*p)->odometry().resetCounter(), 0u);
+  EXPECT_EQ(sink.resets, static_cast<std::uint64_t>((*p)->loopCorrections()));
+  EXPECT_GT((*p)->loopCorrections(), 0);
   EXPECT_GE(sink.valid, static_cast<std::uint64_t>(kFrames) - 120) << "valid poses " << sink.valid;
   ASSERT_EQ(sink.count, sink.last);
   for (int i = 0; i < 3; ++i) {

@@ -57,6 +57,10 @@ class LoopCloser {
   LoopResult addKeyframe(std::int64_t keyframe_id, std::int64_t t_ns, const ImageView8& img, const SE3& T_odom_c,
                          std::span<const Eigen::Vector2f> px, std::span<const Eigen::Vector3d> p_w);
   void clear();  // a new odometry world
+  // Solves a small throwaway graph with a loop: the solver's code and the calling thread's
+  // heap are resident before the flight, so that memory stays flat during it. Call it on the
+  // thread that will optimise.
+  void warmUp();
 
   const Sim3& T_world_odom() const { return T_world_odom_; }
   int correctionCount() const { return corrections_; }

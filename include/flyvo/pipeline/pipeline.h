@@ -1,5 +1,5 @@
 #pragma once
-// The real-time pipeline: four threads joined only by single-producer/single-consumer rings of
+// The real-time pipeline: four threads (five with loop closure) joined only by single-producer/single-consumer rings of
 // small POD messages (see ../shared/DESIGN.md).
 //
 //   camera  --FrameMsg-->  tracker  --PoseMsg-->  output (PoseSinks: TUM log, MAVLink)
@@ -7,7 +7,9 @@
 //     +----------------------+   | converged points, relocalisation results
 //                        mapper jobs  (keyframes, frames for the depth filter)
 //                                v   |
-//                               mapper
+//                               mapper  --keyframes-->  loop (detection, Sim(3) verification,
+//                                                         pose graph; its correction goes back
+//                                                         to the tracker through a sequence lock)
 //
 // Every buffer (frame slots, pyramids, seeds, keyframes, points, messages) is sized from the
 // configuration by create(); after start() no stage allocates. When the tracker falls behind
@@ -56,7 +58,7 @@ struct PipelineConfig {
   // the tracker takes every frame in order (no latest-wins). Off for live cameras.
   bool lossless = false;
   double flush_period_s = 1.0;  // sinks' flush() period
-  ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
+  ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread, loop_thread;
   // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",
   // "output"); for instrumentation and tests. May be null.
   void (*on_thread_start)(const char* name, void* user) = nullptr;
@@ -92,7 +94,7 @@ class Pipeline {
   // Before start(). Borrowed; called on the output thread.
   void addSink(output::PoseSink* sink);
 
-  // Threaded: starts the four threads and returns. Sequential: runs the whole stream on the
+  // Threaded: starts the threads and returns. Sequential: runs the whole stream on the
   // calling thread and returns at its end (or after requestStop() from a sink or signal).
   Status start();
   // Async-signal-safe: sets a flag the stages poll.
@@ -113,6 +115,8 @@ class Pipeline {
   void printSummary(std::FILE* out) const;
   // The odometry the tracker thread runs; read it only after wait() (or in sequential mode).
   const odometry::Odometry& odometry() const;
+  // Loop corrections published so far (0 without loop closure); read it after wait().
+  int loopCorrections() const;
 
  private:
   Pipeline();

@@ -127,6 +127,7 @@ config::Table documentTable(AppConfig& c, bool replay = false) {
   t.section("threads.tracker", pc.tracker_thread);
   t.section("threads.mapper", pc.mapper_thread);
   t.section("threads.output", pc.output_thread);
+  t.section("threads.loop", pc.loop_thread);
   t.section("outputs", c.outputs);
   return t;
 }
