@@ -91,10 +91,9 @@ void LoopStage::run(const Slot& s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
     t_ns = timeOf(s.id);
   }
-  const loop::LoopResult r =
-      closer_->addKeyframe(s.id, t_ns, std::as_const(s.img).view(), s.T_w_c,
-                           std::span<const Eigen::Vector2f>(s.px.data(), s.n),
-                           std::span<const Eigen::Vector3d>(s.p_w.data(), s.n));
+  const loop::LoopResult r = closer_->addKeyframe(s.id, t_ns, std::as_const(s.img).view(), s.T_w_c,
+                                                  std::span<const Eigen::Vector2f>(s.px.data(), s.n),
+                                                  std::span<const Eigen::Vector3d>(s.p_w.data(), s.n));
   if (!r.accepted) return;
   accepted_.fetch_add(1, std::memory_order_relaxed);
   const Sim3& S = closer_->T_world_odom();

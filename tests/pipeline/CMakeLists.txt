@@ -1,5 +1,6 @@
 # COST: under qemu the first of these renders the shared flight (some 200 s on both cores).
 flyvo_add_test(test_pipeline SOURCES test_pipeline.cpp
-               LIBS flyvo::pipeline flyvo::synth flyvo::eval flyvo::alloc_counter LABELS pipeline COST 220)
+               LIBS flyvo::pipeline flyvo::synth flyvo::eval flyvo::output flyvo::alloc_counter flyvo::mavlink_decoder_client
+               LABELS pipeline COST 220)
 target_compile_definitions(test_pipeline PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}"
   FLYVO_VOCAB_FILE="${PROJECT_SOURCE_DIR}/data/vocab/flyvo_terrain_k10l5.bin")

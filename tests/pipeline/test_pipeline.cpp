@@ -31,9 +31,12 @@
 #include "flyvo/eval/eval.h"
 #include "flyvo/hal/paced_camera.h"
 #include "flyvo/mapping/mapper.h"
+#include "flyvo/output/pose_sinks.h"
 #include "flyvo/pipeline/pipeline.h"
 #include "flyvo/synth/synth.h"
 #include "frame_cache.h"
+#include "hang_guard.h"
+#include "mavlink_decoder_client.h"
 #include "memory_camera.h"
 
 namespace flyvo::pipeline {
@@ -451,6 +454,79 @@ std::int64_t statusBytes(const char* key) {
 
 std::int64_t peakResidentBytes() { return statusBytes("VmHWM"); }
 
+// The published poses through the MAVLink sink and the independent decoder (node-mavlink), in
+// lock step: at every loop correction a flight controller must see reset_counter rise; a pose
+// that steps away from its neighbours without it would be taken as motion. Returns the decoded ODOMETRY count, -1 when
+// skipped.
+int checkMavlinkAnnouncesCorrections(const std::vector<PoseMsg>& poses) {
+  std::string why_not;
+  const auto node = testsupport::findDecoder(&why_not);
+  if (!node) {
+    std::printf("MAVLink decoder check skipped: %s\n", why_not.c_str());
+    return -1;
+  }
+  const auto deadline = std::chrono::steady_clock::now() + testsupport::hangGuard(std::chrono::seconds(120));
+  std::uint64_t valid = 0;
+  for (const PoseMsg& m : poses) valid += m.pose_valid ? 1 : 0;
+  testsupport::DecoderProcess decoder;
+  // Heartbeats follow the wall clock here: the decoder is told to expect at most one a pose.
+  EXPECT_TRUE(decoder.start(*node, testsupport::decoderScript(), static_cast<int>(2 * valid),
+                            testsupport::hangGuard(std::chrono::seconds(100))));
+  const int port = testsupport::waitForDecoderPort(decoder, deadline);
+  EXPECT_GT(port, 0) << "decoder did not report its port";
+  if (port <= 0) return 0;
+  output::MavlinkSinkConfig mc;
+  mc.udp = {"127.0.0.1", static_cast<std::uint16_t>(port), "127.0.0.1", 0};
+  auto mav = output::MavlinkSink::create(mc);
+  EXPECT_TRUE(mav) << mav.status().toString();
+  if (!mav) return 0;
+  struct Decoded {
+    Eigen::Vector3d p;
+    int reset_counter;
+  };
+  std::vector<Decoded> odo;
+  std::uint64_t datagrams = 0;
+  for (const PoseMsg& m : poses) {
+    (*mav)->onPose(m);
+    const output::MavlinkSinkStats& s = (*mav)->stats();
+    const std::uint64_t sent = s.heartbeats + s.odometry + s.vision_position;
+    while (datagrams < sent) {
+      auto line = decoder.readLine(deadline);
+      if (!line) {
+        ADD_FAILURE() << "decoder stopped answering";
+        return 0;
+      }
+      testsupport::JsonReader r(*line);
+      auto obj = r.object();
+      if (!obj || !obj->count("i")) continue;
+      ++datagrams;
+      if (obj->count("msgid") && static_cast<int>(testsupport::num(*obj, "msgid")) == 331) {
+        odo.push_back(
+            {Eigen::Vector3d(testsupport::num(*obj, "x"), testsupport::num(*obj, "y"), testsupport::num(*obj, "z")),
+             static_cast<int>(testsupport::num(*obj, "reset_counter"))});
+      }
+    }
+  }
+  EXPECT_EQ(odo.size(), valid);
+  // A step: the move into pose k differs from the moves before and after it (a correction
+  // shifts one pose against its neighbours; the ping-pong flight's reversals and the
+  // initialiser's reference pose change the motion once and keep it).
+  int announced = 0, jumps = 0;
+  constexpr double kJumpM = 0.005;
+  const auto move = [&](std::size_t k) { return Eigen::Vector3d(odo[k].p - odo[k - 1].p); };
+  for (std::size_t k = 1; k < odo.size(); ++k) announced += odo[k].reset_counter != odo[k - 1].reset_counter ? 1 : 0;
+  for (std::size_t k = 3; k + 1 < odo.size(); ++k) {
+    const Eigen::Vector3d v = move(k);
+    if ((v - move(k - 1)).norm() <= kJumpM || (v - move(k + 1)).norm() <= kJumpM) continue;
+    ++jumps;
+    EXPECT_NE(odo[k].reset_counter, odo[k - 1].reset_counter)
+        << "ODOMETRY " << k << " steps " << (v - move(k - 1)).norm() << " m, reset_counter " << odo[k].reset_counter;
+  }
+  std::printf("MAVLink: %zu ODOMETRY decoded, %d reset_counter steps, %d steps over %.3f m\n", odo.size(), announced,
+              jumps, kJumpM);
+  return static_cast<int>(odo.size());
+}
+
 // With relocalisation and loop closure on (the ping-pong flight flies back over its own
 // ground: loops close, corrections reach the poses): tracker, mapper and output threads
 // allocate nothing after a warm-up of 100 frames, over 4,900 more (the loop thread may: Ceres); resident memory from
@@ -490,7 +566,9 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
     bool warm = false;
     std::int64_t rss_from = -1, rss_end = -1, anon_from = -1, anon_end = -1;
     const char* const* names = nullptr;
+    std::vector<PoseMsg> recorded;  // its capacity fixed before the flight: recording allocates nothing
     void onPose(const PoseMsg& m) override {
+      if (recorded.size() < recorded.capacity()) recorded.push_back(m);
       ++count;
       if (m.pose_valid) ++valid;
       resets = m.reset_counter;
@@ -514,6 +592,9 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   } sink;
   sink.names = kThreads;
   sink.last = kFrames + 1;  // every frame and the initialiser's reference pose
+  // Written once before the flight, so that its pages do not show as growth during it.
+  sink.recorded.resize(static_cast<std::size_t>(kFrames) + 8);
+  sink.recorded.clear();
 
   MemoryCamera camera(&flight().frames, kFrames, kRateHz, kT0Ns);
   auto p = Pipeline::create(c, camera, flight().cam);
@@ -528,6 +609,7 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   EXPECT_EQ((*p)->odometry().resetCounter(), 0u);
   EXPECT_EQ(sink.resets, static_cast<std::uint64_t>((*p)->loopCorrections()));
   EXPECT_GT((*p)->loopCorrections(), 0);
+  EXPECT_NE(checkMavlinkAnnouncesCorrections(sink.recorded), 0);
   EXPECT_GE(sink.valid, static_cast<std::uint64_t>(kFrames) - 120) << "valid poses " << sink.valid;
   ASSERT_EQ(sink.count, sink.last);
   for (int i = 0; i < 3; ++i) {
