@@ -197,26 +197,43 @@ Result<OptimiseSummary> PoseGraph::optimise() {
     }
   };
   // The first solve, with every loop, only has to show which loops disagree with the rest:
-  // half the budget. The second, without them, starts where it stopped.
+  // half the budget. The second goes on without them, from where the first stopped; a loop
+  // the second solution agrees with after all comes back for a third.
   for (LoopEdge& loop : loops_) loop.active = true;
   addEdges();
   Solver::Run run = solver_->solve(0.5 * params_.max_solver_time_s, std::max(1, params_.max_iterations / 2),
                                    params_.loop_huber_scale);
   summary.initial_cost = run.initial_cost;
   summary.iterations = run.iterations;
+  const auto agrees = [&](const LoopEdge& loop) {
+    return solver_->chi2(find(loop.a), find(loop.b), loop.S_a_b, loop.information) <= params_.outlier_chi2;
+  };
+  int changed = 0;
   for (LoopEdge& loop : loops_) {
-    const double chi2 = solver_->chi2(find(loop.a), find(loop.b), loop.S_a_b, loop.information);
-    if (!(chi2 <= params_.outlier_chi2)) {
+    if (!agrees(loop)) {
       loop.active = false;
-      ++summary.loops_rejected;
+      ++changed;
     }
   }
-  const double left = params_.max_solver_time_s - elapsed();
-  if ((summary.loops_rejected > 0 || !run.converged) && left > 0.0) {
+  summary.loops_rejected = changed;
+  bool again = changed > 0 || !run.converged;
+  for (int pass = 0; pass < 2 && again; ++pass) {
+    const double left = params_.max_solver_time_s - elapsed();
+    const int iterations_left = params_.max_iterations - summary.iterations;
+    if (left <= 0.0 || iterations_left <= 0) break;
     solver_->clearEdges();
     addEdges();
-    run = solver_->solve(left, std::max(1, params_.max_iterations - run.iterations), params_.loop_huber_scale);
+    run = solver_->solve(left, iterations_left, params_.loop_huber_scale);
     summary.iterations += run.iterations;
+    changed = 0;
+    for (LoopEdge& loop : loops_) {
+      if (!loop.active && agrees(loop)) {
+        loop.active = true;
+        ++changed;
+      }
+    }
+    summary.loops_rejected -= changed;
+    again = changed > 0;
   }
   summary.converged = run.converged;
   summary.final_cost = run.final_cost;

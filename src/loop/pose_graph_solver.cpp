@@ -8,10 +8,13 @@ namespace flyvo::loop {
 namespace {
 
 // The error of edge a -> b: S_a_b^-1 (S_w_a^-1 S_w_b), written as [translation; 2 vec(q);
-// log-scale], the first-order Sim3 logarithm, and whitened.
+// log-scale], the first-order Sim3 logarithm, and whitened. The measurement's numbers enter as
+// plain doubles (a double times a Jet is a fraction of a Jet times a Jet), and the whitening
+// skips the zeros below its diagonal.
 struct Sim3EdgeCost {
   Sim3EdgeCost(const Sim3& S_a_b, const Matrix7d& sqrt_information)
-      : q_m_inv(S_a_b.unitQuaternion().conjugate()),
+      : R_m_inv(S_a_b.unitQuaternion().conjugate().toRotationMatrix()),
+        q_m_inv(S_a_b.unitQuaternion().conjugate()),
         t_m(S_a_b.translation()),
         inv_s_m(1.0 / S_a_b.scale()),
         log_s_m(std::log(S_a_b.scale())),
@@ -28,22 +31,33 @@ struct Sim3EdgeCost {
     const Eigen::Quaternion<T> q_a_inv = q_a.conjugate();
     const Eigen::Quaternion<T> q_ab = q_a_inv * q_b;
     const V3 t_ab = exp(-ts_a[3]) * (q_a_inv * (t_b - t_a));
-    const Eigen::Quaternion<T> q_m_inv_t = q_m_inv.cast<T>();
-    const Eigen::Quaternion<T> q_e = q_m_inv_t * q_ab;
-    Eigen::Matrix<T, 7, 1> e;
-    e.template head<3>() = T(inv_s_m) * (q_m_inv_t * (t_ab - t_m.cast<T>()));
-    e.template segment<3>(3) = T(2.0) * q_e.vec();
-    e[6] = ts_b[3] - ts_a[3] - T(log_s_m);
-    Eigen::Map<Eigen::Matrix<T, 7, 1>> r(residual);
-    r = sqrt_info.cast<T>() * e;
+    T e[7];
+    for (int i = 0; i < 3; ++i) {
+      e[i] = inv_s_m * (R_m_inv(i, 0) * (t_ab[0] - t_m[0]) + R_m_inv(i, 1) * (t_ab[1] - t_m[1]) +
+                        R_m_inv(i, 2) * (t_ab[2] - t_m[2]));
+    }
+    // The vector part of q_m_inv * q_ab, doubled.
+    const double mw = q_m_inv.w(), mx = q_m_inv.x(), my = q_m_inv.y(), mz = q_m_inv.z();
+    e[3] = 2.0 * (mw * q_ab.x() + mx * q_ab.w() + my * q_ab.z() - mz * q_ab.y());
+    e[4] = 2.0 * (mw * q_ab.y() - mx * q_ab.z() + my * q_ab.w() + mz * q_ab.x());
+    e[5] = 2.0 * (mw * q_ab.z() + mx * q_ab.y() - my * q_ab.x() + mz * q_ab.w());
+    e[6] = ts_b[3] - ts_a[3] - log_s_m;
+    for (int i = 0; i < 7; ++i) {
+      T r = sqrt_info(i, i) * e[i];
+      for (int j = i + 1; j < 7; ++j) {
+        if (sqrt_info(i, j) != 0.0) r += sqrt_info(i, j) * e[j];
+      }
+      residual[i] = r;
+    }
     return true;
   }
 
+  Eigen::Matrix3d R_m_inv;
   Eigen::Quaterniond q_m_inv;
   Eigen::Vector3d t_m;
   double inv_s_m;
   double log_s_m;
-  Matrix7d sqrt_info;
+  Matrix7d sqrt_info;  // upper triangular
 };
 
 Matrix7d sqrtInformation(const Matrix7d& information) {
@@ -109,6 +123,9 @@ PoseGraph::Solver::Run PoseGraph::Solver::solve(double budget_s, int max_iterati
 
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  // Dogleg keeps its factorisation when a step fails, and from a drifted start it needs fewer
+  // iterations than Levenberg-Marquardt on these graphs.
+  options.trust_region_strategy_type = ceres::DOGLEG;
   options.max_num_iterations = max_iterations;
   options.max_solver_time_in_seconds = budget_s;
   options.num_threads = 1;  // deterministic, and the loop thread is one thread

@@ -24,8 +24,8 @@ struct DriftChainSpec {
   int keyframes = 400;
   int laps = 4;
   double radius_m = 20.0;
-  double scale_drift = 0.3;        // the odometry's units per metre fall by exp(-this) over the flight
-  double yaw_drift_deg = 0.05;     // per keyframe
+  double scale_drift = 0.3;          // the odometry's units per metre fall by exp(-this) over the flight
+  double yaw_drift_deg = 0.05;       // per keyframe
   double noise_translation = 0.002;  // relative, per edge
   double noise_rotation_deg = 0.02;  // per edge
   std::uint32_t seed = 1;

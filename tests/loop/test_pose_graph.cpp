@@ -141,7 +141,8 @@ TEST_F(PoseGraphTest, FullGraphStaysBoundedAllocationFreeAndCorrect) {
   EXPECT_EQ(graph.node(0).id, idOf(0));
   EXPECT_EQ(graph.node(graph.size() - 1).id, idOf(chain_.size() - 1));
   std::int64_t max_gap = 0;
-  for (int i = 1; i < graph.size(); ++i) max_gap = std::max(max_gap, graph.node(i).id.value - graph.node(i - 1).id.value);
+  for (int i = 1; i < graph.size(); ++i)
+    max_gap = std::max(max_gap, graph.node(i).id.value - graph.node(i - 1).id.value);
   EXPECT_LE(max_gap, 10 * 8) << "keyframes between held nodes at most";
   ASSERT_TRUE(graph.optimise());
   const Ates a = ates(graph, chain_);
@@ -192,8 +193,9 @@ TEST(PoseGraph, RefusesBadInputWithItsReason) {
   EXPECT_EQ(missing.code(), Errc::kNotFound);
   EXPECT_NE(missing.message().find("keyframe 9"), std::string::npos) << missing.message();
   EXPECT_EQ(graph.addLoop(FrameId(5), FrameId(5), Sim3(), loopInformation()).code(), Errc::kInvalid);
-  EXPECT_EQ(graph.addLoop(FrameId(5), FrameId(6), Sim3(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), 0.0),
-                          loopInformation())
+  EXPECT_EQ(graph
+                .addLoop(FrameId(5), FrameId(6), Sim3(Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero(), 0.0),
+                         loopInformation())
                 .code(),
             Errc::kInvalid);
   EXPECT_EQ(graph.pose(FrameId(7)).status().code(), Errc::kNotFound);

@@ -12,9 +12,9 @@
 // One wrong loop must not bend the map. Loop edges are solved under a Huber loss first: it is
 // convex, so the solution does not depend on where the solver starts, and a single loop's pull
 // is bounded. A loop whose chi-square error at that solution stays above `outlier_chi2` is
-// switched off, and the graph is solved again without it, from where the first solve
-// stopped (which had half the time budget). A switched-off
-// loop stays in the graph and is tested again at the next optimisation.
+// switched off, and the graph is solved again without it, from where the first solve stopped
+// (the first has half the time budget); a switched-off loop that the new solution agrees with
+// comes back for one more solve. Every loop is tested afresh at the next optimisation.
 //
 // Bounded memory: configure() reserves every node and edge; afterwards the graph allocates
 // only inside Ceres, during optimise(). When a new keyframe finds the graph full, the graph
