@@ -39,7 +39,7 @@ fi
 $host_only && exit 0
 
 stamp="$sysroot/.flyvo-sysroot"
-want="bookworm arm64 fixups-2 ${target_packages[*]}"
+want="bookworm arm64 fixups-3 ${target_packages[*]}"
 if [[ -f $stamp && $(cat "$stamp") == "$want" ]]; then
   echo "setup-aarch64: sysroot $sysroot is up to date"
   exit 0
@@ -67,14 +67,17 @@ while IFS= read -r -d '' link; do
   rel=$(realpath -m --relative-to="$(dirname "$link")" "$sysroot.tmp$dest")
   ln -sfn "$rel" "$link"
 done < <(find "$sysroot.tmp" -type l -print0)
-# 2. The BLAS/LAPACK alternatives are made by maintainer scripts, which extract never runs.
+# 2. The BLAS/LAPACK alternatives are made by maintainer scripts, which extract never runs: the
+#    run-time names (.so.3) and the link-time names (.so, which Ceres' FindBLAS looks for).
 multiarch="$sysroot.tmp/usr/lib/aarch64-linux-gnu"
 for lib in blas lapack; do
-  if [[ ! -e $multiarch/lib$lib.so.3 ]]; then
-    # Debian keeps the implementation in a subfolder (blas/, lapack/, openblas-pthread/).
-    impl=$(find "$multiarch" -mindepth 2 -name "lib$lib.so.3" 2>/dev/null | sort | head -1)
-    [[ -n $impl ]] && ln -sfn "$(realpath --relative-to="$multiarch" "$impl")" "$multiarch/lib$lib.so.3"
-  fi
+  for suffix in so.3 so; do
+    if [[ ! -e $multiarch/lib$lib.$suffix ]]; then
+      # Debian keeps the implementation in a subfolder (blas/, lapack/, atlas/, openblas-pthread/).
+      impl=$(find "$multiarch" -mindepth 2 -name "lib$lib.$suffix" 2>/dev/null | sort | head -1)
+      [[ -n $impl ]] && ln -sfn "$(realpath --relative-to="$multiarch" "$impl")" "$multiarch/lib$lib.$suffix"
+    fi
+  done
 done
 # 3. Merged /usr: the loader and libc look in /lib, the compiler in /usr/lib.
 for d in lib bin sbin; do
