@@ -79,7 +79,11 @@ for lib in blas lapack; do
     fi
   done
 done
-# 3. Merged /usr: the loader and libc look in /lib, the compiler in /usr/lib.
+# 3. Ceres' exported link interface names BLAS/LAPACK by absolute host-style paths; as bare
+#    names the cross linker finds them inside --sysroot.
+ceres_targets="$sysroot.tmp/usr/lib/aarch64-linux-gnu/cmake/Ceres/CeresTargets.cmake"
+[[ -f $ceres_targets ]] && sed -i 's#/usr/lib/aarch64-linux-gnu/lib\([A-Za-z0-9_]*\)\.so\([;"]\)#\1\2#g' "$ceres_targets"
+# 4. Merged /usr: the loader and libc look in /lib, the compiler in /usr/lib.
 for d in lib bin sbin; do
   if [[ -d $sysroot.tmp/$d && ! -L $sysroot.tmp/$d ]]; then
     cp -a "$sysroot.tmp/$d/." "$sysroot.tmp/usr/$d/"
