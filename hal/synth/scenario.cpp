@@ -79,6 +79,27 @@ SE3 revisitPose(double t) {
   return SE3(yawPitchRoll(0.1 * std::sin(0.2 * t), 0.03 * std::sin(0.8 * t), 0.03 * std::sin(1.1 * t + 1.0)), p);
 }
 
+// Loop: a three-petal rose (r = kLoopRadiusM cos 3 theta) drawn once every kLoopRoseS, so every
+// petal is flown again each rose and the centre is crossed three times per rose, each time on
+// another heading. The body heads along the path, with a yaw swing on top (fast turns); the
+// height rises and falls on a period the rose's does not share, so a place comes back at
+// another height. Its terrain is scenarioTerrain()'s.
+constexpr double kLoopRoseS = 60.0;
+constexpr double kLoopRadiusM = 25.0;
+
+SE3 loopPose(double t) {
+  const double th = kPi * t / kLoopRoseS;
+  const double r = kLoopRadiusM * std::cos(3.0 * th);
+  const double dr = -3.0 * kLoopRadiusM * std::sin(3.0 * th);  // dr / dtheta, never 0 with r
+  const Eigen::Vector3d p(r * std::cos(th), r * std::sin(th),
+                          10.0 + 2.0 * std::sin(2.0 * kPi * t / 37.0) + 0.5 * std::sin(2.0 * kPi * t / 11.0));
+  const double heading = std::atan2(dr * std::sin(th) + r * std::cos(th), dr * std::cos(th) - r * std::sin(th));
+  const double yaw = heading + 0.5 * std::sin(2.0 * kPi * t / 8.0);
+  const double pitch = 0.04 * std::sin(0.9 * t + 0.3);
+  const double roll = 0.08 * std::sin(2.0 * kPi * t / 8.0 + 1.0);
+  return SE3(yawPitchRoll(yaw, pitch, roll), p);
+}
+
 // Orbit: the camera circles a ground point and looks at it.
 SE3 orbitCameraPose(double t) {
   const double th = 2.0 * kPi * t / 40.0;
@@ -94,7 +115,7 @@ SE3 orbitCameraPose(double t) {
   return SE3(R, p);
 }
 
-constexpr std::array<const char*, 5> kNames = {"hover", "survey", "orbit", "aggressive", "revisit"};
+constexpr std::array<const char*, 6> kNames = {"hover", "survey", "orbit", "aggressive", "revisit", "loop"};
 
 }  // namespace
 
@@ -104,8 +125,8 @@ Result<ScenarioKind> parseScenario(std::string_view name) {
   for (std::size_t i = 0; i < kNames.size(); ++i) {
     if (name == kNames[i]) return static_cast<ScenarioKind>(i);
   }
-  return Status(Errc::kInvalid,
-                "unknown scenario '" + std::string(name) + "' (expected hover, survey, orbit, aggressive or revisit)");
+  return Status(Errc::kInvalid, "unknown scenario '" + std::string(name) +
+                                    "' (expected hover, survey, orbit, aggressive, revisit or loop)");
 }
 
 double defaultDurationS(ScenarioKind kind) {
@@ -113,10 +134,23 @@ double defaultDurationS(ScenarioKind kind) {
     case ScenarioKind::kSurvey: return 4.0 * kLegS;  // four legs: 64 s
     case ScenarioKind::kOrbit: return 40.0;          // one full circle
     case ScenarioKind::kRevisit: return 60.0;        // two returns to the start
+    case ScenarioKind::kLoop: return 200.0;          // three roses and a third
     case ScenarioKind::kHover:
     case ScenarioKind::kAggressive: return 30.0;
   }
   return 30.0;
+}
+
+TerrainConfig scenarioTerrain(ScenarioKind kind, TerrainConfig base) {
+  if (kind != ScenarioKind::kLoop) return base;
+  // Coarser texels (less texture at the flight's ground sample distance, and a 82 m tile that
+  // holds the whole rose and its footprint, so no place is seen twice at two positions),
+  // higher relief, fewer craters and rocks.
+  base.texel_m = 0.02;
+  base.relief_m = 4.0;
+  base.crater_density = 0.4;
+  base.rock_density = 0.3;
+  return base;
 }
 
 SE3 defaultT_flu_cam() {
@@ -138,6 +172,7 @@ SE3 Scenario::T_w_b(double t) const {
     case ScenarioKind::kOrbit: return orbitCameraPose(t) * T_flu_cam_.inverse();
     case ScenarioKind::kAggressive: return aggressivePose(t);
     case ScenarioKind::kRevisit: return revisitPose(t);
+    case ScenarioKind::kLoop: return loopPose(t);
   }
   return SE3();
 }

@@ -67,6 +67,12 @@ Result<std::vector<ExposureStep>> parseExposureSteps(std::string_view text) {
 
 double SequenceConfig::effectiveDurationS() const { return duration_s < 0.0 ? defaultDurationS(scenario) : duration_s; }
 
+TerrainConfig SequenceConfig::effectiveTerrain() const {
+  TerrainConfig t = scenarioTerrain(scenario, terrain);
+  t.seed = seed;
+  return t;
+}
+
 Status SequenceConfig::validate() const {
   if (!std::isfinite(duration_s)) return Status(Errc::kInvalid, "duration: not a number");
   if (!(rate_hz > 0.0 && rate_hz <= 1000.0)) {
@@ -107,7 +113,7 @@ Status SequenceConfig::validate() const {
   }
   if (threads < 0 || threads > 256) return Status(Errc::kInvalid, "threads: must be in [0, 256]");
   if (Status s = camera.validate(); !s) return Status(s.code(), "camera: " + s.message());
-  return terrain.validate();
+  return effectiveTerrain().validate();
 }
 
 std::vector<FramePlan> planFrames(const SequenceConfig& c) {
@@ -265,7 +271,7 @@ std::vector<Slot> makeSlots(int count, const CameraModel& camera, bool with_dept
 
 Result<SequenceStats> writeSequence(const SequenceConfig& config_in, const std::string& out_dir) {
   SequenceConfig config = config_in;
-  config.terrain.seed = config.seed;
+  config.terrain = config.effectiveTerrain();
   if (Status s = config.validate(); !s) return s;
   if (config.duration_s < 0.0 && config_in.duration_s < 0.0) config.duration_s = defaultDurationS(config.scenario);
   if (out_dir.empty()) return Status(Errc::kInvalid, "output folder: empty path");

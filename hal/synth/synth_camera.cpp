@@ -8,7 +8,7 @@
 namespace flyvo::synth {
 
 SynthCamera::SynthCamera(const SequenceConfig& config) : config_(config), scenario_(config.scenario) {
-  config_.terrain.seed = config_.seed;
+  config_.terrain = config_.effectiveTerrain();
 }
 
 SynthCamera::~SynthCamera() = default;

@@ -28,8 +28,8 @@ using testsupport::readFile;
 using testsupport::scratchPath;
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr ScenarioKind kAll[] = {ScenarioKind::kHover, ScenarioKind::kSurvey, ScenarioKind::kOrbit,
-                                 ScenarioKind::kAggressive, ScenarioKind::kRevisit};
+constexpr ScenarioKind kAll[] = {ScenarioKind::kHover,      ScenarioKind::kSurvey,  ScenarioKind::kOrbit,
+                                 ScenarioKind::kAggressive, ScenarioKind::kRevisit, ScenarioKind::kLoop};
 
 std::vector<std::string> dataLines(const fs::path& csv) {
   std::ifstream in(csv);
@@ -83,9 +83,12 @@ TEST(SynthScenario, SurveyIsAtLeastSixtySecondsAtFiveToTenMetres) {
 }
 
 TEST(SynthScenario, AllStayClearOfTheGroundAndLookDown) {
-  auto terrain = Terrain::generate(TerrainConfig{});
-  ASSERT_TRUE(terrain);
+  auto default_terrain = Terrain::generate(TerrainConfig{});
+  auto loop_terrain = Terrain::generate(scenarioTerrain(ScenarioKind::kLoop, TerrainConfig{}));
+  ASSERT_TRUE(default_terrain);
+  ASSERT_TRUE(loop_terrain);
   for (ScenarioKind k : kAll) {
+    const auto& terrain = k == ScenarioKind::kLoop ? loop_terrain : default_terrain;
     const Scenario sc(k);
     for (double t = 0.0; t <= 2.0 * defaultDurationS(k); t += 0.1) {
       const SE3 T = sc.T_w_c(t);
@@ -138,15 +141,55 @@ TEST(SynthScenario, OrbitLooksAtItsCentreAndRevisitComesBack) {
   EXPECT_LT((rv.T_w_c(30.0).translation() - start).norm(), 1.0);
 }
 
+TEST(SynthScenario, LoopFliesThreeMinutesComesBackAndStaysInsideItsTile) {
+  EXPECT_GE(defaultDurationS(ScenarioKind::kLoop), 180.0);
+  const TerrainConfig base;
+  const TerrainConfig tc = scenarioTerrain(ScenarioKind::kLoop, base);
+  EXPECT_LT(tc.rock_density, base.rock_density);
+  EXPECT_GT(tc.relief_m, base.relief_m);
+  const double period_m = tc.texel_m * static_cast<double>(1 << tc.size_log2);
+  const Scenario sc(ScenarioKind::kLoop);
+  const Eigen::Vector3d start = sc.T_w_c(0.0).translation();
+  int returns = 0;
+  bool away = false;
+  double extent = 0.0, lo = 1e9, hi = -1e9;
+  for (double t = 0.0; t <= defaultDurationS(ScenarioKind::kLoop); t += 0.1) {
+    const Eigen::Vector3d p = sc.T_w_c(t).translation();
+    const double d = (p - start).head<2>().norm();
+    if (d > 20.0) away = true;
+    if (away && d < 1.0) {
+      ++returns;
+      away = false;
+    }
+    extent = std::max({extent, std::abs(p.x()), std::abs(p.y())});
+    lo = std::min(lo, p.z());
+    hi = std::max(hi, p.z());
+  }
+  EXPECT_GE(returns, 3) << "returns over the start";
+  EXPECT_GT(hi - lo, 4.0) << "height changes";
+  // The rose and the camera's footprint (well under 12 m from the centre at these heights) fit
+  // in one tile, so no ground is seen twice at two positions.
+  EXPECT_LT(2.0 * (extent + 12.0), period_m);
+  // The other scenarios fly over the terrain they are given.
+  for (ScenarioKind k : kAll) {
+    if (k == ScenarioKind::kLoop) continue;
+    const TerrainConfig same = scenarioTerrain(k, base);
+    EXPECT_EQ(same.texel_m, base.texel_m);
+    EXPECT_EQ(same.relief_m, base.relief_m);
+    EXPECT_EQ(same.rock_density, base.rock_density);
+    EXPECT_EQ(same.crater_density, base.crater_density);
+  }
+}
+
 TEST(SynthScenario, ParseNamesAndErrors) {
   for (ScenarioKind k : kAll) {
     auto r = parseScenario(scenarioName(k));
     ASSERT_TRUE(r);
     EXPECT_EQ(*r, k);
   }
-  auto bad = parseScenario("loop");
+  auto bad = parseScenario("spiral");
   ASSERT_FALSE(bad);
-  EXPECT_NE(bad.status().message().find("'loop'"), std::string::npos);
+  EXPECT_NE(bad.status().message().find("'spiral'"), std::string::npos);
   EXPECT_NE(bad.status().message().find("survey"), std::string::npos);
 }
 

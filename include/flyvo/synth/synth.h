@@ -10,7 +10,7 @@
 //             camera, distortion included) into a caller-given image and optional z-depth.
 //             Allocates only in create(); render() allocates nothing.
 //   Scenario  smooth (C1 or better) body trajectories T_w_b(t): hover, survey, orbit,
-//             aggressive, revisit. The camera sits at T_w_b * T_flu_cam and looks down.
+//             aggressive, revisit, loop. The camera sits at T_w_b * T_flu_cam and looks down.
 //   writeSequence  a whole EuRoC/ASL folder (images, ground truth, optional depth) rendered
 //             on several threads, byte-identical for a given config whatever the thread count.
 //
@@ -209,13 +209,16 @@ class Renderer {
 // ---------------------------------------------------------------------------------------------
 // Scenarios
 
-enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit };
+enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit, kLoop };
 
 const char* scenarioName(ScenarioKind kind);
-// Accepts "hover", "survey", "orbit", "aggressive", "revisit"; the error lists them.
+// Accepts "hover", "survey", "orbit", "aggressive", "revisit", "loop"; the error lists them.
 Result<ScenarioKind> parseScenario(std::string_view name);
 // Default flight length in seconds (survey: 60 s, one full 4-leg lawn-mower).
 double defaultDurationS(ScenarioKind kind);
+// The terrain a scenario flies over: `base`, except for the loop flight, which makes
+// monocular odometry drift (coarser texture, higher relief, fewer craters and rocks).
+TerrainConfig scenarioTerrain(ScenarioKind kind, TerrainConfig base);
 
 // The camera on the body (EuRoC T_BS): looking straight down, image top = forward, 3 cm
 // forward of and 5 cm below the body origin.
@@ -265,10 +268,12 @@ struct SequenceConfig {
   int png_compression = 1;
   int threads = 0;  // render threads; 0 = hardware concurrency
   CameraModel camera = defaultCamera();
-  TerrainConfig terrain;  // terrain.seed is overwritten by seed
+  TerrainConfig terrain;  // terrain.seed is overwritten by seed; see effectiveTerrain()
 
   Status validate() const;
   double effectiveDurationS() const;
+  // What is generated: scenarioTerrain(scenario, terrain) with its seed set to seed.
+  TerrainConfig effectiveTerrain() const;
 };
 
 // One camera tick of the sequence, dropped or not.

@@ -16,7 +16,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: flyvo-synth --scenario NAME --out DIR [options]\n"
-    "  --scenario NAME       hover | survey | orbit | aggressive | revisit\n"
+    "  --scenario NAME       hover | survey | orbit | aggressive | revisit | loop\n"
     "  --out DIR             output folder (EuRoC/ASL layout, created if missing)\n"
     "  --seed N              terrain and noise seed (default 1)\n"
     "  --duration S          seconds (default: the scenario's, survey 64 s)\n"

@@ -23,7 +23,7 @@ namespace {
 
 constexpr const char* kBackends[] = {"synth", "replay", "v4l2", "aravis"};
 constexpr const char* kWorldFrames[] = {"first_camera", "enu", "ned"};
-constexpr const char* kScenarios[] = {"hover", "survey", "orbit", "aggressive", "revisit"};
+constexpr const char* kScenarios[] = {"hover", "survey", "orbit", "aggressive", "revisit", "loop"};
 constexpr const char* kPixelFormats[] = {"gray8", "gray16", "yuyv", "uyvy"};
 
 constexpr unsigned only(Backend b) { return 1u << static_cast<unsigned>(b); }
