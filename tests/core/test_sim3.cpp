@@ -66,6 +66,18 @@ TEST(Sim3, CompositionInverseAndActionAgreeWithMatrices) {
   EXPECT_LT((A * p - ph.head<3>()).norm(), 1e-12);
 }
 
+TEST(Sim3, FromMatrixTakesUmeyamasResult) {
+  std::mt19937 rng(4);
+  const Sim3 S = Sim3::exp(randomTangent(rng, 0.7));
+  Eigen::Matrix3Xd src(3, 6);
+  for (int i = 0; i < 6; ++i) src.col(i) = Eigen::Vector3d(i, (i * i) % 5, 2.0 - i) * 0.7;
+  Eigen::Matrix3Xd dst(3, 6);
+  for (int i = 0; i < 6; ++i) dst.col(i) = S * Eigen::Vector3d(src.col(i));
+  const Sim3 fitted = Sim3::fromMatrix(Eigen::umeyama(src, dst, true));
+  EXPECT_LT((fitted.matrix() - S.matrix()).norm(), 1e-9);
+  EXPECT_NEAR(fitted.scale(), S.scale(), 1e-12);
+}
+
 TEST(Sim3, AdjointMovesATangentAcross) {
   std::mt19937 rng(9);
   const Sim3 S = Sim3::exp(randomTangent(rng, 0.6));

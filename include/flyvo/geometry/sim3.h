@@ -26,6 +26,13 @@ class Sim3 {
   // A rigid transform as a similarity of scale 1.
   explicit Sim3(const SE3& T) : q_(T.unitQuaternion()), t_(T.translation()) {}
 
+  // From [s R, t; 0, 1], as Eigen::umeyama(src, dst, true) returns it (s > 0 assumed).
+  static Sim3 fromMatrix(const Eigen::Matrix4d& S) {
+    const Eigen::Matrix3d sR = S.topLeftCorner<3, 3>();
+    const double s = std::cbrt(sR.determinant());
+    return Sim3(Eigen::Quaterniond(Eigen::Matrix3d(sR / s)), S.topRightCorner<3, 1>(), s);
+  }
+
   const Eigen::Quaterniond& unitQuaternion() const { return q_; }
   Eigen::Matrix3d rotationMatrix() const { return q_.toRotationMatrix(); }
   const Eigen::Vector3d& translation() const { return t_; }
