@@ -66,9 +66,7 @@ class LoopCloser {
   int correctionCount() const { return corrections_; }
   // The published pose of a camera the odometry has at T_odom_c.
   // Before the first correction it is the odometry's pose itself, bit for bit.
-  SE3 publish(const SE3& T_odom_c) const {
-    return corrections_ == 0 ? T_odom_c : T_world_odom_.applyToPose(T_odom_c);
-  }
+  SE3 publish(const SE3& T_odom_c) const { return corrections_ == 0 ? T_odom_c : T_world_odom_.applyToPose(T_odom_c); }
   const PoseGraph& graph() const { return graph_; }
   const OptimiseSummary& lastOptimisation() const { return last_; }
   const LoopDetector& detector() const { return *detector_; }
