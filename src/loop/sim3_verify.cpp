@@ -14,12 +14,9 @@ using PointsN = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, Sim
 
 // Eigen's 4x4 result s * R | t as a Sim3; false when degenerate.
 bool fromUmeyama(const Eigen::Matrix4d& M, Sim3* S) {
-  const Eigen::Matrix3d sR = M.topLeftCorner<3, 3>();
-  const double s = std::cbrt(sR.determinant());
-  if (!std::isfinite(s) || s <= 1e-9) return false;
-  const Eigen::Vector3d t = M.topRightCorner<3, 1>();
-  if (!t.allFinite()) return false;
-  *S = Sim3(Eigen::Quaterniond(Eigen::Matrix3d(sR / s)), t, s);
+  const double s = std::cbrt(M.topLeftCorner<3, 3>().determinant());
+  if (!std::isfinite(s) || s <= 1e-9 || !M.topRightCorner<3, 1>().allFinite()) return false;
+  *S = Sim3::fromMatrix(M);
   return true;
 }
 
