@@ -73,13 +73,12 @@ void BM_LoopDetectionPerKeyframe(benchmark::State& state) {
     }
     std::int64_t id = 0;
     for (const RenderedKeyframe& kf : l.first)
-      (void)(*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9), kf.image.view(), kf.T_w_c, kf.px,
-                              kf.p_w);
+      (void)(*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
     state.ResumeTiming();
     for (const RenderedKeyframe& kf : l.second) {
       const auto t0 = std::chrono::steady_clock::now();
-      const flyvo::loop::LoopResult r = (*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9),
-                                                          kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
+      const flyvo::loop::LoopResult r =
+          (*d)->addKeyframe(id++, static_cast<std::int64_t>(kf.t_s * 1e9), kf.image.view(), kf.T_w_c, kf.px, kf.p_w);
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       loops += r.accepted ? 1.0 : 0.0;
       benchmark::DoNotOptimize(r);
