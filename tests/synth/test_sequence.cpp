@@ -394,8 +394,8 @@ TEST(SynthCli, TwoRunsGiveIdenticalFiles) {
 TEST(SynthCli, BadArgumentsGiveClearErrors) {
   std::string out;
   const std::string unused = scratchPath("cli_unused").string();  // never created: each run fails first
-  EXPECT_NE(run("--scenario loop --out " + unused, &out), 0);
-  EXPECT_NE(out.find("unknown scenario 'loop'"), std::string::npos) << out;
+  EXPECT_NE(run("--scenario spiral --out " + unused, &out), 0);
+  EXPECT_NE(out.find("unknown scenario 'spiral'"), std::string::npos) << out;
   EXPECT_NE(run("--scenario survey --duration -5 --out " + unused, &out), 0);
   EXPECT_NE(out.find("--duration -5"), std::string::npos) << out;
   EXPECT_NE(run("--scenario survey --drop-every 1 --out " + unused, &out), 0);
