@@ -67,6 +67,12 @@ Result<std::vector<ExposureStep>> parseExposureSteps(std::string_view text) {
 
 double SequenceConfig::effectiveDurationS() const { return duration_s < 0.0 ? defaultDurationS(scenario) : duration_s; }
 
+TerrainConfig SequenceConfig::effectiveTerrain() const {
+  TerrainConfig t = scenarioTerrain(scenario, terrain);
+  t.seed = seed;
+  return isRover(scenario) ? roverTerrain(t, deck) : t;
+}
+
 Status SequenceConfig::validate() const {
   if (!std::isfinite(duration_s)) return Status(Errc::kInvalid, "duration: not a number");
   if (!(rate_hz > 0.0 && rate_hz <= 1000.0)) {
@@ -109,7 +115,7 @@ Status SequenceConfig::validate() const {
   if (deck && !isRover(scenario)) return Status(Errc::kInvalid, "deck: only for the rover scenarios");
   if (robot < 0 || robot > 1) return Status(Errc::kInvalid, "robot: " + std::to_string(robot) + ", must be 0 or 1");
   if (Status s = camera.validate(); !s) return Status(s.code(), "camera: " + s.message());
-  return terrain.validate();
+  return effectiveTerrain().validate();
 }
 
 std::vector<FramePlan> planFrames(const SequenceConfig& c) {
@@ -265,12 +271,6 @@ std::vector<Slot> makeSlots(int count, const CameraModel& camera, bool with_dept
 
 }  // namespace
 
-TerrainConfig sequenceTerrain(const SequenceConfig& config) {
-  TerrainConfig t = config.terrain;
-  t.seed = config.seed;
-  return isRover(config.scenario) ? roverTerrain(t, config.deck) : t;
-}
-
 Scenario sequenceScenario(const SequenceConfig& config) {
   return Scenario(config.scenario, defaultT_flu_cam(config.scenario), config.robot);
 }
@@ -279,7 +279,7 @@ namespace {
 
 Result<SequenceStats> writeOneSequence(const SequenceConfig& config_in, const std::string& out_dir) {
   SequenceConfig config = config_in;
-  config.terrain = sequenceTerrain(config);
+  config.terrain = config.effectiveTerrain();
   if (Status s = config.validate(); !s) return s;
   if (config.duration_s < 0.0 && config_in.duration_s < 0.0) config.duration_s = defaultDurationS(config.scenario);
   if (out_dir.empty()) return Status(Errc::kInvalid, "output folder: empty path");

@@ -8,7 +8,7 @@
 namespace flyvo::synth {
 
 SynthCamera::SynthCamera(const SequenceConfig& config) : config_(config), scenario_(sequenceScenario(config)) {
-  config_.terrain = sequenceTerrain(config_);
+  config_.terrain = config_.effectiveTerrain();
 }
 
 SynthCamera::~SynthCamera() = default;

@@ -1,5 +1,5 @@
 #pragma once
-// The real-time pipeline: four threads joined only by single-producer/single-consumer rings of
+// The real-time pipeline: four threads (five with loop closure) joined only by single-producer/single-consumer rings of
 // small POD messages (see ../shared/DESIGN.md).
 //
 //   camera  --FrameMsg-->  tracker  --PoseMsg-->  output (PoseSinks: TUM log, MAVLink)
@@ -7,7 +7,9 @@
 //     +----------------------+   | converged points, relocalisation results
 //                        mapper jobs  (keyframes, frames for the depth filter)
 //                                v   |
-//                               mapper
+//                               mapper  --keyframes-->  loop (detection, Sim(3) verification,
+//                                                         pose graph; its correction goes back
+//                                                         to the tracker through a sequence lock)
 //
 // Every buffer (frame slots, pyramids, seeds, keyframes, points, messages) is sized from the
 // configuration by create(); after start() no stage allocates. When the tracker falls behind
@@ -28,6 +30,7 @@
 #include "flyvo/core/perf.h"
 #include "flyvo/core/status.h"
 #include "flyvo/hal/camera.h"
+#include "flyvo/loop/loop_closure.h"
 #include "flyvo/odometry/odometry.h"
 #include "flyvo/output/pose_sink.h"
 #include "flyvo/reloc/relocaliser.h"
@@ -45,6 +48,8 @@ struct PipelineConfig {
   // Relocalisation on the mapper thread: the BoW vocabulary file ("" = off) and its settings.
   std::string vocabulary_path;
   reloc::RelocaliserConfig relocaliser;
+  // Loop closure (needs the vocabulary): detection, verification and the pose graph.
+  loop::LoopClosureConfig loop_closure;
   int frame_slots = 4;   // camera -> tracker frames in flight (>= 2)
   int pose_ring = 256;   // tracker -> output messages
   int mapper_slots = 3;  // frames the mapper may hold (pyramid copies)
@@ -53,7 +58,7 @@ struct PipelineConfig {
   // the tracker takes every frame in order (no latest-wins). Off for live cameras.
   bool lossless = false;
   double flush_period_s = 1.0;  // sinks' flush() period
-  ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread;
+  ThreadSettings camera_thread, tracker_thread, mapper_thread, output_thread, loop_thread;
   // Called first on each pipeline thread with its name ("camera", "tracker", "mapper",
   // "output"); for instrumentation and tests. May be null.
   void (*on_thread_start)(const char* name, void* user) = nullptr;
@@ -91,7 +96,7 @@ class Pipeline {
   // Before start(). Borrowed; called on the output thread.
   void addSink(output::PoseSink* sink);
 
-  // Threaded: starts the four threads and returns. Sequential: runs the whole stream on the
+  // Threaded: starts the threads and returns. Sequential: runs the whole stream on the
   // calling thread and returns at its end (or after requestStop() from a sink or signal).
   Status start();
   // Async-signal-safe: sets a flag the stages poll.
@@ -112,6 +117,8 @@ class Pipeline {
   void printSummary(std::FILE* out) const;
   // The odometry the tracker thread runs; read it only after wait() (or in sequential mode).
   const odometry::Odometry& odometry() const;
+  // Loop corrections published so far (0 without loop closure); read it after wait().
+  int loopCorrections() const;
 
  private:
   Pipeline();

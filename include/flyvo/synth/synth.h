@@ -10,7 +10,7 @@
 //             camera, distortion included) into a caller-given image and optional z-depth.
 //             Allocates only in create(); render() allocates nothing.
 //   Scenario  smooth (C1 or better) body trajectories T_w_b(t): hover, survey, orbit,
-//             aggressive, revisit. The camera sits at T_w_b * T_flu_cam and looks down.
+//             aggressive, revisit, loop. The camera sits at T_w_b * T_flu_cam and looks down.
 //   writeSequence  a whole EuRoC/ASL folder (images, ground truth, optional depth) rendered
 //             on several threads, byte-identical for a given config whatever the thread count.
 //
@@ -218,15 +218,19 @@ class Renderer {
 // Scenarios
 
 // kRover: a ground rover with a downward camera (rover.cpp); kRoverTeam: two rovers on the
-// same ground, written as two sequences (rover0/, rover1/).
-enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit, kRover, kRoverTeam };
+// same ground, written as two sequences (rover0/, rover1/); kLoop: a long flight with returns
+// over places already seen, over a terrain that makes VO drift (scenarioTerrain()).
+enum class ScenarioKind { kHover, kSurvey, kOrbit, kAggressive, kRevisit, kRover, kRoverTeam, kLoop };
 
 const char* scenarioName(ScenarioKind kind);
-// Accepts "hover", "survey", "orbit", "aggressive", "revisit", "rover", "rover_team"; the
-// error lists them.
+// Accepts "hover", "survey", "orbit", "aggressive", "revisit", "rover", "rover_team", "loop";
+// the error lists them.
 Result<ScenarioKind> parseScenario(std::string_view name);
 // Default flight length in seconds (survey: 60 s, one full 4-leg lawn-mower).
 double defaultDurationS(ScenarioKind kind);
+// The terrain a scenario flies over: `base`, except for the loop flight, which makes
+// monocular odometry drift (coarser texture, higher relief, fewer craters and rocks).
+TerrainConfig scenarioTerrain(ScenarioKind kind, TerrainConfig base);
 
 // The camera on the body (EuRoC T_BS): looking straight down, image top = forward, 3 cm
 // forward of and 5 cm below the body origin.
@@ -290,12 +294,15 @@ struct SequenceConfig {
   int png_compression = 1;
   int threads = 0;  // render threads; 0 = hardware concurrency
   CameraModel camera = defaultCamera();
-  TerrainConfig terrain;  // terrain.seed is overwritten by seed; a rover's is roverTerrain()
+  TerrainConfig terrain;  // terrain.seed is overwritten by seed; see effectiveTerrain()
   bool deck = false;      // rovers: the low-contrast deck instead of soil
   int robot = 0;          // kRoverTeam: the rover a camera backend renders (0 or 1)
 
   Status validate() const;
   double effectiveDurationS() const;
+  // What is generated: scenarioTerrain(scenario, terrain) with its seed set to seed; a rover's
+  // ground is roverTerrain()'s.
+  TerrainConfig effectiveTerrain() const;
 };
 
 // One camera tick of the sequence, dropped or not.
@@ -326,9 +333,8 @@ struct SequenceStats {
 // mav0/cam0/{data.csv,data/<t_ns>.png,sensor.yaml}, mav0/state_groundtruth_estimate0/
 // (body pose at every tick, dropped ones included), optionally mav0/depth0/. kRoverTeam
 // writes one such folder per rover, out_dir/rover0 and out_dir/rover1.
-// What a sequence renders: its terrain (seed applied; a rover's ground) and its scenario (a
-// rover's camera mount and robot).
-TerrainConfig sequenceTerrain(const SequenceConfig& config);
+// What a sequence renders: its scenario (a rover's camera mount and robot); its terrain is
+// config.effectiveTerrain().
 Scenario sequenceScenario(const SequenceConfig& config);
 
 Result<SequenceStats> writeSequence(const SequenceConfig& config, const std::string& out_dir);

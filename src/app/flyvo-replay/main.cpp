@@ -66,6 +66,7 @@ int runTool(int argc, char** argv) {
   settings.odometry = config->pipeline.odometry;
   settings.relocaliser = config->pipeline.relocaliser;
   settings.vocabulary = config->pipeline.vocabulary_path;
+  settings.loop_closure = config->pipeline.loop_closure;
 
   flyvo::app::ReplaySession session;
   if (flyvo::Status s = flyvo::app::setUpReplay(args, settings, &session); !s) return fail(s.message());

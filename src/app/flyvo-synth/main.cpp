@@ -16,7 +16,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: flyvo-synth --scenario NAME --out DIR [options]\n"
-    "  --scenario NAME       hover | survey | orbit | aggressive | revisit | rover | rover_team\n"
+    "  --scenario NAME       hover | survey | orbit | aggressive | revisit | rover | rover_team | loop\n"
     "                        (rover_team: two rovers, written to DIR/rover0 and DIR/rover1)\n"
     "  --out DIR             output folder (EuRoC/ASL layout, created if missing)\n"
     "  --seed N              terrain and noise seed (default 1)\n"

@@ -9,6 +9,7 @@
 #include "flyvo/core/file.h"
 #include "flyvo/frontend/tracker_params.h"
 #include "flyvo/initializer/initializer_params.h"
+#include "flyvo/loop/loop_params.h"
 #include "flyvo/mapping/depth_filter_params.h"
 #include "flyvo/odometry/odometry_params.h"
 #include "flyvo/pipeline/pipeline_params.h"
@@ -24,7 +25,7 @@ namespace {
 
 constexpr const char* kBackends[] = {"synth", "replay", "v4l2", "aravis"};
 constexpr const char* kWorldFrames[] = {"first_camera", "enu", "ned"};
-constexpr const char* kScenarios[] = {"hover", "survey", "orbit", "aggressive", "revisit", "rover"};
+constexpr const char* kScenarios[] = {"hover", "survey", "orbit", "aggressive", "revisit", "rover", "loop"};
 constexpr const char* kPixelFormats[] = {"gray8", "gray16", "yuyv", "uyvy"};
 
 constexpr unsigned only(Backend b) { return 1u << static_cast<unsigned>(b); }
@@ -121,11 +122,13 @@ config::Table documentTable(AppConfig& c, bool replay = false) {
   t.section("tracker", pc.odometry.tracker);
   t.section("tracker.depth_filter", pc.odometry.tracker.depth_filter);
   t.section("initializer", pc.odometry.initializer);
+  t.section("loop_closure", pc.loop_closure);
   if (replay) return t;
   t.section("threads.camera", pc.camera_thread);
   t.section("threads.tracker", pc.tracker_thread);
   t.section("threads.mapper", pc.mapper_thread);
   t.section("threads.output", pc.output_thread);
+  t.section("threads.loop", pc.loop_thread);
   t.section("outputs", c.outputs);
   return t;
 }
