@@ -11,6 +11,9 @@ option(FLYVO_WERROR "Treat warnings as errors (CI)" OFF)
 option(FLYVO_BUILD_TESTS "Build the gtest suites" ON)
 option(FLYVO_BUILD_BENCH "Build the Google Benchmark suites" ON)
 option(FLYVO_WITH_ARAVIS "Build the Aravis (GigE/USB3 Vision) backend" ON)
+# libFuzzer harnesses (tests/fuzz): clang only; every target gets the fuzzer's coverage
+# instrumentation, the harnesses link libFuzzer's main. Use with FLYVO_SANITIZE (preset "fuzz").
+option(FLYVO_FUZZ "Build the libFuzzer harnesses in tests/fuzz (clang)" OFF)
 set(FLYVO_SANITIZE "" CACHE STRING "Sanitizers for every target: '', 'address,undefined' or 'thread'")
 set(FLYVO_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Recorded datasets (EuRoC, KITTI, UZH) used by tests and benchmarks; never copied into the repo")

@@ -3,6 +3,11 @@ add_library(flyvo_options INTERFACE)
 add_library(flyvo::options ALIAS flyvo_options)
 
 target_compile_options(flyvo_options INTERFACE -Wall -Wextra -Wshadow -Wdouble-promotion)
+# The FAST nine-arc table (src/vision/kernels_simd.h) is computed at compile time over every
+# 16-bit mask: more evaluation steps than clang allows by default (GCC has no such limit).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  target_compile_options(flyvo_options INTERFACE -fconstexpr-steps=100000000)
+endif()
 if(FLYVO_WERROR)
   target_compile_options(flyvo_options INTERFACE -Werror)
 endif()
@@ -13,6 +18,13 @@ if(FLYVO_SANITIZE)
   target_link_options(flyvo_options INTERFACE -fsanitize=${FLYVO_SANITIZE})
   # Lets a test shrink a workload that is too slow under a sanitizer (never its thresholds).
   target_compile_definitions(flyvo_options INTERFACE FLYVO_SANITIZED=1)
+endif()
+
+if(FLYVO_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "FLYVO_FUZZ needs clang (libFuzzer); use the fuzz preset")
+  endif()
+  target_compile_options(flyvo_options INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 if(FLYVO_CPU)

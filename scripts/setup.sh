@@ -18,6 +18,9 @@ packages=(
   # CI's source checks: the layering (scripts/check-layers.py), the format (.clang-format) and
   # the file and function sizes (scripts/check-sizes.py, which finds functions with ctags).
   python3 clang-format universal-ctags
+  # The fuzz harnesses (tests/fuzz, preset "fuzz"): clang and its runtimes (libFuzzer, ASan,
+  # UBSan); `time` for the sanitizer stage's CPU seconds (scripts/test-sanitizers.sh).
+  clang-14 libclang-rt-14-dev time
 )
 # The MAVLink test decodes with an npm package; Node may come from elsewhere than Debian.
 command -v node >/dev/null 2>&1 || packages+=(nodejs)

@@ -1,0 +1,4 @@
+camera:
+  backend: replay
+  dataset: ${FLYVO_DATA_DIR}/dataset
+  backend: synth
