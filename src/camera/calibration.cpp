@@ -1,5 +1,6 @@
 #include "flyvo/camera/calibration.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
@@ -8,6 +9,7 @@
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <sstream>
+#include <string_view>
 #include <vector>
 
 namespace flyvo {
@@ -55,6 +57,26 @@ Status checkReadableFile(const std::string& path) {
 // through here so nothing escapes the library. It also takes any file that does not begin
 // with a `%YAML` directive for XML, while Kalibr and hand-written files usually have none: such
 // text gets `%YAML:1.0` put in front and is parsed from memory.
+// Debian 12's OpenCV YAML parser never returns on a document marker with content after it
+// ("--- -a" followed by more lines; found by tests/fuzz/fuzz_calibration). A calibration file
+// is one plain document, so such a line is refused before the parser sees it.
+Status refuseInlineDocumentMarker(const std::string& yaml, const std::string& path) {
+  std::size_t line = 1;
+  for (std::size_t at = 0; at < yaml.size(); ++line) {
+    const std::size_t end = std::min(yaml.find('\n', at), yaml.size());
+    const std::string_view text(yaml.data() + at, end - at);
+    if (text.substr(0, 3) == "---") {
+      const std::size_t rest = text.find_first_not_of(" \t\r", 3);
+      if (rest != std::string_view::npos && text[rest] != '#') {
+        return {Errc::kCorrupt, path + ":" + std::to_string(line) +
+                                    ": not valid YAML: content after the document marker '---' is not supported"};
+      }
+    }
+    at = end + 1;
+  }
+  return Status::ok();
+}
+
 Status openYaml(const std::string& path, cv::FileStorage* fs) {
   if (Status s = checkReadableFile(path); !s) return s;
   std::ifstream in(path, std::ios::binary);
@@ -63,6 +85,7 @@ Status openYaml(const std::string& path, cv::FileStorage* fs) {
   text << in.rdbuf();
   if (in.bad()) return {Errc::kIo, path + ": read error"};
   std::string yaml = text.str();
+  if (Status s = refuseInlineDocumentMarker(yaml, path); !s) return s;
   const bool has_directive = yaml.compare(0, 5, "%YAML") == 0;
   if (!has_directive) yaml.insert(0, "%YAML:1.0\n");
   try {

@@ -109,6 +109,11 @@ TEST_F(CalibEurocBad, MissingFile) {
   EXPECT_TRUE(contains(c.status().message(), path)) << c.status().message();
 }
 
+TEST_F(CalibEurocBad, ContentAfterDocumentMarkerIsRefusedNotParsed) {
+  // OpenCV's parser would never return on this text.
+  expectFailure("--- -a\n3\nc\n", Errc::kCorrupt, ":1: not valid YAML", "'---'");
+}
+
 TEST_F(CalibEurocBad, MissingIntrinsics) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "intrinsics:", "intrinsics_typo:"), Errc::kNotFound, "'intrinsics'");

@@ -1,8 +1,9 @@
 // libFuzzer harness for the calibration files (src/camera/calibration). The first byte picks
-// the reader (its value modulo 5): flyvo's camera YAML, an EuRoC sensor.yaml, a KITTI calib.txt,
-// UZH VAMR's K.txt and D.txt (two parts separated by a "%%" line), a TUM monoVO camera.txt.
-// An accepted calibration is validated and used once (project and unproject a point); a flyvo
-// camera YAML that loads must save and load back to the same numbers.
+// the reader (its value plus 2, modulo 5, so that the seeds' '0' to '4' pick them in this
+// order): flyvo's camera YAML, an EuRoC sensor.yaml, a KITTI calib.txt, UZH VAMR's K.txt and
+// D.txt (two parts separated by a "%%" line), a TUM monoVO camera.txt. An accepted calibration
+// is validated and used once (project and unproject a point); a flyvo camera YAML that loads
+// must save and load back to the same numbers.
 
 #include <cmath>
 #include <cstdint>
@@ -54,7 +55,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string second = (dir / "second").string();
   flyvo::fuzz::writePart(parts, 0, first);
   flyvo::fuzz::writePart(parts, 1, second);
-  switch (data[0] % 5) {
+  switch ((data[0] + 2) % 5) {
     case 0: {
       auto calib = flyvo::loadCameraYaml(first);
       if (!calib) break;
