@@ -9,6 +9,7 @@
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string_view>
 #include <vector>
 
@@ -94,6 +95,10 @@ Status openYaml(const std::string& path, cv::FileStorage* fs) {
     }
   } catch (const cv::Exception& e) {
     return {Errc::kCorrupt, path + ": not valid YAML: " + cvError(e, has_directive ? 0 : 1)};
+  } catch (const std::exception& e) {
+    // OpenCV's parser also lets standard exceptions out: std::length_error for an empty key in
+    // a nested map (found by tests/fuzz/fuzz_calibration).
+    return {Errc::kCorrupt, path + ": not valid YAML (" + e.what() + ")"};
   }
   if (!fs->root().isMap()) return {Errc::kCorrupt, path + ": top level is not a YAML mapping"};
   return Status::ok();

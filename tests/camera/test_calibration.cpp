@@ -114,6 +114,11 @@ TEST_F(CalibEurocBad, ContentAfterDocumentMarkerIsRefusedNotParsed) {
   expectFailure("--- -a\n3\nc\n", Errc::kCorrupt, ":1: not valid YAML", "'---'");
 }
 
+TEST_F(CalibEurocBad, EmptyKeyInANestedMapIsNotValidYaml) {
+  // OpenCV's parser throws std::length_error on it.
+  expectFailure("a:\n  b: 1\n  :t", Errc::kCorrupt, "not valid YAML");
+}
+
 TEST_F(CalibEurocBad, MissingIntrinsics) {
   FLYVO_REQUIRE_DATA("euroc_v1_01_easy_micro");
   expectFailure(replaced(original(), "intrinsics:", "intrinsics_typo:"), Errc::kNotFound, "'intrinsics'");
