@@ -1,5 +1,7 @@
 #include "dataset_reader.h"
 
+#include <exception>
+
 #include <opencv2/imgcodecs.hpp>
 
 #include "flyvo/camera/calibration.h"
@@ -52,6 +54,8 @@ Result<SE3> readSensorTbs(const std::string& path) {
     return SE3(T);
   } catch (const cv::Exception& e) {
     return Status(Errc::kCorrupt, path + ": not valid YAML: " + e.msg);
+  } catch (const std::exception& e) {  // OpenCV's parser lets std::length_error out (an empty key)
+    return Status(Errc::kCorrupt, path + ": not valid YAML (" + e.what() + ")");
   }
 }
 
