@@ -280,7 +280,8 @@ TEST(TrackerKeyframeTest, TurnInPlaceMakesKeyframesOnlyWithRotationWeight) {
   constexpr int kTiltFrames = 40;  // 0.23 rad in all
   const CameraModel cam = testsupport::testCamera(376, 240);
   std::vector<Image8> images(kTiltFrames, Image8(cam.width, cam.height));
-  for (int k = 0; k < kTiltFrames; ++k) testsupport::renderGround(cam, tiltPose(k), &images[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < kTiltFrames; ++k)
+    testsupport::renderGround(cam, tiltPose(k), &images[static_cast<std::size_t>(k)]);
   const testsupport::GroundPlaneDepth depth(cam, tiltPose, kDtNs);
   int keyframes[2] = {0, 0};
   for (int with_rotation = 0; with_rotation < 2; ++with_rotation) {
