@@ -116,7 +116,8 @@ SE3 orbitCameraPose(double t) {
   return SE3(R, p);
 }
 
-constexpr std::array<const char*, 8> kNames = {"hover", "survey", "orbit", "aggressive", "revisit", "rover", "rover_team", "loop"};
+constexpr std::array<const char*, 8> kNames = {"hover",   "survey", "orbit",      "aggressive",
+                                               "revisit", "rover",  "rover_team", "loop"};
 
 }  // namespace
 
@@ -126,8 +127,9 @@ Result<ScenarioKind> parseScenario(std::string_view name) {
   for (std::size_t i = 0; i < kNames.size(); ++i) {
     if (name == kNames[i]) return static_cast<ScenarioKind>(i);
   }
-  return Status(Errc::kInvalid, "unknown scenario '" + std::string(name) +
-                                    "' (expected hover, survey, orbit, aggressive, revisit, rover, rover_team or loop)");
+  return Status(Errc::kInvalid,
+                "unknown scenario '" + std::string(name) +
+                    "' (expected hover, survey, orbit, aggressive, revisit, rover, rover_team or loop)");
 }
 
 double defaultDurationS(ScenarioKind kind) {
@@ -137,7 +139,7 @@ double defaultDurationS(ScenarioKind kind) {
     case ScenarioKind::kRevisit: return 60.0;        // two returns to the start
     case ScenarioKind::kRover:
     case ScenarioKind::kRoverTeam: return detail::roverDurationS();  // two laps
-    case ScenarioKind::kLoop: return 200.0;          // three roses and a third
+    case ScenarioKind::kLoop: return 200.0;                          // three roses and a third
     case ScenarioKind::kHover:
     case ScenarioKind::kAggressive: return 30.0;
   }
