@@ -149,14 +149,15 @@ TEST_F(BadInput, OutIsClearedOfExactlyTheFilesAReplayWrites) {
   const std::string list = blackDataset(4, -1);
   const fs::path out = dir_ / "out";
   fs::create_directories(out);
-  for (const char* stale : {"errors.csv", "trajectory.png", "relocalisations.csv", "metrics.json"}) {
+  for (const char* stale : {"errors.csv", "trajectory.png", "relocalisations.csv", "metrics.json", "loops.csv"}) {
     std::ofstream(out / stale) << "an earlier run\n";
   }
   std::ofstream(out / "notes.txt") << "the user's own file\n";
   const Outcome r = run(FLYVO_REPLAY_EXE, "--dataset " + shellQuote(list) + " --out " + shellQuote(out.string()));
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_NE(r.err.find("removed the earlier run's metrics.json, errors.csv, trajectory.png, relocalisations.csv"),
-            std::string::npos)
+  EXPECT_NE(
+      r.err.find("removed the earlier run's metrics.json, errors.csv, trajectory.png, relocalisations.csv, loops.csv"),
+      std::string::npos)
       << r.err;
   // No ground truth, no kidnap trials: this run writes only these two.
   EXPECT_FALSE(fs::exists(out / "errors.csv"));

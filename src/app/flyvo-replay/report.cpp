@@ -284,8 +284,9 @@ void printSummary(const ReplaySession& s, const ReplayStats& st, const Evaluatio
 
 }  // namespace
 
-const char* const kReplayOutputs[5] = {"trajectory.tum", "metrics.json", "errors.csv", "trajectory.png",
-                                       "relocalisations.csv"};
+const char* const kReplayOutputs[7] = {"trajectory.tum",         "metrics.json",        "errors.csv",
+                                       "trajectory.png",         "relocalisations.csv", "loops.csv",
+                                       "keyframes_optimised.tum"};
 
 Status clearReplayOutputs(const std::string& out_dir, std::string* removed) {
   for (const char* name : kReplayOutputs) {

@@ -73,7 +73,7 @@ Status setUpReplay(const ReplayArgs& args, const ReplaySettings& settings, Repla
 ReplayStats runReplay(ReplaySession& session, const ReplayArgs& args);
 // Removes from `out_dir` every file a replay writes (kReplayOutputs), so no file of an earlier
 // run stays beside this run's; other files are left alone. Lists what it removed in `removed`.
-extern const char* const kReplayOutputs[5];
+extern const char* const kReplayOutputs[7];
 Status clearReplayOutputs(const std::string& out_dir, std::string* removed);
 Status writeReplayReport(const ReplaySession& session, const ReplayArgs& args, const ReplayStats& stats);
 // With loop closure on: keyframes_optimised.tum, loops.csv and the loop keys of metrics.json.
