@@ -53,6 +53,11 @@ constexpr bool kUnderEmulation = true;
 #else
 constexpr bool kUnderEmulation = false;
 #endif
+#if defined(FLYVO_SANITIZED)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
 // The flight tests fly kFlown frames: 6 s of the survey, initialisation (~frame 80) and 5 s of
 // tracking. Under qemu, where a frame takes some 1.3 CPU-s to render, only the first 4 s are
 // rendered and the camera flies them back (MemoryCamera's ping-pong): the same checks, over a
@@ -657,6 +662,13 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
               static_cast<double>(sink.anon_from) / kMiB, static_cast<unsigned long long>(kRssFrom),
               static_cast<double>(sink.anon_end) / kMiB, static_cast<double>(sink.anon_end - sink.anon_from) / kMiB);
   (*p)->printSummary(stdout);
+  if (kSanitized) {
+    // The sanitizer's runtime keeps shadow memory and quarantines freed blocks, so resident
+    // memory says nothing about flyvo's own; the native run checks it. The allocation counts
+    // above hold under the sanitizers too.
+    std::printf("resident memory not checked under a sanitizer\n");
+    return;
+  }
   if (!kUnderEmulation) {
     // The guest's measure checked against the kernel's own count, where that is the process's:
     // it only misses the libraries' written data pages (3.4 % here).
