@@ -5,26 +5,15 @@
 #include <filesystem>
 #include <fstream>
 
+#include "temp_dir.h"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-class InputFileCheck : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("flyvo_file_check_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string write(const std::string& name, const std::string& text) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  fs::path dir_;
-};
+// A folder of its own per test (tests/support): ctest runs each case as its own process, in
+// parallel.
+class InputFileCheck : public flyvo::testsupport::TempDirTest {};
 
 TEST_F(InputFileCheck, ARegularFileWithinTheBudgetPasses) {
   EXPECT_TRUE(flyvo::checkInputFile(write("a.txt", "12345"), "text file").isOk());
