@@ -4,3 +4,4 @@ flyvo_add_test(test_frontend_tracker SOURCES test_tracker.cpp LIBS flyvo::fronte
 target_compile_definitions(test_frontend_tracker PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 flyvo_add_test(test_frontend_planar SOURCES test_planar.cpp
   LIBS flyvo::frontend flyvo::odometry flyvo::synth flyvo::alloc_counter LABELS pipeline)
+target_compile_definitions(test_frontend_planar PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
