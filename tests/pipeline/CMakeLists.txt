@@ -1,5 +1,7 @@
 # COST: under qemu the first of these renders the shared flight (some 200 s on both cores).
-flyvo_add_test(test_pipeline SOURCES test_pipeline.cpp
+# SERIAL: the threaded flights (tracker, mapper, loop and output threads on a 2-core machine) lose
+# track when another test takes a core, as the mapper then keeps fewer keyframes.
+flyvo_add_test(test_pipeline SERIAL SOURCES test_pipeline.cpp
                LIBS flyvo::pipeline flyvo::synth flyvo::eval flyvo::output flyvo::alloc_counter flyvo::mavlink_decoder_client
                LABELS pipeline COST 220)
 target_compile_definitions(test_pipeline PRIVATE FLYVO_TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}"
