@@ -638,7 +638,9 @@ TEST(PipelineLongRun, NoAllocationAndFlatResidentMemory) {
   // Still the first map at the end: allocation-free tracking, not a re-initialising loop (the
   // published reset_counter also counts the loop corrections).
   EXPECT_EQ((*p)->odometry().resetCounter(), 0u);
-  EXPECT_EQ(sink.resets, static_cast<std::uint64_t>((*p)->loopCorrections()));
+  // Each correction raises the counter on the next pose; one the loop thread finishes after the
+  // last frame has no pose to ride on.
+  EXPECT_LE(sink.resets, static_cast<std::uint64_t>((*p)->loopCorrections()));
   // How many loops close depends on how many keyframes the mapper took, which a loaded machine
   // lowers (the tracker never waits for the mapper); the loop closer's results are asserted
   // where they are deterministic, in the replay and loop tests. Here: whatever the loop thread
