@@ -49,24 +49,16 @@ int Sim3Verifier::putativeMatches(int q, int c) {
   std::fill(old_claimed_.begin(), old_claimed_.begin() + static_cast<std::ptrdiff_t>(cd.size()), -1);
   // Each old point goes to the query point nearest to it in Hamming distance (one-to-one).
   for (std::size_t i = 0; i < qd.size(); ++i) {
-    int best = 257, second = 257, best_j = -1;
-    for (std::size_t j = 0; j < cd.size(); ++j) {
-      const int d = reloc::hammingDistance(qd[i], cd[j]);
-      if (d < best) {
-        second = best;
-        best = d;
-        best_j = static_cast<int>(j);
-      } else if (d < second) {
-        second = d;
-      }
-    }
+    // 257: one more than any 256-bit distance, so a single candidate still meets the ratio test.
+    reloc::Best2 b{.best = 257, .second = 257};
+    for (std::size_t j = 0; j < cd.size(); ++j) b.offer(reloc::hammingDistance(qd[i], cd[j]), static_cast<int>(j));
     q_best_[i] = -1;
-    if (best_j < 0 || best > config_.max_hamming ||
-        static_cast<float>(best) >= config_.ratio_test * static_cast<float>(second))
+    if (b.index < 0 || b.best > config_.max_hamming ||
+        static_cast<float>(b.best) >= config_.ratio_test * static_cast<float>(b.second))
       continue;
-    q_best_[i] = best;
-    int& claim = old_claimed_[static_cast<std::size_t>(best_j)];
-    if (claim < 0 || best < q_best_[static_cast<std::size_t>(claim)]) {
+    q_best_[i] = b.best;
+    int& claim = old_claimed_[static_cast<std::size_t>(b.index)];
+    if (claim < 0 || b.best < q_best_[static_cast<std::size_t>(claim)]) {
       if (claim >= 0) q_best_[static_cast<std::size_t>(claim)] = -1;
       claim = static_cast<int>(i);
     } else {

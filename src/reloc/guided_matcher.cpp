@@ -67,33 +67,26 @@ int GuidedMatcher::match(const SE3& T_c_w, int candidate_slot, const QueryFrame&
       const int y0 = std::max(0, static_cast<int>((uv.y() - r) / kGridCellPx));
       const int y1 = std::min(grid_rows_ - 1, static_cast<int>((uv.y() + r) / kGridCellPx));
       const OrbDescriptor& desc = store.descriptor(base + static_cast<std::size_t>(j));
-      int best = std::numeric_limits<int>::max(), second = best, best_q = -1;
+      Best2 b;
       for (int cy = y0; cy <= y1; ++cy) {
         for (int cx = x0; cx <= x1; ++cx) {
           const auto cell = static_cast<std::size_t>(cy * grid_cols_ + cx);
           for (std::int32_t k = grid_start_[cell]; k < grid_start_[cell + 1]; ++k) {
             const auto q = static_cast<std::size_t>(grid_items_[static_cast<std::size_t>(k)]);
             if (query.norm_ok[q] == 0 || (query.uv[q] - uv).squaredNorm() > r2) continue;
-            const int d = hammingDistance(desc, query.feats.descriptors[q]);
-            if (d < best) {
-              second = best;
-              best = d;
-              best_q = static_cast<int>(q);
-            } else if (d < second) {
-              second = d;
-            }
+            b.offer(hammingDistance(desc, query.feats.descriptors[q]), static_cast<int>(q));
           }
         }
       }
-      if (best_q < 0 || best > config_.guided_max_hamming) continue;
-      if (second != std::numeric_limits<int>::max() &&
-          !(static_cast<float>(best) < config_.guided_ratio * static_cast<float>(second)))
+      if (b.index < 0 || b.best > config_.guided_max_hamming) continue;
+      if (b.second != std::numeric_limits<int>::max() &&
+          !(static_cast<float>(b.best) < config_.guided_ratio * static_cast<float>(b.second)))
         continue;
       // One map point per query corner: the same point seen from several keyframes lands on
       // the same corner, and only its closest description counts.
-      const auto q = static_cast<std::size_t>(best_q);
-      if (best < dist_[q]) {
-        dist_[q] = best;
+      const auto q = static_cast<std::size_t>(b.index);
+      if (b.best < dist_[q]) {
+        dist_[q] = b.best;
         p_w_[q] = p_w;
         entry_[q] = static_cast<std::int32_t>(base + static_cast<std::size_t>(j));
       }

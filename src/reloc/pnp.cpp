@@ -10,21 +10,6 @@
 namespace flyvo::reloc {
 namespace {
 
-struct Best2 {
-  int best = std::numeric_limits<int>::max();
-  int second = std::numeric_limits<int>::max();
-  int index = -1;
-  void offer(int d, int i) {
-    if (d < best) {
-      second = best;
-      best = d;
-      index = i;
-    } else if (d < second) {
-      second = d;
-    }
-  }
-};
-
 // OpenCV reads the caller's buffers in place: Eigen's Vector3d/Vector2d are packed doubles,
 // the layout of CV_64FC3/CV_64FC2. The inputs are only read.
 cv::Mat pointsMat(std::span<const Eigen::Vector3d> p) {

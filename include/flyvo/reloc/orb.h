@@ -27,6 +27,7 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <span>
 #include <vector>
@@ -61,6 +62,23 @@ inline int hammingDistance(const OrbDescriptor& a, const OrbDescriptor& b) {
   return static_cast<int>((lanes * 0x0001000100010001ull) >> 48);
 #endif
 }
+
+// The nearest and second-nearest distance offered so far, and the index of the nearest: the
+// ratio test's two terms. Both start at INT_MAX unless a caller starts them at its own bound.
+struct Best2 {
+  int best = std::numeric_limits<int>::max();
+  int second = std::numeric_limits<int>::max();
+  int index = -1;
+  void offer(int d, int i) {
+    if (d < best) {
+      second = best;
+      best = d;
+      index = i;
+    } else if (d < second) {
+      second = d;
+    }
+  }
+};
 
 // A corner in level-0 pixel coordinates (pixel centres at integers, as cv::KeyPoint).
 struct Corner {
